@@ -1,0 +1,2 @@
+//! hydraulics stage.
+pub mod cylinder;

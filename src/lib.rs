@@ -1,0 +1,23 @@
+//! boomplan: planning, timing and simulation of large flexible hydraulic
+//! booms (concrete pumps, inspection and crane arms).
+//!
+//! The pipeline, one module per stage:
+//! [`model`] (boom, modes, kinematics, dynamics, statics, modal analysis) ->
+//! [`hydraulics`] and [`control`] -> [`plan`] (inverse kinematics on the
+//! deflected tip) -> [`timing`] (time law) -> [`sim`] (coupled simulation) ->
+//! [`report`] (CSV, JSON, SVG). [`cli`] is the thin command-line layer.
+//!
+//! The physics is specified in `docs/model.md` (a copy of the project's model
+//! contract); section numbers in the doc comments refer to it.
+
+pub mod cli;
+pub mod control;
+pub mod error;
+pub mod hydraulics;
+pub mod model;
+pub mod plan;
+pub mod report;
+pub mod sim;
+pub mod timing;
+
+pub use error::{Error, Result};

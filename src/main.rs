@@ -1,0 +1,3 @@
+fn main() {
+    std::process::exit(boomplan::cli::main_exit_code());
+}

@@ -1,0 +1,2 @@
+//! The boom model (model.md sections 1-5).
+pub mod boom;
