@@ -137,7 +137,7 @@ mod tests {
             a: [0.6, -1.2],
             b: [2.6, -0.35],
             y_min: 2.2,
-            y_max: 4.1,
+            y_max: 3.7,
         }
     }
 
@@ -162,7 +162,7 @@ mod tests {
             let back = g.angle_for_length(y, r[0], r[1]).unwrap();
             assert!((back - a).abs() < 1e-10);
         }
-        assert!((g.length(r[0]) - 2.2).abs() < 1e-9 || (g.length(r[0]) - 4.1).abs() < 1e-9);
+        assert!((g.length(r[0]) - 2.2).abs() < 1e-9 || (g.length(r[0]) - 3.7).abs() < 1e-9);
         assert!(g.is_monotonic_on(r[0], r[1]));
     }
 }
