@@ -1,2 +1,334 @@
 //! The boom model (model.md sections 1-5).
+//!
+//! A constant [`Model`] built once from a validated [`boom::BoomSpec`], and a
+//! reusable [`Workspace`]; the algorithms are plain functions of
+//! `(model, workspace, state)` in [`kinematics`], [`dynamics`], [`statics`]
+//! and [`modal`].
+//!
+//! ## Coordinates (model.md section 1)
+//! `z` holds, link by link, the relative joint angle `alpha_i` followed by the
+//! link's modal coordinates `q_i1 .. q_im` (interleaved ordering: link `i`'s
+//! block starts at [`LinkModel::offset`]). Use [`Model::alpha_index`] and
+//! [`Model::q_index`] rather than computing indices by hand.
+
 pub mod boom;
+pub mod dynamics;
+pub mod kinematics;
+pub mod linalg;
+pub mod modal;
+pub mod shapes;
+pub mod statics;
+
+use boom::{BeamKinematics, BoomSpec};
+use shapes::{CantileverMode, MAX_MODES, gauss_legendre};
+
+/// A mass-carrying point of a link, with its mode-shape data precomputed:
+/// either a Gauss quadrature point of the distributed mass or a point mass.
+#[derive(Debug, Clone)]
+pub struct MassPoint {
+    /// m, position along the undeformed link from its base.
+    pub x: f64,
+    /// kg, mass lumped at this point (quadrature weight times `rho l`).
+    pub mass: f64,
+    /// `phi_p(x / l)`, m per m of modal coordinate.
+    pub phi: [f64; MAX_MODES],
+    /// `G_pr(x) = int_0^x phi_p'(s) phi_r'(s) ds` (1/m), row-major
+    /// `MAX_MODES x MAX_MODES`; zero with linear kinematics.
+    pub g: [f64; MAX_MODES * MAX_MODES],
+}
+
+/// One link (boom section) of the model.
+#[derive(Debug, Clone)]
+pub struct LinkModel {
+    /// Name from the boom file.
+    pub name: String,
+    /// m.
+    pub length: f64,
+    /// kg, distributed mass (point masses excluded).
+    pub mass: f64,
+    /// N m^2.
+    pub ei: f64,
+    /// Number of modes `m_i`.
+    pub modes: usize,
+    /// Index of `alpha_i` in `z`; `q_ip` follows at `offset + p` (1-based p).
+    pub offset: usize,
+    /// Quadrature points and point masses.
+    pub points: Vec<MassPoint>,
+    /// The link tip (`x = l`, massless): where joint `i+1` sits.
+    pub tip: MassPoint,
+    /// `phi_p'(l)` (1/m): tip slope per unit modal coordinate, `psi = dtip . q`.
+    pub tip_slope: [f64; MAX_MODES],
+    /// Diagonal modal stiffness `K_pp = EI / l^3 int phi_p''^2 dxi` (N/m).
+    pub stiffness: [f64; MAX_MODES],
+    /// Clamped modal mass matrix `rho l int phi_p phi_r dxi` + point masses
+    /// (kg), row-major `MAX_MODES x MAX_MODES`.
+    pub clamped_mass: [f64; MAX_MODES * MAX_MODES],
+    /// Modal damping `D_pp = 2 zeta sqrt(K_pp Mc_pp)` (N s/m).
+    pub damping: [f64; MAX_MODES],
+    /// Distributed-mass integral points only (for `u_i` with quadratic
+    /// accuracy, see [`Model::quadrature_points`]).
+    pub n_quad: usize,
+}
+
+/// The constant model.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// The boom file it was built from.
+    pub spec: BoomSpec,
+    /// Links base to tip.
+    pub links: Vec<LinkModel>,
+    /// Number of joints (= links).
+    pub n: usize,
+    /// Total number of coordinates.
+    pub ndof: usize,
+    /// m/s^2.
+    pub gravity: f64,
+    /// m, joint 1.
+    pub base: [f64; 2],
+    /// Beam kinematics.
+    pub kinematics: BeamKinematics,
+}
+
+impl Model {
+    /// Number of Gauss points used for the distributed mass of a link with
+    /// `m` modes: `10 + 4 m` (integrates the products of the mode shapes
+    /// and the foreshortening integrals to round-off for these `b_p`).
+    pub fn quadrature_points(m: usize) -> usize {
+        10 + 4 * m
+    }
+
+    /// Build the model from a validated boom file.
+    pub fn new(spec: &BoomSpec) -> crate::Result<Self> {
+        if spec.links.is_empty() {
+            return Err(crate::Error::input("boom", "at least one link is required"));
+        }
+        let inext = spec.beam_kinematics == BeamKinematics::Inextensible;
+        let mut links = Vec::with_capacity(spec.links.len());
+        let mut offset = 0;
+        for (i, l) in spec.links.iter().enumerate() {
+            let m = l.modes;
+            if m > MAX_MODES {
+                return Err(crate::Error::input(
+                    "boom",
+                    format!("link {}: modes = {m}, at most {MAX_MODES}", i + 1),
+                ));
+            }
+            let modes: Vec<CantileverMode> = (1..=m).map(CantileverMode::new).collect();
+            let len = l.length;
+            // Fine sub-quadrature for G(x) = (1/l) int_0^xi phi_p,xi phi_r,xi dxi
+            let (sx, sw) = gauss_legendre(24);
+            let make_point = |x: f64, mass: f64| -> MassPoint {
+                let xi = x / len;
+                let mut phi = [0.0; MAX_MODES];
+                let mut g = [0.0; MAX_MODES * MAX_MODES];
+                for (p, md) in modes.iter().enumerate() {
+                    phi[p] = md.eval(xi)[0];
+                }
+                if inext && xi > 0.0 {
+                    for (sxk, swk) in sx.iter().zip(&sw) {
+                        let t = sxk * xi;
+                        let mut d = [0.0; MAX_MODES];
+                        for (p, md) in modes.iter().enumerate() {
+                            d[p] = md.eval(t)[1];
+                        }
+                        for p in 0..m {
+                            for r in 0..m {
+                                g[p * MAX_MODES + r] += swk * xi * d[p] * d[r] / len;
+                            }
+                        }
+                    }
+                }
+                MassPoint { x, mass, phi, g }
+            };
+            let nq = Self::quadrature_points(m);
+            let (gx, gw) = gauss_legendre(nq);
+            let mut points: Vec<MassPoint> = gx
+                .iter()
+                .zip(&gw)
+                .map(|(&xi, &wi)| make_point(xi * len, wi * l.mass))
+                .collect();
+            for pm in &l.point_masses {
+                points.push(make_point(pm.x, pm.mass));
+            }
+            let tip = make_point(len, 0.0);
+            let mut tip_slope = [0.0; MAX_MODES];
+            for (p, md) in modes.iter().enumerate() {
+                tip_slope[p] = md.eval(1.0)[1] / len;
+            }
+            // Stiffness and clamped mass by quadrature of the shapes.
+            let (kx, kw) = gauss_legendre(40);
+            let mut stiffness = [0.0; MAX_MODES];
+            let mut clamped_mass = [0.0; MAX_MODES * MAX_MODES];
+            for (xi, wi) in kx.iter().zip(&kw) {
+                let e: Vec<[f64; 3]> = modes.iter().map(|md| md.eval(*xi)).collect();
+                for p in 0..m {
+                    stiffness[p] += wi * e[p][2] * e[p][2] * l.ei / len.powi(3);
+                    for r in 0..m {
+                        clamped_mass[p * MAX_MODES + r] += wi * l.mass * e[p][0] * e[r][0];
+                    }
+                }
+            }
+            for pm in &l.point_masses {
+                let pt = make_point(pm.x, pm.mass);
+                for p in 0..m {
+                    for r in 0..m {
+                        clamped_mass[p * MAX_MODES + r] += pm.mass * pt.phi[p] * pt.phi[r];
+                    }
+                }
+            }
+            let mut damping = [0.0; MAX_MODES];
+            for p in 0..m {
+                damping[p] = 2.0
+                    * l.damping_ratio
+                    * (stiffness[p] * clamped_mass[p * MAX_MODES + p])
+                        .max(0.0)
+                        .sqrt();
+            }
+            links.push(LinkModel {
+                name: if l.name.is_empty() {
+                    format!("{}", i + 1)
+                } else {
+                    l.name.clone()
+                },
+                length: len,
+                mass: l.mass,
+                ei: l.ei,
+                modes: m,
+                offset,
+                points,
+                tip,
+                tip_slope,
+                stiffness,
+                clamped_mass,
+                damping,
+                n_quad: nq,
+            });
+            offset += 1 + m;
+        }
+        Ok(Self {
+            spec: spec.clone(),
+            n: links.len(),
+            ndof: offset,
+            links,
+            gravity: spec.gravity,
+            base: spec.base,
+            kinematics: spec.beam_kinematics,
+        })
+    }
+
+    /// Index of `alpha_i` (0-based joint `i`) in `z`.
+    #[inline]
+    pub fn alpha_index(&self, i: usize) -> usize {
+        self.links[i].offset
+    }
+
+    /// Index of `q_ip` (0-based link `i`, 0-based mode `p`) in `z`.
+    #[inline]
+    pub fn q_index(&self, i: usize, p: usize) -> usize {
+        self.links[i].offset + 1 + p
+    }
+
+    /// Number of modal coordinates in all.
+    pub fn n_modal(&self) -> usize {
+        self.ndof - self.n
+    }
+
+    /// Total mass of the boom including point masses (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.links
+            .iter()
+            .map(|l| l.points.iter().map(|p| p.mass).sum::<f64>())
+            .sum()
+    }
+
+    /// Total undeformed length (m).
+    pub fn total_length(&self) -> f64 {
+        self.links.iter().map(|l| l.length).sum()
+    }
+
+    /// Characteristic energy `m_total g l_total` (J) of model.md section 8
+    /// (with `g` replaced by 9.81 when the boom's gravity is zero).
+    pub fn characteristic_energy(&self) -> f64 {
+        let g = if self.gravity > 0.0 {
+            self.gravity
+        } else {
+            9.81
+        };
+        self.total_mass() * g * self.total_length()
+    }
+
+    /// `z` from joint angles and modal coordinates (`q[i]` the link's modes).
+    pub fn pack(&self, alpha: &[f64], q: &[Vec<f64>]) -> Vec<f64> {
+        let mut z = vec![0.0; self.ndof];
+        for (i, l) in self.links.iter().enumerate() {
+            z[l.offset] = alpha[i];
+            for p in 0..l.modes {
+                z[l.offset + 1 + p] = q.get(i).and_then(|v| v.get(p)).copied().unwrap_or(0.0);
+            }
+        }
+        z
+    }
+
+    /// Joint angles of `z`.
+    pub fn alphas(&self, z: &[f64]) -> Vec<f64> {
+        self.links.iter().map(|l| z[l.offset]).collect()
+    }
+
+    /// Modal coordinates of `z`, one vector per link.
+    pub fn modal(&self, z: &[f64]) -> Vec<Vec<f64>> {
+        self.links
+            .iter()
+            .map(|l| z[l.offset + 1..l.offset + 1 + l.modes].to_vec())
+            .collect()
+    }
+
+    /// True for coordinates that are joint angles.
+    pub fn is_joint(&self, k: usize) -> bool {
+        self.links.iter().any(|l| l.offset == k)
+    }
+}
+
+/// Reusable scratch space for the algorithms (no allocation in hot loops).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    /// Mass matrix `M(z)`, row-major `ndof x ndof`.
+    pub mass: Vec<f64>,
+    /// Velocity terms `h(z, z')`.
+    pub h: Vec<f64>,
+    /// Generalised gravity force `dU_g/dz`.
+    pub grav: Vec<f64>,
+    /// Accelerations from the last forward-dynamics solve.
+    pub zdd: Vec<f64>,
+    /// Right-hand side scratch.
+    pub rhs: Vec<f64>,
+    /// Cholesky factor scratch.
+    pub chol: Vec<f64>,
+    /// Frame Jacobians of each link (rows ox, oy, theta), `3 x ndof` per link.
+    pub jac: Vec<f64>,
+    /// Local link Jacobian scratch, `(3 + MAX_MODES) x ndof`.
+    pub jl: Vec<f64>,
+    /// Product scratch `(3 + MAX_MODES) x ndof`.
+    pub tmp: Vec<f64>,
+    /// Per-link frame data.
+    pub frames: Vec<kinematics::Frame>,
+}
+
+impl Workspace {
+    /// Allocate for `model`.
+    pub fn new(model: &Model) -> Self {
+        let n = model.ndof;
+        let w = 3 + MAX_MODES;
+        Self {
+            mass: vec![0.0; n * n],
+            h: vec![0.0; n],
+            grav: vec![0.0; n],
+            zdd: vec![0.0; n],
+            rhs: vec![0.0; n],
+            chol: vec![0.0; n * n],
+            jac: vec![0.0; 3 * n * model.n],
+            jl: vec![0.0; w * n],
+            tmp: vec![0.0; w * n],
+            frames: vec![kinematics::Frame::default(); model.n + 1],
+        }
+    }
+}

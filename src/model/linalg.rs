@@ -1,0 +1,85 @@
+//! Small dense kernels on row-major slices, in place and allocation-free.
+//!
+//! nalgebra's `Cholesky::new` takes ownership of a matrix (a clone and an
+//! allocation per call); for the 10-60 DOF mass matrices solved at every
+//! right-hand-side evaluation that allocation and copy cost more than the
+//! factorisation itself, so the hot loop uses this in-place version.
+//! nalgebra is used everywhere else (eigenproblems, statics).
+
+/// In-place Cholesky `A = L L^T` of the symmetric positive definite `n x n`
+/// row-major `a` (lower triangle overwritten by `L`). Returns `false` if `A`
+/// is not positive definite.
+pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        let inv = 1.0 / d;
+        for i in (j + 1)..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s * inv;
+        }
+    }
+    true
+}
+
+/// Solve `L L^T x = b` in place (`b` becomes `x`), `l` from
+/// [`cholesky_in_place`].
+pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_spd_system() {
+        let n = 4;
+        // A = B B^T + I
+        let b = [
+            1.0, 2.0, 0.5, -1.0, 0.3, 1.0, 2.0, 0.1, -0.7, 0.2, 1.5, 0.4, 0.9, -0.3, 0.2, 2.0,
+        ];
+        let mut a = vec![0.0; 16];
+        for i in 0..n {
+            for j in 0..n {
+                a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let x = [1.0, -2.0, 3.0, 0.5];
+        let mut rhs: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| a[i * n + j] * x[j]).sum())
+            .collect();
+        let mut l = a.clone();
+        assert!(cholesky_in_place(&mut l, n));
+        cholesky_solve(&l, n, &mut rhs);
+        for i in 0..n {
+            assert!((rhs[i] - x[i]).abs() < 1e-12);
+        }
+        let mut neg = vec![1.0, 2.0, 2.0, 1.0];
+        assert!(!cholesky_in_place(&mut neg, 2));
+    }
+}
