@@ -1,0 +1,75 @@
+//! `simulate --free` (interface.md): no actuator, joints free, from rest with
+//! straight links (`q = 0`) at the given joint angles. State `y = (z, z')`.
+
+use super::{IntegratorSettings, Trajectory, integrate};
+use crate::model::dynamics::{energies, forward};
+use crate::model::{Model, Workspace};
+
+/// A free swing and its energy record.
+#[derive(Debug, Clone)]
+pub struct FreeSwing {
+    /// Integrated trajectory, `y = (z, z')`.
+    pub traj: Trajectory,
+    /// J, total energy `T + U_e + U_g` at each output time.
+    pub energy: Vec<f64>,
+    /// Largest `|E(t) - E(0)|` divided by `m_total g l_total` (model.md 8).
+    pub relative_drift: f64,
+}
+
+/// Names of the state components `(z, z')` for messages.
+pub fn state_name(model: &Model, k: usize) -> String {
+    let nd = model.ndof;
+    let (base, dot) = if k < nd { (k, "") } else { (k - nd, "_dot") };
+    for (i, l) in model.links.iter().enumerate() {
+        if base == l.offset {
+            return format!("alpha{dot}_{}", i + 1);
+        }
+        if base > l.offset && base <= l.offset + l.modes {
+            return format!("q{dot}_{}_{}", i + 1, base - l.offset);
+        }
+    }
+    format!("y[{k}]")
+}
+
+/// Unactuated, undamped-as-given motion from rest at `alpha0` with `q = 0`.
+pub fn free_swing(
+    model: &Model,
+    alpha0: &[f64],
+    duration: f64,
+    dt_out: f64,
+    settings: &IntegratorSettings,
+) -> crate::Result<FreeSwing> {
+    let nd = model.ndof;
+    let mut ws = Workspace::new(model);
+    let tau = vec![0.0; model.n];
+    let mut y0 = model.pack(alpha0, &[]);
+    y0.extend(std::iter::repeat_n(0.0, nd));
+    let rhs = |_t: f64, y: &[f64], dy: &mut [f64]| {
+        let (z, zd) = y.split_at(nd);
+        if forward(model, &mut ws, z, zd, &tau) {
+            dy[..nd].copy_from_slice(zd);
+            dy[nd..].copy_from_slice(&ws.zdd);
+        } else {
+            dy.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+    };
+    let names = |k: usize| state_name(model, k);
+    let traj = integrate(rhs, 0.0, duration, dt_out, &y0, settings, &names)?;
+    let mut ws = Workspace::new(model);
+    let energy: Vec<f64> = traj
+        .y
+        .iter()
+        .map(|y| {
+            let (t, ue, ug) = energies(model, &mut ws, &y[..nd], &y[nd..]);
+            t + ue + ug
+        })
+        .collect();
+    let e0 = energy[0];
+    let relative_drift =
+        energy.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max) / model.characteristic_energy();
+    Ok(FreeSwing {
+        traj,
+        energy,
+        relative_drift,
+    })
+}
