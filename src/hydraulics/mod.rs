@@ -1,2 +1,3 @@
 //! hydraulics stage.
+pub mod actuator;
 pub mod cylinder;

@@ -1,0 +1,1052 @@
+//! Per-cylinder actuator physics (model.md sections 5c, 6, 7, 7b).
+//!
+//! Everything here is a plain function of `(parameters, state, inputs)`
+//! without allocation, so the coupled simulator can call it inside its
+//! right-hand side.
+//!
+//! # Hydraulic cylinder (model.md 7, `actuator = "hydraulic"`)
+//!
+//! State per cylinder: [`ActuatorState`] `= [p_A, p_B, u]`, the piston-side
+//! and rod-side chamber pressures (Pa, absolute in the sense that `0 Pa` is
+//! the vapour pressure floor) and the spool position `u` in `[-1, 1]`
+//! (dimensionless, `u > 0` extends). The stroke `y` (pin-to-pin length, m)
+//! and its rate `y'` (m/s) come from the joint through
+//! [`CylinderGeometry`](super::cylinder::CylinderGeometry) (model.md 6):
+//! `y = y(alpha)`, `y' = r alpha'`.
+//!
+//! ```text
+//! V_A = V_A0 + A_A (y - y_min)          V_B = V_B0 + A_B (y_max - y)
+//! p_A' = beta / V_A (Q_A - A_A y' - Q_L)
+//! p_B' = beta / V_B (A_B y' - Q_B + Q_L)         Q_L = C_L (p_A - p_B)
+//! u'   = (sat(u_cmd) - u) / T_v
+//! F    = A_A p_A - A_B p_B - c_v y' - F_c tanh(y' / v_s) + F_stop(y, y')
+//! ```
+//!
+//! `Q_A` is the valve flow *into* chamber A, `Q_B` the valve flow *out of*
+//! chamber B (both m^3/s), see [`valve_flows`]. `F` (N) is the force the
+//! cylinder exerts along its axis, positive pushing the pins apart; the joint
+//! torque is `tau = r F` (model.md 6).
+//!
+//! # Seed actuator (model.md 7, `actuator = "seed"`)
+//!
+//! The paper's force element (eq. 9, 11, 12), see [`seed_force`].
+
+use crate::model::boom::{CylinderSpec, HydraulicsSpec};
+use crate::{Error, Result};
+
+/// `[p_A, p_B, u]`: chamber pressures (Pa) and spool position (-).
+pub type ActuatorState = [f64; 3];
+
+/// Pa, below this pressure drop an orifice edge flows laminar (linear in
+/// `dp`) instead of turbulent (`sqrt(dp)`): 1 bar. See [`signed_sqrt`].
+pub const DP_LAMINAR: f64 = 1.0e5;
+
+/// Pa, vapour pressure: the floor the chamber pressures are held at.
+pub const P_VAPOUR: f64 = 0.0;
+
+/// Pa, width of the band above [`P_VAPOUR`] in which a falling chamber
+/// pressure is slowed down to a stop (cavitation, see [`derivatives`]).
+pub const CAVITATION_BAND: f64 = 0.5e5;
+
+/// m, end-stop penetration under the full extending force
+/// `p_S A_A - p_T A_B`; sets the stop stiffness `k_stop`.
+pub const END_STOP_PENETRATION: f64 = 1.0e-3;
+
+/// s, ratio `c_stop / k_stop` of the end-stop damper to its spring.
+pub const END_STOP_TIME: f64 = 2.0e-3;
+
+/// m, penetration over which the end-stop damper builds up linearly from 0
+/// (keeps the stop force continuous at contact).
+pub const END_STOP_DAMPING_RAMP: f64 = 1.0e-4;
+
+/// Smallest chamber volume, as a fraction of the dead volume, that the
+/// volume formulas return when the stroke runs past its limits (into the end
+/// stops). Inside `[y_min, y_max]` this never applies.
+pub const MIN_VOLUME_FRACTION: f64 = 0.1;
+
+/// Parameters of one hydraulic cylinder with its valve, in SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HydraulicParams {
+    /// m^2, piston area `A_A = pi/4 d_bore^2`.
+    pub area_a: f64,
+    /// m^2, annulus (rod side) area `A_B = pi/4 (d_bore^2 - d_rod^2)`.
+    pub area_b: f64,
+    /// m^3, dead volume of chamber A at `y = y_min` (hoses included).
+    pub v_a0: f64,
+    /// m^3, dead volume of chamber B at `y = y_max` (hoses included).
+    pub v_b0: f64,
+    /// m, shortest pin-to-pin length.
+    pub y_min: f64,
+    /// m, longest pin-to-pin length.
+    pub y_max: f64,
+    /// Pa, effective bulk modulus `beta`.
+    pub beta: f64,
+    /// Pa, supply pressure `p_S`.
+    pub p_s: f64,
+    /// Pa, tank pressure `p_T`.
+    pub p_t: f64,
+    /// m^3/s, nominal flow per valve edge `Q_N` at `dp_N`.
+    pub q_n: f64,
+    /// m^3/(s Pa^0.5), valve coefficient `K_v = Q_N / sqrt(dp_N)`.
+    pub k_v: f64,
+    /// s, spool time constant `T_v`.
+    pub t_v: f64,
+    /// m^3/(s Pa), internal leakage coefficient `C_L`.
+    pub c_l: f64,
+    /// N s/m, viscous friction `c_v`.
+    pub c_v: f64,
+    /// N, Coulomb friction level `F_c`.
+    pub f_c: f64,
+    /// m/s, smoothing speed `v_s` of the Coulomb term.
+    pub v_s: f64,
+    /// kg, moving mass of rod and piston (`m_v` of the seed actuator).
+    pub moving_mass: f64,
+    /// Pa, laminar transition pressure drop of the valve edges.
+    pub dp_laminar: f64,
+    /// N/m, end-stop spring stiffness `k_stop`.
+    pub k_stop: f64,
+    /// N s/m, end-stop damping `c_stop`.
+    pub c_stop: f64,
+}
+
+fn check(ok: bool, link: &str, key: &str, what: &str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Error::input(
+            "boom.toml",
+            format!("{link}: cylinder key `{key}` {what}"),
+        ))
+    }
+}
+
+impl HydraulicParams {
+    /// Build from the boom file's `[links.cylinder]` and `[hydraulics]`
+    /// tables, converting units (mm -> m, l -> m^3, L/min -> m^3/s,
+    /// bar -> Pa). `link` names the link in error messages (e.g.
+    /// `"links[2] (B)"`).
+    ///
+    /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
+    /// the full extending force pushes 1 mm into the stop (an order stiffer
+    /// than the oil column of a typical boom cylinder), and
+    /// `c_stop = END_STOP_TIME k_stop` (2 ms; for a reflected mass of 10 t
+    /// on a 1e9 N/m stop that is a damping ratio of about 0.3).
+    ///
+    /// # Errors
+    /// [`Error::Input`] naming the key when a value is not finite, not
+    /// positive where physical, or inconsistent (rod >= bore,
+    /// `y_max <= y_min`, `p_S <= p_T`, a direction with no available force).
+    pub fn from_spec(cyl: &CylinderSpec, hyd: &HydraulicsSpec, link: &str) -> Result<Self> {
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        let nonneg = |v: f64| v.is_finite() && v >= 0.0;
+        let must_pos = "must be finite and > 0";
+        let must_nonneg = "must be finite and >= 0";
+        check(pos(cyl.bore_mm), link, "bore_mm", must_pos)?;
+        check(pos(cyl.rod_mm), link, "rod_mm", must_pos)?;
+        check(
+            cyl.rod_mm < cyl.bore_mm,
+            link,
+            "rod_mm",
+            "must be smaller than bore_mm",
+        )?;
+        let [y_min, y_max] = cyl.length_range;
+        check(
+            pos(y_min),
+            link,
+            "length_range",
+            "[0] must be finite and > 0",
+        )?;
+        check(
+            y_max.is_finite() && y_max > y_min,
+            link,
+            "length_range",
+            "[1] must be finite and > length_range[0]",
+        )?;
+        check(
+            pos(cyl.dead_volume_l[0]) && pos(cyl.dead_volume_l[1]),
+            link,
+            "dead_volume_l",
+            "entries must be finite and > 0",
+        )?;
+        check(pos(cyl.valve_flow_lpm), link, "valve_flow_lpm", must_pos)?;
+        check(pos(cyl.valve_dp_bar), link, "valve_dp_bar", must_pos)?;
+        check(
+            pos(cyl.valve_time_constant),
+            link,
+            "valve_time_constant",
+            must_pos,
+        )?;
+        check(
+            nonneg(cyl.friction_viscous),
+            link,
+            "friction_viscous",
+            must_nonneg,
+        )?;
+        check(
+            nonneg(cyl.friction_coulomb),
+            link,
+            "friction_coulomb",
+            must_nonneg,
+        )?;
+        check(
+            pos(cyl.friction_smoothing_speed),
+            link,
+            "friction_smoothing_speed",
+            must_pos,
+        )?;
+        check(nonneg(cyl.leakage), link, "leakage", must_nonneg)?;
+        check(nonneg(cyl.moving_mass), link, "moving_mass", must_nonneg)?;
+        let hyd_err = |key: &str, what: &str| {
+            Error::input("boom.toml", format!("[hydraulics] key `{key}` {what}"))
+        };
+        if !pos(hyd.supply_bar) {
+            return Err(hyd_err("supply_bar", must_pos));
+        }
+        if !nonneg(hyd.tank_bar) || hyd.tank_bar >= hyd.supply_bar {
+            return Err(hyd_err(
+                "tank_bar",
+                "must be finite, >= 0 and below supply_bar",
+            ));
+        }
+        if !pos(hyd.bulk_modulus_bar) {
+            return Err(hyd_err("bulk_modulus_bar", must_pos));
+        }
+
+        let bore = cyl.bore_mm * 1e-3;
+        let rod = cyl.rod_mm * 1e-3;
+        let area_a = std::f64::consts::FRAC_PI_4 * bore * bore;
+        let area_b = std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod);
+        let p_s = hyd.supply_bar * 1e5;
+        let p_t = hyd.tank_bar * 1e5;
+        let q_n = cyl.valve_flow_lpm / 60_000.0;
+        let dp_n = cyl.valve_dp_bar * 1e5;
+        let extend = p_s * area_a - p_t * area_b;
+        let retract = p_s * area_b - p_t * area_a;
+        check(
+            retract > 0.0,
+            link,
+            "rod_mm",
+            "leaves no retracting force (p_S A_B <= p_T A_A)",
+        )?;
+        let k_stop = extend / END_STOP_PENETRATION;
+        Ok(Self {
+            area_a,
+            area_b,
+            v_a0: cyl.dead_volume_l[0] * 1e-3,
+            v_b0: cyl.dead_volume_l[1] * 1e-3,
+            y_min,
+            y_max,
+            beta: hyd.bulk_modulus_bar * 1e5,
+            p_s,
+            p_t,
+            q_n,
+            k_v: q_n / dp_n.sqrt(),
+            t_v: cyl.valve_time_constant,
+            c_l: cyl.leakage,
+            c_v: cyl.friction_viscous,
+            f_c: cyl.friction_coulomb,
+            v_s: cyl.friction_smoothing_speed,
+            moving_mass: cyl.moving_mass,
+            dp_laminar: DP_LAMINAR,
+            k_stop,
+            c_stop: END_STOP_TIME * k_stop,
+        })
+    }
+}
+
+/// Chamber volumes `(V_A, V_B)` in m^3 at stroke `y` (m), model.md 7:
+/// `V_A = V_A0 + A_A (y - y_min)`, `V_B = V_B0 + A_B (y_max - y)`.
+///
+/// Past the stroke limits (inside an end stop) each volume is floored at
+/// `MIN_VOLUME_FRACTION` of its dead volume so that it stays positive
+/// whatever stroke an integrator tries.
+#[inline]
+pub fn chamber_volumes(p: &HydraulicParams, y: f64) -> (f64, f64) {
+    let va = p.v_a0 + p.area_a * (y - p.y_min);
+    let vb = p.v_b0 + p.area_b * (p.y_max - y);
+    (
+        va.max(MIN_VOLUME_FRACTION * p.v_a0),
+        vb.max(MIN_VOLUME_FRACTION * p.v_b0),
+    )
+}
+
+/// Regularised signed square root of a pressure drop, `Pa^0.5`:
+///
+/// ```text
+/// s(dp) = sgn(dp) sqrt(|dp|)                          |dp| >= dp_l
+/// s(dp) = dp / sqrt(dp_l) (5/4 - dp^2 / (4 dp_l^2))   |dp| <  dp_l
+/// ```
+///
+/// The inner cubic is the odd polynomial that matches value and slope of
+/// `sqrt` at `|dp| = dp_l`, so `s` is C^1, odd, strictly increasing, and its
+/// slope is bounded by `5 / (4 sqrt(dp_l))` (the laminar flow of a nearly
+/// closed edge; it keeps the right-hand side Lipschitz at `dp = 0`).
+/// A non-positive `dp_l` gives the plain signed square root.
+#[inline]
+pub fn signed_sqrt(dp: f64, dp_l: f64) -> f64 {
+    let a = dp.abs();
+    if a >= dp_l || dp_l <= 0.0 {
+        a.sqrt().copysign(dp)
+    } else {
+        let x = dp / dp_l;
+        dp / dp_l.sqrt() * (1.25 - 0.25 * x * x)
+    }
+}
+
+/// Spool saturation to `[-1, 1]`; NaN passes through (the simulator detects
+/// it as a numerical failure).
+#[inline]
+pub fn sat_spool(u: f64) -> f64 {
+    u.clamp(-1.0, 1.0)
+}
+
+/// Valve flows `(Q_A, Q_B)` in m^3/s of the critical-centre proportional 4/3
+/// valve (model.md 7) at pressures `state[0..2]` and spool `u = state[2]`
+/// (saturated to `[-1, 1]`):
+///
+/// ```text
+/// u >= 0:  Q_A = K_v u s(p_S - p_A)   (P -> A)    Q_B = K_v u s(p_B - p_T)   (B -> T)
+/// u <  0:  Q_A = K_v u s(p_A - p_T)   (A -> T)    Q_B = K_v u s(p_S - p_B)   (P -> B)
+/// ```
+///
+/// `Q_A` is the flow *into* chamber A, `Q_B` the flow *out of* chamber B, `s`
+/// the regularised signed square root [`signed_sqrt`]; both flows vanish at
+/// `u = 0` (zero lap, no flow in centre). A reversed pressure drop reverses
+/// the edge flow (no check valves).
+#[inline]
+pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
+    let [pa, pb, u] = *state;
+    let u = sat_spool(u);
+    let g = p.k_v * u;
+    if u >= 0.0 {
+        (
+            g * signed_sqrt(p.p_s - pa, p.dp_laminar),
+            g * signed_sqrt(pb - p.p_t, p.dp_laminar),
+        )
+    } else {
+        (
+            g * signed_sqrt(pa - p.p_t, p.dp_laminar),
+            g * signed_sqrt(p.p_s - pb, p.dp_laminar),
+        )
+    }
+}
+
+/// Internal leakage `Q_L = C_L (p_A - p_B)`, m^3/s, from A to B.
+#[inline]
+pub fn leakage_flow(p: &HydraulicParams, state: &ActuatorState) -> f64 {
+    p.c_l * (state[0] - state[1])
+}
+
+/// Limit a pressure rate near the vapour pressure: falling rates are scaled
+/// by `w = clamp((p - P_VAPOUR) / CAVITATION_BAND, 0, 1)`, rising rates are
+/// kept. A chamber pressure therefore approaches `P_VAPOUR` at most
+/// exponentially and never crosses it (the chamber fills with vapour instead;
+/// refilling re-pressurises at the full rate). Continuous and Lipschitz in
+/// `(p, rate)`.
+#[inline]
+fn cavitation_limited(pressure: f64, rate: f64) -> f64 {
+    if rate >= 0.0 {
+        rate
+    } else {
+        let w = ((pressure - P_VAPOUR) / CAVITATION_BAND).clamp(0.0, 1.0);
+        rate * w
+    }
+}
+
+/// State derivatives `[p_A', p_B', u']` (Pa/s, Pa/s, 1/s), model.md 7:
+///
+/// ```text
+/// p_A' = beta / V_A (Q_A - A_A y' - Q_L)
+/// p_B' = beta / V_B (A_B y' - Q_B + Q_L)
+/// u'   = (sat(u_cmd) - u) / T_v
+/// ```
+///
+/// with `y` (m) and `y'` (m/s) the stroke and its rate, `u_cmd` the spool
+/// command. Pressure rates are limited near the vapour pressure so that the
+/// chamber pressures stay `>= P_VAPOUR` (see `cavitation_limited`: falling
+/// rates are scaled to zero across `CAVITATION_BAND` above the floor).
+#[inline]
+pub fn derivatives(
+    p: &HydraulicParams,
+    state: &ActuatorState,
+    y: f64,
+    ydot: f64,
+    u_cmd: f64,
+) -> [f64; 3] {
+    let (va, vb) = chamber_volumes(p, y);
+    let (qa, qb) = valve_flows(p, state);
+    let ql = leakage_flow(p, state);
+    let dpa = p.beta / va * (qa - p.area_a * ydot - ql);
+    let dpb = p.beta / vb * (p.area_b * ydot - qb + ql);
+    [
+        cavitation_limited(state[0], dpa),
+        cavitation_limited(state[1], dpb),
+        (sat_spool(u_cmd) - state[2]) / p.t_v,
+    ]
+}
+
+/// Pressure force `A_A max(p_A, 0) - A_B max(p_B, 0)` in N (no friction, no
+/// stops). Pressures below zero (an integrator overshoot) pull nothing.
+#[inline]
+pub fn pressure_force(p: &HydraulicParams, state: &ActuatorState) -> f64 {
+    p.area_a * state[0].max(0.0) - p.area_b * state[1].max(0.0)
+}
+
+/// Friction force `c_v y' + F_c tanh(y' / v_s)` in N, opposing `y'` (m/s).
+#[inline]
+pub fn friction_force(p: &HydraulicParams, ydot: f64) -> f64 {
+    p.c_v * ydot + p.f_c * (ydot / p.v_s).tanh()
+}
+
+/// End-stop force in N at stroke `y` (m) and rate `y'` (m/s): a stiff
+/// spring-damper beyond `[y_min, y_max]`, zero inside.
+///
+/// With penetration `d = y - y_max > 0` (or `d = y_min - y > 0`) and
+/// penetration rate `d'`:
+/// `F_n = max(k_stop d + c_stop min(d / END_STOP_DAMPING_RAMP, 1) d', 0)`,
+/// pushing back into the stroke range. The damper ramps in over the first
+/// 0.1 mm so that the force is continuous at contact, and the stop only
+/// pushes (never holds the rod). See [`HydraulicParams::from_spec`] for the
+/// stiffness and damping values.
+#[inline]
+pub fn end_stop_force(p: &HydraulicParams, y: f64, ydot: f64) -> f64 {
+    let normal = |d: f64, ddot: f64| {
+        let ramp = (d / END_STOP_DAMPING_RAMP).min(1.0);
+        (p.k_stop * d + p.c_stop * ramp * ddot).max(0.0)
+    };
+    if y > p.y_max {
+        -normal(y - p.y_max, ydot)
+    } else if y < p.y_min {
+        normal(p.y_min - y, -ydot)
+    } else {
+        0.0
+    }
+}
+
+/// Cylinder force `F` in N along its axis (positive pushes the pins apart),
+/// model.md 7:
+/// `F = A_A p_A - A_B p_B - c_v y' - F_c tanh(y'/v_s) + F_stop(y, y')`,
+/// the pressures taken as `max(p, 0)`. The joint torque is `tau = r F`.
+#[inline]
+pub fn force(p: &HydraulicParams, state: &ActuatorState, y: f64, ydot: f64) -> f64 {
+    pressure_force(p, state) - friction_force(p, ydot) + end_stop_force(p, y, ydot)
+}
+
+/// Available forces `(extend, retract)` in N, both positive, model.md 7b
+/// (friction aside): `extend = p_S A_A - p_T A_B`,
+/// `retract = p_S A_B - p_T A_A`.
+#[inline]
+pub fn available_force(p: &HydraulicParams) -> (f64, f64) {
+    (
+        p.p_s * p.area_a - p.p_t * p.area_b,
+        p.p_s * p.area_b - p.p_t * p.area_a,
+    )
+}
+
+/// Signed force ratio (model.md 7b): `F / extend` for `F >= 0`,
+/// `F / retract` for `F < 0` (negative), so `|ratio| <= 1` is feasible and a
+/// plan keeps `|ratio| <= limits.force_margin`.
+#[inline]
+pub fn force_ratio(p: &HydraulicParams, f: f64) -> f64 {
+    let (ext, ret) = available_force(p);
+    if f >= 0.0 { f / ext } else { f / ret }
+}
+
+/// Chamber pressures `(p_A, p_B)` in Pa that give the pressure force
+/// `f_pressure = A_A p_A - A_B p_B` (N) with the return side at
+/// `back_pressure` (Pa), model.md 7b: for `f >= 0` chamber A carries the
+/// load, `p_B = back_pressure`, `p_A = (f + A_B p_back) / A_A`; for `f < 0`
+/// chamber B does, `p_A = back_pressure`, `p_B = (A_A p_back - f) / A_B`.
+///
+/// `f_pressure` is the force the oil must provide: a required cylinder force
+/// `F` at stroke rate `y'` needs `F + friction_force(y')`.
+#[inline]
+pub fn pressures_for_force(p: &HydraulicParams, f_pressure: f64, back_pressure: f64) -> (f64, f64) {
+    if f_pressure >= 0.0 {
+        (
+            (f_pressure + p.area_b * back_pressure) / p.area_a,
+            back_pressure,
+        )
+    } else {
+        (
+            back_pressure,
+            (p.area_a * back_pressure - f_pressure) / p.area_b,
+        )
+    }
+}
+
+/// The state `[p_A, p_B, u]` that holds the static force `f` (N) at stroke
+/// `y` (m) at rest (`y' = 0`, `u_cmd = u`), with all derivatives zero.
+///
+/// The pressures provide `f - F_stop(y, 0)` (no friction at rest).
+///
+/// - No leakage (`C_L = 0`): the valve is centred (`u = 0`), the loaded
+///   chamber carries the load and the other sits at tank pressure `p_T`
+///   ([`pressures_for_force`] with `back_pressure = p_T`): the trapped state
+///   of a centred zero-lap valve after a load-holding stop.
+/// - With leakage (`C_L > 0`): the leak `Q_L = C_L (p_A - p_B)` must be fed
+///   through both edges at one spool offset `u`. Equal edge flows need equal
+///   edge pressure drops, so the chambers settle at the bridge pressures
+///   `p_A + p_B = p_S + p_T`, `A_A p_A - A_B p_B = f`, and
+///   `u = Q_L / (K_v s(dp_edge))`, `dp_edge = p_S - p_A` (for `p_A >= p_B`)
+///   or `p_S - p_B`. A PD loop can hold this only with `u` as feed-forward.
+///
+/// # Errors
+/// [`Error::Infeasible`] when `f` is not holdable (`|force_ratio| >= 1` or,
+/// with leakage, a spool offset beyond `[-1, 1]`), [`Error::Numerical`] for a
+/// non-finite `f` or `y`.
+pub fn holding_state(p: &HydraulicParams, f: f64, y: f64) -> Result<ActuatorState> {
+    if !f.is_finite() || !y.is_finite() {
+        return Err(Error::Numerical(format!(
+            "holding state for force {f} N at stroke {y} m"
+        )));
+    }
+    let fp = f - end_stop_force(p, y, 0.0);
+    let ratio = force_ratio(p, fp);
+    if ratio.abs() >= 1.0 {
+        return Err(Error::Infeasible(format!(
+            "holding force {fp:.0} N is {:.1} % of the cylinder's available force",
+            100.0 * ratio.abs()
+        )));
+    }
+    if p.c_l == 0.0 {
+        let (pa, pb) = pressures_for_force(p, fp, p.p_t);
+        return Ok([pa, pb, 0.0]);
+    }
+    let sum = p.p_s + p.p_t;
+    let pa = (fp + p.area_b * sum) / (p.area_a + p.area_b);
+    let pb = sum - pa;
+    let ql = p.c_l * (pa - pb);
+    let edge = if pa >= pb { p.p_s - pa } else { p.p_s - pb };
+    let u = ql / (p.k_v * signed_sqrt(edge, p.dp_laminar));
+    if !u.is_finite() || u.abs() > 1.0 {
+        return Err(Error::Infeasible(format!(
+            "holding force {fp:.0} N needs spool {u:.3} to feed the leakage"
+        )));
+    }
+    Ok([pa, pb, u])
+}
+
+/// Oil-column stiffness of the cylinder in N/m at stroke `y` (model.md 5c):
+/// `k_oil = beta (A_A^2 / V_A + A_B^2 / V_B)` (both chambers sealed, spool
+/// closed, adiabatic: `dp = -beta dV / V`).
+#[inline]
+pub fn oil_stiffness(p: &HydraulicParams, y: f64) -> f64 {
+    let (va, vb) = chamber_volumes(p, y);
+    p.beta * (p.area_a * p.area_a / va + p.area_b * p.area_b / vb)
+}
+
+/// Joint stiffness in N m/rad that the oil column gives joint `i` (model.md
+/// 5c): `k_alpha = r^2 k_oil(y)`, `r` the moment arm (m) at the pose.
+#[inline]
+pub fn joint_stiffness(p: &HydraulicParams, y: f64, r: f64) -> f64 {
+    r * r * oil_stiffness(p, y)
+}
+
+/// Hydraulic power balance of one cylinder at one instant, all in W.
+///
+/// With `Q_P` the flow from the supply line (through P->A for `u >= 0`,
+/// P->B for `u < 0`) and `Q_T` the flow to tank, the identity
+/// `pump - tank = throttle + leakage + mechanical + compression` holds, where
+/// `compression = sum_c p_c V_c p_c' / beta` is the rate of work done on the
+/// oil by compressing it (use the unlimited pressure rates; the cavitation
+/// limit of [`derivatives`] is not part of it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerFlows {
+    /// `p_S Q_P`, supplied by the pump.
+    pub pump: f64,
+    /// `p_T Q_T`, returned to tank.
+    pub tank: f64,
+    /// `sum_edges Q dp >= 0`, dissipated in the two open valve edges.
+    pub throttle: f64,
+    /// `Q_L (p_A - p_B) >= 0`, dissipated in the internal leak.
+    pub leakage: f64,
+    /// `(A_A p_A - A_B p_B) y'`, delivered to the piston by the oil.
+    pub mechanical: f64,
+}
+
+/// Power flows of one cylinder at `state` and stroke rate `y'` (m/s), see
+/// [`PowerFlows`].
+#[inline]
+pub fn power_flows(p: &HydraulicParams, state: &ActuatorState, ydot: f64) -> PowerFlows {
+    let [pa, pb, u] = *state;
+    let (qa, qb) = valve_flows(p, state);
+    let (q_pump, q_tank, throttle) = if sat_spool(u) >= 0.0 {
+        (qa, qb, qa * (p.p_s - pa) + qb * (pb - p.p_t))
+    } else {
+        (-qb, -qa, -qb * (p.p_s - pb) - qa * (pa - p.p_t))
+    };
+    let ql = leakage_flow(p, state);
+    PowerFlows {
+        pump: p.p_s * q_pump,
+        tank: p.p_t * q_tank,
+        throttle,
+        leakage: ql * (pa - pb),
+        mechanical: (p.area_a * pa - p.area_b * pb) * ydot,
+    }
+}
+
+/// Seed-paper actuator force in N (paper eq. 9, 11, 12; model.md 7):
+///
+/// `F = f_ff - k_p e - k_d e' - c y'`
+///
+/// with `f_ff = tau_s(alpha_d) / r` the static holding force (N), `k_p`
+/// (N/rad), `k_d` (N s/rad), `c` (N s/m) the viscous friction, `y'` (m/s).
+///
+/// `e`, `e'` (rad, rad/s) are the errors **in the stroke sense**:
+/// `e = sgn(r) (alpha - alpha_d)`. Only then does a positive error shorten
+/// the cylinder whatever the sign of the moment arm; with the raw joint error
+/// the law is positive feedback at joints where `r < 0` (the same sign issue
+/// as the spool law, see `crate::control`). [`seed_joint_force`] applies the
+/// sign for you.
+///
+/// The paper's `m_v y''` term is not in this force: `y'' = r alpha'' +
+/// r' alpha'^2`, so `-m_v y''` in `F` contributes `m_v r^2` to the joint's
+/// diagonal mass-matrix entry and `m_v r r' alpha'^2` to its velocity terms;
+/// the simulator adds those to `M` and `h` (keeps the right-hand side
+/// explicit in the accelerations).
+#[inline]
+pub fn seed_force(kp: f64, kd: f64, c: f64, e: f64, edot: f64, ydot: f64, f_ff: f64) -> f64 {
+    f_ff - kp * e - kd * edot - c * ydot
+}
+
+/// [`seed_force`] from the joint-angle errors `e = alpha - alpha_d` (rad),
+/// `e'` (rad/s) and the moment arm `r` (m): the errors are multiplied by
+/// `sgn(r)` (0 at a singular pose `r = 0`), so that the joint torque
+/// `r F = r f_ff - |r| (k_p e + k_d e') - r c y'` always opposes the error.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn seed_joint_force(
+    kp: f64,
+    kd: f64,
+    c: f64,
+    e: f64,
+    edot: f64,
+    r: f64,
+    ydot: f64,
+    f_ff: f64,
+) -> f64 {
+    let s = sign(r);
+    seed_force(kp, kd, c, s * e, s * edot, ydot, f_ff)
+}
+
+/// `+1`, `-1`, or `0` for `x = 0` or NaN.
+#[inline]
+pub(crate) fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cylinder of interface.md's example boom, link A.
+    fn spec() -> (CylinderSpec, HydraulicsSpec) {
+        let cyl = CylinderSpec {
+            parent_point: [0.6, -1.2],
+            link_point: [2.6, -0.35],
+            length_range: [2.2, 4.1],
+            bore_mm: 220.0,
+            rod_mm: 140.0,
+            dead_volume_l: [1.5, 1.5],
+            valve_flow_lpm: 120.0,
+            valve_dp_bar: 10.0,
+            valve_time_constant: 0.06,
+            friction_viscous: 2.0e4,
+            friction_coulomb: 0.0,
+            friction_smoothing_speed: 0.005,
+            leakage: 0.0,
+            moving_mass: 180.0,
+            max_speed: None,
+        };
+        (cyl, HydraulicsSpec::default())
+    }
+
+    fn params() -> HydraulicParams {
+        let (c, h) = spec();
+        HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap()
+    }
+
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs().max(1e-300)
+    }
+
+    #[test]
+    fn unit_conversion() {
+        let p = params();
+        let pi = std::f64::consts::PI;
+        assert!(rel(p.area_a, pi * 0.11 * 0.11) < 1e-14);
+        assert!(rel(p.area_b, pi * (0.11 * 0.11 - 0.07 * 0.07)) < 1e-14);
+        assert!(rel(p.v_a0, 1.5e-3) < 1e-14);
+        assert!(rel(p.q_n, 2.0e-3) < 1e-14);
+        assert!(rel(p.k_v, 2.0e-3 / 1.0e6_f64.sqrt()) < 1e-14);
+        assert_eq!(p.p_s, 320.0e5);
+        assert_eq!(p.p_t, 3.0e5);
+        assert_eq!(p.beta, 1.2e9);
+        assert_eq!((p.y_min, p.y_max), (2.2, 4.1));
+    }
+
+    #[test]
+    fn bad_spec_is_an_input_error() {
+        let (mut c, h) = spec();
+        c.rod_mm = 230.0;
+        let e = HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("rod_mm") && e.to_string().contains("links[1]"));
+        let (mut c, h) = spec();
+        c.length_range = [3.0, 2.0];
+        assert!(HydraulicParams::from_spec(&c, &h, "x").is_err());
+        let (mut c, h) = spec();
+        c.valve_time_constant = f64::NAN;
+        assert!(HydraulicParams::from_spec(&c, &h, "x").is_err());
+        let (c, mut h) = spec();
+        h.tank_bar = 400.0;
+        let e = HydraulicParams::from_spec(&c, &h, "x").unwrap_err();
+        assert!(e.to_string().contains("tank_bar"));
+    }
+
+    #[test]
+    fn volumes_follow_stroke() {
+        let p = params();
+        let (va, vb) = chamber_volumes(&p, 3.0);
+        assert!(rel(va, 1.5e-3 + p.area_a * 0.8) < 1e-14);
+        assert!(rel(vb, 1.5e-3 + p.area_b * 1.1) < 1e-14);
+        // Far into the stops the volumes stay positive.
+        let (va, _) = chamber_volumes(&p, 1.0);
+        assert!(rel(va, 0.1 * p.v_a0) < 1e-14);
+    }
+
+    /// Blocked cylinder (u = 0, no leakage): p_A' = -beta A_A y' / V_A,
+    /// p_B' = beta A_B y' / V_B.
+    #[test]
+    fn blocked_cylinder_pressure_rate() {
+        let p = params();
+        let (y, yd) = (3.1, 0.07);
+        let s = [150e5, 40e5, 0.0];
+        let d = derivatives(&p, &s, y, yd, 0.0);
+        let va = 1.5e-3 + p.area_a * (y - 2.2);
+        let vb = 1.5e-3 + p.area_b * (4.1 - y);
+        assert!(rel(d[0], -1.2e9 * p.area_a * yd / va) < 1e-12);
+        assert!(rel(d[1], 1.2e9 * p.area_b * yd / vb) < 1e-12);
+        assert_eq!(d[2], 0.0);
+    }
+
+    /// Fixed stroke, open valve: p' = beta Q / V with Q the orifice flow.
+    #[test]
+    fn inflow_at_fixed_stroke() {
+        let p = params();
+        let y = 2.9;
+        let s = [100e5, 50e5, 0.4];
+        let d = derivatives(&p, &s, y, 0.0, 0.4);
+        let qa = p.k_v * 0.4 * (320e5_f64 - 100e5).sqrt();
+        let qb = p.k_v * 0.4 * (50e5_f64 - 3e5).sqrt();
+        let va = 1.5e-3 + p.area_a * 0.7;
+        let vb = 1.5e-3 + p.area_b * 1.2;
+        assert!(rel(d[0], 1.2e9 * qa / va) < 1e-12);
+        assert!(rel(d[1], -1.2e9 * qb / vb) < 1e-12);
+        assert_eq!(d[2], 0.0);
+        // Retracting spool: A drains to tank, B fills from supply.
+        let s = [100e5, 50e5, -0.3];
+        let d = derivatives(&p, &s, y, 0.0, -0.3);
+        let qa = -p.k_v * 0.3 * (100e5_f64 - 3e5).sqrt();
+        let qb = -p.k_v * 0.3 * (320e5_f64 - 50e5).sqrt();
+        assert!(rel(d[0], 1.2e9 * qa / va) < 1e-12);
+        assert!(rel(d[1], -1.2e9 * qb / vb) < 1e-12);
+    }
+
+    #[test]
+    fn spool_lag() {
+        let p = params();
+        let d = derivatives(&p, &[1e6, 1e6, 0.2], 3.0, 0.0, 0.8);
+        assert!(rel(d[2], 0.6 / 0.06) < 1e-12);
+        // Saturated command.
+        let d = derivatives(&p, &[1e6, 1e6, 0.2], 3.0, 0.0, 7.0);
+        assert!(rel(d[2], 0.8 / 0.06) < 1e-12);
+        assert!(sat_spool(f64::NAN).is_nan());
+        assert_eq!(sat_spool(-3.0), -1.0);
+    }
+
+    /// Turbulent law away from dp = 0, continuous C^1 transition at
+    /// dp = dp_l and through dp = 0.
+    #[test]
+    fn valve_law_and_regularisation() {
+        let dl = DP_LAMINAR;
+        for dp in [1.0e5, 2.0e5, 10e5, 317e5] {
+            assert!(rel(signed_sqrt(dp, dl), dp.sqrt()) < 1e-15);
+            assert!(rel(signed_sqrt(-dp, dl), -dp.sqrt()) < 1e-15);
+        }
+        // Continuity and slope at the transition.
+        let h = 1e-3;
+        let (lo, hi) = (signed_sqrt(dl - h, dl), signed_sqrt(dl + h, dl));
+        assert!((hi - lo).abs() < 1.01 * 2.0 * h * 0.5 / dl.sqrt());
+        let slope_in = (signed_sqrt(dl, dl) - signed_sqrt(dl - 1.0, dl)) / 1.0;
+        assert!(rel(slope_in, 0.5 / dl.sqrt()) < 1e-4);
+        // Through zero: odd, continuous, finite slope 5 / (4 sqrt(dp_l)).
+        assert_eq!(signed_sqrt(0.0, dl), 0.0);
+        let e = 1e-3;
+        let s = signed_sqrt(e, dl);
+        assert!(rel(s, 1.25 * e / dl.sqrt()) < 1e-9);
+        assert_eq!(signed_sqrt(-e, dl), -s);
+        // Monotonic across the band.
+        let mut prev = f64::NEG_INFINITY;
+        for k in -300..=300 {
+            let v = signed_sqrt(k as f64 * 1e3, dl);
+            assert!(v > prev);
+            prev = v;
+        }
+
+        // Valve flows: Q = K_v u sqrt(dp) away from the band.
+        let p = params();
+        let (qa, qb) = valve_flows(&p, &[200e5, 80e5, 0.6]);
+        assert!(rel(qa, p.k_v * 0.6 * 120e5_f64.sqrt()) < 1e-14);
+        assert!(rel(qb, p.k_v * 0.6 * 77e5_f64.sqrt()) < 1e-14);
+        // Continuous through p_A = p_S.
+        let (q1, _) = valve_flows(&p, &[320e5 - 1.0, 80e5, 0.6]);
+        let (q2, _) = valve_flows(&p, &[320e5 + 1.0, 80e5, 0.6]);
+        assert!(q1 > 0.0 && q2 < 0.0 && (q1 - q2).abs() < 2.0 * 0.6 * p.k_v * 1.25 / 316.0);
+        // Continuous through u = 0.
+        let (a1, b1) = valve_flows(&p, &[200e5, 80e5, 1e-9]);
+        let (a2, b2) = valve_flows(&p, &[200e5, 80e5, -1e-9]);
+        // |Q| <= K_v |u| sqrt(p_S) on either side of u = 0.
+        let bound = p.k_v * 1e-9 * 320e5_f64.sqrt();
+        assert!([a1, a2, b1, b2].iter().all(|q| q.abs() < bound));
+        assert!(a1 > 0.0 && a2 < 0.0 && b1 > 0.0 && b2 < 0.0);
+        assert_eq!(valve_flows(&p, &[200e5, 80e5, 0.0]), (0.0, 0.0));
+    }
+
+    /// Holding state: force exactly F, all derivatives zero.
+    #[test]
+    fn holding_state_is_equilibrium() {
+        let p = params();
+        let y = 3.3;
+        for f in [8.0e5, 1.0, 0.0, -2.5e5, 0.8 * available_force(&p).0] {
+            let s = holding_state(&p, f, y).unwrap();
+            assert!((force(&p, &s, y, 0.0) - f).abs() < 1e-9 * f.abs().max(1.0));
+            assert_eq!(s[2], 0.0);
+            assert_eq!(derivatives(&p, &s, y, 0.0, 0.0), [0.0, 0.0, 0.0]);
+            // The unloaded chamber is at tank pressure.
+            if f >= 0.0 {
+                assert_eq!(s[1], p.p_t);
+            } else {
+                assert_eq!(s[0], p.p_t);
+            }
+        }
+        assert_eq!(
+            holding_state(&p, 1.01 * available_force(&p).0, y)
+                .unwrap_err()
+                .exit_code(),
+            3
+        );
+        assert_eq!(
+            holding_state(&p, -1.01 * available_force(&p).1, y)
+                .unwrap_err()
+                .exit_code(),
+            3
+        );
+        assert_eq!(holding_state(&p, f64::NAN, y).unwrap_err().exit_code(), 4);
+    }
+
+    /// With leakage the holding spool offset feeds the leak exactly.
+    #[test]
+    fn holding_state_with_leakage() {
+        let mut p = params();
+        p.c_l = 1.0e-12; // 0.06 l/min per 10 bar
+        let y = 3.0;
+        for f in [9.0e5, -3.0e5, 0.0] {
+            let s = holding_state(&p, f, y).unwrap();
+            assert!((force(&p, &s, y, 0.0) - f).abs() < 1e-9 * f.abs().max(1.0));
+            assert!(rel(s[0] + s[1], p.p_s + p.p_t) < 1e-14);
+            let d = derivatives(&p, &s, y, 0.0, s[2]);
+            let scale = p.beta / 1e-3 * p.c_l * 1e7; // rate of a 100 bar leak
+            assert!(
+                d[0].abs() < 1e-9 * scale && d[1].abs() < 1e-9 * scale,
+                "{d:?}"
+            );
+            assert_eq!(d[2], 0.0);
+            assert_eq!(s[2].signum(), (s[0] - s[1]).signum());
+        }
+    }
+
+    /// Oil stiffness = -dF/dy of a sealed cylinder. The pressures of the
+    /// sealed chambers follow from dp = -beta dV/V in closed form,
+    /// p(V) = p0 - beta ln(V/V0); F is differenced over y.
+    #[test]
+    fn oil_stiffness_is_sealed_force_gradient() {
+        let p = params();
+        let (pa0, pb0) = (150e5, 30e5);
+        for y0 in [2.3, 2.9, 3.6, 4.0] {
+            let (va0, vb0) = chamber_volumes(&p, y0);
+            let f = |y: f64| {
+                let (va, vb) = chamber_volumes(&p, y);
+                let pa = pa0 - p.beta * (va / va0).ln();
+                let pb = pb0 - p.beta * (vb / vb0).ln();
+                force(&p, &[pa, pb, 0.0], y, 0.0)
+            };
+            let h = 1e-6;
+            let k_fd = -(f(y0 + h) - f(y0 - h)) / (2.0 * h);
+            assert!(rel(k_fd, oil_stiffness(&p, y0)) < 1e-6, "y {y0}");
+            assert!(rel(joint_stiffness(&p, y0, -0.7), 0.49 * oil_stiffness(&p, y0)) < 1e-14);
+        }
+    }
+
+    /// Same stiffness from the actuator's own pressure rates: integrate the
+    /// blocked cylinder over a small stroke (RK4) and difference the force.
+    #[test]
+    fn oil_stiffness_from_integrated_rates() {
+        let p = params();
+        let y0 = 3.2;
+        let s0 = [150e5, 30e5, 0.0];
+        let (yd, dt, n) = (0.01, 1e-5, 100); // 10 um stroke
+        let mut s = s0;
+        let mut y = y0;
+        for _ in 0..n {
+            let k1 = derivatives(&p, &s, y, yd, 0.0);
+            let s2 = [s[0] + 0.5 * dt * k1[0], s[1] + 0.5 * dt * k1[1], 0.0];
+            let k2 = derivatives(&p, &s2, y + 0.5 * dt * yd, yd, 0.0);
+            let s3 = [s[0] + 0.5 * dt * k2[0], s[1] + 0.5 * dt * k2[1], 0.0];
+            let k3 = derivatives(&p, &s3, y + 0.5 * dt * yd, yd, 0.0);
+            let s4 = [s[0] + dt * k3[0], s[1] + dt * k3[1], 0.0];
+            let k4 = derivatives(&p, &s4, y + dt * yd, yd, 0.0);
+            for i in 0..2 {
+                s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            }
+            y += dt * yd;
+        }
+        let dy = y - y0;
+        let k = -(pressure_force(&p, &s) - pressure_force(&p, &s0)) / dy;
+        assert!(rel(k, oil_stiffness(&p, y0 + 0.5 * dy)) < 1e-5);
+    }
+
+    /// A chamber emptied hard never goes below vapour pressure, and the
+    /// force uses max(p, 0).
+    #[test]
+    fn vapour_pressure_clamp() {
+        let p = params();
+        // Blocked valve, rod pulled out at 0.5 m/s: chamber A expands.
+        let mut s = [20e5, 20e5, 0.0];
+        let mut y = 2.5;
+        let (yd, dt) = (0.5, 1e-6);
+        let mut min_pa = f64::INFINITY;
+        for _ in 0..20_000 {
+            let d = derivatives(&p, &s, y, yd, 0.0);
+            s[0] += dt * d[0];
+            s[1] += dt * d[1];
+            y += dt * yd;
+            min_pa = min_pa.min(s[0]);
+        }
+        assert!(min_pa >= 0.0, "p_A went to {min_pa}");
+        assert!(s[0] < 0.01e5, "p_A {}", s[0]);
+        // Retracting spool also cannot pull B below zero, and an overshoot
+        // below zero is pushed back up and exerts no pull.
+        let d = derivatives(&p, &[-1e4, -2e4, -1.0], 3.0, 0.8, -1.0);
+        assert!(d[0] >= 0.0 && d[1] >= 0.0);
+        assert_eq!(pressure_force(&p, &[-1e4, -2e4, 0.0]), 0.0);
+        assert_eq!(force(&p, &[-1e4, 10e5, 0.0], 3.0, 0.0), -p.area_b * 10e5);
+    }
+
+    #[test]
+    fn friction_and_end_stops() {
+        let mut p = params();
+        p.f_c = 5000.0;
+        let s = [100e5, 20e5, 0.0];
+        let fp = p.area_a * 100e5 - p.area_b * 20e5;
+        let yd = 0.01;
+        let expect = fp - 2.0e4 * yd - 5000.0 * (yd / 0.005_f64).tanh();
+        assert!(rel(force(&p, &s, 3.0, yd), expect) < 1e-14);
+        // Inside the range no stop force; continuous at contact.
+        assert_eq!(end_stop_force(&p, 4.1, 0.3), 0.0);
+        assert!(end_stop_force(&p, 4.1 + 1e-12, 0.3).abs() < 1.0);
+        // Deep in the top stop: spring + damper push back.
+        let d = 2e-3;
+        let f = end_stop_force(&p, 4.1 + d, 0.05);
+        assert!(rel(f, -(p.k_stop * d + p.c_stop * 0.05)) < 1e-9);
+        // Bottom stop pushes outwards; a separating stop never pulls.
+        assert!(rel(end_stop_force(&p, 2.2 - d, 0.0), p.k_stop * d) < 1e-9);
+        assert!(end_stop_force(&p, 2.2 - 1e-5, 10.0) >= 0.0);
+        // Full extending force holds the stop at 1 mm.
+        assert!(rel(p.k_stop * END_STOP_PENETRATION, available_force(&p).0) < 1e-14);
+    }
+
+    /// Hand-computed: A_A = pi 0.11^2 = 0.03801327 m^2,
+    /// A_B = pi (0.11^2 - 0.07^2) = 0.02261947 m^2,
+    /// extend = 320e5 A_A - 3e5 A_B = 1,209,638.8 N,
+    /// retract = 320e5 A_B - 3e5 A_A = 712,419.0 N.
+    #[test]
+    fn available_force_and_ratio() {
+        let p = params();
+        let (ext, ret) = available_force(&p);
+        assert!((ext - 1_209_638.8).abs() < 0.1, "{ext}");
+        assert!((ret - 712_419.0).abs() < 0.1, "{ret}");
+        assert!((force_ratio(&p, 604_819.4) - 0.5).abs() < 1e-6);
+        assert!((force_ratio(&p, -356_209.5) + 0.5).abs() < 1e-6);
+        assert!((force_ratio(&p, -712_419.0) + 1.0).abs() < 1e-6);
+        assert_eq!(force_ratio(&p, 0.0), 0.0);
+    }
+
+    #[test]
+    fn pressures_for_force_give_force() {
+        let p = params();
+        let (pa, pb) = pressures_for_force(&p, 5.0e5, 8e5);
+        assert_eq!(pb, 8e5);
+        assert!(rel(p.area_a * pa - p.area_b * pb, 5.0e5) < 1e-14);
+        let (pa, pb) = pressures_for_force(&p, -4.0e5, 8e5);
+        assert_eq!(pa, 8e5);
+        assert!(rel(p.area_a * pa - p.area_b * pb, -4.0e5) < 1e-14);
+    }
+
+    /// pump - tank = throttle + leakage + mechanical + compression, with the
+    /// compression term from the actuator's own pressure rates.
+    #[test]
+    fn power_balance() {
+        let mut p = params();
+        p.c_l = 2e-12;
+        let cases = [
+            ([180e5, 60e5, 0.7], 3.0, 0.05),
+            ([90e5, 140e5, -0.4], 2.6, -0.08),
+            ([250e5, 10e5, 0.2], 3.9, -0.02),
+            ([330e5, 20e5, 0.5], 3.0, 0.01), // reversed P->A edge
+        ];
+        for (s, y, yd) in cases {
+            let pf = power_flows(&p, &s, yd);
+            let d = derivatives(&p, &s, y, yd, s[2]);
+            let (va, vb) = chamber_volumes(&p, y);
+            let comp = s[0] * va * d[0] / p.beta + s[1] * vb * d[1] / p.beta;
+            let lhs = pf.pump - pf.tank;
+            let rhs = pf.throttle + pf.leakage + pf.mechanical + comp;
+            assert!(
+                (lhs - rhs).abs() < 1e-9 * pf.pump.abs().max(1.0),
+                "{lhs} {rhs}"
+            );
+            assert!(pf.throttle >= 0.0 && pf.leakage >= 0.0);
+        }
+        // Extending at u > 0 the pump delivers p_S * K_v u sqrt(p_S - p_A).
+        let pf = power_flows(&p, &[180e5, 60e5, 0.7], 0.05);
+        assert!(rel(pf.pump, 320e5 * p.k_v * 0.7 * 140e5_f64.sqrt()) < 1e-14);
+        assert!(rel(pf.tank, 3e5 * p.k_v * 0.7 * 57e5_f64.sqrt()) < 1e-14);
+    }
+
+    /// The seed law opposes the angle error for either sign of the arm.
+    #[test]
+    fn seed_force_sign() {
+        let (kp, kd, c) = (7.6e4, 4.5e4, 2.0e4);
+        assert_eq!(
+            seed_force(kp, kd, c, 0.01, 0.02, 0.03, 1e5),
+            1e5 - 760.0 - 900.0 - 600.0
+        );
+        for r in [0.4, -0.4] {
+            let f0 = 2e5;
+            let f = seed_joint_force(kp, kd, 0.0, 0.01, 0.0, r, 0.0, f0);
+            // Torque relative to the feed-forward torque opposes e > 0.
+            assert!(r * (f - f0) < 0.0);
+            let f = seed_joint_force(kp, kd, 0.0, 0.0, -0.05, r, 0.0, f0);
+            assert!(r * (f - f0) > 0.0);
+        }
+        assert_eq!(seed_joint_force(kp, kd, 0.0, 0.3, 0.3, 0.0, 0.0, 5.0), 5.0);
+    }
+}
