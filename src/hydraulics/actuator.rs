@@ -432,6 +432,155 @@ pub fn force(p: &HydraulicParams, state: &ActuatorState, y: f64, ydot: f64) -> f
     pressure_force(p, state) - friction_force(p, ydot) + end_stop_force(p, y, ydot)
 }
 
+/// Slope `ds/d(dp)` of [`signed_sqrt`], `Pa^-0.5`: `1 / (2 sqrt(|dp|))`
+/// outside the laminar band, `(5/4 - 3/4 (dp/dp_l)^2) / sqrt(dp_l)` inside
+/// (at most `5 / (4 sqrt(dp_l))`).
+#[inline]
+pub fn signed_sqrt_slope(dp: f64, dp_l: f64) -> f64 {
+    let a = dp.abs();
+    if a >= dp_l || dp_l <= 0.0 {
+        0.5 / a.sqrt()
+    } else {
+        let x = dp / dp_l;
+        (1.25 - 0.75 * x * x) / dp_l.sqrt()
+    }
+}
+
+/// Partial derivatives of [`derivatives`] and [`force`], for an implicit
+/// integrator's Jacobian. Rows are `[p_A', p_B', u']`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorJacobian {
+    /// `d rate_i / d state_j`, `state = [p_A, p_B, u]`.
+    pub d_state: [[f64; 3]; 3],
+    /// `d rate_i / d y` (stroke, m).
+    pub d_y: [f64; 3],
+    /// `d rate_i / d y'` (stroke rate, m/s).
+    pub d_ydot: [f64; 3],
+    /// `d rate_i / d u_cmd`.
+    pub d_ucmd: [f64; 3],
+    /// `dF / d state_j` (N/Pa, N/Pa, N).
+    pub force_d_state: [f64; 3],
+    /// `dF / dy` (N/m): minus the end-stop stiffness (the oil column's
+    /// stiffness enters through the pressures).
+    pub force_d_y: f64,
+    /// `dF / dy'` (N s/m): friction and end-stop damping.
+    pub force_d_ydot: f64,
+}
+
+/// Analytic partial derivatives of [`derivatives`] and [`force`] at one
+/// point (one-sided where those functions have kinks: the `u >= 0` branch at
+/// `u = 0`, the open side at the saturation and volume floors).
+pub fn jacobian(
+    p: &HydraulicParams,
+    state: &ActuatorState,
+    y: f64,
+    ydot: f64,
+    u_cmd: f64,
+) -> ActuatorJacobian {
+    let [pa, pb, u_raw] = *state;
+    let u = sat_spool(u_raw);
+    let u_free = if u_raw.abs() <= 1.0 { 1.0 } else { 0.0 };
+    let dl = p.dp_laminar;
+    let (va, vb) = chamber_volumes(p, y);
+    let dva = if p.v_a0 + p.area_a * (y - p.y_min) > MIN_VOLUME_FRACTION * p.v_a0 {
+        p.area_a
+    } else {
+        0.0
+    };
+    let dvb = if p.v_b0 + p.area_b * (p.y_max - y) > MIN_VOLUME_FRACTION * p.v_b0 {
+        -p.area_b
+    } else {
+        0.0
+    };
+    // Valve flow partials.
+    let (qa_pa, qa_u, qb_pb, qb_u) = if u >= 0.0 {
+        (
+            -p.k_v * u * signed_sqrt_slope(p.p_s - pa, dl),
+            p.k_v * signed_sqrt(p.p_s - pa, dl),
+            p.k_v * u * signed_sqrt_slope(pb - p.p_t, dl),
+            p.k_v * signed_sqrt(pb - p.p_t, dl),
+        )
+    } else {
+        (
+            p.k_v * u * signed_sqrt_slope(pa - p.p_t, dl),
+            p.k_v * signed_sqrt(pa - p.p_t, dl),
+            -p.k_v * u * signed_sqrt_slope(p.p_s - pb, dl),
+            p.k_v * signed_sqrt(p.p_s - pb, dl),
+        )
+    };
+    let (qa, qb) = valve_flows(p, state);
+    let ql = leakage_flow(p, state);
+    let ka = p.beta / va;
+    let kb = p.beta / vb;
+    let ra = ka * (qa - p.area_a * ydot - ql);
+    let rb = kb * (p.area_b * ydot - qb + ql);
+    let mut row_a = [ka * (qa_pa - p.c_l), ka * p.c_l, ka * qa_u * u_free];
+    let mut row_b = [kb * p.c_l, kb * (-qb_pb - p.c_l), -kb * qb_u * u_free];
+    let mut ya = -ra * dva / va;
+    let mut yb = -rb * dvb / vb;
+    let mut yda = -ka * p.area_a;
+    let mut ydb = kb * p.area_b;
+    // Cavitation limit: rate * w(p) for falling rates.
+    let mut limit =
+        |rate: f64, pres: f64, row: &mut [f64; 3], dy: &mut f64, dyd: &mut f64, i: usize| {
+            if rate < 0.0 {
+                let x = (pres - P_VAPOUR) / CAVITATION_BAND;
+                let w = x.clamp(0.0, 1.0);
+                for v in row.iter_mut() {
+                    *v *= w;
+                }
+                *dy *= w;
+                *dyd *= w;
+                if x > 0.0 && x < 1.0 {
+                    row[i] += rate / CAVITATION_BAND;
+                }
+            }
+        };
+    limit(ra, pa, &mut row_a, &mut ya, &mut yda, 0);
+    limit(rb, pb, &mut row_b, &mut yb, &mut ydb, 1);
+    let cmd_free = if u_cmd.abs() <= 1.0 { 1.0 } else { 0.0 };
+
+    // Force partials.
+    let mut f_y = 0.0;
+    let mut f_yd = -p.c_v - p.f_c / p.v_s / (ydot / p.v_s).cosh().powi(2);
+    let stop = |d: f64, ddot: f64| {
+        let ramp = (d / END_STOP_DAMPING_RAMP).min(1.0);
+        let n = p.k_stop * d + p.c_stop * ramp * ddot;
+        if n <= 0.0 {
+            (0.0, 0.0)
+        } else {
+            let dramp = if d < END_STOP_DAMPING_RAMP {
+                1.0 / END_STOP_DAMPING_RAMP
+            } else {
+                0.0
+            };
+            (p.k_stop + p.c_stop * dramp * ddot, p.c_stop * ramp)
+        }
+    };
+    if y > p.y_max {
+        let (dn_dd, dn_dv) = stop(y - p.y_max, ydot);
+        f_y -= dn_dd;
+        f_yd -= dn_dv;
+    } else if y < p.y_min {
+        let (dn_dd, dn_dv) = stop(p.y_min - y, -ydot);
+        f_y -= dn_dd;
+        f_yd -= dn_dv;
+    }
+    ActuatorJacobian {
+        d_state: [row_a, row_b, [0.0, 0.0, -1.0 / p.t_v]],
+        d_y: [ya, yb, 0.0],
+        d_ydot: [yda, ydb, 0.0],
+        d_ucmd: [0.0, 0.0, cmd_free / p.t_v],
+        force_d_state: [
+            if pa > 0.0 { p.area_a } else { 0.0 },
+            if pb > 0.0 { -p.area_b } else { 0.0 },
+            0.0,
+        ],
+        force_d_y: f_y,
+        force_d_ydot: f_yd,
+    }
+}
+
 /// Available forces `(extend, retract)` in N, both positive, model.md 7b
 /// (friction aside): `extend = p_S A_A - p_T A_B`,
 /// `retract = p_S A_B - p_T A_A`.
@@ -1029,6 +1178,67 @@ mod tests {
         let pf = power_flows(&p, &[180e5, 60e5, 0.7], 0.05);
         assert!(rel(pf.pump, 320e5 * p.k_v * 0.7 * 140e5_f64.sqrt()) < 1e-14);
         assert!(rel(pf.tank, 3e5 * p.k_v * 0.7 * 57e5_f64.sqrt()) < 1e-14);
+    }
+
+    /// The analytic Jacobian matches central differences of `derivatives`
+    /// and `force`, including the laminar band, the cavitation band and an
+    /// end stop.
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let mut p = params();
+        p.c_l = 3e-12;
+        p.f_c = 4000.0;
+        let cases: [(ActuatorState, f64, f64, f64); 6] = [
+            ([180e5, 60e5, 0.7], 3.0, 0.05, 0.2),
+            ([90e5, 140e5, -0.4], 2.6, -0.08, -0.9),
+            ([319.6e5, 3.3e5, 0.3], 3.5, 0.01, 0.5), // both edges laminar
+            ([0.3e5, 40e5, 0.0001], 3.0, 0.4, 0.0),  // A cavitating
+            ([50e5, 20e5, 0.2], 4.1015, 0.02, 0.3),  // in the top stop, ramp done
+            ([50e5, 20e5, -0.2], 2.19995, -0.01, 0.3), // bottom stop, damper ramp
+        ];
+        for (s, y, yd, uc) in cases {
+            let j = jacobian(&p, &s, y, yd, uc);
+            let d0 = |s: &ActuatorState, y: f64, yd: f64, uc: f64| derivatives(&p, s, y, yd, uc);
+            let check = |name: &str, fd: f64, an: f64, scale: f64| {
+                assert!(
+                    (fd - an).abs() <= 1e-5 * scale.max(an.abs()),
+                    "{name}: fd {fd} analytic {an} at {s:?}"
+                );
+            };
+            let hs = [10.0, 10.0, 1e-7];
+            for k in 0..3 {
+                let (mut sp, mut sm) = (s, s);
+                sp[k] += hs[k];
+                sm[k] -= hs[k];
+                let (a, b) = (d0(&sp, y, yd, uc), d0(&sm, y, yd, uc));
+                for i in 0..3 {
+                    let fd = (a[i] - b[i]) / (2.0 * hs[k]);
+                    let scale = j.d_state[i].iter().fold(0.0_f64, |m, v| m.max(v.abs()));
+                    check(&format!("d{i}/ds{k}"), fd, j.d_state[i][k], scale);
+                }
+                let fd = (force(&p, &sp, y, yd) - force(&p, &sm, y, yd)) / (2.0 * hs[k]);
+                check(&format!("dF/ds{k}"), fd, j.force_d_state[k], 1.0);
+            }
+            let (hy, hv) = (1e-8, 1e-7);
+            let (a, b) = (d0(&s, y + hy, yd, uc), d0(&s, y - hy, yd, uc));
+            let (c, d) = (d0(&s, y, yd + hv, uc), d0(&s, y, yd - hv, uc));
+            for i in 0..2 {
+                check("d/dy", (a[i] - b[i]) / (2.0 * hy), j.d_y[i], j.d_y[i].abs());
+                check(
+                    "d/dyd",
+                    (c[i] - d[i]) / (2.0 * hv),
+                    j.d_ydot[i],
+                    j.d_ydot[i].abs(),
+                );
+            }
+            let fy = (force(&p, &s, y + hy, yd) - force(&p, &s, y - hy, yd)) / (2.0 * hy);
+            let fv = (force(&p, &s, y, yd + hv) - force(&p, &s, y, yd - hv)) / (2.0 * hv);
+            check("dF/dy", fy, j.force_d_y, p.k_stop * 1e-3);
+            check("dF/dyd", fv, j.force_d_ydot, p.c_v);
+            let e = d0(&s, y, yd, uc + 1e-7)[2] - d0(&s, y, yd, uc - 1e-7)[2];
+            check("d/ducmd", e / 2e-7, j.d_ucmd[2], 1.0);
+        }
+        assert!(rel(signed_sqrt_slope(0.0, DP_LAMINAR), 1.25 / DP_LAMINAR.sqrt()) < 1e-15);
     }
 
     /// The seed law opposes the angle error for either sign of the arm.
