@@ -521,7 +521,7 @@ pub fn jacobian(
     let mut yda = -ka * p.area_a;
     let mut ydb = kb * p.area_b;
     // Cavitation limit: rate * w(p) for falling rates.
-    let mut limit =
+    let limit =
         |rate: f64, pres: f64, row: &mut [f64; 3], dy: &mut f64, dyd: &mut f64, i: usize| {
             if rate < 0.0 {
                 let x = (pres - P_VAPOUR) / CAVITATION_BAND;
