@@ -127,8 +127,8 @@ impl HydraulicParams {
     /// `"links[2] (B)"`).
     ///
     /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
-    /// the full extending force pushes 1 mm into the stop (an order stiffer
-    /// than the oil column of a typical boom cylinder), and
+    /// the full extending force pushes 1 mm into the stop (about 16 times the
+    /// oil column of a 220/140 mm cylinder at mid stroke), and
     /// `c_stop = END_STOP_TIME k_stop` (2 ms; for a reflected mass of 10 t
     /// on a 1e9 N/m stop that is a damping ratio of about 0.3).
     ///
