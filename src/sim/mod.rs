@@ -5,7 +5,9 @@
 //! `|Delta E| < 1e-6 m g l` over 10 s, which an 8th-order method reaches with
 //! a few thousand steps.
 
+pub mod coupled;
 pub mod free;
+pub mod rosenbrock;
 
 use nalgebra::DVector;
 use ode_solvers::dop_shared::{IntegrationError, System};

@@ -1,0 +1,611 @@
+//! Simulation of a joint-space plan through the full coupled model
+//! (model.md sections 4, 6, 7): flexible chain + per-joint actuator + PD
+//! tracking with feed-forward.
+//!
+//! State `y = (z, z', [p_A, p_B, u] per hydraulic cylinder)`; pressures in Pa.
+//! Joint `i`'s torque is `tau_i = r_i(alpha_i) F_i` (virtual work, model.md 6).
+//!
+//! - `hydraulic`: `F` from the chamber pressures, friction and end stops
+//!   ([`crate::hydraulics::actuator::force`]); spool command
+//!   `u = sat(u_ff - sgn(r)(K_p e + K_d e'))` ([`crate::control`]).
+//! - `seed`: `F = F_ff - k_p e - k_d e' - c y' - m_v y''` (paper eq. 9, 11,
+//!   12, sign-corrected), the `m_v y''` part carried as `m_v r^2` on the
+//!   joint's mass-matrix diagonal and `m_v r r' alpha'^2` in its velocity
+//!   terms.
+//! - A joint without a cylinder is driven by a PD torque with the seed gains
+//!   (N m/rad): `tau = tau_ff - k_p e - k_d e'`.
+
+use super::free::state_name;
+use super::numerical_failure;
+use super::rosenbrock::{Ros2Failure, Ros2Settings, integrate_ros2};
+use crate::control::Controller;
+use crate::control::feedforward::{load_feedforward, velocity_feedforward};
+use crate::hydraulics::actuator::{
+    self, ActuatorState, HydraulicParams, derivatives, holding_state,
+};
+use crate::hydraulics::cylinder::CylinderGeometry;
+use crate::model::boom::{ActuatorKind, Feedforward};
+use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
+use crate::model::kinematics::tip;
+use crate::model::statics::equilibrium;
+use crate::model::{Model, Workspace};
+
+/// A planned joint motion sampled in time (rest to rest), with the planned
+/// tip and the feed-forward cylinder forces.
+#[derive(Debug, Clone)]
+pub struct JointTrajectory {
+    /// s, strictly increasing.
+    pub t: Vec<f64>,
+    /// rad, per sample, per joint.
+    pub alpha: Vec<Vec<f64>>,
+    /// rad/s.
+    pub alpha_dot: Vec<Vec<f64>>,
+    /// rad/s^2.
+    pub alpha_ddot: Vec<Vec<f64>>,
+    /// m, planned (static, deflected) tip per sample.
+    pub tip: Vec<[f64; 2]>,
+    /// N, feed-forward cylinder force per sample and joint (the static
+    /// holding force, or the inverse-dynamics force with
+    /// `--feedforward dynamic`); N m for joints without a cylinder.
+    pub force_ff: Vec<Vec<f64>>,
+}
+
+/// Desired joint state at one time.
+#[derive(Debug, Clone)]
+pub struct Desired {
+    /// rad.
+    pub alpha: Vec<f64>,
+    /// rad/s.
+    pub alpha_dot: Vec<f64>,
+    /// N (or N m).
+    pub force: Vec<f64>,
+    /// m.
+    pub tip: [f64; 2],
+}
+
+impl JointTrajectory {
+    /// Motion end time (s).
+    pub fn duration(&self) -> f64 {
+        *self.t.last().unwrap_or(&0.0)
+    }
+
+    /// Desired state at `t` (held at the last sample after the end): cubic
+    /// Hermite in `alpha` with the sampled `alpha'`, linear in the rest.
+    pub fn eval(&self, t: f64, out: &mut Desired) {
+        let n = self.t.len();
+        let k = self.t.partition_point(|&x| x <= t);
+        if k == 0 || n == 1 {
+            out.alpha.copy_from_slice(&self.alpha[0]);
+            out.alpha_dot.iter_mut().for_each(|v| *v = 0.0);
+            out.force.copy_from_slice(&self.force_ff[0]);
+            out.tip = self.tip[0];
+            return;
+        }
+        if k >= n {
+            out.alpha.copy_from_slice(&self.alpha[n - 1]);
+            out.alpha_dot.iter_mut().for_each(|v| *v = 0.0);
+            out.force.copy_from_slice(&self.force_ff[n - 1]);
+            out.tip = self.tip[n - 1];
+            return;
+        }
+        let (a, b) = (k - 1, k);
+        let h = self.t[b] - self.t[a];
+        let s = (t - self.t[a]) / h;
+        let (h00, h10, h01, h11) = (
+            2.0 * s * s * s - 3.0 * s * s + 1.0,
+            s * s * s - 2.0 * s * s + s,
+            -2.0 * s * s * s + 3.0 * s * s,
+            s * s * s - s * s,
+        );
+        let (d00, d10, d01, d11) = (
+            (6.0 * s * s - 6.0 * s) / h,
+            3.0 * s * s - 4.0 * s + 1.0,
+            (-6.0 * s * s + 6.0 * s) / h,
+            3.0 * s * s - 2.0 * s,
+        );
+        for i in 0..out.alpha.len() {
+            let (pa, pb) = (self.alpha[a][i], self.alpha[b][i]);
+            let (va, vb) = (self.alpha_dot[a][i], self.alpha_dot[b][i]);
+            out.alpha[i] = h00 * pa + h10 * h * va + h01 * pb + h11 * h * vb;
+            out.alpha_dot[i] = d00 * pa + d10 * va + d01 * pb + d11 * vb;
+            out.force[i] = (1.0 - s) * self.force_ff[a][i] + s * self.force_ff[b][i];
+        }
+        out.tip = [
+            (1.0 - s) * self.tip[a][0] + s * self.tip[b][0],
+            (1.0 - s) * self.tip[a][1] + s * self.tip[b][1],
+        ];
+    }
+
+    /// A plan that holds `alpha` still for `duration` (tests, `simulate`).
+    pub fn hold(model: &Model, alpha: &[f64], duration: f64) -> crate::Result<Self> {
+        let mut ws = Workspace::new(model);
+        let st = equilibrium(model, &mut ws, alpha)?;
+        let drives = drives(model, ActuatorKind::Seed)?;
+        let f: Vec<f64> = drives
+            .iter()
+            .enumerate()
+            .map(|(i, d)| d.force_for_torque(st.torques[i], alpha[i]))
+            .collect();
+        let tp = tip(model, &st.z);
+        let z = vec![0.0; alpha.len()];
+        Ok(Self {
+            t: vec![0.0, duration],
+            alpha: vec![alpha.to_vec(), alpha.to_vec()],
+            alpha_dot: vec![z.clone(), z.clone()],
+            alpha_ddot: vec![z.clone(), z],
+            tip: vec![tp, tp],
+            force_ff: vec![f.clone(), f],
+        })
+    }
+}
+
+/// How one joint is driven.
+#[derive(Debug, Clone)]
+pub enum Drive {
+    /// Full hydraulics (state `[p_A, p_B, u]` at `state_offset`).
+    Hydraulic {
+        /// Cylinder pin geometry.
+        geo: CylinderGeometry,
+        /// Cylinder and valve parameters.
+        params: HydraulicParams,
+        /// Index of `p_A` in the simulation state.
+        state_offset: usize,
+    },
+    /// Seed force element.
+    Seed {
+        /// Cylinder pin geometry.
+        geo: CylinderGeometry,
+        /// N s/m, viscous term `c`.
+        c: f64,
+        /// kg, moving mass `m_v`.
+        m_v: f64,
+    },
+    /// No cylinder: PD torque.
+    Torque,
+}
+
+impl Drive {
+    /// Cylinder force (N) that gives joint torque `tau` at `alpha`
+    /// (`F = tau / r`); the torque itself for a cylinder-less joint.
+    pub fn force_for_torque(&self, tau: f64, alpha: f64) -> f64 {
+        match self {
+            Drive::Hydraulic { geo, .. } | Drive::Seed { geo, .. } => tau / geo.moment_arm(alpha),
+            Drive::Torque => tau,
+        }
+    }
+
+    /// Cylinder geometry, if any.
+    pub fn geometry(&self) -> Option<&CylinderGeometry> {
+        match self {
+            Drive::Hydraulic { geo, .. } | Drive::Seed { geo, .. } => Some(geo),
+            Drive::Torque => None,
+        }
+    }
+}
+
+/// Drives of every joint for an actuator kind; hydraulic state offsets start
+/// at `2 ndof`.
+pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
+    let mut off = 2 * model.ndof;
+    let mut out = Vec::with_capacity(model.n);
+    for (i, l) in model.spec.links.iter().enumerate() {
+        let d = match &l.cylinder {
+            None => Drive::Torque,
+            Some(c) => {
+                let geo = CylinderGeometry {
+                    a: c.parent_point,
+                    b: c.link_point,
+                    y_min: c.length_range[0],
+                    y_max: c.length_range[1],
+                };
+                let label = format!("links[{}] ({})", i + 1, model.links[i].name);
+                match kind {
+                    ActuatorKind::Hydraulic => {
+                        let params = HydraulicParams::from_spec(c, &model.spec.hydraulics, &label)?;
+                        let d = Drive::Hydraulic {
+                            geo,
+                            params,
+                            state_offset: off,
+                        };
+                        off += 3;
+                        d
+                    }
+                    ActuatorKind::Seed => Drive::Seed {
+                        geo,
+                        c: c.friction_viscous,
+                        m_v: c.moving_mass,
+                    },
+                }
+            }
+        };
+        out.push(d);
+    }
+    Ok(out)
+}
+
+/// Simulation settings (documented defaults; `validate`).
+#[derive(Debug, Clone)]
+pub struct SimSettings {
+    /// Actuator model (default hydraulic).
+    pub actuator: ActuatorKind,
+    /// Feed-forward (default dynamic).
+    pub feedforward: Feedforward,
+    /// s, output step (default 0.01).
+    pub dt_output: f64,
+    /// s, settle window after the motion (default 8).
+    pub settle: f64,
+    /// Integrator settings (ROS2, [`super::rosenbrock`]).
+    pub integrator: Ros2Settings,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            actuator: ActuatorKind::Hydraulic,
+            feedforward: Feedforward::Dynamic,
+            dt_output: 0.01,
+            settle: 8.0,
+            integrator: Ros2Settings::default(),
+        }
+    }
+}
+
+impl SimSettings {
+    /// Check the settings.
+    pub fn validate(&self) -> crate::Result<()> {
+        if !(self.dt_output > 0.0 && self.dt_output.is_finite()) {
+            return Err(crate::Error::Usage(format!(
+                "dt_output must be > 0 (got {})",
+                self.dt_output
+            )));
+        }
+        if !(self.settle >= 0.0 && self.settle.is_finite()) {
+            return Err(crate::Error::Usage(format!(
+                "settle must be >= 0 (got {})",
+                self.settle
+            )));
+        }
+        self.integrator.validate()
+    }
+}
+
+/// One output sample of the coupled simulation.
+#[derive(Debug, Clone)]
+pub struct SimSample {
+    /// s.
+    pub t: f64,
+    /// m, simulated tip.
+    pub tip: [f64; 2],
+    /// m, planned tip.
+    pub plan_tip: [f64; 2],
+    /// Full state `(z, z', hydraulic states)`.
+    pub y: Vec<f64>,
+    /// m, per joint (NaN without cylinder).
+    pub stroke: Vec<f64>,
+    /// N, cylinder force per joint (N m for a cylinder-less joint).
+    pub force: Vec<f64>,
+    /// Pa, chamber pressures per joint (NaN where not hydraulic).
+    pub p_a: Vec<f64>,
+    /// Pa.
+    pub p_b: Vec<f64>,
+    /// Spool position per joint (NaN where not hydraulic).
+    pub u: Vec<f64>,
+    /// J, mechanical energy `T + U_e + U_g`.
+    pub energy: f64,
+}
+
+/// Result of a coupled simulation.
+#[derive(Debug, Clone)]
+pub struct SimResult {
+    /// Output samples at `dt_output`.
+    pub samples: Vec<SimSample>,
+    /// Accepted integrator steps.
+    pub steps: u32,
+    /// Right-hand-side evaluations.
+    pub evaluations: u32,
+    /// s, end of the motion (settle window starts here).
+    pub motion_end: f64,
+    /// s, wall time of the integration.
+    pub wall_time_s: f64,
+}
+
+/// The right-hand side of the coupled system, reusable (no allocation in
+/// [`CoupledSystem::rhs`]).
+pub struct CoupledSystem<'a> {
+    model: &'a Model,
+    plan: &'a JointTrajectory,
+    drives: Vec<Drive>,
+    ctrl: Controller,
+    ff: Feedforward,
+    ws: Workspace,
+    des: Desired,
+    tau: Vec<f64>,
+    /// State length.
+    pub dim: usize,
+}
+
+impl<'a> CoupledSystem<'a> {
+    /// Build for a model, plan and settings.
+    pub fn new(
+        model: &'a Model,
+        plan: &'a JointTrajectory,
+        s: &SimSettings,
+    ) -> crate::Result<Self> {
+        let drives = drives(model, s.actuator)?;
+        let ctrl = Controller::from_spec(&model.spec, s.actuator)?;
+        let n_h = drives
+            .iter()
+            .filter(|d| matches!(d, Drive::Hydraulic { .. }))
+            .count();
+        let n = model.n;
+        Ok(Self {
+            model,
+            plan,
+            drives,
+            ctrl,
+            ff: s.feedforward,
+            ws: Workspace::new(model),
+            des: Desired {
+                alpha: vec![0.0; n],
+                alpha_dot: vec![0.0; n],
+                force: vec![0.0; n],
+                tip: [0.0; 2],
+            },
+            tau: vec![0.0; n],
+            dim: 2 * model.ndof + 3 * n_h,
+        })
+    }
+
+    /// Drives of the joints.
+    pub fn drives(&self) -> &[Drive] {
+        &self.drives
+    }
+
+    /// Initial state: static equilibrium at the first planned pose, at rest,
+    /// with the pressures that hold it (spool centred).
+    pub fn initial_state(&mut self) -> crate::Result<Vec<f64>> {
+        let model = self.model;
+        let alpha0 = &self.plan.alpha[0];
+        let st = equilibrium(model, &mut self.ws, alpha0)?;
+        let mut y = vec![0.0; self.dim];
+        y[..model.ndof].copy_from_slice(&st.z);
+        for (i, d) in self.drives.iter().enumerate() {
+            if let Drive::Hydraulic {
+                geo,
+                params,
+                state_offset,
+            } = d
+            {
+                let f = st.torques[i] / geo.moment_arm(alpha0[i]);
+                let hs = holding_state(params, f, geo.length(alpha0[i])).map_err(|e| {
+                    crate::Error::Infeasible(format!(
+                        "joint {} ({}) at the first pose: {e}",
+                        i + 1,
+                        model.links[i].name
+                    ))
+                })?;
+                y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
+            }
+        }
+        Ok(y)
+    }
+
+    /// Joint forces and torques at state `y` and time `t` into `self.tau`
+    /// (and actuator state rates into `dy` for hydraulic joints); returns the
+    /// per-joint cylinder force through `force_out` if given.
+    fn actuate(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        dy: Option<&mut [f64]>,
+        mut force_out: Option<&mut [f64]>,
+    ) {
+        let model = self.model;
+        let nd = model.ndof;
+        self.plan.eval(t, &mut self.des);
+        let mut dy = dy;
+        for (i, d) in self.drives.iter().enumerate() {
+            let k = model.links[i].offset;
+            let (a, ad) = (y[k], y[nd + k]);
+            let e = a - self.des.alpha[i];
+            let ed = ad - self.des.alpha_dot[i];
+            let (f, tau) = match d {
+                Drive::Hydraulic {
+                    geo,
+                    params,
+                    state_offset,
+                } => {
+                    let r = geo.moment_arm(a);
+                    let yl = geo.length(a);
+                    let ydot = r * ad;
+                    let st: ActuatorState =
+                        [y[*state_offset], y[state_offset + 1], y[state_offset + 2]];
+                    let rd = geo.moment_arm(self.des.alpha[i]);
+                    let yd_dot = rd * self.des.alpha_dot[i];
+                    let u_ff = match self.ff {
+                        Feedforward::Static => velocity_feedforward(params, yd_dot),
+                        Feedforward::Dynamic => load_feedforward(params, self.des.force[i], yd_dot),
+                    };
+                    let u_cmd = self.ctrl.spool(i, e, ed, r, u_ff);
+                    if let Some(dy) = dy.as_deref_mut() {
+                        let der = derivatives(params, &st, yl, ydot, u_cmd);
+                        dy[*state_offset..state_offset + 3].copy_from_slice(&der);
+                    }
+                    let f = actuator::force(params, &st, yl, ydot);
+                    (f, r * f)
+                }
+                Drive::Seed { geo, c, .. } => {
+                    let r = geo.moment_arm(a);
+                    let ydot = r * ad;
+                    let f = self
+                        .ctrl
+                        .seed_force(i, *c, e, ed, r, ydot, self.des.force[i]);
+                    (f, r * f)
+                }
+                Drive::Torque => {
+                    let g = self
+                        .ctrl
+                        .gains
+                        .get(i)
+                        .copied()
+                        .unwrap_or(Controller::DEFAULT_SEED);
+                    let tau = self.des.force[i] - g.kp * e - g.kd * ed;
+                    (tau, tau)
+                }
+            };
+            self.tau[i] = tau;
+            if let Some(fo) = force_out.as_deref_mut() {
+                fo[i] = f;
+            }
+        }
+    }
+
+    /// `y' = f(t, y)`.
+    pub fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let model = self.model;
+        let nd = model.ndof;
+        self.actuate(t, y, Some(dy), None);
+        let (z, zd) = (&y[..nd], &y[nd..2 * nd]);
+        evaluate(model, &mut self.ws, z, zd, Parts::All);
+        // seed actuator inertia m_v y'': M_ii += m_v r^2, h_i += m_v r r' alpha'^2
+        for (i, d) in self.drives.iter().enumerate() {
+            if let Drive::Seed { geo, m_v, .. } = d {
+                if *m_v > 0.0 {
+                    let k = model.links[i].offset;
+                    let r = geo.moment_arm(z[k]);
+                    let rp = geo.moment_arm_derivative(z[k]);
+                    self.ws.mass[k * nd + k] += m_v * r * r;
+                    self.ws.h[k] += m_v * r * rp * zd[k] * zd[k];
+                }
+            }
+        }
+        if solve_accelerations(model, &mut self.ws, z, zd, &self.tau) {
+            dy[..nd].copy_from_slice(zd);
+            dy[nd..2 * nd].copy_from_slice(&self.ws.zdd);
+        } else {
+            dy.iter_mut().for_each(|v| *v = f64::NAN);
+        }
+    }
+
+    /// Name of state component `k` (messages).
+    pub fn state_name(&self, k: usize) -> String {
+        let nd = self.model.ndof;
+        if k < 2 * nd {
+            return state_name(self.model, k);
+        }
+        for (i, d) in self.drives.iter().enumerate() {
+            if let Drive::Hydraulic { state_offset, .. } = d {
+                if k >= *state_offset && k < state_offset + 3 {
+                    return format!("{}_{}", ["p_a", "p_b", "u"][k - state_offset], i + 1);
+                }
+            }
+        }
+        format!("y[{k}]")
+    }
+
+    /// Output sample at `(t, y)`.
+    pub fn sample(&mut self, t: f64, y: &[f64]) -> SimSample {
+        let model = self.model;
+        let nd = model.ndof;
+        let n = model.n;
+        let mut force = vec![0.0; n];
+        self.actuate(t, y, None, Some(&mut force));
+        let (z, zd) = (&y[..nd], &y[nd..2 * nd]);
+        let (te, ue, ug) = energies(model, &mut self.ws, z, zd);
+        let mut stroke = vec![f64::NAN; n];
+        let mut p_a = vec![f64::NAN; n];
+        let mut p_b = vec![f64::NAN; n];
+        let mut u = vec![f64::NAN; n];
+        for (i, d) in self.drives.iter().enumerate() {
+            if let Some(geo) = d.geometry() {
+                stroke[i] = geo.length(z[model.links[i].offset]);
+            }
+            if let Drive::Hydraulic { state_offset, .. } = d {
+                p_a[i] = y[*state_offset];
+                p_b[i] = y[state_offset + 1];
+                u[i] = y[state_offset + 2];
+            }
+        }
+        SimSample {
+            t,
+            tip: tip(model, z),
+            plan_tip: self.des.tip,
+            y: y.to_vec(),
+            stroke,
+            force,
+            p_a,
+            p_b,
+            u,
+            energy: te + ue + ug,
+        }
+    }
+}
+
+/// Simulate `plan` through the motion and `settle` seconds after it.
+pub fn simulate_plan(
+    model: &Model,
+    plan: &JointTrajectory,
+    s: &SimSettings,
+) -> crate::Result<SimResult> {
+    s.validate()?;
+    let start = std::time::Instant::now();
+    let mut sys = CoupledSystem::new(model, plan, s)?;
+    let y0 = sys.initial_state()?;
+    let t_end = plan.duration() + s.settle;
+    let nd = model.ndof;
+    // typical magnitudes: m, rad, m/s, rad/s; 100 bar; spool 1
+    let scale: Vec<f64> = (0..sys.dim)
+        .map(|k| {
+            if k < 2 * nd {
+                1.0
+            } else if (k - 2 * nd) % 3 == 2 {
+                1.0
+            } else {
+                1e7
+            }
+        })
+        .collect();
+    let mut out_t = Vec::new();
+    let mut out_y = Vec::new();
+    let stats = {
+        let sys_cell = std::cell::RefCell::new(&mut sys);
+        let rhs = |t: f64, y: &[f64], dy: &mut [f64]| sys_cell.borrow_mut().rhs(t, y, dy);
+        integrate_ros2(
+            rhs,
+            0.0,
+            t_end,
+            s.dt_output,
+            &y0,
+            &scale,
+            &s.integrator,
+            |t, y| {
+                out_t.push(t);
+                out_y.push(y.to_vec());
+            },
+        )
+    };
+    let stats = match stats {
+        Ok(st) => st,
+        Err(f) => {
+            let (what, t, y) = match f {
+                Ros2Failure::StepFloor { t, y } => ("the step size fell below its floor", t, y),
+                Ros2Failure::NonFinite { t, y } => ("the state became non-finite", t, y),
+                Ros2Failure::MaxSteps { t, y } => ("the step budget ran out", t, y),
+            };
+            return Err(numerical_failure(what, t, Some(&y), &|k| sys.state_name(k)));
+        }
+    };
+    let wall = start.elapsed().as_secs_f64();
+    let samples = out_t
+        .iter()
+        .zip(&out_y)
+        .map(|(t, y)| sys.sample(*t, y))
+        .collect();
+    Ok(SimResult {
+        samples,
+        steps: stats.steps as u32,
+        evaluations: stats.evaluations as u32,
+        motion_end: plan.duration(),
+        wall_time_s: wall,
+    })
+}
