@@ -672,16 +672,16 @@ fn raw_link_name(table: &toml::de::DeTable<'_>, index: usize) -> Option<String> 
 fn describe_path(table: &toml::de::DeTable<'_>, path: &[PathStep]) -> String {
     let mut out = String::new();
     let mut rest = path;
-    if let [PathStep::Key(k), PathStep::Index(i), tail @ ..] = path {
-        if k == "links" {
-            let name = raw_link_name(table, *i).unwrap_or_default();
-            out = LinkSpec {
-                name,
-                ..LinkSpec::placeholder()
-            }
-            .display_name(*i);
-            rest = tail;
+    if let [PathStep::Key(k), PathStep::Index(i), tail @ ..] = path
+        && k == "links"
+    {
+        let name = raw_link_name(table, *i).unwrap_or_default();
+        out = LinkSpec {
+            name,
+            ..LinkSpec::placeholder()
         }
+        .display_name(*i);
+        rest = tail;
     }
     let mut key = String::new();
     for step in rest {
@@ -738,10 +738,10 @@ fn reword(msg: &str, path: &mut Vec<PathStep>) -> String {
     }
     if let Some(rest) = msg.strip_prefix("unknown field ") {
         let key = backticked(rest);
-        if let Some(k) = &key {
-            if path.last() != Some(&PathStep::Key(k.clone())) {
-                path.push(PathStep::Key(k.clone()));
-            }
+        if let Some(k) = &key
+            && path.last() != Some(&PathStep::Key(k.clone()))
+        {
+            path.push(PathStep::Key(k.clone()));
         }
         let expected = rest.split_once(", expected ").map(|x| x.1).unwrap_or("");
         return format!(
@@ -753,6 +753,8 @@ fn reword(msg: &str, path: &mut Vec<PathStep>) -> String {
         return "expected a number or an array of numbers (one per link)".to_string();
     }
     msg.replace("invalid type: ", "wrong type: found ")
+        .replace("expected f64", "expected a number")
+        .replace("expected usize", "expected a whole number >= 0")
 }
 
 /// Reads a boom file's text (interface.md "boom.toml") and validates it
@@ -988,16 +990,16 @@ impl BoomSpec {
             for (i, (&a, link)) in a0.iter().zip(&self.links).enumerate() {
                 let ctx = format!("key planner.alpha_start[{i}] ({})", link.display_name(i));
                 c.finite(&ctx, a)?;
-                if let Some(r) = link.joint_range() {
-                    if a < r[0] - STROKE_TOLERANCE || a > r[1] + STROKE_TOLERANCE {
-                        return Err(c.fail(
-                            &ctx,
-                            format!(
-                                "expected an angle within the joint range [{}, {}] rad, got {a}",
-                                r[0], r[1]
-                            ),
-                        ));
-                    }
+                if let Some(r) = link.joint_range()
+                    && (a < r[0] - STROKE_TOLERANCE || a > r[1] + STROKE_TOLERANCE)
+                {
+                    return Err(c.fail(
+                        &ctx,
+                        format!(
+                            "expected an angle within the joint range [{}, {}] rad, got {a}",
+                            r[0], r[1]
+                        ),
+                    ));
                 }
             }
         }
@@ -1449,7 +1451,9 @@ mod tests {
         let text = "[[links]]\nname = \"A\"\nlength = \"long\"\nmass = 1.0\nei = 1.0\n";
         let m = msg(parse_boom(text, "s.toml").unwrap_err());
         assert!(
-            m.contains("line 3, column 10: link 1 \"A\": key length: wrong type"),
+            m.contains(
+                "line 3, column 10: link 1 \"A\": key length: wrong type: found string \"long\", expected a number"
+            ),
             "{m}"
         );
 
