@@ -7,3 +7,4 @@ pub mod table;
 pub use atomic::{OutputDir, atomic_write, atomic_write_with};
 pub use table::Table;
 pub mod compare;
+pub mod plot;
