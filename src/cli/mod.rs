@@ -1,8 +1,92 @@
-//! Command-line layer: one module per subcommand.
+//! Command-line layer (interface.md "Commands"): one module per subcommand;
+//! every failure is a [`crate::Error`] mapped to the exit codes.
 
 pub mod compare;
+pub mod example_boom;
+pub mod pose;
+pub mod simulate;
+
+use crate::model::boom::{BoomSpec, default_boom, load_boom};
+use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+/// boomplan: plan, time and simulate large flexible hydraulic booms.
+#[derive(Debug, Parser)]
+#[command(name = "boomplan", version, about, long_about = None)]
+pub struct Cli {
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Static pose: tips, sag, deflection, holding torques, cylinders, modes.
+    Pose(pose::PoseArgs),
+    /// Simulate a joint-space plan (or a free swing) through the full model.
+    Simulate(simulate::SimulateArgs),
+    /// Compare two tip tracks (t, tip_x, tip_y or t, x, y).
+    Compare(compare::CompareArgs),
+    /// Print the embedded default boom, annotated.
+    ExampleBoom,
+}
+
+/// Load `--boom`, or the embedded default when `None`; returns the spec and
+/// a description of where it came from.
+pub fn resolve_boom(path: Option<&Path>) -> crate::Result<(BoomSpec, String)> {
+    match path {
+        Some(p) => Ok((load_boom(p)?, p.display().to_string())),
+        None => Ok((default_boom(), "embedded default boom".to_string())),
+    }
+}
+
+/// Parse a comma-separated list of numbers for flag `flag`.
+pub fn parse_list(text: &str, flag: &str) -> crate::Result<Vec<f64>> {
+    text.split(',')
+        .map(|s| {
+            let s = s.trim();
+            s.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| crate::Error::Usage(format!("{flag}: `{s}` is not a finite number")))
+        })
+        .collect()
+}
+
+/// Default output folder `results/<name>/`.
+pub fn default_out(name: &str) -> PathBuf {
+    PathBuf::from("results").join(name)
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> crate::Result<()> {
+    match cli.command {
+        Command::Pose(a) => pose::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
+        Command::Compare(a) => compare::run(&a),
+        Command::ExampleBoom => example_boom::run(),
+    }
+}
 
 /// Parse the command line, run, and map the result to an exit code.
 pub fn main_exit_code() -> i32 {
-    0
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = match e.kind() {
+                clap::error::ErrorKind::DisplayHelp | clap::error::ErrorKind::DisplayVersion => 0,
+                _ => 2,
+            };
+            let _ = e.print();
+            return code;
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("boomplan: {e}");
+            e.exit_code()
+        }
+    }
 }

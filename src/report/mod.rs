@@ -11,3 +11,6 @@ pub use atomic::{OutputDir, atomic_write, atomic_write_with};
 pub use compare::{Comparison, Track, compare, read_track};
 pub use plot::{BoomSnapshot, ErrorPlot, TipPlot, error_svg, tip_svg};
 pub use table::Table;
+pub mod metrics;
+pub mod outputs;
+pub mod pose;

@@ -8,6 +8,7 @@
 pub mod coupled;
 pub mod free;
 pub mod rosenbrock;
+pub mod trajectory;
 
 use nalgebra::DVector;
 use ode_solvers::dop_shared::{IntegrationError, System};

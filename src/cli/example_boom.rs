@@ -1,0 +1,7 @@
+//! `boomplan example-boom`: print the embedded default boom, annotated.
+
+/// Print the annotated default boom file to stdout.
+pub fn run() -> crate::Result<()> {
+    print!("{}", crate::model::boom::annotated_example());
+    Ok(())
+}

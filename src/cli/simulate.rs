@@ -1,0 +1,178 @@
+//! `boomplan simulate --boom BOOM.toml (--plan plan.csv | --free --alpha A1,.. --duration S)`.
+
+use crate::model::Model;
+use crate::model::boom::{ActuatorKind, Feedforward};
+use crate::report::metrics::{residual, tip_error};
+use crate::report::outputs::{free_table, sim_table};
+use crate::report::OutputDir;
+use crate::sim::IntegratorSettings;
+use crate::sim::coupled::{SimSettings, simulate_plan};
+use crate::sim::free::free_swing;
+use crate::sim::trajectory::{build_trajectory, read_plan};
+use serde_json::json;
+use std::path::PathBuf;
+
+/// Arguments of `simulate`.
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// Boom file (default: the embedded default boom).
+    #[arg(long)]
+    pub boom: Option<PathBuf>,
+    /// Joint-space plan (`t, alpha_1..alpha_n`, derivative columns optional).
+    #[arg(long, conflicts_with_all = ["free", "alpha"], required_unless_present = "free")]
+    pub plan: Option<PathBuf>,
+    /// Free swing: no actuator, joints free, from rest with straight links.
+    #[arg(long, requires_all = ["alpha", "duration"])]
+    pub free: bool,
+    /// Joint angles (rad) for `--free`, comma separated.
+    #[arg(long, allow_hyphen_values = true)]
+    pub alpha: Option<String>,
+    /// Duration (s) of the free swing.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Actuator model (default: the boom file's `simulation.actuator`).
+    #[arg(long, value_enum)]
+    pub actuator: Option<ActuatorArg>,
+    /// Feed-forward (default: the boom file's `simulation.feedforward`).
+    #[arg(long, value_enum)]
+    pub feedforward: Option<FeedforwardArg>,
+    /// Settle window after the plan (s; default: the boom file's).
+    #[arg(long)]
+    pub settle: Option<f64>,
+    /// Output folder (default `results/simulate/`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `--actuator` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ActuatorArg {
+    /// Full hydraulics.
+    Hydraulic,
+    /// The seed paper's force element.
+    Seed,
+}
+
+impl From<ActuatorArg> for ActuatorKind {
+    fn from(a: ActuatorArg) -> Self {
+        match a {
+            ActuatorArg::Hydraulic => ActuatorKind::Hydraulic,
+            ActuatorArg::Seed => ActuatorKind::Seed,
+        }
+    }
+}
+
+/// `--feedforward` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum FeedforwardArg {
+    /// From the inverse dynamics along the plan.
+    Dynamic,
+    /// Static holding force / nominal-flow spool.
+    Static,
+}
+
+impl From<FeedforwardArg> for Feedforward {
+    fn from(a: FeedforwardArg) -> Self {
+        match a {
+            FeedforwardArg::Dynamic => Feedforward::Dynamic,
+            FeedforwardArg::Static => Feedforward::Static,
+        }
+    }
+}
+
+fn to_json(v: &serde_json::Value) -> Vec<u8> {
+    let mut s = serde_json::to_string_pretty(v).unwrap_or_default();
+    s.push('\n');
+    s.into_bytes()
+}
+
+/// Run `simulate`.
+pub fn run(a: &SimulateArgs) -> crate::Result<()> {
+    let (spec, src) = super::resolve_boom(a.boom.as_deref())?;
+    eprintln!("boom: {src}");
+    let model = Model::new(&spec)?;
+    let out = a.out.clone().unwrap_or_else(|| super::default_out("simulate"));
+    if a.free {
+        let alpha = super::parse_list(a.alpha.as_deref().unwrap_or(""), "--alpha")?;
+        if alpha.len() != model.n {
+            return Err(crate::Error::Usage(format!("--alpha: {} angles given, the boom has {} joints", alpha.len(), model.n)));
+        }
+        let duration = a.duration.unwrap_or(0.0);
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(crate::Error::Usage(format!("--duration must be > 0 (got {duration})")));
+        }
+        let settings = IntegratorSettings { rtol: 1e-10, atol: 1e-11, ..Default::default() };
+        let start = std::time::Instant::now();
+        let run = free_swing(&model, &alpha, duration, spec.simulation.dt_output, &settings)?;
+        let wall = start.elapsed().as_secs_f64();
+        let csv = free_table(&model, &run).to_csv()?;
+        let report = json!({
+            "boom": spec.name,
+            "simulation": {
+                "kind": "free",
+                "steps": run.traj.steps,
+                "simulated_s": duration,
+                "wall_time_s": wall,
+                "energy_drift_relative": run.relative_drift,
+                "energy_initial_j": run.energy[0],
+                "characteristic_energy_j": model.characteristic_energy(),
+            }
+        });
+        let dir = OutputDir::create(&out)?;
+        dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
+        println!(
+            "free swing {duration} s: {} steps, {:.3} s wall, energy drift {:.2e} of m g l -> {}",
+            run.traj.steps,
+            wall,
+            run.relative_drift,
+            out.display()
+        );
+        return Ok(());
+    }
+    let plan_path = a.plan.as_ref().ok_or_else(|| crate::Error::Usage("give --plan FILE or --free".into()))?;
+    let samples = read_plan(plan_path, model.n)?;
+    let ff: Feedforward = a.feedforward.map(Into::into).unwrap_or(spec.simulation.feedforward);
+    let traj = build_trajectory(&model, &samples, ff, None)?;
+    let s = SimSettings {
+        actuator: a.actuator.map(Into::into).unwrap_or(spec.simulation.actuator),
+        feedforward: ff,
+        dt_output: spec.simulation.dt_output,
+        settle: a.settle.unwrap_or(spec.simulation.settle),
+        ..Default::default()
+    };
+    let r = simulate_plan(&model, &traj, &s)?;
+    let t: Vec<f64> = r.samples.iter().map(|s| s.t).collect();
+    let tips: Vec<[f64; 2]> = r.samples.iter().map(|s| s.tip).collect();
+    let plan: Vec<[f64; 2]> = r.samples.iter().map(|s| s.plan_tip).collect();
+    let te = tip_error(&t, &tips, &plan);
+    let rv = residual(&t, &tips, r.motion_end);
+    let report = json!({
+        "boom": spec.name,
+        "plan": plan_path.display().to_string(),
+        "simulation": {
+            "actuator": format!("{:?}", s.actuator).to_lowercase(),
+            "feedforward": format!("{:?}", ff).to_lowercase(),
+            "steps": r.steps,
+            "evaluations": r.evaluations,
+            "simulated_s": t.last().copied().unwrap_or(0.0),
+            "wall_time_s": r.wall_time_s,
+        },
+        "tip_error": te,
+        "residual_vibration": rv,
+    });
+    let csv = sim_table(&model, &r).to_csv()?;
+    let dir = OutputDir::create(&out)?;
+    dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
+    println!(
+        "simulated {:.2} s ({} steps, {:.3} s wall): tip error max {:.4} m, RMS {:.4} m, final {:.4} m; residual {:.4} m -> {}",
+        t.last().copied().unwrap_or(0.0),
+        r.steps,
+        r.wall_time_s,
+        te.max_m,
+        te.rms_m,
+        te.final_m,
+        rv.amplitude_m,
+        out.display()
+    );
+    Ok(())
+}
