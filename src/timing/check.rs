@@ -1,0 +1,246 @@
+//! Re-evaluation of every constraint on a sampled time law.
+
+use super::constraints::{ConstraintKind, Constraints, interval_center, use_ratio};
+use super::law::TimeSample;
+use super::path::JointPath;
+
+/// Relative excess over a bound that counts as a violation (0.1 %).
+pub const VIOLATION_TOLERANCE: f64 = 1e-3;
+
+/// Largest use of one named constraint over the samples.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConstraintUse {
+    /// Constraint name.
+    pub name: String,
+    /// Its kind.
+    pub kind: ConstraintKind,
+    /// Largest use ratio ([`super::constraints::use_ratio`], 1 = on the limit).
+    pub ratio: f64,
+    /// s, time of the largest use.
+    pub t: f64,
+    /// m, path parameter there.
+    pub s: f64,
+}
+
+/// Use of every constraint by a time law.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct LimitUse {
+    /// One entry per constraint, first-order ones first, in push order.
+    pub constraints: Vec<ConstraintUse>,
+}
+
+impl LimitUse {
+    /// Largest use ratio of the constraints of `kind` (`None` if there are none).
+    pub fn of_kind(&self, kind: ConstraintKind) -> Option<f64> {
+        self.constraints
+            .iter()
+            .filter(|c| c.kind == kind)
+            .map(|c| c.ratio)
+            .reduce(f64::max)
+    }
+    /// Largest stroke-speed use.
+    pub fn stroke_speed(&self) -> Option<f64> {
+        self.of_kind(ConstraintKind::StrokeSpeed)
+    }
+    /// Pump-flow use.
+    pub fn flow(&self) -> Option<f64> {
+        self.of_kind(ConstraintKind::Flow)
+    }
+    /// Largest joint-acceleration use.
+    pub fn acceleration(&self) -> Option<f64> {
+        self.of_kind(ConstraintKind::Acceleration)
+    }
+    /// Tip-speed use.
+    pub fn tip_speed(&self) -> Option<f64> {
+        self.of_kind(ConstraintKind::TipSpeed)
+    }
+    /// Largest force use.
+    pub fn force(&self) -> Option<f64> {
+        self.of_kind(ConstraintKind::Force)
+    }
+    /// Largest use of any constraint (0 when there are none).
+    pub fn max(&self) -> f64 {
+        self.constraints.iter().map(|c| c.ratio).fold(0.0, f64::max)
+    }
+    /// The use of the constraint called `name`.
+    pub fn get(&self, name: &str) -> Option<&ConstraintUse> {
+        self.constraints.iter().find(|c| c.name == name)
+    }
+}
+
+/// A limit broken by more than [`VIOLATION_TOLERANCE`] (or a sample that is
+/// not a valid rest-to-rest law on the path).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Violation {
+    /// Constraint name (or "rest at start", "rest at end", "path range",
+    /// "time order", "finite values").
+    pub constraint: String,
+    /// s, time of the violation.
+    pub t: f64,
+    /// m, path parameter there.
+    pub s: f64,
+    /// The constrained quantity there.
+    pub value: f64,
+    /// The bound it broke.
+    pub bound: f64,
+    /// Use ratio (> 1 + tolerance).
+    pub ratio: f64,
+}
+
+impl Violation {
+    /// Excess over the limit, percent of the limit's span (`(ratio - 1) 100`).
+    pub fn percent(&self) -> f64 {
+        (self.ratio - 1.0) * 100.0
+    }
+}
+
+impl std::fmt::Display for Violation {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} exceeded by {:.2} % at t = {:.3} s (s = {:.3} m): {:.6e} against limit {:.6e}",
+            self.constraint,
+            self.percent(),
+            self.t,
+            self.s,
+            self.value,
+            self.bound
+        )
+    }
+}
+
+/// Re-evaluates every constraint on `samples` (a rest-to-rest law on `path`):
+/// at each sample the coefficients are interpolated linearly in `s` between
+/// grid points, and `d s_dot` / `a s_ddot + b s_dot^2 + c` compared with the
+/// bounds. Returns the largest use ratio per constraint, or the first (in
+/// time) violation beyond 0.1 %. Also checked: finite values, increasing
+/// time, `s` within the path (0.1 % of its length), `s_dot = 0` at the first
+/// and last samples (within 0.1 % of the largest `s_dot`).
+pub fn check(
+    constraints: &Constraints,
+    path: &JointPath,
+    samples: &[TimeSample],
+) -> Result<LimitUse, Violation> {
+    let (s0, s1) = path.range();
+    validate_law(samples, s0, s1)?;
+    let (use_, first) = evaluate(constraints, samples);
+    match first {
+        Some(v) => Err(v),
+        None => Ok(use_),
+    }
+}
+
+/// Finite values, increasing time, `s` within `[s0, s1]`, rest at both ends.
+pub(crate) fn validate_law(samples: &[TimeSample], s0: f64, s1: f64) -> Result<(), Violation> {
+    let v = |name: &str, x: &TimeSample, value: f64, bound: f64| Violation {
+        constraint: name.to_string(),
+        t: x.t,
+        s: x.s,
+        value,
+        bound,
+        ratio: f64::INFINITY,
+    };
+    let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
+        return Err(Violation {
+            constraint: "finite values".into(),
+            t: 0.0,
+            s: 0.0,
+            value: 0.0,
+            bound: 0.0,
+            ratio: f64::INFINITY,
+        });
+    };
+    let tol = VIOLATION_TOLERANCE * (s1 - s0).abs().max(1e-9);
+    let mut vmax: f64 = 0.0;
+    for (k, x) in samples.iter().enumerate() {
+        if !(x.t.is_finite() && x.s.is_finite() && x.sdot.is_finite() && x.sddot.is_finite()) {
+            return Err(v("finite values", x, f64::NAN, 0.0));
+        }
+        if k > 0 && x.t <= samples[k - 1].t {
+            return Err(v("time order", x, x.t, samples[k - 1].t));
+        }
+        if x.s < s0 - tol || x.s > s1 + tol {
+            return Err(v("path range", x, x.s, if x.s < s0 { s0 } else { s1 }));
+        }
+        vmax = vmax.max(x.sdot.abs());
+    }
+    let vt = VIOLATION_TOLERANCE * vmax.max(1e-12);
+    if first.sdot.abs() > vt {
+        return Err(v("rest at start", first, first.sdot, 0.0));
+    }
+    if last.sdot.abs() > vt {
+        return Err(v("rest at end", last, last.sdot, 0.0));
+    }
+    Ok(())
+}
+
+/// Use ratios of every constraint over `samples` and the first violation.
+pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Option<Violation>) {
+    let grid = c.grid();
+    let n = grid.len();
+    let mut uses: Vec<ConstraintUse> = c
+        .first_order()
+        .iter()
+        .map(|f| (f.name.clone(), f.kind))
+        .chain(c.second_order().iter().map(|f| (f.name.clone(), f.kind)))
+        .map(|(name, kind)| ConstraintUse {
+            name,
+            kind,
+            ratio: 0.0,
+            t: 0.0,
+            s: 0.0,
+        })
+        .collect();
+    let nf = c.first_order().len();
+    let mut first: Option<Violation> = None;
+    let lerp = |v: &[f64], k: usize, w: f64| {
+        let (p, q) = (v[k], v[k + 1]);
+        if w == 0.0 {
+            p
+        } else if w == 1.0 || p == q {
+            q
+        } else if !(p.is_finite() && q.is_finite()) {
+            // one-sided limits: no interpolation towards infinity
+            if w < 0.5 { p } else { q }
+        } else {
+            p + w * (q - p)
+        }
+    };
+    for x in samples {
+        let k = grid.partition_point(|&g| g <= x.s).clamp(1, n - 1) - 1;
+        let w = ((x.s - grid[k]) / (grid[k + 1] - grid[k])).clamp(0.0, 1.0);
+        let sd2 = x.sdot * x.sdot;
+        let mut record = |j: usize, value: f64, lo: f64, hi: f64| {
+            let r = use_ratio(value, lo, hi);
+            let u = &mut uses[j];
+            if r > u.ratio {
+                u.ratio = r;
+                u.t = x.t;
+                u.s = x.s;
+            }
+            if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
+                first = Some(Violation {
+                    constraint: u.name.clone(),
+                    t: x.t,
+                    s: x.s,
+                    value,
+                    bound: if value >= interval_center(lo, hi) {
+                        hi
+                    } else {
+                        lo
+                    },
+                    ratio: r,
+                });
+            }
+        };
+        for (j, f) in c.first_order().iter().enumerate() {
+            let value = lerp(&f.d, k, w) * x.sdot;
+            record(j, value, lerp(&f.lo, k, w), lerp(&f.hi, k, w));
+        }
+        for (j, f) in c.second_order().iter().enumerate() {
+            let value = lerp(&f.a, k, w) * x.sddot + lerp(&f.b, k, w) * sd2 + lerp(&f.c, k, w);
+            record(nf + j, value, lerp(&f.lo, k, w), lerp(&f.hi, k, w));
+        }
+    }
+    (LimitUse { constraints: uses }, first)
+}

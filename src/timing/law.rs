@@ -1,0 +1,439 @@
+//! Time laws `s(t)` along the path and their uniform sampling.
+
+use super::spline::CubicSpline;
+use crate::{Error, Result};
+
+/// One sample of a time law: `t` (s), `s` (m, tip arc length), `sdot`
+/// (m/s), `sddot` (m/s^2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeSample {
+    /// s.
+    pub t: f64,
+    /// m.
+    pub s: f64,
+    /// m/s.
+    pub sdot: f64,
+    /// m/s^2.
+    pub sddot: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum Repr {
+    /// Constant `s_ddot = acc[k]` on `[t[k], t[k+1]]` (the TOPP-RA law: `x`
+    /// piecewise linear in `s`): `s = s[k] + v[k] tau + acc[k] tau^2 / 2`.
+    Segments {
+        t: Vec<f64>,
+        s: Vec<f64>,
+        v: Vec<f64>,
+        acc: Vec<f64>,
+    },
+    /// `s = s0 + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t / T`.
+    MinJerk,
+    /// A cubic in time through given `(t_k, s_k)`.
+    Cubic(CubicSpline),
+    /// `s(t) = sum_j A_j s_base(t - t_j)` (input shaping; `sum A_j = 1`).
+    Shaped {
+        base: Box<TimeLaw>,
+        impulses: Vec<(f64, f64)>,
+    },
+}
+
+/// A rest-to-rest time law `s(t)` on `[0, T]`, from `s_start` to `s_end`.
+///
+/// Outside `[0, T]` the law holds still (`s_start` before, `s_end` after).
+/// `s_ddot` may jump (the time-optimal law is bang-bang in places); inside
+/// `(0, T)` it is right-continuous, at `t = T` its left limit is returned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeLaw {
+    s_start: f64,
+    s_end: f64,
+    duration: f64,
+    grid: Vec<f64>,
+    grid_sdot: Vec<f64>,
+    repr: Repr,
+}
+
+/// `10 tau^3 - 15 tau^4 + 6 tau^5` and its first two derivatives in `tau`.
+fn min_jerk(tau: f64) -> (f64, f64, f64) {
+    let t2 = tau * tau;
+    (
+        t2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau)),
+        30.0 * t2 * (1.0 - tau) * (1.0 - tau),
+        60.0 * tau * (1.0 + tau * (-3.0 + 2.0 * tau)),
+    )
+}
+
+impl TimeLaw {
+    /// The law of a grid `s_k` (m) with `x_k = s_dot_k^2` (m^2/s^2): `x`
+    /// linear in `s` on each interval, i.e. constant `s_ddot = (x_{k+1} -
+    /// x_k) / (2 (s_{k+1} - s_k))`, interval time
+    /// `2 (s_{k+1} - s_k) / (s_dot_k + s_dot_{k+1})`. Needs `x_0 = x_N = 0`
+    /// and no two consecutive zero speeds.
+    pub fn from_grid(grid: &[f64], x: &[f64]) -> Result<Self> {
+        let n = grid.len();
+        if n < 2 || x.len() != n {
+            return Err(Error::Numerical(
+                "time law: grid and x differ in length".into(),
+            ));
+        }
+        let v: Vec<f64> = x.iter().map(|&x| x.max(0.0).sqrt()).collect();
+        if v[0] != 0.0 || v[n - 1] != 0.0 {
+            return Err(Error::Numerical("time law: not at rest at the ends".into()));
+        }
+        let mut t = Vec::with_capacity(n);
+        let mut acc = Vec::with_capacity(n - 1);
+        t.push(0.0);
+        for k in 0..n - 1 {
+            let vs = v[k] + v[k + 1];
+            if !(vs > 0.0) || !vs.is_finite() {
+                return Err(Error::Numerical(format!(
+                    "time law: speed zero on [{}, {}] m",
+                    grid[k],
+                    grid[k + 1]
+                )));
+            }
+            let dt = 2.0 * (grid[k + 1] - grid[k]) / vs;
+            acc.push((v[k + 1] - v[k]) / dt);
+            t.push(t[k] + dt);
+        }
+        Ok(Self {
+            s_start: grid[0],
+            s_end: grid[n - 1],
+            duration: t[n - 1],
+            grid: grid.to_vec(),
+            grid_sdot: v.clone(),
+            repr: Repr::Segments {
+                t,
+                s: grid.to_vec(),
+                v,
+                acc,
+            },
+        })
+    }
+
+    /// Minimum-jerk law of duration `T` (s) from `s_start` to `s_end` (m):
+    /// `s(t) = s_start + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t/T`.
+    pub fn min_jerk(s_start: f64, s_end: f64, duration: f64, grid: &[f64]) -> Result<Self> {
+        if !(duration > 0.0 && duration.is_finite()) {
+            return Err(Error::input(
+                "time law",
+                format!("duration {duration} s must be > 0"),
+            ));
+        }
+        let mut law = Self {
+            s_start,
+            s_end,
+            duration,
+            grid: Vec::new(),
+            grid_sdot: Vec::new(),
+            repr: Repr::MinJerk,
+        };
+        law.set_grid(grid);
+        Ok(law)
+    }
+
+    /// A cubic spline law through `(t_k, s_k)` (t from 0), see
+    /// [`super::given`].
+    pub(crate) fn cubic(spline: CubicSpline, grid: &[f64]) -> Self {
+        let kn = spline.knots();
+        let duration = kn[kn.len() - 1];
+        let s_start = spline.eval(0.0).0;
+        let s_end = spline.eval(duration).0;
+        let mut law = Self {
+            s_start,
+            s_end,
+            duration,
+            grid: Vec::new(),
+            grid_sdot: Vec::new(),
+            repr: Repr::Cubic(spline),
+        };
+        law.set_grid(grid);
+        law
+    }
+
+    /// `base` convolved with the impulses `(t_j >= 0, A_j)`, `sum A_j = 1`:
+    /// `s(t) = sum_j A_j s_base(t - t_j)`, duration `T_base + max t_j`.
+    pub(crate) fn shaped(base: TimeLaw, impulses: Vec<(f64, f64)>) -> Self {
+        let span = impulses.iter().map(|p| p.0).fold(0.0, f64::max);
+        let grid = base.grid.clone();
+        let mut law = Self {
+            s_start: base.s_start,
+            s_end: base.s_end,
+            duration: base.duration + span,
+            grid: Vec::new(),
+            grid_sdot: Vec::new(),
+            repr: Repr::Shaped {
+                base: Box::new(base),
+                impulses,
+            },
+        };
+        law.set_grid(&grid);
+        law
+    }
+
+    fn set_grid(&mut self, grid: &[f64]) {
+        self.grid = grid.to_vec();
+        self.grid_sdot = grid
+            .iter()
+            .map(|&s| self.state(self.time_at(s)).sdot)
+            .collect();
+    }
+
+    /// s, total duration `T`.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// m, `s` at `t = 0` and at `t = T`.
+    pub fn s_range(&self) -> (f64, f64) {
+        (self.s_start, self.s_end)
+    }
+
+    /// The grid `s_k` (m) the law was built on.
+    pub fn grid(&self) -> &[f64] {
+        &self.grid
+    }
+
+    /// `s_dot` (m/s) at each grid point of [`grid`](Self::grid).
+    pub fn grid_sdot(&self) -> &[f64] {
+        &self.grid_sdot
+    }
+
+    /// `s(t)` (m).
+    pub fn s(&self, t: f64) -> f64 {
+        self.state(t).s
+    }
+
+    /// `s_dot(t)` (m/s).
+    pub fn sdot(&self, t: f64) -> f64 {
+        self.state(t).sdot
+    }
+
+    /// `s_ddot(t)` (m/s^2).
+    pub fn sddot(&self, t: f64) -> f64 {
+        self.state(t).sddot
+    }
+
+    /// `(t, s, s_dot, s_ddot)` at time `t`.
+    pub fn state(&self, t: f64) -> TimeSample {
+        let rest = |s| TimeSample {
+            t,
+            s,
+            sdot: 0.0,
+            sddot: 0.0,
+        };
+        if t.is_nan() || t < 0.0 {
+            return rest(self.s_start);
+        }
+        if t > self.duration {
+            return rest(self.s_end);
+        }
+        let (s, sdot, sddot) = match &self.repr {
+            Repr::Segments { t: tk, s, v, acc } => {
+                let n = acc.len();
+                let k = tk.partition_point(|&x| x <= t).clamp(1, n) - 1;
+                let tau = t - tk[k];
+                (
+                    s[k] + tau * (v[k] + 0.5 * acc[k] * tau),
+                    v[k] + acc[k] * tau,
+                    acc[k],
+                )
+            }
+            Repr::MinJerk => {
+                let l = self.s_end - self.s_start;
+                let tt = self.duration;
+                let (p, dp, ddp) = min_jerk(t / tt);
+                (self.s_start + l * p, l * dp / tt, l * ddp / (tt * tt))
+            }
+            Repr::Cubic(sp) => sp.eval(t),
+            Repr::Shaped { base, impulses } => {
+                let (mut s, mut v, mut a) = (0.0, 0.0, 0.0);
+                for &(tj, aj) in impulses {
+                    let b = base.state(t - tj);
+                    s += aj * b.s;
+                    v += aj * b.sdot;
+                    a += aj * b.sddot;
+                }
+                (s, v, a)
+            }
+        };
+        if t == self.duration {
+            // exact rest at the end; sddot keeps its left limit
+            return TimeSample {
+                t,
+                s: self.s_end,
+                sdot: 0.0,
+                sddot,
+            };
+        }
+        TimeSample {
+            t,
+            s: s.clamp(self.s_start.min(self.s_end), self.s_start.max(self.s_end)),
+            sdot: sdot.max(0.0),
+            sddot,
+        }
+    }
+
+    /// The time at which the law reaches `s` (bisection on the monotone
+    /// `s(t)`; clamped to `[0, T]`).
+    pub fn time_at(&self, s: f64) -> f64 {
+        if let Repr::Segments { t, s: sk, v, acc } = &self.repr {
+            let n = acc.len();
+            let k = sk.partition_point(|&x| x <= s).clamp(1, n) - 1;
+            let ds = (s - sk[k]).max(0.0);
+            // s = s_k + v tau + a tau^2 / 2: the stable root.
+            let disc = (v[k] * v[k] + 2.0 * acc[k] * ds).max(0.0).sqrt();
+            let denom = v[k] + disc;
+            let tau = if denom > 0.0 { 2.0 * ds / denom } else { 0.0 };
+            return (t[k] + tau).clamp(0.0, self.duration);
+        }
+        let (mut a, mut b) = (0.0, self.duration);
+        for _ in 0..60 {
+            let m = 0.5 * (a + b);
+            if self.state(m).s < s {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        0.5 * (a + b)
+    }
+
+    /// Times at which to check a law: every kink of `s_ddot` from both
+    /// sides and points in between, ends included (sorted).
+    pub(crate) fn check_times(&self) -> Vec<f64> {
+        const FRACTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0 - 1e-9];
+        let mut out = match &self.repr {
+            Repr::Segments { t, .. } => {
+                let mut out = Vec::with_capacity(5 * t.len());
+                for w in t.windows(2) {
+                    out.extend(FRACTIONS.iter().map(|f| w[0] + f * (w[1] - w[0])));
+                }
+                out
+            }
+            Repr::MinJerk => {
+                let n = (4 * self.grid.len()).max(2000);
+                (0..n)
+                    .map(|k| self.duration * k as f64 / n as f64)
+                    .collect()
+            }
+            Repr::Cubic(sp) => {
+                let kn = sp.knots();
+                let mut out = Vec::with_capacity(5 * kn.len());
+                for w in kn.windows(2) {
+                    out.extend(FRACTIONS.iter().map(|f| w[0] + f * (w[1] - w[0])));
+                }
+                out
+            }
+            Repr::Shaped { base, impulses } => {
+                let bt = base.check_times();
+                let mut out = Vec::with_capacity(bt.len() * impulses.len());
+                for &(tj, _) in impulses {
+                    out.extend(bt.iter().map(|&t| t + tj));
+                }
+                out.sort_by(f64::total_cmp);
+                out
+            }
+        };
+        out.push(self.duration);
+        out.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+        out.retain(|&t| (0.0..=self.duration).contains(&t));
+        out
+    }
+
+    /// The law at [`check_times`](Self::check_times).
+    pub(crate) fn check_samples(&self) -> Vec<TimeSample> {
+        self.check_times()
+            .into_iter()
+            .map(|t| self.state(t))
+            .collect()
+    }
+}
+
+/// Samples `law` at `t = 0, dt, 2 dt, ...` and at `T` exactly (the last
+/// uniform sample is dropped when closer than `dt / 1000` to `T`), from rest
+/// to rest. `dt` in s, finite and > 0.
+pub fn sample(law: &TimeLaw, dt: f64) -> Result<Vec<TimeSample>> {
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(Error::Usage(format!(
+            "sampling step dt = {dt} s must be > 0"
+        )));
+    }
+    let tt = law.duration();
+    let n = (tt / dt).floor();
+    if n > 1e8 {
+        return Err(Error::Usage(format!(
+            "sampling step dt = {dt} s gives more than 1e8 samples over {tt} s"
+        )));
+    }
+    let n = n as usize;
+    let mut out = Vec::with_capacity(n + 2);
+    for k in 0..=n {
+        let t = k as f64 * dt;
+        if t < tt - 1e-3 * dt {
+            out.push(law.state(t));
+        }
+    }
+    out.push(law.state(tt));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_law_is_constant_acceleration_per_interval() {
+        // Triangle: accelerate at 1 m/s^2 over 1 m, decelerate over 1 m.
+        let grid = [0.0, 0.5, 1.0, 1.5, 2.0];
+        let x: Vec<f64> = grid.iter().map(|&s: &f64| 2.0 * s.min(2.0 - s)).collect();
+        let law = TimeLaw::from_grid(&grid, &x).unwrap();
+        assert!((law.duration() - 2.0 * 2f64.sqrt()).abs() < 1e-12);
+        for k in 0..=40 {
+            let t = law.duration() * k as f64 / 40.0;
+            let st = law.state(t);
+            let tm = 2f64.sqrt();
+            let (s, v, a) = if t <= tm {
+                (0.5 * t * t, t, 1.0)
+            } else {
+                let r = 2.0 * tm - t;
+                (2.0 - 0.5 * r * r, r, -1.0)
+            };
+            assert!((st.s - s).abs() < 1e-12 && (st.sdot - v).abs() < 1e-12);
+            if (t - tm).abs() > 1e-9 {
+                assert!((st.sddot - a).abs() < 1e-12);
+            }
+            assert!((law.time_at(s) - t).abs() < 1e-9);
+        }
+        assert!((law.grid_sdot()[2] - 2f64.sqrt()).abs() < 1e-12);
+        assert!(TimeLaw::from_grid(&grid, &[0.0, 1.0, 1.0, 1.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn min_jerk_matches_its_closed_form_and_samples_end_exactly() {
+        let law = TimeLaw::min_jerk(1.0, 4.0, 2.0, &[1.0, 2.5, 4.0]).unwrap();
+        // Peak speed 15 L / (8 T) at mid-time.
+        assert!((law.sdot(1.0) - 15.0 * 3.0 / 16.0).abs() < 1e-12);
+        assert!((law.s(1.0) - 2.5).abs() < 1e-12);
+        assert!((law.grid_sdot()[1] - 15.0 * 3.0 / 16.0).abs() < 1e-9);
+        let smp = sample(&law, 0.3).unwrap();
+        assert_eq!(smp.len(), 8);
+        let last = smp[smp.len() - 1];
+        assert_eq!((last.t, last.s, last.sdot), (2.0, 4.0, 0.0));
+        assert!((smp[6].t - 1.8).abs() < 1e-12);
+        assert_eq!(sample(&law, 0.5).unwrap().len(), 5);
+        assert!(sample(&law, 0.0).is_err() && sample(&law, f64::NAN).is_err());
+        assert!(TimeLaw::min_jerk(0.0, 1.0, -1.0, &[0.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn shaped_law_is_the_weighted_sum() {
+        let law = TimeLaw::min_jerk(0.0, 2.0, 3.0, &[0.0, 2.0]).unwrap();
+        let sh = TimeLaw::shaped(law.clone(), vec![(0.0, 0.25), (0.5, 0.5), (1.0, 0.25)]);
+        assert!((sh.duration() - 4.0).abs() < 1e-12);
+        let t = 1.7;
+        let want = 0.25 * law.s(t) + 0.5 * law.s(t - 0.5) + 0.25 * law.s(t - 1.0);
+        assert!((sh.s(t) - want).abs() < 1e-12);
+        assert_eq!(sh.s(10.0), 2.0);
+    }
+}

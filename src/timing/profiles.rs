@@ -1,0 +1,520 @@
+//! The time-law profiles: `optimal`, `fixed`, `given`, `shaped`
+//! (interface.md `--profile`), each checked against every constraint
+//! before it is returned.
+
+use std::borrow::Cow;
+
+use super::check::{LimitUse, Violation, evaluate, validate_law};
+use super::constraints::Constraints;
+use super::law::TimeLaw;
+use super::shaper::Shaper;
+use super::spline::{CubicSpline, EndCondition};
+use super::toppra::{self, Failure};
+use crate::Error;
+
+/// Which profile produced a law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProfileKind {
+    /// Time-optimal (TOPP-RA).
+    Optimal,
+    /// Minimum-jerk law of a given duration.
+    Fixed,
+    /// Timing given per path sample.
+    Given,
+    /// Optimal law convolved with a robust input shaper.
+    Shaped,
+}
+
+/// Outcome of a profile.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Status {
+    /// A law meeting every constraint.
+    Converged,
+    /// `shaped` only: a law meeting every constraint, but longer than
+    /// `(1 + budget)` times the optimal one; `ratio = T_shaped / T_optimal`.
+    OverBudget {
+        /// `T_shaped / T_optimal`.
+        ratio: f64,
+    },
+    /// No admissible speed at grid point `index` (`s` in m); `constraint`
+    /// names the limit(s) responsible.
+    Infeasible {
+        /// Grid index.
+        index: usize,
+        /// m, path parameter there.
+        s: f64,
+        /// Name(s) of the constraint(s).
+        constraint: String,
+    },
+    /// The law breaks a constraint (fixed / given timing).
+    Violated(Violation),
+    /// Bad input (duration, times, frequencies...).
+    Invalid(String),
+    /// A numerical failure.
+    Numerical(String),
+}
+
+/// Options of the `shaped` profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapedOptions {
+    /// Modal damping ratio the shaper is designed for (model.md 4, default 0.02).
+    pub damping_ratio: f64,
+    /// Relative frequency error the shaper must tolerate (default 0.15).
+    pub robustness: f64,
+    /// Allowed extra time over the optimal law (default 0.15 = 15 %).
+    pub budget: f64,
+}
+
+impl Default for ShapedOptions {
+    fn default() -> Self {
+        Self {
+            damping_ratio: 0.02,
+            robustness: 0.15,
+            budget: 0.15,
+        }
+    }
+}
+
+/// What a profile did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Diagnostics {
+    /// The profile.
+    pub profile: ProfileKind,
+    /// [`Status::Converged`] or [`Status::OverBudget`].
+    pub status: Status,
+    /// s, duration of the law.
+    pub duration: f64,
+    /// s, duration of the time-optimal law, where it was computed.
+    pub optimal_duration: Option<f64>,
+    /// `duration / optimal_duration`.
+    pub ratio_to_optimal: Option<f64>,
+    /// Factor by which all limits were tightened so that the continuous law
+    /// meets the original ones (1 = none).
+    pub tightening: f64,
+    /// Number of TOPP-RA solves.
+    pub solves: usize,
+    /// Use of every constraint by the returned law.
+    pub limit_use: LimitUse,
+    /// The input shaper of a `shaped` law.
+    pub shaper: Option<Shaper>,
+    /// Free-text remarks.
+    pub notes: Vec<String>,
+}
+
+/// A checked law and its diagnostics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Timed {
+    /// The law.
+    pub law: TimeLaw,
+    /// What was done.
+    pub diagnostics: Diagnostics,
+}
+
+/// Why a profile produced no law.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimingFailure {
+    /// The profile.
+    pub profile: ProfileKind,
+    /// [`Status::Infeasible`], [`Status::Violated`], [`Status::Invalid`] or
+    /// [`Status::Numerical`].
+    pub status: Status,
+}
+
+/// Result of a profile.
+pub type TimingResult<T> = std::result::Result<T, Box<TimingFailure>>;
+
+impl std::fmt::Display for TimingFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let p = match self.profile {
+            ProfileKind::Optimal => "optimal",
+            ProfileKind::Fixed => "fixed",
+            ProfileKind::Given => "given",
+            ProfileKind::Shaped => "shaped",
+        };
+        match &self.status {
+            Status::Infeasible {
+                index,
+                s,
+                constraint,
+            } => write!(
+                f,
+                "{p} time law: no admissible speed at grid point {index} (s = {s:.3} m): {constraint}"
+            ),
+            Status::Violated(v) => write!(f, "{p} time law: {v}"),
+            Status::Invalid(m) | Status::Numerical(m) => write!(f, "{p} time law: {m}"),
+            Status::Converged | Status::OverBudget { .. } => write!(f, "{p} time law: no failure"),
+        }
+    }
+}
+
+impl From<Box<TimingFailure>> for Error {
+    fn from(f: Box<TimingFailure>) -> Self {
+        let msg = f.to_string();
+        match f.status {
+            Status::Invalid(_) => Error::input("time law", msg),
+            Status::Numerical(_) => Error::Numerical(msg),
+            _ => Error::Infeasible(msg),
+        }
+    }
+}
+
+fn fail<T>(profile: ProfileKind, status: Status) -> TimingResult<T> {
+    Err(Box::new(TimingFailure { profile, status }))
+}
+
+/// Most re-solves with tightened limits.
+const MAX_SOLVES: usize = 8;
+/// Target use after a tightening step (just inside the limit).
+const TARGET_USE: f64 = 1.0 - 2e-4;
+
+/// TOPP-RA on `c` tightened by `gamma`, re-solved with tighter limits until
+/// the continuous law meets the original `c`. Returns the law, the final
+/// factor, the number of solves and the limit use.
+fn solve_checked(
+    c: &Constraints,
+    gamma0: f64,
+    profile: ProfileKind,
+) -> TimingResult<(TimeLaw, f64, usize, LimitUse)> {
+    let mut gamma = gamma0;
+    let mut last = None;
+    for it in 0..MAX_SOLVES {
+        let cc = if gamma == 1.0 {
+            Cow::Borrowed(c)
+        } else {
+            Cow::Owned(c.tightened(gamma))
+        };
+        let x = match toppra::solve(&cc) {
+            Ok(x) => x,
+            Err(Failure::Empty { index, culprits }) => {
+                let mut constraint = if culprits.is_empty() {
+                    "several limits together".to_string()
+                } else {
+                    culprits.join(", ")
+                };
+                if gamma < 1.0 {
+                    constraint.push_str(&format!(" (limits tightened to {:.2} %)", 100.0 * gamma));
+                }
+                return fail(
+                    profile,
+                    Status::Infeasible {
+                        index,
+                        s: c.grid()[index],
+                        constraint,
+                    },
+                );
+            }
+            Err(Failure::Unbounded { index }) => {
+                return fail(
+                    profile,
+                    Status::Invalid(format!(
+                        "no constraint bounds the speed at s = {:.3} m",
+                        c.grid()[index]
+                    )),
+                );
+            }
+        };
+        let law = match TimeLaw::from_grid(c.grid(), &x) {
+            Ok(l) => l,
+            Err(e) => return fail(profile, Status::Numerical(e.to_string())),
+        };
+        let (use_, v) = evaluate(c, &law.check_samples());
+        match v {
+            None => return Ok((law, gamma, it + 1, use_)),
+            Some(v) => {
+                gamma *= TARGET_USE / use_.max();
+                last = Some(v);
+            }
+        }
+    }
+    fail(
+        profile,
+        Status::Violated(last.expect("at least one solve ran")),
+    )
+}
+
+/// The time-optimal law under all constraints `c` (TOPP-RA, see
+/// [`super::toppra`]), from rest to rest. The grid solution meets the
+/// constraints at every grid point; if between grid points the continuous
+/// law exceeds one by more than 0.1 %, all limits are tightened uniformly
+/// and the problem solved again (reported as `tightening`).
+pub fn optimal(c: &Constraints) -> TimingResult<Timed> {
+    let (law, gamma, solves, limit_use) = solve_checked(c, 1.0, ProfileKind::Optimal)?;
+    let duration = law.duration();
+    Ok(Timed {
+        law,
+        diagnostics: Diagnostics {
+            profile: ProfileKind::Optimal,
+            status: Status::Converged,
+            duration,
+            optimal_duration: Some(duration),
+            ratio_to_optimal: Some(1.0),
+            tightening: gamma,
+            solves,
+            limit_use,
+            shaper: None,
+            notes: Vec::new(),
+        },
+    })
+}
+
+fn checked(
+    c: &Constraints,
+    law: TimeLaw,
+    profile: ProfileKind,
+    notes: Vec<String>,
+) -> TimingResult<Timed> {
+    let samples = law.check_samples();
+    let (s0, s1) = (c.grid()[0], c.grid()[c.grid().len() - 1]);
+    if let Err(v) = validate_law(&samples, s0, s1) {
+        return fail(profile, Status::Violated(v));
+    }
+    let (limit_use, v) = evaluate(c, &samples);
+    if let Some(v) = v {
+        return fail(profile, Status::Violated(v));
+    }
+    let duration = law.duration();
+    Ok(Timed {
+        law,
+        diagnostics: Diagnostics {
+            profile,
+            status: Status::Converged,
+            duration,
+            optimal_duration: None,
+            ratio_to_optimal: None,
+            tightening: 1.0,
+            solves: 0,
+            limit_use,
+            shaper: None,
+            notes,
+        },
+    })
+}
+
+/// Minimum-jerk law of `duration` (s) over the grid of `c`:
+/// `s(t) = s_0 + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t / T`. If it
+/// breaks a constraint by more than 0.1 %, the failure names the
+/// constraint, the time and the excess in percent.
+pub fn fixed(c: &Constraints, duration: f64) -> TimingResult<Timed> {
+    let g = c.grid();
+    let law = match TimeLaw::min_jerk(g[0], g[g.len() - 1], duration, g) {
+        Ok(l) => l,
+        Err(e) => return fail(ProfileKind::Fixed, Status::Invalid(e.to_string())),
+    };
+    checked(c, law, ProfileKind::Fixed, Vec::new())
+}
+
+/// A timing given per path sample (path.csv `t` column): `s[k]` (m,
+/// strictly increasing, from the first to the last grid point of `c`) is
+/// reached at `t[k]` (s, strictly increasing; the law is shifted to start at
+/// 0). `s(t)` is the C2 cubic spline with `s_dot = 0` at both ends; where
+/// that spline would run backwards, the monotone (Fritsch-Carlson, C1)
+/// cubic with zero end slopes is used instead (noted in the diagnostics).
+/// Checked like [`fixed`].
+pub fn given(c: &Constraints, s: &[f64], t: &[f64]) -> TimingResult<Timed> {
+    let p = ProfileKind::Given;
+    let bad = |m: String| fail(p, Status::Invalid(m));
+    if s.len() < 2 || t.len() != s.len() {
+        return bad(format!(
+            "need >= 2 timed samples with one time each (s {}, t {})",
+            s.len(),
+            t.len()
+        ));
+    }
+    if s.iter().chain(t).any(|v| !v.is_finite()) {
+        return bad("non-finite sample".into());
+    }
+    if let Some(k) = (1..t.len()).find(|&k| t[k] <= t[k - 1]) {
+        return bad(format!("t not strictly increasing at sample {k}"));
+    }
+    if let Some(k) = (1..s.len()).find(|&k| s[k] <= s[k - 1]) {
+        return bad(format!("s not strictly increasing at sample {k}"));
+    }
+    let g = c.grid();
+    let tol = 1e-6 * (1.0 + c.length());
+    if (s[0] - g[0]).abs() > tol || (s[s.len() - 1] - g[g.len() - 1]).abs() > tol {
+        return bad(format!(
+            "timed samples span [{}, {}] m, the path [{}, {}] m",
+            s[0],
+            s[s.len() - 1],
+            g[0],
+            g[g.len() - 1]
+        ));
+    }
+    let tt: Vec<f64> = t.iter().map(|v| v - t[0]).collect();
+    let mut ss = s.to_vec();
+    ss[0] = g[0];
+    *ss.last_mut().expect("len >= 2") = g[g.len() - 1];
+    let mut notes = Vec::new();
+    let spline = match CubicSpline::new(&tt, &ss, EndCondition::Clamped(0.0, 0.0)) {
+        Ok(sp) => sp,
+        Err(e) => return fail(p, Status::Numerical(e.to_string())),
+    };
+    // Slowest and fastest s_dot of the spline, 8 points per interval.
+    let (mut vmin, mut vmax) = (f64::INFINITY, 0.0_f64);
+    for k in 0..tt.len() - 1 {
+        for j in 0..8 {
+            let x = tt[k] + (tt[k + 1] - tt[k]) * j as f64 / 8.0;
+            let v = spline.eval_in(k, x).1;
+            vmin = vmin.min(v);
+            vmax = vmax.max(v);
+        }
+    }
+    let law = if vmin < -1e-9 * vmax.max(1e-12) {
+        notes.push(
+            "C2 spline through the given times runs backwards; monotone C1 cubic used".into(),
+        );
+        match CubicSpline::monotone(&tt, &ss, 0.0, 0.0) {
+            Ok(sp) => TimeLaw::cubic(sp, g),
+            Err(e) => return fail(p, Status::Numerical(e.to_string())),
+        }
+    } else {
+        TimeLaw::cubic(spline, g)
+    };
+    checked(c, law, p, notes)
+}
+
+/// Frequency range `[min, max]` (Hz) of `f` over the grid.
+fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f64, f64), String> {
+    let mut lo = f64::INFINITY;
+    let mut hi: f64 = 0.0;
+    for &s in c.grid() {
+        let v = f(s);
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!(
+                "{what} natural frequency {v} Hz at s = {s:.3} m must be > 0"
+            ));
+        }
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    Ok((lo, hi))
+}
+
+/// A low-residual-vibration law: the optimal law convolved with a robust
+/// input shaper, `s(t) = sum_j A_j s_opt(t - t_j)` (ZVD shapers, Singer &
+/// Seering 1990, see [`Shaper`]).
+///
+/// `first_hz(s)` is the boom's first natural frequency (Hz) at path
+/// parameter `s` (m), `second_hz` optionally the second. Candidates, in order
+/// of preference, the first whose added time fits `budget` is used:
+/// 1. ZVD stages covering the first frequency's whole range along the path
+///    widened by `+-robustness` (at most 3), and a ZVD at the second;
+/// 2. one ZVD at the middle of the first frequency's range, and one at the
+///    second's;
+/// 3. one ZVD at the middle of the first frequency's range.
+///
+/// If none fits, the last is used and the status is [`Status::OverBudget`]
+/// with the ratio. The shaped law is re-checked against every constraint;
+/// if broken, the optimal law is recomputed with uniformly tightened limits
+/// and shaped again until it holds.
+pub fn shaped(
+    c: &Constraints,
+    first_hz: &dyn Fn(f64) -> f64,
+    second_hz: Option<&dyn Fn(f64) -> f64>,
+    opts: &ShapedOptions,
+) -> TimingResult<Timed> {
+    let p = ProfileKind::Shaped;
+    let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
+    if !(ok_frac(opts.damping_ratio)
+        && ok_frac(opts.robustness)
+        && opts.budget.is_finite()
+        && opts.budget >= 0.0)
+    {
+        return fail(p, Status::Invalid(format!("bad shaping options {opts:?}")));
+    }
+    let (f1lo, f1hi) = match freq_range(c, first_hz, "first") {
+        Ok(r) => r,
+        Err(m) => return fail(p, Status::Invalid(m)),
+    };
+    let f2 = match second_hz.map(|f| freq_range(c, f, "second")).transpose() {
+        Ok(r) => r,
+        Err(m) => return fail(p, Status::Invalid(m)),
+    };
+    let (opt, gamma0, solves0, opt_use) = solve_checked(c, 1.0, p)?;
+    let t_opt = opt.duration();
+    let zeta = opts.damping_ratio;
+    let mid1 = 0.5 * (f1lo + f1hi);
+    let single1 = Shaper::zvd(mid1, zeta);
+    let with2 = |s: &Shaper| match f2 {
+        Some((a, b)) => s.cascade(&Shaper::zvd(0.5 * (a + b), zeta)),
+        None => s.clone(),
+    };
+    let candidates = [
+        with2(&Shaper::covering(f1lo, f1hi, opts.robustness, zeta, 3)),
+        with2(&single1),
+        single1.clone(),
+    ];
+    let limit = (1.0 + opts.budget) * t_opt;
+    let pick = candidates
+        .iter()
+        .position(|s| t_opt + s.span() <= limit)
+        .unwrap_or(candidates.len() - 1);
+    let shaper = candidates[pick].clone();
+    let mut notes = vec![format!(
+        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path; shaper designed at {:?} Hz, \
+         span {:.3} s (candidate {} of {})",
+        shaper.design_hz,
+        shaper.span(),
+        pick + 1,
+        candidates.len()
+    )];
+    let mut base = opt.clone();
+    let mut gamma = gamma0;
+    let mut solves = solves0;
+    for _ in 0..MAX_SOLVES {
+        let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
+        let samples = law.check_samples();
+        let (limit_use, v) = evaluate(c, &samples);
+        if v.is_none() && validate_law(&samples, c.grid()[0], c.grid()[c.grid().len() - 1]).is_ok()
+        {
+            let duration = law.duration();
+            let ratio = duration / t_opt;
+            let status = if ratio > 1.0 + opts.budget + 1e-12 {
+                Status::OverBudget { ratio }
+            } else {
+                Status::Converged
+            };
+            return Ok(Timed {
+                law,
+                diagnostics: Diagnostics {
+                    profile: p,
+                    status,
+                    duration,
+                    optimal_duration: Some(t_opt),
+                    ratio_to_optimal: Some(ratio),
+                    tightening: gamma,
+                    solves,
+                    limit_use,
+                    shaper: Some(shaper),
+                    notes,
+                },
+            });
+        }
+        gamma *= TARGET_USE / limit_use.max().max(1.0 + 1e-3);
+        match solve_checked(c, gamma, p) {
+            Ok((l, g, k, _)) => {
+                base = l;
+                gamma = g;
+                solves += k;
+            }
+            Err(_) => break,
+        }
+    }
+    notes.push("the shaped law could not be made to meet the limits; optimal law returned".into());
+    let duration = opt.duration();
+    Ok(Timed {
+        law: opt,
+        diagnostics: Diagnostics {
+            profile: p,
+            status: Status::Converged,
+            duration,
+            optimal_duration: Some(t_opt),
+            ratio_to_optimal: Some(1.0),
+            tightening: gamma0,
+            solves,
+            limit_use: opt_use,
+            shaper: None,
+            notes,
+        },
+    })
+}
