@@ -20,6 +20,10 @@ pub struct ConstraintUse {
     pub t: f64,
     /// m, path parameter there.
     pub s: f64,
+    /// The constrained quantity there.
+    pub value: f64,
+    /// The bound it is measured against there.
+    pub bound: f64,
 }
 
 /// Use of every constraint by a time law.
@@ -65,6 +69,24 @@ impl LimitUse {
     /// The use of the constraint called `name`.
     pub fn get(&self, name: &str) -> Option<&ConstraintUse> {
         self.constraints.iter().find(|c| c.name == name)
+    }
+
+    /// The most used constraint as a [`Violation`] if its use exceeds
+    /// `1 + VIOLATION_TOLERANCE` (the worst excess, where the first-in-time
+    /// violation of [`check`] may be smaller).
+    pub fn worst_violation(&self) -> Option<Violation> {
+        let w = self
+            .constraints
+            .iter()
+            .max_by(|a, b| a.ratio.total_cmp(&b.ratio))?;
+        (w.ratio > 1.0 + VIOLATION_TOLERANCE).then(|| Violation {
+            constraint: w.name.clone(),
+            t: w.t,
+            s: w.s,
+            value: w.value,
+            bound: w.bound,
+            ratio: w.ratio,
+        })
     }
 }
 
@@ -189,6 +211,8 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
             ratio: 0.0,
             t: 0.0,
             s: 0.0,
+            value: 0.0,
+            bound: 0.0,
         })
         .collect();
     let nf = c.first_order().len();
@@ -213,10 +237,17 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
         let mut record = |j: usize, value: f64, lo: f64, hi: f64| {
             let r = use_ratio(value, lo, hi);
             let u = &mut uses[j];
+            let bound = if value >= interval_center(lo, hi) {
+                hi
+            } else {
+                lo
+            };
             if r > u.ratio {
                 u.ratio = r;
                 u.t = x.t;
                 u.s = x.s;
+                u.value = value;
+                u.bound = bound;
             }
             if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
                 first = Some(Violation {
@@ -224,11 +255,7 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
                     t: x.t,
                     s: x.s,
                     value,
-                    bound: if value >= interval_center(lo, hi) {
-                        hi
-                    } else {
-                        lo
-                    },
+                    bound,
                     ratio: r,
                 });
             }

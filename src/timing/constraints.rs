@@ -441,16 +441,16 @@ impl Constraints {
                 )?;
             }
         }
-        if let Some(q) = limits.pump_flow {
-            if limits.cylinders.iter().any(Option::is_some) {
-                c.push_first_order_kind(
-                    ConstraintKind::Flow,
-                    "pump flow",
-                    &flow,
-                    &ninf,
-                    &vec![q; npts],
-                )?;
-            }
+        if let Some(q) = limits.pump_flow
+            && limits.cylinders.iter().any(Option::is_some)
+        {
+            c.push_first_order_kind(
+                ConstraintKind::Flow,
+                "pump flow",
+                &flow,
+                &ninf,
+                &vec![q; npts],
+            )?;
         }
         if let Some(v) = limits.tip_speed {
             let ones = vec![1.0; npts];
@@ -532,17 +532,16 @@ impl TimingLimits {
         }
         let pos = |v: f64| v.is_finite() && v > 0.0;
         for (i, c) in self.cylinders.iter().enumerate() {
-            if let Some(c) = c {
-                if !(pos(c.area_a)
+            if let Some(c) = c
+                && !(pos(c.area_a)
                     && pos(c.area_b)
                     && pos(c.max_extend_speed)
                     && pos(c.max_retract_speed))
-                {
-                    return bad(
-                        "cylinders",
-                        format!("joint {}: areas and speeds must be finite and > 0", i + 1),
-                    );
-                }
+            {
+                return bad(
+                    "cylinders",
+                    format!("joint {}: areas and speeds must be finite and > 0", i + 1),
+                );
             }
         }
         for (what, v) in [

@@ -85,7 +85,7 @@ impl TimeLaw {
         t.push(0.0);
         for k in 0..n - 1 {
             let vs = v[k] + v[k + 1];
-            if !(vs > 0.0) || !vs.is_finite() {
+            if vs.is_nan() || vs <= 0.0 || !vs.is_finite() {
                 return Err(Error::Numerical(format!(
                     "time law: speed zero on [{}, {}] m",
                     grid[k],

@@ -46,7 +46,7 @@ impl JointPath {
                 ),
             ));
         }
-        if let Some(k) = (1..s.len()).find(|&k| !(s[k] > s[k - 1])) {
+        if let Some(k) = (1..s.len()).find(|&k| s[k].is_nan() || s[k] <= s[k - 1]) {
             return Err(Error::input(
                 "joint path",
                 format!("s not strictly increasing at sample {k}"),

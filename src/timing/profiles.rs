@@ -270,7 +270,11 @@ fn checked(
     }
     let (limit_use, v) = evaluate(c, &samples);
     if let Some(v) = v {
-        return fail(profile, Status::Violated(v));
+        // report the worst excess, not just the first one in time
+        return fail(
+            profile,
+            Status::Violated(limit_use.worst_violation().unwrap_or(v)),
+        );
     }
     let duration = law.duration();
     Ok(Timed {
@@ -292,8 +296,9 @@ fn checked(
 
 /// Minimum-jerk law of `duration` (s) over the grid of `c`:
 /// `s(t) = s_0 + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t / T`. If it
-/// breaks a constraint by more than 0.1 %, the failure names the
-/// constraint, the time and the excess in percent.
+/// breaks a constraint by more than 0.1 %, the failure
+/// ([`Status::Violated`]) names the most exceeded constraint, the time of
+/// its worst excess and the excess in percent.
 pub fn fixed(c: &Constraints, duration: f64) -> TimingResult<Timed> {
     let g = c.grid();
     let law = match TimeLaw::min_jerk(g[0], g[g.len() - 1], duration, g) {
