@@ -55,9 +55,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     let b = read_track(&args.b)?;
     let c = compare(&a, &b)?;
     if args.json {
-        println!("{}", to_json(&c));
+        super::say(&format!("{}\n", to_json(&c)));
     } else {
-        print!("{}", to_table(args, &c));
+        super::say(&to_table(args, &c));
     }
     Ok(())
 }

@@ -59,6 +59,14 @@ pub fn default_out(name: &str) -> PathBuf {
     PathBuf::from("results").join(name)
 }
 
+/// Write `text` to stdout; a closed pipe (`| head`) is not an error.
+pub fn say(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes());
+    let _ = out.flush();
+}
+
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {

@@ -25,10 +25,11 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
     let model = Model::new(&spec)?;
     let r = analyse(&model, &alpha)?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| crate::Error::Numerical(e.to_string()))?);
+        super::say(&(serde_json::to_string_pretty(&r).map_err(|e| crate::Error::Numerical(e.to_string()))? + "
+"));
     } else {
         eprintln!("boom: {src}");
-        print!("{}", table(&model, &r));
+        super::say(&table(&model, &r));
     }
     Ok(())
 }

@@ -120,13 +120,13 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         });
         let dir = OutputDir::create(&out)?;
         dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
-        println!(
-            "free swing {duration} s: {} steps, {:.3} s wall, energy drift {:.2e} of m g l -> {}",
+        super::say(&format!(
+            "free swing {duration} s: {} steps, {:.3} s wall, energy drift {:.2e} of m g l -> {}\n",
             run.traj.steps,
             wall,
             run.relative_drift,
             out.display()
-        );
+        ));
         return Ok(());
     }
     let plan_path = a.plan.as_ref().ok_or_else(|| crate::Error::Usage("give --plan FILE or --free".into()))?;
@@ -163,8 +163,8 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
     let csv = sim_table(&model, &r).to_csv()?;
     let dir = OutputDir::create(&out)?;
     dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
-    println!(
-        "simulated {:.2} s ({} steps, {:.3} s wall): tip error max {:.4} m, RMS {:.4} m, final {:.4} m; residual {:.4} m -> {}",
+    super::say(&format!(
+        "simulated {:.2} s ({} steps, {:.3} s wall): tip error max {:.4} m, RMS {:.4} m, final {:.4} m; residual {:.4} m -> {}\n",
         t.last().copied().unwrap_or(0.0),
         r.steps,
         r.wall_time_s,
@@ -173,6 +173,6 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         te.final_m,
         rv.amplitude_m,
         out.display()
-    );
+    ));
     Ok(())
 }
