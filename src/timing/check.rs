@@ -230,43 +230,64 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
             p + w * (q - p)
         }
     };
+    let mut k = 0;
     for x in samples {
-        let k = grid.partition_point(|&g| g <= x.s).clamp(1, n - 1) - 1;
+        // interval of x.s: samples of a law come in order, so look nearby first
+        if x.s < grid[k] || x.s >= grid[k + 1] {
+            k = if k + 2 < n && grid[k + 1] <= x.s && x.s < grid[k + 2] {
+                k + 1
+            } else {
+                grid.partition_point(|&g| g <= x.s).clamp(1, n - 1) - 1
+            };
+        }
         let w = ((x.s - grid[k]) / (grid[k + 1] - grid[k])).clamp(0.0, 1.0);
         let sd2 = x.sdot * x.sdot;
-        let mut record = |j: usize, value: f64, lo: f64, hi: f64| {
-            let r = use_ratio(value, lo, hi);
+        let mut record = |j: usize, value: f64, bound: f64, r: f64| {
             let u = &mut uses[j];
-            let bound = if value >= interval_center(lo, hi) {
-                hi
-            } else {
-                lo
-            };
             if r > u.ratio {
                 u.ratio = r;
                 u.t = x.t;
                 u.s = x.s;
                 u.value = value;
                 u.bound = bound;
-            }
-            if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
-                first = Some(Violation {
-                    constraint: u.name.clone(),
-                    t: x.t,
-                    s: x.s,
-                    value,
-                    bound,
-                    ratio: r,
-                });
+                if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
+                    first = Some(Violation {
+                        constraint: u.name.clone(),
+                        t: x.t,
+                        s: x.s,
+                        value,
+                        bound,
+                        ratio: r,
+                    });
+                }
             }
         };
         for (j, f) in c.first_order().iter().enumerate() {
+            // lo <= 0 <= hi: the centre is 0, only the bound on value's side matters
             let value = lerp(&f.d, k, w) * x.sdot;
-            record(j, value, lerp(&f.lo, k, w), lerp(&f.hi, k, w));
+            let bound = if value >= 0.0 {
+                lerp(&f.hi, k, w)
+            } else {
+                lerp(&f.lo, k, w)
+            };
+            let r = if value == 0.0 || bound.is_infinite() {
+                0.0
+            } else if bound == 0.0 {
+                f64::INFINITY
+            } else {
+                value / bound
+            };
+            record(j, value, bound, r);
         }
         for (j, f) in c.second_order().iter().enumerate() {
             let value = lerp(&f.a, k, w) * x.sddot + lerp(&f.b, k, w) * sd2 + lerp(&f.c, k, w);
-            record(nf + j, value, lerp(&f.lo, k, w), lerp(&f.hi, k, w));
+            let (lo, hi) = (lerp(&f.lo, k, w), lerp(&f.hi, k, w));
+            let bound = if value >= interval_center(lo, hi) {
+                hi
+            } else {
+                lo
+            };
+            record(nf + j, value, bound, use_ratio(value, lo, hi));
         }
     }
     (LimitUse { constraints: uses }, first)

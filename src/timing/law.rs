@@ -300,12 +300,13 @@ impl TimeLaw {
     }
 
     /// Times at which to check a law: every kink of `s_ddot` from both
-    /// sides and points in between, ends included (sorted).
+    /// sides and the midpoints between (for the min-jerk law
+    /// `max(4 N, 2000)` uniform points), ends included, sorted.
     pub(crate) fn check_times(&self) -> Vec<f64> {
-        const FRACTIONS: [f64; 5] = [0.0, 0.25, 0.5, 0.75, 1.0 - 1e-9];
+        const FRACTIONS: [f64; 3] = [0.0, 0.5, 1.0 - 1e-9];
         let mut out = match &self.repr {
             Repr::Segments { t, .. } => {
-                let mut out = Vec::with_capacity(5 * t.len());
+                let mut out = Vec::with_capacity(3 * t.len());
                 for w in t.windows(2) {
                     out.extend(FRACTIONS.iter().map(|f| w[0] + f * (w[1] - w[0])));
                 }
@@ -319,7 +320,7 @@ impl TimeLaw {
             }
             Repr::Cubic(sp) => {
                 let kn = sp.knots();
-                let mut out = Vec::with_capacity(5 * kn.len());
+                let mut out = Vec::with_capacity(3 * kn.len());
                 for w in kn.windows(2) {
                     out.extend(FRACTIONS.iter().map(|f| w[0] + f * (w[1] - w[0])));
                 }

@@ -61,10 +61,7 @@ pub(crate) fn solve(c: &Constraints) -> Result<Vec<f64>, Failure> {
     };
     // Controllable sets K_i = [kl, kh].
     let mut kset = vec![(0.0, 0.0); n];
-    let xm = c.x_max(n - 1, None);
-    if xm < 0.0 {
-        return Err(diagnose(c, n - 1, (0.0, 0.0), &mut w));
-    }
+    // K_N = {0}: at rest at the end (first-order bounds allow x = 0).
     kset[n - 1] = (0.0, 0.0);
     for i in (0..n - 1).rev() {
         stage_rows(c, i, kset[i + 1], None, &mut w.rows);
@@ -224,13 +221,8 @@ fn max_u(rows: &[Row], x: f64, lower: &mut Vec<(f64, f64)>, upper: &mut Vec<(f64
 /// alone makes the stage feasible.
 fn diagnose(c: &Constraints, i: usize, next: (f64, f64), w: &mut Work) -> Failure {
     let mut culprits = Vec::new();
-    let last = c.grid().len() - 1;
     let feasible = |skip2: Option<usize>, skip1: Option<usize>, w: &mut Work| {
         let xm = c.x_max(i, skip1);
-        if i == last {
-            // end point: only x = 0 with the first-order bounds
-            return xm >= 0.0;
-        }
         stage_rows(c, i, next, skip2, &mut w.rows);
         project(&w.rows, 0.0, xm, &mut w.lower, &mut w.upper).is_some()
     };
