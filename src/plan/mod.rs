@@ -1,1 +1,2 @@
 //! plan stage.
+pub mod ik;

@@ -1,0 +1,724 @@
+//! Flexure-aware inverse kinematics along a path (the seed paper's "dynamic
+//! converse problem"): joint angles for every resampled tip point at once.
+//!
+//! ## Problem
+//!
+//! Samples `k = 0 .. N-1` with targets `p_k` (m, inertial frame, model.md
+//! section 1), uniform spacing `h` (m, mean spacing of the given points),
+//! boom length `L` (m), characteristic energy `E_c = m_total g l_total` (J,
+//! model.md section 8). With `alpha_0` fixed (the initial pose) the planner
+//! solves
+//!
+//! ```text
+//! min  w_m L/h   sum_{k>=1} (alpha_k - alpha_{k-1})^T W (alpha_k - alpha_{k-1})
+//!    + w_s L^3/h^3 sum_k |alpha_{k+1} - 2 alpha_k + alpha_{k-1}|^2
+//!    + w_f h/E_c  sum_{k>=1} E_flex(alpha_k)
+//! s.t. tip(alpha_k) = p_k                                   (within tol_position)
+//!      theta_n(alpha_k) = phi_k                             where phi_k is given
+//!      lo_i <= alpha_k,i <= hi_i                            (joint limits intersected with stroke limits)
+//!      Y(o_j(alpha_k)) >= ground_y + clearance, j = 2 .. n+1 (o_{n+1} the tip; o_1 is the fixed base)
+//! ```
+//!
+//! The scale factors make the three terms discretisations of
+//! `L int |alpha'|_W^2 ds`, `L^3 int |alpha''|^2 ds` and `int E_flex ds / E_c`
+//! (dimensionless, independent of the resample spacing).
+//!
+//! - [`PlannerKind::Flex`] (default): `tip`, `o_j` and `theta_n` are those of
+//!   the static deflected boom `(alpha, q_s(alpha))` (model.md section 5) and
+//!   `E_flex = 1/2 q_s^T K q_s`; their derivatives go through the implicit
+//!   function theorem `dq_s/dalpha = -H_qq^{-1} H_qalpha` (closed-form
+//!   potential Hessian, see `reduced`).
+//! - [`PlannerKind::Rigid`]: the rigid boom (`q = 0`), no flexure term.
+//! - `phi` is `theta_n`, the absolute angle of the last link's base frame
+//!   (model.md section 1: `sum_k alpha_k + sum_{k<n} psi_k`; for the rigid
+//!   planner `sum_k alpha_k`), not the tip tangent.
+//! - `W` (diagonal) weights proximal joints more: `W_i` is the moment of
+//!   inertia about joint `i` of every mass point distal of it on the
+//!   straightened boom, `W_i = sum_{P beyond joint i} m_P d_iP^2`, normalised
+//!   so that `max_i W_i = 1` (see [`joint_weights`]).
+//!
+//! ## Method
+//!
+//! 1. Initial pose: `alpha_start` projected onto `p_0`, or the best of three
+//!    starts around the neutral pose (mid-range of the limits), each projected
+//!    onto `p_0` and then minimising `neutral_weight |alpha - alpha_N|_W^2 +
+//!    w_f E_flex / E_c` (the same SQP with one sample).
+//! 2. Warm start: sample by sample, the pose nearest (in `W`) to the previous
+//!    one with the tip on `p_k` (damped minimum-norm Newton, limits and
+//!    clearance held). A sample that cannot be reached this way is reported
+//!    as [`crate::Error::Infeasible`] with what binds.
+//! 3. SQP: each step solves the whole path's sparse banded QP (tip and `phi`
+//!    rows linearised, Gauss-Newton Hessian `X^T K X` of `E_flex`, exact
+//!    Hessian of the quadratic terms, a 0.3 rad trust box merged into the
+//!    limit rows, clearance rows only where they can bind) with Clarabel,
+//!    then a backtracking line search on `f` in which every trial is projected
+//!    back onto the path (so iterates stay feasible and the merit is `f`).
+
+mod reduced;
+mod sqp;
+
+use crate::model::Model;
+use crate::model::boom::{BoomSpec, PlannerWeights};
+use reduced::Reduced;
+use sqp::{Binding, Costs, Ctx, Outcome, Sample, Stats, Target};
+use std::time::Instant;
+
+/// Which tip the planner puts on the path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlannerKind {
+    /// The static deflected tip (model.md section 5), flexure energy in the cost.
+    #[default]
+    Flex,
+    /// The rigid tip (`q = 0`), no flexure term (the baseline).
+    Rigid,
+}
+
+impl PlannerKind {
+    /// `"flex"` or `"rigid"` (the `--planner` values of interface.md).
+    pub fn name(&self) -> &'static str {
+        match self {
+            PlannerKind::Flex => "flex",
+            PlannerKind::Rigid => "rigid",
+        }
+    }
+}
+
+/// How the SQP ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolveStatus {
+    /// Step below `tol_step` (or no further decrease), every sample on the path.
+    Converged,
+    /// `max_iterations` reached; the samples are still on the path (feasible).
+    MaxIterations,
+    /// A QP's linearised constraints had no solution; the last feasible
+    /// iterate is returned.
+    Infeasible,
+    /// The QP solver failed numerically; the last feasible iterate is returned.
+    NumericalError,
+}
+
+/// Planner settings. Defaults ([`PlannerSettings::new`]): weights
+/// `motion = 1, flexure = 1, smooth = 0.1`, no joint limits, `ground_y =
+/// -inf` (no clearance constraint), `clearance = 0`, `tol_position = 1e-4`
+/// m, `tol_phi = 1e-6` rad, `tol_step = 1e-6` rad, `max_iterations = 50`,
+/// `neutral_weight = 0.1`, `W` from [`joint_weights`], neutral pose at the
+/// middle of the joint ranges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannerSettings {
+    /// Cost weights `w_m`, `w_f`, `w_s` (>= 0, `motion > 0`).
+    pub weights: PlannerWeights,
+    /// rad, `[lo, hi]` per joint (relative angles), already intersected with
+    /// the stroke-implied ranges; infinite bounds allowed.
+    pub joint_limits: Vec<[f64; 2]>,
+    /// m, ground height.
+    pub ground_y: f64,
+    /// m, least height above `ground_y` of `o_2 .. o_n` and the tip.
+    pub clearance: f64,
+    /// m, largest distance of the planned tip from its path point (< 1 mm).
+    pub tol_position: f64,
+    /// rad, largest `|theta_n - phi|` where `phi` is given.
+    pub tol_phi: f64,
+    /// rad, SQP stops when the largest step component falls below this.
+    pub tol_step: f64,
+    /// SQP iteration limit.
+    pub max_iterations: usize,
+    /// rad, optional initial joint angles (projected onto the first point).
+    pub alpha_start: Option<Vec<f64>>,
+    /// rad, optional neutral pose for the initial-pose solve.
+    pub neutral: Option<Vec<f64>>,
+    /// Weight of `|alpha_0 - alpha_N|_W^2` in the initial-pose solve.
+    pub neutral_weight: f64,
+    /// Optional joint weights `W` (> 0) replacing [`joint_weights`].
+    pub joint_weights: Option<Vec<f64>>,
+}
+
+impl PlannerSettings {
+    /// Defaults for a boom with `n` joints.
+    pub fn new(n: usize) -> Self {
+        Self {
+            weights: PlannerWeights::default(),
+            joint_limits: vec![[f64::NEG_INFINITY, f64::INFINITY]; n],
+            ground_y: f64::NEG_INFINITY,
+            clearance: 0.0,
+            tol_position: 1e-4,
+            tol_phi: 1e-6,
+            tol_step: 1e-6,
+            max_iterations: 50,
+            alpha_start: None,
+            neutral: None,
+            neutral_weight: 0.1,
+            joint_weights: None,
+        }
+    }
+
+    /// From the boom file: `[planner]` weights and `alpha_start`, `ground_y`,
+    /// `clearance`, and per joint the `joint_limits` key intersected with the
+    /// range the cylinder's stroke allows ([`CylinderGeometry::joint_range`],
+    /// on the branch containing the middle of `joint_limits`, else
+    /// `alpha_start`, else 0).
+    ///
+    /// [`CylinderGeometry::joint_range`]: crate::hydraulics::cylinder::CylinderGeometry::joint_range
+    pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
+        use crate::hydraulics::cylinder::CylinderGeometry;
+        let n = spec.links.len();
+        let mut s = Self::new(n);
+        s.weights = spec.planner.weights;
+        s.alpha_start = spec.planner.alpha_start.clone();
+        s.ground_y = spec.ground_y;
+        s.clearance = spec.clearance;
+        for (i, l) in spec.links.iter().enumerate() {
+            let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
+            if let Some(c) = &l.cylinder {
+                let geo = CylinderGeometry {
+                    a: c.parent_point,
+                    b: c.link_point,
+                    y_min: c.length_range[0],
+                    y_max: c.length_range[1],
+                };
+                let aref = match l.joint_limits {
+                    Some([a, b]) => 0.5 * (a + b),
+                    None => s
+                        .alpha_start
+                        .as_ref()
+                        .and_then(|v| v.get(i).copied())
+                        .unwrap_or(0.0),
+                };
+                let r = geo.joint_range(aref).ok_or_else(|| {
+                    crate::Error::input(
+                        "boom",
+                        format!(
+                            "links[{i}].cylinder: length_range {:?} is not reached on a monotonic branch near alpha = {aref:.4} rad",
+                            c.length_range
+                        ),
+                    )
+                })?;
+                lim = [lim[0].max(r[0]), lim[1].min(r[1])];
+                if lim[0] > lim[1] {
+                    return Err(crate::Error::input(
+                        "boom",
+                        format!(
+                            "links[{i}]: joint_limits {:?} and the cylinder's stroke range [{:.4}, {:.4}] rad do not overlap",
+                            l.joint_limits, r[0], r[1]
+                        ),
+                    ));
+                }
+            }
+            s.joint_limits[i] = lim;
+        }
+        Ok(s)
+    }
+
+    /// Check the settings for a boom with `n` joints.
+    pub fn validate(&self, n: usize) -> crate::Result<()> {
+        let bad = |k: &str, m: String| Err(crate::Error::input("planner", format!("{k}: {m}")));
+        let w = &self.weights;
+        if !(w.motion.is_finite() && w.motion > 0.0) {
+            return bad(
+                "weights.motion",
+                format!("{} must be finite and > 0", w.motion),
+            );
+        }
+        for (k, v) in [("weights.flexure", w.flexure), ("weights.smooth", w.smooth)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(k, format!("{v} must be finite and >= 0"));
+            }
+        }
+        if self.joint_limits.len() != n {
+            return bad(
+                "joint_limits",
+                format!("{} ranges for {n} joints", self.joint_limits.len()),
+            );
+        }
+        for (i, l) in self.joint_limits.iter().enumerate() {
+            if l[0].is_nan() || l[1].is_nan() || l[0] > l[1] {
+                return bad(
+                    "joint_limits",
+                    format!("joint {}: {:?} is not a range", i + 1, l),
+                );
+            }
+        }
+        if self.ground_y.is_nan() || self.ground_y == f64::INFINITY {
+            return bad("ground_y", format!("{}", self.ground_y));
+        }
+        if !(self.clearance.is_finite() && self.clearance >= 0.0) {
+            return bad(
+                "clearance",
+                format!("{} must be finite and >= 0", self.clearance),
+            );
+        }
+        if !(self.tol_position > 0.0 && self.tol_position < 1e-3) {
+            return bad(
+                "tol_position",
+                format!("{} m must be in (0, 1 mm)", self.tol_position),
+            );
+        }
+        if !(self.tol_phi > 0.0 && self.tol_phi.is_finite()) {
+            return bad("tol_phi", format!("{} must be > 0", self.tol_phi));
+        }
+        if !(self.tol_step > 0.0 && self.tol_step.is_finite()) {
+            return bad("tol_step", format!("{} must be > 0", self.tol_step));
+        }
+        if !(self.neutral_weight.is_finite() && self.neutral_weight > 0.0) {
+            return bad(
+                "neutral_weight",
+                format!("{} must be > 0", self.neutral_weight),
+            );
+        }
+        for (k, v) in [
+            ("alpha_start", &self.alpha_start),
+            ("neutral", &self.neutral),
+            ("joint_weights", &self.joint_weights),
+        ] {
+            if let Some(v) = v {
+                if v.len() != n {
+                    return bad(k, format!("{} values for {n} joints", v.len()));
+                }
+                if v.iter().any(|x| !x.is_finite()) {
+                    return bad(k, "values must be finite".into());
+                }
+            }
+        }
+        if let Some(w) = &self.joint_weights
+            && w.iter().any(|&x| x <= 0.0)
+        {
+            return bad("joint_weights", "values must be > 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// A planned path.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Planner used.
+    pub kind: PlannerKind,
+    /// rad, joint angles per sample.
+    pub alpha: Vec<Vec<f64>>,
+    /// Static coordinates `(alpha, q_s)` per sample (model ordering), for
+    /// both planners.
+    pub z_static: Vec<Vec<f64>>,
+    /// m, static (deflected) tip per sample.
+    pub tip_static: Vec<[f64; 2]>,
+    /// m, rigid tip per sample.
+    pub tip_rigid: Vec<[f64; 2]>,
+    /// J, static elastic energy `1/2 q_s^T K q_s` per sample.
+    pub elastic_energy: Vec<f64>,
+    /// How the SQP ended.
+    pub status: SolveStatus,
+    /// SQP iterations (path-wide QPs solved).
+    pub iterations: usize,
+    /// Interior-point iterations of all QPs.
+    pub qp_iterations: usize,
+    /// m, largest distance of the planned tip (static for `flex`, rigid for
+    /// `rigid`) from its path point.
+    pub max_position_residual_m: f64,
+    /// m, least height above `ground_y` of `o_2 .. o_n` and the tip (planned
+    /// model's positions) over all samples.
+    pub min_clearance_m: f64,
+    /// s.
+    pub wall_time_s: f64,
+    /// Final objective value (dimensionless).
+    pub objective: f64,
+    /// Joint weights `W` used.
+    pub joint_weights: Vec<f64>,
+}
+
+/// Joint weights `W_i = sum_{P beyond joint i} m_P d_iP^2 / max_j W_j`:
+/// the moment of inertia (kg m^2) about joint `i` of every mass point of
+/// links `i .. n` on the straightened boom (`d_iP` the distance along it),
+/// normalised to a largest weight of 1 (floored at `1e-6`).
+pub fn joint_weights(model: &Model) -> Vec<f64> {
+    let n = model.n;
+    let mut w = vec![0.0; n];
+    for (i, wi) in w.iter_mut().enumerate() {
+        let mut start = 0.0;
+        for l in &model.links[i..] {
+            for p in &l.points {
+                let d = start + p.x;
+                *wi += p.mass * d * d;
+            }
+            start += l.length;
+        }
+    }
+    let m = w.iter().fold(0.0f64, |a, &b| a.max(b));
+    if m > 0.0 {
+        w.iter_mut().for_each(|v| *v = (*v / m).max(1e-6));
+    } else {
+        w.iter_mut().for_each(|v| *v = 1.0);
+    }
+    w
+}
+
+/// Where sample `k` is, for messages: the waypoint it sits on, or the
+/// waypoints it lies between (0-based waypoint indices of path.csv's data rows).
+fn location(k: usize, points: &[[f64; 2]], wpt: &[Option<usize>]) -> String {
+    let p = points[k];
+    if let Some(Some(w)) = wpt.get(k) {
+        return format!("waypoint {w} ({:.3}, {:.3}) m", p[0], p[1]);
+    }
+    let before = (0..k).rev().find_map(|j| wpt.get(j).copied().flatten());
+    let after = (k + 1..points.len()).find_map(|j| wpt.get(j).copied().flatten());
+    match (before, after) {
+        (Some(a), Some(b)) => format!(
+            "path sample {k} ({:.3}, {:.3}) m between waypoints {a} and {b}",
+            p[0], p[1]
+        ),
+        (Some(a), None) => format!(
+            "path sample {k} ({:.3}, {:.3}) m after waypoint {a}",
+            p[0], p[1]
+        ),
+        (None, Some(b)) => format!(
+            "path sample {k} ({:.3}, {:.3}) m before waypoint {b}",
+            p[0], p[1]
+        ),
+        (None, None) => format!("path sample {k} ({:.3}, {:.3}) m", p[0], p[1]),
+    }
+}
+
+fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
+    if let Some(e) = &b.statics {
+        return format!("statics failed: {e}");
+    }
+    let mut parts = Vec::new();
+    for &(i, up) in &b.limits {
+        parts.push(format!(
+            "joint {} at its {} limit {:.4} rad",
+            i + 1,
+            if up { "upper" } else { "lower" },
+            if up { ctx.hi[i] } else { ctx.lo[i] }
+        ));
+    }
+    for &j in &b.clearance {
+        parts.push(format!(
+            "clearance of joint {} (height held at {:.3} m)",
+            j + 2,
+            ctx.ymin
+        ));
+    }
+    if parts.is_empty() {
+        format!(
+            "out of reach{reach_note} (the tip stays {:.4} m from the point)",
+            b.residual
+        )
+    } else {
+        format!(
+            "{} bind{} (the tip stays {:.4} m from the point)",
+            parts.join(", "),
+            if parts.len() == 1 { "s" } else { "" },
+            b.residual
+        )
+    }
+}
+
+/// Plan joint angles for the resampled tip points `points` (m).
+///
+/// `phi[k]` (rad) optionally prescribes `theta_n` at sample `k` (see the
+/// module doc); `waypoint_index[k]` is `Some(w)` when sample `k` is waypoint
+/// `w` of the path file (used in messages; may be empty). Errors:
+/// [`crate::Error::Input`] for inconsistent arguments or settings,
+/// [`crate::Error::Infeasible`] naming the waypoint (index and coordinates)
+/// and what binds (reach, a joint limit, a joint's clearance),
+/// [`crate::Error::Numerical`] when the statics fail (buckling).
+pub fn plan(
+    model: &Model,
+    points: &[[f64; 2]],
+    phi: Option<&[Option<f64>]>,
+    waypoint_index: &[Option<usize>],
+    settings: &PlannerSettings,
+    kind: PlannerKind,
+) -> crate::Result<Plan> {
+    let start = Instant::now();
+    let n = model.n;
+    settings.validate(n)?;
+    let np = points.len();
+    if np == 0 {
+        return Err(crate::Error::input("path", "no path points to plan"));
+    }
+    if let Some(k) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(crate::Error::input(
+            "path",
+            format!("path sample {k} is not finite"),
+        ));
+    }
+    if let Some(ph) = phi {
+        if ph.len() != np {
+            return Err(crate::Error::input(
+                "path",
+                format!("{} phi values for {np} path samples", ph.len()),
+            ));
+        }
+        if let Some(k) = ph.iter().position(|v| v.is_some_and(|x| !x.is_finite())) {
+            return Err(crate::Error::input(
+                "path",
+                format!("phi of path sample {k} is not finite"),
+            ));
+        }
+    }
+    if !waypoint_index.is_empty() && waypoint_index.len() != np {
+        return Err(crate::Error::input(
+            "path",
+            format!(
+                "{} waypoint indices for {np} path samples",
+                waypoint_index.len()
+            ),
+        ));
+    }
+    let flex = kind == PlannerKind::Flex && model.n_modal() > 0 && model.gravity > 0.0;
+    let red = Reduced::new(model);
+    let w = settings
+        .joint_weights
+        .clone()
+        .unwrap_or_else(|| joint_weights(model));
+    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
+    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
+    let ymin = settings.ground_y + settings.clearance;
+    let ctx = Ctx {
+        red: &red,
+        flex,
+        w: &w,
+        lo: &lo,
+        hi: &hi,
+        ymin,
+        tol: 0.01 * settings.tol_position,
+        tol_phi: 0.01 * settings.tol_phi,
+    };
+    let targets: Vec<Target> = (0..np)
+        .map(|k| Target {
+            p: points[k],
+            phi: phi.and_then(|ph| ph[k]),
+        })
+        .collect();
+    // Up-front checks with clear messages.
+    let reach = model.total_length();
+    for (k, p) in points.iter().enumerate() {
+        let d = (p[0] - model.base[0]).hypot(p[1] - model.base[1]);
+        if d > reach * (1.0 + 1e-12) {
+            return Err(crate::Error::Infeasible(format!(
+                "{}: out of reach, {d:.3} m from the base, the boom is {reach:.3} m long",
+                location(k, points, waypoint_index)
+            )));
+        }
+        if p[1] < ymin - 1e-9 {
+            return Err(crate::Error::Infeasible(format!(
+                "{}: clearance of the tip, the point is below ground_y + clearance = {ymin:.3} m",
+                location(k, points, waypoint_index)
+            )));
+        }
+    }
+    // Path spacing and cost scales.
+    let plen: f64 = points
+        .windows(2)
+        .map(|s| (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]))
+        .sum();
+    let h = if np > 1 && plen > 0.0 {
+        plen / (np - 1) as f64
+    } else {
+        1.0
+    };
+    let ec = model.characteristic_energy();
+    let wts = settings.weights;
+    let cf_path = if flex { wts.flexure * h / ec } else { 0.0 };
+    let costs = Costs {
+        cm: wts.motion * reach / h,
+        cs: wts.smooth * reach.powi(3) / h.powi(3),
+        cf: cf_path,
+    };
+    let mut stats = Stats::default();
+
+    // 1. Initial pose.
+    let neutral: Vec<f64> = match &settings.neutral {
+        Some(v) => v.clone(),
+        None => (0..n)
+            .map(|i| {
+                if lo[i].is_finite() && hi[i].is_finite() {
+                    0.5 * (lo[i] + hi[i])
+                } else {
+                    0.0f64.clamp(lo[i], hi[i])
+                }
+            })
+            .collect(),
+    };
+    let first = if let Some(a0) = &settings.alpha_start {
+        for i in 0..n {
+            if a0[i] < lo[i] || a0[i] > hi[i] {
+                return Err(crate::Error::Infeasible(format!(
+                    "alpha_start: joint {} = {:.4} rad is outside its limits [{:.4}, {:.4}] rad",
+                    i + 1,
+                    a0[i],
+                    lo[i],
+                    hi[i]
+                )));
+            }
+        }
+        let mut s = Sample::new(&red, a0);
+        sqp::project(&ctx, &mut s, &targets[0]).map_err(|b| {
+            crate::Error::Infeasible(format!(
+                "{}: from alpha_start, {}",
+                location(0, points, waypoint_index),
+                describe(&b, &ctx, "")
+            ))
+        })?;
+        s
+    } else {
+        let cost0 = Costs {
+            cm: settings.neutral_weight,
+            cs: 0.0,
+            cf: if flex { wts.flexure / ec } else { 0.0 },
+        };
+        let mut best: Option<(f64, Sample)> = None;
+        let mut last_bind = Binding::default();
+        for variant in 0..3 {
+            let a: Vec<f64> = (0..n)
+                .map(|i| {
+                    let span = if lo[i].is_finite() && hi[i].is_finite() {
+                        0.25 * (hi[i] - lo[i])
+                    } else {
+                        0.5
+                    };
+                    let sgn = if i % 2 == 0 { 1.0 } else { -1.0 };
+                    let off = match variant {
+                        0 => 0.0,
+                        1 => sgn * span,
+                        _ => -sgn * span,
+                    };
+                    (neutral[i] + off).clamp(lo[i], hi[i])
+                })
+                .collect();
+            let mut s = Sample::new(&red, &a);
+            if let Err(b) = sqp::project(&ctx, &mut s, &targets[0]) {
+                last_bind = b;
+                continue;
+            }
+            let mut pair = vec![Sample::new(&red, &neutral), s];
+            let mut st = Stats::default();
+            let out = sqp::sqp(
+                &ctx,
+                &cost0,
+                &mut pair,
+                &targets[..1]
+                    .iter()
+                    .chain(&targets[..1])
+                    .copied()
+                    .collect::<Vec<_>>(),
+                settings.max_iterations,
+                settings.tol_step,
+                &mut st,
+            );
+            let _ = out;
+            let f = sqp::objective(&ctx, &cost0, &pair);
+            let s = pair.pop().expect("two samples");
+            if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+                best = Some((f, s));
+            }
+        }
+        match best {
+            Some((_, s)) => s,
+            None => {
+                return Err(crate::Error::Infeasible(format!(
+                    "{}: no initial pose, {}",
+                    location(0, points, waypoint_index),
+                    describe(&last_bind, &ctx, "")
+                )));
+            }
+        }
+    };
+
+    // 2. Warm start, sample by sample.
+    let mut samples = Vec::with_capacity(np);
+    samples.push(first);
+    for k in 1..np {
+        let mut s = samples[k - 1].clone();
+        if let Err(b) = sqp::project(&ctx, &mut s, &targets[k]) {
+            return Err(crate::Error::Infeasible(format!(
+                "{}: {}",
+                location(k, points, waypoint_index),
+                describe(&b, &ctx, " from the previous sample's pose")
+            )));
+        }
+        samples.push(s);
+    }
+
+    // 3. SQP over the whole path.
+    let outcome = sqp::sqp(
+        &ctx,
+        &costs,
+        &mut samples,
+        &targets,
+        settings.max_iterations,
+        settings.tol_step,
+        &mut stats,
+    );
+    let status = match outcome {
+        Outcome::Converged => SolveStatus::Converged,
+        Outcome::MaxIterations => SolveStatus::MaxIterations,
+        Outcome::NumericalError => SolveStatus::NumericalError,
+        Outcome::QpInfeasible => SolveStatus::Infeasible,
+    };
+
+    // Output: static configuration for both planners.
+    let mut sc = red.scratch();
+    let mut ev = red.eval_buffers();
+    let mut zq = vec![0.0; model.ndof];
+    let mut out_alpha = Vec::with_capacity(np);
+    let mut z_static = Vec::with_capacity(np);
+    let mut tip_static = Vec::with_capacity(np);
+    let mut tip_rigid = Vec::with_capacity(np);
+    let mut energy = Vec::with_capacity(np);
+    let mut resid: f64 = 0.0;
+    let mut minclear = f64::INFINITY;
+    for (k, s) in samples.iter().enumerate() {
+        // rigid pose
+        red.evaluate(&s.alpha, false, &mut zq, &mut sc, &mut ev)
+            .map_err(crate::Error::Numerical)?;
+        let rigid_tip = ev.pts[n - 1];
+        let rigid_min = ev.pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+        // static pose (warm from the sample's own q for flex)
+        let mut zs = if flex { s.z.clone() } else { zq.clone() };
+        if k > 0 && !flex {
+            let prev: &Vec<f64> = &z_static[k - 1];
+            for &qi in &red.qidx {
+                zs[qi] = prev[qi];
+            }
+        }
+        red.evaluate(&s.alpha, true, &mut zs, &mut sc, &mut ev)
+            .map_err(|e| {
+                crate::Error::Numerical(format!(
+                    "{}: statics: {e}",
+                    location(k, points, waypoint_index)
+                ))
+            })?;
+        let static_tip = ev.pts[n - 1];
+        let static_min = ev.pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+        let (tip, ymn) = if flex {
+            (static_tip, static_min)
+        } else {
+            (rigid_tip, rigid_min)
+        };
+        resid = resid.max((tip[0] - points[k][0]).hypot(tip[1] - points[k][1]));
+        minclear = minclear.min(ymn - settings.ground_y);
+        energy.push(ev.energy);
+        out_alpha.push(s.alpha.clone());
+        z_static.push(zs);
+        tip_static.push(static_tip);
+        tip_rigid.push(rigid_tip);
+    }
+    Ok(Plan {
+        kind,
+        alpha: out_alpha,
+        z_static,
+        tip_static,
+        tip_rigid,
+        elastic_energy: energy,
+        status,
+        iterations: stats.iterations,
+        qp_iterations: stats.qp_iterations,
+        max_position_residual_m: resid,
+        min_clearance_m: minclear,
+        wall_time_s: start.elapsed().as_secs_f64(),
+        objective: stats.objective,
+        joint_weights: w,
+    })
+}

@@ -1,0 +1,583 @@
+//! Closed-form potential, statics and pose Jacobians used by the planner.
+//!
+//! The gravity potential of model.md section 4 collapses link by link. With
+//! `o_{k+1} = o_k + A(theta_k) r_k(l_k)` (section 3) the height of a mass
+//! point `P` of link `k` is `Y_P = y_b + sum_{j<k} [A(theta_j) r_j(l_j)]_y +
+//! [A(theta_k) r_P]_y`, so
+//!
+//! ```text
+//! U = sum_k 1/2 q_k^T K_k q_k + g sum_k [ sin(theta_k) S_kx(q_k) + cos(theta_k) S_ky(q_k) ] + g M y_b
+//! S_k(q) = [ s0_k - 1/2 q^T Gs_k q ,  b_k^T q ]                   (kg m, link-k frame)
+//! s0_k = sum_P m_P x_P + D_k l_k,  Gs_k = sum_P m_P G_P + D_k G_k(l_k),  b_k = sum_P m_P phi_P + D_k phi(l_k)
+//! theta_k = sum_{j<=k} alpha_j + sum_{j<k} psi_j^T q_j = c_k^T z
+//! ```
+//!
+//! (`D_k` the mass distal of link `k`, `M` the total mass; the sums run over
+//! the same quadrature points and point masses as the model, so this is the
+//! model's `U_g` to round-off.) Gradient and Hessian follow in closed form
+//! (`a_k = sin S_x + cos S_y`, `a'_k = cos S_x - sin S_y`):
+//!
+//! ```text
+//! dU/dz   = K q + g sum_k [ a'_k c_k + E_k^T (-sin Gs_k q_k + cos b_k) ]
+//! d2U/dz2 = K + g sum_k [ -a_k c_k c_k^T + c_k w_k^T E_k + E_k^T w_k c_k^T - sin(theta_k) E_k^T Gs_k E_k ]
+//! w_k     = -cos Gs_k q_k - sin b_k
+//! ```
+//!
+//! which replaces the finite-difference Hessian of `model::statics` (one
+//! `O(n N^2)` assembly instead of `2N` gradient evaluations). The static
+//! deflection `q_s(alpha)` solves `dU/dq = 0` by Newton, warm-started from the
+//! previous `q`; its sensitivity is the implicit-function-theorem result
+//! `dq_s/dalpha = -H_qq^{-1} H_qalpha`, using the last Newton factorisation.
+
+use crate::model::Model;
+use crate::model::boom::BeamKinematics;
+use crate::model::linalg::{cholesky_in_place, cholesky_solve};
+use crate::model::shapes::MAX_MODES;
+
+const MM: usize = MAX_MODES;
+
+/// Per-link constants of the reduced potential.
+#[derive(Debug, Clone)]
+pub(crate) struct RLink {
+    /// Index of `alpha_k` in `z`.
+    pub off: usize,
+    /// Modes.
+    pub m: usize,
+    /// Index of the link's first modal coordinate among all modal ones.
+    pub qoff: usize,
+    /// m, length.
+    pub l: f64,
+    /// kg m.
+    pub s0: f64,
+    /// kg/m, `Gs_k`, row-major `MM x MM`.
+    pub gs: [f64; MM * MM],
+    /// kg, `b_k`.
+    pub b: [f64; MM],
+    /// 1/m, `G_k(l_k)` of the link tip (zero for paper kinematics).
+    pub gt: [f64; MM * MM],
+    /// `phi_p(1)` at the tip (zero for paper kinematics).
+    pub phit: [f64; MM],
+    /// 1/m, tip slope `psi_p` (zero for paper kinematics).
+    pub tau: [f64; MM],
+    /// N/m, modal stiffness.
+    pub k: [f64; MM],
+}
+
+/// The reduced model.
+#[derive(Debug, Clone)]
+pub(crate) struct Reduced {
+    pub n: usize,
+    pub ndof: usize,
+    pub nq: usize,
+    /// `z` indices of the modal coordinates, in order.
+    pub qidx: Vec<usize>,
+    pub links: Vec<RLink>,
+    pub g: f64,
+    pub base: [f64; 2],
+    /// m, undeformed length.
+    pub length: f64,
+}
+
+/// Scratch of one sample (no allocation during evaluation).
+#[derive(Debug, Clone)]
+pub(crate) struct Scratch {
+    pub grad: Vec<f64>,
+    pub hess: Vec<f64>,
+    pub chol: Vec<f64>,
+    pub rhs: Vec<f64>,
+    cidx: Vec<usize>,
+    ccoef: Vec<f64>,
+    dth: Vec<f64>,
+}
+
+/// Pose data of one sample at its joint angles: positions, Jacobians with
+/// respect to `alpha` (total derivatives through `q_s(alpha)` for the flex
+/// planner), elastic energy and its derivatives.
+#[derive(Debug, Clone)]
+pub(crate) struct Eval {
+    /// m, `o_2 .. o_n` and the tip (`n` points).
+    pub pts: Vec<[f64; 2]>,
+    /// Jacobians of `pts`: entry `(j * 2 + c) * n + i` is `d pts[j][c] / d alpha_i`.
+    pub jpts: Vec<f64>,
+    /// rad, `theta_n` (absolute angle of the last link's base frame).
+    pub theta: f64,
+    /// `d theta_n / d alpha`.
+    pub jtheta: Vec<f64>,
+    /// J, `1/2 q^T K q`.
+    pub energy: f64,
+    /// J/rad, gradient of `energy` in `alpha`.
+    pub genergy: Vec<f64>,
+    /// Gauss-Newton Hessian `X^T K X` (`X = dq_s/dalpha`), row-major `n x n`.
+    pub henergy: Vec<f64>,
+    /// `X = dq_s/dalpha`, row-major `nq x n`.
+    pub x: Vec<f64>,
+}
+
+impl Reduced {
+    pub fn new(model: &Model) -> Self {
+        let paper = model.kinematics == BeamKinematics::Paper;
+        let masses: Vec<f64> = model
+            .links
+            .iter()
+            .map(|l| l.points.iter().map(|p| p.mass).sum())
+            .collect();
+        let mut links = Vec::with_capacity(model.n);
+        let mut qoff = 0;
+        for (i, l) in model.links.iter().enumerate() {
+            let m = l.modes;
+            let distal: f64 = masses[i + 1..].iter().sum();
+            let mut s0 = distal * l.length;
+            let mut gs = [0.0; MM * MM];
+            let mut b = [0.0; MM];
+            for p in &l.points {
+                s0 += p.mass * p.x;
+                for a in 0..m {
+                    b[a] += p.mass * p.phi[a];
+                    for c in 0..m {
+                        gs[a * MM + c] += p.mass * p.g[a * MM + c];
+                    }
+                }
+            }
+            let (mut gt, mut phit, mut tau) = ([0.0; MM * MM], [0.0; MM], [0.0; MM]);
+            if !paper {
+                for a in 0..m {
+                    phit[a] = l.tip.phi[a];
+                    tau[a] = l.tip_slope[a];
+                    b[a] += distal * l.tip.phi[a];
+                    for c in 0..m {
+                        gt[a * MM + c] = l.tip.g[a * MM + c];
+                        gs[a * MM + c] += distal * l.tip.g[a * MM + c];
+                    }
+                }
+            }
+            let mut k = [0.0; MM];
+            k[..m].copy_from_slice(&l.stiffness[..m]);
+            links.push(RLink {
+                off: l.offset,
+                m,
+                qoff,
+                l: l.length,
+                s0,
+                gs,
+                b,
+                gt,
+                phit,
+                tau,
+                k,
+            });
+            qoff += m;
+        }
+        let qidx = (0..model.ndof).filter(|&k| !model.is_joint(k)).collect();
+        Self {
+            n: model.n,
+            ndof: model.ndof,
+            nq: qoff,
+            qidx,
+            links,
+            g: model.gravity,
+            base: model.base,
+            length: model.total_length(),
+        }
+    }
+
+    pub fn scratch(&self) -> Scratch {
+        let nd = self.ndof;
+        Scratch {
+            grad: vec![0.0; nd],
+            hess: vec![0.0; nd * nd],
+            chol: vec![0.0; self.nq * self.nq],
+            rhs: vec![0.0; self.nq],
+            cidx: Vec::with_capacity(nd),
+            ccoef: Vec::with_capacity(nd),
+            dth: vec![0.0; self.n],
+        }
+    }
+
+    pub fn eval_buffers(&self) -> Eval {
+        let n = self.n;
+        Eval {
+            pts: vec![[0.0; 2]; n],
+            jpts: vec![0.0; 2 * n * n],
+            theta: 0.0,
+            jtheta: vec![0.0; n],
+            energy: 0.0,
+            genergy: vec![0.0; n],
+            henergy: vec![0.0; n * n],
+            x: vec![0.0; self.nq * n],
+        }
+    }
+
+    /// Gradient (and, if `with_hess`, Hessian into `sc.hess`, row-major) of
+    /// the potential `U` at `z` (module doc); gradient into `sc.grad`.
+    pub fn grad_hess(&self, z: &[f64], sc: &mut Scratch, with_hess: bool) {
+        let nd = self.ndof;
+        sc.grad.iter_mut().for_each(|v| *v = 0.0);
+        if with_hess {
+            sc.hess.iter_mut().for_each(|v| *v = 0.0);
+        }
+        sc.cidx.clear();
+        sc.ccoef.clear();
+        let g = self.g;
+        let mut theta = 0.0;
+        for l in &self.links {
+            let m = l.m;
+            theta += z[l.off];
+            sc.cidx.push(l.off);
+            sc.ccoef.push(1.0);
+            let q = &z[l.off + 1..l.off + 1 + m];
+            let mut gq = [0.0; MM];
+            let (mut sx, mut sy) = (l.s0, 0.0);
+            for a in 0..m {
+                let mut t = 0.0;
+                for c in 0..m {
+                    t += l.gs[a * MM + c] * q[c];
+                }
+                gq[a] = t;
+                sx -= 0.5 * t * q[a];
+                sy += l.b[a] * q[a];
+                let k = l.off + 1 + a;
+                sc.grad[k] += l.k[a] * q[a];
+                if with_hess {
+                    sc.hess[k * nd + k] += l.k[a];
+                }
+            }
+            let (s, c) = theta.sin_cos();
+            let aval = s * sx + c * sy;
+            let ap = c * sx - s * sy;
+            for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
+                sc.grad[i] += g * ap * ci;
+            }
+            for a in 0..m {
+                sc.grad[l.off + 1 + a] += g * (-s * gq[a] + c * l.b[a]);
+            }
+            if with_hess {
+                for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
+                    for (&j, &cj) in sc.cidx.iter().zip(&sc.ccoef) {
+                        sc.hess[i * nd + j] -= g * aval * ci * cj;
+                    }
+                    for a in 0..m {
+                        let w = -c * gq[a] - s * l.b[a];
+                        let k = l.off + 1 + a;
+                        sc.hess[i * nd + k] += g * w * ci;
+                        sc.hess[k * nd + i] += g * w * ci;
+                    }
+                }
+                for a in 0..m {
+                    for cc in 0..m {
+                        let (ka, kc) = (l.off + 1 + a, l.off + 1 + cc);
+                        sc.hess[ka * nd + kc] -= g * s * l.gs[a * MM + cc];
+                    }
+                }
+            }
+            for a in 0..m {
+                theta += l.tau[a] * q[a];
+                sc.cidx.push(l.off + 1 + a);
+                sc.ccoef.push(l.tau[a]);
+            }
+        }
+    }
+
+    /// Static equilibrium `dU/dq = 0` at the joint angles of `z` by Newton
+    /// from the `q` in `z` (updated in place). Leaves the Cholesky factor of
+    /// `H_qq` at (within 1e-9 m of) the solution in `sc.chol` and the full
+    /// Hessian in `sc.hess`. Returns the Newton iterations, or an error text
+    /// when `H_qq` is not positive definite (buckling) or Newton diverges.
+    pub fn statics(&self, z: &mut [f64], sc: &mut Scratch) -> Result<usize, String> {
+        let nq = self.nq;
+        if nq == 0 {
+            return Ok(0);
+        }
+        let nd = self.ndof;
+        let tol = 1e-9 * (1.0 + self.length);
+        for it in 1..=40 {
+            self.grad_hess(z, sc, true);
+            for a in 0..nq {
+                for b in 0..nq {
+                    sc.chol[a * nq + b] = sc.hess[self.qidx[a] * nd + self.qidx[b]];
+                }
+                sc.rhs[a] = -sc.grad[self.qidx[a]];
+            }
+            if !cholesky_in_place(&mut sc.chol, nq) {
+                return Err("the static stiffness H_qq is not positive definite (buckling)".into());
+            }
+            cholesky_solve(&sc.chol, nq, &mut sc.rhs);
+            let mut dmax: f64 = 0.0;
+            for a in 0..nq {
+                z[self.qidx[a]] += sc.rhs[a];
+                dmax = dmax.max(sc.rhs[a].abs());
+            }
+            if !dmax.is_finite() {
+                return Err("static Newton iteration diverged".into());
+            }
+            if dmax < tol {
+                return Ok(it);
+            }
+        }
+        Err("static Newton iteration did not converge in 40 steps".into())
+    }
+
+    /// `X = dq_s/dalpha = -H_qq^{-1} H_qalpha` from the factor and Hessian
+    /// left by [`Reduced::statics`]; row-major `nq x n` into `ev.x`.
+    pub fn sensitivity(&self, sc: &mut Scratch, ev: &mut Eval) {
+        let (nq, nd, n) = (self.nq, self.ndof, self.n);
+        for (i, l) in self.links.iter().enumerate() {
+            for a in 0..nq {
+                sc.rhs[a] = -sc.hess[self.qidx[a] * nd + l.off];
+            }
+            cholesky_solve(&sc.chol, nq, &mut sc.rhs);
+            for a in 0..nq {
+                ev.x[a * n + i] = sc.rhs[a];
+            }
+        }
+    }
+
+    /// Positions, Jacobians (through `ev.x`, which must be zero for the
+    /// rigid model), `theta_n` and the elastic energy at `z` (model.md
+    /// section 3: `o_{k+1} = o_k + A(theta_k) [l_k + u_k(l_k), v_k(l_k)]`).
+    pub fn kinematics(&self, z: &[f64], sc: &mut Scratch, ev: &mut Eval) {
+        let n = self.n;
+        let mut theta = 0.0;
+        sc.dth.iter_mut().for_each(|v| *v = 0.0);
+        let mut o = self.base;
+        let mut jo = [0.0f64; 64];
+        let use_stack = 2 * n <= jo.len();
+        let mut jo_heap = if use_stack {
+            Vec::new()
+        } else {
+            vec![0.0; 2 * n]
+        };
+        let jo: &mut [f64] = if use_stack {
+            &mut jo[..2 * n]
+        } else {
+            &mut jo_heap[..]
+        };
+        ev.energy = 0.0;
+        for (k, l) in self.links.iter().enumerate() {
+            let m = l.m;
+            theta += z[l.off];
+            sc.dth[k] += 1.0;
+            let q = &z[l.off + 1..l.off + 1 + m];
+            let (s, c) = theta.sin_cos();
+            let mut r = [l.l, 0.0];
+            let mut cols = [[0.0f64; 2]; MM];
+            for a in 0..m {
+                let mut t = 0.0;
+                for b in 0..m {
+                    t += l.gt[a * MM + b] * q[b];
+                }
+                r[0] -= 0.5 * t * q[a];
+                r[1] += l.phit[a] * q[a];
+                cols[a] = [c * -t - s * l.phit[a], s * -t + c * l.phit[a]];
+                ev.energy += 0.5 * l.k[a] * q[a] * q[a];
+            }
+            let d = [c * r[0] - s * r[1], s * r[0] + c * r[1]];
+            for i in 0..n {
+                let mut dx = -d[1] * sc.dth[i];
+                let mut dy = d[0] * sc.dth[i];
+                for (a, col) in cols.iter().enumerate().take(m) {
+                    let xa = ev.x[(l.qoff + a) * n + i];
+                    dx += col[0] * xa;
+                    dy += col[1] * xa;
+                }
+                jo[i] += dx;
+                jo[n + i] += dy;
+            }
+            o = [o[0] + d[0], o[1] + d[1]];
+            ev.pts[k] = o;
+            ev.jpts[2 * k * n..2 * k * n + 2 * n].copy_from_slice(jo);
+            if k + 1 == n {
+                ev.theta = theta;
+                ev.jtheta.copy_from_slice(&sc.dth);
+            }
+            for a in 0..m {
+                theta += l.tau[a] * q[a];
+                for i in 0..n {
+                    sc.dth[i] += l.tau[a] * ev.x[(l.qoff + a) * n + i];
+                }
+            }
+        }
+        // Energy derivatives through X.
+        ev.genergy.iter_mut().for_each(|v| *v = 0.0);
+        ev.henergy.iter_mut().for_each(|v| *v = 0.0);
+        for l in &self.links {
+            for a in 0..l.m {
+                let row = (l.qoff + a) * n;
+                let kq = l.k[a] * z[l.off + 1 + a];
+                for i in 0..n {
+                    let xi = ev.x[row + i];
+                    ev.genergy[i] += kq * xi;
+                    for j in 0..n {
+                        ev.henergy[i * n + j] += l.k[a] * xi * ev.x[row + j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Evaluate one sample: set `alpha` into `z`; for `flex` solve the statics
+    /// from the `q` already in `z` and the sensitivity, else `q = 0`; then the
+    /// kinematics.
+    pub fn evaluate(
+        &self,
+        alpha: &[f64],
+        flex: bool,
+        z: &mut [f64],
+        sc: &mut Scratch,
+        ev: &mut Eval,
+    ) -> Result<(), String> {
+        for (l, &a) in self.links.iter().zip(alpha) {
+            z[l.off] = a;
+        }
+        if flex {
+            self.statics(z, sc)?;
+            self.sensitivity(sc, ev);
+        } else {
+            for &k in &self.qidx {
+                z[k] = 0.0;
+            }
+            ev.x.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.kinematics(z, sc, ev);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::boom::BoomSpec;
+    use crate::model::{Workspace, dynamics, kinematics, statics};
+
+    fn model(kin: &str) -> Model {
+        let mut t = format!("gravity = 9.81\nbeam_kinematics = \"{kin}\"\nbase = [0.5, 2.0]\n");
+        for i in 0..4 {
+            let l = 7.0 + i as f64;
+            t += &format!(
+                "[[links]]\nlength = {l}\nmass = {}\nei = {}\nmodes = {}\npoint_masses = [{{ x = {}, mass = 120.0 }}]\n",
+                2000.0 - 300.0 * i as f64,
+                2.0e8 / (1.0 + i as f64),
+                1 + i % 3,
+                0.7 * l
+            );
+        }
+        let spec: BoomSpec = toml::from_str(&t).unwrap();
+        Model::new(&spec).unwrap()
+    }
+
+    fn state(m: &Model) -> Vec<f64> {
+        let alpha = [0.7, -0.4, 0.6, -0.9];
+        let q: Vec<Vec<f64>> = (0..m.n)
+            .map(|i| {
+                (0..m.links[i].modes)
+                    .map(|p| 0.05 / (1.0 + p as f64) - 0.01 * i as f64)
+                    .collect()
+            })
+            .collect();
+        m.pack(&alpha, &q)
+    }
+
+    #[test]
+    fn gradient_and_hessian_match_the_model() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let mut sc = r.scratch();
+            let mut ws = Workspace::new(&m);
+            let z = state(&m);
+            r.grad_hess(&z, &mut sc, true);
+            let mut g = vec![0.0; m.ndof];
+            dynamics::potential_gradient(&m, &mut ws, &z, &mut g);
+            let gs = g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for k in 0..m.ndof {
+                assert!(
+                    (g[k] - sc.grad[k]).abs() < 1e-9 * gs,
+                    "{kin} grad {k}: {} vs {}",
+                    g[k],
+                    sc.grad[k]
+                );
+            }
+            let h = statics::potential_hessian(&m, &mut ws, &z);
+            let hs = h.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for a in 0..m.ndof {
+                for b in 0..m.ndof {
+                    let d = (h[(a, b)] - sc.hess[a * m.ndof + b]).abs();
+                    assert!(
+                        d < 1e-6 * hs,
+                        "{kin} hess {a},{b}: {} vs {}",
+                        h[(a, b)],
+                        sc.hess[a * m.ndof + b]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn statics_and_tip_match_the_model() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let mut sc = r.scratch();
+            let mut ev = r.eval_buffers();
+            let alpha = [0.9, -0.5, 0.4, -0.7];
+            let mut z = vec![0.0; m.ndof];
+            r.evaluate(&alpha, true, &mut z, &mut sc, &mut ev).unwrap();
+            let mut ws = Workspace::new(&m);
+            let st = statics::equilibrium(&m, &mut ws, &alpha).unwrap();
+            for k in 0..m.ndof {
+                assert!((st.z[k] - z[k]).abs() < 1e-10, "{kin} z {k}");
+            }
+            let pts = kinematics::joint_positions(&m, &st.z);
+            for j in 0..m.n {
+                for c in 0..2 {
+                    assert!((pts[j + 1][c] - ev.pts[j][c]).abs() < 1e-10);
+                }
+            }
+            let mut fr = vec![kinematics::Frame::default(); m.n + 1];
+            kinematics::frames(&m, &st.z, &mut fr);
+            assert!((fr[m.n - 1].theta - ev.theta).abs() < 1e-12);
+            assert!((dynamics::elastic_energy(&m, &st.z) - ev.energy).abs() < 1e-9 * ev.energy);
+        }
+    }
+
+    #[test]
+    fn total_jacobian_matches_central_differences_of_the_statics() {
+        let m = model("inextensible");
+        let r = Reduced::new(&m);
+        let n = m.n;
+        let mut sc = r.scratch();
+        let mut ev = r.eval_buffers();
+        let mut evp = r.eval_buffers();
+        let mut evm = r.eval_buffers();
+        let alpha = [0.9, -0.5, 0.4, -0.7];
+        let mut z = vec![0.0; m.ndof];
+        r.evaluate(&alpha, true, &mut z, &mut sc, &mut ev).unwrap();
+        let h = 1e-6;
+        for i in 0..n {
+            let (mut ap, mut am) = (alpha, alpha);
+            ap[i] += h;
+            am[i] -= h;
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            r.evaluate(&ap, true, &mut zp, &mut sc, &mut evp).unwrap();
+            r.evaluate(&am, true, &mut zm, &mut sc, &mut evm).unwrap();
+            for j in 0..n {
+                for c in 0..2 {
+                    let fd = (evp.pts[j][c] - evm.pts[j][c]) / (2.0 * h);
+                    let an = ev.jpts[(j * 2 + c) * n + i];
+                    assert!(
+                        (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                        "pt {j} c {c} a {i}: {fd} vs {an}"
+                    );
+                }
+            }
+            let fd = (evp.theta - evm.theta) / (2.0 * h);
+            assert!((fd - ev.jtheta[i]).abs() < 1e-7);
+            let fd = (evp.energy - evm.energy) / (2.0 * h);
+            assert!(
+                (fd - ev.genergy[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "energy {fd} vs {}",
+                ev.genergy[i]
+            );
+        }
+    }
+}
