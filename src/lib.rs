@@ -15,6 +15,7 @@ pub mod control;
 pub mod error;
 pub mod hydraulics;
 pub mod model;
+pub mod pipeline;
 pub mod plan;
 pub mod report;
 pub mod sim;

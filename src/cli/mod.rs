@@ -5,6 +5,7 @@ pub mod compare;
 pub mod example_boom;
 pub mod pose;
 pub mod simulate;
+pub mod solve;
 
 use crate::model::boom::{BoomSpec, default_boom, load_boom};
 use clap::{Parser, Subcommand};
@@ -22,6 +23,8 @@ pub struct Cli {
 /// Subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Plan, time and simulate a tip path (the whole pipeline).
+    Solve(solve::SolveArgs),
     /// Static pose: tips, sag, deflection, holding torques, cylinders, modes.
     Pose(pose::PoseArgs),
     /// Simulate a joint-space plan (or a free swing) through the full model.
@@ -70,6 +73,7 @@ pub fn say(text: &str) {
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> crate::Result<()> {
     match cli.command {
+        Command::Solve(a) => solve::run(&a),
         Command::Pose(a) => pose::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Compare(a) => compare::run(&a),

@@ -76,9 +76,11 @@ impl CylinderGeometry {
         Some(0.5 * (a + b))
     }
 
-    /// Joint range implied by the stroke range, searched in `[-pi, pi]` on
-    /// the branch that contains `alpha_ref`: the angles where `y = y_min` and
-    /// `y = y_max`, ordered. `None` if the stroke range is not reached.
+    /// Joint range implied by the stroke range, searched on the monotonic
+    /// branch of `y(alpha)` that contains `alpha_ref`: the angles where
+    /// `y = y_min` and `y = y_max`, ordered; where the branch ends before a
+    /// stroke limit is reached, the branch end (the limit cannot bind).
+    /// `None` when the moment arm vanishes at `alpha_ref`.
     pub fn joint_range(&self, alpha_ref: f64) -> Option<[f64; 2]> {
         // Walk outward from alpha_ref while y stays monotonic.
         let step = 1e-3;
@@ -101,7 +103,9 @@ impl CylinderGeometry {
                     return self.angle_for_length(target, a.min(an), a.max(an));
                 }
                 if (y1 - y0) * sgn * dir <= 0.0 {
-                    return None; // monotonic branch ended
+                    // the monotonic branch ends before the stroke limit: the
+                    // limit cannot bind, the branch end bounds the joint
+                    return Some(a);
                 }
                 a = an;
             }

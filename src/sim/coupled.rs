@@ -553,15 +553,22 @@ pub fn simulate_plan(
     let y0 = sys.initial_state()?;
     let t_end = plan.duration() + s.settle;
     let nd = model.ndof;
-    // typical magnitudes: m, rad, m/s, rad/s; 100 bar; spool 1
+    // Error scales (the absolute tolerance is `atol * scale`): joint angles
+    // 1 rad, modal coordinates 100 m, velocities 100 (rad/s, m/s), pressures
+    // 1e9 Pa, spool 100. With the default atol 1e-7 that is 0.1 urad, 10 um,
+    // 10 um/s, 1 mbar: tight where the tip position is made, loose enough
+    // that lightly damped high modes and oil columns ringing at micro
+    // amplitudes do not set the step.
     let scale: Vec<f64> = (0..sys.dim)
         .map(|k| {
-            if k < 2 * nd {
-                1.0
+            if k < nd {
+                if model.is_joint(k) { 1.0 } else { 100.0 }
+            } else if k < 2 * nd {
+                100.0
             } else if (k - 2 * nd) % 3 == 2 {
-                1.0
+                100.0
             } else {
-                1e7
+                1e9
             }
         })
         .collect();
