@@ -4,10 +4,10 @@
 //! M(z) z'' + h(z, z') + D z' + K z + g(z) = Q,   Q_alpha_i = tau_i,  Q_q = 0
 //! ```
 //!
-//! Computed as for a system of particles (the Gauss points of each link's
-//! distributed mass with weights `rho_i l_i w_k`, plus the point masses): with
-//! the point velocity `R' = J_P z'` and the convective acceleration
-//! `c_P = J_P' z'`,
+//! The boom is treated as a system of particles `P` (the Gauss points of each
+//! link's distributed mass with weights `rho_i l_i w_k`, plus the point
+//! masses): with the point velocity `R' = J_P z'` and the convective
+//! acceleration `c_P = J_P' z'`,
 //!
 //! ```text
 //! M = sum_P m_P J_P^T J_P,  h = sum_P m_P J_P^T c_P,  g = sum_P m_P g J_P^T e_Y
@@ -16,11 +16,53 @@
 //! which is Lagrange's equations for `T = 1/2 sum_P m_P |R_P'|^2` and
 //! `U_g = sum_P m_P g Y_P` exactly (the quadrature is the only approximation,
 //! and it is the same in `T`, `U` and the equations, so energy is conserved to
-//! the integrator's accuracy). Per link, the point sums are taken in the link
-//! frame (`L_P = [I_2 | B r | dr/dq]`, `B` the 90-degree rotation) into a
-//! `(3 + m_i)`-square link matrix that is mapped once through the link's frame
-//! Jacobian `[A^T J_o; J_theta; E_q]`. The frame Jacobians follow the chain
-//! recursively:
+//! the integrator's accuracy).
+//!
+//! ## Link level
+//! A point of link `i` is `R = o + A(theta) r`, `r = [x + u, v]`,
+//! `u = -1/2 q^T G(x) q`, `v = phi(x)^T q` (model.md section 3). In the link
+//! frame `R' = A L_P [A^T o'; theta'; q']` with
+//! `L_P = [I_2 | B r | dr/dq]`, `B` the 90-degree rotation and
+//! `dr/dq = [-(G q)^T; phi^T]`. The point sums collapse into the
+//! `(3 + m)`-square link matrix `Ml = sum w L^T L` and the link force
+//! vectors, whose entries are polynomials in `q, q'` with the precomputed
+//! modal integrals of [`LinkIntegrals`] (`s0, sx, sxx, sphi, sxphi, spp, sg,
+//! sxg, t3, t4`). Writing `a = sg q`, `X = sxg q`, `K_ab = t3_abc q_c`
+//! (`= sum w phi_a (G q)_b`), `H_ab = t4_abcd q_c q_d` (`= sum w (Gq)_a
+//! (Gq)_b`), and `K2, H2, a', X'` for the same with one `q` replaced by `q'`:
+//!
+//! ```text
+//! Ml_00 = Ml_11 = s0,  Ml_01 = 0,   Ml_02 = -sphi.q,  Ml_12 = sx - 1/2 q.a
+//! Ml_22 = q.spp q + sxx - q.X + 1/4 q^T H q
+//! Ml_0,a = -a_a,  Ml_1,a = sphi_a,  Ml_2,a = (K^T q)_a + sxphi_a - 1/2 (K q)_a
+//! Ml_a,b = H_ab + spp_ab
+//! ```
+//!
+//! With the link-frame origin acceleration `A^T c_o` and `theta'`, the local
+//! point acceleration terms are `A^T c_o - r theta'^2 + w_P`,
+//! `w_P = [-2 theta' phi.q' - q'^T G q',  -2 theta' q^T G q']`, so
+//! `fh = Ml_{0,1 rows}^T A^T c_o - theta'^2 sum w L^T r + sum w L^T w_P`:
+//!
+//! ```text
+//! sum w L^T r   = [sx - 1/2 q.a,  sphi.q,  0,  -X + 1/2 H q + spp q]
+//! sum w L^T w_P = [-2 theta' sphi.q' - q'.a',  -2 theta' q.a',
+//!                  2 theta' q.spp q' + q^T K2 q' - 2 theta' q.X' + theta' q^T H2 q,
+//!                  2 theta' K^T q' + H2 q' - 2 theta' K q']
+//! fg = g Ml_{0,1 rows}^T A^T e_Y
+//! ```
+//!
+//! These are the point sums regrouped (same quadrature, same equations, to
+//! round-off), at `O(m^4)` per link instead of `O((10 + 4m) m^2)`. With
+//! linear and paper kinematics `G = 0` and the `a, X, K, H` terms vanish.
+//!
+//! ## Chain level
+//! `Ml` is mapped once through the link's frame Jacobian
+//! `[A^T J_o; J_theta; E_q]` (the rotation is applied to `Ml`'s first two rows
+//! instead of the Jacobian, so the world-frame rows `J_o` are used directly).
+//! At link `i` the frame Jacobian is non-zero only in the columns `0..=alpha_i`
+//! (`J_o` not even in column `alpha_i`), and `E_q` picks the link's own
+//! `q`, so only those blocks are touched. The frame Jacobians follow the
+//! chain recursively:
 //!
 //! ```text
 //! J_theta,i+1 = J_theta,i + e_alpha,i+1 + phi'(l)^T E_q,i
@@ -28,16 +70,24 @@
 //! c_o,i+1     = c_o,i + A_i (-r_i(l) theta_i'^2 + 2 B r_i'(l) theta_i' - [q'^T G(l) q', 0])
 //! ```
 //! (`theta_i` is linear in `z`, so its convective acceleration is zero.)
-//! Cost: `O(n N^2)` for the assembly (`n` links, `N` coordinates) plus the
-//! `O(N^3)` Cholesky solve; for booms up to ~40 DOF the assembly dominates.
+//! Cost: `O(n N^2)` for the assembly (`n` links, `N` coordinates; about
+//! `N^3 / 2` multiply-adds for equal links, half the Cholesky factorisation's
+//! `N^3 / 6` times three) plus `O(n m^4)` for the link terms.
+
+// The tensor contractions and Jacobian blocks index several parallel arrays
+// with the same mode / coordinate index; explicit index loops read as the
+// equations above.
+#![allow(clippy::needless_range_loop)]
 
 use super::boom::BeamKinematics;
 use super::kinematics::{local_position, rotate};
 use super::linalg::{cholesky_in_place, cholesky_solve};
 use super::shapes::MAX_MODES;
-use super::{Model, Workspace};
+use super::{LinkIntegrals, Model, Workspace};
 
 const W: usize = 3 + MAX_MODES;
+/// Row stride of the `m x m` blocks of [`LinkIntegrals`].
+const S: usize = MAX_MODES;
 
 /// Which parts of the equations [`evaluate`] computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,160 +98,249 @@ pub enum Parts {
     Gravity,
 }
 
-/// Fill `ws.mass` (`M(z)`), `ws.h` (`h(z, z')`) and `ws.grav` (`dU_g/dz`).
+/// Link matrix `Ml` (full, symmetric, `W x W` with the first `3 + m` rows
+/// and columns used) and the velocity part of the link force,
+/// `d = -theta'^2 sum w L^T r + sum w L^T w_P` (module doc).
+#[inline]
+fn link_terms(
+    li: &LinkIntegrals,
+    m: usize,
+    q: &[f64],
+    qd: &[f64],
+    thd: f64,
+    ml: &mut [f64; W * W],
+    d: &mut [f64; W],
+) {
+    let mut phiq = 0.0;
+    let mut phiqd = 0.0;
+    let mut pq = [0.0; S];
+    let mut pqd = [0.0; S];
+    for a in 0..m {
+        phiq += li.sphi[a] * q[a];
+        phiqd += li.sphi[a] * qd[a];
+        let (mut x, mut y) = (0.0, 0.0);
+        for b in 0..m {
+            x += li.spp[a * S + b] * q[b];
+            y += li.spp[a * S + b] * qd[b];
+        }
+        pq[a] = x;
+        pqd[a] = y;
+    }
+    let qpq: f64 = (0..m).map(|a| q[a] * pq[a]).sum();
+    let qpqd: f64 = (0..m).map(|a| q[a] * pqd[a]).sum();
+    // Foreshortening terms (zero with linear / paper kinematics).
+    let mut av = [0.0; S];
+    let mut xv = [0.0; S];
+    let mut kq = [0.0; S];
+    let mut ktq = [0.0; S];
+    let mut kqd = [0.0; S];
+    let mut ktqd = [0.0; S];
+    let mut hq = [0.0; S];
+    let mut h2qd = [0.0; S];
+    let mut hm = [0.0; S * S];
+    let (mut qa, mut qad, mut qdad, mut qx, mut qxd) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut qhq, mut qh2q, mut qk2qd) = (0.0, 0.0, 0.0);
+    if li.foreshortening {
+        for a in 0..m {
+            let (mut s1, mut s2, mut s3, mut s4) = (0.0, 0.0, 0.0, 0.0);
+            for b in 0..m {
+                let g = li.sg[a * S + b];
+                let gx = li.sxg[a * S + b];
+                s1 += g * q[b];
+                s2 += g * qd[b];
+                s3 += gx * q[b];
+                s4 += gx * qd[b];
+            }
+            av[a] = s1;
+            xv[a] = s3;
+            qa += q[a] * s1;
+            qad += q[a] * s2;
+            qdad += qd[a] * s2;
+            qx += q[a] * s3;
+            qxd += q[a] * s4;
+        }
+        for a in 0..m {
+            for b in 0..m {
+                let t = &li.t3[(a * m + b) * m..(a * m + b + 1) * m];
+                let (mut k, mut k2) = (0.0, 0.0);
+                for c in 0..m {
+                    k += t[c] * q[c];
+                    k2 += t[c] * qd[c];
+                }
+                kq[a] += k * q[b];
+                kqd[a] += k * qd[b];
+                ktq[b] += k * q[a];
+                ktqd[b] += k * qd[a];
+                qk2qd += q[a] * k2 * qd[b];
+            }
+        }
+        for a in 0..m {
+            for b in 0..m {
+                let (mut h, mut h2) = (0.0, 0.0);
+                for c in 0..m {
+                    let t = &li.t4[((a * m + b) * m + c) * m..((a * m + b) * m + c + 1) * m];
+                    let (mut s1, mut s2) = (0.0, 0.0);
+                    for dd in 0..m {
+                        s1 += t[dd] * q[dd];
+                        s2 += t[dd] * qd[dd];
+                    }
+                    h += q[c] * s1;
+                    h2 += q[c] * s2;
+                }
+                hm[a * S + b] = h;
+                hq[a] += h * q[b];
+                qhq += q[a] * h * q[b];
+                h2qd[a] += h2 * qd[b];
+                qh2q += q[a] * h2 * q[b];
+            }
+        }
+    }
+    let nw = 3 + m;
+    let m02 = -phiq;
+    let m12 = li.sx - 0.5 * qa;
+    ml[0] = li.s0;
+    ml[1] = 0.0;
+    ml[2] = m02;
+    ml[W + 1] = li.s0;
+    ml[W + 2] = m12;
+    ml[2 * W + 2] = qpq + li.sxx - qx + 0.25 * qhq;
+    for a in 0..m {
+        ml[3 + a] = -av[a];
+        ml[W + 3 + a] = li.sphi[a];
+        ml[2 * W + 3 + a] = ktq[a] + li.sxphi[a] - 0.5 * kq[a];
+        for b in a..m {
+            ml[(3 + a) * W + 3 + b] = hm[a * S + b] + li.spp[a * S + b];
+        }
+    }
+    for a in 1..nw {
+        for b in 0..a {
+            ml[a * W + b] = ml[b * W + a];
+        }
+    }
+    let th2 = thd * thd;
+    d[0] = -th2 * m12 - 2.0 * thd * phiqd - qdad;
+    d[1] = -th2 * phiq - 2.0 * thd * qad;
+    d[2] = 2.0 * thd * qpqd + qk2qd - 2.0 * thd * qxd + thd * qh2q;
+    for b in 0..m {
+        d[3 + b] = -th2 * (-xv[b] + 0.5 * hq[b] + pq[b]) + 2.0 * thd * (ktqd[b] - kqd[b]) + h2qd[b];
+    }
+}
+
+/// Fill `ws.mass` (`M(z)`), `ws.h` (`h(z, z')`) and `ws.grav` (`dU_g/dz`);
+/// with [`Parts::Gravity`] only `ws.grav` (and `zd` is not read).
 /// Elastic and damping forces are added by [`elastic_damping_force`].
 pub fn evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts: Parts) {
+    assemble(model, ws, z, (parts == Parts::All).then_some(zd));
+}
+
+/// [`evaluate`]: `zd = None` for gravity only.
+fn assemble(model: &Model, ws: &mut Workspace, z: &[f64], zd: Option<&[f64]>) {
     let nd = model.ndof;
-    let all = parts == Parts::All;
+    let all = zd.is_some();
     if all {
-        ws.mass.iter_mut().for_each(|v| *v = 0.0);
-        ws.h.iter_mut().for_each(|v| *v = 0.0);
+        ws.mass.fill(0.0);
+        ws.h.fill(0.0);
     }
-    ws.grav.iter_mut().for_each(|v| *v = 0.0);
+    ws.grav.fill(0.0);
     let g = model.gravity;
     let paper = model.kinematics == BeamKinematics::Paper;
-    // Running frame Jacobian rows jo_x, jo_y, jth (length nd each) in ws.jac[0..3nd].
+    // Running frame Jacobian rows jo_x, jo_y, jth (length nd each).
     let (jrow, _) = ws.jac.split_at_mut(3 * nd);
-    jrow.iter_mut().for_each(|v| *v = 0.0);
+    jrow.fill(0.0);
+    let (jx, rest) = jrow.split_at_mut(nd);
+    let (jy, jth) = rest.split_at_mut(nd);
+    let (t0, rest) = ws.tmp.split_at_mut(nd);
+    let (t1, rest) = rest.split_at_mut(nd);
+    let t2 = &mut rest[..nd];
     let mut theta = 0.0;
+    let mut thd = 0.0;
     let mut c_o = [0.0f64; 2];
+    let mut ml = [0.0f64; W * W];
+    let mut dv = [0.0f64; W];
     for l in &model.links {
         let m = l.modes;
         let off = l.offset;
-        let ci = off + 1 + m; // columns that can be non-zero
-        // theta_i += alpha_i
+        // Frame Jacobian columns 0..c3 (J_o: 0..off), own q: c3..ci.
+        let c3 = off + 1;
+        let ci = c3 + m;
         theta += z[off];
-        jrow[2 * nd + off] += 1.0;
-        let (c, s) = (theta.cos(), theta.sin());
-        let mut thd = 0.0;
-        for k in 0..ci {
-            thd += jrow[2 * nd + k] * zd[k];
-        }
-        let q = &z[off + 1..ci];
-        let qd = &zd[off + 1..ci];
-        // local convective acceleration of the frame origin: A^T c_o
-        let co_l = [c * c_o[0] + s * c_o[1], -s * c_o[0] + c * c_o[1]];
-        // gravity in the link frame: g A^T e_Y = g [sin, cos]
-        let gl = [g * s, g * c];
-        // link-level accumulators: Ml (W x W, first 3+m used), fh, fg
-        let mut ml = [0.0f64; W * W];
-        let mut fh = [0.0f64; W];
-        let mut fg = [0.0f64; W];
-        for p in &l.points {
-            let (r, gq) = local_position(p, q, m);
-            let w = p.mass;
-            // L = [e_x e_y | B r | dr/dq], dr/dq columns: (-(Gq)_a, phi_a)
-            let br = [-r[1], r[0]];
-            if all {
-                // rdot = dr/dq qd
-                let mut rd = [0.0f64; 2];
-                let mut qgq = 0.0;
+        jth[off] = 1.0;
+        let (s, c) = theta.sin_cos();
+        let q = &z[c3..ci];
+        let li = &l.integrals;
+        // b = A [Ml_02, Ml_12] and e_a = A [Ml_0a, Ml_1a]: Ml's first two
+        // rows in the world frame.
+        let b;
+        let mut e = [[0.0f64; 2]; MAX_MODES];
+        if let Some(zd) = zd {
+            let qd = &zd[c3..ci];
+            thd += zd[off];
+            link_terms(li, m, q, qd, thd, &mut ml, &mut dv);
+            b = rotate(c, s, [ml[2], ml[W + 2]]);
+            for (a, ea) in e.iter_mut().enumerate().take(m) {
+                *ea = rotate(c, s, [ml[3 + a], ml[W + 3 + a]]);
+            }
+            // velocity terms: h += Jl^T (Ml_{01}^T A^T c_o + d)
+            let dw = rotate(c, s, [dv[0], dv[1]]);
+            let hw = [li.s0 * c_o[0] + dw[0], li.s0 * c_o[1] + dw[1]];
+            let h2 = c_o[0] * b[0] + c_o[1] * b[1] + dv[2];
+            for k in 0..c3 {
+                ws.h[k] += hw[0] * jx[k] + hw[1] * jy[k] + h2 * jth[k];
+            }
+            for a in 0..m {
+                ws.h[c3 + a] += c_o[0] * e[a][0] + c_o[1] * e[a][1] + dv[3 + a];
+            }
+            // M[0..c3, 0..c3] += J3^T Mw33 J3 (upper triangle), with
+            // Mw33 = [[s0, 0, b0], [0, s0, b1], [b0, b1, Ml_22]].
+            let m22 = ml[2 * W + 2];
+            for k in 0..c3 {
+                t0[k] = li.s0 * jx[k] + b[0] * jth[k];
+                t1[k] = li.s0 * jy[k] + b[1] * jth[k];
+                t2[k] = b[0] * jx[k] + b[1] * jy[k] + m22 * jth[k];
+            }
+            for r in 0..c3 {
+                let (j0, j1, j2) = (jx[r], jy[r], jth[r]);
+                if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
+                    continue;
+                }
+                let mrow = &mut ws.mass[r * nd..(r + 1) * nd];
+                for k in r..c3 {
+                    mrow[k] += j0 * t0[k] + j1 * t1[k] + j2 * t2[k];
+                }
                 for a in 0..m {
-                    rd[0] -= gq[a] * qd[a];
-                    rd[1] += p.phi[a] * qd[a];
-                    let mut t = 0.0;
-                    for b in 0..m {
-                        t += p.g[a * MAX_MODES + b] * qd[b];
-                    }
-                    qgq += t * qd[a];
-                }
-                // local convective acceleration
-                let ac = [
-                    co_l[0] - r[0] * thd * thd - 2.0 * rd[1] * thd - qgq,
-                    co_l[1] - r[1] * thd * thd + 2.0 * rd[0] * thd,
-                ];
-                // columns of L as 2-vectors
-                let mut cols = [[0.0f64; 2]; W];
-                cols[0] = [1.0, 0.0];
-                cols[1] = [0.0, 1.0];
-                cols[2] = br;
-                for a in 0..m {
-                    cols[3 + a] = [-gq[a], p.phi[a]];
-                }
-                let nw = 3 + m;
-                for a in 0..nw {
-                    let ca = cols[a];
-                    fh[a] += w * (ca[0] * ac[0] + ca[1] * ac[1]);
-                    fg[a] += w * (ca[0] * gl[0] + ca[1] * gl[1]);
-                    for b in a..nw {
-                        let cb = cols[b];
-                        ml[a * W + b] += w * (ca[0] * cb[0] + ca[1] * cb[1]);
-                    }
-                }
-            } else {
-                fg[0] += w * gl[0];
-                fg[1] += w * gl[1];
-                fg[2] += w * (br[0] * gl[0] + br[1] * gl[1]);
-                for a in 0..m {
-                    fg[3 + a] += w * (-gq[a] * gl[0] + p.phi[a] * gl[1]);
-                }
-            }
-        }
-        let nw = 3 + m;
-        // Local link Jacobian Jl (nw x ci): rows A^T Jo (2), Jth, E_q
-        let jl = &mut ws.jl;
-        for k in 0..ci {
-            let (jx, jy) = (jrow[k], jrow[nd + k]);
-            jl[k] = c * jx + s * jy;
-            jl[nd + k] = -s * jx + c * jy;
-            jl[2 * nd + k] = jrow[2 * nd + k];
-        }
-        for a in 0..m {
-            let row = &mut jl[(3 + a) * nd..(3 + a) * nd + ci];
-            row.iter_mut().for_each(|v| *v = 0.0);
-            row[off + 1 + a] = 1.0;
-        }
-        // generalised forces: F += Jl^T f
-        for k in 0..ci {
-            ws.grav[k] += fg[0] * jl[k] + fg[1] * jl[nd + k] + fg[2] * jl[2 * nd + k];
-            if all {
-                ws.h[k] += fh[0] * jl[k] + fh[1] * jl[nd + k] + fh[2] * jl[2 * nd + k];
-            }
-        }
-        for a in 0..m {
-            ws.grav[off + 1 + a] += fg[3 + a];
-            if all {
-                ws.h[off + 1 + a] += fh[3 + a];
-            }
-        }
-        if all {
-            // symmetric Ml
-            for a in 0..nw {
-                for b in 0..a {
-                    ml[a * W + b] = ml[b * W + a];
-                }
-            }
-            // tmp = Ml Jl (nw x ci), using the sparsity of the E_q rows
-            let tmp = &mut ws.tmp;
-            for a in 0..nw {
-                let trow = &mut tmp[a * nd..a * nd + ci];
-                for (k, t) in trow.iter_mut().enumerate() {
-                    *t = ml[a * W] * jl[k]
-                        + ml[a * W + 1] * jl[nd + k]
-                        + ml[a * W + 2] * jl[2 * nd + k];
-                }
-                for b in 0..m {
-                    trow[off + 1 + b] += ml[a * W + 3 + b];
-                }
-            }
-            // M[0..ci, 0..ci] += Jl^T tmp (upper triangle)
-            for r in 0..ci {
-                let (j0, j1, j2) = (jl[r], jl[nd + r], jl[2 * nd + r]);
-                let mrow = &mut ws.mass[r * nd..r * nd + ci];
-                if j0 != 0.0 || j1 != 0.0 || j2 != 0.0 {
-                    for k in r..ci {
-                        mrow[k] += j0 * tmp[k] + j1 * tmp[nd + k] + j2 * tmp[2 * nd + k];
-                    }
+                    mrow[c3 + a] += j0 * e[a][0] + j1 * e[a][1] + j2 * ml[2 * W + 3 + a];
                 }
             }
             for a in 0..m {
-                let r = off + 1 + a;
-                let mrow = &mut ws.mass[r * nd..r * nd + ci];
-                let trow = &tmp[(3 + a) * nd..(3 + a) * nd + ci];
-                for k in r..ci {
-                    mrow[k] += trow[k];
+                let r = c3 + a;
+                let mrow = &mut ws.mass[r * nd..(r + 1) * nd];
+                for bb in a..m {
+                    mrow[c3 + bb] += ml[(3 + a) * W + 3 + bb];
                 }
             }
+        } else {
+            let mut qa = 0.0;
+            let mut phiq = 0.0;
+            for a in 0..m {
+                let mut av = 0.0;
+                if li.foreshortening {
+                    for bb in 0..m {
+                        av += li.sg[a * S + bb] * q[bb];
+                    }
+                }
+                qa += q[a] * av;
+                phiq += li.sphi[a] * q[a];
+                e[a] = rotate(c, s, [-av, li.sphi[a]]);
+            }
+            b = rotate(c, s, [-phiq, li.sx - 0.5 * qa]);
+        }
+        // gravity: grav += g Jl^T Ml_{01}^T A^T e_Y
+        let (gs0, gb) = (g * li.s0, g * b[1]);
+        for k in 0..c3 {
+            ws.grav[k] += gs0 * jy[k] + gb * jth[k];
+        }
+        for a in 0..m {
+            ws.grav[c3 + a] += g * e[a][1];
         }
         // Propagate to the next joint.
         let (rt, gqt) = if paper {
@@ -209,18 +348,21 @@ pub fn evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts:
         } else {
             local_position(&l.tip, q, m)
         };
-        if all {
+        if let Some(zd) = zd {
+            let qd = &zd[c3..ci];
             let mut rd = [0.0f64; 2];
             let mut qgq = 0.0;
             if !paper {
                 for a in 0..m {
                     rd[0] -= gqt[a] * qd[a];
                     rd[1] += l.tip.phi[a] * qd[a];
-                    let mut t = 0.0;
-                    for b in 0..m {
-                        t += l.tip.g[a * MAX_MODES + b] * qd[b];
+                    if li.foreshortening {
+                        let mut t = 0.0;
+                        for bb in 0..m {
+                            t += l.tip.g[a * MAX_MODES + bb] * qd[bb];
+                        }
+                        qgq += t * qd[a];
                     }
-                    qgq += t * qd[a];
                 }
             }
             let acl = [
@@ -229,26 +371,31 @@ pub fn evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts:
             ];
             let acw = rotate(c, s, acl);
             c_o = [c_o[0] + acw[0], c_o[1] + acw[1]];
+            if !paper {
+                for a in 0..m {
+                    thd += l.tip_slope[a] * qd[a];
+                }
+            }
         }
         // Jo += A (B rt Jth + dr/dq(l) E_q)
         let brw = rotate(c, s, [-rt[1], rt[0]]);
-        for k in 0..ci {
-            let jt = jrow[2 * nd + k];
-            jrow[k] += brw[0] * jt;
-            jrow[nd + k] += brw[1] * jt;
+        for k in 0..c3 {
+            let jt = jth[k];
+            jx[k] += brw[0] * jt;
+            jy[k] += brw[1] * jt;
         }
         if !paper {
             for a in 0..m {
                 let col = rotate(c, s, [-gqt[a], l.tip.phi[a]]);
-                jrow[off + 1 + a] += col[0];
-                jrow[nd + off + 1 + a] += col[1];
-                jrow[2 * nd + off + 1 + a] += l.tip_slope[a];
+                jx[c3 + a] += col[0];
+                jy[c3 + a] += col[1];
+                jth[c3 + a] += l.tip_slope[a];
                 theta += l.tip_slope[a] * q[a];
             }
         }
     }
     if all {
-        for r in 0..nd {
+        for r in 1..nd {
             for k in 0..r {
                 ws.mass[r * nd + k] = ws.mass[k * nd + r];
             }
@@ -282,14 +429,12 @@ pub fn solve_accelerations(
     for k in 0..nd {
         ws.rhs[k] = -ws.h[k] - ws.grav[k];
     }
-    for l in &model.links {
+    for (i, l) in model.links.iter().enumerate() {
+        ws.rhs[l.offset] += tau[i];
         for p in 0..l.modes {
             let k = l.offset + 1 + p;
             ws.rhs[k] -= l.stiffness[p] * z[k] + l.damping[p] * zd[k];
         }
-    }
-    for (i, l) in model.links.iter().enumerate() {
-        ws.rhs[l.offset] += tau[i];
     }
     ws.chol.copy_from_slice(&ws.mass);
     if !cholesky_in_place(&mut ws.chol, nd) {
@@ -335,14 +480,40 @@ pub fn elastic_energy(model: &Model, z: &[f64]) -> f64 {
 }
 
 /// `U_g = sum_P m_P g Y_P` (J), deflection included (model.md section 4).
+/// Per link `sum_P m_P Y_P = s0 o_Y + [A(theta) sum_P m_P r_P]_Y` with
+/// `sum_P m_P r_P = [sx - 1/2 q^T sg q, sphi^T q]` ([`LinkIntegrals`]).
 pub fn gravity_energy(model: &Model, z: &[f64]) -> f64 {
-    let pos = super::kinematics::mass_point_positions(model, z);
-    let mut k = 0;
+    let paper = model.kinematics == BeamKinematics::Paper;
+    let mut oy = model.base[1];
+    let mut theta = 0.0;
     let mut u = 0.0;
     for l in &model.links {
-        for p in &l.points {
-            u += p.mass * model.gravity * pos[k][1];
-            k += 1;
+        let m = l.modes;
+        let q = &z[l.offset + 1..l.offset + 1 + m];
+        let li = &l.integrals;
+        theta += z[l.offset];
+        let (s, c) = theta.sin_cos();
+        let mut qa = 0.0;
+        let mut phiq = 0.0;
+        for a in 0..m {
+            if li.foreshortening {
+                for b in 0..m {
+                    qa += q[a] * li.sg[a * S + b] * q[b];
+                }
+            }
+            phiq += li.sphi[a] * q[a];
+        }
+        u += model.gravity * (li.s0 * oy + s * (li.sx - 0.5 * qa) + c * phiq);
+        let rt = if paper {
+            [l.length, 0.0]
+        } else {
+            local_position(&l.tip, q, m).0
+        };
+        oy += rotate(c, s, rt)[1];
+        if !paper {
+            for a in 0..m {
+                theta += l.tip_slope[a] * q[a];
+            }
         }
     }
     u
@@ -350,8 +521,328 @@ pub fn gravity_energy(model: &Model, z: &[f64]) -> f64 {
 
 /// Gradient of the potential `dU/dz = g(z) + K q` into `out` (length ndof).
 pub fn potential_gradient(model: &Model, ws: &mut Workspace, z: &[f64], out: &mut [f64]) {
-    let zero = vec![0.0; model.ndof];
-    evaluate(model, ws, z, &zero, Parts::Gravity);
+    assemble(model, ws, z, None);
     out.copy_from_slice(&ws.grav);
-    elastic_damping_force(model, z, &zero, out);
+    for l in &model.links {
+        for p in 0..l.modes {
+            let k = l.offset + 1 + p;
+            out[k] += l.stiffness[p] * z[k];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::boom::BoomSpec;
+
+    /// The straightforward per-point assembly (sums over every mass point of
+    /// `L_P^T L_P`, `L_P^T a_P` and `L_P^T g_P` in the link frame, mapped
+    /// through the full local link Jacobian): the reference for the
+    /// modal-integral evaluation.
+    fn reference_evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts: Parts) {
+        let nd = model.ndof;
+        let all = parts == Parts::All;
+        if all {
+            ws.mass.iter_mut().for_each(|v| *v = 0.0);
+            ws.h.iter_mut().for_each(|v| *v = 0.0);
+        }
+        ws.grav.iter_mut().for_each(|v| *v = 0.0);
+        let g = model.gravity;
+        let paper = model.kinematics == BeamKinematics::Paper;
+        // Running frame Jacobian rows jo_x, jo_y, jth (length nd each) in ws.jac[0..3nd].
+        let (jrow, _) = ws.jac.split_at_mut(3 * nd);
+        jrow.iter_mut().for_each(|v| *v = 0.0);
+        let mut theta = 0.0;
+        let mut c_o = [0.0f64; 2];
+        for l in &model.links {
+            let m = l.modes;
+            let off = l.offset;
+            let ci = off + 1 + m; // columns that can be non-zero
+            // theta_i += alpha_i
+            theta += z[off];
+            jrow[2 * nd + off] += 1.0;
+            let (c, s) = (theta.cos(), theta.sin());
+            let mut thd = 0.0;
+            for k in 0..ci {
+                thd += jrow[2 * nd + k] * zd[k];
+            }
+            let q = &z[off + 1..ci];
+            let qd = &zd[off + 1..ci];
+            // local convective acceleration of the frame origin: A^T c_o
+            let co_l = [c * c_o[0] + s * c_o[1], -s * c_o[0] + c * c_o[1]];
+            // gravity in the link frame: g A^T e_Y = g [sin, cos]
+            let gl = [g * s, g * c];
+            // link-level accumulators: Ml (W x W, first 3+m used), fh, fg
+            let mut ml = [0.0f64; W * W];
+            let mut fh = [0.0f64; W];
+            let mut fg = [0.0f64; W];
+            for p in &l.points {
+                let (r, gq) = local_position(p, q, m);
+                let w = p.mass;
+                // L = [e_x e_y | B r | dr/dq], dr/dq columns: (-(Gq)_a, phi_a)
+                let br = [-r[1], r[0]];
+                if all {
+                    // rdot = dr/dq qd
+                    let mut rd = [0.0f64; 2];
+                    let mut qgq = 0.0;
+                    for a in 0..m {
+                        rd[0] -= gq[a] * qd[a];
+                        rd[1] += p.phi[a] * qd[a];
+                        let mut t = 0.0;
+                        for b in 0..m {
+                            t += p.g[a * MAX_MODES + b] * qd[b];
+                        }
+                        qgq += t * qd[a];
+                    }
+                    // local convective acceleration
+                    let ac = [
+                        co_l[0] - r[0] * thd * thd - 2.0 * rd[1] * thd - qgq,
+                        co_l[1] - r[1] * thd * thd + 2.0 * rd[0] * thd,
+                    ];
+                    // columns of L as 2-vectors
+                    let mut cols = [[0.0f64; 2]; W];
+                    cols[0] = [1.0, 0.0];
+                    cols[1] = [0.0, 1.0];
+                    cols[2] = br;
+                    for a in 0..m {
+                        cols[3 + a] = [-gq[a], p.phi[a]];
+                    }
+                    let nw = 3 + m;
+                    for a in 0..nw {
+                        let ca = cols[a];
+                        fh[a] += w * (ca[0] * ac[0] + ca[1] * ac[1]);
+                        fg[a] += w * (ca[0] * gl[0] + ca[1] * gl[1]);
+                        for b in a..nw {
+                            let cb = cols[b];
+                            ml[a * W + b] += w * (ca[0] * cb[0] + ca[1] * cb[1]);
+                        }
+                    }
+                } else {
+                    fg[0] += w * gl[0];
+                    fg[1] += w * gl[1];
+                    fg[2] += w * (br[0] * gl[0] + br[1] * gl[1]);
+                    for a in 0..m {
+                        fg[3 + a] += w * (-gq[a] * gl[0] + p.phi[a] * gl[1]);
+                    }
+                }
+            }
+            let nw = 3 + m;
+            // Local link Jacobian Jl (nw x ci): rows A^T Jo (2), Jth, E_q
+            let jl = &mut ws.jl;
+            for k in 0..ci {
+                let (jx, jy) = (jrow[k], jrow[nd + k]);
+                jl[k] = c * jx + s * jy;
+                jl[nd + k] = -s * jx + c * jy;
+                jl[2 * nd + k] = jrow[2 * nd + k];
+            }
+            for a in 0..m {
+                let row = &mut jl[(3 + a) * nd..(3 + a) * nd + ci];
+                row.iter_mut().for_each(|v| *v = 0.0);
+                row[off + 1 + a] = 1.0;
+            }
+            // generalised forces: F += Jl^T f
+            for k in 0..ci {
+                ws.grav[k] += fg[0] * jl[k] + fg[1] * jl[nd + k] + fg[2] * jl[2 * nd + k];
+                if all {
+                    ws.h[k] += fh[0] * jl[k] + fh[1] * jl[nd + k] + fh[2] * jl[2 * nd + k];
+                }
+            }
+            for a in 0..m {
+                ws.grav[off + 1 + a] += fg[3 + a];
+                if all {
+                    ws.h[off + 1 + a] += fh[3 + a];
+                }
+            }
+            if all {
+                // symmetric Ml
+                for a in 0..nw {
+                    for b in 0..a {
+                        ml[a * W + b] = ml[b * W + a];
+                    }
+                }
+                // tmp = Ml Jl (nw x ci), using the sparsity of the E_q rows
+                let tmp = &mut ws.tmp;
+                for a in 0..nw {
+                    let trow = &mut tmp[a * nd..a * nd + ci];
+                    for (k, t) in trow.iter_mut().enumerate() {
+                        *t = ml[a * W] * jl[k]
+                            + ml[a * W + 1] * jl[nd + k]
+                            + ml[a * W + 2] * jl[2 * nd + k];
+                    }
+                    for b in 0..m {
+                        trow[off + 1 + b] += ml[a * W + 3 + b];
+                    }
+                }
+                // M[0..ci, 0..ci] += Jl^T tmp (upper triangle)
+                for r in 0..ci {
+                    let (j0, j1, j2) = (jl[r], jl[nd + r], jl[2 * nd + r]);
+                    let mrow = &mut ws.mass[r * nd..r * nd + ci];
+                    if j0 != 0.0 || j1 != 0.0 || j2 != 0.0 {
+                        for k in r..ci {
+                            mrow[k] += j0 * tmp[k] + j1 * tmp[nd + k] + j2 * tmp[2 * nd + k];
+                        }
+                    }
+                }
+                for a in 0..m {
+                    let r = off + 1 + a;
+                    let mrow = &mut ws.mass[r * nd..r * nd + ci];
+                    let trow = &tmp[(3 + a) * nd..(3 + a) * nd + ci];
+                    for k in r..ci {
+                        mrow[k] += trow[k];
+                    }
+                }
+            }
+            // Propagate to the next joint.
+            let (rt, gqt) = if paper {
+                ([l.length, 0.0], [0.0; MAX_MODES])
+            } else {
+                local_position(&l.tip, q, m)
+            };
+            if all {
+                let mut rd = [0.0f64; 2];
+                let mut qgq = 0.0;
+                if !paper {
+                    for a in 0..m {
+                        rd[0] -= gqt[a] * qd[a];
+                        rd[1] += l.tip.phi[a] * qd[a];
+                        let mut t = 0.0;
+                        for b in 0..m {
+                            t += l.tip.g[a * MAX_MODES + b] * qd[b];
+                        }
+                        qgq += t * qd[a];
+                    }
+                }
+                let acl = [
+                    -rt[0] * thd * thd - 2.0 * rd[1] * thd - qgq,
+                    -rt[1] * thd * thd + 2.0 * rd[0] * thd,
+                ];
+                let acw = rotate(c, s, acl);
+                c_o = [c_o[0] + acw[0], c_o[1] + acw[1]];
+            }
+            // Jo += A (B rt Jth + dr/dq(l) E_q)
+            let brw = rotate(c, s, [-rt[1], rt[0]]);
+            for k in 0..ci {
+                let jt = jrow[2 * nd + k];
+                jrow[k] += brw[0] * jt;
+                jrow[nd + k] += brw[1] * jt;
+            }
+            if !paper {
+                for a in 0..m {
+                    let col = rotate(c, s, [-gqt[a], l.tip.phi[a]]);
+                    jrow[off + 1 + a] += col[0];
+                    jrow[nd + off + 1 + a] += col[1];
+                    jrow[2 * nd + off + 1 + a] += l.tip_slope[a];
+                    theta += l.tip_slope[a] * q[a];
+                }
+            }
+        }
+        if all {
+            for r in 0..nd {
+                for k in 0..r {
+                    ws.mass[r * nd + k] = ws.mass[k * nd + r];
+                }
+            }
+        }
+    }
+
+    /// Deterministic pseudo-random numbers in [-1, 1) (64-bit LCG).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
+
+    /// Three links with different lengths, masses, mode counts and point
+    /// masses (one at the base, one inside, one at the tip).
+    fn model(kin: &str, modes: [usize; 3]) -> Model {
+        let mut t = format!("gravity = 9.81\nbeam_kinematics = \"{kin}\"\nbase = [0.3, 1.2]\n");
+        for (i, m) in modes.iter().enumerate() {
+            let l = 4.0 + 1.5 * i as f64;
+            t += &format!(
+                "[[links]]\nlength = {l}\nmass = {}\nei = 2e6\nmodes = {m}\ndamping_ratio = 0.03\n\
+                 point_masses = [{{ x = 0.0, mass = 15.0 }}, {{ x = {}, mass = 40.0 }}, {{ x = {l}, mass = 25.0 }}]\n",
+                500.0 - 90.0 * i as f64,
+                0.37 * l
+            );
+        }
+        let spec: BoomSpec = toml::from_str(&t).unwrap();
+        Model::new(&spec).unwrap()
+    }
+
+    fn max_abs(v: &[f64]) -> f64 {
+        v.iter().fold(0.0, |a: f64, b| a.max(b.abs()))
+    }
+
+    #[test]
+    fn modal_integrals_match_point_sums() {
+        let mut rng = Lcg(12345);
+        for kin in ["inextensible", "linear", "paper"] {
+            for m in 0..=MAX_MODES {
+                for modes in [[m, m, m], [m, (m + 3) % 7, (m + 5) % 7]] {
+                    let model = model(kin, modes);
+                    let nd = model.ndof;
+                    let mut ws = Workspace::new(&model);
+                    let mut wr = Workspace::new(&model);
+                    for _ in 0..4 {
+                        // angles of order 1, deflections up to 5 % of a
+                        // link, rates of order 1
+                        let z: Vec<f64> = (0..nd)
+                            .map(|k| {
+                                let r = rng.next();
+                                if model.is_joint(k) { 2.0 * r } else { 0.25 * r }
+                            })
+                            .collect();
+                        let zd: Vec<f64> = (0..nd).map(|_| 1.5 * rng.next()).collect();
+                        evaluate(&model, &mut ws, &z, &zd, Parts::All);
+                        reference_evaluate(&model, &mut wr, &z, &zd, Parts::All);
+                        let what = format!("{kin} modes {modes:?}");
+                        for (name, a, b) in [
+                            ("M", &ws.mass, &wr.mass),
+                            ("h", &ws.h, &wr.h),
+                            ("g", &ws.grav, &wr.grav),
+                        ] {
+                            let scale = max_abs(b);
+                            assert!(scale > 0.0, "{what}: {name} vanishes");
+                            for k in 0..a.len() {
+                                assert!(
+                                    (a[k] - b[k]).abs() <= 1e-12 * scale,
+                                    "{what}: {name}[{k}] = {} vs {} (scale {scale:e})",
+                                    a[k],
+                                    b[k]
+                                );
+                            }
+                        }
+                        // gravity only
+                        let mut grav = ws.grav.clone();
+                        evaluate(&model, &mut ws, &z, &zd, Parts::Gravity);
+                        std::mem::swap(&mut grav, &mut ws.grav);
+                        reference_evaluate(&model, &mut wr, &z, &zd, Parts::Gravity);
+                        let scale = max_abs(&wr.grav);
+                        for k in 0..nd {
+                            assert!(
+                                (grav[k] - wr.grav[k]).abs() <= 1e-12 * scale,
+                                "{what}: grav-only [{k}]"
+                            );
+                        }
+                        // potential energy against the per-point sum
+                        let pos = crate::model::kinematics::mass_point_positions(&model, &z);
+                        let pts = model.links.iter().flat_map(|l| l.points.iter());
+                        let ug: f64 = pts
+                            .zip(&pos)
+                            .map(|(p, r)| p.mass * model.gravity * r[1])
+                            .sum();
+                        let ue = gravity_energy(&model, &z);
+                        let scale = model.characteristic_energy();
+                        assert!((ue - ug).abs() <= 1e-13 * scale, "{what}: U_g {ue} vs {ug}");
+                    }
+                }
+            }
+        }
+    }
 }

@@ -34,10 +34,11 @@ pub fn local_position(p: &MassPoint, q: &[f64], m: usize) -> ([f64; 2], [f64; MA
     let mut u = 0.0;
     let mut v = 0.0;
     for a in 0..m {
-        let mut s = 0.0;
-        for b in 0..m {
-            s += p.g[a * MAX_MODES + b] * q[b];
-        }
+        let s: f64 = p.g[a * MAX_MODES..a * MAX_MODES + m]
+            .iter()
+            .zip(q)
+            .map(|(g, qb)| g * qb)
+            .sum();
         gq[a] = s;
         u -= 0.5 * s * q[a];
         v += p.phi[a] * q[a];

@@ -68,6 +68,101 @@ pub struct LinkModel {
     /// Distributed-mass integral points only (for `u_i` with quadratic
     /// accuracy, see [`Model::quadrature_points`]).
     pub n_quad: usize,
+    /// Mass-weighted modal integrals over [`LinkModel::points`] (the
+    /// coefficients of the link-level equations of motion as polynomials in
+    /// `q`, see [`crate::model::dynamics`]).
+    pub integrals: LinkIntegrals,
+}
+
+/// Modal integrals of one link: the sums over its mass points `P` (weights
+/// `w_P` = [`MassPoint::mass`], kg; the same Gauss points and point masses as
+/// the kinetic and potential energies, model.md section 4) of the point data
+/// `x` (m), `phi(x)` (1) and `G(x)` (1/m):
+///
+/// ```text
+/// s0 = sum w,  sx = sum w x,  sxx = sum w x^2
+/// sphi_a = sum w phi_a,  sxphi_a = sum w x phi_a,  spp_ab = sum w phi_a phi_b
+/// sg_ab = sum w G_ab,    sxg_ab = sum w x G_ab
+/// t3_abc = sum w phi_a G_bc,  t4_abcd = sum w G_ac G_bd
+/// ```
+///
+/// With `r = [x + u, v]`, `u = -1/2 q^T G q`, `v = phi^T q` every link-level
+/// sum of the equations of motion is a polynomial in `q` and `q'` with these
+/// coefficients, so evaluating it costs `O(m^4)` instead of
+/// `O(points * m^2)`. Matrices are row-major with stride `MAX_MODES`;
+/// `t3` (`m^3`) and `t4` (`m^4`) are compact with stride `m`.
+#[derive(Debug, Clone)]
+pub struct LinkIntegrals {
+    /// kg.
+    pub s0: f64,
+    /// kg m.
+    pub sx: f64,
+    /// kg m^2.
+    pub sxx: f64,
+    /// kg.
+    pub sphi: [f64; MAX_MODES],
+    /// kg m.
+    pub sxphi: [f64; MAX_MODES],
+    /// kg.
+    pub spp: [f64; MAX_MODES * MAX_MODES],
+    /// kg/m.
+    pub sg: [f64; MAX_MODES * MAX_MODES],
+    /// kg.
+    pub sxg: [f64; MAX_MODES * MAX_MODES],
+    /// kg/m, `t3[(a m + b) m + c]`.
+    pub t3: Vec<f64>,
+    /// kg/m^2, `t4[((a m + b) m + c) m + d]`.
+    pub t4: Vec<f64>,
+    /// `false` when every `G` is zero (linear and paper kinematics): the
+    /// `sg, sxg, t3, t4` terms vanish and are skipped.
+    pub foreshortening: bool,
+}
+
+impl LinkIntegrals {
+    /// Sums over `points` for a link with `m` modes.
+    pub fn new(points: &[MassPoint], m: usize) -> Self {
+        let mm = MAX_MODES;
+        let mut s = Self {
+            s0: 0.0,
+            sx: 0.0,
+            sxx: 0.0,
+            sphi: [0.0; MAX_MODES],
+            sxphi: [0.0; MAX_MODES],
+            spp: [0.0; MAX_MODES * MAX_MODES],
+            sg: [0.0; MAX_MODES * MAX_MODES],
+            sxg: [0.0; MAX_MODES * MAX_MODES],
+            t3: vec![0.0; m * m * m],
+            t4: vec![0.0; m * m * m * m],
+            foreshortening: false,
+        };
+        for p in points {
+            let (w, x) = (p.mass, p.x);
+            s.s0 += w;
+            s.sx += w * x;
+            s.sxx += w * x * x;
+            for a in 0..m {
+                s.sphi[a] += w * p.phi[a];
+                s.sxphi[a] += w * x * p.phi[a];
+                for b in 0..m {
+                    let g = p.g[a * mm + b];
+                    s.spp[a * mm + b] += w * p.phi[a] * p.phi[b];
+                    s.sg[a * mm + b] += w * g;
+                    s.sxg[a * mm + b] += w * x * g;
+                    if g != 0.0 {
+                        s.foreshortening = true;
+                    }
+                    for c in 0..m {
+                        s.t3[(a * m + b) * m + c] += w * p.phi[a] * p.g[b * mm + c];
+                        for d in 0..m {
+                            s.t4[((a * m + b) * m + c) * m + d] +=
+                                w * p.g[a * mm + c] * p.g[b * mm + d];
+                        }
+                    }
+                }
+            }
+        }
+        s
+    }
 }
 
 /// The constant model.
@@ -184,6 +279,7 @@ impl Model {
                         .max(0.0)
                         .sqrt();
             }
+            let integrals = LinkIntegrals::new(&points, m);
             links.push(LinkModel {
                 name: if l.name.is_empty() {
                     format!("{}", i + 1)
@@ -202,6 +298,7 @@ impl Model {
                 clamped_mass,
                 damping,
                 n_quad: nq,
+                integrals,
             });
             offset += 1 + m;
         }
