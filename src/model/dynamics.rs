@@ -70,9 +70,10 @@
 //! c_o,i+1     = c_o,i + A_i (-r_i(l) theta_i'^2 + 2 B r_i'(l) theta_i' - [q'^T G(l) q', 0])
 //! ```
 //! (`theta_i` is linear in `z`, so its convective acceleration is zero.)
-//! Cost: `O(n N^2)` for the assembly (`n` links, `N` coordinates; about
-//! `N^3 / 2` multiply-adds for equal links, half the Cholesky factorisation's
-//! `N^3 / 6` times three) plus `O(n m^4)` for the link terms.
+//! Cost: `O(n m^4)` for the link terms plus `O(n N^2)` for the assembly
+//! (`n` links, `N` coordinates; about `N^3 / (2 (1 + m))` multiply-adds for
+//! `n` equal links of `m` modes, `N = n (1 + m)`), then the `N^3 / 6` of the
+//! Cholesky factorisation in [`solve_accelerations`].
 
 // The tensor contractions and Jacobian blocks index several parallel arrays
 // with the same mode / coordinate index; explicit index loops read as the
