@@ -57,7 +57,10 @@ fn load(dir: &Path) -> BoomSpec {
 fn required_problems_exist() {
     let names: Vec<String> = problem_folders().iter().map(|d| name_of(d)).collect();
     for r in REQUIRED {
-        assert!(names.iter().any(|n| n == r), "problem {r} missing: {names:?}");
+        assert!(
+            names.iter().any(|n| n == r),
+            "problem {r} missing: {names:?}"
+        );
     }
 }
 
@@ -71,7 +74,10 @@ fn every_problem_has_boom_path_and_readme() {
         assert!(path.waypoints.len() >= 2, "{name}: fewer than 2 waypoints");
         let readme = std::fs::read_to_string(dir.join("README.md"))
             .unwrap_or_else(|e| panic!("{name}: README.md: {e}"));
-        assert!(readme.trim().len() > 100, "{name}: README.md is nearly empty");
+        assert!(
+            readme.trim().len() > 100,
+            "{name}: README.md is nearly empty"
+        );
     }
 }
 
@@ -109,7 +115,10 @@ fn waypoints_within_rigid_reach_and_above_ground() {
                 path.waypoints.iter().any(|w| w[1] < bound),
                 "{name}: listed as going below the clearance level but never does"
             );
-            assert!(spec.base[1] > bound, "{name}: boom foot below the clearance level");
+            assert!(
+                spec.base[1] > bound,
+                "{name}: boom foot below the clearance level"
+            );
         }
     }
 }
@@ -167,7 +176,10 @@ fn pump_42m5_problems_use_the_default_boom() {
     let d = default_boom();
     for name in DEFAULT_BOOM_COPIES {
         let s = load(&problems_dir().join(name));
-        assert_eq!(s.links, d.links, "{name}: links differ from the default boom");
+        assert_eq!(
+            s.links, d.links,
+            "{name}: links differ from the default boom"
+        );
         assert_eq!(s.base, d.base, "{name}");
         assert_eq!(s.gravity, d.gravity, "{name}");
         assert_eq!(s.beam_kinematics, d.beam_kinematics, "{name}");
