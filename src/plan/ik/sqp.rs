@@ -279,6 +279,14 @@ pub(crate) struct Stats {
     pub objective: f64,
 }
 
+/// QP multipliers kept between SQP iterations (per sample: tip rows, and
+/// clearance rows per point; zero where a row was not in the QP).
+pub(crate) struct Duals {
+    pub valid: bool,
+    pub tip: Vec<[f64; 2]>,
+    pub clear: Vec<f64>,
+}
+
 /// Trust region half-width (rad) merged into the QP's bound rows.
 const TRUST: f64 = 0.3;
 
@@ -290,6 +298,8 @@ fn qp_step(
     samples: &[Sample],
     targets: &[Target],
     trust: f64,
+    duals: &mut Duals,
+    full_curvature: bool,
     stats: &mut Stats,
 ) -> Result<Vec<f64>, SolverStatus> {
     let n = ctx.red.n;
@@ -325,6 +335,73 @@ fn qp_step(
                 q[var(k, i)] += c.cf * ev.genergy[i];
                 for j in i..n {
                     push(var(k, i), var(k, j), c.cf * ev.henergy[i * n + j]);
+                }
+            }
+        }
+    }
+    // Curvature of the constraints, weighted by the last QP's multipliers
+    // (Lagrangian Hessian, rigid-chain form): d2 p / dalpha_i dalpha_j =
+    // -(p - o_max(i,j)), o_0 the base; clamped to its positive semidefinite
+    // part per sample.
+    if duals.valid {
+        let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for k in 1..=ms {
+            let ev = &samples[k].ev;
+            let joint = |j: usize| if j == 0 { ctx.red.base } else { ev.pts[j - 1] };
+            let tip = ev.pts[n - 1];
+            let lt = duals.tip[k];
+            let lc = &duals.clear[k * n..k * n + n];
+            if lt == [0.0, 0.0] && lc.iter().all(|&v| v == 0.0) {
+                continue;
+            }
+            for i in 0..n {
+                for j in i..n {
+                    let o = joint(j);
+                    let mut v = -(lt[0] * (tip[0] - o[0]) + lt[1] * (tip[1] - o[1]));
+                    for (pt, &l) in lc.iter().enumerate() {
+                        // point pt is o_{pt+1}: depends on joints 0..=pt
+                        if l != 0.0 && j <= pt {
+                            v += l * (ev.pts[pt][1] - o[1]);
+                        }
+                    }
+                    m[(i, j)] = v;
+                    m[(j, i)] = v;
+                }
+            }
+            // Only the curvature in the null space of the equality rows
+            // matters; project there before clamping so that positive range
+            // space curvature does not mask negative null-space curvature.
+            let nr = 2 + usize::from(targets[k].phi.is_some());
+            let jm = nalgebra::DMatrix::<f64>::from_fn(nr, n, |r, i| {
+                if r < 2 {
+                    ev.jpts[((n - 1) * 2 + r) * n + i]
+                } else {
+                    ev.jtheta[i]
+                }
+            });
+            let mut jjt = &jm * jm.transpose();
+            let reg = 1e-12 * jjt.trace().max(1e-300);
+            for r in 0..nr {
+                jjt[(r, r)] += reg;
+            }
+            let Some(jinv) = jjt.try_inverse() else {
+                continue;
+            };
+            let proj = nalgebra::DMatrix::<f64>::identity(n, n) - jm.transpose() * jinv * &jm;
+            let m_null = &proj * &m * &proj;
+            let eig = nalgebra::SymmetricEigen::new(m_null);
+            let mut mp = nalgebra::DMatrix::<f64>::zeros(n, n);
+            for (e, &lam) in eig.eigenvalues.iter().enumerate() {
+                if lam > 0.0 || full_curvature {
+                    let v = eig.eigenvectors.column(e);
+                    mp += lam * &v * v.transpose();
+                }
+            }
+            for i in 0..n {
+                for j in i..n {
+                    if mp[(i, j)] != 0.0 {
+                        push(var(k, i), var(k, j), mp[(i, j)]);
+                    }
                 }
             }
         }
@@ -383,6 +460,7 @@ fn qp_step(
         }
     }
     let neq = row;
+    let mut clear_rows: Vec<(usize, usize, usize)> = Vec::new();
     for k in 1..=ms {
         let s = &samples[k];
         for i in 0..n {
@@ -410,11 +488,13 @@ fn qp_step(
                 av.push(-v);
             }
             b.push(margin.max(0.0));
+            clear_rows.push((row, k, j));
             row += 1;
         }
     }
     let nrow = row;
     let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
+    let _ = &clear_rows;
     let cones = [ZeroConeT(neq), NonnegativeConeT(nrow - neq)];
     let settings = DefaultSettings::<f64> {
         verbose: false,
@@ -426,7 +506,22 @@ fn qp_step(
     solver.solve();
     stats.qp_iterations += solver.solution.iterations as usize;
     match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(solver.solution.x.clone()),
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            // Multipliers of the unscaled problem.
+            let z = &solver.solution.z;
+            duals.tip.iter_mut().for_each(|v| *v = [0.0, 0.0]);
+            duals.clear.iter_mut().for_each(|v| *v = 0.0);
+            let mut r = 0;
+            for k in 1..=ms {
+                duals.tip[k] = [z[r] * scale, z[r + 1] * scale];
+                r += 2 + usize::from(targets[k].phi.is_some());
+            }
+            for &(row, k, j) in &clear_rows {
+                duals.clear[k * n + j] = z[row] * scale;
+            }
+            duals.valid = true;
+            Ok(solver.solution.x.clone())
+        }
         st => Err(st),
     }
 }
@@ -454,9 +549,22 @@ pub(crate) fn sqp(
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
     let mut trust = TRUST;
+    let mut full = true;
+    let mut duals = Duals {
+        valid: false,
+        tip: vec![[0.0, 0.0]; ms + 1],
+        clear: vec![0.0; (ms + 1) * n],
+    };
     for it in 0..max_iterations {
         stats.iterations = it + 1;
-        let d = match qp_step(ctx, c, samples, targets, trust, stats) {
+        let mut res = qp_step(ctx, c, samples, targets, trust, &mut duals, full, stats);
+        if res.is_err() && full {
+            // The null-space curvature may be indefinite: retry with its
+            // positive part only (a convex QP).
+            full = false;
+            res = qp_step(ctx, c, samples, targets, trust, &mut duals, false, stats);
+        }
+        let d = match res {
             Ok(d) => d,
             Err(st) => {
                 stats.objective = f;
@@ -492,7 +600,12 @@ pub(crate) fn sqp(
                 }
             }
         }
-        if dmax < tol_step {
+        if std::env::var("PLAN_DEBUG").is_ok() {
+            eprintln!("it {it} f {f:.10e} dmax {dmax:.3e} slope {slope:.3e} trust {trust}");
+        }
+        // Stop when the step is negligible or the QP predicts no decrease
+        // beyond round-off of f (1e-10 relative).
+        if dmax < tol_step || slope >= -1e-10 * f.abs().max(1e-300) {
             stats.objective = f;
             return Outcome::Converged;
         }
@@ -530,11 +643,15 @@ pub(crate) fn sqp(
             }
             t *= 0.5;
         }
+        if !accepted && full {
+            full = false;
+            continue;
+        }
         if !accepted {
             // No descent left at this resolution: the step is below what the
             // projection can resolve; treat a small step as converged.
             stats.objective = f;
-            return if dmax < 1e3 * tol_step {
+            return if dmax < 1e3 * tol_step || slope >= -1e-8 * f.abs() {
                 Outcome::Converged
             } else {
                 Outcome::MaxIterations
