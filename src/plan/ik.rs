@@ -100,7 +100,8 @@ pub enum SolveStatus {
 /// Planner settings. Defaults ([`PlannerSettings::new`]): weights
 /// `motion = 1, flexure = 1, smooth = 0.1`, no joint limits, `ground_y =
 /// -inf` (no clearance constraint), `clearance = 0`, `tol_position = 1e-4`
-/// m, `tol_phi = 1e-6` rad, `tol_step = 1e-6` rad, `max_iterations = 50`,
+/// m, `tol_phi = 1e-6` rad, `tol_step = 1e-6` rad, `tol_objective = 1e-8`,
+/// `max_iterations = 50`,
 /// `neutral_weight = 0.1`, `W` from [`joint_weights`], neutral pose at the
 /// middle of the joint ranges.
 #[derive(Debug, Clone, PartialEq)]
@@ -120,6 +121,9 @@ pub struct PlannerSettings {
     pub tol_phi: f64,
     /// rad, SQP stops when the largest step component falls below this.
     pub tol_step: f64,
+    /// SQP also stops when the QP predicts a relative decrease of the
+    /// objective below this.
+    pub tol_objective: f64,
     /// SQP iteration limit.
     pub max_iterations: usize,
     /// rad, optional initial joint angles (projected onto the first point).
@@ -143,6 +147,7 @@ impl PlannerSettings {
             tol_position: 1e-4,
             tol_phi: 1e-6,
             tol_step: 1e-6,
+            tol_objective: 1e-8,
             max_iterations: 50,
             alpha_start: None,
             neutral: None,
@@ -254,6 +259,12 @@ impl PlannerSettings {
         }
         if !(self.tol_phi > 0.0 && self.tol_phi.is_finite()) {
             return bad("tol_phi", format!("{} must be > 0", self.tol_phi));
+        }
+        if !(self.tol_objective > 0.0 && self.tol_objective < 1.0) {
+            return bad(
+                "tol_objective",
+                format!("{} must be in (0, 1)", self.tol_objective),
+            );
         }
         if !(self.tol_step > 0.0 && self.tol_step.is_finite()) {
             return bad("tol_step", format!("{} must be > 0", self.tol_step));
@@ -605,6 +616,7 @@ pub fn plan(
                     .collect::<Vec<_>>(),
                 settings.max_iterations,
                 settings.tol_step,
+                settings.tol_objective,
                 &mut st,
             );
             let _ = out;
@@ -649,6 +661,7 @@ pub fn plan(
         &targets,
         settings.max_iterations,
         settings.tol_step,
+        settings.tol_objective,
         &mut stats,
     );
     let status = match outcome {

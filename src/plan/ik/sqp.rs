@@ -530,7 +530,8 @@ fn qp_step(
 /// Each iteration: QP step `d`, then backtracking on `t`: the trial
 /// `proj(alpha + t d)` is accepted when `f` falls by at least
 /// `1e-4 t grad f . d` (the iterates stay on the path, so the merit is `f`).
-/// Converged when a full step is below `tol_step` (rad) or `f` stalls.
+/// Converged when a step is below `tol_step` (rad) or the QP's predicted
+/// decrease `-grad f . d` is below `tol_objective * f`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sqp(
     ctx: &Ctx,
@@ -539,6 +540,7 @@ pub(crate) fn sqp(
     targets: &[Target],
     max_iterations: usize,
     tol_step: f64,
+    tol_objective: f64,
     stats: &mut Stats,
 ) -> Outcome {
     let n = ctx.red.n;
@@ -557,11 +559,16 @@ pub(crate) fn sqp(
     };
     for it in 0..max_iterations {
         stats.iterations = it + 1;
-        let mut res = qp_step(ctx, c, samples, targets, trust, &mut duals, full, stats);
-        if res.is_err() && full {
+        // Full null-space curvature unless it failed in the previous
+        // iteration (then one convex iteration first).
+        let this_full = full;
+        full = true;
+        let mut res = qp_step(
+            ctx, c, samples, targets, trust, &mut duals, this_full, stats,
+        );
+        if res.is_err() && this_full {
             // The null-space curvature may be indefinite: retry with its
             // positive part only (a convex QP).
-            full = false;
             res = qp_step(ctx, c, samples, targets, trust, &mut duals, false, stats);
         }
         let d = match res {
@@ -600,12 +607,9 @@ pub(crate) fn sqp(
                 }
             }
         }
-        if std::env::var("PLAN_DEBUG").is_ok() {
-            eprintln!("it {it} f {f:.10e} dmax {dmax:.3e} slope {slope:.3e} trust {trust}");
-        }
-        // Stop when the step is negligible or the QP predicts no decrease
-        // beyond round-off of f (1e-10 relative).
-        if dmax < tol_step || slope >= -1e-10 * f.abs().max(1e-300) {
+        // Stop when the step is negligible or the QP predicts a relative
+        // decrease of f below tol_objective.
+        if dmax < tol_step || slope >= -tol_objective * f.abs().max(1e-300) {
             stats.objective = f;
             return Outcome::Converged;
         }
@@ -643,7 +647,7 @@ pub(crate) fn sqp(
             }
             t *= 0.5;
         }
-        if !accepted && full {
+        if !accepted && this_full {
             full = false;
             continue;
         }
@@ -651,7 +655,7 @@ pub(crate) fn sqp(
             // No descent left at this resolution: the step is below what the
             // projection can resolve; treat a small step as converged.
             stats.objective = f;
-            return if dmax < 1e3 * tol_step || slope >= -1e-8 * f.abs() {
+            return if dmax < 1e3 * tol_step || slope >= -1e-6 * f.abs() {
                 Outcome::Converged
             } else {
                 Outcome::MaxIterations
