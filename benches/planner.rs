@@ -48,7 +48,7 @@ fn setup() -> (Model, PlannerSettings, Vec<[f64; 2]>, Vec<Option<usize>>) {
     let m = Model::new(&spec).expect("model");
     let s = PlannerSettings::from_spec(&spec).expect("settings");
     // 500 samples 0.06 m apart on a 30 m polyline.
-    let wp = [[22.0, 18.0], [30.0, 12.0], [34.0, 4.0]];
+    let wp: [[f64; 2]; 3] = [[22.0, 18.0], [30.0, 12.0], [34.0, 4.0]];
     let total: f64 = wp
         .windows(2)
         .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))

@@ -29,6 +29,10 @@
 //! previous `q`; its sensitivity is the implicit-function-theorem result
 //! `dq_s/dalpha = -H_qq^{-1} H_qalpha`, using the last Newton factorisation.
 
+// Dense index arithmetic over joints, modes and rows reads clearer with
+// explicit indices than with iterator chains.
+#![allow(clippy::needless_range_loop)]
+
 use crate::model::Model;
 use crate::model::boom::BeamKinematics;
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};

@@ -2,6 +2,10 @@
 //! minimum-`W`-norm Newton with joint limits and clearance held), the sparse
 //! banded QP solved by Clarabel, and the line search.
 
+// Dense index arithmetic over joints, modes and rows reads clearer with
+// explicit indices than with iterator chains.
+#![allow(clippy::needless_range_loop)]
+
 use super::reduced::{Eval, Reduced, Scratch};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use clarabel::algebra::CscMatrix;
@@ -290,6 +294,7 @@ pub(crate) struct Duals {
 /// Trust region half-width (rad) merged into the QP's bound rows.
 const TRUST: f64 = 0.3;
 
+#[allow(clippy::too_many_arguments)]
 /// Build and solve the QP at the current samples; returns the step `d`
 /// (variables of samples `1..`, joint-major per sample) or `None`.
 fn qp_step(
@@ -394,7 +399,7 @@ fn qp_step(
             for (e, &lam) in eig.eigenvalues.iter().enumerate() {
                 if lam > 0.0 || full_curvature {
                     let v = eig.eigenvectors.column(e);
-                    mp += lam * &v * v.transpose();
+                    mp += (v * v.transpose()) * lam;
                 }
             }
             for i in 0..n {
