@@ -10,6 +10,10 @@
 //! The physics is specified in `docs/model.md` (a copy of the project's model
 //! contract); section numbers in the doc comments refer to it.
 
+// Index loops over coordinates mirror the matrix formulas of model.md
+// (rows, columns, link blocks); iterator chains would hide them.
+#![allow(clippy::needless_range_loop)]
+
 pub mod cli;
 pub mod control;
 pub mod error;

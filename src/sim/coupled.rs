@@ -563,9 +563,7 @@ pub fn simulate_plan(
         .map(|k| {
             if k < nd {
                 if model.is_joint(k) { 1.0 } else { 100.0 }
-            } else if k < 2 * nd {
-                100.0
-            } else if (k - 2 * nd) % 3 == 2 {
+            } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
                 100.0
             } else {
                 1e9
