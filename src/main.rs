@@ -9,7 +9,10 @@ fn main() {
             .map(|s| s.to_string())
             .or_else(|| info.payload().downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "unknown".into());
-        let at = info.location().map(|l| format!(" at {}:{}", l.file(), l.line())).unwrap_or_default();
+        let at = info
+            .location()
+            .map(|l| format!(" at {}:{}", l.file(), l.line()))
+            .unwrap_or_default();
         eprintln!("boomplan: internal error{at}: {msg} (please report this)");
     }));
     let code = std::panic::catch_unwind(boomplan::cli::main_exit_code).unwrap_or(4);

@@ -124,7 +124,9 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
             Some(js) => (0..n).map(|i| Some(js.get(i))).collect(),
             None => vec![],
         },
-        joint_acceleration: (0..n).map(|i| Some(spec.limits.joint_acceleration.get(i))).collect(),
+        joint_acceleration: (0..n)
+            .map(|i| Some(spec.limits.joint_acceleration.get(i)))
+            .collect(),
         pump_flow: Some(spec.hydraulics.pump_flow_lpm / 60_000.0),
         tip_speed: Some(spec.limits.tip_speed),
     }
@@ -133,16 +135,28 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
 /// First (and second) natural frequency in Hz at the static pose `z`:
 /// with the oil-column joint stiffness where the boom has cylinders, joints
 /// locked otherwise.
-pub fn first_frequencies(model: &Model, ws: &mut Workspace, z: &[f64]) -> crate::Result<(f64, f64)> {
+pub fn first_frequencies(
+    model: &Model,
+    ws: &mut Workspace,
+    z: &[f64],
+) -> crate::Result<(f64, f64)> {
     let alpha = model.alphas(z);
     let mut grad = vec![0.0; model.ndof];
     potential_gradient(model, ws, z, &mut grad);
-    let st = Statics { z: z.to_vec(), torques: model.links.iter().map(|l| grad[l.offset]).collect(), iterations: 0, residual: 0.0 };
+    let st = Statics {
+        z: z.to_vec(),
+        torques: model.links.iter().map(|l| grad[l.offset]).collect(),
+        iterations: 0,
+        residual: 0.0,
+    };
     let f = match oil_joint_stiffness(model, &alpha)? {
         Some(k) => frequencies(model, ws, &st, &JointCondition::Hydraulic(k)),
         None => frequencies(model, ws, &st, &JointCondition::Locked),
     };
-    Ok((f.first().copied().unwrap_or(f64::NAN), f.get(1).copied().unwrap_or(f64::NAN)))
+    Ok((
+        f.first().copied().unwrap_or(f64::NAN),
+        f.get(1).copied().unwrap_or(f64::NAN),
+    ))
 }
 
 fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
@@ -158,12 +172,24 @@ fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
 fn interp2(xs: &[f64], ps: &[[f64; 2]], x: f64) -> [f64; 2] {
     let k = xs.partition_point(|&v| v <= x).clamp(1, xs.len() - 1);
     let (a, b) = (k - 1, k);
-    let w = if xs[b] > xs[a] { ((x - xs[a]) / (xs[b] - xs[a])).clamp(0.0, 1.0) } else { 0.0 };
-    [ps[a][0] + w * (ps[b][0] - ps[a][0]), ps[a][1] + w * (ps[b][1] - ps[a][1])]
+    let w = if xs[b] > xs[a] {
+        ((x - xs[a]) / (xs[b] - xs[a])).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    [
+        ps[a][0] + w * (ps[b][0] - ps[a][0]),
+        ps[a][1] + w * (ps[b][1] - ps[a][1]),
+    ]
 }
 
 /// Solve a path file with a boom: the whole pipeline, no file output.
-pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOptions) -> crate::Result<SolveOutcome> {
+pub fn solve(
+    spec: &BoomSpec,
+    boom_source: &str,
+    path_file: &Path,
+    o: &SolveOptions,
+) -> crate::Result<SolveOutcome> {
     let t_all = Instant::now();
     let model = Model::new(spec)?;
     let n = model.n;
@@ -179,8 +205,18 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     // 2. plan
     let t0 = Instant::now();
     let settings = PlannerSettings::from_spec(spec)?;
-    let phi: Option<Vec<Option<f64>>> = rs.phi.as_ref().map(|v| v.iter().map(|&p| Some(p)).collect());
-    let pl = plan(&model, &rs.points, phi.as_deref(), &rs.waypoint_index, &settings, o.planner)?;
+    let phi: Option<Vec<Option<f64>>> = rs
+        .phi
+        .as_ref()
+        .map(|v| v.iter().map(|&p| Some(p)).collect());
+    let pl = plan(
+        &model,
+        &rs.points,
+        phi.as_deref(),
+        &rs.waypoint_index,
+        &settings,
+        o.planner,
+    )?;
     let t_plan = t0.elapsed().as_secs_f64();
     // 3. time law
     let t0 = Instant::now();
@@ -195,7 +231,11 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     let mut f1 = Vec::with_capacity(nmodes);
     let mut f2 = Vec::with_capacity(nmodes);
     for j in 0..nmodes {
-        let k = if nmodes == 1 { 0 } else { j * (rs.s.len() - 1) / (nmodes - 1) };
+        let k = if nmodes == 1 {
+            0
+        } else {
+            j * (rs.s.len() - 1) / (nmodes - 1)
+        };
         let (a, b) = first_frequencies(&model, &mut ws, &pl.z_static[k])?;
         ms.push(rs.s[k]);
         f1.push(a);
@@ -203,8 +243,13 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     }
     let timed = if let Some(tg) = &rs.t {
         // path.csv `t` column: times at the waypoints replace the time law
-        let (ss, tt): (Vec<f64>, Vec<f64>) =
-            rs.waypoint_index.iter().enumerate().filter(|(_, w)| w.is_some()).map(|(k, _)| (rs.s[k], tg[k])).unzip();
+        let (ss, tt): (Vec<f64>, Vec<f64>) = rs
+            .waypoint_index
+            .iter()
+            .enumerate()
+            .filter(|(_, w)| w.is_some())
+            .map(|(k, _)| (rs.s[k], tg[k]))
+            .unzip();
         timing::given(&cons, &ss, &tt).map_err(crate::Error::from)?
     } else {
         match o.profile {
@@ -213,7 +258,10 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
             Profile::Shaped => {
                 let fa = |s: f64| interp(&ms, &f1, s);
                 let fb = |s: f64| interp(&ms, &f2, s);
-                let opts = ShapedOptions { damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5), ..Default::default() };
+                let opts = ShapedOptions {
+                    damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
+                    ..Default::default()
+                };
                 timing::shaped(&cons, &fa, Some(&fb), &opts).map_err(crate::Error::from)?
             }
         }
@@ -230,9 +278,22 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     let t_timing = t0.elapsed().as_secs_f64();
     // 4. sampled plan: joint motion, static deflection, strokes, flow, forces
     let t0 = Instant::now();
-    let qs: Vec<Vec<f64>> = pl.z_static.iter().map(|z| (0..model.ndof).filter(|&k| !model.is_joint(k)).map(|k| z[k]).collect()).collect();
+    let qs: Vec<Vec<f64>> = pl
+        .z_static
+        .iter()
+        .map(|z| {
+            (0..model.ndof)
+                .filter(|&k| !model.is_joint(k))
+                .map(|k| z[k])
+                .collect()
+        })
+        .collect();
     let nq = model.n_modal();
-    let qpath = if nq > 0 { Some(JointPath::new(&rs.s, &qs)?) } else { None };
+    let qpath = if nq > 0 {
+        Some(JointPath::new(&rs.s, &qs)?)
+    } else {
+        None
+    };
     // holding torques along the planner samples
     let mut grad = vec![0.0; model.ndof];
     let tau_s: Vec<Vec<f64>> = pl
@@ -248,9 +309,18 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
         .links
         .iter()
         .enumerate()
-        .map(|(i, l)| l.cylinder.as_ref().map(|c| HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i))).transpose())
+        .map(|(i, l)| {
+            l.cylinder
+                .as_ref()
+                .map(|c| HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)))
+                .transpose()
+        })
         .collect::<crate::Result<_>>()?;
-    let geos: Vec<_> = spec.links.iter().map(|l| l.cylinder.as_ref().map(|c| c.geometry())).collect();
+    let geos: Vec<_> = spec
+        .links
+        .iter()
+        .map(|l| l.cylinder.as_ref().map(|c| c.geometry()))
+        .collect();
     let m = samples.len();
     let mut tr = JointTrajectory {
         t: Vec::with_capacity(m),
@@ -260,7 +330,10 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
         tip: Vec::with_capacity(m),
         force_ff: Vec::with_capacity(m),
     };
-    let mut h: Vec<String> = ["t", "s", "tip_x", "tip_y"].iter().map(|s| s.to_string()).collect();
+    let mut h: Vec<String> = ["t", "s", "tip_x", "tip_y"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     for nm in ["alpha", "alpha_dot", "alpha_ddot", "stroke", "stroke_speed"] {
         h.extend((1..=n).map(|i| format!("{nm}_{i}")));
     }
@@ -280,7 +353,9 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     for smp in &samples {
         jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
         let ad: Vec<f64> = (0..n).map(|i| d1[i] * smp.sdot).collect();
-        let add: Vec<f64> = (0..n).map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot).collect();
+        let add: Vec<f64> = (0..n)
+            .map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot)
+            .collect();
         if let Some(qp) = &qpath {
             qp.eval_into(smp.s, &mut q, &mut qd1, &mut qd2);
         }
@@ -306,7 +381,11 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
                     ratios[i] = force_ratio(p, forces[i]);
                     max_force_ratio = max_force_ratio.max(ratios[i].abs());
                     if let Some(Some(cl)) = limits.cylinders.get(i) {
-                        let vmax = if speeds[i] > 0.0 { cl.max_extend_speed } else { cl.max_retract_speed };
+                        let vmax = if speeds[i] > 0.0 {
+                            cl.max_extend_speed
+                        } else {
+                            cl.max_retract_speed
+                        };
                         max_stroke_ratio = max_stroke_ratio.max(speeds[i].abs() / vmax);
                     }
                 }
@@ -366,10 +445,10 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     let rv = residual(&ts, &tips, sim.motion_end);
     let mut failures = Vec::new();
     let mut judge = |name: &str, value: f64, tol: Option<f64>| {
-        if let Some(tol) = tol {
-            if value > tol {
-                failures.push(format!("{name} {value:.4} m > {tol} m"));
-            }
+        if let Some(tol) = tol
+            && value > tol
+        {
+            failures.push(format!("{name} {value:.4} m > {tol} m"));
         }
     };
     judge("max tip error", te.max_m, o.max_tip_error);
@@ -377,7 +456,9 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     judge("residual vibration", rv.amplitude_m, o.max_residual);
     let min_clear = pl.min_clearance_m;
     let stroke_use = limit_use.stroke_speed().unwrap_or(max_stroke_ratio);
-    let flow_use = limit_use.flow().unwrap_or(max_flow / limits.pump_flow.unwrap_or(f64::INFINITY));
+    let flow_use = limit_use
+        .flow()
+        .unwrap_or(max_flow / limits.pump_flow.unwrap_or(f64::INFINITY));
     let d = &timed.diagnostics;
     let report = json!({
         "boom": {"name": spec.name, "source": boom_source, "links": n, "dof": model.ndof},
@@ -432,12 +513,21 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
             .map(|f| {
                 let tt = f * sim.motion_end;
                 let k = ts.partition_point(|&v| v < tt).min(ts.len() - 1);
-                BoomSnapshot { t_s: ts[k], points: joint_positions(&model, &sim.samples[k].y[..nd]) }
+                BoomSnapshot {
+                    t_s: ts[k],
+                    points: joint_positions(&model, &sim.samples[k].y[..nd]),
+                }
             })
             .collect()
     };
     let tip_plot = TipPlot {
-        title: format!("{}: planned vs simulated tip ({} planner, {} law, {} actuator)", spec.name, o.planner.name(), format!("{:?}", o.profile).to_lowercase(), format!("{:?}", o.actuator).to_lowercase()),
+        title: format!(
+            "{}: planned vs simulated tip ({} planner, {} law, {} actuator)",
+            spec.name,
+            o.planner.name(),
+            format!("{:?}", o.profile).to_lowercase(),
+            format!("{:?}", o.actuator).to_lowercase()
+        ),
         planned: tr.tip.clone(),
         simulated: tips.clone(),
         waypoints: path.waypoints.clone(),
@@ -447,9 +537,18 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
     let rest = *tips.last().unwrap_or(&[0.0, 0.0]);
     let error_plot = ErrorPlot {
         title: format!("{}: tip error and residual vibration", spec.name),
-        tip_error: ts.iter().zip(tips.iter().zip(&ptips)).map(|(t, (a, b))| [*t, (a[0] - b[0]).hypot(a[1] - b[1])]).collect(),
+        tip_error: ts
+            .iter()
+            .zip(tips.iter().zip(&ptips))
+            .map(|(t, (a, b))| [*t, (a[0] - b[0]).hypot(a[1] - b[1])])
+            .collect(),
         settle_start_s: Some(sim.motion_end),
-        residual: ts.iter().zip(&tips).filter(|(t, _)| **t >= sim.motion_end).map(|(t, p)| [*t, (p[0] - rest[0]).hypot(p[1] - rest[1])]).collect(),
+        residual: ts
+            .iter()
+            .zip(&tips)
+            .filter(|(t, _)| **t >= sim.motion_end)
+            .map(|(t, p)| [*t, (p[0] - rest[0]).hypot(p[1] - rest[1])])
+            .collect(),
         max_tip_error: o.max_tip_error,
         max_residual: o.max_residual,
     };
@@ -467,13 +566,19 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
         pl.iterations,
         pl.max_position_residual_m,
         timed.law.duration(),
-        if rs.t.is_some() { "given".to_string() } else { format!("{:?}", o.profile).to_lowercase() },
+        if rs.t.is_some() {
+            "given".to_string()
+        } else {
+            format!("{:?}", o.profile).to_lowercase()
+        },
         optimal_duration,
         te.max_m,
         te.rms_m,
         te.final_m,
         rv.amplitude_m,
-        rv.settling_time_s.map(|v| format!("{v:.2} s")).unwrap_or_else(|| "never".into()),
+        rv.settling_time_s
+            .map(|v| format!("{v:.2} s"))
+            .unwrap_or_else(|| "never".into()),
         rv.window_s,
         f1.first().copied().unwrap_or(f64::NAN),
         f1.last().copied().unwrap_or(f64::NAN),
@@ -482,7 +587,14 @@ pub fn solve(spec: &BoomSpec, boom_source: &str, path_file: &Path, o: &SolveOpti
         100.0 * max_force_ratio,
         min_clear
     );
-    let failures: Vec<String> = report["check"]["failures"].as_array().map(|v| v.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default();
+    let failures: Vec<String> = report["check"]["failures"]
+        .as_array()
+        .map(|v| {
+            v.iter()
+                .filter_map(|x| x.as_str().map(String::from))
+                .collect()
+        })
+        .unwrap_or_default();
     Ok(SolveOutcome {
         plan_table,
         sim_table: sim_tab,
@@ -505,7 +617,8 @@ impl SolveOutcome {
     pub fn write(&self, dir: &Path) -> crate::Result<PathBuf> {
         let plan = self.plan_table.to_csv()?;
         let sim = self.sim_table.to_csv()?;
-        let mut rep = serde_json::to_string_pretty(&self.report).map_err(|e| crate::Error::Numerical(e.to_string()))?;
+        let mut rep = serde_json::to_string_pretty(&self.report)
+            .map_err(|e| crate::Error::Numerical(e.to_string()))?;
         rep.push('\n');
         let tip = crate::report::plot::render_tip_svg(&self.tip_plot)?;
         let err = crate::report::plot::render_error_svg(&self.error_plot)?;

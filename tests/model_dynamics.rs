@@ -1,6 +1,7 @@
 //! Dynamics checks: energy conservation (model.md 8), geometric stiffening
 //! (section 9, Southwell), the rigid limit against independently written
 //! double-pendulum equations.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 

@@ -1,6 +1,7 @@
 //! Planner (path to joint angles) against independent computations: the
 //! model's own statics and kinematics, closed-form two-link inverse
 //! kinematics, the cylinder geometry.
+#![allow(clippy::needless_range_loop)]
 
 mod common;
 

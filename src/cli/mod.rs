@@ -1,6 +1,7 @@
 //! Command-line layer (interface.md "Commands"): one module per subcommand;
 //! every failure is a [`crate::Error`] mapped to the exit codes.
 
+pub mod check;
 pub mod compare;
 pub mod example_boom;
 pub mod pose;
@@ -29,6 +30,8 @@ pub enum Command {
     Pose(pose::PoseArgs),
     /// Simulate a joint-space plan (or a free swing) through the full model.
     Simulate(simulate::SimulateArgs),
+    /// Solve every problem folder and judge it against its [check] table.
+    Check(check::CheckArgs),
     /// Compare two tip tracks (t, tip_x, tip_y or t, x, y).
     Compare(compare::CompareArgs),
     /// Print the embedded default boom, annotated.
@@ -77,6 +80,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Pose(a) => pose::run(&a),
         Command::Simulate(a) => simulate::run(&a),
         Command::Compare(a) => compare::run(&a),
+        Command::Check(a) => check::run(&a),
         Command::ExampleBoom => example_boom::run(),
     }
 }

@@ -25,8 +25,12 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
     let model = Model::new(&spec)?;
     let r = analyse(&model, &alpha)?;
     if a.json {
-        super::say(&(serde_json::to_string_pretty(&r).map_err(|e| crate::Error::Numerical(e.to_string()))? + "
-"));
+        super::say(
+            &(serde_json::to_string_pretty(&r)
+                .map_err(|e| crate::Error::Numerical(e.to_string()))?
+                + "
+"),
+        );
     } else {
         eprintln!("boom: {src}");
         super::say(&table(&model, &r));
@@ -35,16 +39,31 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
 }
 
 fn list(v: &[f64], prec: usize) -> String {
-    v.iter().map(|x| format!("{x:.prec$}")).collect::<Vec<_>>().join(", ")
+    v.iter()
+        .map(|x| format!("{x:.prec$}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Human-readable pose table.
 pub fn table(model: &Model, r: &PoseReport) -> String {
     let mut s = String::new();
-    s += &format!("boom {} ({} links, {} DOF)\n", model.spec.name, model.n, model.ndof);
-    s += &format!("rigid tip          x = {:9.4} m   y = {:9.4} m\n", r.rigid_tip[0], r.rigid_tip[1]);
-    s += &format!("static tip         x = {:9.4} m   y = {:9.4} m\n", r.static_tip[0], r.static_tip[1]);
-    s += &format!("sag                {:.4} m (tip offset {:.4} m)\n", r.sag_m, r.tip_offset_m);
+    s += &format!(
+        "boom {} ({} links, {} DOF)\n",
+        model.spec.name, model.n, model.ndof
+    );
+    s += &format!(
+        "rigid tip          x = {:9.4} m   y = {:9.4} m\n",
+        r.rigid_tip[0], r.rigid_tip[1]
+    );
+    s += &format!(
+        "static tip         x = {:9.4} m   y = {:9.4} m\n",
+        r.static_tip[0], r.static_tip[1]
+    );
+    s += &format!(
+        "sag                {:.4} m (tip offset {:.4} m)\n",
+        r.sag_m, r.tip_offset_m
+    );
     s += "\njoint  alpha[rad]  theta[rad]  holding torque[kN m]  q_static[m]\n";
     for i in 0..model.n {
         s += &format!(
@@ -72,12 +91,18 @@ pub fn table(model: &Model, r: &PoseReport) -> String {
     let f = &r.frequencies_hz;
     let k = 6;
     s += "\nnatural frequencies [Hz] (lowest six)\n";
-    s += &format!("  locked     {}\n", list(&f.locked[..f.locked.len().min(k)], 3));
+    s += &format!(
+        "  locked     {}\n",
+        list(&f.locked[..f.locked.len().min(k)], 3)
+    );
     s += &format!("  free       {}\n", list(&f.free[..f.free.len().min(k)], 3));
     if f.hydraulic.is_empty() {
         s += "  hydraulic  (no cylinders)\n";
     } else {
-        s += &format!("  hydraulic  {}\n", list(&f.hydraulic[..f.hydraulic.len().min(k)], 3));
+        s += &format!(
+            "  hydraulic  {}\n",
+            list(&f.hydraulic[..f.hydraulic.len().min(k)], 3)
+        );
     }
     s
 }

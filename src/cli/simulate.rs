@@ -2,9 +2,9 @@
 
 use crate::model::Model;
 use crate::model::boom::{ActuatorKind, Feedforward};
+use crate::report::OutputDir;
 use crate::report::metrics::{residual, tip_error};
 use crate::report::outputs::{free_table, sim_table};
-use crate::report::OutputDir;
 use crate::sim::IntegratorSettings;
 use crate::sim::coupled::{SimSettings, simulate_plan};
 use crate::sim::free::free_swing;
@@ -91,19 +91,38 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
     let (spec, src) = super::resolve_boom(a.boom.as_deref())?;
     eprintln!("boom: {src}");
     let model = Model::new(&spec)?;
-    let out = a.out.clone().unwrap_or_else(|| super::default_out("simulate"));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| super::default_out("simulate"));
     if a.free {
         let alpha = super::parse_list(a.alpha.as_deref().unwrap_or(""), "--alpha")?;
         if alpha.len() != model.n {
-            return Err(crate::Error::Usage(format!("--alpha: {} angles given, the boom has {} joints", alpha.len(), model.n)));
+            return Err(crate::Error::Usage(format!(
+                "--alpha: {} angles given, the boom has {} joints",
+                alpha.len(),
+                model.n
+            )));
         }
         let duration = a.duration.unwrap_or(0.0);
         if !(duration > 0.0 && duration.is_finite()) {
-            return Err(crate::Error::Usage(format!("--duration must be > 0 (got {duration})")));
+            return Err(crate::Error::Usage(format!(
+                "--duration must be > 0 (got {duration})"
+            )));
         }
-        let settings = IntegratorSettings { rtol: 1e-10, atol: 1e-11, ..Default::default() };
+        let settings = IntegratorSettings {
+            rtol: 1e-10,
+            atol: 1e-11,
+            ..Default::default()
+        };
         let start = std::time::Instant::now();
-        let run = free_swing(&model, &alpha, duration, spec.simulation.dt_output, &settings)?;
+        let run = free_swing(
+            &model,
+            &alpha,
+            duration,
+            spec.simulation.dt_output,
+            &settings,
+        )?;
         let wall = start.elapsed().as_secs_f64();
         let csv = free_table(&model, &run).to_csv()?;
         let report = json!({
@@ -129,12 +148,21 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         ));
         return Ok(());
     }
-    let plan_path = a.plan.as_ref().ok_or_else(|| crate::Error::Usage("give --plan FILE or --free".into()))?;
+    let plan_path = a
+        .plan
+        .as_ref()
+        .ok_or_else(|| crate::Error::Usage("give --plan FILE or --free".into()))?;
     let samples = read_plan(plan_path, model.n)?;
-    let ff: Feedforward = a.feedforward.map(Into::into).unwrap_or(spec.simulation.feedforward);
+    let ff: Feedforward = a
+        .feedforward
+        .map(Into::into)
+        .unwrap_or(spec.simulation.feedforward);
     let traj = build_trajectory(&model, &samples, ff, None)?;
     let s = SimSettings {
-        actuator: a.actuator.map(Into::into).unwrap_or(spec.simulation.actuator),
+        actuator: a
+            .actuator
+            .map(Into::into)
+            .unwrap_or(spec.simulation.actuator),
         feedforward: ff,
         dt_output: spec.simulation.dt_output,
         settle: a.settle.unwrap_or(spec.simulation.settle),

@@ -71,7 +71,9 @@ pub enum ProfileArg {
 
 fn positive(flag: &str, v: Option<f64>) -> crate::Result<()> {
     match v {
-        Some(x) if !(x.is_finite() && x > 0.0) => Err(crate::Error::Usage(format!("{flag} must be a positive number (got {x})"))),
+        Some(x) if !(x.is_finite() && x > 0.0) => Err(crate::Error::Usage(format!(
+            "{flag} must be a positive number (got {x})"
+        ))),
         _ => Ok(()),
     }
 }
@@ -99,7 +101,10 @@ pub fn default_out_for(path: &Path) -> PathBuf {
             .ok()
             .and_then(|c| c.file_name().map(|s| s.to_string_lossy().to_string()))
             .unwrap_or_else(|| "solve".into()),
-        _ => path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "solve".into()),
+        _ => path
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_else(|| "solve".into()),
     };
     super::default_out(&name)
 }
@@ -111,10 +116,12 @@ pub fn options(a: &SolveArgs, spec: &BoomSpec) -> crate::Result<SolveOptions> {
     positive("--max-tip-error", a.max_tip_error)?;
     positive("--max-rms-error", a.max_rms_error)?;
     positive("--max-residual", a.max_residual)?;
-    if let Some(s) = a.settle {
-        if !(s.is_finite() && s >= 0.0) {
-            return Err(crate::Error::Usage(format!("--settle must be >= 0 (got {s})")));
-        }
+    if let Some(s) = a.settle
+        && !(s.is_finite() && s >= 0.0)
+    {
+        return Err(crate::Error::Usage(format!(
+            "--settle must be >= 0 (got {s})"
+        )));
     }
     let mut o = SolveOptions::from_spec(spec);
     o.planner = match a.planner {
@@ -129,7 +136,9 @@ pub fn options(a: &SolveArgs, spec: &BoomSpec) -> crate::Result<SolveOptions> {
         };
     }
     if a.duration.is_some() && o.profile != Profile::Fixed {
-        return Err(crate::Error::Usage("--duration goes with --profile fixed".into()));
+        return Err(crate::Error::Usage(
+            "--duration goes with --profile fixed".into(),
+        ));
     }
     o.duration = a.duration.unwrap_or(o.duration);
     o.actuator = a.actuator.map(Into::into).unwrap_or(o.actuator);

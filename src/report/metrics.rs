@@ -58,7 +58,9 @@ pub fn tip_error(t: &[f64], tip: &[[f64; 2]], plan: &[[f64; 2]]) -> TipError {
 
 /// Residual vibration of the tip for samples with `t >= motion_end`.
 pub fn residual(t: &[f64], tip: &[[f64; 2]], motion_end: f64) -> Residual {
-    let idx: Vec<usize> = (0..t.len()).filter(|&k| t[k] >= motion_end - 1e-9).collect();
+    let idx: Vec<usize> = (0..t.len())
+        .filter(|&k| t[k] >= motion_end - 1e-9)
+        .collect();
     let window_s = match (idx.first(), idx.last()) {
         (Some(&a), Some(&b)) => t[b] - t[a],
         _ => 0.0,
@@ -107,13 +109,19 @@ mod tests {
         let tip: Vec<[f64; 2]> = t
             .iter()
             .map(|&t| {
-                let a = if t < 1.0 { 0.0 } else { 0.1 * (-(t - 1.0)).exp() * (2.0 * std::f64::consts::PI * (t - 1.0)).cos() };
+                let a = if t < 1.0 {
+                    0.0
+                } else {
+                    0.1 * (-(t - 1.0)).exp() * (2.0 * std::f64::consts::PI * (t - 1.0)).cos()
+                };
                 [a, 0.0]
             })
             .collect();
         let r = residual(&t, &tip, 1.0);
-        // peak +0.1 at t = 1, trough about -0.1 e^{-1/2} at t = 1.5
-        let expect = 0.5 * (0.1 + 0.1 * (-0.5f64).exp());
+        // peak +0.1 at t' = 0; trough where tan(2 pi t') = -1/(2 pi)
+        let pi = std::f64::consts::PI;
+        let tt = (pi - (1.0 / (2.0 * pi)).atan()) / (2.0 * pi);
+        let expect = 0.5 * (0.1 - 0.1 * (-tt).exp() * (2.0 * pi * tt).cos());
         assert!((r.amplitude_m - expect).abs() < 2e-4, "{}", r.amplitude_m);
         // envelope 0.1 e^{-t'} < 0.02 after t' = ln 5 = 1.609; the last exceedance is near a peak
         let ts = r.settling_time_s.unwrap();
@@ -127,6 +135,10 @@ mod tests {
         let a = [[0.0, 0.0]; 3];
         let b = [[0.03, 0.04]; 3];
         let e = tip_error(&t, &a, &b);
-        assert!((e.max_m - 0.05).abs() < 1e-15 && (e.rms_m - 0.05).abs() < 1e-15 && (e.final_m - 0.05).abs() < 1e-15);
+        assert!(
+            (e.max_m - 0.05).abs() < 1e-15
+                && (e.rms_m - 0.05).abs() < 1e-15
+                && (e.final_m - 0.05).abs() < 1e-15
+        );
     }
 }

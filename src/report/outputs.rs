@@ -39,10 +39,17 @@ fn state_values(model: &Model, y: &[f64], row: &mut Vec<f64>) {
 /// force_i, p_a_i, p_b_i` (bar), `u_i, energy` (J).
 pub fn sim_table(model: &Model, r: &SimResult) -> Table {
     let n = model.n;
-    let mut h: Vec<String> = ["t", "tip_x", "tip_y", "plan_tip_x", "plan_tip_y", "tip_error"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let mut h: Vec<String> = [
+        "t",
+        "tip_x",
+        "tip_y",
+        "plan_tip_x",
+        "plan_tip_y",
+        "tip_error",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
     h.extend(state_headers(model));
     for name in ["stroke", "force", "p_a", "p_b", "u"] {
         h.extend((1..=n).map(|i| format!("{name}_{i}")));
@@ -67,7 +74,10 @@ pub fn sim_table(model: &Model, r: &SimResult) -> Table {
 /// `sim.csv` of `simulate --free`: `t, tip_x, tip_y, alpha_i, alpha_dot_i,
 /// q_i_p, q_dot_i_p, energy`.
 pub fn free_table(model: &Model, r: &FreeSwing) -> Table {
-    let mut h: Vec<String> = ["t", "tip_x", "tip_y"].iter().map(|s| s.to_string()).collect();
+    let mut h: Vec<String> = ["t", "tip_x", "tip_y"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     h.extend(state_headers(model));
     h.push("energy".into());
     let mut t = Table::new(h);

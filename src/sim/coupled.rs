@@ -469,14 +469,14 @@ impl<'a> CoupledSystem<'a> {
         evaluate(model, &mut self.ws, z, zd, Parts::All);
         // seed actuator inertia m_v y'': M_ii += m_v r^2, h_i += m_v r r' alpha'^2
         for (i, d) in self.drives.iter().enumerate() {
-            if let Drive::Seed { geo, m_v, .. } = d {
-                if *m_v > 0.0 {
-                    let k = model.links[i].offset;
-                    let r = geo.moment_arm(z[k]);
-                    let rp = geo.moment_arm_derivative(z[k]);
-                    self.ws.mass[k * nd + k] += m_v * r * r;
-                    self.ws.h[k] += m_v * r * rp * zd[k] * zd[k];
-                }
+            if let Drive::Seed { geo, m_v, .. } = d
+                && *m_v > 0.0
+            {
+                let k = model.links[i].offset;
+                let r = geo.moment_arm(z[k]);
+                let rp = geo.moment_arm_derivative(z[k]);
+                self.ws.mass[k * nd + k] += m_v * r * r;
+                self.ws.h[k] += m_v * r * rp * zd[k] * zd[k];
             }
         }
         if solve_accelerations(model, &mut self.ws, z, zd, &self.tau) {
@@ -494,10 +494,11 @@ impl<'a> CoupledSystem<'a> {
             return state_name(self.model, k);
         }
         for (i, d) in self.drives.iter().enumerate() {
-            if let Drive::Hydraulic { state_offset, .. } = d {
-                if k >= *state_offset && k < state_offset + 3 {
-                    return format!("{}_{}", ["p_a", "p_b", "u"][k - state_offset], i + 1);
-                }
+            if let Drive::Hydraulic { state_offset, .. } = d
+                && k >= *state_offset
+                && k < state_offset + 3
+            {
+                return format!("{}_{}", ["p_a", "p_b", "u"][k - state_offset], i + 1);
             }
         }
         format!("y[{k}]")

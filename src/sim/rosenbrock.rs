@@ -237,7 +237,10 @@ where
             err = f64::INFINITY;
         }
         if debug && st.steps % 2000 == 0 {
-            eprintln!("t {t:.4} h {h:.2e} err {err:.2} at {kmax} y {:.4e}", y[kmax]);
+            eprintln!(
+                "t {t:.4} h {h:.2e} err {err:.2} at {kmax} y {:.4e}",
+                y[kmax]
+            );
         }
         if err <= 1.0 {
             f(t + h, &ynew, &mut fnew);

@@ -43,19 +43,24 @@ pub fn read_plan(path: &Path, n: usize) -> crate::Result<PlanSamples> {
     }
     let dot: Vec<String> = (1..=n).map(|i| format!("alpha_dot_{i}")).collect();
     let ddot: Vec<String> = (1..=n).map(|i| format!("alpha_ddot_{i}")).collect();
-    let find_all = |csv: &NumericCsv<std::fs::File>, v: &[String]| -> crate::Result<Option<Vec<usize>>> {
-        let mut out = Vec::new();
-        for nm in v {
-            match csv.column(nm)? {
-                Some(i) => out.push(i),
-                None => return Ok(None),
+    let find_all =
+        |csv: &NumericCsv<std::fs::File>, v: &[String]| -> crate::Result<Option<Vec<usize>>> {
+            let mut out = Vec::new();
+            for nm in v {
+                match csv.column(nm)? {
+                    Some(i) => out.push(i),
+                    None => return Ok(None),
+                }
             }
-        }
-        Ok(Some(out))
-    };
+            Ok(Some(out))
+        };
     let dcols = find_all(&csv, &dot)?;
     let ddcols = find_all(&csv, &ddot)?;
-    let mut spec: Vec<(usize, &str)> = cols.iter().zip(&names).map(|(&c, n)| (c, n.as_str())).collect();
+    let mut spec: Vec<(usize, &str)> = cols
+        .iter()
+        .zip(&names)
+        .map(|(&c, n)| (c, n.as_str()))
+        .collect();
     if let Some(d) = &dcols {
         spec.extend(d.iter().zip(&dot).map(|(&c, n)| (c, n.as_str())));
     }
@@ -70,10 +75,13 @@ pub fn read_plan(path: &Path, n: usize) -> crate::Result<PlanSamples> {
         alpha_ddot: ddcols.as_ref().map(|_| vec![]),
     };
     while let Some(line) = csv.next_row(&spec, &mut row)? {
-        if let Some(&tl) = out.t.last() {
-            if row[0] <= tl {
-                return Err(csv.err(format!("line {line}, column `t`: {} is not greater than the previous {tl}", row[0])));
-            }
+        if let Some(&tl) = out.t.last()
+            && row[0] <= tl
+        {
+            return Err(csv.err(format!(
+                "line {line}, column `t`: {} is not greater than the previous {tl}",
+                row[0]
+            )));
         }
         out.t.push(row[0]);
         out.alpha.push(row[1..=n].to_vec());
@@ -104,7 +112,11 @@ pub fn with_derivatives(mut p: PlanSamples) -> crate::Result<PlanSamples> {
     let mut add = vec![vec![0.0; n]; m];
     for i in 0..n {
         let y: Vec<f64> = p.alpha.iter().map(|a| a[i]).collect();
-        let end = if m >= 4 { EndCondition::NotAKnot } else { EndCondition::Natural };
+        let end = if m >= 4 {
+            EndCondition::NotAKnot
+        } else {
+            EndCondition::Natural
+        };
         let sp = CubicSpline::new(&p.t, &y, end)?;
         for k in 0..m {
             let (_, d1, d2) = sp.eval(p.t[k]);
@@ -146,7 +158,11 @@ pub fn build_trajectory(
         tips.push(tip(model, &st.z));
         let f: Vec<f64> = match (ff, dynamic_forces) {
             (Feedforward::Dynamic, Some(df)) => df[k].clone(),
-            _ => drv.iter().enumerate().map(|(i, d): (usize, &Drive)| d.force_for_torque(st.torques[i], a[i])).collect(),
+            _ => drv
+                .iter()
+                .enumerate()
+                .map(|(i, d): (usize, &Drive)| d.force_for_torque(st.torques[i], a[i]))
+                .collect(),
         };
         forces.push(f);
     }

@@ -1,0 +1,167 @@
+//! `boomplan check [DIR ...]` (interface.md): solve every problem folder
+//! (holding `boom.toml` and `path.csv`) below the given folders (default
+//! `problems/`) with the settings of its boom file, judge it against its
+//! `[check]` table, write its results to `results/<name>/`, print a table,
+//! and exit 1 if any falls short. Problems are solved in parallel over the
+//! available cores (rayon); each problem's computation is serial and
+//! deterministic, so the results are those of a serial run.
+
+use crate::model::boom::load_boom;
+use crate::pipeline::{SolveOptions, solve};
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// Arguments of `check`.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// Folders to search for problems (default: problems/).
+    pub dirs: Vec<PathBuf>,
+    /// Where each problem's results go (default results/).
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+}
+
+/// Every folder at or below `dir` holding `boom.toml` and `path.csv`, sorted.
+pub fn find_problems(dir: &Path) -> crate::Result<Vec<PathBuf>> {
+    if !dir.is_dir() {
+        return Err(crate::Error::io(dir, "not a folder"));
+    }
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        if d.join("boom.toml").is_file() && d.join("path.csv").is_file() {
+            out.push(d.clone());
+        }
+        let rd = std::fs::read_dir(&d).map_err(|e| crate::Error::io(&d, e))?;
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Verdict of one problem.
+#[derive(Debug, Clone)]
+pub struct Verdict {
+    /// Problem name (folder name).
+    pub name: String,
+    /// s, motion time.
+    pub motion_s: f64,
+    /// m.
+    pub max_m: f64,
+    /// m.
+    pub rms_m: f64,
+    /// m.
+    pub residual_m: f64,
+    /// `None` passed; `Some(reason)` failed (a tolerance, or an error).
+    pub failure: Option<String>,
+}
+
+fn check_one(dir: &Path, out_root: &Path) -> Verdict {
+    let name = dir
+        .file_name()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let run = || -> crate::Result<Verdict> {
+        let boom = dir.join("boom.toml");
+        let spec = load_boom(&boom)?;
+        let o = SolveOptions::from_spec(&spec);
+        let r = solve(
+            &spec,
+            &boom.display().to_string(),
+            &dir.join("path.csv"),
+            &o,
+        )?;
+        r.write(&out_root.join(&name))?;
+        Ok(Verdict {
+            name: name.clone(),
+            motion_s: r.duration_s,
+            max_m: r.tip_error.max_m,
+            rms_m: r.tip_error.rms_m,
+            residual_m: r.residual.amplitude_m,
+            failure: (!r.failures.is_empty()).then(|| r.failures.join("; ")),
+        })
+    };
+    run().unwrap_or_else(|e| Verdict {
+        name: name.clone(),
+        motion_s: f64::NAN,
+        max_m: f64::NAN,
+        rms_m: f64::NAN,
+        residual_m: f64::NAN,
+        failure: Some(format!("error (exit {}): {e}", e.exit_code())),
+    })
+}
+
+/// Run `check`.
+pub fn run(a: &CheckArgs) -> crate::Result<()> {
+    let dirs = if a.dirs.is_empty() {
+        vec![PathBuf::from("problems")]
+    } else {
+        a.dirs.clone()
+    };
+    let mut problems = Vec::new();
+    for d in &dirs {
+        problems.extend(find_problems(d)?);
+    }
+    if problems.is_empty() {
+        return Err(crate::Error::Usage(format!(
+            "no problem folders (boom.toml + path.csv) under {}",
+            dirs.iter()
+                .map(|d| d.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let bar = indicatif::ProgressBar::new(problems.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} problems {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let verdicts: Vec<Verdict> = problems
+        .par_iter()
+        .map(|p| {
+            let v = check_one(p, &a.out);
+            bar.inc(1);
+            bar.set_message(v.name.clone());
+            v
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut s = format!(
+        "{:<22} {:>9} {:>10} {:>10} {:>11}  verdict\n",
+        "problem", "motion[s]", "max err[m]", "RMS err[m]", "residual[m]"
+    );
+    for v in &verdicts {
+        s += &format!(
+            "{:<22} {:>9.2} {:>10.4} {:>10.4} {:>11.4}  {}\n",
+            v.name,
+            v.motion_s,
+            v.max_m,
+            v.rms_m,
+            v.residual_m,
+            match &v.failure {
+                None => "pass".to_string(),
+                Some(f) => format!("FAIL: {f}"),
+            }
+        );
+    }
+    let failed = verdicts.iter().filter(|v| v.failure.is_some()).count();
+    s += &format!(
+        "{} of {} problems passed\n",
+        verdicts.len() - failed,
+        verdicts.len()
+    );
+    super::say(&s);
+    if failed > 0 {
+        Err(crate::Error::Tolerance(format!(
+            "{failed} of {} problems fell short",
+            verdicts.len()
+        )))
+    } else {
+        Ok(())
+    }
+}
