@@ -30,6 +30,10 @@ pub struct SimulateArgs {
     /// Duration (s) of the free swing.
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Free swing with structural damping off (`zeta = 0` on every link):
+    /// the energy-conservation check of model.md section 8.
+    #[arg(long, requires = "free")]
+    pub undamped: bool,
     /// Actuator model (default: the boom file's `simulation.actuator`).
     #[arg(long, value_enum)]
     pub actuator: Option<ActuatorArg>,
@@ -88,8 +92,11 @@ fn to_json(v: &serde_json::Value) -> Vec<u8> {
 
 /// Run `simulate`.
 pub fn run(a: &SimulateArgs) -> crate::Result<()> {
-    let (spec, src) = super::resolve_boom(a.boom.as_deref())?;
+    let (mut spec, src) = super::resolve_boom(a.boom.as_deref())?;
     eprintln!("boom: {src}");
+    if a.undamped {
+        spec.links.iter_mut().for_each(|l| l.damping_ratio = 0.0);
+    }
     let model = Model::new(&spec)?;
     let out = a
         .out
