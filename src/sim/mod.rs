@@ -7,6 +7,7 @@
 
 pub mod coupled;
 pub mod free;
+pub mod inverse;
 pub mod rosenbrock;
 
 use nalgebra::DVector;

@@ -1,0 +1,1086 @@
+//! Inverse dynamics along a planned joint motion (model.md section 7b).
+//!
+//! Split the equations of motion of model.md section 4,
+//! `M(z) z'' + h(z, z') + D z' + K z + g(z) = Q`, into the joint rows `a`
+//! (the relative joint angles `alpha`, rad) and the elastic rows `q` (the
+//! modal coordinates, m):
+//!
+//! ```text
+//! M_qq q'' = -M_qa alpha'' - h_q - D q' - K q - g_q         (elastic rows, Q_q = 0)
+//! tau      =  M_aa alpha'' + M_aq q'' + h_a + g_a            (joint rows, N m)
+//! ```
+//!
+//! With the joint motion `alpha(t)` prescribed, the first line is a causal
+//! ODE in `(q, q')`, integrated from the static equilibrium
+//! `q_s(alpha(0))` at rest ([`inverse_dynamics`]); the second line then gives
+//! the joint torques at every sample. Cylinder `i` supplies them as the force
+//! `F_i = tau_i / r_i(alpha_i)` (model.md 6, `r_i` the moment arm), which the
+//! chamber pressures give with the return side at tank pressure, and whose
+//! share of the available force is the signed force ratio (model.md 7b).
+//!
+//! The quasi-static form (model.md 7b), for the time law's constraints that
+//! are linear in `(s'', s'^2)`: `q = q_s(alpha)`, `q' = 0`,
+//! `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') + tau_s(alpha)`
+//! ([`QuasiStatic`], [`quasi_static`], [`quasi_static_coefficients`]).
+//!
+//! ## Joint motion between samples
+//!
+//! On `[t_k, t_k+1]` each joint angle is the quintic Hermite polynomial that
+//! matches `alpha`, `alpha'` and `alpha''` at both samples, so the prescribed
+//! motion is C2 (its `alpha''`, which drives the elastic rows, is continuous)
+//! and reproduces the samples exactly.
+//!
+//! ## Integrator
+//!
+//! The elastic rows are stiff-ish: the default boom's locked modes reach
+//! 56 Hz with two modes per link, and a short stiff link or more modes per
+//! link put them in the kHz. They are integrated with the Rosenbrock–W method
+//! ROS34PW2 (Rang & Angermann 2005; order 3 and L-stable for *any* Jacobian
+//! approximation `W`), with `W` the structural linear part of the elastic
+//! rows at the step start,
+//!
+//! ```text
+//! W = [[0, I], [-M_qq^-1 K, -M_qq^-1 D]]
+//! (I - g h W) k = r   <=>   (M_qq + g h D + g^2 h^2 K) k_v = M_qq r_v - g h K r_q,   k_q = r_q + g h k_v
+//! ```
+//!
+//! (`g` the method's diagonal coefficient): one `m x m` Cholesky
+//! factorisation per step (`m` modal coordinates) and no Jacobian
+//! evaluations, since the stiff modes are exactly what `K` and `D` carry (the
+//! gravity, centrifugal and gyroscopic parts left out of `W` are slow). The
+//! time derivative of the load is estimated by a secant from the previous
+//! step. Steps end exactly on the sample times, where the Hermite motion has
+//! its only kinks (in the third derivative), so every step sees a smooth
+//! right-hand side. A step costs four evaluations of the equations of
+//! motion; the last one, at the new point, is the first stage of the next
+//! step and, at a sample, gives the torques.
+//!
+//! Measured on the default 5-section boom (15 coordinates), a 10 s
+//! rest-to-rest plan of 500 samples, against a reference at `rtol = 1e-9`
+//! (evaluations of the equations of motion; worst torque error relative to
+//! each joint's peak torque, worst modal-coordinate error):
+//!
+//! | integrator | tolerance (rtol / atol) | evaluations | torque error | q error |
+//! |---|---|---|---|---|
+//! | ROS34PW2, structural `W` (this module) | 1e-4 / 1e-6 | 2 400 | 1.9e-4 | 1.8e-6 m |
+//! | ROS34PW2, structural `W` | 1e-6 / 1e-8 | 9 800 | 2.9e-6 | 3.1e-8 m |
+//! | ROS2, structural `W`, secant `f_t` | 1e-4 / 1e-6 | 8 300 | 1.3e-3 | 1.5e-5 m |
+//! | ROS2, structural `W`, `f_t = 0` | 1e-6 / 1e-8 | 341 000 | | |
+//! | ROS2, finite-difference Jacobian ([`super::rosenbrock`]) | 1e-4 / 1e-6 | 17 700 | | 1.6e-5 m |
+//! | DOP853 ([`super::integrate`]) | 1e-6 / 1e-8 | 227 000 | | 4.1e-7 m |
+//!
+//! DOP853's steps do not end on the samples, so it keeps meeting the kinks of
+//! the interpolated motion; ROS2 without `f_t` loses accuracy on the stiff
+//! modes that follow the moving load. One evaluation of the equations of
+//! motion costs about 4-5 us for this boom, so the default settings take
+//! about 10 ms for the 500-sample plan.
+
+use crate::hydraulics::actuator::{
+    HydraulicParams, force_ratio, friction_force, pressures_for_force,
+};
+use crate::hydraulics::cylinder::CylinderGeometry;
+use crate::model::boom::ActuatorKind;
+use crate::model::dynamics::{Parts, evaluate};
+use crate::model::linalg::{cholesky_in_place, cholesky_solve};
+use crate::model::statics::{equilibrium, equilibrium_from};
+use crate::model::{Model, Workspace};
+use crate::sim::coupled::{Drive, JointTrajectory, drives};
+use crate::{Error, Result};
+
+/// A planned joint motion sampled in time: the input of
+/// [`inverse_dynamics`]. Per sample `k` and joint `i` (0-based, base to tip):
+/// `alpha[k][i]` (rad, relative joint angle, model.md 1), `alpha_dot[k][i]`
+/// (rad/s), `alpha_ddot[k][i]` (rad/s^2), at times `t[k]` (s, strictly
+/// increasing, not necessarily uniform).
+#[derive(Debug, Clone, Copy)]
+pub struct JointMotion<'a> {
+    /// s.
+    pub t: &'a [f64],
+    /// rad.
+    pub alpha: &'a [Vec<f64>],
+    /// rad/s.
+    pub alpha_dot: &'a [Vec<f64>],
+    /// rad/s^2.
+    pub alpha_ddot: &'a [Vec<f64>],
+}
+
+impl<'a> From<&'a JointTrajectory> for JointMotion<'a> {
+    fn from(p: &'a JointTrajectory) -> Self {
+        Self {
+            t: &p.t,
+            alpha: &p.alpha,
+            alpha_dot: &p.alpha_dot,
+            alpha_ddot: &p.alpha_ddot,
+        }
+    }
+}
+
+impl JointMotion<'_> {
+    /// Check shapes (one value per joint per sample, at least one sample),
+    /// finiteness and strictly increasing times.
+    ///
+    /// # Errors
+    /// [`Error::Input`] (file `"plan"`) naming the first offending sample.
+    pub fn validate(&self, n_joints: usize) -> Result<()> {
+        let bad = |msg: String| Err(Error::input("plan", msg));
+        let ns = self.t.len();
+        if ns == 0 {
+            return bad("the joint motion has no samples".into());
+        }
+        if self.alpha.len() != ns || self.alpha_dot.len() != ns || self.alpha_ddot.len() != ns {
+            return bad(format!(
+                "{ns} times but {} / {} / {} samples of alpha / alpha_dot / alpha_ddot",
+                self.alpha.len(),
+                self.alpha_dot.len(),
+                self.alpha_ddot.len()
+            ));
+        }
+        for k in 0..ns {
+            for (name, v) in [
+                ("alpha", &self.alpha[k]),
+                ("alpha_dot", &self.alpha_dot[k]),
+                ("alpha_ddot", &self.alpha_ddot[k]),
+            ] {
+                if v.len() != n_joints {
+                    return bad(format!(
+                        "sample {k}: {name} has {} values, the boom has {n_joints} joints",
+                        v.len()
+                    ));
+                }
+                if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                    return bad(format!(
+                        "sample {k}: {name}_{} = {} is not finite",
+                        i + 1,
+                        v[i]
+                    ));
+                }
+            }
+            if !self.t[k].is_finite() {
+                return bad(format!("sample {k}: t = {} is not finite", self.t[k]));
+            }
+            if k > 0 && self.t[k] <= self.t[k - 1] {
+                return bad(format!(
+                    "sample {k}: t = {} s does not follow t = {} s (times must increase)",
+                    self.t[k],
+                    self.t[k - 1]
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Joint motion at `t` in `[t_k, t_k+1]` (sample interval `k`, `k + 1 <
+    /// len`): the quintic Hermite interpolant of model.md 7b's C2 motion,
+    /// matching `alpha`, `alpha'`, `alpha''` at both ends. With `h = t_k+1 -
+    /// t_k`, `s = (t - t_k) / h`:
+    ///
+    /// ```text
+    /// alpha(s) = c0 + c1 s + ... + c5 s^5,   c0 = a_k, c1 = h a'_k, c2 = h^2 a''_k / 2,
+    /// P = a_k+1 - c0 - c1 - c2,  V = h a'_k+1 - c1 - 2 c2,  A = h^2 a''_k+1 - 2 c2,
+    /// c3 = 10 P - 4 V + A/2,     c4 = -15 P + 7 V - A,      c5 = 6 P - 3 V + A/2
+    /// ```
+    ///
+    /// `t` at either end returns that sample exactly.
+    pub fn eval_interval(&self, k: usize, t: f64, a: &mut [f64], ad: &mut [f64], add: &mut [f64]) {
+        let (t0, t1) = (self.t[k], self.t[k + 1]);
+        if t <= t0 || t >= t1 {
+            let j = if t <= t0 { k } else { k + 1 };
+            a.copy_from_slice(&self.alpha[j]);
+            ad.copy_from_slice(&self.alpha_dot[j]);
+            add.copy_from_slice(&self.alpha_ddot[j]);
+            return;
+        }
+        let h = t1 - t0;
+        let s = (t - t0) / h;
+        for i in 0..a.len() {
+            let c0 = self.alpha[k][i];
+            let c1 = h * self.alpha_dot[k][i];
+            let c2 = 0.5 * h * h * self.alpha_ddot[k][i];
+            let p = self.alpha[k + 1][i] - c0 - c1 - c2;
+            let v = h * self.alpha_dot[k + 1][i] - c1 - 2.0 * c2;
+            let aa = h * h * self.alpha_ddot[k + 1][i] - 2.0 * c2;
+            let c3 = 10.0 * p - 4.0 * v + 0.5 * aa;
+            let c4 = -15.0 * p + 7.0 * v - aa;
+            let c5 = 6.0 * p - 3.0 * v + 0.5 * aa;
+            a[i] = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))));
+            ad[i] = (c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)))) / h;
+            add[i] = (2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5))) / (h * h);
+        }
+    }
+}
+
+/// Settings of the elastic-row integration in [`inverse_dynamics_with`]
+/// (documented defaults; `validate`).
+///
+/// Errors are measured per component of `(q, q')` against
+/// `atol + rtol |y|` (`q` in m, `q'` in m/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InverseSettings {
+    /// Relative tolerance (default 1e-4).
+    pub rtol: f64,
+    /// Absolute tolerance, m and m/s (default 1e-6).
+    pub atol: f64,
+    /// s, largest step (default 0.05).
+    pub h_max: f64,
+    /// s, smallest step before giving up (default 1e-9).
+    pub h_min: f64,
+    /// Step budget for the whole plan (default 10 000 000).
+    pub max_steps: usize,
+}
+
+impl Default for InverseSettings {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-4,
+            atol: 1e-6,
+            h_max: 0.05,
+            h_min: 1e-9,
+            max_steps: 10_000_000,
+        }
+    }
+}
+
+impl InverseSettings {
+    /// Check the settings.
+    ///
+    /// # Errors
+    /// [`Error::Usage`] when a value is not finite or not positive, or
+    /// `h_max <= h_min`.
+    pub fn validate(&self) -> Result<()> {
+        let ok = self.rtol > 0.0
+            && self.rtol < 1.0
+            && self.atol > 0.0
+            && self.atol.is_finite()
+            && self.h_min > 0.0
+            && self.h_max > self.h_min
+            && self.h_max.is_finite()
+            && self.max_steps > 0;
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::Usage(format!(
+                "invalid inverse-dynamics settings {self:?}"
+            )))
+        }
+    }
+}
+
+/// Integration statistics of [`inverse_dynamics`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct InverseStats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps.
+    pub rejected: usize,
+    /// Evaluations of the equations of motion (`dynamics::evaluate`).
+    pub evaluations: usize,
+}
+
+/// The largest `|force_ratio|` along a plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeakRatio {
+    /// Signed force ratio at the peak (model.md 7b); 0 when no joint has a
+    /// cylinder.
+    pub ratio: f64,
+    /// Sample index.
+    pub sample: usize,
+    /// Joint (0-based).
+    pub joint: usize,
+}
+
+/// Result of [`inverse_dynamics`], per sample `k` of the plan and joint `i`.
+#[derive(Debug, Clone)]
+pub struct InverseDynamics {
+    /// s, the plan's sample times.
+    pub t: Vec<f64>,
+    /// m, modal coordinates `q[k]` in model order (link by link, mode by
+    /// mode: link `i`'s modes start at the sum of the earlier links' mode
+    /// counts; see [`Model::modal`] for the same layout per link).
+    pub q: Vec<Vec<f64>>,
+    /// m/s, `q'`.
+    pub q_dot: Vec<Vec<f64>>,
+    /// m/s^2, `q''`.
+    pub q_ddot: Vec<Vec<f64>>,
+    /// N m, joint torque `tau_i = M_aa alpha'' + M_aq q'' + h_a + g_a`.
+    pub torque: Vec<Vec<f64>>,
+    /// N, cylinder force `F_i = tau_i / r_i(alpha_i)` (positive pushes the
+    /// pins apart); N m (the torque) for a joint without a cylinder.
+    pub force: Vec<Vec<f64>>,
+    /// Pa, piston-side pressure that gives `F_i + friction(y_i')` with the
+    /// return side at tank pressure (`pressures_for_force`); NaN without a
+    /// cylinder.
+    pub p_a: Vec<Vec<f64>>,
+    /// Pa, rod-side pressure; NaN without a cylinder.
+    pub p_b: Vec<Vec<f64>>,
+    /// Signed force ratio `F_i / available` in the force's direction
+    /// (`force_ratio`, friction aside as in model.md 7b); NaN without a
+    /// cylinder.
+    pub ratio: Vec<Vec<f64>>,
+    /// True for the joints that have a cylinder.
+    pub has_cylinder: Vec<bool>,
+    /// The largest `|ratio|` over samples and joints.
+    pub peak_ratio: PeakRatio,
+    /// Integration statistics.
+    pub stats: InverseStats,
+}
+
+/// The elastic rows of the equations of motion under a prescribed joint
+/// motion, with the scratch they need (no allocation per evaluation).
+struct ElasticRows<'m> {
+    model: &'m Model,
+    ws: Workspace,
+    /// Indices of `alpha_i` in `z`.
+    aidx: Vec<usize>,
+    /// Indices of the modal coordinates in `z`.
+    qidx: Vec<usize>,
+    /// Diagonal modal stiffness and damping per modal coordinate.
+    kq: Vec<f64>,
+    dq: Vec<f64>,
+    z: Vec<f64>,
+    zd: Vec<f64>,
+    /// Joint motion at the evaluation time.
+    a: Vec<f64>,
+    ad: Vec<f64>,
+    add: Vec<f64>,
+    /// `M_qq` (row-major m x m) and its Cholesky factor.
+    mqq: Vec<f64>,
+    chol: Vec<f64>,
+    /// Elastic force `F_q = -M_qa alpha'' - h_q - D q' - K q - g_q` (N).
+    force: Vec<f64>,
+    /// `q'' = M_qq^-1 F_q`.
+    acc: Vec<f64>,
+    evaluations: usize,
+}
+
+impl<'m> ElasticRows<'m> {
+    fn new(model: &'m Model) -> Self {
+        let nd = model.ndof;
+        let aidx: Vec<usize> = (0..model.n).map(|i| model.alpha_index(i)).collect();
+        let mut qidx = Vec::with_capacity(model.n_modal());
+        let mut kq = Vec::with_capacity(model.n_modal());
+        let mut dq = Vec::with_capacity(model.n_modal());
+        for (i, l) in model.links.iter().enumerate() {
+            for p in 0..l.modes {
+                qidx.push(model.q_index(i, p));
+                kq.push(l.stiffness[p]);
+                dq.push(l.damping[p]);
+            }
+        }
+        let m = qidx.len();
+        let n = model.n;
+        Self {
+            model,
+            ws: Workspace::new(model),
+            aidx,
+            qidx,
+            kq,
+            dq,
+            z: vec![0.0; nd],
+            zd: vec![0.0; nd],
+            a: vec![0.0; n],
+            ad: vec![0.0; n],
+            add: vec![0.0; n],
+            mqq: vec![0.0; m * m],
+            chol: vec![0.0; m * m],
+            force: vec![0.0; m],
+            acc: vec![0.0; m],
+            evaluations: 0,
+        }
+    }
+
+    /// Evaluate at the joint motion in `self.a/ad/add` and `(q, v)`: fills
+    /// `ws` (mass matrix, velocity terms, gravity), `mqq`, its factor,
+    /// `force` and `acc`. `false` when `M_qq` is not positive definite or a
+    /// value is not finite.
+    fn eval(&mut self, q: &[f64], v: &[f64]) -> bool {
+        let model = self.model;
+        let nd = model.ndof;
+        for (i, &k) in self.aidx.iter().enumerate() {
+            self.z[k] = self.a[i];
+            self.zd[k] = self.ad[i];
+        }
+        for (j, &k) in self.qidx.iter().enumerate() {
+            self.z[k] = q[j];
+            self.zd[k] = v[j];
+        }
+        evaluate(model, &mut self.ws, &self.z, &self.zd, Parts::All);
+        self.evaluations += 1;
+        let m = self.qidx.len();
+        let mass = &self.ws.mass;
+        for (r, &kr) in self.qidx.iter().enumerate() {
+            let row = &mass[kr * nd..(kr + 1) * nd];
+            let mut f = -self.ws.h[kr] - self.ws.grav[kr] - self.kq[r] * q[r] - self.dq[r] * v[r];
+            for (j, &kj) in self.aidx.iter().enumerate() {
+                f -= row[kj] * self.add[j];
+            }
+            self.force[r] = f;
+            for (c, &kc) in self.qidx.iter().enumerate() {
+                self.mqq[r * m + c] = row[kc];
+            }
+        }
+        self.chol.copy_from_slice(&self.mqq);
+        if m > 0 && !cholesky_in_place(&mut self.chol, m) {
+            return false;
+        }
+        self.acc.copy_from_slice(&self.force);
+        cholesky_solve(&self.chol, m, &mut self.acc);
+        self.acc.iter().all(|x| x.is_finite())
+    }
+
+    /// Joint torques `tau = M_aa alpha'' + M_aq q'' + h_a + g_a` (N m) from
+    /// the last [`Self::eval`].
+    fn torques(&self, out: &mut [f64]) {
+        let nd = self.model.ndof;
+        let mass = &self.ws.mass;
+        for (i, &ki) in self.aidx.iter().enumerate() {
+            let row = &mass[ki * nd..(ki + 1) * nd];
+            let mut t = self.ws.h[ki] + self.ws.grav[ki];
+            for (j, &kj) in self.aidx.iter().enumerate() {
+                t += row[kj] * self.add[j];
+            }
+            for (p, &kp) in self.qidx.iter().enumerate() {
+                t += row[kp] * self.acc[p];
+            }
+            out[i] = t;
+        }
+    }
+}
+
+/// Inverse dynamics along a plan with the default [`InverseSettings`].
+/// See [`inverse_dynamics_with`].
+pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseDynamics> {
+    inverse_dynamics_with(model, plan, &InverseSettings::default())
+}
+
+/// Inverse dynamics along a plan (model.md 7b).
+///
+/// 1. Elastic coordinates under the prescribed joint motion (quintic Hermite
+///    between the samples, see [`JointMotion::eval_interval`]), from the
+///    static equilibrium `q_s(alpha(t_0))` at rest (`q'(t_0) = 0`):
+///    `M_qq q'' = -M_qa alpha'' - h_q - D q' - K q - g_q`, integrated with
+///    the structural ROS34PW2 method of the module documentation.
+/// 2. At every sample: `tau = M_aa alpha'' + M_aq q'' + h_a + g_a` (N m).
+/// 3. Cylinder force `F_i = tau_i / r_i(alpha_i)` (N, model.md 6); chamber
+///    pressures `(p_A, p_B)` (Pa) that give the pressure force
+///    `F_i + c_v y' + F_c tanh(y' / v_s)` (`y' = r_i alpha_i'`) with the
+///    return side at tank pressure `p_T`; signed force ratio
+///    `F_i / (p_S A_A - p_T A_B)` for `F_i >= 0`, `F_i / (p_S A_B - p_T A_A)`
+///    otherwise. Joints without a cylinder report the torque as their force
+///    and NaN pressures and ratio.
+///
+/// The cylinder parameters are those of the hydraulic actuator
+/// (`[links.cylinder]`, `[hydraulics]`); the rod's moving mass of the seed
+/// actuator is not part of the boom's equations and is not included.
+///
+/// # Errors
+/// [`Error::Input`] for a malformed plan, [`Error::Usage`] for bad settings,
+/// [`Error::Numerical`] when the statics fail, `M_qq` loses definiteness or
+/// the step size collapses, [`Error::Infeasible`] when a planned pose puts a
+/// cylinder at a dead point (`|r_i| < 1e-9` m).
+pub fn inverse_dynamics_with(
+    model: &Model,
+    plan: JointMotion<'_>,
+    settings: &InverseSettings,
+) -> Result<InverseDynamics> {
+    settings.validate()?;
+    plan.validate(model.n)?;
+    let n = model.n;
+    let ns = plan.t.len();
+    let cyl: Vec<Option<(CylinderGeometry, HydraulicParams)>> =
+        drives(model, ActuatorKind::Hydraulic)?
+            .into_iter()
+            .map(|d| match d {
+                Drive::Hydraulic { geo, params, .. } => Some((geo, params)),
+                _ => None,
+            })
+            .collect();
+
+    let mut rows = ElasticRows::new(model);
+    let m = rows.qidx.len();
+    // initial state: static equilibrium at alpha(t_0), at rest
+    let st = equilibrium(model, &mut rows.ws, &plan.alpha[0])?;
+    let mut q: Vec<f64> = rows.qidx.iter().map(|&k| st.z[k]).collect();
+    let mut v = vec![0.0; m];
+
+    let mut out = InverseDynamics {
+        t: plan.t.to_vec(),
+        q: Vec::with_capacity(ns),
+        q_dot: Vec::with_capacity(ns),
+        q_ddot: Vec::with_capacity(ns),
+        torque: Vec::with_capacity(ns),
+        force: Vec::with_capacity(ns),
+        p_a: Vec::with_capacity(ns),
+        p_b: Vec::with_capacity(ns),
+        ratio: Vec::with_capacity(ns),
+        has_cylinder: cyl.iter().map(|c| c.is_some()).collect(),
+        peak_ratio: PeakRatio {
+            ratio: 0.0,
+            sample: 0,
+            joint: 0,
+        },
+        stats: InverseStats::default(),
+    };
+
+    let mut stepper = Ros34::new(m);
+    let mut h = settings.h_max;
+    let mut tau = vec![0.0; n];
+    for k in 0..ns {
+        // Evaluation at the sample (also the first stage of the next step).
+        // After an accepted step that ended on this sample, `rows` already
+        // holds it (the Hermite motion is the sample exactly at its ends).
+        if k == 0 || m == 0 {
+            rows.a.copy_from_slice(&plan.alpha[k]);
+            rows.ad.copy_from_slice(&plan.alpha_dot[k]);
+            rows.add.copy_from_slice(&plan.alpha_ddot[k]);
+            if !rows.eval(&q, &v) {
+                return Err(not_definite(model, plan.t[k], &rows));
+            }
+        }
+        rows.torques(&mut tau);
+        record_sample(model, &plan, k, &q, &v, &rows.acc, &tau, &cyl, &mut out)?;
+        if k + 1 == ns {
+            break;
+        }
+        if m == 0 {
+            continue;
+        }
+        // integrate the elastic rows over [t_k, t_k+1]
+        let (t0, t1) = (plan.t[k], plan.t[k + 1]);
+        let mut t = t0;
+        while t < t1 {
+            if out.stats.steps + out.stats.rejected >= settings.max_steps {
+                return Err(Error::Numerical(format!(
+                    "inverse dynamics: step budget of {} exhausted at t = {t:.4} s",
+                    settings.max_steps
+                )));
+            }
+            let rem = t1 - t;
+            let pieces = (rem / h.min(settings.h_max) * (1.0 - 1e-9)).ceil().max(1.0);
+            let hs = rem / pieces;
+            let t_end = if pieces <= 1.0 { t1 } else { t + hs };
+            let err = stepper.step(&mut rows, &plan, k, t, t_end, &q, &v, settings);
+            if err <= 1.0 {
+                q.copy_from_slice(&stepper.q_new);
+                v.copy_from_slice(&stepper.v_new);
+                t = t_end;
+                out.stats.steps += 1;
+                // the stepper left `rows` evaluated at (t_end, q, v); a
+                // short last piece does not shrink the nominal step unless
+                // its error asks for it
+                let fac = (0.9 * err.max(1e-10).powf(-1.0 / 3.0)).clamp(0.2, 2.0);
+                h = if fac >= 1.0 {
+                    h.max(hs * fac)
+                } else {
+                    hs * fac
+                };
+            } else {
+                out.stats.rejected += 1;
+                h = hs * (0.9 * err.max(1e-10).powf(-1.0 / 3.0)).clamp(0.1, 0.5);
+                if !err.is_finite() {
+                    h = hs * 0.1;
+                }
+                if h < settings.h_min {
+                    return Err(Error::Numerical(format!(
+                        "inverse dynamics: step size fell below {:e} s at t = {t:.4} s \
+                         (elastic coordinates {:?})",
+                        settings.h_min, q
+                    )));
+                }
+                stepper.restore(&mut rows);
+            }
+        }
+    }
+    out.stats.evaluations = rows.evaluations;
+    Ok(out)
+}
+
+fn not_definite(model: &Model, t: f64, rows: &ElasticRows<'_>) -> Error {
+    Error::Numerical(format!(
+        "inverse dynamics at t = {t:.4} s: the elastic mass matrix is not positive \
+         definite or a value is not finite (alpha = {:?}, q = {:?})",
+        rows.a,
+        model.modal(&rows.z)
+    ))
+}
+
+/// Store sample `k`: state, torques, forces, pressures, ratios and the peak.
+#[allow(clippy::too_many_arguments)]
+fn record_sample(
+    model: &Model,
+    plan: &JointMotion<'_>,
+    k: usize,
+    q: &[f64],
+    v: &[f64],
+    acc: &[f64],
+    tau: &[f64],
+    cyl: &[Option<(CylinderGeometry, HydraulicParams)>],
+    out: &mut InverseDynamics,
+) -> Result<()> {
+    let n = tau.len();
+    let mut force = vec![0.0; n];
+    let mut p_a = vec![f64::NAN; n];
+    let mut p_b = vec![f64::NAN; n];
+    let mut ratio = vec![f64::NAN; n];
+    for i in 0..n {
+        match &cyl[i] {
+            None => force[i] = tau[i],
+            Some((geo, par)) => {
+                let a = plan.alpha[k][i];
+                let r = geo.moment_arm(a);
+                if r.is_nan() || r.abs() < 1e-9 {
+                    return Err(Error::Infeasible(format!(
+                        "sample {k} (t = {:.4} s): cylinder of joint {} ({}) has no moment arm \
+                         at alpha = {a:.6} rad",
+                        plan.t[k],
+                        i + 1,
+                        model.links[i].name
+                    )));
+                }
+                let f = tau[i] / r;
+                let ydot = r * plan.alpha_dot[k][i];
+                let (pa, pb) = pressures_for_force(par, f + friction_force(par, ydot), par.p_t);
+                force[i] = f;
+                p_a[i] = pa;
+                p_b[i] = pb;
+                ratio[i] = force_ratio(par, f);
+                if ratio[i].abs() > out.peak_ratio.ratio.abs() {
+                    out.peak_ratio = PeakRatio {
+                        ratio: ratio[i],
+                        sample: k,
+                        joint: i,
+                    };
+                }
+            }
+        }
+    }
+    out.q.push(q.to_vec());
+    out.q_dot.push(v.to_vec());
+    out.q_ddot.push(acc.to_vec());
+    out.torque.push(tau.to_vec());
+    out.force.push(force);
+    out.p_a.push(p_a);
+    out.p_b.push(p_b);
+    out.ratio.push(ratio);
+    Ok(())
+}
+
+/// The coefficients of ROS34PW2 (Rang & Angermann, BIT Numer. Math. 45,
+/// 2005): 4 stages, order 3 for *any* `W` (a W-method), L-stable and
+/// stiffly accurate (`b_i = a_4i + g_4i`, `b_4 = g`), with an embedded
+/// order-2 solution `bh`. Classical form (Hairer & Wanner, IV.7), with `W`
+/// the Jacobian approximation and `f_t` the time derivative:
+///
+/// ```text
+/// (I - g h W) k_i = f(t + c_i h, y + h sum_{j<i} a_ij k_j) + h W sum_{j<i} g_ij k_j + g_i h f_t
+/// c_i = sum_j a_ij,   g_i = g + sum_j g_ij
+/// y+  = y + h sum_i b_i k_i,        err = h sum_i (b_i - bh_i) k_i
+/// ```
+mod ros34pw2 {
+    pub const GAMMA: f64 = 4.358_665_215_084_590e-1;
+    pub const A: [[f64; 3]; 4] = [
+        [0.0, 0.0, 0.0],
+        [8.717_330_430_169_180_1e-1, 0.0, 0.0],
+        [8.445_706_001_536_942_3e-1, -1.129_906_423_648_418_5e-1, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    pub const G: [[f64; 3]; 4] = [
+        [0.0, 0.0, 0.0],
+        [-8.717_330_430_169_180_1e-1, 0.0, 0.0],
+        [-9.033_805_701_304_408_2e-1, 5.418_067_238_809_532_6e-2, 0.0],
+        [
+            2.421_238_070_609_534_6e-1,
+            -1.223_250_583_904_514_7,
+            5.452_602_553_351_021_4e-1,
+        ],
+    ];
+    pub const B: [f64; 4] = [
+        2.421_238_070_609_534_6e-1,
+        -1.223_250_583_904_514_7,
+        1.545_260_255_335_102_0,
+        4.358_665_215_084_590_0e-1,
+    ];
+    pub const BH: [f64; 4] = [
+        3.781_090_314_581_936_9e-1,
+        -9.604_229_221_242_317_8e-2,
+        5.0e-1,
+        2.179_332_607_542_295_0e-1,
+    ];
+}
+
+/// One ROS34PW2 step on the elastic rows with the structural `W` (module
+/// documentation), scratch included. Velocity-row right-hand sides are kept
+/// multiplied by `M_0 = M_qq(t, y)` (N), so that `W` products need no
+/// inverse: `M_0 (W x)_v = -(K x_q + D x_v)`.
+struct Ros34 {
+    /// Cholesky factor of `M_0 + g h D + g^2 h^2 K`.
+    w: Vec<f64>,
+    /// `M_0`, `F_q` and `q''` at the step start.
+    m0: Vec<f64>,
+    f0: Vec<f64>,
+    a0: Vec<f64>,
+    /// `M_0 f_t` (velocity rows; `q' = v` has no explicit time dependence),
+    /// the secant estimate from the previous step's second stage:
+    /// `f(t + c_2 h, y + c_2 h k_1) - f(t, y) = c_2 h (W k_1 + f_t) + O(h^2)`.
+    /// Any `f_t` keeps the W-method's order; a good one keeps the stiff
+    /// components (which follow `K^-1` times the slowly varying load)
+    /// accurate at large steps.
+    mft: Vec<f64>,
+    /// Stage increments `k_i = (k_q, k_v)`.
+    kq: [Vec<f64>; 4],
+    kv: [Vec<f64>; 4],
+    /// Stage point.
+    yq: Vec<f64>,
+    yv: Vec<f64>,
+    /// Position-row right-hand side and the velocity-row solve buffer.
+    rq: Vec<f64>,
+    rhs: Vec<f64>,
+    /// Accepted solution.
+    q_new: Vec<f64>,
+    v_new: Vec<f64>,
+}
+
+impl Ros34 {
+    fn new(m: usize) -> Self {
+        let z = || vec![0.0; m];
+        Self {
+            w: vec![0.0; m * m],
+            m0: vec![0.0; m * m],
+            f0: z(),
+            a0: z(),
+            mft: z(),
+            kq: [z(), z(), z(), z()],
+            kv: [z(), z(), z(), z()],
+            yq: z(),
+            yv: z(),
+            rq: z(),
+            rhs: z(),
+            q_new: z(),
+            v_new: z(),
+        }
+    }
+
+    /// Put the step-start evaluation back into `rows` after a rejected step
+    /// (the stage evaluations overwrote it).
+    fn restore(&self, rows: &mut ElasticRows<'_>) {
+        rows.mqq.copy_from_slice(&self.m0);
+        rows.force.copy_from_slice(&self.f0);
+        rows.acc.copy_from_slice(&self.a0);
+    }
+
+    /// Step from `(t, q, v)` to `t_end` inside sample interval `k`; `rows`
+    /// holds the evaluation at `(t, q, v)` on entry. Returns the scaled
+    /// error (accept when `<= 1`); on acceptance `rows` is left evaluated at
+    /// `(t_end, q_new, v_new)`.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        rows: &mut ElasticRows<'_>,
+        plan: &JointMotion<'_>,
+        k: usize,
+        t: f64,
+        t_end: f64,
+        q: &[f64],
+        v: &[f64],
+        s: &InverseSettings,
+    ) -> f64 {
+        use ros34pw2::*;
+        let m = q.len();
+        let h = t_end - t;
+        let gh = GAMMA * h;
+        self.m0.copy_from_slice(&rows.mqq);
+        self.f0.copy_from_slice(&rows.force);
+        self.a0.copy_from_slice(&rows.acc);
+        self.w.copy_from_slice(&rows.mqq);
+        for j in 0..m {
+            self.w[j * m + j] += gh * rows.dq[j] + gh * gh * rows.kq[j];
+        }
+        if !cholesky_in_place(&mut self.w, m) {
+            return f64::INFINITY;
+        }
+        for i in 0..4 {
+            let ci: f64 = A[i].iter().sum();
+            let gi: f64 = GAMMA + G[i].iter().sum::<f64>();
+            if i == 0 {
+                self.yv.copy_from_slice(v);
+                self.rhs.copy_from_slice(&self.f0);
+            } else {
+                for j in 0..m {
+                    let (mut dq, mut dv) = (0.0, 0.0);
+                    for l in 0..i {
+                        dq += A[i][l] * self.kq[l][j];
+                        dv += A[i][l] * self.kv[l][j];
+                    }
+                    self.yq[j] = q[j] + h * dq;
+                    self.yv[j] = v[j] + h * dv;
+                }
+                let tt = if i == 3 { t_end } else { t + ci * h };
+                plan.eval_interval(k, tt, &mut rows.a, &mut rows.ad, &mut rows.add);
+                if !rows.eval(&self.yq, &self.yv) {
+                    return f64::INFINITY;
+                }
+                for r in 0..m {
+                    let row = &self.m0[r * m..(r + 1) * m];
+                    self.rhs[r] = row.iter().zip(&rows.acc).map(|(a, b)| a * b).sum();
+                }
+                if i == 1 {
+                    // secant estimate of M0 f_t (used from the next step on):
+                    // f(t + c2 h, y + h a21 k1) - f(t, y) = c2 h (J k1 + f_t) + O(h^2)
+                    for r in 0..m {
+                        self.mft[r] = (self.rhs[r] - self.f0[r]) / (ci * h)
+                            + rows.kq[r] * self.kq[0][r]
+                            + rows.dq[r] * self.kv[0][r];
+                    }
+                }
+            }
+            // r = f + h W (sum_j g_ij k_j) + g_i h f_t, in M0-scaled velocity rows
+            for j in 0..m {
+                let (mut wq, mut wv) = (0.0, 0.0);
+                for l in 0..i {
+                    wq += G[i][l] * self.kq[l][j];
+                    wv += G[i][l] * self.kv[l][j];
+                }
+                self.rq[j] = self.yv[j] + h * wv;
+                self.rhs[j] += -h * (rows.kq[j] * wq + rows.dq[j] * wv) + gi * h * self.mft[j];
+                self.rhs[j] -= gh * rows.kq[j] * self.rq[j];
+            }
+            cholesky_solve(&self.w, m, &mut self.rhs);
+            for j in 0..m {
+                self.kv[i][j] = self.rhs[j];
+                self.kq[i][j] = self.rq[j] + gh * self.rhs[j];
+            }
+        }
+        let mut err: f64 = 0.0;
+        for j in 0..m {
+            let (mut nq, mut nv, mut eq, mut ev) = (0.0, 0.0, 0.0, 0.0);
+            for i in 0..4 {
+                nq += B[i] * self.kq[i][j];
+                nv += B[i] * self.kv[i][j];
+                eq += (B[i] - BH[i]) * self.kq[i][j];
+                ev += (B[i] - BH[i]) * self.kv[i][j];
+            }
+            self.q_new[j] = q[j] + h * nq;
+            self.v_new[j] = v[j] + h * nv;
+            let sq = s.atol + s.rtol * q[j].abs().max(self.q_new[j].abs());
+            let sv = s.atol + s.rtol * v[j].abs().max(self.v_new[j].abs());
+            err = err.max((h * eq / sq).abs()).max((h * ev / sv).abs());
+        }
+        if !err.is_finite() {
+            return f64::INFINITY;
+        }
+        if err <= 1.0 && !rows.eval(&self.q_new, &self.v_new) {
+            return f64::INFINITY;
+        }
+        err
+    }
+}
+
+/// Quasi-static joint torques and time-law coefficients (model.md 7b) with
+/// the statics warm-started from the previous call (consecutive poses of a
+/// path are close, so Newton needs one or two iterations).
+///
+/// At joint angles `alpha` the elastic coordinates sit at their static
+/// equilibrium `q = q_s(alpha)` with `q' = 0`, and
+///
+/// ```text
+/// tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, q_s; alpha', 0) + tau_s(alpha)     (N m)
+/// ```
+///
+/// with `tau_s = dU/dalpha (alpha, q_s) = g_a(alpha, q_s)` the static holding
+/// torques (model.md 5; `K` acts on the elastic rows only).
+#[derive(Debug, Clone)]
+pub struct QuasiStatic<'m> {
+    model: &'m Model,
+    ws: Workspace,
+    /// Last equilibrium `(alpha, q_s)`.
+    z: Vec<f64>,
+    zd: Vec<f64>,
+    warm: bool,
+}
+
+/// Per-joint coefficients of the quasi-static torque along a path
+/// `alpha(s)`: `tau_i = a_i s'' + b_i s'^2 + c_i` (N m per unit of `s''`,
+/// of `s'^2`, and N m), model.md 7b.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuasiStaticCoefficients {
+    /// `a = M_aa dalpha/ds`.
+    pub a: Vec<f64>,
+    /// `b = M_aa d2alpha/ds2 + h_a(alpha, dalpha/ds)`.
+    pub b: Vec<f64>,
+    /// `c = tau_s(alpha)`.
+    pub c: Vec<f64>,
+}
+
+impl<'m> QuasiStatic<'m> {
+    /// New evaluator (the first call solves the statics from `q = 0`).
+    pub fn new(model: &'m Model) -> Self {
+        Self {
+            model,
+            ws: Workspace::new(model),
+            z: vec![0.0; model.ndof],
+            zd: vec![0.0; model.ndof],
+            warm: false,
+        }
+    }
+
+    fn check(&self, what: &str, v: &[f64]) -> Result<()> {
+        if v.len() != self.model.n {
+            return Err(Error::input(
+                "plan",
+                format!(
+                    "{what} has {} values, the boom has {} joints",
+                    v.len(),
+                    self.model.n
+                ),
+            ));
+        }
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(Error::input(
+                "plan",
+                format!("{what}_{} = {} is not finite", i + 1, v[i]),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Static equilibrium `z = (alpha, q_s(alpha))` (model ordering),
+    /// Newton warm-started from the previous pose's `q_s` (falling back to
+    /// `q = 0` if that fails).
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a wrong length or a non-finite angle,
+    /// [`Error::Numerical`] when the statics fail.
+    pub fn statics(&mut self, alpha: &[f64]) -> Result<&[f64]> {
+        self.check("alpha", alpha)?;
+        let model = self.model;
+        for (i, &a) in alpha.iter().enumerate() {
+            self.z[model.alpha_index(i)] = a;
+        }
+        let st = if self.warm {
+            equilibrium_from(model, &mut self.ws, &self.z)
+                .or_else(|_| equilibrium(model, &mut self.ws, alpha))?
+        } else {
+            equilibrium(model, &mut self.ws, alpha)?
+        };
+        self.z.copy_from_slice(&st.z);
+        self.warm = true;
+        Ok(&self.z)
+    }
+
+    /// Evaluate the equations at `(alpha, q_s)` with joint rates `rate`
+    /// (`q' = 0`): `ws.mass`, `ws.h`, `ws.grav`.
+    fn evaluate_at(&mut self, alpha: &[f64], rate: &[f64]) -> Result<()> {
+        self.statics(alpha)?;
+        self.check("alpha rate", rate)?;
+        let model = self.model;
+        self.zd.iter_mut().for_each(|x| *x = 0.0);
+        for (i, &r) in rate.iter().enumerate() {
+            self.zd[model.alpha_index(i)] = r;
+        }
+        evaluate(model, &mut self.ws, &self.z, &self.zd, Parts::All);
+        Ok(())
+    }
+
+    /// `sum_j M_aa[i][j] x_j` (N m).
+    fn maa_times(&self, i: usize, x: &[f64]) -> f64 {
+        let model = self.model;
+        let nd = model.ndof;
+        let ki = model.alpha_index(i);
+        (0..model.n)
+            .map(|j| self.ws.mass[ki * nd + model.alpha_index(j)] * x[j])
+            .sum()
+    }
+
+    /// Quasi-static joint torques (N m) at `alpha` (rad), `alpha'` (rad/s),
+    /// `alpha''` (rad/s^2): `tau = M_aa alpha'' + h_a(alpha, alpha') +
+    /// tau_s(alpha)`.
+    ///
+    /// # Errors
+    /// As [`Self::statics`].
+    pub fn torques(
+        &mut self,
+        alpha: &[f64],
+        alpha_dot: &[f64],
+        alpha_ddot: &[f64],
+    ) -> Result<Vec<f64>> {
+        self.check("alpha_ddot", alpha_ddot)?;
+        self.evaluate_at(alpha, alpha_dot)?;
+        let model = self.model;
+        Ok((0..model.n)
+            .map(|i| {
+                let k = model.alpha_index(i);
+                self.maa_times(i, alpha_ddot) + self.ws.h[k] + self.ws.grav[k]
+            })
+            .collect())
+    }
+
+    /// Coefficients `(a, b, c)` of `tau = a s'' + b s'^2 + c` along a path
+    /// `alpha(s)` at the point where `alpha = alpha(s)`, `dalpha/ds`,
+    /// `d2alpha/ds2` (rad per unit of `s`, and per unit squared). With
+    /// `alpha' = dalpha/ds s'` and `alpha'' = dalpha/ds s'' + d2alpha/ds2
+    /// s'^2`, and `h_a` quadratic in `alpha'` (so `h_a(alpha, dalpha/ds s') =
+    /// s'^2 h_a(alpha, dalpha/ds)`):
+    ///
+    /// ```text
+    /// a = M_aa dalpha/ds,   b = M_aa d2alpha/ds2 + h_a(alpha, dalpha/ds),   c = tau_s(alpha)
+    /// ```
+    ///
+    /// The cylinder force is `F_i = tau_i / r_i(alpha_i)`, so the force
+    /// limits of the time law are `|(a_i s'' + b_i s'^2 + c_i) / r_i| <=`
+    /// the available force (model.md 7b) in the force's direction.
+    ///
+    /// # Errors
+    /// As [`Self::statics`].
+    pub fn coefficients(
+        &mut self,
+        alpha: &[f64],
+        dalpha_ds: &[f64],
+        d2alpha_ds2: &[f64],
+    ) -> Result<QuasiStaticCoefficients> {
+        self.check("d2alpha_ds2", d2alpha_ds2)?;
+        self.evaluate_at(alpha, dalpha_ds)?;
+        let model = self.model;
+        let n = model.n;
+        let mut c = QuasiStaticCoefficients {
+            a: vec![0.0; n],
+            b: vec![0.0; n],
+            c: vec![0.0; n],
+        };
+        for i in 0..n {
+            let k = model.alpha_index(i);
+            c.a[i] = self.maa_times(i, dalpha_ds);
+            c.b[i] = self.maa_times(i, d2alpha_ds2) + self.ws.h[k];
+            c.c[i] = self.ws.grav[k];
+        }
+        Ok(c)
+    }
+}
+
+/// Quasi-static joint torques at one sample (model.md 7b), statics from
+/// `q = 0`: `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') +
+/// tau_s(alpha)` (N m). Use [`QuasiStatic`] along a path to warm-start the
+/// statics.
+///
+/// # Errors
+/// As [`QuasiStatic::statics`].
+pub fn quasi_static(
+    model: &Model,
+    alpha: &[f64],
+    alpha_dot: &[f64],
+    alpha_ddot: &[f64],
+) -> Result<Vec<f64>> {
+    QuasiStatic::new(model).torques(alpha, alpha_dot, alpha_ddot)
+}
+
+/// Time-law coefficients `tau = a s'' + b s'^2 + c` at one point of a path
+/// (model.md 7b), see [`QuasiStatic::coefficients`].
+///
+/// # Errors
+/// As [`QuasiStatic::statics`].
+pub fn quasi_static_coefficients(
+    model: &Model,
+    alpha: &[f64],
+    dalpha_ds: &[f64],
+    d2alpha_ds2: &[f64],
+) -> Result<QuasiStaticCoefficients> {
+    QuasiStatic::new(model).coefficients(alpha, dalpha_ds, d2alpha_ds2)
+}
