@@ -158,15 +158,10 @@ fn rigid_boom_torques_match_the_double_pendulum() {
     for k in 0..ns {
         let want = pendulum_torques(&s.a[k], &s.ad[k], &s.add[k]);
         let scale = want[0].abs().max(want[1].abs()).max(1.0);
-        for i in 0..2 {
-            let e = (id.torque[k][i] - want[i]).abs() / scale;
+        for (i, w) in want.iter().enumerate() {
+            let e = (id.torque[k][i] - w).abs() / scale;
             worst = worst.max(e);
-            assert!(
-                e < 1e-9,
-                "sample {k} joint {i}: {} vs {}",
-                id.torque[k][i],
-                want[i]
-            );
+            assert!(e < 1e-9, "sample {k} joint {i}: {} vs {w}", id.torque[k][i]);
             // no cylinder: the force is the torque, no pressures or ratio
             assert_eq!(id.force[k][i], id.torque[k][i]);
             assert!(id.ratio[k][i].is_nan() && id.p_a[k][i].is_nan());
@@ -279,7 +274,7 @@ fn open_loop_round_trip_reproduces_the_plan() {
                 zd[j] += h / 6.0 * (k_v[0][j] + 2.0 * k_v[1][j] + 2.0 * k_v[2][j] + k_v[3][j]);
             }
             if (step + 1) % 2 == 0 {
-                let ks = (step + 1) / 2;
+                let ks = step / 2 + 1;
                 for i in 0..n {
                     let e = (z[model.alpha_index(i)] - plan.a[ks][i]).abs();
                     worst = worst.max(e);
@@ -389,12 +384,11 @@ fn quasi_static_coefficients_match_the_torques() {
             let add: Vec<f64> = (0..3).map(|i| da[i] * sdd + d2a[i] * sd * sd).collect();
             let tau = quasi_static(&model, &alpha, &ad, &add).unwrap();
             let scale = tau.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-            for i in 0..3 {
+            for (i, t) in tau.iter().enumerate() {
                 let lin = c.a[i] * sdd + c.b[i] * sd * sd + c.c[i];
                 assert!(
-                    (lin - tau[i]).abs() < 1e-9 * scale,
-                    "trial {trial} joint {i}: {lin} vs {}",
-                    tau[i]
+                    (lin - t).abs() < 1e-9 * scale,
+                    "trial {trial} joint {i}: {lin} vs {t}"
                 );
             }
         }

@@ -62,8 +62,8 @@
 //!
 //! | integrator | tolerance (rtol / atol) | evaluations | torque error | q error |
 //! |---|---|---|---|---|
-//! | ROS34PW2, structural `W` (this module) | 1e-4 / 1e-6 | 2 400 | 1.9e-4 | 1.8e-6 m |
-//! | ROS34PW2, structural `W` | 1e-6 / 1e-8 | 9 800 | 2.9e-6 | 3.1e-8 m |
+//! | ROS34PW2, structural `W` (this module) | 1e-4 / 1e-6 | 2 400 | 2.0e-4 | 2.0e-6 m |
+//! | ROS34PW2, structural `W` | 1e-6 / 1e-8 | 9 100 | 4.1e-6 | 4.1e-8 m |
 //! | ROS2, structural `W`, secant `f_t` | 1e-4 / 1e-6 | 8 300 | 1.3e-3 | 1.5e-5 m |
 //! | ROS2, structural `W`, `f_t = 0` | 1e-6 / 1e-8 | 341 000 | | |
 //! | ROS2, finite-difference Jacobian ([`super::rosenbrock`]) | 1e-4 / 1e-6 | 17 700 | | 1.6e-5 m |
@@ -675,6 +675,7 @@ fn record_sample(
 /// c_i = sum_j a_ij,   g_i = g + sum_j g_ij
 /// y+  = y + h sum_i b_i k_i,        err = h sum_i (b_i - bh_i) k_i
 /// ```
+#[allow(clippy::excessive_precision)] // the published 17-digit values
 mod ros34pw2 {
     pub const GAMMA: f64 = 4.358_665_215_084_590e-1;
     pub const A: [[f64; 3]; 4] = [
@@ -725,6 +726,8 @@ struct Ros34 {
     /// components (which follow `K^-1` times the slowly varying load)
     /// accurate at large steps.
     mft: Vec<f64>,
+    /// The estimate made during the current step, used from the next one.
+    mft_next: Vec<f64>,
     /// Stage increments `k_i = (k_q, k_v)`.
     kq: [Vec<f64>; 4],
     kv: [Vec<f64>; 4],
@@ -748,6 +751,7 @@ impl Ros34 {
             f0: z(),
             a0: z(),
             mft: z(),
+            mft_next: z(),
             kq: [z(), z(), z(), z()],
             kv: [z(), z(), z(), z()],
             yq: z(),
@@ -806,9 +810,9 @@ impl Ros34 {
             } else {
                 for j in 0..m {
                     let (mut dq, mut dv) = (0.0, 0.0);
-                    for l in 0..i {
-                        dq += A[i][l] * self.kq[l][j];
-                        dv += A[i][l] * self.kv[l][j];
+                    for (l, a) in A[i][..i].iter().enumerate() {
+                        dq += a * self.kq[l][j];
+                        dv += a * self.kv[l][j];
                     }
                     self.yq[j] = q[j] + h * dq;
                     self.yv[j] = v[j] + h * dv;
@@ -826,7 +830,7 @@ impl Ros34 {
                     // secant estimate of M0 f_t (used from the next step on):
                     // f(t + c2 h, y + h a21 k1) - f(t, y) = c2 h (J k1 + f_t) + O(h^2)
                     for r in 0..m {
-                        self.mft[r] = (self.rhs[r] - self.f0[r]) / (ci * h)
+                        self.mft_next[r] = (self.rhs[r] - self.f0[r]) / (ci * h)
                             + rows.kq[r] * self.kq[0][r]
                             + rows.dq[r] * self.kv[0][r];
                     }
@@ -835,9 +839,9 @@ impl Ros34 {
             // r = f + h W (sum_j g_ij k_j) + g_i h f_t, in M0-scaled velocity rows
             for j in 0..m {
                 let (mut wq, mut wv) = (0.0, 0.0);
-                for l in 0..i {
-                    wq += G[i][l] * self.kq[l][j];
-                    wv += G[i][l] * self.kv[l][j];
+                for (l, g) in G[i][..i].iter().enumerate() {
+                    wq += g * self.kq[l][j];
+                    wv += g * self.kv[l][j];
                 }
                 self.rq[j] = self.yv[j] + h * wv;
                 self.rhs[j] += -h * (rows.kq[j] * wq + rows.dq[j] * wv) + gi * h * self.mft[j];
@@ -864,6 +868,8 @@ impl Ros34 {
             let sv = s.atol + s.rtol * v[j].abs().max(self.v_new[j].abs());
             err = err.max((h * eq / sq).abs()).max((h * ev / sv).abs());
         }
+        // the new f_t estimate (W must stay the same in all stages of a step)
+        std::mem::swap(&mut self.mft, &mut self.mft_next);
         if !err.is_finite() {
             return f64::INFINITY;
         }
@@ -1083,4 +1089,250 @@ pub fn quasi_static_coefficients(
     d2alpha_ds2: &[f64],
 ) -> Result<QuasiStaticCoefficients> {
     QuasiStatic::new(model).coefficients(alpha, dalpha_ds, d2alpha_ds2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::boom::BoomSpec;
+
+    fn model(text: &str) -> Model {
+        Model::new(&toml::from_str::<BoomSpec>(text).expect("test boom parses")).expect("model")
+    }
+
+    /// Per sample, per joint.
+    type Table = Vec<Vec<f64>>;
+
+    /// Samples of a quintic polynomial per joint (and its derivatives).
+    fn poly_samples(t: &[f64]) -> (Table, Table, Table) {
+        let c = [
+            [0.3, -1.0, 0.5, 2.0, -0.7, 0.2],
+            [-0.1, 0.4, -2.0, 0.3, 0.9, -0.4],
+        ];
+        let f = |i: usize, x: f64, d: usize| -> f64 {
+            (0..6)
+                .filter(|&p| p >= d)
+                .map(|p| {
+                    let fall: f64 = (0..d).map(|j| (p - j) as f64).product();
+                    c[i][p] * fall * x.powi((p - d) as i32)
+                })
+                .sum()
+        };
+        let s = |d: usize| {
+            t.iter()
+                .map(|&x| (0..2).map(|i| f(i, x, d)).collect())
+                .collect()
+        };
+        (s(0), s(1), s(2))
+    }
+
+    #[test]
+    fn hermite_reproduces_quintics_exactly() {
+        let t = [0.0, 0.13, 0.4, 0.45, 1.1];
+        let (a, ad, add) = poly_samples(&t);
+        let m = JointMotion {
+            t: &t,
+            alpha: &a,
+            alpha_dot: &ad,
+            alpha_ddot: &add,
+        };
+        m.validate(2).unwrap();
+        let dense: Vec<f64> = (0..=110).map(|k| k as f64 * 0.01).collect();
+        let (pa, pad, padd) = poly_samples(&dense);
+        let (mut x, mut xd, mut xdd) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+        for (j, &tj) in dense.iter().enumerate() {
+            let k = t.partition_point(|&s| s <= tj).clamp(1, t.len() - 1) - 1;
+            m.eval_interval(k, tj, &mut x, &mut xd, &mut xdd);
+            for i in 0..2 {
+                assert!((x[i] - pa[j][i]).abs() < 1e-12, "t {tj}");
+                assert!((xd[i] - pad[j][i]).abs() < 1e-10, "t {tj}");
+                assert!((xdd[i] - padd[j][i]).abs() < 1e-8, "t {tj}");
+            }
+        }
+    }
+
+    const ONE_LINK: &str = "gravity = 9.81\n[[links]]\nlength = 3.0\nmass = 100.0\nei = 2.0e5\nmodes = 1\ndamping_ratio = 0.02\n";
+
+    #[test]
+    fn malformed_plans_and_settings_are_rejected() {
+        let mdl = model(ONE_LINK);
+        let t = vec![0.0, 0.1, 0.1];
+        let a = vec![vec![0.0]; 3];
+        let plan = JointMotion {
+            t: &t,
+            alpha: &a,
+            alpha_dot: &a,
+            alpha_ddot: &a,
+        };
+        let e = inverse_dynamics(&mdl, plan).unwrap_err();
+        assert!(
+            matches!(e, Error::Input { .. }) && e.to_string().contains("sample 2"),
+            "{e}"
+        );
+        let t = vec![0.0, 0.1];
+        let short = vec![vec![0.0]; 2];
+        let wide = vec![vec![0.0, 1.0]; 2];
+        let nan = vec![vec![0.0], vec![f64::NAN]];
+        for (al, ad) in [(&a, &short), (&wide, &short), (&short, &nan)] {
+            let plan = JointMotion {
+                t: &t,
+                alpha: al,
+                alpha_dot: ad,
+                alpha_ddot: &short,
+            };
+            assert!(matches!(
+                inverse_dynamics(&mdl, plan),
+                Err(Error::Input { .. })
+            ));
+        }
+        let plan = JointMotion {
+            t: &[],
+            alpha: &[],
+            alpha_dot: &[],
+            alpha_ddot: &[],
+        };
+        assert!(matches!(
+            inverse_dynamics(&mdl, plan),
+            Err(Error::Input { .. })
+        ));
+        let plan = JointMotion {
+            t: &t,
+            alpha: &short,
+            alpha_dot: &short,
+            alpha_ddot: &short,
+        };
+        for bad in [
+            InverseSettings {
+                rtol: 0.0,
+                ..Default::default()
+            },
+            InverseSettings {
+                atol: f64::NAN,
+                ..Default::default()
+            },
+            InverseSettings {
+                h_max: 1e-10,
+                ..Default::default()
+            },
+        ] {
+            assert!(matches!(
+                inverse_dynamics_with(&mdl, plan, &bad),
+                Err(Error::Usage(_))
+            ));
+        }
+        assert!(matches!(
+            quasi_static(&mdl, &[0.0, 1.0], &[0.0], &[0.0]),
+            Err(Error::Input { .. })
+        ));
+        assert!(matches!(
+            quasi_static_coefficients(&mdl, &[0.0], &[f64::INFINITY], &[0.0]),
+            Err(Error::Input { .. })
+        ));
+        // a single sample is a valid (static) plan
+        let one = JointMotion {
+            t: &t[..1],
+            alpha: &short[..1],
+            alpha_dot: &short[..1],
+            alpha_ddot: &short[..1],
+        };
+        let id = inverse_dynamics(&mdl, one).unwrap();
+        assert_eq!(id.torque.len(), 1);
+    }
+
+    /// With one step per sample interval (loose tolerances), halving the
+    /// spacing of a quintic plan (interpolated exactly) divides the error of
+    /// the elastic coordinate by about 2^3: ROS34PW2 is third order with the
+    /// structural `W` and the secant `f_t`.
+    #[test]
+    fn elastic_rows_converge_at_third_order() {
+        let mdl = model(ONE_LINK);
+        let run = |dt: f64, s: &InverseSettings| {
+            let ns = (1.0 / dt).round() as usize + 1;
+            let t: Vec<f64> = (0..ns).map(|k| k as f64 * dt).collect();
+            let (mut a, mut ad, mut add) = (vec![], vec![], vec![]);
+            for &x in &t {
+                a.push(vec![
+                    1.2 * (10.0 * x.powi(3) - 15.0 * x.powi(4) + 6.0 * x.powi(5)),
+                ]);
+                ad.push(vec![
+                    1.2 * (30.0 * x * x - 60.0 * x.powi(3) + 30.0 * x.powi(4)),
+                ]);
+                add.push(vec![1.2 * (60.0 * x - 180.0 * x * x + 120.0 * x.powi(3))]);
+            }
+            let plan = JointMotion {
+                t: &t,
+                alpha: &a,
+                alpha_dot: &ad,
+                alpha_ddot: &add,
+            };
+            let id = inverse_dynamics_with(&mdl, plan, s).unwrap();
+            // q at t = 0, 0.02, .., 1
+            let every = (0.02 / dt).round() as usize;
+            let q: Vec<f64> = id.q.iter().step_by(every).map(|q| q[0]).collect();
+            (q, id.stats)
+        };
+        let loose = InverseSettings {
+            rtol: 0.5,
+            atol: 1.0,
+            ..Default::default()
+        };
+        let tight = InverseSettings {
+            rtol: 1e-11,
+            atol: 1e-13,
+            ..Default::default()
+        };
+        let (q_ref, _) = run(0.00125, &tight);
+        let mut errs = vec![];
+        for dt in [0.02, 0.01, 0.005, 0.0025] {
+            let (q, st) = run(dt, &loose);
+            assert_eq!(st.steps, (1.0 / dt).round() as usize, "one step per sample");
+            let e = q
+                .iter()
+                .zip(&q_ref)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            errs.push(e);
+        }
+        for w in errs.windows(2) {
+            let ratio = w[0] / w[1];
+            assert!(ratio > 5.5 && ratio < 10.0, "errors {errs:?}");
+        }
+    }
+
+    /// A cylinder whose pins line up with the joint has no moment arm: the
+    /// force `tau / r` is undefined and the plan is infeasible.
+    #[test]
+    fn dead_point_is_infeasible() {
+        let text = format!(
+            "{ONE_LINK}  [links.cylinder]\n  parent_point = [1.0, 0.0]\n  link_point = [2.0, 0.0]\n  \
+             length_range = [0.9, 2.5]\n  bore_mm = 100.0\n  rod_mm = 60.0\n  valve_flow_lpm = 60.0\n"
+        );
+        let mdl = model(&text);
+        let t = [0.0, 0.1];
+        let a = vec![vec![0.0]; 2];
+        let plan = JointMotion {
+            t: &t,
+            alpha: &a,
+            alpha_dot: &a,
+            alpha_ddot: &a,
+        };
+        let e = inverse_dynamics(&mdl, plan).unwrap_err();
+        assert!(
+            matches!(e, Error::Infeasible(_)) && e.to_string().contains("joint 1"),
+            "{e}"
+        );
+        // away from the dead point the force is tau / r (r = 2 sin(a) / y)
+        let a = vec![vec![0.5]; 2];
+        let plan = JointMotion {
+            t: &t,
+            alpha: &a,
+            alpha_dot: &[vec![0.0], vec![0.0]],
+            alpha_ddot: &[vec![0.0], vec![0.0]],
+        };
+        let id = inverse_dynamics(&mdl, plan).unwrap();
+        let y = (5.0f64 - 4.0 * 0.5f64.cos()).sqrt();
+        let r = 2.0 * 0.5f64.sin() / y;
+        assert!((id.force[0][0] - id.torque[0][0] / r).abs() < 1e-9 * id.force[0][0].abs());
+        assert!(id.has_cylinder[0] && id.ratio[0][0] > 0.0);
+        assert_eq!((id.peak_ratio.sample, id.peak_ratio.joint), (0, 0));
+    }
 }
