@@ -71,9 +71,9 @@
 //!
 //! DOP853's steps do not end on the samples, so it keeps meeting the kinks of
 //! the interpolated motion; ROS2 without `f_t` loses accuracy on the stiff
-//! modes that follow the moving load. One evaluation of the equations of
-//! motion costs about 4-5 us for this boom, so the default settings take
-//! about 10 ms for the 500-sample plan.
+//! modes that follow the moving load. The cost is that of the evaluations
+//! (about 5 per sample at the defaults; one takes 11-14 us for this boom on
+//! a busy 2-core machine, where the 500-sample plan took 13-27 ms).
 
 use crate::hydraulics::actuator::{
     HydraulicParams, force_ratio, friction_force, pressures_for_force,
