@@ -19,6 +19,7 @@ use crate::report::metrics::{Residual, TipError, residual, tip_error};
 use crate::report::outputs::sim_table;
 use crate::report::{BoomSnapshot, ErrorPlot, OutputDir, Table, TipPlot};
 use crate::sim::coupled::{JointTrajectory, SimResult, SimSettings, simulate_plan};
+use crate::sim::inverse::{JointMotion, QuasiStatic, inverse_dynamics};
 use crate::timing::{self, Constraints, CylinderLimit, JointPath, ShapedOptions, TimingLimits};
 use serde_json::{Value, json};
 use std::path::{Path, PathBuf};
@@ -159,6 +160,72 @@ pub fn first_frequencies(
     ))
 }
 
+/// Quasi-static force rows per cylinder joint at the grid points `s`:
+/// `(joint, a/r, b/r, c/r, lo, hi)` with `tau = a s'' + b s'^2 + c`
+/// (model.md 7b) and the available force in each direction.
+type ForceRow = (usize, Vec<f64>, Vec<f64>, Vec<f64>, f64, f64);
+
+fn force_coefficients(
+    model: &Model,
+    spec: &BoomSpec,
+    jp: &JointPath,
+    s: &[f64],
+) -> crate::Result<Vec<ForceRow>> {
+    let n = model.n;
+    let mut qs = QuasiStatic::new(model);
+    let mut rows: Vec<ForceRow> = Vec::new();
+    let mut cyl = Vec::new();
+    for (i, l) in spec.links.iter().enumerate() {
+        if let Some(c) = &l.cylinder {
+            let p = HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i))?;
+            let (ext, ret) = crate::hydraulics::actuator::available_force(&p);
+            cyl.push((i, c.geometry()));
+            rows.push((
+                i,
+                Vec::with_capacity(s.len()),
+                Vec::with_capacity(s.len()),
+                Vec::with_capacity(s.len()),
+                -ret,
+                ext,
+            ));
+        }
+    }
+    let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for &sk in s {
+        jp.eval_into(sk, &mut a, &mut d1, &mut d2);
+        let co = qs.coefficients(&a, &d1, &d2)?;
+        for (row, (i, g)) in rows.iter_mut().zip(&cyl) {
+            let r = g.moment_arm(a[*i]);
+            row.1.push(co.a[*i] / r);
+            row.2.push(co.b[*i] / r);
+            row.3.push(co.c[*i] / r);
+        }
+    }
+    Ok(rows)
+}
+
+/// The time-law constraints plus "force cylinder i" rows within the
+/// fraction `margin` of the available force.
+fn with_force_limits(
+    base: &Constraints,
+    rows: &[ForceRow],
+    margin: f64,
+) -> crate::Result<Constraints> {
+    let mut c = base.clone();
+    for (i, a, b, cc, lo, hi) in rows {
+        let m = a.len();
+        c.push_second_order(
+            &format!("force cylinder {}", i + 1),
+            a,
+            b,
+            cc,
+            &vec![lo * margin; m],
+            &vec![hi * margin; m],
+        )?;
+    }
+    Ok(c)
+}
+
 fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     let k = xs.partition_point(|&v| v <= x).clamp(1, xs.len() - 1);
     let (a, b) = (k - 1, k);
@@ -222,7 +289,16 @@ pub fn solve(
     let t0 = Instant::now();
     let jp = JointPath::new(&rs.s, &pl.alpha)?;
     let limits = timing_limits(spec);
-    let cons = Constraints::from_limits(&jp, None, &limits, None)?;
+    let base_cons = Constraints::from_limits(&jp, None, &limits, None)?;
+    // quasi-static cylinder forces along the path (model.md 7b):
+    // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
+    let force_rows = force_coefficients(&model, spec, &jp, &rs.s)?;
+    let mut force_scale = 1.0;
+    let mut cons = with_force_limits(
+        &base_cons,
+        &force_rows,
+        spec.limits.force_margin * force_scale,
+    )?;
     let optimal = timing::optimal(&cons).map_err(crate::Error::from)?;
     let optimal_duration = optimal.law.duration();
     // modes along the path (for the shaped law and the report)
@@ -241,32 +317,85 @@ pub fn solve(
         f1.push(a);
         f2.push(b);
     }
-    let timed = if let Some(tg) = &rs.t {
-        // path.csv `t` column: times at the waypoints replace the time law
-        let (ss, tt): (Vec<f64>, Vec<f64>) = rs
-            .waypoint_index
-            .iter()
-            .enumerate()
-            .filter(|(_, w)| w.is_some())
-            .map(|(k, _)| (rs.s[k], tg[k]))
-            .unzip();
-        timing::given(&cons, &ss, &tt).map_err(crate::Error::from)?
-    } else {
-        match o.profile {
-            Profile::Optimal => optimal.clone(),
-            Profile::Fixed => timing::fixed(&cons, o.duration).map_err(crate::Error::from)?,
-            Profile::Shaped => {
-                let fa = |s: f64| interp(&ms, &f1, s);
-                let fb = |s: f64| interp(&ms, &f2, s);
-                let opts = ShapedOptions {
-                    damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
-                    ..Default::default()
-                };
-                timing::shaped(&cons, &fa, Some(&fb), &opts).map_err(crate::Error::from)?
+    let mut timed_opt = None;
+    let mut id_result = None;
+    for _ in 0..6 {
+        let timed = if let Some(tg) = &rs.t {
+            // path.csv `t` column: times at the waypoints replace the time law
+            let (ss, tt): (Vec<f64>, Vec<f64>) = rs
+                .waypoint_index
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| w.is_some())
+                .map(|(k, _)| (rs.s[k], tg[k]))
+                .unzip();
+            timing::given(&cons, &ss, &tt).map_err(crate::Error::from)?
+        } else {
+            match o.profile {
+                Profile::Optimal => optimal.clone(),
+                Profile::Fixed => timing::fixed(&cons, o.duration).map_err(crate::Error::from)?,
+                Profile::Shaped => {
+                    let fa = |s: f64| interp(&ms, &f1, s);
+                    let fb = |s: f64| interp(&ms, &f2, s);
+                    let opts = ShapedOptions {
+                        damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
+                        ..Default::default()
+                    };
+                    timing::shaped(&cons, &fa, Some(&fb), &opts).map_err(crate::Error::from)?
+                }
             }
+        };
+        let samples = timing::sample(&timed.law, o.dt)?;
+        // full flexible inverse dynamics on the sampled law (model.md 7b)
+        let (ta, tad, tadd): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = {
+            let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut xa = Vec::with_capacity(samples.len());
+            let mut xd = Vec::with_capacity(samples.len());
+            let mut xdd = Vec::with_capacity(samples.len());
+            for smp in &samples {
+                jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
+                xa.push(a.clone());
+                xd.push((0..n).map(|i| d1[i] * smp.sdot).collect::<Vec<f64>>());
+                xdd.push(
+                    (0..n)
+                        .map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot)
+                        .collect::<Vec<f64>>(),
+                );
+            }
+            (xa, xd, xdd)
+        };
+        let tt: Vec<f64> = samples.iter().map(|s| s.t).collect();
+        let id = inverse_dynamics(
+            &model,
+            JointMotion {
+                t: &tt,
+                alpha: &ta,
+                alpha_dot: &tad,
+                alpha_ddot: &tadd,
+            },
+        )?;
+        let peak = id.peak_ratio.ratio.abs();
+        let over = peak > spec.limits.force_margin * (1.0 + 1e-3);
+        if over && rs.t.is_none() && o.profile != Profile::Fixed && force_scale > 0.3 {
+            // the flexible loads exceed the quasi-static ones: slow the law
+            force_scale *= 0.97 * spec.limits.force_margin / peak;
+            cons = with_force_limits(
+                &base_cons,
+                &force_rows,
+                spec.limits.force_margin * force_scale,
+            )?;
+            continue;
         }
-    };
-    let samples = timing::sample(&timed.law, o.dt)?;
+        timed_opt = Some((timed, samples));
+        id_result = Some(id);
+        break;
+    }
+    let (timed, samples) = timed_opt.ok_or_else(|| {
+        crate::Error::Infeasible(
+            "the time law could not keep the cylinder forces within limits.force_margin".into(),
+        )
+    })?;
+    let id = id_result.expect("set with timed");
     let limit_use = timing::check(&cons, &jp, &samples).map_err(|v| {
         crate::Error::Infeasible(format!(
             "the sampled plan breaks `{}` at t = {:.3} s by {:.2} %",
@@ -350,7 +479,7 @@ pub fn solve(
     let mut max_force_ratio: f64 = 0.0;
     let mut max_flow: f64 = 0.0;
     let mut max_stroke_ratio: f64 = 0.0;
-    for smp in &samples {
+    for (kk, smp) in samples.iter().enumerate() {
         jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
         let ad: Vec<f64> = (0..n).map(|i| d1[i] * smp.sdot).collect();
         let add: Vec<f64> = (0..n)
@@ -377,7 +506,7 @@ pub fn solve(
                     strokes[i] = g.length(a[i]);
                     speeds[i] = r * ad[i];
                     flow += if speeds[i] > 0.0 { p.area_a } else { p.area_b } * speeds[i].abs();
-                    forces[i] = ta[i] / r;
+                    forces[i] = id.force[kk][i];
                     ratios[i] = force_ratio(p, forces[i]);
                     max_force_ratio = max_force_ratio.max(ratios[i].abs());
                     if let Some(Some(cl)) = limits.cylinders.get(i) {
@@ -389,7 +518,7 @@ pub fn solve(
                         max_stroke_ratio = max_stroke_ratio.max(speeds[i].abs() / vmax);
                     }
                 }
-                _ => forces[i] = ta[i],
+                _ => forces[i] = id.force[kk][i],
             }
         }
         max_flow = max_flow.max(flow);
@@ -405,7 +534,17 @@ pub fn solve(
         tr.alpha_dot.push(ad);
         tr.alpha_ddot.push(add);
         tr.tip.push(tip);
-        tr.force_ff.push(forces);
+        // feed-forward: inverse-dynamics force (dynamic) or static holding force
+        let ff: Vec<f64> = match o.feedforward {
+            Feedforward::Dynamic => forces.clone(),
+            Feedforward::Static => (0..n)
+                .map(|i| match &geos[i] {
+                    Some(g) if hyd[i].is_some() => ta[i] / g.moment_arm(a[i]),
+                    _ => ta[i],
+                })
+                .collect(),
+        };
+        tr.force_ff.push(ff);
     }
     if max_force_ratio > spec.limits.force_margin * (1.0 + 1e-3) {
         let (k, i) = plan_table

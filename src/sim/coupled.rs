@@ -150,6 +150,9 @@ pub enum Drive {
         params: HydraulicParams,
         /// Index of `p_A` in the simulation state.
         state_offset: usize,
+        /// m, reference moment arm of the gain schedule: `|r|` at the middle
+        /// of the joint range.
+        r_ref: f64,
     },
     /// Seed force element.
     Seed {
@@ -202,10 +205,13 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
                 match kind {
                     ActuatorKind::Hydraulic => {
                         let params = HydraulicParams::from_spec(c, &model.spec.hydraulics, &label)?;
+                        let mid = l.joint_range().map(|r| 0.5 * (r[0] + r[1])).unwrap_or(0.0);
+                        let r_ref = geo.moment_arm(mid).abs().max(1e-3);
                         let d = Drive::Hydraulic {
                             geo,
                             params,
                             state_offset: off,
+                            r_ref,
                         };
                         off += 3;
                         d
@@ -374,6 +380,7 @@ impl<'a> CoupledSystem<'a> {
                 geo,
                 params,
                 state_offset,
+                ..
             } = d
             {
                 let f = st.torques[i] / geo.moment_arm(alpha0[i]);
@@ -414,6 +421,7 @@ impl<'a> CoupledSystem<'a> {
                     geo,
                     params,
                     state_offset,
+                    r_ref,
                 } => {
                     let r = geo.moment_arm(a);
                     let yl = geo.length(a);
@@ -426,7 +434,14 @@ impl<'a> CoupledSystem<'a> {
                         Feedforward::Static => velocity_feedforward(params, yd_dot),
                         Feedforward::Dynamic => load_feedforward(params, self.des.force[i], yd_dot),
                     };
-                    let u_cmd = self.ctrl.spool(i, e, ed, r, u_ff);
+                    // Gain schedule by moment arm: the spool drives the stroke,
+                    // `y' ~ u`, so the joint loop gain is `K_p / |r|`; scaling
+                    // the joint errors by `|r| / r_ref` keeps the position-loop
+                    // bandwidth of the file's gains (tuned at mid range) at every
+                    // pose, where near a folded limit (small `r`) it would
+                    // otherwise rise past the oil-column resonance.
+                    let sched = r.abs() / *r_ref;
+                    let u_cmd = self.ctrl.spool(i, e * sched, ed * sched, r, u_ff);
                     if let Some(dy) = dy.as_deref_mut() {
                         let der = derivatives(params, &st, yl, ydot, u_cmd);
                         dy[*state_offset..state_offset + 3].copy_from_slice(&der);
