@@ -163,6 +163,9 @@ pub fn first_frequencies(
 /// Quasi-static force rows per cylinder joint at the grid points `s`:
 /// `(joint, a/r, b/r, c/r, lo, hi)` with `tau = a s'' + b s'^2 + c`
 /// (model.md 7b) and the available force in each direction.
+/// Per-sample, per-joint series.
+type Series = Vec<Vec<f64>>;
+
 type ForceRow = (usize, Vec<f64>, Vec<f64>, Vec<f64>, f64, f64);
 
 fn force_coefficients(
@@ -347,7 +350,7 @@ pub fn solve(
         };
         let samples = timing::sample(&timed.law, o.dt)?;
         // full flexible inverse dynamics on the sampled law (model.md 7b)
-        let (ta, tad, tadd): (Vec<Vec<f64>>, Vec<Vec<f64>>, Vec<Vec<f64>>) = {
+        let (ja, jad, jadd): (Series, Series, Series) = {
             let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
             let mut xa = Vec::with_capacity(samples.len());
             let mut xd = Vec::with_capacity(samples.len());
