@@ -372,9 +372,9 @@ pub fn solve(
             &model,
             JointMotion {
                 t: &tt,
-                alpha: &ta,
-                alpha_dot: &tad,
-                alpha_ddot: &tadd,
+                alpha: &ja,
+                alpha_dot: &jad,
+                alpha_ddot: &jadd,
             },
         )?;
         let peak = id.peak_ratio.ratio.abs();
