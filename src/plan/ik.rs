@@ -16,7 +16,8 @@
 //! s.t. tip(alpha_k) = p_k                                   (within tol_position)
 //!      theta_n(alpha_k) = phi_k                             where phi_k is given
 //!      lo_i <= alpha_k,i <= hi_i                            (joint limits intersected with stroke limits)
-//!      Y(o_j(alpha_k)) >= ground_y + clearance, j = 2 .. n+1 (o_{n+1} the tip; o_1 is the fixed base)
+//!      Y(o_j(alpha_k)) >= ground_y + clearance, j = 2 .. n   (joints; o_1 is the fixed base,
+//!                                                          the tip is on the path, above ground_y)
 //! ```
 //!
 //! The scale factors make the three terms discretisations of
@@ -113,7 +114,7 @@ pub struct PlannerSettings {
     pub joint_limits: Vec<[f64; 2]>,
     /// m, ground height.
     pub ground_y: f64,
-    /// m, least height above `ground_y` of `o_2 .. o_n` and the tip.
+    /// m, least height above `ground_y` of the joints `o_2 .. o_n`.
     pub clearance: f64,
     /// m, largest distance of the planned tip from its path point (< 1 mm).
     pub tol_position: f64,
@@ -323,8 +324,8 @@ pub struct Plan {
     /// m, largest distance of the planned tip (static for `flex`, rigid for
     /// `rigid`) from its path point.
     pub max_position_residual_m: f64,
-    /// m, least height above `ground_y` of `o_2 .. o_n` and the tip (planned
-    /// model's positions) over all samples.
+    /// m, least height above `ground_y` of the joints `o_2 .. o_n` (planned
+    /// model's positions) over all samples; infinite for a one-link boom.
     pub min_clearance_m: f64,
     /// s.
     pub wall_time_s: f64,
@@ -512,10 +513,11 @@ pub fn plan(
                 location(k, points, waypoint_index)
             )));
         }
-        if p[1] < ymin - 1e-9 {
+        if p[1] < settings.ground_y - 1e-9 {
             return Err(crate::Error::Infeasible(format!(
-                "{}: clearance of the tip, the point is below ground_y + clearance = {ymin:.3} m",
-                location(k, points, waypoint_index)
+                "{}: the point is below the ground, ground_y = {:.3} m",
+                location(k, points, waypoint_index),
+                settings.ground_y
             )));
         }
     }
@@ -687,7 +689,10 @@ pub fn plan(
         red.evaluate(&s.alpha, false, &mut zq, &mut sc, &mut ev)
             .map_err(crate::Error::Numerical)?;
         let rigid_tip = ev.pts[n - 1];
-        let rigid_min = ev.pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+        let rigid_min = ev.pts[..n.saturating_sub(1)]
+            .iter()
+            .map(|p| p[1])
+            .fold(f64::INFINITY, f64::min);
         // static pose (warm from the sample's own q for flex)
         let mut zs = if flex { s.z.clone() } else { zq.clone() };
         if k > 0 && !flex {
@@ -704,7 +709,8 @@ pub fn plan(
                 ))
             })?;
         let static_tip = ev.pts[n - 1];
-        let static_min = ev.pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+        let joints = &ev.pts[..n.saturating_sub(1)];
+        let static_min = joints.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
         let (tip, ymn) = if flex {
             (static_tip, static_min)
         } else {

@@ -480,7 +480,8 @@ fn qp_step(
             b.push((s.alpha[i] - ctx.lo[i]).min(trust).max(0.0));
             row += 1;
         }
-        for j in 0..n {
+        // joints o_2 .. o_n only: the tip is on the path, not a joint
+        for j in 0..n - 1 {
             let jr = &s.ev.jpts[(j * 2 + 1) * n..(j * 2 + 1) * n + n];
             let reach: f64 = jr.iter().map(|v| v.abs() * trust).sum();
             let margin = s.ev.pts[j][1] - ctx.ymin;
