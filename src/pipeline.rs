@@ -538,9 +538,25 @@ pub fn solve(
         tr.alpha_ddot.push(add);
         tr.tip.push(tip);
         // feed-forward: inverse-dynamics force (dynamic) or static holding force
+        // The law ends at rest, s'' jumping to 0: the last sample carries the
+        // right-hand value, the static holding force, which the controller
+        // then holds for the settle window.
+        let last = kk + 1 == samples.len();
         let ff: Vec<f64> = match o.feedforward {
-            Feedforward::Dynamic => forces.clone(),
-            Feedforward::Static => (0..n)
+            Feedforward::Dynamic if !last => {
+                // quasi-static inverse dynamics (model.md 7b): smooth and
+                // ending exactly on the holding force; the flexible
+                // inverse dynamics' elastic ringing is not in phase with the
+                // real boom's and would be fed in as a disturbance
+                let mut f = forces.clone();
+                for (i, a2, b2, c2, _, _) in &force_rows {
+                    f[*i] = interp(&rs.s, a2, smp.s) * smp.sddot
+                        + interp(&rs.s, b2, smp.s) * smp.sdot * smp.sdot
+                        + interp(&rs.s, c2, smp.s);
+                }
+                f
+            }
+            _ => (0..n)
                 .map(|i| match &geos[i] {
                     Some(g) if hyd[i].is_some() => ta[i] / g.moment_arm(a[i]),
                     _ => ta[i],

@@ -30,6 +30,12 @@ use crate::model::kinematics::tip;
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 
+/// rad/s, joint bandwidth of the seed force law when its gains are derived
+/// from the boom's inertia (a boom file tuned for the hydraulic actuator run
+/// with `--actuator seed`): well below the first bending mode of large booms
+/// (0.4-1 Hz, 2.5-6 rad/s).
+pub const SEED_BANDWIDTH: f64 = 1.5;
+
 /// A planned joint motion sampled in time (rest to rest), with the planned
 /// tip and the feed-forward cylinder forces.
 #[derive(Debug, Clone)]
@@ -338,7 +344,35 @@ impl<'a> CoupledSystem<'a> {
         s: &SimSettings,
     ) -> crate::Result<Self> {
         let drives = drives(model, s.actuator)?;
-        let ctrl = Controller::from_spec(&model.spec, s.actuator)?;
+        let mut ctrl = Controller::from_spec(&model.spec, s.actuator)?;
+        if s.actuator == ActuatorKind::Seed && model.spec.simulation.actuator != ActuatorKind::Seed
+        {
+            // The file's gains are spool gains (1/rad) for the hydraulic
+            // actuator; as force gains (N/rad) they would hold nothing. Tune
+            // the seed force law instead: joint stiffness
+            // `k = J_i w_c^2` and damping `c = 2 zeta J_i w_c`, `J_i = M_ii` at
+            // the first pose (the inertia the joint sees with the distal joints
+            // locked), `w_c = SEED_BANDWIDTH`, `zeta = 1`; as cylinder gains
+            // `k_p = k / |r|`, `k_d = c / |r|`.
+            let mut ws = Workspace::new(model);
+            let st = equilibrium(model, &mut ws, &plan.alpha[0])?;
+            let zero = vec![0.0; model.ndof];
+            evaluate(model, &mut ws, &st.z, &zero, Parts::All);
+            for (i, d) in drives.iter().enumerate() {
+                let k = model.links[i].offset;
+                let j = ws.mass[k * model.ndof + k];
+                let r = d
+                    .geometry()
+                    .map(|g| g.moment_arm(plan.alpha[0][i]).abs())
+                    .unwrap_or(1.0)
+                    .max(1e-3);
+                let w = SEED_BANDWIDTH;
+                ctrl.gains[i] = crate::control::JointGains {
+                    kp: j * w * w / r,
+                    kd: 2.0 * j * w / r,
+                };
+            }
+        }
         let n_h = drives
             .iter()
             .filter(|d| matches!(d, Drive::Hydraulic { .. }))
