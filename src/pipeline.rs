@@ -207,26 +207,70 @@ fn force_coefficients(
     Ok(rows)
 }
 
-/// The time-law constraints plus "force cylinder i" rows within the
-/// fraction `margin` of the available force.
+/// The time-law constraints plus "force cylinder i" rows: the force within
+/// the fraction `margin` of the available force, the dynamic part
+/// (`a s'' + b s'^2`) scaled by `scale` around the holding force `c`
+/// (`scale < 1` slows the law where the flexible loads exceed the
+/// quasi-static ones).
 fn with_force_limits(
     base: &Constraints,
     rows: &[ForceRow],
     margin: f64,
+    scale: f64,
 ) -> crate::Result<Constraints> {
     let mut c = base.clone();
     for (i, a, b, cc, lo, hi) in rows {
-        let m = a.len();
-        c.push_second_order(
-            &format!("force cylinder {}", i + 1),
-            a,
-            b,
-            cc,
-            &vec![lo * margin; m],
-            &vec![hi * margin; m],
-        )?;
+        let lo_v: Vec<f64> = cc
+            .iter()
+            .map(|&ck| ck + scale * (lo * margin - ck))
+            .collect();
+        let hi_v: Vec<f64> = cc
+            .iter()
+            .map(|&ck| ck + scale * (hi * margin - ck))
+            .collect();
+        c.push_second_order(&format!("force cylinder {}", i + 1), a, b, cc, &lo_v, &hi_v)?;
     }
     Ok(c)
+}
+
+/// A pose whose holding force alone exceeds the margin is infeasible:
+/// names the sample (waypoint), the cylinder and the ratio.
+fn check_holding(
+    rows: &[ForceRow],
+    margin: f64,
+    rs: &crate::plan::path::Resampled,
+    model: &Model,
+) -> crate::Result<()> {
+    for (i, _, _, cc, lo, hi) in rows {
+        for (k, &ck) in cc.iter().enumerate() {
+            let ratio = if ck >= 0.0 { ck / hi } else { ck / -lo };
+            if ratio.abs() > margin {
+                let wp = match rs.waypoint_index[k] {
+                    Some(w) => format!("waypoint {w}"),
+                    None => {
+                        let prev = rs.waypoint_index[..k]
+                            .iter()
+                            .rev()
+                            .flatten()
+                            .next()
+                            .copied()
+                            .unwrap_or(0);
+                        format!("path sample {k} after waypoint {prev}")
+                    }
+                };
+                return Err(crate::Error::Infeasible(format!(
+                    "{wp} ({:.3}, {:.3}) m: holding cylinder {} ({}) needs {:.1} % of its available force, above limits.force_margin = {:.2}",
+                    rs.points[k][0],
+                    rs.points[k][1],
+                    i + 1,
+                    model.links[*i].name,
+                    100.0 * ratio.abs(),
+                    margin
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
@@ -297,10 +341,12 @@ pub fn solve(
     // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
     let force_rows = force_coefficients(&model, spec, &jp, &rs.s)?;
     let mut force_scale = 1.0;
+    check_holding(&force_rows, spec.limits.force_margin, &rs, &model)?;
     let mut cons = with_force_limits(
         &base_cons,
         &force_rows,
-        spec.limits.force_margin * force_scale,
+        spec.limits.force_margin,
+        force_scale,
     )?;
     let optimal = timing::optimal(&cons).map_err(crate::Error::from)?;
     let optimal_duration = optimal.law.duration();
@@ -379,13 +425,15 @@ pub fn solve(
         )?;
         let peak = id.peak_ratio.ratio.abs();
         let over = peak > spec.limits.force_margin * (1.0 + 1e-3);
-        if over && rs.t.is_none() && o.profile != Profile::Fixed && force_scale > 0.3 {
+        if over && rs.t.is_none() && o.profile != Profile::Fixed && force_scale > 0.05 {
             // the flexible loads exceed the quasi-static ones: slow the law
-            force_scale *= 0.97 * spec.limits.force_margin / peak;
+            // shrink the dynamic share by the excess of the flexible peak
+            force_scale *= 0.9 * (spec.limits.force_margin / peak).min(0.99);
             cons = with_force_limits(
                 &base_cons,
                 &force_rows,
-                spec.limits.force_margin * force_scale,
+                spec.limits.force_margin,
+                force_scale,
             )?;
             continue;
         }

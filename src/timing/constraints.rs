@@ -331,9 +331,14 @@ impl Constraints {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// The same constraints with every bound pulled towards its
-    /// [`interval_center`] by the factor `gamma` (0 < gamma <= 1):
-    /// `bound' = m + gamma (bound - m)`. Uniform tightening for re-solves.
+    /// The same constraints with every bound pulled towards a reference `m`
+    /// by the factor `gamma` (0 < gamma <= 1): `bound' = m + gamma (bound - m)`.
+    /// Uniform tightening for re-solves. For first-order rows and for
+    /// second-order rows whose rest value `c` is outside the bounds, `m` is
+    /// the [`interval_center`]; for second-order rows with `lo <= c <= hi`
+    /// it is `c`, the value at rest (a holding force), so tightening takes
+    /// from the dynamic margin only and never makes a holdable pose
+    /// infeasible.
     pub fn tightened(&self, gamma: f64) -> Self {
         let mut out = self.clone();
         for f in &mut out.first {
@@ -343,7 +348,11 @@ impl Constraints {
         }
         for s in &mut out.second {
             for k in 0..s.lo.len() {
-                let m = interval_center(s.lo[k], s.hi[k]);
+                let m = if s.lo[k] <= s.c[k] && s.c[k] <= s.hi[k] {
+                    s.c[k]
+                } else {
+                    interval_center(s.lo[k], s.hi[k])
+                };
                 s.lo[k] = m + gamma * (s.lo[k] - m);
                 s.hi[k] = m + gamma * (s.hi[k] - m);
             }
