@@ -1333,6 +1333,10 @@ mod tests {
         let r = 2.0 * 0.5f64.sin() / y;
         assert!((id.force[0][0] - id.torque[0][0] / r).abs() < 1e-9 * id.force[0][0].abs());
         assert!(id.has_cylinder[0] && id.ratio[0][0] > 0.0);
-        assert_eq!((id.peak_ratio.sample, id.peak_ratio.joint), (0, 0));
+        // a plan at rest: both samples carry the same ratio (to round-off)
+        assert_eq!(id.peak_ratio.joint, 0);
+        let k = id.peak_ratio.sample;
+        assert!(k < 2 && (id.peak_ratio.ratio.abs() - id.ratio[k][0].abs()).abs() < 1e-12);
+        assert!((id.ratio[0][0] - id.ratio[1][0]).abs() < 1e-9 * id.ratio[0][0].abs());
     }
 }
