@@ -1,0 +1,463 @@
+//! The coupled hydraulic simulation (model.md sections 5c, 6, 7, 8) against
+//! independent references: the small-oscillation frequency of a rigid link on
+//! its oil column (model.md 5c), holding still, the energy balance of the
+//! hydraulic circuit, the first-order position loop of a velocity-servo
+//! valve, and the integrator-tolerance requirement of model.md 8.
+//!
+//! Run with `cargo test --release -- --nocapture` to see the measured values.
+
+use std::path::{Path, PathBuf};
+
+use boomplan::hydraulics::actuator::{
+    self, CAVITATION_BAND, HydraulicParams, P_VAPOUR, chamber_volumes, friction_force,
+    leakage_flow, power_flows, valve_flows,
+};
+use boomplan::model::boom::{ActuatorKind, BoomSpec, Feedforward, default_boom, load_boom};
+use boomplan::model::kinematics::tip;
+use boomplan::model::{Model, Workspace};
+use boomplan::pipeline::{SolveOptions, SolveOutcome, solve};
+use boomplan::plan::ik::{PlannerKind, PlannerSettings, plan};
+use boomplan::plan::path::{read_path, resample};
+use boomplan::report::Table;
+use boomplan::report::pose::analyse;
+use boomplan::sim::coupled::{
+    CoupledSystem, Drive, JointTrajectory, SimResult, SimSettings, simulate_plan,
+};
+use boomplan::sim::rosenbrock::integrate_ros2;
+
+// ---------------------------------------------------------------------------
+// Fixtures and helpers
+// ---------------------------------------------------------------------------
+
+/// One rigid 6 m link (1500 kg uniform, 500 kg at the tip) on one
+/// 125/80 mm cylinder; `{kp}`, `{kd}` and `{cv}` are filled in. No Coulomb
+/// friction, no leakage. Cylinder: `A = (1.0, -0.8)` m in the inertial frame,
+/// `B = (2.0, 0)` m on the link, so `y^2 = 5.64 - 4 cos(alpha) + 3.2
+/// sin(alpha)` (m^2), monotonic for `alpha` in `(-0.675, 2.467)` rad; the
+/// stroke range `[1.4, 2.6]` m maps to `alpha` in about `[0.091, 1.117]` rad.
+const ONE_LINK: &str = r#"
+name = "one-cylinder"
+gravity = 9.81
+base = [0.0, 0.0]
+ground_y = -10.0
+[[links]]
+name = "arm"
+length = 6.0
+mass = 1500.0
+ei = 1.0e9
+modes = 0
+damping_ratio = 0.0
+point_masses = [{ x = 6.0, mass = 500.0 }]
+  [links.cylinder]
+  parent_point = [1.0, -0.8]
+  link_point = [2.0, 0.0]
+  length_range = [1.4, 2.6]
+  bore_mm = 125.0
+  rod_mm = 80.0
+  dead_volume_l = [0.3, 0.3]
+  valve_flow_lpm = 60.0
+  valve_dp_bar = 10.0
+  valve_time_constant = 0.02
+  friction_viscous = {cv}
+  friction_coulomb = 0.0
+  leakage = 0.0
+  [links.control]
+  kp = {kp}
+  kd = {kd}
+[hydraulics]
+supply_bar = 320.0
+tank_bar = 3.0
+bulk_modulus_bar = 12000.0
+pump_flow_lpm = 120.0
+"#;
+
+fn one_link(kp: f64, kd: f64, cv: f64) -> Model {
+    let text = ONE_LINK
+        .replace("{kp}", &format!("{kp:?}"))
+        .replace("{kd}", &format!("{kd:?}"))
+        .replace("{cv}", &format!("{cv:?}"));
+    let spec: BoomSpec = toml::from_str(&text).expect("fixture parses");
+    Model::new(&spec).expect("fixture model")
+}
+
+fn problems_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
+}
+
+/// Every folder under `problems/` holding `boom.toml` and `path.csv`, sorted.
+fn problem_folders() -> Vec<PathBuf> {
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(problems_dir())
+        .expect("problems/ exists")
+        .map(|e| e.expect("readable entry").path())
+        .filter(|p| p.join("boom.toml").is_file() && p.join("path.csv").is_file())
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+fn name_of(dir: &Path) -> String {
+    dir.file_name().unwrap().to_string_lossy().into_owned()
+}
+
+/// The flex planner's joint angles for the first point of `path_file` (a
+/// one-point plan with the boom file's planner settings).
+fn first_pose(model: &Model, spec: &BoomSpec, path_file: &Path) -> Vec<f64> {
+    let path = read_path(path_file).expect("path reads");
+    let rs = resample(&path, spec.planner.resample).expect("path resamples");
+    let settings = PlannerSettings::from_spec(spec).expect("planner settings");
+    let phi = rs.phi.as_ref().map(|v| vec![Some(v[0])]);
+    let pl = plan(
+        model,
+        &rs.points[..1],
+        phi.as_deref(),
+        &[Some(0)],
+        &settings,
+        PlannerKind::Flex,
+    )
+    .expect("first pose plans");
+    pl.alpha[0].clone()
+}
+
+fn column(t: &Table, name: &str) -> usize {
+    t.headers
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("column `{name}` missing"))
+}
+
+/// The simulator's trajectory rebuilt from a pipeline's `plan.csv` table:
+/// `t, alpha_i, alpha_dot_i, alpha_ddot_i, tip_x, tip_y, force_i` are exactly
+/// what the pipeline hands to `simulate_plan` (the table holds the same
+/// `f64` values).
+fn trajectory_from_plan_table(t: &Table, n: usize) -> JointTrajectory {
+    let ct = column(t, "t");
+    let (cx, cy) = (column(t, "tip_x"), column(t, "tip_y"));
+    let idx = |nm: &str| -> Vec<usize> { (1..=n).map(|i| column(t, &format!("{nm}_{i}"))).collect() };
+    let (ca, cad, cadd, cf) = (
+        idx("alpha"),
+        idx("alpha_dot"),
+        idx("alpha_ddot"),
+        idx("force"),
+    );
+    let pick = |r: &Vec<f64>, c: &[usize]| -> Vec<f64> { c.iter().map(|&k| r[k]).collect() };
+    JointTrajectory {
+        t: t.rows.iter().map(|r| r[ct]).collect(),
+        alpha: t.rows.iter().map(|r| pick(r, &ca)).collect(),
+        alpha_dot: t.rows.iter().map(|r| pick(r, &cad)).collect(),
+        alpha_ddot: t.rows.iter().map(|r| pick(r, &cadd)).collect(),
+        tip: t.rows.iter().map(|r| [r[cx], r[cy]]).collect(),
+        force_ff: t.rows.iter().map(|r| pick(r, &cf)).collect(),
+    }
+}
+
+/// Error scales of `simulate_plan` (see there): joint angles 1, modal
+/// coordinates 100, velocities 100, pressures 1e9, spool 100.
+fn state_scale(model: &Model, dim: usize) -> Vec<f64> {
+    let nd = model.ndof;
+    (0..dim)
+        .map(|k| {
+            if k < nd {
+                if model.is_joint(k) { 1.0 } else { 100.0 }
+            } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
+                100.0
+            } else {
+                1e9
+            }
+        })
+        .collect()
+}
+
+/// Times of the upward zero crossings of `x - mean` (linear interpolation).
+fn upward_crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    let mut out = Vec::new();
+    for k in 1..x.len() {
+        let (a, b) = (x[k - 1] - mean, x[k] - mean);
+        if a < 0.0 && b >= 0.0 {
+            out.push(t[k - 1] + (t[k] - t[k - 1]) * (-a) / (b - a));
+        }
+    }
+    out
+}
+
+// ---------------------------------------------------------------------------
+// 1. Oil-column frequency of a rigid link (model.md 5c)
+// ---------------------------------------------------------------------------
+
+/// Closed-form small-oscillation frequency (Hz) of the [`ONE_LINK`] fixture
+/// at `alpha` on its trapped oil columns, written out independently of the
+/// library: `J alpha'' = r(alpha) F - dU/dalpha`, `F` from the chamber
+/// pressures, linearised about the holding state:
+///
+/// ```text
+/// K = r^2 k_oil - r' F_s + U''        k_oil = beta (A_A^2 / V_A + A_B^2 / V_B)
+/// J = m l^2 / 3 + M l^2               U = g (m l / 2 + M l) sin(alpha)
+/// ```
+///
+/// with `F_s = U' / r` the holding force, `r = dy/dalpha`, `r' = d2y/dalpha2`
+/// (central differences of `y(alpha) = |Rot(alpha) B - A|`). Model.md 5c (and
+/// `pose`) keeps `r^2 k_oil + U''` only; the `-r' F_s` term is the change of
+/// the moment arm under the static force.
+fn one_link_closed_form_hz(alpha: f64) -> (f64, f64) {
+    let (a, b) = ([1.0, -0.8], [2.0, 0.0]);
+    let y = |t: f64| {
+        let (c, s) = (t.cos(), t.sin());
+        (c * b[0] - s * b[1] - a[0]).hypot(s * b[0] + c * b[1] - a[1])
+    };
+    let h = 1e-4;
+    let yl = y(alpha);
+    let r = (y(alpha + h) - y(alpha - h)) / (2.0 * h);
+    let rp = (y(alpha + h) - 2.0 * yl + y(alpha - h)) / (h * h);
+    let area_a = std::f64::consts::FRAC_PI_4 * 0.125f64.powi(2);
+    let area_b = std::f64::consts::FRAC_PI_4 * (0.125f64.powi(2) - 0.08f64.powi(2));
+    let va = 0.3e-3 + area_a * (yl - 1.4);
+    let vb = 0.3e-3 + area_b * (2.6 - yl);
+    let k_oil = 1.2e9 * (area_a * area_a / va + area_b * area_b / vb);
+    let (m, big_m, l, g) = (1500.0, 500.0, 6.0, 9.81);
+    let j = m * l * l / 3.0 + big_m * l * l;
+    let w = g * (m * l / 2.0 + big_m * l);
+    let (u1, u2) = (w * alpha.cos(), -w * alpha.sin());
+    let f_s = u1 / r;
+    let hz = |k: f64| (k / j).sqrt() / (2.0 * std::f64::consts::PI);
+    (hz(r * r * k_oil - rp * f_s + u2), hz(r * r * k_oil + u2))
+}
+
+/// Valve closed (`kp = kd = 0`; the held plan has no feed-forward, the spool
+/// starts centred and stays there): the link rests on the two trapped oil
+/// columns, the case of model.md 5c. Kicked with a small joint velocity from
+/// the held equilibrium (amplitude 1e-4 rad), it oscillates at the linearised
+/// frequency; the zero crossings of `alpha(t)` over 20 periods give it.
+///
+/// Checked against (a) `pose`'s hydraulic frequency, which leaves out the
+/// `-r' F` term (0.012 % here) and so is held to 0.5 %, and (b) the full
+/// closed form [`one_link_closed_form_hz`], to 0.01 %. (b) needs tight
+/// integrator tolerances: with the default `atol = 1e-7` rad on a 1e-4 rad
+/// oscillation the ROS2 phase error alone is about 0.06 %.
+#[test]
+fn oil_column_frequency_of_a_rigid_link() {
+    let model = one_link(0.0, 0.0, 500.0);
+    let alpha0 = [0.5];
+    let rep = analyse(&model, &alpha0).unwrap();
+    let f_pose = rep.frequencies_hz.hydraulic[0];
+    let (f_closed, f_closed_5c) = one_link_closed_form_hz(alpha0[0]);
+    let plan = JointTrajectory::hold(&model, &alpha0, 0.0).unwrap();
+    let mut settings = SimSettings::default();
+    settings.integrator.rtol = 1e-8;
+    settings.integrator.atol = 1e-10;
+    let mut sys = CoupledSystem::new(&model, &plan, &settings).unwrap();
+    let mut y0 = sys.initial_state().unwrap();
+    let nd = model.ndof;
+    let kick = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
+    y0[nd] = kick;
+    let t_end = 20.0 / f_pose;
+    let dt = 1.0 / (200.0 * f_pose);
+    let scale = state_scale(&model, sys.dim);
+    let mut ts = Vec::new();
+    let mut al = Vec::new();
+    let mut p_min = f64::INFINITY;
+    let mut u_max: f64 = 0.0;
+    integrate_ros2(
+        |t, y, dy| sys.rhs(t, y, dy),
+        0.0,
+        t_end,
+        dt,
+        &y0,
+        &scale,
+        &settings.integrator,
+        |t, y| {
+            ts.push(t);
+            al.push(y[0]);
+            p_min = p_min.min(y[2 * nd]).min(y[2 * nd + 1]);
+            u_max = u_max.max(y[2 * nd + 2].abs());
+        },
+    )
+    .unwrap_or_else(|_| panic!("integration failed"));
+    let zc = upward_crossings(&ts, &al);
+    assert!(zc.len() >= 18, "only {} crossings", zc.len());
+    let f_sim = (zc.len() - 1) as f64 / (zc[zc.len() - 1] - zc[0]);
+    let amp = al.iter().map(|a| (a - alpha0[0]).abs()).fold(0.0, f64::max);
+    eprintln!(
+        "oil column: pose hydraulic f1 = {f_pose:.6} Hz (closed form without r'F {f_closed_5c:.6}), \
+         closed form {f_closed:.6} Hz, simulated {f_sim:.6} Hz: {:+.4} % vs pose, {:+.4} % vs closed form; \
+         amplitude {amp:.2e} rad, least pressure {:.2} bar",
+        100.0 * (f_sim / f_pose - 1.0),
+        100.0 * (f_sim / f_closed - 1.0),
+        p_min / 1e5
+    );
+    assert_eq!(u_max, 0.0, "the spool must stay centred");
+    assert!(p_min > P_VAPOUR + CAVITATION_BAND, "a chamber cavitates");
+    assert!(
+        (f_pose / f_closed_5c - 1.0).abs() < 1e-5,
+        "pose {f_pose} Hz vs model.md 5c closed form {f_closed_5c} Hz"
+    );
+    assert!(
+        (f_sim / f_closed - 1.0).abs() < 1e-4,
+        "simulated {f_sim} Hz vs closed form {f_closed} Hz"
+    );
+    assert!(
+        (f_sim / f_pose - 1.0).abs() < 5e-3,
+        "simulated {f_sim} Hz vs pose {f_pose} Hz"
+    );
+}
+
+// ---------------------------------------------------------------------------
+// 2. Holding still
+// ---------------------------------------------------------------------------
+
+/// Largest tip distance from `tip0` over samples with `t` in `[a, b)`.
+fn tip_deviation(track: &[(f64, [f64; 2])], tip0: [f64; 2], a: f64, b: f64) -> f64 {
+    track
+        .iter()
+        .filter(|s| s.0 >= a && s.0 < b)
+        .map(|s| (s.1[0] - tip0[0]).hypot(s.1[1] - tip0[1]))
+        .fold(0.0, f64::max)
+}
+
+/// Smallest eigenvalue (N m/rad or N/m) of the static stiffness of a
+/// seed-actuated boom held at `alpha` by [`JointTrajectory::hold`]:
+/// `K = d2U/dz2 + diag_joints(|r| k_p - r' F_ff)` (`F_ff` the fixed holding
+/// force, `tau = r F`, `F = F_ff - k_p sgn(r) e - ..`), `k_p` directly for a
+/// joint without cylinder. The viscous terms only damp, so the held pose is
+/// stable if and only if `K` is positive definite.
+fn seed_hold_min_stiffness(model: &Model, alpha: &[f64]) -> f64 {
+    use boomplan::control::Controller;
+    use boomplan::model::statics::{equilibrium, potential_hessian};
+    let mut ws = Workspace::new(model);
+    let st = equilibrium(model, &mut ws, alpha).unwrap();
+    let mut k = potential_hessian(model, &mut ws, &st.z);
+    let ctrl = Controller::from_spec(&model.spec, ActuatorKind::Seed).unwrap();
+    for (i, l) in model.spec.links.iter().enumerate() {
+        let o = model.links[i].offset;
+        let kp = ctrl.gains[i].kp;
+        k[(o, o)] += match &l.cylinder {
+            Some(c) => {
+                let g = c.geometry();
+                let r = g.moment_arm(alpha[i]);
+                r.abs() * kp - g.moment_arm_derivative(alpha[i]) * st.torques[i] / r
+            }
+            None => kp,
+        };
+    }
+    k.symmetric_eigenvalues().min()
+}
+
+/// Tip track `(t, tip)` of a held plan started from its equilibrium with
+/// every joint velocity set to `kick` (rad/s), for `duration` s.
+fn kicked_hold(
+    model: &Model,
+    plan: &JointTrajectory,
+    s: &SimSettings,
+    kick: f64,
+    duration: f64,
+) -> (Vec<(f64, [f64; 2])>, usize) {
+    let mut sys = CoupledSystem::new(model, plan, s).unwrap();
+    let mut y0 = sys.initial_state().unwrap();
+    for l in &model.links {
+        y0[model.ndof + l.offset] = kick;
+    }
+    let scale = state_scale(model, sys.dim);
+    let nd = model.ndof;
+    let mut out = Vec::new();
+    let st = integrate_ros2(
+        |t, y, dy| sys.rhs(t, y, dy),
+        0.0,
+        duration,
+        s.dt_output,
+        &y0,
+        &scale,
+        &s.integrator,
+        |t, y| out.push((t, tip(model, &y[..nd]))),
+    );
+    let steps = st.map(|s| s.steps).unwrap_or(usize::MAX);
+    (out, steps)
+}
+
+/// Every problem boom and the embedded default, at the problem's first
+/// planned pose (the default boom: the first point of pump-42m5-column,
+/// whose boom is a copy of it), with a plan that never moves, for 30 s, with
+/// either actuator.
+///
+/// (a) `simulate_plan` with `settle = 30`: it starts in the static
+/// equilibrium with the holding pressures (hydraulic) or the holding force
+/// (seed), so the tip must not move at all (< 1 um).
+///
+/// (b) The same plan kicked: every joint velocity 1e-5 rad/s at `t = 0`
+/// (a tip speed of a fraction of a mm/s). A held pose must stay put (tip
+/// within 1 mm of the static tip) and the disturbance must not grow: the
+/// largest deviation in the last 10 s at most that of the first 10 s.
+///
+/// A seed-actuated pose whose static stiffness [`seed_hold_min_stiffness`]
+/// is not positive definite cannot be held (the PD spring is weaker than
+/// gravity's negative stiffness): there the kicked run must *leave* the
+/// pose, as the linearisation says. The hydraulic joints rest on their oil
+/// columns and must hold everywhere.
+#[test]
+fn holding_still() {
+    let mut cases: Vec<(String, BoomSpec, PathBuf)> = problem_folders()
+        .iter()
+        .map(|d| {
+            (
+                name_of(d),
+                load_boom(&d.join("boom.toml")).unwrap(),
+                d.join("path.csv"),
+            )
+        })
+        .collect();
+    cases.push((
+        "default".into(),
+        default_boom(),
+        problems_dir().join("pump-42m5-column/path.csv"),
+    ));
+    let mut failures = Vec::new();
+    for (name, spec, path) in &cases {
+        let model = Model::new(spec).unwrap();
+        let alpha = first_pose(&model, spec, path);
+        let plan = JointTrajectory::hold(&model, &alpha, 0.0).unwrap();
+        let tip0 = plan.tip[0];
+        for actuator in [ActuatorKind::Hydraulic, ActuatorKind::Seed] {
+            let stable = match actuator {
+                ActuatorKind::Hydraulic => true,
+                ActuatorKind::Seed => seed_hold_min_stiffness(&model, &alpha) > 0.0,
+            };
+            let s = SimSettings {
+                actuator,
+                settle: 30.0,
+                dt_output: 0.01,
+                ..Default::default()
+            };
+            // (a) unperturbed
+            let still = match simulate_plan(&model, &plan, &s) {
+                Ok(r) => tip_deviation(
+                    &r.samples.iter().map(|x| (x.t, x.tip)).collect::<Vec<_>>(),
+                    tip0,
+                    0.0,
+                    f64::INFINITY,
+                ),
+                Err(e) => {
+                    failures.push(format!("{name} {actuator:?}: {e}"));
+                    continue;
+                }
+            };
+            if still >= 1e-6 {
+                failures.push(format!("{name} {actuator:?}: unperturbed drift {still:.3e} m"));
+            }
+            // (b) kicked
+            let (tr, steps) = kicked_hold(&model, &plan, &s, 1e-5, 30.0);
+            let drift = tip_deviation(&tr, tip0, 0.0, f64::INFINITY);
+            let first = tip_deviation(&tr, tip0, 0.0, 10.0);
+            let last = tip_deviation(&tr, tip0, 20.0, f64::INFINITY);
+            eprintln!(
+                "hold {name:18} {actuator:9?}: unperturbed drift {still:.1e} m; kicked: statically stable {stable}, \
+                 max {drift:.3e} m, first 10 s {first:.3e} m, last 10 s {last:.3e} m ({:.3}), {steps} steps",
+                last / first
+            );
+            let holds = tr.last().is_some_and(|x| x.0 >= 30.0 - 1e-9) && drift < 1e-3 && last <= first;
+            if holds != stable {
+                failures.push(format!(
+                    "{name} {actuator:?} (statically stable: {stable}): kicked drift {drift:.3e} m, first {first:.3e}, last {last:.3e}"
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
