@@ -358,7 +358,7 @@ fn kicked_hold(
     s: &SimSettings,
     kick: f64,
     duration: f64,
-) -> (Vec<(f64, [f64; 2])>, usize) {
+) -> (Vec<(f64, [f64; 2])>, String) {
     let mut sys = CoupledSystem::new(model, plan, s).unwrap();
     let mut y0 = sys.initial_state().unwrap();
     for l in &model.links {
@@ -389,7 +389,9 @@ fn kicked_hold(
         &s.integrator,
         |t, y| out.push((t, tip(model, &y[..nd]))),
     );
-    let steps = st.map(|s| s.steps).unwrap_or(usize::MAX);
+    let steps = st
+        .map(|s| s.steps.to_string())
+        .unwrap_or_else(|_| "stopped".into());
     (out, steps)
 }
 
@@ -472,7 +474,7 @@ fn holding_still() {
             let last = tip_deviation(&tr, tip0, 20.0, f64::INFINITY);
             eprintln!(
                 "hold {name:18} {actuator:9?}: unperturbed drift {still:.1e} m; kicked: statically stable {stable}, \
-                 max {drift:.3e} m, first 10 s {first:.3e} m, last 10 s {last:.3e} m ({:.3}), {steps} steps",
+                 max {drift:.3e} m, first 10 s {first:.3e} m, last 10 s {last:.3e} m ({:.3}), steps: {steps}",
                 last / first
             );
             let holds =
