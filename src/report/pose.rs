@@ -93,6 +93,20 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
             });
         }
     }
+    // With the joints locked the stiffness about the equilibrium is H_qq
+    // (model.md 5a); a negative eigenvalue (reported as a negative
+    // frequency) means the Newton solve found an unstable equilibrium: the
+    // boom buckles under its own weight and has no static pose to report.
+    let locked = frequencies(model, &mut ws, &st, &JointCondition::Locked);
+    if let Some(&f) = locked.first()
+        && (f.is_nan() || f <= 0.0)
+    {
+        return Err(crate::Error::Infeasible(format!(
+            "pose alpha = {alpha:?} rad: the static stiffness H_qq with the joints locked is not \
+             positive definite (lowest locked frequency {f:.3} Hz): the boom buckles under its \
+             own weight (raise `ei`)"
+        )));
+    }
     let hydraulic = match oil_joint_stiffness(model, alpha)? {
         Some(k) => frequencies(model, &mut ws, &st, &JointCondition::Hydraulic(k)),
         None => vec![],
@@ -108,7 +122,7 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
         holding_torques_nm: st.torques.clone(),
         cylinders,
         frequencies_hz: Frequencies {
-            locked: frequencies(model, &mut ws, &st, &JointCondition::Locked),
+            locked,
             free: frequencies(model, &mut ws, &st, &JointCondition::Free),
             hydraulic,
         },
