@@ -109,7 +109,8 @@ fn parse_case(path: &Path) -> Result<Case, String> {
                     }
                     body.push('\n');
                 }
-                c.setup.push(Setup::File(rest.to_string(), body.into_bytes()));
+                c.setup
+                    .push(Setup::File(rest.to_string(), body.into_bytes()));
             }
             "copy" => {
                 let (n, src) = rest.split_once('=').ok_or_else(|| at("copy: NAME = SRC"))?;
@@ -138,10 +139,9 @@ fn parse_case(path: &Path) -> Result<Case, String> {
                 let kind = w.next().unwrap_or_default();
                 let arg = w.next().unwrap_or_default();
                 match kind {
-                    "rows" => c.setup.push(Setup::Rows(
-                        n,
-                        arg.parse().map_err(|_| at("gen rows: N"))?,
-                    )),
+                    "rows" => c
+                        .setup
+                        .push(Setup::Rows(n, arg.parse().map_err(|_| at("gen rows: N"))?)),
                     "links" => c.setup.push(Setup::Links(
                         n,
                         arg.parse().map_err(|_| at("gen links: N"))?,
