@@ -590,6 +590,7 @@ fn energy_book(model: &Model, r: &SimResult) -> EnergyBook {
                 geo,
                 params,
                 state_offset,
+                ..
             } = d
             {
                 let p: &HydraulicParams = params;

@@ -250,12 +250,13 @@ fn infeasible_inputs_name_the_waypoint_and_what_binds() {
         Err(Error::Infeasible(msg)) => assert!(msg.contains("out of reach"), "{msg}"),
         other => panic!("expected infeasible, got {other:?}"),
     }
-    // below the clearance
+    // a tip this low forces joints below their clearance (the tip itself,
+    // being on the path, is not held to it)
     let (pts, wi) = resample(&[[20.0, 10.0], [25.0, 0.2]], 1.0);
     match plan(&m, &pts, None, &wi, &s, PlannerKind::Flex) {
         Err(Error::Infeasible(msg)) => {
             assert!(
-                msg.contains("waypoint 1 (25.000, 0.200)") && msg.contains("clearance"),
+                msg.contains("waypoint") && msg.contains("clearance of joint"),
                 "{msg}"
             )
         }
