@@ -368,7 +368,8 @@ pub fn solve(
     }
     let mut timed_opt = None;
     let mut id_result = None;
-    for _ in 0..6 {
+    const ATTEMPTS: usize = 8;
+    for attempt in 0..ATTEMPTS {
         let timed = if let Some(tg) = &rs.t {
             // path.csv `t` column: times at the waypoints replace the time law
             let (ss, tt): (Vec<f64>, Vec<f64>) = rs
@@ -395,6 +396,24 @@ pub fn solve(
             }
         };
         let samples = timing::sample(&timed.law, o.dt)?;
+        // every produced trajectory is checked again against its limits on
+        // the output samples; an excess between grid points tightens all
+        // limits and re-times (a given or fixed timing is reported instead)
+        let lu = match timing::check(&cons, &jp, &samples) {
+            Ok(u) => u,
+            Err(v) if rs.t.is_none() && o.profile != Profile::Fixed && attempt + 1 < ATTEMPTS => {
+                cons = cons.tightened((0.98 / v.ratio.max(1.0)).min(0.98));
+                continue;
+            }
+            Err(v) => {
+                return Err(crate::Error::Infeasible(format!(
+                    "the sampled plan breaks `{}` at t = {:.3} s by {:.2} %",
+                    v.constraint,
+                    v.t,
+                    v.percent()
+                )));
+            }
+        };
         // full flexible inverse dynamics on the sampled law (model.md 7b)
         let (ja, jad, jadd): (Series, Series, Series) = {
             let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
@@ -437,24 +456,17 @@ pub fn solve(
             )?;
             continue;
         }
-        timed_opt = Some((timed, samples));
+        timed_opt = Some((timed, samples, lu));
         id_result = Some(id);
         break;
     }
-    let (timed, samples) = timed_opt.ok_or_else(|| {
+    let (timed, samples, limit_use) = timed_opt.ok_or_else(|| {
         crate::Error::Infeasible(
             "the time law could not keep the cylinder forces within limits.force_margin".into(),
         )
     })?;
     let id = id_result.expect("set with timed");
-    let limit_use = timing::check(&cons, &jp, &samples).map_err(|v| {
-        crate::Error::Infeasible(format!(
-            "the sampled plan breaks `{}` at t = {:.3} s by {:.2} %",
-            v.constraint,
-            v.t,
-            v.percent()
-        ))
-    })?;
+
     let t_timing = t0.elapsed().as_secs_f64();
     // 4. sampled plan: joint motion, static deflection, strokes, flow, forces
     let t0 = Instant::now();
@@ -639,7 +651,12 @@ pub fn solve(
         feedforward: o.feedforward,
         dt_output: o.dt,
         settle: o.settle,
-        ..Default::default()
+        pressure_feedback: spec.simulation.pressure_feedback,
+        integrator: crate::sim::rosenbrock::Ros2Settings {
+            rtol: spec.simulation.rtol,
+            atol: spec.simulation.rtol * 1e-2,
+            ..Default::default()
+        },
     };
     let sim: SimResult = simulate_plan(&model, &tr, &sim_settings)?;
     // 6. report

@@ -384,6 +384,14 @@ pub struct SimulationSpec {
     /// Relative tolerance of the integrator.
     #[serde(default = "default_rtol")]
     pub rtol: f64,
+    /// Load-pressure feedback gain `K_F` of the hydraulic controller (spool
+    /// per unit of available force), model.md 7 extended; default 1.
+    #[serde(default = "default_pressure_feedback")]
+    pub pressure_feedback: f64,
+}
+
+fn default_pressure_feedback() -> f64 {
+    1.0
 }
 
 fn default_dt_output() -> f64 {
@@ -393,7 +401,7 @@ fn default_settle() -> f64 {
     8.0
 }
 fn default_rtol() -> f64 {
-    1e-6
+    1e-5
 }
 
 impl Default for SimulationSpec {
@@ -404,6 +412,7 @@ impl Default for SimulationSpec {
             settle: default_settle(),
             feedforward: Feedforward::default(),
             rtol: default_rtol(),
+            pressure_feedback: default_pressure_feedback(),
         }
     }
 }
@@ -1013,6 +1022,12 @@ impl BoomSpec {
             return Err(c.fail(
                 "key simulation.rtol",
                 format!("expected 0 < rtol < 1, got {}", s.rtol),
+            ));
+        }
+        if !(s.pressure_feedback.is_finite() && s.pressure_feedback >= 0.0) {
+            return Err(c.fail(
+                "key simulation.pressure_feedback",
+                format!("expected a finite value >= 0, got {}", s.pressure_feedback),
             ));
         }
 

@@ -36,6 +36,15 @@ use crate::model::{Model, Workspace};
 /// (0.4-1 Hz, 2.5-6 rad/s).
 pub const SEED_BANDWIDTH: f64 = 1.5;
 
+/// Default load-pressure feedback gain `K_F` of the hydraulic controller
+/// (`[simulation] pressure_feedback`). A zero-lap valve without leakage
+/// has no flow-pressure coefficient at null, so nothing but friction damps
+/// the oil columns and decentralised PD tracking of a long boom grows into
+/// an oscillation; with `K_F = 1` (a load deviation of the whole available
+/// force opens the spool fully against it) the 42 m problems settle within
+/// a second and track to a few cm RMS (0 reproduces the bare PD law).
+pub const DEFAULT_PRESSURE_FEEDBACK: f64 = 1.0;
+
 /// A planned joint motion sampled in time (rest to rest), with the planned
 /// tip and the feed-forward cylinder forces.
 #[derive(Debug, Clone)]
@@ -248,6 +257,9 @@ pub struct SimSettings {
     pub settle: f64,
     /// Integrator settings (ROS2, [`super::rosenbrock`]).
     pub integrator: Ros2Settings,
+    /// Load-pressure feedback gain `K_F` of the hydraulic controller
+    /// (spool per unit of available force; default [`DEFAULT_PRESSURE_FEEDBACK`]).
+    pub pressure_feedback: f64,
 }
 
 impl Default for SimSettings {
@@ -258,6 +270,7 @@ impl Default for SimSettings {
             dt_output: 0.01,
             settle: 8.0,
             integrator: Ros2Settings::default(),
+            pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
         }
     }
 }
@@ -332,6 +345,9 @@ pub struct CoupledSystem<'a> {
     ws: Workspace,
     des: Desired,
     tau: Vec<f64>,
+    pressure_feedback: f64,
+    /// N, available extending force per joint (1 where not hydraulic).
+    f_ext: Vec<f64>,
     /// State length.
     pub dim: usize,
 }
@@ -344,6 +360,13 @@ impl<'a> CoupledSystem<'a> {
         s: &SimSettings,
     ) -> crate::Result<Self> {
         let drives = drives(model, s.actuator)?;
+        let f_ext: Vec<f64> = drives
+            .iter()
+            .map(|d| match d {
+                Drive::Hydraulic { params, .. } => actuator::available_force(params).0,
+                _ => 1.0,
+            })
+            .collect();
         let mut ctrl = Controller::from_spec(&model.spec, s.actuator)?;
         if s.actuator == ActuatorKind::Seed && model.spec.simulation.actuator != ActuatorKind::Seed
         {
@@ -392,6 +415,8 @@ impl<'a> CoupledSystem<'a> {
                 tip: [0.0; 2],
             },
             tau: vec![0.0; n],
+            pressure_feedback: s.pressure_feedback,
+            f_ext,
             dim: 2 * model.ndof + 3 * n_h,
         })
     }
@@ -475,7 +500,14 @@ impl<'a> CoupledSystem<'a> {
                     // pose, where near a folded limit (small `r`) it would
                     // otherwise rise past the oil-column resonance.
                     let sched = r.abs() / *r_ref;
-                    let u_cmd = self.ctrl.spool(i, e * sched, ed * sched, r, u_ff);
+                    // Load-pressure feedback (active damping of the oil column):
+                    // `- K_F (F_p - F_ff) / F_ext`, the pressure force's
+                    // deviation from the planned load, normalised by the
+                    // extending force available. It plays the part of the
+                    // valve's missing flow-pressure coefficient at null.
+                    let f_p = actuator::pressure_force(params, &st);
+                    let u_pf = -self.pressure_feedback * (f_p - self.des.force[i]) / self.f_ext[i];
+                    let u_cmd = self.ctrl.spool(i, e * sched, ed * sched, r, u_ff + u_pf);
                     if let Some(dy) = dy.as_deref_mut() {
                         let der = derivatives(params, &st, yl, ydot, u_cmd);
                         dy[*state_offset..state_offset + 3].copy_from_slice(&der);
