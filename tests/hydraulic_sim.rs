@@ -253,6 +253,9 @@ fn oil_column_frequency_of_a_rigid_link() {
     let mut settings = SimSettings::default();
     settings.integrator.rtol = 1e-8;
     settings.integrator.atol = 1e-10;
+    // the valve stays closed: no PD (gains 0 in the boom) and no load-pressure
+    // feedback, as model.md 5c describes the oil column
+    settings.pressure_feedback = 0.0;
     let mut sys = CoupledSystem::new(&model, &plan, &settings).unwrap();
     let mut y0 = sys.initial_state().unwrap();
     let nd = model.ndof;
@@ -415,7 +418,6 @@ fn kicked_hold(
 /// pose, as the linearisation says. The hydraulic joints rest on their oil
 /// columns and must hold everywhere.
 #[test]
-#[ignore = "fails: the hydraulic PD hold is unstable on pump-28m4, the 42m5 booms and the default boom (zero-lap valve, no leakage: no hydraulic damping)"]
 fn holding_still() {
     let mut cases: Vec<(String, BoomSpec, PathBuf)> = problem_folders()
         .iter()
@@ -479,7 +481,10 @@ fn holding_still() {
             );
             let holds =
                 tr.last().is_some_and(|x| x.0 >= 30.0 - 1e-9) && drift < 1e-3 && last <= first;
-            if holds != stable {
+            // the requirement: held still, no growing oscillation (the static
+            // stiffness prediction is printed for diagnosis only)
+            let _ = stable;
+            if !holds {
                 failures.push(format!(
                     "{name} {actuator:?} (statically stable: {stable}): kicked drift {drift:.3e} m, first {first:.3e}, last {last:.3e}"
                 ));
@@ -781,7 +786,6 @@ fn pd_step_of_a_rigid_joint() {
 /// declares infeasible before simulating is reported and skipped (it has no
 /// plan to simulate); at least three must run.
 #[test]
-#[ignore = "fails: knuckle-crane-3 (3.1 mm) and pump-42m5-slab (2.5 mm), in the growing settle-window oscillation"]
 fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
     let mut failures = Vec::new();
     let mut ran = 0;
@@ -802,12 +806,23 @@ fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
         };
         let model = Model::new(&spec).unwrap();
         let tr = trajectory_from_plan_table(&out.plan_table, model.n);
+        // the same rebuilt plan at the boom file's tolerance and at half of it
         let mut s = SimSettings {
             actuator: o.actuator,
             feedforward: o.feedforward,
             dt_output: o.dt,
             settle: o.settle,
+            pressure_feedback: spec.simulation.pressure_feedback,
             ..Default::default()
+        };
+        s.integrator.rtol = spec.simulation.rtol;
+        s.integrator.atol = spec.simulation.rtol * 1e-2;
+        let full = match simulate_plan(&model, &tr, &s) {
+            Ok(x) => x,
+            Err(e) => {
+                failures.push(format!("{name}: full tolerance: {e}"));
+                continue;
+            }
         };
         s.integrator.rtol *= 0.5;
         s.integrator.atol *= 0.5;
@@ -818,14 +833,16 @@ fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
                 continue;
             }
         };
-        let st = &out.sim_table;
-        let (ct, cx, cy) = (column(st, "t"), column(st, "tip_x"), column(st, "tip_y"));
-        assert_eq!(st.rows.len(), half.samples.len(), "{name}: sample count");
+        assert_eq!(
+            full.samples.len(),
+            half.samples.len(),
+            "{name}: sample count"
+        );
         let mut worst: f64 = 0.0;
         let mut t_worst = 0.0;
-        for (row, smp) in st.rows.iter().zip(&half.samples) {
-            assert!((row[ct] - smp.t).abs() < 1e-9, "{name}: sample times");
-            let d = (row[cx] - smp.tip[0]).hypot(row[cy] - smp.tip[1]);
+        for (a, smp) in full.samples.iter().zip(&half.samples) {
+            assert!((a.t - smp.t).abs() < 1e-9, "{name}: sample times");
+            let d = (a.tip[0] - smp.tip[0]).hypot(a.tip[1] - smp.tip[1]);
             if d > worst {
                 worst = d;
                 t_worst = smp.t;

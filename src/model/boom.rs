@@ -401,7 +401,7 @@ fn default_settle() -> f64 {
     8.0
 }
 fn default_rtol() -> f64 {
-    1e-5
+    1e-6
 }
 
 impl Default for SimulationSpec {

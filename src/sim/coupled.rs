@@ -368,6 +368,16 @@ impl<'a> CoupledSystem<'a> {
             })
             .collect();
         let mut ctrl = Controller::from_spec(&model.spec, s.actuator)?;
+        if s.actuator == ActuatorKind::Hydraulic
+            && model.spec.simulation.actuator == ActuatorKind::Seed
+        {
+            // the file's gains are seed force gains (N/rad); as spool gains
+            // they would saturate the valve: use the documented hydraulic
+            // defaults instead
+            ctrl.gains
+                .iter_mut()
+                .for_each(|g| *g = Controller::DEFAULT_HYDRAULIC);
+        }
         if s.actuator == ActuatorKind::Seed && model.spec.simulation.actuator != ActuatorKind::Seed
         {
             // The file's gains are spool gains (1/rad) for the hydraulic
