@@ -200,7 +200,14 @@ pub fn solve(
     for w in &path.warnings {
         eprintln!("warning: {w}");
     }
-    let rs = resample(&path, spec.planner.resample)?;
+    let mut rs = resample(&path, spec.planner.resample)?;
+    if rs.points.len() < 3 {
+        // A rest-to-rest time law needs two grid intervals at least (zero
+        // speed at both ends, motion in between): a path shorter than one
+        // resample step is split in two halves instead.
+        let len = rs.s.last().copied().unwrap_or(0.0);
+        rs = resample(&path, 0.5 * len)?;
+    }
     let t_read = t0.elapsed().as_secs_f64();
     // 2. plan
     let t0 = Instant::now();
