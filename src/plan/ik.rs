@@ -55,6 +55,7 @@
 //!    then a backtracking line search on `f` in which every trial is projected
 //!    back onto the path (so iterates stay feasible and the merit is `f`).
 
+mod band;
 mod reduced;
 mod sqp;
 
