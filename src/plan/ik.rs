@@ -55,7 +55,6 @@
 //!    then a backtracking line search on `f` in which every trial is projected
 //!    back onto the path (so iterates stay feasible and the merit is `f`).
 
-mod band;
 mod reduced;
 mod sqp;
 

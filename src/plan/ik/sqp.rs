@@ -6,7 +6,6 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::band;
 use super::reduced::{Eval, Reduced, Scratch};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use clarabel::algebra::CscMatrix;
@@ -290,8 +289,6 @@ pub(crate) struct Duals {
     pub valid: bool,
     pub tip: Vec<[f64; 2]>,
     pub clear: Vec<f64>,
-    /// Working set of the structured solver.
-    pub ws: band::Working,
 }
 
 /// Trust region half-width (rad) merged into the QP's bound rows.
@@ -440,17 +437,6 @@ fn qp_step(
     let scale = pv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
     pv.iter_mut().for_each(|v| *v /= scale);
     q.iter_mut().for_each(|v| *v /= scale);
-    // Dense blocks H_{k,k+o} for the structured solver.
-    let nn = n * n;
-    let mut hb = vec![0.0; ms * 3 * nn];
-    for ((&r, &cc), &v) in pi.iter().zip(&pj).zip(&pv) {
-        let (kr, i, kc, j) = (r / n, r % n, cc / n, cc % n);
-        let o = kc - kr;
-        hb[(kr * 3 + o) * nn + i * n + j] += v;
-        if o == 0 && i != j {
-            hb[(kr * 3) * nn + j * n + i] += v;
-        }
-    }
     let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
     // Constraints: equalities first, then inequalities.
     let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -479,28 +465,6 @@ fn qp_step(
         }
     }
     let neq = row;
-    let mut eq_a = vec![0.0; ms * 3 * n];
-    let mut eq_b = vec![0.0; ms * 3];
-    let mut neqk = vec![0usize; ms];
-    let mut ub = vec![0.0; nv];
-    let mut lb = vec![0.0; nv];
-    let mut crow: Vec<band::ClearRow> = Vec::new();
-    for k in 1..=ms {
-        let ev = &samples[k].ev;
-        let (rx, ry, rphi) = residual(ev, &targets[k]);
-        let kk = k - 1;
-        for (cc, rc) in [rx, ry].into_iter().enumerate() {
-            eq_a[(kk * 3 + cc) * n..(kk * 3 + cc + 1) * n]
-                .copy_from_slice(&ev.jpts[(tipj * 2 + cc) * n..(tipj * 2 + cc) * n + n]);
-            eq_b[kk * 3 + cc] = rc;
-        }
-        neqk[kk] = 2;
-        if targets[k].phi.is_some() {
-            eq_a[(kk * 3 + 2) * n..(kk * 3 + 3) * n].copy_from_slice(&ev.jtheta);
-            eq_b[kk * 3 + 2] = rphi;
-            neqk[kk] = 3;
-        }
-    }
     let mut clear_rows: Vec<(usize, usize, usize)> = Vec::new();
     for k in 1..=ms {
         let s = &samples[k];
@@ -509,13 +473,11 @@ fn qp_step(
             aj.push(var(k, i));
             av.push(1.0);
             b.push((ctx.hi[i] - s.alpha[i]).min(trust).max(0.0));
-            ub[var(k, i)] = b[row];
             row += 1;
             ai.push(row);
             aj.push(var(k, i));
             av.push(-1.0);
             b.push((s.alpha[i] - ctx.lo[i]).min(trust).max(0.0));
-            lb[var(k, i)] = b[row];
             row += 1;
         }
         // joints o_2 .. o_n only: the tip is on the path, not a joint
@@ -532,53 +494,11 @@ fn qp_step(
                 av.push(-v);
             }
             b.push(margin.max(0.0));
-            crow.push(band::ClearRow {
-                k: k - 1,
-                key: k * n + j,
-                a: jr.iter().map(|v| -v).collect(),
-                b: margin.max(0.0),
-            });
             clear_rows.push((row, k, j));
             row += 1;
         }
     }
     let nrow = row;
-    {
-        let bqp = band::Qp {
-            n,
-            ms,
-            h: &hb,
-            q: &q,
-            eq_a: &eq_a,
-            eq_b: &eq_b,
-            neq: &neqk,
-            ub: &ub,
-            lb: &lb,
-            clear: &crow,
-        };
-        let r = band::solve(&bqp, &mut duals.ws, 15);
-        match r {
-            Ok(sol) => {
-                duals.tip.iter_mut().for_each(|v| *v = [0.0, 0.0]);
-                duals.clear.iter_mut().for_each(|v| *v = 0.0);
-                for k in 1..=ms {
-                    duals.tip[k] = [
-                        sol.y_eq[(k - 1) * 3] * scale,
-                        sol.y_eq[(k - 1) * 3 + 1] * scale,
-                    ];
-                }
-                for (c, &(_, k, j)) in clear_rows.iter().enumerate() {
-                    duals.clear[k * n + j] = sol.y_clear[c] * scale;
-                }
-                duals.valid = true;
-                stats.qp_iterations += 1;
-                return Ok(sol.d);
-            }
-            Err(_) => {
-                duals.ws = band::Working::default();
-            }
-        }
-    }
     let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
     let _ = &clear_rows;
     let cones = [ZeroConeT(neq), NonnegativeConeT(nrow - neq)];
@@ -642,7 +562,6 @@ pub(crate) fn sqp(
         valid: false,
         tip: vec![[0.0, 0.0]; ms + 1],
         clear: vec![0.0; (ms + 1) * n],
-        ws: band::Working::default(),
     };
     for it in 0..max_iterations {
         stats.iterations = it + 1;
