@@ -1,8 +1,10 @@
 //! Planner speed: 500 path samples on a five-section, 42.5 m boom (two
-//! modes per section), flex and rigid planners.
+//! modes per section), and on the default boom along the slab line of
+//! `problems/pump-42m5-slab` (tip at 4.5 m from 32 m out back to 18 m),
+//! flex and rigid planners.
 
 use boomplan::model::Model;
-use boomplan::model::boom::BoomSpec;
+use boomplan::model::boom::{BoomSpec, default_boom};
 use boomplan::plan::ik::{PlannerKind, PlannerSettings, plan};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -78,20 +80,53 @@ fn setup() -> (Model, PlannerSettings, Vec<[f64; 2]>, Vec<Option<usize>>) {
     (m, s, pts, wi)
 }
 
-fn bench(c: &mut Criterion) {
-    let (m, s, pts, wi) = setup();
+/// The default boom and 500 samples on the slab line (4.5 m high, x from 32
+/// m to 18 m).
+fn setup_slab() -> (Model, PlannerSettings, Vec<[f64; 2]>, Vec<Option<usize>>) {
+    let spec = default_boom();
+    let m = Model::new(&spec).expect("model");
+    let s = PlannerSettings::from_spec(&spec).expect("settings");
+    let n = 500;
+    let pts = (0..n)
+        .map(|k| [32.0 - 14.0 * k as f64 / (n - 1) as f64, 4.5])
+        .collect();
+    let wi = (0..n)
+        .map(|k| if k == 0 { Some(0) } else { None })
+        .collect();
+    (m, s, pts, wi)
+}
+
+fn report(name: &str, m: &Model, s: &PlannerSettings, pts: &[[f64; 2]], wi: &[Option<usize>]) {
     for kind in [PlannerKind::Flex, PlannerKind::Rigid] {
-        let p = plan(&m, &pts, None, &wi, &s, kind).expect("plan");
+        let p = plan(m, pts, None, wi, s, kind).expect("plan");
         eprintln!(
-            "{}: {:?}, {} SQP iterations, {} QP iterations, residual {:.2e} m, {:.1} ms",
+            "{name} {}: {:?}, {} SQP iterations, {} QP iterations, objective {:.6e}, residual {:.2e} m, {:.1} ms",
             kind.name(),
             p.status,
             p.iterations,
             p.qp_iterations,
+            p.objective,
             p.max_position_residual_m,
             1e3 * p.wall_time_s
         );
     }
+}
+
+fn bench(c: &mut Criterion) {
+    let (m, s, pts, wi) = setup_slab();
+    report("default boom, slab line", &m, &s, &pts, &wi);
+    let mut g = c.benchmark_group("planner_500_samples_default_boom_slab");
+    g.sample_size(10);
+    g.bench_function("flex", |b| {
+        b.iter(|| plan(&m, &pts, None, &wi, &s, PlannerKind::Flex).expect("plan"))
+    });
+    g.bench_function("rigid", |b| {
+        b.iter(|| plan(&m, &pts, None, &wi, &s, PlannerKind::Rigid).expect("plan"))
+    });
+    g.finish();
+
+    let (m, s, pts, wi) = setup();
+    report("5 sections, polyline", &m, &s, &pts, &wi);
     let mut g = c.benchmark_group("planner_500_samples_5_sections");
     g.sample_size(10);
     g.bench_function("flex", |b| {
