@@ -349,6 +349,9 @@ pub fn solve(
     let force_rows = force_coefficients(&model, spec, &jp, &rs.s)?;
     let mut force_scale = 1.0;
     check_holding(&force_rows, spec.limits.force_margin, &rs, &model)?;
+    // the limits themselves (every sampled trajectory is checked against
+    // these; `cons` may be tightened to meet them)
+    let limits_cons = with_force_limits(&base_cons, &force_rows, spec.limits.force_margin, 1.0)?;
     let mut cons = with_force_limits(
         &base_cons,
         &force_rows,
@@ -389,7 +392,7 @@ pub fn solve(
             timing::given(&cons, &ss, &tt).map_err(crate::Error::from)?
         } else {
             match o.profile {
-                Profile::Optimal => optimal.clone(),
+                Profile::Optimal => timing::optimal(&cons).map_err(crate::Error::from)?,
                 Profile::Fixed => timing::fixed(&cons, o.duration).map_err(crate::Error::from)?,
                 Profile::Shaped => {
                     let fa = |s: f64| interp(&ms, &f1, s);
@@ -406,7 +409,7 @@ pub fn solve(
         // every produced trajectory is checked again against its limits on
         // the output samples; an excess between grid points tightens all
         // limits and re-times (a given or fixed timing is reported instead)
-        let lu = match timing::check(&cons, &jp, &samples) {
+        let lu = match timing::check(&limits_cons, &jp, &samples) {
             Ok(u) => u,
             Err(v) if rs.t.is_none() && o.profile != Profile::Fixed && attempt + 1 < ATTEMPTS => {
                 cons = cons.tightened((0.98 / v.ratio.max(1.0)).min(0.98));
