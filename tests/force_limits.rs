@@ -1,0 +1,89 @@
+//! Force limits of the plan (model.md 7b, interface.md exit 3): a pose whose
+//! holding force alone exceeds `limits.force_margin` is infeasible, and the
+//! message names the sample, the cylinder and the ratio; with the margin
+//! restored the same problem solves and every sampled force ratio of
+//! `plan.csv` stays within it.
+
+use std::path::Path;
+use std::process::Command;
+
+fn boom_with_margin(margin: f64) -> String {
+    let text = std::fs::read_to_string("problems/knuckle-crane-3/boom.toml").unwrap();
+    text.lines()
+        .map(|l| {
+            if l.starts_with("force_margin") {
+                format!("force_margin = {margin}")
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn solve(dir: &Path, margin: f64) -> std::process::Output {
+    let boom = dir.join(format!("boom_{margin}.toml"));
+    std::fs::write(&boom, boom_with_margin(margin)).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(["solve", "problems/knuckle-crane-3/path.csv", "--boom"])
+        .arg(&boom)
+        .args(["--profile", "optimal", "--settle", "0.5", "--out"])
+        .arg(dir.join(format!("out_{margin}")))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn holding_load_beyond_the_margin_is_infeasible_and_names_the_cylinder() {
+    let tmp = tempfile::tempdir().unwrap();
+    // the crane's holding load reaches about 36 % of cylinder 1's force
+    let out = solve(tmp.path(), 0.30);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("holding cylinder 1") && err.contains("% of its available force"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+    assert!(
+        !tmp.path().join("out_0.3").exists(),
+        "no results on an infeasible plan"
+    );
+}
+
+#[test]
+fn sampled_force_ratios_stay_within_the_margin() {
+    let tmp = tempfile::tempdir().unwrap();
+    let margin = 0.6;
+    let out = solve(tmp.path(), margin);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let plan = std::fs::read_to_string(tmp.path().join("out_0.6/plan.csv")).unwrap();
+    let mut lines = plan.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("force_ratio_"))
+        .collect();
+    assert_eq!(cols.len(), 3);
+    let mut peak: f64 = 0.0;
+    for l in lines {
+        let v: Vec<f64> = l
+            .split(',')
+            .map(|c| c.parse().unwrap_or(f64::NAN))
+            .collect();
+        for &c in &cols {
+            if v[c].is_finite() {
+                peak = peak.max(v[c].abs());
+            }
+        }
+    }
+    assert!(peak > 0.2, "the crane loads its cylinders ({peak})");
+    assert!(
+        peak <= margin * 1.001,
+        "peak force ratio {peak} above {margin}"
+    );
+}
