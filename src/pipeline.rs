@@ -661,12 +661,7 @@ pub fn solve(
         feedforward: o.feedforward,
         dt_output: o.dt,
         settle: o.settle,
-        pressure_feedback: spec.simulation.pressure_feedback,
-        integrator: crate::sim::rosenbrock::Ros2Settings {
-            rtol: spec.simulation.rtol,
-            atol: spec.simulation.rtol * 1e-2,
-            ..Default::default()
-        },
+        ..SimSettings::from_spec(spec)
     };
     let sim: SimResult = simulate_plan(&model, &tr, &sim_settings)?;
     // 6. report

@@ -173,12 +173,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         feedforward: ff,
         dt_output: spec.simulation.dt_output,
         settle: a.settle.unwrap_or(spec.simulation.settle),
-        pressure_feedback: spec.simulation.pressure_feedback,
-        integrator: crate::sim::rosenbrock::Ros2Settings {
-            rtol: spec.simulation.rtol,
-            atol: spec.simulation.rtol * 1e-2,
-            ..Default::default()
-        },
+        ..SimSettings::from_spec(&spec)
     };
     let r = simulate_plan(&model, &traj, &s)?;
     let t: Vec<f64> = r.samples.iter().map(|s| s.t).collect();

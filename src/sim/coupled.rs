@@ -276,6 +276,25 @@ impl Default for SimSettings {
 }
 
 impl SimSettings {
+    /// The boom file's `[simulation]` table: actuator, feed-forward, output
+    /// step, settle window, integrator `rtol` (with `atol = rtol / 100` on
+    /// the scaled state) and the load-pressure feedback gain.
+    pub fn from_spec(spec: &crate::model::boom::BoomSpec) -> Self {
+        let sim = &spec.simulation;
+        Self {
+            actuator: sim.actuator,
+            feedforward: sim.feedforward,
+            dt_output: sim.dt_output,
+            settle: sim.settle,
+            pressure_feedback: sim.pressure_feedback,
+            integrator: Ros2Settings {
+                rtol: sim.rtol,
+                atol: sim.rtol * 1e-2,
+                ..Default::default()
+            },
+        }
+    }
+
     /// Check the settings.
     pub fn validate(&self) -> crate::Result<()> {
         if !(self.dt_output > 0.0 && self.dt_output.is_finite()) {
