@@ -1,9 +1,11 @@
 //! The whole `solve` pipeline on tiny problems: the base boom of the
 //! command-line cases (paper-2arm, two links, two modes each) with 2 to 5
 //! fuzzed waypoints within +-2.5 m of its start pose, optionally a fuzzed
-//! `t` column, a fuzzed profile and actuator, a 0.1 s settle window. Every
-//! outcome is fine except a panic or a numerical failure (exit 4) on such a
-//! small, well-posed problem.
+//! `t` column (0.2 to 2.75 s per segment), a fuzzed profile (a fixed one of
+//! 0.5 to 4 s) and actuator (the slow hydraulic one for a quarter of the
+//! inputs), a 0.1 s settle window: each input simulates a few seconds at
+//! most. Every outcome is fine except a panic or a numerical failure
+//! (exit 4) on such a small, well-posed problem.
 #![no_main]
 
 use std::io::Write;
@@ -45,7 +47,7 @@ fuzz_target!(|data: &[u8]| {
         x += (b[0] as i8) as f64 * 0.02;
         y += (b[1] as i8) as f64 * 0.02;
         csv += &if with_t {
-            t += 0.2 + b[2] as f64 * 0.05;
+            t += 0.2 + b[2] as f64 * 0.01;
             format!("{x},{y},{t}\n")
         } else {
             format!("{x},{y}\n")
@@ -63,8 +65,8 @@ fuzz_target!(|data: &[u8]| {
         1 => Profile::Shaped,
         _ => Profile::Fixed,
     };
-    o.duration = 0.5 + ((flags >> 3) % 8) as f64;
-    o.actuator = if flags & 0x40 != 0 {
+    o.duration = 0.5 + 0.5 * ((flags >> 3) % 8) as f64;
+    o.actuator = if flags & 0xc0 == 0xc0 {
         ActuatorKind::Hydraulic
     } else {
         ActuatorKind::Seed
