@@ -151,7 +151,6 @@ where
     let mut k1 = DVector::<f64>::zeros(n);
     let mut k2 = DVector::<f64>::zeros(n);
     let mut n_out = 0usize;
-    let debug = std::env::var_os("BOOMPLAN_ROS2_DEBUG").is_some();
     f(t, &y, &mut f0);
     st.evaluations += 1;
     let bad = |v: &[f64]| v.iter().any(|x| !x.is_finite());
@@ -223,24 +222,14 @@ where
             return Err(Ros2Failure::NonFinite { t, y });
         }
         let mut err: f64 = 0.0;
-        let mut kmax = 0;
         for k in 0..n {
             ynew[k] = y[k] + 1.5 * h * k1[k] + 0.5 * h * k2[k];
             let e = 0.5 * h * (k1[k] + k2[k]);
             let sc = s.atol * scale[k] + s.rtol * y[k].abs().max(ynew[k].abs());
-            if (e / sc).abs() > err {
-                err = (e / sc).abs();
-                kmax = k;
-            }
+            err = err.max((e / sc).abs());
         }
         if !err.is_finite() || bad(&ynew) {
             err = f64::INFINITY;
-        }
-        if debug && st.steps % 2000 == 0 {
-            eprintln!(
-                "t {t:.4} h {h:.2e} err {err:.2} at {kmax} y {:.4e}",
-                y[kmax]
-            );
         }
         if err <= 1.0 {
             f(t + h, &ynew, &mut fnew);
