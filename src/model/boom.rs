@@ -388,6 +388,22 @@ pub struct SimulationSpec {
     /// per unit of available force), model.md 7 extended; default 1.
     #[serde(default = "default_pressure_feedback")]
     pub pressure_feedback: f64,
+    /// Initial deflection of the simulation: `static` (the static
+    /// equilibrium at the first pose, the default) or `straight` (`q = 0`,
+    /// the seed paper's example: it gives angles and zero velocities only).
+    #[serde(default)]
+    pub start: StartDeflection,
+}
+
+/// Initial deflection of a plan simulation (`[simulation] start`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum StartDeflection {
+    /// Static equilibrium `q_s` at the first pose, at rest.
+    #[default]
+    Static,
+    /// Straight links `q = 0`, at rest (the boom then sags and rings).
+    Straight,
 }
 
 fn default_pressure_feedback() -> f64 {
@@ -401,7 +417,7 @@ fn default_settle() -> f64 {
     8.0
 }
 fn default_rtol() -> f64 {
-    1e-6
+    1e-5
 }
 
 impl Default for SimulationSpec {
@@ -413,6 +429,7 @@ impl Default for SimulationSpec {
             feedforward: Feedforward::default(),
             rtol: default_rtol(),
             pressure_feedback: default_pressure_feedback(),
+            start: StartDeflection::Static,
         }
     }
 }

@@ -260,6 +260,8 @@ pub struct SimSettings {
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
     /// (spool per unit of available force; default [`DEFAULT_PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
+    /// Initial deflection (default: static equilibrium).
+    pub start: crate::model::boom::StartDeflection,
 }
 
 impl Default for SimSettings {
@@ -271,6 +273,7 @@ impl Default for SimSettings {
             settle: 8.0,
             integrator: Ros2Settings::default(),
             pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
+            start: crate::model::boom::StartDeflection::Static,
         }
     }
 }
@@ -287,6 +290,7 @@ impl SimSettings {
             dt_output: sim.dt_output,
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
+            start: sim.start,
             integrator: Ros2Settings {
                 rtol: sim.rtol,
                 atol: sim.rtol * 1e-2,
@@ -361,6 +365,7 @@ pub struct CoupledSystem<'a> {
     drives: Vec<Drive>,
     ctrl: Controller,
     ff: Feedforward,
+    start: crate::model::boom::StartDeflection,
     ws: Workspace,
     des: Desired,
     tau: Vec<f64>,
@@ -436,6 +441,7 @@ impl<'a> CoupledSystem<'a> {
             drives,
             ctrl,
             ff: s.feedforward,
+            start: s.start,
             ws: Workspace::new(model),
             des: Desired {
                 alpha: vec![0.0; n],
@@ -460,7 +466,15 @@ impl<'a> CoupledSystem<'a> {
     pub fn initial_state(&mut self) -> crate::Result<Vec<f64>> {
         let model = self.model;
         let alpha0 = &self.plan.alpha[0];
-        let st = equilibrium(model, &mut self.ws, alpha0)?;
+        let mut st = equilibrium(model, &mut self.ws, alpha0)?;
+        if self.start == crate::model::boom::StartDeflection::Straight {
+            // straight links at rest; the pressures hold the joint torques of
+            // the straight boom
+            st.z = model.pack(alpha0, &[]);
+            let mut g = vec![0.0; model.ndof];
+            crate::model::dynamics::potential_gradient(model, &mut self.ws, &st.z, &mut g);
+            st.torques = model.links.iter().map(|l| g[l.offset]).collect();
+        }
         let mut y = vec![0.0; self.dim];
         y[..model.ndof].copy_from_slice(&st.z);
         for (i, d) in self.drives.iter().enumerate() {
