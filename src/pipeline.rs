@@ -392,6 +392,9 @@ pub fn solve(
             timing::given(&cons, &ss, &tt).map_err(crate::Error::from)?
         } else {
             match o.profile {
+                // the first attempt times with the constraints `optimal` was
+                // solved on; later ones with tightened constraints
+                Profile::Optimal if attempt == 0 => optimal.clone(),
                 Profile::Optimal => timing::optimal(&cons).map_err(crate::Error::from)?,
                 Profile::Fixed => timing::fixed(&cons, o.duration).map_err(crate::Error::from)?,
                 Profile::Shaped => {
