@@ -541,7 +541,7 @@ fn ramp_plan(
         alpha_dot: Some(ad),
         alpha_ddot: Some(add),
     };
-    build_trajectory(model, &p, Feedforward::Static, None).unwrap()
+    build_trajectory(model, &p, Feedforward::Static).unwrap()
 }
 
 /// Energy bookkeeping of a hydraulic run (model.md 4, 7), all in J, from the

@@ -164,7 +164,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         .feedforward
         .map(Into::into)
         .unwrap_or(spec.simulation.feedforward);
-    let traj = build_trajectory(&model, &samples, ff, None)?;
+    let traj = build_trajectory(&model, &samples, ff)?;
     let s = SimSettings {
         actuator: a
             .actuator

@@ -4,6 +4,7 @@
 
 use super::coupled::{Drive, JointTrajectory, drives};
 use crate::model::boom::{ActuatorKind, Feedforward};
+use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
 use crate::model::statics::equilibrium_from;
 use crate::model::{Model, Workspace};
@@ -134,21 +135,28 @@ pub fn with_derivatives(mut p: PlanSamples) -> crate::Result<PlanSamples> {
 }
 
 /// Build the simulator's trajectory: planned static tip at every sample
-/// (statics warm-started along the plan) and the feed-forward forces: the
-/// static holding force `F = tau_s(alpha_d) / r` (`static`), or the
-/// inverse-dynamics force of model.md 7b (`dynamic`, given in `dynamic_forces`).
+/// (statics warm-started along the plan) and the feed-forward forces
+/// `F = tau / r`: `static`, the holding torque `tau_s(alpha_d)`; `dynamic`,
+/// the quasi-static inverse dynamics of model.md 7b,
+/// `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') + tau_s(alpha)`, as
+/// `solve` uses it, with the holding torque at the last sample (the plan
+/// ends at rest, where `alpha''` drops to 0).
 pub fn build_trajectory(
     model: &Model,
     p: &PlanSamples,
     ff: Feedforward,
-    dynamic_forces: Option<&[Vec<f64>]>,
 ) -> crate::Result<JointTrajectory> {
     let p = with_derivatives(p.clone())?;
+    let alpha_dot = p.alpha_dot.as_ref().expect("filled");
+    let alpha_ddot = p.alpha_ddot.as_ref().expect("filled");
     let drv = drives(model, ActuatorKind::Seed)?;
     let mut ws = Workspace::new(model);
+    let nd = model.ndof;
     let mut z = model.pack(&p.alpha[0], &[]);
+    let mut zd = vec![0.0; nd];
     let mut tips = Vec::with_capacity(p.t.len());
     let mut forces = Vec::with_capacity(p.t.len());
+    let last = p.t.len() - 1;
     for (k, a) in p.alpha.iter().enumerate() {
         for (i, l) in model.links.iter().enumerate() {
             z[l.offset] = a[i];
@@ -156,14 +164,28 @@ pub fn build_trajectory(
         let st = equilibrium_from(model, &mut ws, &z)?;
         z = st.z.clone();
         tips.push(tip(model, &st.z));
-        let f: Vec<f64> = match (ff, dynamic_forces) {
-            (Feedforward::Dynamic, Some(df)) => df[k].clone(),
-            _ => drv
-                .iter()
-                .enumerate()
-                .map(|(i, d): (usize, &Drive)| d.force_for_torque(st.torques[i], a[i]))
-                .collect(),
-        };
+        let mut tau = st.torques.clone();
+        if ff == Feedforward::Dynamic && k < last {
+            for (i, l) in model.links.iter().enumerate() {
+                zd[l.offset] = alpha_dot[k][i];
+            }
+            evaluate(model, &mut ws, &st.z, &zd, Parts::All);
+            for (i, li) in model.links.iter().enumerate() {
+                let r = li.offset;
+                tau[i] += ws.h[r]
+                    + model
+                        .links
+                        .iter()
+                        .enumerate()
+                        .map(|(j, lj)| ws.mass[r * nd + lj.offset] * alpha_ddot[k][j])
+                        .sum::<f64>();
+            }
+        }
+        let f: Vec<f64> = drv
+            .iter()
+            .enumerate()
+            .map(|(i, d): (usize, &Drive)| d.force_for_torque(tau[i], a[i]))
+            .collect();
         forces.push(f);
     }
     Ok(JointTrajectory {
