@@ -378,6 +378,9 @@ pub fn solve(
     }
     let mut timed_opt = None;
     let mut id_result = None;
+    // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
+    // exceeded the margin, for the message when every attempt fails
+    let mut last_excess: Option<(f64, f64, usize)> = None;
     const ATTEMPTS: usize = 8;
     for attempt in 0..ATTEMPTS {
         let timed = if let Some(tg) = &rs.t {
@@ -457,7 +460,15 @@ pub fn solve(
         )?;
         let peak = id.peak_ratio.ratio.abs();
         let over = peak > spec.limits.force_margin * (1.0 + 1e-3);
-        if over && rs.t.is_none() && o.profile != Profile::Fixed && force_scale > 0.05 {
+        if over {
+            last_excess = Some((peak, samples[id.peak_ratio.sample].t, id.peak_ratio.joint));
+        }
+        if over
+            && rs.t.is_none()
+            && o.profile != Profile::Fixed
+            && force_scale > 0.05
+            && attempt + 1 < ATTEMPTS
+        {
             // the flexible loads exceed the quasi-static ones: slow the law
             // shrink the dynamic share by the excess of the flexible peak
             force_scale *= 0.9 * (spec.limits.force_margin / peak).min(0.99);
@@ -474,9 +485,20 @@ pub fn solve(
         break;
     }
     let (timed, samples, limit_use) = timed_opt.ok_or_else(|| {
-        crate::Error::Infeasible(
-            "the time law could not keep the cylinder forces within limits.force_margin".into(),
-        )
+        let margin = spec.limits.force_margin;
+        crate::Error::Infeasible(match last_excess {
+            Some((ratio, t, i)) => format!(
+                "the time law could not keep the cylinder forces within limits.force_margin = {margin}: \
+                 after {ATTEMPTS} slower laws cylinder {} ({}) still needs {:.1} % of its available force at t = {t:.2} s \
+                 (raise the margin, lighten the load or enlarge the cylinder)",
+                i + 1,
+                spec.links[i].display_name(i),
+                100.0 * ratio
+            ),
+            None => format!(
+                "the time law could not keep the sampled plan within its limits after {ATTEMPTS} attempts"
+            ),
+        })
     })?;
     let id = id_result.expect("set with timed");
 

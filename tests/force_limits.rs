@@ -87,3 +87,84 @@ fn sampled_force_ratios_stay_within_the_margin() {
         "peak force ratio {peak} above {margin}"
     );
 }
+
+/// `solve --profile optimal` of problems/paper-2arm with `force_margin`
+/// replaced and the `[check]` table dropped; returns (motion duration s,
+/// largest sampled |force_ratio| of plan.csv).
+fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
+    let text = std::fs::read_to_string("problems/paper-2arm/boom.toml").unwrap();
+    let body = text.split("\n[check]").next().unwrap();
+    let boom: String = body
+        .lines()
+        .map(|l| {
+            if l.starts_with("force_margin") {
+                format!("force_margin = {margin}\n")
+            } else {
+                format!("{l}\n")
+            }
+        })
+        .collect();
+    let file = dir.join(format!("paper_{margin}.toml"));
+    std::fs::write(&file, boom).unwrap();
+    let out_dir = dir.join(format!("paper_out_{margin}"));
+    let out = Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(["solve", "problems/paper-2arm/path.csv", "--boom"])
+        .arg(&file)
+        .args(["--profile", "optimal", "--settle", "0.5", "--out"])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "margin {margin}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
+            .unwrap();
+    let duration = report["timing"]["duration_s"].as_f64().unwrap();
+    let plan = std::fs::read_to_string(out_dir.join("plan.csv")).unwrap();
+    let mut lines = plan.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("force_ratio_"))
+        .collect();
+    assert_eq!(cols.len(), 2);
+    let peak = lines
+        .flat_map(|l| {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            cols.iter().map(move |&c| v[c].abs()).collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max);
+    (duration, peak)
+}
+
+/// On the paper's two-arm boom the time-optimal law uses some 27 % of a
+/// cylinder's force unconstrained (holding alone about 15 %), so margins of
+/// 0.20-0.25 bind: every sampled ratio stays within the margin (0.1 %), a
+/// tighter margin gives a longer motion and a looser one a shorter, and
+/// the unconstrained law (margin 0.85) is the shortest.
+#[test]
+fn binding_force_margin_lengthens_the_motion_when_tightened() {
+    let tmp = tempfile::tempdir().unwrap();
+    let margins = [0.20, 0.22, 0.25, 0.85];
+    let runs: Vec<(f64, f64)> = margins
+        .iter()
+        .map(|&m| paper_duration_and_peak(tmp.path(), m))
+        .collect();
+    for (m, (t, peak)) in margins.iter().zip(&runs) {
+        eprintln!("margin {m}: motion {t:.3} s, peak force ratio {peak:.4}");
+        assert!(*peak <= m * 1.001, "margin {m}: peak {peak}");
+    }
+    // the three tight margins bind: the peak sits at the margin
+    for (m, (_, peak)) in margins.iter().zip(&runs).take(3) {
+        assert!(*peak >= m * 0.97, "margin {m} does not bind: peak {peak}");
+    }
+    for w in runs.windows(2) {
+        assert!(
+            w[0].0 > w[1].0 * 1.005,
+            "tightening the margin must lengthen the motion: {runs:?}"
+        );
+    }
+}
