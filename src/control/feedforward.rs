@@ -93,6 +93,31 @@ pub fn steady_metering(p: &HydraulicParams, f: f64, yd_dot: f64) -> Metering {
             p.p_s - p.area_b * p.area_b * c,
         )
     };
+    // Overrunning load: where the two-edge solution would need a negative
+    // inflow-chamber pressure, that chamber cavitates (clamped at 0 as in
+    // the simulation, model.md 7) and the return edge alone meters the
+    // motion (`A_out |y'| = K_v |u| sqrt(p_out - p_T)`, `p_out` from the force
+    // with the inflow side at 0). Metering with the two-edge spool would
+    // let the load run ahead by the difference (some 25 % on the default
+    // boom's retracting-side loads).
+    let inflow_p = if yd_dot > 0.0 { p_a } else { p_b };
+    if margin > 0.0 && inflow_p < 0.0 {
+        let (p_a, p_b, a_out, p_out) = if yd_dot > 0.0 {
+            let p_b = -fp / p.area_b;
+            (0.0, p_b, p.area_b, p_b)
+        } else {
+            let p_a = fp / p.area_a;
+            (p_a, 0.0, p.area_a, p_a)
+        };
+        let dp = (p_out - p.p_t).max(p.dp_laminar);
+        let u = a_out * yd_dot / (p.k_v * dp.sqrt());
+        return Metering {
+            p_a,
+            p_b,
+            u: sat_spool(u),
+            feasible: u.abs() <= 1.0,
+        };
+    }
     // At or beyond the force limit the valve opens fully (best effort).
     let u = if margin > 0.0 {
         yd_dot / (p.k_v * c.sqrt())
@@ -179,6 +204,39 @@ mod tests {
             assert!((force(&p, &s, y, yd) - f).abs() < 1e-6 * f.abs().max(1.0));
             assert_eq!(m.u.signum(), yd.signum());
             assert_eq!(load_feedforward(&p, f, yd), m.u);
+        }
+    }
+
+    /// An overrunning load (pulling the rod out while extending) strong
+    /// enough to empty the piston chamber (with this area ratio the
+    /// retracting case would need a push beyond the available force): the
+    /// metering state has that chamber at 0, the return edge passes exactly
+    /// the outflow, the inflow edge less than the chamber's growth (so it
+    /// stays empty, clamped), and the cylinder delivers the force.
+    #[test]
+    fn overrunning_load_is_metered_by_the_return_edge() {
+        let p = params();
+        let y = 3.0;
+        let (_, ret) = available_force(&p);
+        for (f, yd) in [(-0.6 * ret, 0.015), (-0.9 * ret, 0.03)] {
+            let m = steady_metering(&p, f, yd);
+            assert!(m.feasible, "{f} {yd}");
+            let s = [m.p_a, m.p_b, m.u];
+            let (qa, qb) = valve_flows(&p, &s);
+            if yd > 0.0 {
+                assert_eq!(m.p_a, 0.0);
+                assert!((qb - p.area_b * yd).abs() < 1e-9 * qb.abs(), "{qb}");
+                assert!(qa <= p.area_a * yd, "inflow {qa} fills {}", p.area_a * yd);
+            } else {
+                assert_eq!(m.p_b, 0.0);
+                assert!((qa - p.area_a * yd).abs() < 1e-9 * qa.abs(), "{qa}");
+                assert!(qb >= p.area_b * yd, "inflow {qb} fills {}", p.area_b * yd);
+            }
+            let d = derivatives(&p, &s, y, yd, m.u);
+            let (i_out, i_in) = if yd > 0.0 { (1, 0) } else { (0, 1) };
+            assert!(d[i_out].abs() < 1e-3, "{d:?}");
+            assert!(d[i_in] <= 1e-3, "the empty chamber must not fill: {d:?}");
+            assert!((force(&p, &s, y, yd) - f).abs() < 1e-6 * f.abs());
         }
     }
 

@@ -548,8 +548,13 @@ impl<'a> CoupledSystem<'a> {
                     // deviation from the planned load, normalised by the
                     // extending force available. It plays the part of the
                     // valve's missing flow-pressure coefficient at null.
+                    // The plan's pressure force is its load plus the friction
+                    // at the planned stroke rate (what the feed-forward
+                    // meters for); comparing with the load alone would bias
+                    // the spool against the motion by `K_F F_friction / F_ext`.
                     let f_p = actuator::pressure_force(params, &st);
-                    let u_pf = -self.pressure_feedback * (f_p - self.des.force[i]) / self.f_ext[i];
+                    let f_p_plan = self.des.force[i] + actuator::friction_force(params, yd_dot);
+                    let u_pf = -self.pressure_feedback * (f_p - f_p_plan) / self.f_ext[i];
                     let u_cmd = self.ctrl.spool(i, e * sched, ed * sched, r, u_ff + u_pf);
                     if let Some(dy) = dy.as_deref_mut() {
                         let der = derivatives(params, &st, yl, ydot, u_cmd);
