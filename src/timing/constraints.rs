@@ -340,14 +340,26 @@ impl Constraints {
     /// from the dynamic margin only and never makes a holdable pose
     /// infeasible.
     pub fn tightened(&self, gamma: f64) -> Self {
+        self.tightened_per_point(&vec![gamma; self.grid.len()])
+    }
+
+    /// [`Constraints::tightened`] with a factor per grid point, `gamma[k]`
+    /// at `grid[k]` (local tightening where a shaped law broke a limit).
+    ///
+    /// # Panics
+    /// If `gamma` does not have one entry per grid point.
+    pub fn tightened_per_point(&self, gamma: &[f64]) -> Self {
+        assert_eq!(gamma.len(), self.grid.len(), "one factor per grid point");
         let mut out = self.clone();
         for f in &mut out.first {
-            for v in f.lo.iter_mut().chain(f.hi.iter_mut()) {
-                *v *= gamma;
+            for k in 0..f.lo.len() {
+                f.lo[k] *= gamma[k];
+                f.hi[k] *= gamma[k];
             }
         }
         for s in &mut out.second {
             for k in 0..s.lo.len() {
+                let gamma = gamma[k];
                 let m = if s.lo[k] <= s.c[k] && s.c[k] <= s.hi[k] {
                     s.c[k]
                 } else {

@@ -396,22 +396,28 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 }
 
 /// A low-residual-vibration law: the optimal law convolved with a robust
-/// input shaper, `s(t) = sum_j A_j s_opt(t - t_j)` (ZVD shapers, Singer &
-/// Seering 1990, see [`Shaper`]).
+/// input shaper, `s(t) = sum_j A_j s_opt(t - t_j)` (ZV / ZVD shapers, Singer
+/// & Seering 1990, see [`Shaper`]).
 ///
 /// `first_hz(s)` is the boom's first natural frequency (Hz) at path
-/// parameter `s` (m), `second_hz` optionally the second. Candidates, in order
-/// of preference, the first whose added time fits `budget` is used:
-/// 1. ZVD stages covering the first frequency's whole range along the path
-///    widened by `+-robustness` (at most 3), and a ZVD at the second;
-/// 2. one ZVD at the middle of the first frequency's range, and one at the
-///    second's;
-/// 3. one ZVD at the middle of the first frequency's range.
+/// parameter `s` (m), `second_hz` optionally the second. The residual
+/// vibration is what the final deceleration leaves at the end pose, so the
+/// shaper is judged on the end pose's modes: its score is the largest
+/// residual ratio [`Shaper::worst_residual`] over `f_k(s_end) (1 +- robustness)`
+/// for the first and (if given) second mode. Candidates: a ZVD or a ZV at
+/// the first end frequency, or ZVD stages covering the first frequency's
+/// whole range along the path (at most 3), each alone or cascaded with a ZV
+/// or a ZVD at the second end frequency. The lowest score among those whose
+/// added time fits `budget` wins (ties: the shorter). A ZVD at `f_1` alone
+/// leaves a second mode near `2 f_1` (typical of booms: 0.56 and 1.0 Hz at
+/// the default boom's slab end pose) entirely unshaped; a ZV at `f_1` with a
+/// ZVD at `f_2` costs about as much time and cuts both.
 ///
-/// If none fits, the last is used and the status is [`Status::OverBudget`]
-/// with the ratio. The shaped law is re-checked against every constraint;
-/// if broken, the optimal law is recomputed with uniformly tightened limits
-/// and shaped again until it holds.
+/// If none fits, the shortest (a ZV at the first end frequency) is used and
+/// the status is [`Status::OverBudget`] with the ratio. The shaped law is
+/// re-checked against every constraint; if broken, the optimal law is
+/// recomputed with uniformly tightened limits and shaped again until it
+/// holds.
 pub fn shaped(
     c: &Constraints,
     first_hz: &dyn Fn(f64) -> f64,
@@ -431,47 +437,85 @@ pub fn shaped(
         Ok(r) => r,
         Err(m) => return fail(p, Status::Invalid(m)),
     };
-    let f2 = match second_hz.map(|f| freq_range(c, f, "second")).transpose() {
+    // the second frequency must be valid along the whole path
+    let _f2_range = match second_hz.map(|f| freq_range(c, f, "second")).transpose() {
         Ok(r) => r,
         Err(m) => return fail(p, Status::Invalid(m)),
     };
     let (opt, gamma0, solves0, opt_use) = solve_checked(c, 1.0, p)?;
     let t_opt = opt.duration();
     let zeta = opts.damping_ratio;
-    let mid1 = 0.5 * (f1lo + f1hi);
-    let single1 = Shaper::zvd(mid1, zeta);
-    let with2 = |s: &Shaper| match f2 {
-        Some((a, b)) => s.cascade(&Shaper::zvd(0.5 * (a + b), zeta)),
-        None => s.clone(),
-    };
-    let candidates = [
-        with2(&Shaper::covering(f1lo, f1hi, opts.robustness, zeta, 3)),
-        with2(&single1),
-        single1.clone(),
+    let rob = opts.robustness;
+    let s_end = c.grid()[c.grid().len() - 1];
+    let f1e = first_hz(s_end);
+    let f2e = second_hz.map(|f| f(s_end));
+    let firsts = [
+        Shaper::zvd(f1e, zeta),
+        Shaper::zv(f1e, zeta),
+        Shaper::covering(f1lo, f1hi, rob, zeta, 3),
     ];
+    let mut candidates: Vec<Shaper> = Vec::new();
+    for s1 in &firsts {
+        candidates.push(s1.clone());
+        if let Some(f2) = f2e.filter(|&f| f > 0.0 && f.is_finite()) {
+            candidates.push(s1.cascade(&Shaper::zv(f2, zeta)));
+            candidates.push(s1.cascade(&Shaper::zvd(f2, zeta)));
+        }
+    }
+    let score = |sh: &Shaper| -> f64 {
+        let w1 = sh.worst_residual(f1e, rob, zeta);
+        match f2e {
+            Some(f2) => w1.max(sh.worst_residual(f2, rob, zeta)),
+            None => w1,
+        }
+    };
     let limit = (1.0 + opts.budget) * t_opt;
-    let pick = candidates
+    let scores: Vec<f64> = candidates.iter().map(score).collect();
+    let fits: Vec<usize> = (0..candidates.len())
+        .filter(|&k| t_opt + candidates[k].span() <= limit)
+        .collect();
+    let pick = fits
         .iter()
-        .position(|s| t_opt + s.span() <= limit)
-        .unwrap_or(candidates.len() - 1);
+        .copied()
+        .min_by(|&a, &b| {
+            scores[a]
+                .total_cmp(&scores[b])
+                .then(candidates[a].span().total_cmp(&candidates[b].span()))
+        })
+        .unwrap_or_else(|| {
+            // nothing fits: the shortest (the ZV at the first end frequency)
+            (0..candidates.len())
+                .min_by(|&a, &b| candidates[a].span().total_cmp(&candidates[b].span()))
+                .unwrap_or(0)
+        });
     let shaper = candidates[pick].clone();
     let mut notes = vec![format!(
-        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path; shaper designed at {:?} Hz, \
-         span {:.3} s (candidate {} of {})",
+        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end \
+         (second {f2e:?} Hz); shaper designed at {:?} Hz, span {:.3} s, worst residual ratio \
+         {:.3} within +-{:.0} % (candidate {} of {})",
         shaper.design_hz,
         shaper.span(),
+        scores[pick],
+        100.0 * rob,
         pick + 1,
         candidates.len()
     )];
     let mut base = opt.clone();
     let mut gamma = gamma0;
     let mut solves = solves0;
-    for _ in 0..MAX_SOLVES {
+    // Per-grid-point tightening of the base law's limits: a shaped law
+    // averages the base law's speeds over the shaper's span, so where it
+    // breaks a limit (a speed limit that drops, a force row near a heavy
+    // pose) the base law is slowed around that point only, over the path
+    // length the shaper averages across; elsewhere it stays time-optimal.
+    let grid = c.grid().to_vec();
+    let mut local = vec![1.0; grid.len()];
+    for retry in 0..2 * MAX_SOLVES {
         let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
         let samples = law.check_samples();
         let (limit_use, v) = evaluate(c, &samples);
-        if v.is_none() && validate_law(&samples, c.grid()[0], c.grid()[c.grid().len() - 1]).is_ok()
-        {
+        let valid = validate_law(&samples, grid[0], grid[grid.len() - 1]).is_ok();
+        if v.is_none() && valid {
             let duration = law.duration();
             let ratio = duration / t_opt;
             let status = if ratio > 1.0 + opts.budget + 1e-12 {
@@ -479,6 +523,11 @@ pub fn shaped(
             } else {
                 Status::Converged
             };
+            if retry > 0 {
+                notes.push(format!(
+                    "base law slowed locally {retry} time(s) to keep the shaped law within its limits"
+                ));
+            }
             return Ok(Timed {
                 law,
                 diagnostics: Diagnostics {
@@ -487,7 +536,7 @@ pub fn shaped(
                     duration,
                     optimal_duration: Some(t_opt),
                     ratio_to_optimal: Some(ratio),
-                    tightening: gamma,
+                    tightening: gamma * local.iter().copied().fold(1.0, f64::min),
                     solves,
                     limit_use,
                     shaper: Some(shaper),
@@ -495,8 +544,23 @@ pub fn shaped(
                 },
             });
         }
-        gamma *= TARGET_USE / limit_use.max().max(1.0 + 1e-3);
-        match solve_checked(c, gamma, p) {
+        // the step's exponent doubles on every retry: a limit whose static
+        // share is most of its bound moves little per step
+        let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powi(1 << retry.min(5));
+        match (&v, valid) {
+            (Some(viol), true) => {
+                let vmax = samples.iter().map(|x| x.sdot).fold(0.0, f64::max);
+                let half = shaper.span() * vmax;
+                for (k, &sk) in grid.iter().enumerate() {
+                    if (sk - viol.s).abs() <= half {
+                        local[k] *= step;
+                    }
+                }
+            }
+            _ => local.iter_mut().for_each(|g| *g *= step),
+        }
+        let cl = c.tightened_per_point(&local);
+        match solve_checked(&cl, gamma, p) {
             Ok((l, g, k, _)) => {
                 base = l;
                 gamma = g;

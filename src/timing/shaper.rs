@@ -37,6 +37,29 @@ impl Shaper {
         }
     }
 
+    /// ZV (zero vibration) shaper at `f_hz` (> 0), damping ratio `zeta`:
+    /// impulses `[1, K] / (1 + K)` at `[0, T_d / 2]` (half the ZVD's span;
+    /// undamped `V = |cos(pi f_true / (2 f))|`, 23 % at a 15 % error).
+    pub fn zv(f_hz: f64, zeta: f64) -> Self {
+        let r = (1.0 - zeta * zeta).sqrt();
+        let k = (-zeta * std::f64::consts::PI / r).exp();
+        let td = 1.0 / (f_hz * r);
+        Self {
+            impulses: vec![(0.0, 1.0 / (1.0 + k)), (0.5 * td, k / (1.0 + k))],
+            design_hz: vec![f_hz],
+            damping_ratio: zeta,
+        }
+    }
+
+    /// Largest [`Shaper::residual`] over `[f_hz (1 - rob), f_hz (1 + rob)]`
+    /// (41 points), damping `zeta`: the shaper's worst case on a mode
+    /// known to within `+-rob`.
+    pub fn worst_residual(&self, f_hz: f64, rob: f64, zeta: f64) -> f64 {
+        (0..=40)
+            .map(|k| self.residual(f_hz * (1.0 - rob + 2.0 * rob * k as f64 / 40.0), zeta))
+            .fold(0.0, f64::max)
+    }
+
     /// Cascade of ZVD stages covering `[f_lo (1 - rob), f_hi (1 + rob)]`:
     /// `m` stages (at most `max_stages`), stage `j` centred on the band
     /// `[E rho^j, E rho^(j+1)]`, `E = f_lo (1 - rob)`, `rho` the `m`-th root
@@ -122,6 +145,26 @@ mod tests {
             assert!(want < 0.055);
         }
         assert!((z.span() - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn zv_cancels_its_mode_with_half_the_span() {
+        for zeta in [0.0, 0.02, 0.1] {
+            let z = Shaper::zv(0.8, zeta);
+            let sum: f64 = z.impulses.iter().map(|p| p.1).sum();
+            assert!((sum - 1.0).abs() < 1e-14);
+            assert!(z.residual(0.8, zeta) < 1e-12);
+            assert!((2.0 * z.span() - Shaper::zvd(0.8, zeta).span()).abs() < 1e-12);
+        }
+        // undamped closed form |cos(pi r / 2)|, worst at the band's edge
+        let z = Shaper::zv(1.0, 0.0);
+        let want = (std::f64::consts::FRAC_PI_2 * 0.85).cos();
+        assert!((z.residual(0.85, 0.0) - want).abs() < 1e-12);
+        assert!((z.worst_residual(1.0, 0.15, 0.0) - want).abs() < 1e-12);
+        // a ZVD at f leaves a mode at 2 f untouched; a ZV at 2 f cancels it
+        let zvd = Shaper::zvd(0.5, 0.0);
+        assert!(zvd.residual(1.0, 0.0) > 0.999);
+        assert!(zvd.cascade(&Shaper::zv(1.0, 0.0)).residual(1.0, 0.0) < 1e-12);
     }
 
     #[test]
