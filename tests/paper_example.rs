@@ -133,6 +133,18 @@ fn spectrum(t: &[f64], dev: &[[f64; 2]], f_lo: f64, f_hi: f64, f_ref: f64) -> Sp
 ///
 /// Asserted: the flexible run's spectral peak lies within 15 % of that
 /// frequency, and there its amplitude is at least 10 times the rigid run's.
+///
+/// Measured variants (none reaches the factor 10):
+/// - arms starting straight (the paper states angles and zero velocities
+///   only): the drop excites the PD-sprung bending mode at 18 Hz, which the
+///   joint dampers `|r| k_d` remove within some 50 ms; 1-5 Hz unchanged;
+/// - the time-optimal law instead of the 5 s one, seed actuator: the soft PD
+///   joints (0.1 and 0.86 Hz) lag by decimetres and both runs' spectra are
+///   alike (ratio 1.1);
+/// - hydraulic actuator (stiff oil-column joints) with the time-optimal law:
+///   the flexible run peaks at 1.72 Hz (hydraulic f1 1.60 Hz, +7 %) with
+///   12 mm, 3.9 times the rigid run's 3 mm there (spectral leakage of the
+///   rigid run's own tracking error; a Blackman-Harris window gives 5.2).
 #[test]
 #[ignore = "fails: with the problem's smooth 5 s law and the PD damper the flexible and rigid tip spectra are the same at f1 (about 4e-5 m, ratio 1.0): no bending fluctuation is excited"]
 fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
