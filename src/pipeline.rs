@@ -729,6 +729,8 @@ pub fn solve(
             "time_optimal_duration_s": optimal_duration,
             "ratio_to_optimal": timed.law.duration() / optimal_duration,
             "status": format!("{:?}", d.status),
+            "shaper_hz": d.shaper.as_ref().map(|sh| sh.design_hz.clone()),
+            "notes": d.notes,
             "wall_time_s": t_timing,
         },
         "simulation": {

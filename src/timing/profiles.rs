@@ -490,10 +490,15 @@ pub fn shaped(
         });
     let shaper = candidates[pick].clone();
     let mut notes = vec![format!(
-        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end \
-         (second {f2e:?} Hz); shaper designed at {:?} Hz, span {:.3} s, worst residual ratio \
-         {:.3} within +-{:.0} % (candidate {} of {})",
-        shaper.design_hz,
+        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
+         shaper designed at {:?} Hz, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
+         (candidate {} of {})",
+        f2e.map_or(String::new(), |f| format!(", second {f:.3} Hz")),
+        shaper
+            .design_hz
+            .iter()
+            .map(|f| (f * 1000.0).round() / 1000.0)
+            .collect::<Vec<_>>(),
         shaper.span(),
         scores[pick],
         100.0 * rob,
