@@ -38,7 +38,10 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
         (sh.optimal_duration_s - opt.duration_s).abs() < 1e-9 * opt.duration_s,
         "both report the same time-optimal duration"
     );
-    assert!(time_ratio <= 1.15 + 1e-9, "shaped takes {time_ratio} x optimal");
+    assert!(
+        time_ratio <= 1.15 + 1e-9,
+        "shaped takes {time_ratio} x optimal"
+    );
     assert!(time_ratio > 1.0, "shaping adds time ({time_ratio})");
     assert!(r_opt > 0.02, "the optimal law rings ({r_opt} m)");
     assert!(5.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");

@@ -86,6 +86,34 @@ impl JointTrajectory {
 
     /// Desired state at `t` (held at the last sample after the end): cubic
     /// Hermite in `alpha` with the sampled `alpha'`, linear in the rest.
+    /// Joint `i`'s planned angle (rad) and rate (rad/s) at time `t` (s), the
+    /// same cubic Hermite interpolation as [`JointTrajectory::eval`], at rest
+    /// outside the plan's span.
+    pub fn joint_at(&self, t: f64, i: usize) -> (f64, f64) {
+        let n = self.t.len();
+        let k = self.t.partition_point(|&x| x <= t);
+        if k == 0 || n == 1 {
+            return (self.alpha[0][i], 0.0);
+        }
+        if k >= n {
+            return (self.alpha[n - 1][i], 0.0);
+        }
+        let (a, b) = (k - 1, k);
+        let h = self.t[b] - self.t[a];
+        let s = (t - self.t[a]) / h;
+        let (pa, pb) = (self.alpha[a][i], self.alpha[b][i]);
+        let (va, vb) = (self.alpha_dot[a][i], self.alpha_dot[b][i]);
+        let pos = (2.0 * s * s * s - 3.0 * s * s + 1.0) * pa
+            + (s * s * s - 2.0 * s * s + s) * h * va
+            + (-2.0 * s * s * s + 3.0 * s * s) * pb
+            + (s * s * s - s * s) * h * vb;
+        let vel = (6.0 * s * s - 6.0 * s) / h * pa
+            + (3.0 * s * s - 4.0 * s + 1.0) * va
+            + (-6.0 * s * s + 6.0 * s) / h * pb
+            + (3.0 * s * s - 2.0 * s) * vb;
+        (pos, vel)
+    }
+
     pub fn eval(&self, t: f64, out: &mut Desired) {
         let n = self.t.len();
         let k = self.t.partition_point(|&x| x <= t);
@@ -534,7 +562,13 @@ impl<'a> CoupledSystem<'a> {
                     let yd_dot = rd * self.des.alpha_dot[i];
                     let u_ff = match self.ff {
                         Feedforward::Static => velocity_feedforward(params, yd_dot),
-                        Feedforward::Dynamic => load_feedforward(params, self.des.force[i], yd_dot),
+                        Feedforward::Dynamic => {
+                            // the spool follows its command with the lag T_v:
+                            // command the stroke rate planned T_v ahead
+                            let (al, adl) = self.plan.joint_at(t + params.t_v, i);
+                            let yl_dot = geo.moment_arm(al) * adl;
+                            load_feedforward(params, self.des.force[i], yl_dot)
+                        }
                     };
                     // Gain schedule by moment arm: the spool drives the stroke,
                     // `y' ~ u`, so the joint loop gain is `K_p / |r|`; scaling
