@@ -379,6 +379,10 @@ pub struct SimResult {
     pub steps: u32,
     /// Right-hand-side evaluations.
     pub evaluations: u32,
+    /// LU factorisations of the integrator's iteration matrix.
+    pub factorisations: u32,
+    /// Rejected integrator steps.
+    pub rejected: u32,
     /// s, end of the motion (settle window starts here).
     pub motion_end: f64,
     /// s, wall time of the integration.
@@ -773,6 +777,8 @@ pub fn simulate_plan(
     Ok(SimResult {
         samples,
         steps: stats.steps as u32,
+        factorisations: stats.factorisations as u32,
+        rejected: stats.rejected as u32,
         evaluations: stats.evaluations as u32,
         motion_end: plan.duration(),
         wall_time_s: wall,

@@ -11,6 +11,13 @@
 //! err = y+ - (y + h k1) = h (k1 + k2) / 2   (embedded first-order estimate)
 //! ```
 //!
+//! `f_t` is a forward difference on the first step only; after that the
+//! secant `f_t ~ (f(t + h, y+) - f(t, y) - J (y+ - y)) / h` of the accepted
+//! step (the change of `f` the Jacobian does not explain: the plan's
+//! forcing), which saves one evaluation of three per step. On the slab
+//! pour: 0.16 s -> 0.10 s with the tip within 13 um of a `rtol = 1e-7`
+//! reference either way.
+//!
 //! Why not an explicit method: the oil columns, valve edges and the second
 //! bending modes of the short tip sections put eigenvalues at 1-2 kHz, and
 //! DOP853 needs about 74 000 steps (1.1 M right-hand sides, 21 s) for 40 s
@@ -32,8 +39,10 @@ pub struct Ros2Settings {
     pub h_max: f64,
     /// s, smallest step before giving up (default 1e-9).
     pub h_min: f64,
-    /// Steps between Jacobian refreshes (default 25; refreshed also after a
-    /// rejection).
+    /// Steps between Jacobian refreshes (default 100; refreshed also after
+    /// two rejections in a row). Measured on the slab pour (24.7 s
+    /// simulated, against `rtol = 1e-7`): 25 / 50 / 100 steps take
+    /// 0.157 / 0.120 / 0.101 s with the same 12-13 um tip deviation.
     pub jacobian_every: usize,
     /// Step budget (default 2 000 000).
     pub max_steps: usize,
@@ -46,7 +55,7 @@ impl Default for Ros2Settings {
             atol: 1e-7,
             h_max: 0.01,
             h_min: 1e-9,
-            jacobian_every: 25,
+            jacobian_every: 100,
             max_steps: 2_000_000,
         }
     }
@@ -108,6 +117,8 @@ pub struct Ros2Stats {
     pub rejected: usize,
     /// Right-hand-side evaluations (Jacobians included).
     pub evaluations: usize,
+    /// LU factorisations of `I - g h J` (a new step size or Jacobian).
+    pub factorisations: usize,
     /// Jacobian evaluations.
     pub jacobians: usize,
 }
@@ -147,6 +158,8 @@ where
     let mut lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
     let mut lu_h = 0.0;
     let mut since_jac = usize::MAX;
+    let mut ft_known = false;
+    let mut rejects_in_row = 0usize;
     let mut h = s.h_max.min(1e-3);
     let mut k1 = DVector::<f64>::zeros(n);
     let mut k2 = DVector::<f64>::zeros(n);
@@ -197,14 +210,20 @@ where
             }
             lu = Some(w.lu());
             lu_h = h;
+            st.factorisations += 1;
         }
         let luw = lu.as_ref().expect("factorised above");
-        // time derivative f_t by a forward difference (non-autonomous form)
-        let dt_fd = 1e-7 * (1.0 + t.abs());
-        f(t + dt_fd, &y, &mut ftt);
-        st.evaluations += 1;
+        // time derivative f_t (non-autonomous form): a forward difference
+        // when no estimate is at hand, else the secant from the last step
+        if !ft_known {
+            let dt_fd = 1e-7 * (1.0 + t.abs());
+            f(t + dt_fd, &y, &mut ftt);
+            st.evaluations += 1;
+            for k in 0..n {
+                ftt[k] = (ftt[k] - f0[k]) / dt_fd;
+            }
+        }
         for k in 0..n {
-            ftt[k] = (ftt[k] - f0[k]) / dt_fd;
             k1[k] = f0[k] + gamma * h * ftt[k];
         }
         if !luw.solve_mut(&mut k1) {
@@ -244,11 +263,27 @@ where
                 out(to, &ynew);
                 n_out += 1;
             }
+            {
+                // f_t ~ (f(t + h, y+) - f(t, y) - J (y+ - y)) / h: the change
+                // of f the Jacobian does not explain
+                for k in 0..n {
+                    ytmp[k] = ynew[k] - y[k];
+                }
+                for k in 0..n {
+                    let mut jd = 0.0;
+                    for c in 0..n {
+                        jd += jac[(k, c)] * ytmp[c];
+                    }
+                    ftt[k] = (fnew[k] - f0[k] - jd) / h;
+                }
+                ft_known = true;
+            }
             t += h;
             y.copy_from_slice(&ynew);
             f0.copy_from_slice(&fnew);
             st.steps += 1;
             since_jac += 1;
+            rejects_in_row = 0;
             let fac = (0.9 / err.max(1e-10).sqrt()).clamp(0.2, 2.0);
             // keep the step (and the factorisation) when the change is small
             // (a step shortened to land on an output time does not shrink
@@ -262,7 +297,13 @@ where
             };
         } else {
             st.rejected += 1;
-            since_jac = usize::MAX; // refresh the Jacobian
+            // a second rejection in a row refreshes the Jacobian (a first
+            // one is the step size's business: the method is second order
+            // for any W)
+            rejects_in_row += 1;
+            if rejects_in_row >= 2 {
+                since_jac = usize::MAX;
+            }
             h = h_step * (0.9 / err.max(1e-10).sqrt()).clamp(0.1, 0.5);
             if h < s.h_min {
                 return Err(Ros2Failure::StepFloor { t, y });
