@@ -381,7 +381,7 @@ pub struct SimulationSpec {
     /// Feed-forward kind.
     #[serde(default)]
     pub feedforward: Feedforward,
-    /// Relative tolerance of the integrator.
+    /// Relative tolerance of the integrator (default 1e-4, `atol = rtol / 100`).
     #[serde(default = "default_rtol")]
     pub rtol: f64,
     /// Load-pressure feedback gain `K_F` of the hydraulic controller (spool
@@ -417,7 +417,7 @@ fn default_settle() -> f64 {
     8.0
 }
 fn default_rtol() -> f64 {
-    1e-5
+    1e-4
 }
 
 impl Default for SimulationSpec {

@@ -31,9 +31,9 @@ use nalgebra::{DMatrix, DVector};
 /// Settings of [`integrate_ros2`] (documented defaults; `validate`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Ros2Settings {
-    /// Relative tolerance (default 1e-5).
+    /// Relative tolerance (default 1e-4).
     pub rtol: f64,
-    /// Absolute tolerance, applied to the scaled state (default 1e-7).
+    /// Absolute tolerance, applied to the scaled state (default 1e-6).
     pub atol: f64,
     /// s, largest step (default 0.01).
     pub h_max: f64,
@@ -51,8 +51,8 @@ pub struct Ros2Settings {
 impl Default for Ros2Settings {
     fn default() -> Self {
         Self {
-            rtol: 1e-5,
-            atol: 1e-7,
+            rtol: 1e-4,
+            atol: 1e-6,
             h_max: 0.01,
             h_min: 1e-9,
             jacobian_every: 100,
