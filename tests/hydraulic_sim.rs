@@ -312,6 +312,97 @@ fn oil_column_frequency_of_a_rigid_link() {
     );
 }
 
+/// The seed law with the paper's cylinder spring (`[simulation] seed_spring
+/// = true`, eq. 12's `k y` as `-k_oil(y_d) (y - y_d)`), PD gains zero: the
+/// link rests on the spring about the planned stroke with the holding force
+/// as preload, `tau = r(alpha) (F_s - k_oil (y - y_d))`, whose stiffness
+/// `r^2 k_oil - r' F_s - U''` is the closed valve's, so it oscillates at
+/// [`one_link_closed_form_hz`] (held to 0.05 %) and at `pose`'s hydraulic
+/// frequency within 0.5 %. Without the spring the same link has nothing
+/// holding it and falls.
+#[test]
+fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
+    let text = ONE_LINK
+        .replace("{modes}", "0")
+        .replace("{ei}", "1.0e9")
+        .replace("{kp}", "0.0")
+        .replace("{kd}", "0.0")
+        .replace("{cv}", "500.0");
+    let with = |spring: bool| -> Model {
+        let t = format!("{text}[simulation]\nactuator = \"seed\"\nseed_spring = {spring}\n");
+        let spec: BoomSpec = toml::from_str(&t).expect("fixture parses");
+        Model::new(&spec).expect("fixture model")
+    };
+    let alpha0 = [0.5];
+    let model = with(true);
+    let f_pose = analyse(&model, &alpha0).unwrap().frequencies_hz.hydraulic[0];
+    let (f_closed, _) = one_link_closed_form_hz(alpha0[0]);
+    let mut settings = SimSettings {
+        actuator: ActuatorKind::Seed,
+        feedforward: Feedforward::Static,
+        ..SimSettings::default()
+    };
+    settings.integrator.rtol = 1e-8;
+    settings.integrator.atol = 1e-10;
+    let plan = JointTrajectory::hold(&model, &alpha0, 0.0).unwrap();
+    let mut sys = CoupledSystem::new(&model, &plan, &settings).unwrap();
+    let mut y0 = sys.initial_state().unwrap();
+    let nd = model.ndof;
+    y0[nd] = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
+    let scale = state_scale(&model, sys.dim);
+    let (mut ts, mut al) = (Vec::new(), Vec::new());
+    integrate_ros2(
+        |t, y, dy| sys.rhs(t, y, dy),
+        0.0,
+        20.0 / f_pose,
+        1.0 / (200.0 * f_pose),
+        &y0,
+        &scale,
+        &settings.integrator,
+        |t, y| {
+            ts.push(t);
+            al.push(y[0]);
+        },
+    )
+    .unwrap_or_else(|_| panic!("integration failed"));
+    let zc = upward_crossings(&ts, &al);
+    assert!(zc.len() >= 18, "only {} crossings", zc.len());
+    let f_sim = (zc.len() - 1) as f64 / (zc[zc.len() - 1] - zc[0]);
+    eprintln!(
+        "seed spring: simulated {f_sim:.5} Hz, closed form {f_closed:.5} Hz ({:+.4} %), pose hydraulic {f_pose:.5} Hz ({:+.3} %)",
+        100.0 * (f_sim / f_closed - 1.0),
+        100.0 * (f_sim / f_pose - 1.0)
+    );
+    assert!(
+        (f_sim / f_closed - 1.0).abs() < 5e-4,
+        "{f_sim} vs {f_closed}"
+    );
+    assert!((f_sim / f_pose - 1.0).abs() < 5e-3, "{f_sim} vs {f_pose}");
+    let amp = al.iter().map(|a| (a - alpha0[0]).abs()).fold(0.0, f64::max);
+    assert!(amp < 2e-4, "held: amplitude {amp} rad");
+    // without the spring nothing holds the kicked link near the pose
+    let free = with(false);
+    let plan = JointTrajectory::hold(&free, &alpha0, 0.0).unwrap();
+    let mut sys = CoupledSystem::new(&free, &plan, &settings).unwrap();
+    let mut y0 = sys.initial_state().unwrap();
+    y0[free.ndof] = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
+    let mut far: f64 = 0.0;
+    let _ = integrate_ros2(
+        |t, y, dy| sys.rhs(t, y, dy),
+        0.0,
+        2.0,
+        0.01,
+        &y0,
+        &scale,
+        &settings.integrator,
+        |_, y| far = far.max((y[0] - alpha0[0]).abs()),
+    );
+    assert!(
+        far > 1e-3,
+        "without the spring the kick drifts away ({far} rad)"
+    );
+}
+
 // ---------------------------------------------------------------------------
 // 2. Holding still
 // ---------------------------------------------------------------------------

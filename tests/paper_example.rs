@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use boomplan::model::Model;
-use boomplan::model::boom::load_boom;
+use boomplan::model::boom::{StartDeflection, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 use boomplan::report::Table;
 use boomplan::report::pose::analyse;
@@ -111,42 +111,41 @@ fn spectrum(t: &[f64], dev: &[[f64; 2]], f_lo: f64, f_hi: f64, f_ref: f64) -> Sp
     }
 }
 
-/// problems/paper-2arm with its own settings (seed actuator, static
-/// feed-forward, 5 s fixed law, 5 s settle, 5 ms output); then the same plan
-/// (rebuilt from the flexible run's `plan.csv`) simulated with every link's
-/// `modes = 0`. The tip deviation of each run (simulated minus planned tip,
-/// x and y, a least-squares line removed, Hann window) is transformed over
-/// 1-5 Hz (below 1 Hz the tracking lag of the 5 s motion dominates both
-/// runs alike).
+/// problems/paper-2arm with its own settings (seed actuator with the
+/// paper's cylinder spring `k y` of eq. 12, `seed_spring = true`; static
+/// feed-forward, 5 s fixed law, 5 s settle, 5 ms output), simulated from the
+/// paper's initial condition: the angles 1.48 / 1.05 rad at rest, nothing
+/// said of the deflection, so the arms start straight (`start =
+/// "straight"`); then the same plan (rebuilt from the pipeline's
+/// `plan.csv`) simulated with every link's `modes = 0`. The tip deviation
+/// of each run (simulated minus planned tip, x and y, a least-squares line
+/// removed, Hann window) is transformed over 1-5 Hz (below 1 Hz the
+/// tracking of the 5 s motion dominates both runs alike).
 ///
-/// Which natural frequency applies: with the seed actuator the joints are
-/// held by the PD force law, a joint spring `|r| k_p` (107 and 47 kN m/rad
-/// at the start, against gravity's -77 kN m/rad on joint 1) in parallel with
-/// a joint damper `|r| k_d` (63 and 28 kN m s/rad). At the first bending
-/// frequency (about 1.7 Hz, `omega = 11 rad/s`) the damper's impedance
-/// `|r| k_d omega` (some 700 kN m/rad at joint 1) is several times the spring
-/// and far above what the bending mode can move against: at that frequency
-/// the joints are close to locked. So the locked frequency of `pose` at the
-/// start pose is the one to look for; the PD-sprung undamped mode (joint
-/// stiffness `|r| k_p` in `JointCondition::Hydraulic`) is printed for
-/// comparison.
+/// Which natural frequency applies: the cylinder spring is the oil column
+/// (`r^2 k_oil`, some 40 MN m/rad on joint 1, against the PD loop's
+/// `|r| k_p` = 107 kN m/rad), so the joints are held as by closed valves and
+/// `pose`'s `hydraulic` frequency is the one to look for (1.60 Hz at the
+/// start pose, 1.71 Hz at the end, where the settle window rings). The
+/// straight arms sag under gravity (31 mm at the start pose) and ring at
+/// that mode with 2 % damping through the motion and the settle window: the
+/// paper's "repeating fluctuation in the horizontal and vertical
+/// displacement" (its Fig. 4). The rigid model has no such mode.
 ///
 /// Asserted: the flexible run's spectral peak lies within 15 % of that
-/// frequency, and there its amplitude is at least 10 times the rigid run's.
+/// frequency, and there its amplitude is at least 10 times the rigid run's
+/// (measured: peak 1.70 Hz, +6 %, 20 mm; at 1.60 Hz 10 mm against 9 um,
+/// ratio about 1000).
 ///
-/// Measured variants (none reaches the factor 10):
-/// - arms starting straight (the paper states angles and zero velocities
-///   only): the drop excites the PD-sprung bending mode at 18 Hz, which the
-///   joint dampers `|r| k_d` remove within some 50 ms; 1-5 Hz unchanged;
-/// - the time-optimal law instead of the 5 s one, seed actuator: the soft PD
-///   joints (0.1 and 0.86 Hz) lag by decimetres and both runs' spectra are
-///   alike (ratio 1.1);
-/// - hydraulic actuator (stiff oil-column joints) with the time-optimal law:
-///   the flexible run peaks at 1.72 Hz (hydraulic f1 1.60 Hz, +7 %) with
-///   12 mm, 3.9 times the rigid run's 3 mm there (spectral leakage of the
-///   rigid run's own tracking error; a Blackman-Harris window gives 5.2).
+/// Without the spring (model.md 7's seed law) the test cannot pass: the
+/// PD joints are soft (rigid-body modes at 0.1 and 0.86 Hz), the bending
+/// mode with free joints sits at 18 Hz, where the joint dampers `|r| k_d`
+/// remove the straight start's drop within some 50 ms, and the smooth 5 s
+/// law excites nothing at 1-5 Hz (flexible and rigid spectra alike, ratio
+/// 1.0-1.1, also with the time-optimal law). With the hydraulic actuator
+/// and the time-optimal law the flexible run peaks at 1.72 Hz with 12 mm,
+/// 3.9 times the rigid run's tracking error there.
 #[test]
-#[ignore = "fails: with the problem's smooth 5 s law and the PD damper the flexible and rigid tip spectra are the same at f1 (about 4e-5 m, ratio 1.0): no bending fluctuation is excited"]
 fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm");
     let spec = load_boom(&dir.join("boom.toml")).unwrap();
@@ -155,7 +154,7 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
     let model = Model::new(&spec).unwrap();
     let tr = trajectory_from_plan_table(&out.plan_table, model.n);
     let rep = analyse(&model, &tr.alpha[0]).unwrap();
-    let f_locked = rep.frequencies_hz.locked[0];
+    let f_locked = rep.frequencies_hz.hydraulic[0];
     // PD-sprung modes: joint stiffness |r| k_p, for comparison only
     let pd_k: Vec<f64> = spec
         .links
@@ -170,20 +169,22 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
         let st = equilibrium(&model, &mut ws, &tr.alpha[0]).unwrap();
         frequencies(&model, &mut ws, &st, &JointCondition::Hydraulic(pd_k))
     };
-    // flexible run: the pipeline's sim.csv
-    let st = &out.sim_table;
-    let (ct, cx, cy, px, py) = (
-        column(st, "t"),
-        column(st, "tip_x"),
-        column(st, "tip_y"),
-        column(st, "plan_tip_x"),
-        column(st, "plan_tip_y"),
-    );
-    let t: Vec<f64> = st.rows.iter().map(|r| r[ct]).collect();
-    let dev_flex: Vec<[f64; 2]> = st
-        .rows
+    // flexible run: the paper's initial condition (angles given, velocities
+    // zero, nothing said of the deflection: the arms start straight)
+    let s = SimSettings {
+        actuator: o.actuator,
+        feedforward: o.feedforward,
+        dt_output: o.dt,
+        settle: o.settle,
+        start: StartDeflection::Straight,
+        ..SimSettings::from_spec(&spec)
+    };
+    let fr = simulate_plan(&model, &tr, &s).unwrap();
+    let t: Vec<f64> = fr.samples.iter().map(|x| x.t).collect();
+    let dev_flex: Vec<[f64; 2]> = fr
+        .samples
         .iter()
-        .map(|r| [r[cx] - r[px], r[cy] - r[py]])
+        .map(|x| [x.tip[0] - x.plan_tip[0], x.tip[1] - x.plan_tip[1]])
         .collect();
     // rigid run of the same plan
     let mut rspec = spec.clone();
@@ -191,13 +192,6 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
         l.modes = 0;
     }
     let rigid = Model::new(&rspec).unwrap();
-    let s = SimSettings {
-        actuator: o.actuator,
-        feedforward: o.feedforward,
-        dt_output: o.dt,
-        settle: o.settle,
-        ..Default::default()
-    };
     let rr = simulate_plan(&rigid, &tr, &s).unwrap();
     assert_eq!(rr.samples.len(), t.len());
     let dev_rigid: Vec<[f64; 2]> = rr
@@ -208,7 +202,7 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
     let sf = spectrum(&t, &dev_flex, 1.0, 5.0, f_locked);
     let sr = spectrum(&t, &dev_rigid, 1.0, 5.0, f_locked);
     eprintln!(
-        "paper-2arm: locked f1 {f_locked:.3} Hz, free {:?} Hz, PD-sprung {:?} Hz; flexible peak {:.2} Hz ({:+.1} %), {:.3e} m; \
+        "paper-2arm: hydraulic f1 {f_locked:.3} Hz, free {:?} Hz, PD-sprung {:?} Hz; flexible peak {:.2} Hz ({:+.1} %), {:.3e} m; \
          at f1: flexible {:.3e} m, rigid {:.3e} m (ratio {:.1}); rigid peak {:.2} Hz {:.3e} m; tip error max flexible {:.3} m",
         rep.frequencies_hz.free.iter().take(2).collect::<Vec<_>>(),
         f_pd.iter()

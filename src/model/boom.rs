@@ -393,6 +393,13 @@ pub struct SimulationSpec {
     /// the seed paper's example: it gives angles and zero velocities only).
     #[serde(default)]
     pub start: StartDeflection,
+    /// Seed actuator only: add the seed paper's cylinder spring (eq. 12,
+    /// `F = m y'' + c y' + k y + f_0`) as `-k_oil (y - y_d)`, `k_oil` the
+    /// cylinder's oil-column stiffness at the planned stroke (model.md 5c),
+    /// so the joints are held as stiffly as by a closed valve. Default
+    /// false (model.md 7's force law, which leaves the spring out).
+    #[serde(default)]
+    pub seed_spring: bool,
 }
 
 /// Initial deflection of a plan simulation (`[simulation] start`).
@@ -430,6 +437,7 @@ impl Default for SimulationSpec {
             rtol: default_rtol(),
             pressure_feedback: default_pressure_feedback(),
             start: StartDeflection::Static,
+            seed_spring: false,
         }
     }
 }

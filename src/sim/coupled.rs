@@ -205,6 +205,10 @@ pub enum Drive {
         c: f64,
         /// kg, moving mass `m_v`.
         m_v: f64,
+        /// The cylinder's hydraulics when the seed law carries the paper's
+        /// cylinder spring `-k_oil(y_d) (y - y_d)` (`[simulation]
+        /// seed_spring`), else `None`.
+        spring: Option<HydraulicParams>,
     },
     /// No cylinder: PD torque.
     Torque,
@@ -263,6 +267,15 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
                         geo,
                         c: c.friction_viscous,
                         m_v: c.moving_mass,
+                        spring: if model.spec.simulation.seed_spring {
+                            Some(HydraulicParams::from_spec(
+                                c,
+                                &model.spec.hydraulics,
+                                &label,
+                            )?)
+                        } else {
+                            None
+                        },
                     },
                 }
             }
@@ -601,12 +614,18 @@ impl<'a> CoupledSystem<'a> {
                     let f = actuator::force(params, &st, yl, ydot);
                     (f, r * f)
                 }
-                Drive::Seed { geo, c, .. } => {
+                Drive::Seed { geo, c, spring, .. } => {
                     let r = geo.moment_arm(a);
                     let ydot = r * ad;
-                    let f = self
+                    let mut f = self
                         .ctrl
                         .seed_force(i, *c, e, ed, r, ydot, self.des.force[i]);
+                    if let Some(p) = spring {
+                        // paper eq. 12's `k y`: the oil column about the
+                        // planned stroke
+                        let yd = geo.length(self.des.alpha[i]);
+                        f -= actuator::oil_stiffness(p, yd) * (geo.length(a) - yd);
+                    }
                     (f, r * f)
                 }
                 Drive::Torque => {
