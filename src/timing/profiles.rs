@@ -471,110 +471,95 @@ pub fn shaped(
     };
     let limit = (1.0 + opts.budget) * t_opt;
     let scores: Vec<f64> = candidates.iter().map(score).collect();
-    let fits: Vec<usize> = (0..candidates.len())
+    // best first: every candidate whose own span fits the budget, by score
+    // (ties: the shorter); if none fits, the shortest alone
+    let mut order: Vec<usize> = (0..candidates.len())
         .filter(|&k| t_opt + candidates[k].span() <= limit)
         .collect();
-    let pick = fits
-        .iter()
-        .copied()
-        .min_by(|&a, &b| {
-            scores[a]
-                .total_cmp(&scores[b])
-                .then(candidates[a].span().total_cmp(&candidates[b].span()))
-        })
-        .unwrap_or_else(|| {
-            // nothing fits: the shortest (the ZV at the first end frequency)
+    order.sort_by(|&a, &b| {
+        scores[a]
+            .total_cmp(&scores[b])
+            .then(candidates[a].span().total_cmp(&candidates[b].span()))
+    });
+    if order.is_empty() {
+        order.push(
             (0..candidates.len())
                 .min_by(|&a, &b| candidates[a].span().total_cmp(&candidates[b].span()))
-                .unwrap_or(0)
-        });
-    let shaper = candidates[pick].clone();
-    let mut notes = vec![format!(
-        "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
-         shaper designed at {:?} Hz, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
-         (candidate {} of {})",
-        f2e.map_or(String::new(), |f| format!(", second {f:.3} Hz")),
-        shaper
-            .design_hz
-            .iter()
-            .map(|f| (f * 1000.0).round() / 1000.0)
-            .collect::<Vec<_>>(),
-        shaper.span(),
-        scores[pick],
-        100.0 * rob,
-        pick + 1,
-        candidates.len()
-    )];
-    let mut base = opt.clone();
-    let mut gamma = gamma0;
+                .unwrap_or(0),
+        );
+    }
     let mut solves = solves0;
-    // Per-grid-point tightening of the base law's limits: a shaped law
-    // averages the base law's speeds over the shaper's span, so where it
-    // breaks a limit (a speed limit that drops, a force row near a heavy
-    // pose) the base law is slowed around that point only, over the path
-    // length the shaper averages across; elsewhere it stays time-optimal.
-    let grid = c.grid().to_vec();
-    let mut local = vec![1.0; grid.len()];
-    for retry in 0..2 * MAX_SOLVES {
-        let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
-        let samples = law.check_samples();
-        let (limit_use, v) = evaluate(c, &samples);
-        let valid = validate_law(&samples, grid[0], grid[grid.len() - 1]).is_ok();
-        if v.is_none() && valid {
-            let duration = law.duration();
-            let ratio = duration / t_opt;
-            let status = if ratio > 1.0 + opts.budget + 1e-12 {
-                Status::OverBudget { ratio }
-            } else {
-                Status::Converged
-            };
-            if retry > 0 {
-                notes.push(format!(
-                    "base law slowed locally {retry} time(s) to keep the shaped law within its limits"
-                ));
-            }
-            return Ok(Timed {
-                law,
-                diagnostics: Diagnostics {
-                    profile: p,
-                    status,
-                    duration,
-                    optimal_duration: Some(t_opt),
-                    ratio_to_optimal: Some(ratio),
-                    tightening: gamma * local.iter().copied().fold(1.0, f64::min),
-                    solves,
-                    limit_use,
-                    shaper: Some(shaper),
-                    notes,
-                },
-            });
+    let mut best: Option<(usize, Shaped)> = None;
+    let mut tried = 0;
+    for &k in &order {
+        tried += 1;
+        let Some(r) = shape_within_limits(c, &opt, gamma0, &candidates[k], p, &mut solves) else {
+            continue;
+        };
+        let within = r.law.duration() <= limit * (1.0 + 1e-12);
+        let shorter = best
+            .as_ref()
+            .is_none_or(|(_, b)| r.law.duration() < b.law.duration());
+        if within || shorter {
+            best = Some((k, r));
         }
-        // the step's exponent doubles on every retry: a limit whose static
-        // share is most of its bound moves little per step
-        let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powi(1 << retry.min(5));
-        match (&v, valid) {
-            (Some(viol), true) => {
-                let vmax = samples.iter().map(|x| x.sdot).fold(0.0, f64::max);
-                let half = shaper.span() * vmax;
-                for (k, &sk) in grid.iter().enumerate() {
-                    if (sk - viol.s).abs() <= half {
-                        local[k] *= step;
-                    }
-                }
-            }
-            _ => local.iter_mut().for_each(|g| *g *= step),
-        }
-        let cl = c.tightened_per_point(&local);
-        match solve_checked(&cl, gamma, p) {
-            Ok((l, g, k, _)) => {
-                base = l;
-                gamma = g;
-                solves += k;
-            }
-            Err(_) => break,
+        if within {
+            break;
         }
     }
-    notes.push("the shaped law could not be made to meet the limits; optimal law returned".into());
+    let describe = |k: usize| {
+        let sh = &candidates[k];
+        format!(
+            "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
+             shaper designed at {:?} Hz, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
+             (candidate {} of {}, {tried} tried)",
+            f2e.map_or(String::new(), |f| format!(", second {f:.3} Hz")),
+            sh.design_hz
+                .iter()
+                .map(|f| (f * 1000.0).round() / 1000.0)
+                .collect::<Vec<_>>(),
+            sh.span(),
+            scores[k],
+            100.0 * rob,
+            k + 1,
+            candidates.len()
+        )
+    };
+    if let Some((k, r)) = best {
+        let duration = r.law.duration();
+        let ratio = duration / t_opt;
+        let status = if ratio > 1.0 + opts.budget + 1e-12 {
+            Status::OverBudget { ratio }
+        } else {
+            Status::Converged
+        };
+        let mut notes = vec![describe(k)];
+        if r.retries > 0 {
+            notes.push(format!(
+                "base law slowed locally {} time(s) to keep the shaped law within its limits",
+                r.retries
+            ));
+        }
+        return Ok(Timed {
+            law: r.law,
+            diagnostics: Diagnostics {
+                profile: p,
+                status,
+                duration,
+                optimal_duration: Some(t_opt),
+                ratio_to_optimal: Some(ratio),
+                tightening: r.tightening,
+                solves,
+                limit_use: r.limit_use,
+                shaper: Some(candidates[k].clone()),
+                notes,
+            },
+        });
+    }
+    let notes = vec![
+        describe(order[0]),
+        "the shaped law could not be made to meet the limits; optimal law returned".into(),
+    ];
     let duration = opt.duration();
     Ok(Timed {
         law: opt,
@@ -591,4 +576,84 @@ pub fn shaped(
             notes,
         },
     })
+}
+
+/// A shaped law that meets its limits, from [`shape_within_limits`].
+struct Shaped {
+    law: TimeLaw,
+    limit_use: LimitUse,
+    /// Smallest tightening factor applied to the base law.
+    tightening: f64,
+    /// Local slow-downs it took.
+    retries: usize,
+}
+
+/// `opt` convolved with `shaper`, re-checked against every constraint of
+/// `c`; where the shaped law breaks one, the base law is re-solved with
+/// limits tightened per grid point and shaped again (at most `2 MAX_SOLVES`
+/// times). The shaped state at time `t` averages the base law's states at
+/// `t - t_j` over the impulses, so a constraint broken at `t` tightens the
+/// base law over the path it covers in `[t - span, t]` (one grid cell more
+/// either side), by that constraint's own excess, with the step's exponent
+/// doubling on every retry (a limit whose static share is most of its bound,
+/// a force row at a heavy pose, moves little per step). Elsewhere the base
+/// law stays time-optimal. `None` if it cannot be made to hold.
+fn shape_within_limits(
+    c: &Constraints,
+    opt: &TimeLaw,
+    gamma0: f64,
+    shaper: &Shaper,
+    p: ProfileKind,
+    solves: &mut usize,
+) -> Option<Shaped> {
+    let grid = c.grid();
+    let mut base = opt.clone();
+    let mut gamma = gamma0;
+    let mut local = vec![1.0; grid.len()];
+    let span = shaper.span();
+    for retry in 0..2 * MAX_SOLVES {
+        let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
+        let samples = law.check_samples();
+        let (limit_use, v) = evaluate(c, &samples);
+        let valid = validate_law(&samples, grid[0], grid[grid.len() - 1]).is_ok();
+        if v.is_none() && valid {
+            return Some(Shaped {
+                law,
+                limit_use,
+                tightening: gamma * local.iter().copied().fold(1.0, f64::min),
+                retries: retry,
+            });
+        }
+        let power = 1 << retry.min(5);
+        if v.is_some() && valid {
+            let mut factor = vec![1.0f64; grid.len()];
+            for u in &limit_use.constraints {
+                if u.ratio > 1.0 + crate::timing::check::VIOLATION_TOLERANCE {
+                    let f = (TARGET_USE / u.ratio).powi(power);
+                    let a = base.state((u.t - span).max(0.0)).s;
+                    let b = base.state(u.t.min(base.duration())).s;
+                    let (lo, hi) = (a.min(b).min(u.s), a.max(b).max(u.s));
+                    let klo = grid.partition_point(|&g| g < lo).saturating_sub(1);
+                    let khi = grid.partition_point(|&g| g <= hi).min(grid.len() - 1);
+                    for fk in &mut factor[klo..=khi] {
+                        *fk = fk.min(f);
+                    }
+                }
+            }
+            local.iter_mut().zip(&factor).for_each(|(g, f)| *g *= f);
+        } else {
+            let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powi(power);
+            local.iter_mut().for_each(|g| *g *= step);
+        }
+        let cl = c.tightened_per_point(&local);
+        match solve_checked(&cl, gamma, p) {
+            Ok((l, g, k, _)) => {
+                base = l;
+                gamma = g;
+                *solves += k;
+            }
+            Err(_) => return None,
+        }
+    }
+    None
 }
