@@ -9,43 +9,15 @@
 //! * `scaling/<links>x<modes>`: `forward` for 1, 2, 3, 5, 8 and 12 links at
 //!   2 and 4 modes (cost against the number of coordinates).
 
-use boomplan::model::boom::{BoomSpec, default_boom};
+use boomplan::model::boom::default_boom;
 use boomplan::model::dynamics::{Parts, evaluate, forward};
 use boomplan::model::{Model, Workspace};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
-/// `n` links cycling through the default boom's sections, `modes` each.
-fn boom(n: usize, modes: usize) -> Model {
-    let base = default_boom();
-    let mut spec: BoomSpec = base.clone();
-    spec.links = (0..n)
-        .map(|i| {
-            let mut l = base.links[i % base.links.len()].clone();
-            l.modes = modes;
-            l
-        })
-        .collect();
-    Model::new(&spec).expect("bench boom builds")
-}
-
-/// A deflected, moving state (every coordinate non-zero).
-fn state(model: &Model) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let z: Vec<f64> = (0..model.ndof)
-        .map(|k| {
-            if model.is_joint(k) {
-                0.4 - 0.15 * k as f64
-            } else {
-                0.02 * (1.0 + (k % 3) as f64)
-            }
-        })
-        .collect();
-    let zd: Vec<f64> = (0..model.ndof)
-        .map(|k| 0.1 * ((k as f64) * 0.7).sin())
-        .collect();
-    let tau = vec![1.0e4; model.n];
-    (z, zd, tau)
-}
+#[path = "shared/chain.rs"]
+mod chain;
+use chain::{boom, state};
 
 fn bench_forward(c: &mut Criterion) {
     let mut g = c.benchmark_group("forward");

@@ -4,9 +4,13 @@
 //! flex and rigid planners.
 
 use boomplan::model::Model;
-use boomplan::model::boom::{BoomSpec, default_boom};
+use boomplan::model::boom::BoomSpec;
 use boomplan::plan::ik::{PlannerKind, PlannerSettings, plan};
 use criterion::{Criterion, criterion_group, criterion_main};
+
+#[path = "shared/slab.rs"]
+mod slab;
+use slab::setup_slab;
 
 const BOOM5: &str = r#"
 gravity = 9.81
@@ -80,22 +84,6 @@ fn setup() -> (Model, PlannerSettings, Vec<[f64; 2]>, Vec<Option<usize>>) {
     (m, s, pts, wi)
 }
 
-/// The default boom and 500 samples on the slab line (4.5 m high, x from 32
-/// m to 18 m).
-fn setup_slab() -> (Model, PlannerSettings, Vec<[f64; 2]>, Vec<Option<usize>>) {
-    let spec = default_boom();
-    let m = Model::new(&spec).expect("model");
-    let s = PlannerSettings::from_spec(&spec).expect("settings");
-    let n = 500;
-    let pts = (0..n)
-        .map(|k| [32.0 - 14.0 * k as f64 / (n - 1) as f64, 4.5])
-        .collect();
-    let wi = (0..n)
-        .map(|k| if k == 0 { Some(0) } else { None })
-        .collect();
-    (m, s, pts, wi)
-}
-
 fn report(name: &str, m: &Model, s: &PlannerSettings, pts: &[[f64; 2]], wi: &[Option<usize>]) {
     for kind in [PlannerKind::Flex, PlannerKind::Rigid] {
         let p = plan(m, pts, None, wi, s, kind).expect("plan");
@@ -113,7 +101,7 @@ fn report(name: &str, m: &Model, s: &PlannerSettings, pts: &[[f64; 2]], wi: &[Op
 }
 
 fn bench(c: &mut Criterion) {
-    let (m, s, pts, wi) = setup_slab();
+    let (m, s, pts, wi) = setup_slab(500);
     report("default boom, slab line", &m, &s, &pts, &wi);
     let mut g = c.benchmark_group("planner_500_samples_default_boom_slab");
     g.sample_size(10);
