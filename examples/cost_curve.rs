@@ -500,8 +500,26 @@ fn main() {
     if let Some(v) = first_line("rustc", &["--version"]) {
         let _ = writeln!(w, "- Compiler: {v}, release profile.");
     }
-    if let Some(v) = first_line("git", &["describe", "--always", "--dirty"]) {
-        let _ = writeln!(w, "- Source: commit `{v}`.");
+    if let Some(v) = first_line("git", &["rev-parse", "--short", "HEAD"]) {
+        // tracked changes other than this file (which the shell has just
+        // truncated when regenerating it)
+        let dirty = first_line(
+            "git",
+            &[
+                "status",
+                "--porcelain",
+                "--untracked-files=no",
+                "--",
+                ".",
+                ":!docs/performance.md",
+            ],
+        )
+        .is_some();
+        let _ = writeln!(
+            w,
+            "- Source: commit `{v}`{}.",
+            if dirty { " with local changes" } else { "" }
+        );
     }
     let _ = writeln!(
         w,
