@@ -402,12 +402,21 @@ fn first_line(cmd: &str, args: &[&str]) -> Option<String> {
     (o.status.success() && !s.is_empty()).then_some(s)
 }
 
+/// 1-minute load average (`/proc/loadavg`).
+fn load() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "?".into())
+}
+
 fn yes(met: bool) -> &'static str {
     if met { "met" } else { "**not met**" }
 }
 
 fn main() {
     let t_all = Instant::now();
+    let load_start = load();
     let mut md = String::new();
     let cmd = "cargo build --release --locked && cargo run --release --locked --example cost_curve > docs/performance.md";
 
@@ -490,11 +499,13 @@ fn main() {
     );
     let _ = writeln!(
         w,
-        "- Machine: {} logical CPUs (`nproc`), {} (`/proc/cpuinfo`), shared with other builds.",
+        "- Machine: {} logical CPUs (`nproc`), {} (`/proc/cpuinfo`), shared with other builds: \
+         1-minute load average {load_start} at the start, {} at the end.",
         std::thread::available_parallelism()
             .map(|n| n.get())
             .unwrap_or(0),
-        cpu_model()
+        cpu_model(),
+        load()
     );
     let _ = writeln!(w, "- Date: {} (UTC).", today());
     if let Some(v) = first_line("rustc", &["--version"]) {
