@@ -213,8 +213,9 @@ struct ChainRow {
     forward: f64,
     /// Feed-forward force ratios of the gentle motion.
     ratio: Ratio,
-    /// Simulation: (median wall s, steps, right-hand sides), or why not.
-    sim: Result<(f64, u32, u32), String>,
+    /// Simulation: (median wall s, steps, right-hand sides, LU
+    /// factorisations), or why not.
+    sim: Result<(f64, u32, u32, u32), String>,
 }
 
 fn chain_row(links: usize, modes: usize) -> ChainRow {
@@ -254,7 +255,7 @@ fn chain_row(links: usize, modes: usize) -> ChainRow {
             ..Default::default()
         };
         let (t, r) = repeat(SIM_RUNS, || simulate_plan(&model, &tr, &s));
-        r.map(|r| (t, r.steps, r.evaluations))
+        r.map(|r| (t, r.steps, r.evaluations, r.factorisations))
             .map_err(|e| format!("failed: {e}"))
     };
     eprintln!(
@@ -552,23 +553,27 @@ fn main() {
         "- *forward*: one `model::dynamics::forward` (M, h, gravity and elastic forces, \
          Cholesky solve) at the deflected, moving state of `benches/dynamics.rs`.\n\
          - *40 s sim*: `sim::coupled::simulate_plan` with the default settings (hydraulic \
-         actuator, dynamic feed-forward, rtol 1e-5, output every 0.01 s) of a gentle \
+         actuator, dynamic feed-forward, rtol {}, output every {} s) of a gentle \
          motion: {MOTION:.0} s quintic rest-to-rest blend of joint 1 from {A1_START:.2} to {A1_END:.2} rad \
          and of the last joint from 0 to {LAST_END} rad (the chain standing steep, so that \
          the holding torques stay small), then {:.0} s settle. *peak F/F_avail* is the \
          largest feed-forward cylinder force over the cylinder's available force along \
          the motion; above 1 no cylinder can hold the chain and it is not simulated.\n",
+        SimSettings::default().integrator.rtol,
+        SimSettings::default().dt_output,
         SPAN - MOTION
     );
     let _ = writeln!(
         w,
-        "| links x modes | DOF | forward [us] | peak F/F_avail | 40 s sim [s] | steps | RHS evaluations | per step [us] |"
+        "| links x modes | DOF | forward [us] | peak F/F_avail | 40 s sim [s] | steps | RHS evaluations | LU factorisations | per step [us] |"
     );
-    let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(w, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in &rows {
         let sim = match &r.sim {
-            Ok((t, st, ev)) => format!("{t:.3} | {st} | {ev} | {:.1}", 1e6 * t / *st as f64),
-            Err(e) => format!("{e} | | |"),
+            Ok((t, st, ev, lu)) => {
+                format!("{t:.3} | {st} | {ev} | {lu} | {:.1}", 1e6 * t / *st as f64)
+            }
+            Err(e) => format!("{e} | | | |"),
         };
         let _ = writeln!(
             w,
@@ -599,7 +604,7 @@ fn main() {
                 r.sim
                     .as_ref()
                     .ok()
-                    .map(|(t, st, _)| (r.ndof as f64, *t, t / *st as f64, r.links))
+                    .map(|(t, st, ..)| (r.ndof as f64, *t, t / *st as f64, r.links))
             })
             .collect();
         let sx: Vec<f64> = sims.iter().map(|s| s.0).collect();
@@ -615,12 +620,16 @@ fn main() {
             exponent(&sx, &sp)
         );
     }
+    let ros = SimSettings::default().integrator;
     let _ = writeln!(
         w,
         "\nThe 40 s simulations that run take about the same number of steps (the step is \
-         capped at `h_max` = 0.01 s, 4000 steps for 40 s): their growth is the cost of one \
-         step (two right-hand sides, a Jacobian by differences every 25 steps, one LU \
-         factorisation of the `2 DOF + 3 n` state).\n"
+         capped at `h_max` = {} s, {:.0} steps for 40 s): their growth is the cost of one \
+         step (the ROS2 stages' right-hand sides, a Jacobian by differences every {} steps and after two rejections in a row, \
+         the LU factorisations of the `2 DOF + 3 n` state's iteration matrix).\n",
+        ros.h_max,
+        SPAN / ros.h_max,
+        ros.jacobian_every
     );
     let skipped: Vec<&ChainRow> = rows.iter().filter(|r| r.sim.is_err()).collect();
     if !skipped.is_empty() {
