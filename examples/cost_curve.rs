@@ -553,7 +553,7 @@ fn main() {
         "- *forward*: one `model::dynamics::forward` (M, h, gravity and elastic forces, \
          Cholesky solve) at the deflected, moving state of `benches/dynamics.rs`.\n\
          - *40 s sim*: `sim::coupled::simulate_plan` with the default settings (hydraulic \
-         actuator, dynamic feed-forward, rtol {}, output every {} s) of a gentle \
+         actuator, dynamic feed-forward, rtol {:e}, output every {} s) of a gentle \
          motion: {MOTION:.0} s quintic rest-to-rest blend of joint 1 from {A1_START:.2} to {A1_END:.2} rad \
          and of the last joint from 0 to {LAST_END} rad (the chain standing steep, so that \
          the holding torques stay small), then {:.0} s settle. *peak F/F_avail* is the \
@@ -655,7 +655,7 @@ fn main() {
         }
         let _ = writeln!(
             w,
-            "\nWhen this generator was written, the 12-link chains were simulated regardless: \
+            "\nWhen this generator was written (integrator rtol 1e-5 then), the 12-link chains were simulated regardless: \
              they collapsed (tip below the ground at 40 s) and took 45 s (2 modes) and 246 s \
              (4 modes) of wall time, the cost of a collapse, not of a boom simulation.\n"
         );
