@@ -204,6 +204,18 @@ const SIM_RUNS: usize = 5;
 /// `solve` repetitions (median).
 const SOLVE_RUNS: usize = 7;
 
+/// Sweeps over the chains timing `forward` (median of the sweeps).
+const FORWARD_SWEEPS: usize = 3;
+
+/// s per `forward` at the state of [`chain::state`]: median of 31 batches.
+fn forward_time(model: &Model) -> f64 {
+    let mut ws = Workspace::new(model);
+    let (z, zd, tau) = chain::state(model);
+    per_call(31, || {
+        black_box(forward(model, &mut ws, black_box(&z), black_box(&zd), &tau));
+    })
+}
+
 /// One row of the chain table.
 struct ChainRow {
     links: usize,
@@ -234,17 +246,7 @@ fn chain_row(links: usize, modes: usize) -> ChainRow {
             );
         }
     }
-    let mut ws = Workspace::new(&model);
-    let (z, zd, tau) = chain::state(&model);
-    let t_fwd = per_call(31, || {
-        black_box(forward(
-            &model,
-            &mut ws,
-            black_box(&z),
-            black_box(&zd),
-            &tau,
-        ));
-    });
+    let t_fwd = forward_time(&model);
     let tr = gentle(&model).expect("gentle motion builds");
     let ratio = force_ratios(&model, &tr).expect("drives");
     let sim = if ratio.peak.0 > 1.0 {
@@ -422,25 +424,30 @@ fn main() {
     let cmd = "cargo build --release --locked && cargo run --release --locked --example cost_curve > docs/performance.md";
 
     // (a), (b): chains
-    let rows: Vec<ChainRow> = MODES
+    let mut rows: Vec<ChainRow> = MODES
         .iter()
         .flat_map(|&m| LINKS.iter().map(move |&n| (n, m)))
         .map(|(n, m)| chain_row(n, m))
         .collect();
     let fwd_10x4 = {
-        let model = chain::boom(10, 4);
-        let mut ws = Workspace::new(&model);
-        let (z, zd, tau) = chain::state(&model);
-        per_call(31, || {
-            black_box(forward(
-                &model,
-                &mut ws,
-                black_box(&z),
-                black_box(&zd),
-                &tau,
-            ));
-        })
+        let m = chain::boom(10, 4);
+        median(
+            &mut (0..FORWARD_SWEEPS)
+                .map(|_| forward_time(&m))
+                .collect::<Vec<_>>(),
+        )
     };
+    // Two more sweeps over the chains, interleaved with the others, so a
+    // burst of load on the shared machine hits one sweep, not a whole row.
+    let mut sweeps: Vec<Vec<f64>> = rows.iter().map(|r| vec![r.forward]).collect();
+    for _ in 0..FORWARD_SWEEPS - 1 {
+        for (r, v) in rows.iter().zip(sweeps.iter_mut()) {
+            v.push(forward_time(&chain::boom(r.links, r.modes)));
+        }
+    }
+    for (r, v) in rows.iter_mut().zip(sweeps.iter_mut()) {
+        r.forward = median(v);
+    }
 
     // (c): planner
     let planner: Vec<PlannerRow> = SAMPLES
@@ -535,7 +542,8 @@ fn main() {
     }
     let _ = writeln!(
         w,
-        "- Method: medians. One dynamics evaluation: 31 batches of at least 2 ms each. \
+        "- Method: medians. One dynamics evaluation: median over {FORWARD_SWEEPS} sweeps over the \
+         chains of the median of 31 batches of at least 2 ms each. \
          Simulation: {SIM_RUNS} runs. Planner: 9 runs. `solve`: \
          {SOLVE_RUNS} runs of the release binary as a process.\n"
     );
