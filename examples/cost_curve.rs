@@ -767,7 +767,7 @@ fn main() {
             let per40 = si * SPAN / simulated;
             let _ = writeln!(
                 w,
-                "| simulation inside `solve` of the slab pour ({simulated:.1} s: the shaped motion and 8 s settle), scaled to 40 s | <= 0.1 s | {si:.3} s, {per40:.2} s per 40 s | {} |",
+                "| simulation inside `solve` of the slab pour ({simulated:.1} s: the shaped motion and 8 s settle), scaled to 40 s | <= 0.1 s | {si:.3} s, {per40:.3} s per 40 s | {} |",
                 yes(per40 <= 0.1)
             );
             let _ = writeln!(
