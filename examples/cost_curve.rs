@@ -289,13 +289,14 @@ fn planner_time(n: usize, kind: PlannerKind, runs: usize) -> PlannerRun {
 
 /// `boomplan solve problems/pump-42m5-slab/path.csv --out DIR` as a
 /// process, `SOLVE_RUNS` times: median wall time (s) and the median phase
-/// times of its `report.json` (`wall_time_s`: plan, timing, simulate).
-fn solve_slab(exe: &Path) -> Result<(f64, [f64; 3], f64), String> {
+/// times of its `report.json` (`wall_time_s`: plan, timing, simulate), the
+/// simulated span and the motion's duration (s).
+fn solve_slab(exe: &Path) -> Result<(f64, [f64; 3], f64, f64), String> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let out = tempfile::tempdir().map_err(|e| e.to_string())?;
     let mut wall = Vec::new();
     let mut phases = [Vec::new(), Vec::new(), Vec::new()];
-    let mut simulated = 0.0;
+    let (mut simulated, mut motion) = (0.0, 0.0);
     for _ in 0..SOLVE_RUNS {
         let t = Instant::now();
         let st = Command::new(exe)
@@ -320,12 +321,14 @@ fn solve_slab(exe: &Path) -> Result<(f64, [f64; 3], f64), String> {
         simulated = rep["simulation"]["simulated_s"]
             .as_f64()
             .unwrap_or(f64::NAN);
+        motion = rep["timing"]["duration_s"].as_f64().unwrap_or(f64::NAN);
     }
     let [a, b, c] = &mut phases;
     Ok((
         median(&mut wall),
         [median(a), median(b), median(c)],
         simulated,
+        motion,
     ))
 }
 
@@ -763,11 +766,12 @@ fn main() {
         yes(hold.0 <= 0.1)
     );
     match &solve {
-        Ok((t, [pl, ti, si], simulated)) => {
+        Ok((t, [pl, ti, si], simulated, motion)) => {
             let per40 = si * SPAN / simulated;
             let _ = writeln!(
                 w,
-                "| simulation inside `solve` of the slab pour ({simulated:.1} s: the shaped motion and 8 s settle), scaled to 40 s | <= 0.1 s | {si:.3} s, {per40:.3} s per 40 s | {} |",
+                "| simulation inside `solve` of the slab pour ({simulated:.1} s: {motion:.1} s of motion and {:.1} s settle), scaled to 40 s | <= 0.1 s | {si:.3} s, {per40:.3} s per 40 s | {} |",
+                simulated - motion,
                 yes(per40 <= 0.1)
             );
             let _ = writeln!(
