@@ -88,14 +88,19 @@ fn report(name: &str, m: &Model, s: &PlannerSettings, pts: &[[f64; 2]], wi: &[Op
     for kind in [PlannerKind::Flex, PlannerKind::Rigid] {
         let p = plan(m, pts, None, wi, s, kind).expect("plan");
         eprintln!(
-            "{name} {}: {:?}, {} SQP iterations, {} QP iterations, objective {:.6e}, residual {:.2e} m, {:.1} ms",
+            "{name} {}: {:?}, {} SQP iterations, {} QPs, {} QP iterations, objective {:.6e}, residual {:.2e} m, {:.1} ms (warm start {:.1}, QPs {:.1} of which Clarabel {:.1}, line searches {:.1})",
             kind.name(),
             p.status,
             p.iterations,
+            p.qp_solves,
             p.qp_iterations,
             p.objective,
             p.max_position_residual_m,
-            1e3 * p.wall_time_s
+            1e3 * p.wall_time_s,
+            1e3 * p.warm_start_time_s,
+            1e3 * p.qp_time_s,
+            1e3 * p.clarabel_time_s,
+            1e3 * p.line_search_time_s
         );
     }
 }

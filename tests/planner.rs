@@ -324,6 +324,7 @@ fn random_reachable_paths_converge_within_limits() {
         ..Config::default()
     });
     let strat = (3usize..=6, any::<u64>());
+    // (plans, most SQP iterations)
     let counts = std::cell::RefCell::new((0usize, 0usize));
     runner
         .run(&strat, |(n, seed)| {
@@ -366,23 +367,23 @@ fn random_reachable_paths_converge_within_limits() {
                         prop_assert!(*v >= -2.5 && *v <= 2.5);
                     }
                 }
-                prop_assert!(
-                    matches!(p.status, SolveStatus::Converged | SolveStatus::MaxIterations),
-                    "{:?}",
-                    p.status
+                eprintln!(
+                    "n = {n} {}: {:?}, {} SQP iterations, {} QP iterations, objective {:.6e}",
+                    kind.name(),
+                    p.status,
+                    p.iterations,
+                    p.qp_iterations,
+                    p.objective
                 );
+                prop_assert_eq!(p.status, SolveStatus::Converged, "n = {}, {}", n, kind.name());
                 let mut c = counts.borrow_mut();
                 c.0 += 1;
-                if p.status == SolveStatus::Converged {
-                    c.1 += 1;
-                }
+                c.1 = c.1.max(p.iterations);
             }
             Ok(())
         })
         .unwrap();
-    let (runs, conv) = *counts.borrow();
-    eprintln!("random paths: {conv} of {runs} plans converged within 50 iterations");
-    // Not yet every one (linear convergence on some 6-link cases): at least
-    // three quarters.
-    assert!(4 * conv >= 3 * runs, "{conv} of {runs} converged");
+    let (runs, most) = *counts.borrow();
+    eprintln!("random paths: {runs} plans converged, at most {most} SQP iterations");
+    assert_eq!(runs, 24);
 }

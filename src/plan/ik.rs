@@ -48,13 +48,22 @@
 //!    one with the tip on `p_k` (damped minimum-norm Newton, limits and
 //!    clearance held). A sample that cannot be reached this way is reported
 //!    as [`crate::Error::Infeasible`] with what binds.
-//! 3. SQP: each step solves the whole path's sparse banded QP (tip and `phi`
-//!    rows linearised, Gauss-Newton Hessian `X^T K X` of `E_flex`, exact
-//!    Hessian of the quadratic terms, a 0.3 rad trust box merged into the
-//!    limit rows, clearance rows only where they can bind) with Clarabel,
-//!    then a backtracking line search on `f` in which every trial is projected
-//!    back onto the path (so iterates stay feasible and the merit is `f`).
+//! 3. SQP (Nocedal & Wright, Numerical Optimization, 2nd ed., ch. 18):
+//!    each iteration solves the whole path's QP (tip and `phi` rows
+//!    linearised, exact Hessian of the quadratic terms, Gauss-Newton Hessian
+//!    `X^T K X` of `E_flex`, multiplier-weighted rigid-chain curvature of the
+//!    constraints) reduced to the per-sample null space of the equality rows
+//!    and solved by Clarabel (see `qp`); the reduced Hessian is kept
+//!    positive definite, so every step is a descent direction. A
+//!    backtracking (Armijo) line search follows in which every trial is
+//!    projected back onto the path, so iterates stay feasible; the merit is
+//!    `f + lambda^T c` (`c` the tip residuals of the projections).
+//!    Converged when the QP's predicted decrease `-(g^T d + 1/2 d^T H d)` is
+//!    below `tol_objective |f|` or its step below `tol_step`, each only when
+//!    the QP was solved with every row (a KKT point of the path problem to
+//!    that tolerance).
 
+mod qp;
 mod reduced;
 mod sqp;
 
@@ -87,14 +96,18 @@ impl PlannerKind {
 /// How the SQP ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SolveStatus {
-    /// Step below `tol_step` (or no further decrease), every sample on the path.
+    /// The QP's step below `tol_step` or its predicted decrease below
+    /// `tol_objective |f|` (a KKT point to that tolerance), every sample on
+    /// the path.
     Converged,
     /// `max_iterations` reached; the samples are still on the path (feasible).
     MaxIterations,
     /// A QP's linearised constraints had no solution; the last feasible
     /// iterate is returned.
     Infeasible,
-    /// The QP solver failed numerically; the last feasible iterate is returned.
+    /// The QP solver failed numerically, or no step along a descent
+    /// direction decreased the merit; the last feasible iterate is
+    /// returned.
     NumericalError,
 }
 
@@ -120,10 +133,11 @@ pub struct PlannerSettings {
     pub tol_position: f64,
     /// rad, largest `|theta_n - phi|` where `phi` is given.
     pub tol_phi: f64,
-    /// rad, SQP stops when the largest step component falls below this.
+    /// rad, SQP stops when the largest component of the QP's step falls
+    /// below this.
     pub tol_step: f64,
     /// SQP also stops when the QP predicts a relative decrease of the
-    /// objective below this.
+    /// objective, `-(g^T d + 1/2 d^T H d) / |f|`, below this.
     pub tol_objective: f64,
     /// SQP iteration limit.
     pub max_iterations: usize,
@@ -331,6 +345,22 @@ pub struct Plan {
     pub wall_time_s: f64,
     /// Final objective value (dimensionless).
     pub objective: f64,
+    /// Decrease of the objective the last QP predicted, `-(g^T d + 1/2 d^T
+    /// H d)` (dimensionless, `>= 0`): the stationarity measure of the
+    /// stopping rule.
+    pub predicted_decrease: f64,
+    /// QPs solved by Clarabel (an SQP iteration solves more than one when
+    /// a row left out of the QP or held active has to be revised).
+    pub qp_solves: usize,
+    /// s, initial pose and warm start (before the path-wide SQP).
+    pub warm_start_time_s: f64,
+    /// s, building and solving the path-wide QPs, including
+    /// `clarabel_time_s`.
+    pub qp_time_s: f64,
+    /// s, inside Clarabel (setup and interior-point iterations).
+    pub clarabel_time_s: f64,
+    /// s, line searches (projections onto the path, objective).
+    pub line_search_time_s: f64,
     /// Joint weights `W` used.
     pub joint_weights: Vec<f64>,
 }
@@ -655,6 +685,7 @@ pub fn plan(
         samples.push(s);
     }
 
+    let warm_start_time_s = start.elapsed().as_secs_f64();
     // 3. SQP over the whole path.
     let outcome = sqp::sqp(
         &ctx,
@@ -738,6 +769,12 @@ pub fn plan(
         min_clearance_m: minclear,
         wall_time_s: start.elapsed().as_secs_f64(),
         objective: stats.objective,
+        predicted_decrease: stats.decrease,
+        qp_solves: stats.qp_solves,
+        warm_start_time_s,
+        qp_time_s: stats.qp_s,
+        clarabel_time_s: stats.clarabel_s,
+        line_search_time_s: stats.line_search_s,
         joint_weights: w,
     })
 }

@@ -6,13 +6,11 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+use super::qp::{self, QpFailure, STEP_CAP};
 use super::reduced::{Eval, Reduced, Scratch};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
-};
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// One path sample: joint angles, full coordinates (warm start of the
 /// statics), pose data and scratch.
@@ -71,7 +69,7 @@ pub(crate) struct Target {
     pub phi: Option<f64>,
 }
 
-fn residual(ev: &Eval, t: &Target) -> (f64, f64, f64) {
+pub(crate) fn residual(ev: &Eval, t: &Target) -> (f64, f64, f64) {
     let tip = ev.pts[ev.pts.len() - 1];
     let rphi = t.phi.map(|p| p - ev.theta).unwrap_or(0.0);
     (t.p[0] - tip[0], t.p[1] - tip[1], rphi)
@@ -90,6 +88,17 @@ pub(crate) fn evaluate(ctx: &Ctx, s: &mut Sample) -> Result<(), String> {
 /// against singular poses, step at most 0.3 rad. Ends evaluated at the
 /// result.
 pub(crate) fn project(ctx: &Ctx, s: &mut Sample, t: &Target) -> Result<(), Binding> {
+    project_to(ctx, s, t, ctx.tol, ctx.tol_phi)
+}
+
+/// [`project`] to the tolerances `tol` (m) and `tol_phi` (rad).
+pub(crate) fn project_to(
+    ctx: &Ctx,
+    s: &mut Sample,
+    t: &Target,
+    tol: f64,
+    tol_phi: f64,
+) -> Result<(), Binding> {
     let n = ctx.red.n;
     let nrmax = 3 + n;
     let mut a = vec![0.0; nrmax * n];
@@ -136,7 +145,7 @@ pub(crate) fn project(ctx: &Ctx, s: &mut Sample, t: &Target) -> Result<(), Bindi
                 bind.clearance.push(j);
             }
         }
-        if rr < ctx.tol && rphi.abs() < ctx.tol_phi && !clear_bad {
+        if rr < tol && rphi.abs() < tol_phi && !clear_bad {
             return Ok(());
         }
         // active set on the bounds
@@ -227,7 +236,7 @@ pub(crate) fn project(ctx: &Ctx, s: &mut Sample, t: &Target) -> Result<(), Bindi
     }
     let (rx, ry, rphi) = residual(&s.ev, t);
     bind.residual = rx.hypot(ry);
-    if bind.residual < ctx.tol && rphi.abs() < ctx.tol_phi {
+    if bind.residual < tol && rphi.abs() < tol_phi {
         Ok(())
     } else {
         Err(bind)
@@ -281,6 +290,17 @@ pub(crate) struct Stats {
     pub iterations: usize,
     pub qp_iterations: usize,
     pub objective: f64,
+    /// Predicted decrease of the last QP step.
+    pub decrease: f64,
+    /// QPs handed to Clarabel (one SQP iteration may need several).
+    pub qp_solves: usize,
+    /// s, in Clarabel (setup and solve).
+    pub clarabel_s: f64,
+    /// s, building the QPs (null spaces, blocks, rows, multipliers)
+    /// including `clarabel_s`.
+    pub qp_s: f64,
+    /// s, line searches (projections and objective).
+    pub line_search_s: f64,
 }
 
 /// QP multipliers kept between SQP iterations (per sample: tip rows, and
@@ -289,255 +309,29 @@ pub(crate) struct Duals {
     pub valid: bool,
     pub tip: Vec<[f64; 2]>,
     pub clear: Vec<f64>,
+    /// Joint limit rows (upper, lower) per sample and joint.
+    pub hi: Vec<f64>,
+    pub lo: Vec<f64>,
 }
 
-/// Trust region half-width (rad) merged into the QP's bound rows.
-const TRUST: f64 = 0.3;
-
-#[allow(clippy::too_many_arguments)]
-/// Build and solve the QP at the current samples; returns the step `d`
-/// (variables of samples `1..`, joint-major per sample) or `None`.
-fn qp_step(
-    ctx: &Ctx,
-    c: &Costs,
-    samples: &[Sample],
-    targets: &[Target],
-    trust: f64,
-    duals: &mut Duals,
-    full_curvature: bool,
-    stats: &mut Stats,
-) -> Result<Vec<f64>, SolverStatus> {
-    let n = ctx.red.n;
-    let ms = samples.len() - 1;
-    let nv = ms * n;
-    let var = |k: usize, i: usize| (k - 1) * n + i;
-    // Objective: P (upper triangle) and q.
-    let mut pi = Vec::with_capacity(nv * (3 * n + 4));
-    let mut pj = Vec::with_capacity(nv * (3 * n + 4));
-    let mut pv = Vec::with_capacity(nv * (3 * n + 4));
-    let mut q = vec![0.0; nv];
-    let mut push = |r: usize, col: usize, v: f64| {
-        let (r, col) = if r <= col { (r, col) } else { (col, r) };
-        pi.push(r);
-        pj.push(col);
-        pv.push(v);
-    };
-    for k in 1..=ms {
-        for i in 0..n {
-            let d = samples[k].alpha[i] - samples[k - 1].alpha[i];
-            let h = 2.0 * c.cm * ctx.w[i];
-            push(var(k, i), var(k, i), h);
-            q[var(k, i)] += h * d;
-            if k >= 2 {
-                push(var(k - 1, i), var(k - 1, i), h);
-                push(var(k - 1, i), var(k, i), -h);
-                q[var(k - 1, i)] -= h * d;
-            }
-        }
-        if c.cf > 0.0 {
-            let ev = &samples[k].ev;
-            for i in 0..n {
-                q[var(k, i)] += c.cf * ev.genergy[i];
-                for j in i..n {
-                    push(var(k, i), var(k, j), c.cf * ev.henergy[i * n + j]);
-                }
-            }
-        }
-    }
-    // Curvature of the constraints, weighted by the last QP's multipliers
-    // (Lagrangian Hessian, rigid-chain form): d2 p / dalpha_i dalpha_j =
-    // -(p - o_max(i,j)), o_0 the base; clamped to its positive semidefinite
-    // part per sample.
-    if duals.valid {
-        let mut m = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for k in 1..=ms {
-            let ev = &samples[k].ev;
-            let joint = |j: usize| if j == 0 { ctx.red.base } else { ev.pts[j - 1] };
-            let tip = ev.pts[n - 1];
-            let lt = duals.tip[k];
-            let lc = &duals.clear[k * n..k * n + n];
-            if lt == [0.0, 0.0] && lc.iter().all(|&v| v == 0.0) {
-                continue;
-            }
-            for i in 0..n {
-                for j in i..n {
-                    let o = joint(j);
-                    let mut v = -(lt[0] * (tip[0] - o[0]) + lt[1] * (tip[1] - o[1]));
-                    for (pt, &l) in lc.iter().enumerate() {
-                        // point pt is o_{pt+1}: depends on joints 0..=pt
-                        if l != 0.0 && j <= pt {
-                            v += l * (ev.pts[pt][1] - o[1]);
-                        }
-                    }
-                    m[(i, j)] = v;
-                    m[(j, i)] = v;
-                }
-            }
-            // Only the curvature in the null space of the equality rows
-            // matters; project there before clamping so that positive range
-            // space curvature does not mask negative null-space curvature.
-            let nr = 2 + usize::from(targets[k].phi.is_some());
-            let jm = nalgebra::DMatrix::<f64>::from_fn(nr, n, |r, i| {
-                if r < 2 {
-                    ev.jpts[((n - 1) * 2 + r) * n + i]
-                } else {
-                    ev.jtheta[i]
-                }
-            });
-            let mut jjt = &jm * jm.transpose();
-            let reg = 1e-12 * jjt.trace().max(1e-300);
-            for r in 0..nr {
-                jjt[(r, r)] += reg;
-            }
-            let Some(jinv) = jjt.try_inverse() else {
-                continue;
-            };
-            let proj = nalgebra::DMatrix::<f64>::identity(n, n) - jm.transpose() * jinv * &jm;
-            let m_null = &proj * &m * &proj;
-            let eig = nalgebra::SymmetricEigen::new(m_null);
-            let mut mp = nalgebra::DMatrix::<f64>::zeros(n, n);
-            for (e, &lam) in eig.eigenvalues.iter().enumerate() {
-                if lam > 0.0 || full_curvature {
-                    let v = eig.eigenvectors.column(e);
-                    mp += (v * v.transpose()) * lam;
-                }
-            }
-            for i in 0..n {
-                for j in i..n {
-                    if mp[(i, j)] != 0.0 {
-                        push(var(k, i), var(k, j), mp[(i, j)]);
-                    }
-                }
-            }
-        }
-    }
-    if c.cs > 0.0 {
-        for k in 1..ms {
-            let ks = [k - 1, k, k + 1];
-            let co = [1.0, -2.0, 1.0];
-            for i in 0..n {
-                let d2 =
-                    samples[k + 1].alpha[i] - 2.0 * samples[k].alpha[i] + samples[k - 1].alpha[i];
-                for a in 0..3 {
-                    if ks[a] == 0 {
-                        continue;
-                    }
-                    q[var(ks[a], i)] += 2.0 * c.cs * co[a] * d2;
-                    for bb in a..3 {
-                        if ks[bb] == 0 {
-                            continue;
-                        }
-                        push(var(ks[a], i), var(ks[bb], i), 2.0 * c.cs * co[a] * co[bb]);
-                    }
-                }
-            }
-        }
-    }
-    // Scale the objective to O(1).
-    let scale = pv.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-    pv.iter_mut().for_each(|v| *v /= scale);
-    q.iter_mut().for_each(|v| *v /= scale);
-    let p = CscMatrix::new_from_triplets(nv, nv, pi, pj, pv);
-    // Constraints: equalities first, then inequalities.
-    let (mut ai, mut aj, mut av, mut b) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut row = 0;
-    let tipj = n - 1;
-    for k in 1..=ms {
-        let ev = &samples[k].ev;
-        let (rx, ry, rphi) = residual(ev, &targets[k]);
-        for (cc, rc) in [rx, ry].into_iter().enumerate() {
-            for i in 0..n {
-                ai.push(row);
-                aj.push(var(k, i));
-                av.push(ev.jpts[(tipj * 2 + cc) * n + i]);
-            }
-            b.push(rc);
-            row += 1;
-        }
-        if targets[k].phi.is_some() {
-            for i in 0..n {
-                ai.push(row);
-                aj.push(var(k, i));
-                av.push(ev.jtheta[i]);
-            }
-            b.push(rphi);
-            row += 1;
-        }
-    }
-    let neq = row;
-    let mut clear_rows: Vec<(usize, usize, usize)> = Vec::new();
-    for k in 1..=ms {
-        let s = &samples[k];
-        for i in 0..n {
-            ai.push(row);
-            aj.push(var(k, i));
-            av.push(1.0);
-            b.push((ctx.hi[i] - s.alpha[i]).min(trust).max(0.0));
-            row += 1;
-            ai.push(row);
-            aj.push(var(k, i));
-            av.push(-1.0);
-            b.push((s.alpha[i] - ctx.lo[i]).min(trust).max(0.0));
-            row += 1;
-        }
-        // joints o_2 .. o_n only: the tip is on the path, not a joint
-        for j in 0..n - 1 {
-            let jr = &s.ev.jpts[(j * 2 + 1) * n..(j * 2 + 1) * n + n];
-            let reach: f64 = jr.iter().map(|v| v.abs() * trust).sum();
-            let margin = s.ev.pts[j][1] - ctx.ymin;
-            if margin - reach > 0.0 {
-                continue; // cannot bind within the trust box
-            }
-            for (i, &v) in jr.iter().enumerate() {
-                ai.push(row);
-                aj.push(var(k, i));
-                av.push(-v);
-            }
-            b.push(margin.max(0.0));
-            clear_rows.push((row, k, j));
-            row += 1;
-        }
-    }
-    let nrow = row;
-    let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
-    let _ = &clear_rows;
-    let cones = [ZeroConeT(neq), NonnegativeConeT(nrow - neq)];
-    let settings = DefaultSettings::<f64> {
-        verbose: false,
-        max_iter: 100,
-        ..DefaultSettings::default()
-    };
-    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-        .map_err(|_| SolverStatus::NumericalError)?;
-    solver.solve();
-    stats.qp_iterations += solver.solution.iterations as usize;
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            // Multipliers of the unscaled problem.
-            let z = &solver.solution.z;
-            duals.tip.iter_mut().for_each(|v| *v = [0.0, 0.0]);
-            duals.clear.iter_mut().for_each(|v| *v = 0.0);
-            let mut r = 0;
-            for k in 1..=ms {
-                duals.tip[k] = [z[r] * scale, z[r + 1] * scale];
-                r += 2 + usize::from(targets[k].phi.is_some());
-            }
-            for &(row, k, j) in &clear_rows {
-                duals.clear[k * n + j] = z[row] * scale;
-            }
-            duals.valid = true;
-            Ok(solver.solution.x.clone())
-        }
-        st => Err(st),
-    }
-}
+/// m, tip tolerance of the projections inside the line search: far below
+/// the path tolerance, so that the objective's dependence on where a
+/// projection stops (the smoothing term weights per-sample angle noise by
+/// `~16 c_s`) stays below the decreases the line search compares.
+const TOL_LINE_SEARCH: f64 = 1e-10;
 
 /// Run the SQP from feasible (projected, evaluated) `samples`.
-/// Each iteration: QP step `d`, then backtracking on `t`: the trial
-/// `proj(alpha + t d)` is accepted when `f` falls by at least
-/// `1e-4 t grad f . d` (the iterates stay on the path, so the merit is `f`).
-/// Converged when a step is below `tol_step` (rad) or the QP's predicted
-/// decrease `-grad f . d` is below `tol_objective * f`.
+///
+/// Each iteration solves the reduced QP ([`qp::step`], positive definite
+/// reduced Hessian), so its step `d` is a descent direction with predicted
+/// decrease `pred = -(g^T d + 1/2 d^T H d) >= 0`, zero only at a KKT point.
+/// Converged when `pred <= tol_objective |f|` or `max |d| <= tol_step`
+/// (rad). Otherwise a backtracking line search from `t = min(1, 0.3 /
+/// max|d|)`: the trial `proj(alpha + t d)` (every sample projected back onto
+/// the path) is accepted when the merit `f + lambda^T c` (`c` the tip
+/// residuals, `lambda` the QP's multipliers; it cancels to first order the
+/// change of `f` from where a projection stops) falls by at least `1e-4 t
+/// g^T d` (Armijo).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sqp(
     ctx: &Ctx,
@@ -554,74 +348,60 @@ pub(crate) fn sqp(
     if ms == 0 {
         return Outcome::Converged;
     }
+    let tol_ls = TOL_LINE_SEARCH.min(ctx.tol);
+    let tol_phi_ls = 1e-3 * ctx.tol_phi;
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
-    let mut trust = TRUST;
-    let mut full = true;
     let mut duals = Duals {
         valid: false,
         tip: vec![[0.0, 0.0]; ms + 1],
         clear: vec![0.0; (ms + 1) * n],
+        hi: vec![0.0; (ms + 1) * n],
+        lo: vec![0.0; (ms + 1) * n],
     };
+    let mut radius = qp::SCREEN;
     for it in 0..max_iterations {
         stats.iterations = it + 1;
-        // Full null-space curvature unless it failed in the previous
-        // iteration (then one convex iteration first).
-        let this_full = full;
-        full = true;
-        let mut res = qp_step(
-            ctx, c, samples, targets, trust, &mut duals, this_full, stats,
-        );
-        if res.is_err() && this_full {
-            // The null-space curvature may be indefinite: retry with its
-            // positive part only (a convex QP).
-            res = qp_step(ctx, c, samples, targets, trust, &mut duals, false, stats);
-        }
-        let d = match res {
-            Ok(d) => d,
-            Err(st) => {
+        let t0 = Instant::now();
+        let st = match qp::step(ctx, c, samples, targets, &mut duals, radius, stats) {
+            Ok(st) => st,
+            Err(e) => {
                 stats.objective = f;
-                return match st {
-                    SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                        Outcome::QpInfeasible
-                    }
-                    _ => Outcome::NumericalError,
+                return match e {
+                    QpFailure::Infeasible => Outcome::QpInfeasible,
+                    QpFailure::Numerical => Outcome::NumericalError,
                 };
             }
         };
-        let dmax = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        // Directional derivative of f along d.
-        let mut slope = 0.0;
-        {
-            let var = |k: usize, i: usize| (k - 1) * n + i;
-            let dk = |k: usize, i: usize| if k == 0 { 0.0 } else { d[var(k, i)] };
-            for k in 1..=ms {
-                for i in 0..n {
-                    let diff = samples[k].alpha[i] - samples[k - 1].alpha[i];
-                    slope += 2.0 * c.cm * ctx.w[i] * diff * (dk(k, i) - dk(k - 1, i));
-                }
-                if k < ms {
-                    for i in 0..n {
-                        let d2 = samples[k + 1].alpha[i] - 2.0 * samples[k].alpha[i]
-                            + samples[k - 1].alpha[i];
-                        let dd2 = dk(k + 1, i) - 2.0 * dk(k, i) + dk(k - 1, i);
-                        slope += 2.0 * c.cs * d2 * dd2;
-                    }
-                }
-                for i in 0..n {
-                    slope += c.cf * samples[k].ev.genergy[i] * d[var(k, i)];
-                }
-            }
-        }
-        // Stop when the step is negligible or the QP predicts a relative
-        // decrease of f below tol_objective.
-        if dmax < tol_step || slope >= -tol_objective * f.abs().max(1e-300) {
+        stats.qp_s += t0.elapsed().as_secs_f64();
+        stats.decrease = st.decrease;
+        radius = st.dmax.clamp(1e-3, qp::SCREEN);
+        if st.solved && (st.dmax <= tol_step || st.decrease <= tol_objective * f.abs()) {
             stats.objective = f;
             return Outcome::Converged;
         }
-        let mut t = 1.0;
+        if st.slope.is_nan() || st.slope >= 0.0 {
+            // A positive definite reduced Hessian makes every exact QP step
+            // a descent direction; this one is not, so the QP solution is
+            // not accurate enough to go on.
+            stats.objective = f;
+            return Outcome::NumericalError;
+        }
+        let lam = &duals.tip;
+        let merit = |ss: &[Sample]| -> f64 {
+            let mut m = objective(ctx, c, ss);
+            for k in 1..=ms {
+                let (rx, ry, _) = residual(&ss[k].ev, &targets[k]);
+                m -= lam[k][0] * rx + lam[k][1] * ry;
+            }
+            m
+        };
+        let m0 = merit(samples);
+        let tl = Instant::now();
+        let mut t = (STEP_CAP / st.dmax).min(1.0);
         let mut accepted = false;
-        while t > 1e-3 {
+        while t > 1e-6 {
+            let d = &st.d;
             let ok = trial
                 .par_iter_mut()
                 .zip(samples.par_iter())
@@ -634,44 +414,25 @@ pub(crate) fn sqp(
                             (s.alpha[i] + t * d[(k - 1) * n + i]).clamp(ctx.lo[i], ctx.hi[i]);
                     }
                     tr.z.copy_from_slice(&s.z);
-                    project(ctx, tr, tg).is_ok()
+                    project_to(ctx, tr, tg, tol_ls, tol_phi_ls).is_ok()
                 })
                 .all(|ok| ok);
             if ok {
-                let ft = objective(ctx, c, &trial);
-                if ft <= f + 1e-4 * t * slope.min(0.0) {
+                let mt = merit(&trial);
+                if mt <= m0 + 1e-4 * t * st.slope {
                     accepted = true;
                     std::mem::swap(samples, &mut trial);
-                    let df = f - ft;
-                    f = ft;
-                    if df.abs() <= 1e-12 * f.abs().max(1e-12) && t == 1.0 {
-                        stats.objective = f;
-                        return Outcome::Converged;
-                    }
+                    f = objective(ctx, c, samples);
                     break;
                 }
             }
             t *= 0.5;
         }
-        if !accepted && this_full {
-            full = false;
-            continue;
-        }
+        stats.line_search_s += tl.elapsed().as_secs_f64();
         if !accepted {
-            // No descent left at this resolution: the step is below what the
-            // projection can resolve; treat a small step as converged.
             stats.objective = f;
-            return if dmax < 1e3 * tol_step || slope >= -1e-6 * f.abs() {
-                Outcome::Converged
-            } else {
-                Outcome::MaxIterations
-            };
+            return Outcome::NumericalError;
         }
-        trust = if t == 1.0 {
-            (trust * 2.0).min(TRUST)
-        } else {
-            (trust * 0.5).max(1e-3)
-        };
         // Keep the anchor sample untouched in `trial` for the next round.
         trial[0].alpha.copy_from_slice(&samples[0].alpha);
     }
