@@ -88,10 +88,11 @@ fn report(name: &str, m: &Model, s: &PlannerSettings, pts: &[[f64; 2]], wi: &[Op
     for kind in [PlannerKind::Flex, PlannerKind::Rigid] {
         let p = plan(m, pts, None, wi, s, kind).expect("plan");
         eprintln!(
-            "{name} {}: {:?}, {} SQP iterations, {} QPs, {} QP iterations, objective {:.6e}, residual {:.2e} m, {:.1} ms (warm start {:.1}, QPs {:.1} of which Clarabel {:.1}, line searches {:.1})",
+            "{name} {}: {:?}, {} SQP iterations (after {} on the coarse level), {} QPs, {} QP iterations, objective {:.6e}, residual {:.2e} m, {:.1} ms (warm start {:.1}, QPs {:.1} of which Clarabel {:.1}, line searches {:.1})",
             kind.name(),
             p.status,
             p.iterations,
+            p.coarse_iterations,
             p.qp_solves,
             p.qp_iterations,
             p.objective,

@@ -47,7 +47,10 @@
 //! 2. Warm start: sample by sample, the pose nearest (in `W`) to the previous
 //!    one with the tip on `p_k` (damped minimum-norm Newton, limits and
 //!    clearance held). A sample that cannot be reached this way is reported
-//!    as [`crate::Error::Infeasible`] with what binds.
+//!    as [`crate::Error::Infeasible`] with what binds. Paths of more than 200
+//!    samples without `phi` are first solved on 51 evenly spaced points and
+//!    interpolated (see [`coarse_start`]); samples the interpolation does not
+//!    reach fall back to the previous sample's pose, with the same report.
 //! 3. SQP (Nocedal & Wright, Numerical Optimization, 2nd ed., ch. 18):
 //!    each iteration solves the whole path's QP (tip and `phi` rows
 //!    linearised, exact Hessian of the quadratic terms, Gauss-Newton Hessian
@@ -69,8 +72,9 @@ mod sqp;
 
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PlannerWeights};
+use rayon::prelude::*;
 use reduced::Reduced;
-use sqp::{Binding, Costs, Ctx, Outcome, Sample, Stats, Target};
+use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
 
 /// Which tip the planner puts on the path.
@@ -352,8 +356,16 @@ pub struct Plan {
     /// QPs solved by Clarabel (an SQP iteration solves more than one when
     /// a row left out of the QP or held active has to be revised).
     pub qp_solves: usize,
-    /// s, initial pose and warm start (before the path-wide SQP).
+    /// QPs whose multiplier-weighted constraint curvature made the reduced
+    /// Hessian indefinite, so that it was shifted towards its positive
+    /// part (inertia correction).
+    pub inertia_corrections: usize,
+    /// s, initial pose and warm start (before the path-wide SQP), the
+    /// coarse level included.
     pub warm_start_time_s: f64,
+    /// SQP iterations of the coarse level (0 when the path is too short
+    /// for one).
+    pub coarse_iterations: usize,
     /// s, building and solving the path-wide QPs, including
     /// `clarabel_time_s`.
     pub qp_time_s: f64,
@@ -450,6 +462,144 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
             b.residual
         )
     }
+}
+
+/// Intervals of the coarse level (see [`coarse_start`]).
+const COARSE_INTERVALS: usize = 50;
+
+/// Coarse-to-fine start for paths of at least `4 M + 1` samples (`M =
+/// COARSE_INTERVALS`) without `phi`: the same problem on `M + 1` points at
+/// uniform spacing `h_c = h (N - 1) / M` along the polyline of the samples
+/// (with the cost scales of `h_c`, so the same integrals), warm started
+/// point by point and solved by the SQP; then every sample from the
+/// piecewise cubic Hermite interpolation (Catmull-Rom tangents) of the
+/// coarse joint angles, projected onto its point, and the multipliers
+/// interpolated and scaled by `h / h_c` (a sample's multipliers are
+/// integrals over its share of the path). The SQP on the samples then
+/// starts within the discretisation error of the coarse solution, with its
+/// curvature, and the large first steps, which meet hundreds of joint
+/// limits, are taken on 51 points. Default boom, 500-sample slab line: 3 SQP
+/// iterations on the samples after 6 on the coarse points, instead of 7 on
+/// the samples; 25 intervals were too coarse (6 iterations on the samples).
+/// The points are not a subset of the samples: 80 intervals of 499 samples
+/// would mix strides of 6 and 7, which the smoothing term reads as
+/// acceleration (the coarse level then stopped at 110 times its proper
+/// objective).
+///
+/// `Ok(None)` when the path is too short, has `phi`, or a coarse point
+/// cannot be reached point by point (the caller falls back to the warm
+/// start sample by sample, which names what binds); `Err((k, binding))`
+/// when sample `k` cannot be projected, neither from the interpolation nor
+/// from sample `k - 1`.
+#[allow(clippy::too_many_arguments)]
+fn coarse_start(
+    ctx: &Ctx,
+    costs_c: &Costs,
+    first: &Sample,
+    targets: &[Target],
+    settings: &PlannerSettings,
+    duals: &mut Duals,
+    stats: &mut Stats,
+) -> Result<Option<Vec<Sample>>, (usize, Binding)> {
+    let n = ctx.red.n;
+    let np = targets.len();
+    let mc = coarse_intervals();
+    if np < 4 * mc + 1 || targets.iter().any(|t| t.phi.is_some()) {
+        return Ok(None);
+    }
+    let spacing = (np - 1) as f64 / mc as f64;
+    let ct: Vec<Target> = (0..=mc)
+        .map(|j| {
+            let x = j as f64 * spacing;
+            let k = (x.floor() as usize).min(np - 2);
+            let u = x - k as f64;
+            let (a, b) = (targets[k].p, targets[k + 1].p);
+            Target {
+                p: [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])],
+                phi: None,
+            }
+        })
+        .collect();
+    let mut cs = Vec::with_capacity(mc + 1);
+    cs.push(first.clone());
+    for j in 1..=mc {
+        let mut s = cs[j - 1].clone();
+        if sqp::project(ctx, &mut s, &ct[j]).is_err() {
+            return Ok(None);
+        }
+        cs.push(s);
+    }
+    let mut cd = Duals::new(mc + 1, n);
+    let _ = sqp::sqp(
+        ctx,
+        costs_c,
+        &mut cs,
+        &ct,
+        settings.max_iterations,
+        settings.tol_step,
+        settings.tol_objective,
+        &mut cd,
+        stats,
+    );
+    // Prolongation.
+    let tangent = |j: usize, i: usize| -> f64 {
+        let (a, b) = (j.saturating_sub(1), (j + 1).min(mc));
+        (cs[b].alpha[i] - cs[a].alpha[i]) / (b - a) as f64
+    };
+    let ratio = 1.0 / spacing;
+    let mut fine: Vec<Sample> = Vec::with_capacity(np);
+    fine.push(first.clone());
+    for k in 1..np {
+        let x = k as f64 / spacing;
+        let j = (x.floor() as usize).min(mc - 1);
+        let u = x - j as f64;
+        let (h00, h10) = ((1.0 + 2.0 * u) * (1.0 - u).powi(2), u * (1.0 - u).powi(2));
+        let (h01, h11) = (u * u * (3.0 - 2.0 * u), u * u * (u - 1.0));
+        let near = if u < 0.5 { j } else { j + 1 };
+        let mut s = cs[near].clone();
+        let mut da = vec![0.0; n];
+        for i in 0..n {
+            let a = h00 * cs[j].alpha[i]
+                + h10 * tangent(j, i)
+                + h01 * cs[j + 1].alpha[i]
+                + h11 * tangent(j + 1, i);
+            s.alpha[i] = a.clamp(ctx.lo[i], ctx.hi[i]);
+            da[i] = s.alpha[i] - cs[near].alpha[i];
+        }
+        sqp::predict_q(ctx, &mut s, &da);
+        for c in 0..2 {
+            duals.tip[k][c] = ratio * ((1.0 - u) * cd.tip[j][c] + u * cd.tip[j + 1][c]);
+        }
+        for i in 0..n {
+            duals.clear[k * n + i] = ratio * cd.clear[near * n + i];
+            duals.hi[k * n + i] = ratio * cd.hi[near * n + i];
+            duals.lo[k * n + i] = ratio * cd.lo[near * n + i];
+        }
+        fine.push(s);
+    }
+    duals.valid = cd.valid;
+    let tol_phi = 1e-3 * ctx.tol_phi;
+    let ok: Vec<bool> = fine
+        .par_iter_mut()
+        .zip(targets.par_iter())
+        .enumerate()
+        .map(|(k, (s, t))| {
+            k == 0 || sqp::project_to(ctx, s, t, sqp::TOL_LINE_SEARCH, tol_phi).is_ok()
+        })
+        .collect();
+    for k in 1..np {
+        if !ok[k] {
+            let mut s = fine[k - 1].clone();
+            sqp::project_to(ctx, &mut s, &targets[k], sqp::TOL_LINE_SEARCH, tol_phi)
+                .map_err(|b| (k, b))?;
+            fine[k] = s;
+        }
+    }
+    Ok(Some(fine))
+}
+
+fn coarse_intervals() -> usize {
+    COARSE_INTERVALS
 }
 
 /// Plan joint angles for the resampled tip points `points` (m).
@@ -649,6 +799,7 @@ pub fn plan(
                 settings.max_iterations,
                 settings.tol_step,
                 settings.tol_objective,
+                &mut Duals::new(2, n),
                 &mut st,
             );
             let _ = out;
@@ -670,20 +821,52 @@ pub fn plan(
         }
     };
 
-    // 2. Warm start, sample by sample.
-    let mut samples = Vec::with_capacity(np);
-    samples.push(first);
-    for k in 1..np {
-        let mut s = samples[k - 1].clone();
-        if let Err(b) = sqp::project(&ctx, &mut s, &targets[k]) {
+    // 2. Warm start: from the coarse level when the path is long, else
+    //    sample by sample.
+    let mut duals = Duals::new(np, n);
+    let mut coarse_stats = Stats::default();
+    let hc = h * (np - 1) as f64 / coarse_intervals() as f64;
+    let costs_c = Costs {
+        cm: wts.motion * reach / hc,
+        cs: wts.smooth * reach.powi(3) / hc.powi(3),
+        cf: if flex { wts.flexure * hc / ec } else { 0.0 },
+    };
+    let coarse = coarse_start(
+        &ctx,
+        &costs_c,
+        &first,
+        &targets,
+        settings,
+        &mut duals,
+        &mut coarse_stats,
+    );
+    let mut samples = match coarse {
+        Ok(Some(s)) => s,
+        Ok(None) => {
+            duals = Duals::new(np, n);
+            let mut samples = Vec::with_capacity(np);
+            samples.push(first);
+            for k in 1..np {
+                let mut s = samples[k - 1].clone();
+                if let Err(b) = sqp::project(&ctx, &mut s, &targets[k]) {
+                    return Err(crate::Error::Infeasible(format!(
+                        "{}: {}",
+                        location(k, points, waypoint_index),
+                        describe(&b, &ctx, " from the previous sample's pose")
+                    )));
+                }
+                samples.push(s);
+            }
+            samples
+        }
+        Err((k, b)) => {
             return Err(crate::Error::Infeasible(format!(
                 "{}: {}",
                 location(k, points, waypoint_index),
                 describe(&b, &ctx, " from the previous sample's pose")
             )));
         }
-        samples.push(s);
-    }
+    };
 
     let warm_start_time_s = start.elapsed().as_secs_f64();
     // 3. SQP over the whole path.
@@ -695,6 +878,7 @@ pub fn plan(
         settings.max_iterations,
         settings.tol_step,
         settings.tol_objective,
+        &mut duals,
         &mut stats,
     );
     let status = match outcome {
@@ -704,10 +888,85 @@ pub fn plan(
         Outcome::QpInfeasible => SolveStatus::Infeasible,
     };
 
-    // Output: static configuration for both planners.
-    let mut sc = red.scratch();
-    let mut ev = red.eval_buffers();
-    let mut zq = vec![0.0; model.ndof];
+    // Output: static configuration for both planners, in chunks of
+    // consecutive samples (the rigid planner's statics warm-start from the
+    // previous sample's deflection; the flex planner's samples already hold
+    // theirs).
+    struct Out {
+        alpha: Vec<f64>,
+        zs: Vec<f64>,
+        tip_static: [f64; 2],
+        tip_rigid: [f64; 2],
+        energy: f64,
+        resid: f64,
+        ymin: f64,
+    }
+    let outs: Vec<crate::Result<Vec<Out>>> = samples
+        .par_chunks(32)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let mut sc = red.scratch();
+            let mut ev = red.eval_buffers();
+            let mut zq = vec![0.0; model.ndof];
+            let mut prev: Option<Vec<f64>> = None;
+            let mut out = Vec::with_capacity(chunk.len());
+            for (j, s) in chunk.iter().enumerate() {
+                let k = 32 * c + j;
+                // rigid pose
+                red.evaluate(&s.alpha, false, &mut zq, &mut sc, &mut ev)
+                    .map_err(crate::Error::Numerical)?;
+                let rigid_tip = ev.pts[n - 1];
+                let rigid_min = ev.pts[..n.saturating_sub(1)]
+                    .iter()
+                    .map(|p| p[1])
+                    .fold(f64::INFINITY, f64::min);
+                // static pose
+                let (zs, static_tip, static_min, e) = if flex {
+                    let pts = &s.ev.pts;
+                    let m = pts[..n.saturating_sub(1)]
+                        .iter()
+                        .map(|p| p[1])
+                        .fold(f64::INFINITY, f64::min);
+                    (s.z.clone(), pts[n - 1], m, s.ev.energy)
+                } else {
+                    let mut zs = zq.clone();
+                    if let Some(p) = &prev {
+                        for &qi in &red.qidx {
+                            zs[qi] = p[qi];
+                        }
+                    }
+                    red.evaluate(&s.alpha, true, &mut zs, &mut sc, &mut ev)
+                        .map_err(|e| {
+                            crate::Error::Numerical(format!(
+                                "{}: statics: {e}",
+                                location(k, points, waypoint_index)
+                            ))
+                        })?;
+                    let m = ev.pts[..n.saturating_sub(1)]
+                        .iter()
+                        .map(|p| p[1])
+                        .fold(f64::INFINITY, f64::min);
+                    prev = Some(zs.clone());
+                    (zs, ev.pts[n - 1], m, ev.energy)
+                };
+                let (tip, ymn) = if flex {
+                    (static_tip, static_min)
+                } else {
+                    (rigid_tip, rigid_min)
+                };
+                out.push(Out {
+                    alpha: s.alpha.clone(),
+                    zs,
+                    tip_static: static_tip,
+                    tip_rigid: rigid_tip,
+                    energy: e,
+                    resid: (tip[0] - points[k][0]).hypot(tip[1] - points[k][1]),
+                    ymin: ymn,
+                });
+            }
+            Ok(out)
+        })
+        .collect();
     let mut out_alpha = Vec::with_capacity(np);
     let mut z_static = Vec::with_capacity(np);
     let mut tip_static = Vec::with_capacity(np);
@@ -715,45 +974,16 @@ pub fn plan(
     let mut energy = Vec::with_capacity(np);
     let mut resid: f64 = 0.0;
     let mut minclear = f64::INFINITY;
-    for (k, s) in samples.iter().enumerate() {
-        // rigid pose
-        red.evaluate(&s.alpha, false, &mut zq, &mut sc, &mut ev)
-            .map_err(crate::Error::Numerical)?;
-        let rigid_tip = ev.pts[n - 1];
-        let rigid_min = ev.pts[..n.saturating_sub(1)]
-            .iter()
-            .map(|p| p[1])
-            .fold(f64::INFINITY, f64::min);
-        // static pose (warm from the sample's own q for flex)
-        let mut zs = if flex { s.z.clone() } else { zq.clone() };
-        if k > 0 && !flex {
-            let prev: &Vec<f64> = &z_static[k - 1];
-            for &qi in &red.qidx {
-                zs[qi] = prev[qi];
-            }
+    for chunk in outs {
+        for o in chunk? {
+            resid = resid.max(o.resid);
+            minclear = minclear.min(o.ymin - settings.ground_y);
+            energy.push(o.energy);
+            out_alpha.push(o.alpha);
+            z_static.push(o.zs);
+            tip_static.push(o.tip_static);
+            tip_rigid.push(o.tip_rigid);
         }
-        red.evaluate(&s.alpha, true, &mut zs, &mut sc, &mut ev)
-            .map_err(|e| {
-                crate::Error::Numerical(format!(
-                    "{}: statics: {e}",
-                    location(k, points, waypoint_index)
-                ))
-            })?;
-        let static_tip = ev.pts[n - 1];
-        let joints = &ev.pts[..n.saturating_sub(1)];
-        let static_min = joints.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
-        let (tip, ymn) = if flex {
-            (static_tip, static_min)
-        } else {
-            (rigid_tip, rigid_min)
-        };
-        resid = resid.max((tip[0] - points[k][0]).hypot(tip[1] - points[k][1]));
-        minclear = minclear.min(ymn - settings.ground_y);
-        energy.push(ev.energy);
-        out_alpha.push(s.alpha.clone());
-        z_static.push(zs);
-        tip_static.push(static_tip);
-        tip_rigid.push(rigid_tip);
     }
     Ok(Plan {
         kind,
@@ -771,7 +1001,9 @@ pub fn plan(
         objective: stats.objective,
         predicted_decrease: stats.decrease,
         qp_solves: stats.qp_solves,
+        inertia_corrections: stats.inertia_corrections,
         warm_start_time_s,
+        coarse_iterations: coarse_stats.iterations,
         qp_time_s: stats.qp_s,
         clarabel_time_s: stats.clarabel_s,
         line_search_time_s: stats.line_search_s,

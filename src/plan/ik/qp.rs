@@ -73,6 +73,15 @@ use std::time::Instant;
 /// rad, largest component of a step the line search starts from.
 pub(crate) const STEP_CAP: f64 = 1.0;
 
+/// Weights `tau` of the inertia correction: the null-space curvature is
+/// `C + tau (C_+ - C)` (`C_+` its positive semidefinite part) for the first
+/// `tau` that makes `B` positive definite (Nocedal & Wright section 3.4;
+/// IPOPT raises its correction tenfold the same way). On the 110-sample
+/// test path near the ground, exact-or-positive-part (`tau` 0 or 1) took 13
+/// SQP iterations with a 1 rad step cap and 50+ with 0.3 rad, crawling with
+/// short steps where the curvature is indefinite; with this ladder 10.
+const TAUS: [f64; 4] = [0.0, 0.01, 0.1, 1.0];
+
 /// rad, largest screening radius: a row enters the QP from the start when
 /// its slack is below the last step's largest component (at most this);
 /// rows left out that the step violates are added and the QP solved again.
@@ -551,14 +560,19 @@ pub(crate) fn step(
         // Dense diagonal parts of H in the full space and reduced blocks,
         // for the exact curvature first, then (if B is not positive
         // definite) its positive part.
-        let mut exact = valid;
+        let mut ti = if valid { 0 } else { TAUS.len() - 1 };
         let (dense, blk) = loop {
-            let (dense, blk) = reduced_blocks(ctx, c, samples, &lref, &bd, exact);
-            if !exact || positive_definite(&lref, &off, &blk) {
+            let tau = TAUS[ti];
+            let (dense, blk) = reduced_blocks(ctx, c, samples, &lref, &bd, tau);
+            if ti + 1 == TAUS.len() || positive_definite(&lref, &off, &blk) {
                 break (dense, blk);
             }
-            exact = false;
+            ti += 1;
         };
+        let exact = ti == 0;
+        if !exact && valid {
+            stats.inertia_corrections += 1;
+        }
         // Reduced linear term q = Z^T (g + H d_p).
         let mut dpf = vec![0.0; ms * n];
         for k in 1..=ms {
@@ -616,6 +630,7 @@ pub(crate) fn step(
                 static_regularization_enable: false,
                 equilibrate_enable: false,
                 presolve_enable: false,
+
                 ..DefaultSettings::default()
             };
             let ts = Instant::now();
@@ -762,7 +777,7 @@ fn reduced_blocks(
     samples: &[Sample],
     loc: &[&Local],
     bd: &Band,
-    exact: bool,
+    tau: f64,
 ) -> (Vec<Vec<f64>>, Vec<[Vec<f64>; 3]>) {
     let n = ctx.red.n;
     let ms = loc.len();
@@ -775,7 +790,12 @@ fn reduced_blocks(
                     *v = c.cf * h;
                 }
             }
-            let cz = if exact { &lk.cz } else { &lk.cz_plus };
+            let cz: Vec<f64> = lk
+                .cz
+                .iter()
+                .zip(&lk.cz_plus)
+                .map(|(a, b)| a + tau * (b - a))
+                .collect();
             let r = lk.r;
             if cz.iter().any(|&v| v != 0.0) {
                 for i in 0..n {

@@ -81,6 +81,22 @@ pub(crate) fn evaluate(ctx: &Ctx, s: &mut Sample) -> Result<(), String> {
         .evaluate(&s.alpha, ctx.flex, &mut s.z, &mut s.sc, &mut s.ev)
 }
 
+/// First-order prediction of the static deflection after the joint angles
+/// moved by `dalpha`: `q += X dalpha` (`X = dq_s/dalpha` of the last
+/// evaluation), the warm start of the next statics solve. Default boom,
+/// 500-sample slab line: 1.3 instead of 1.7 Newton iterations per statics
+/// solve in the line searches.
+pub(crate) fn predict_q(ctx: &Ctx, s: &mut Sample, dalpha: &[f64]) {
+    if !ctx.flex {
+        return;
+    }
+    let n = ctx.red.n;
+    for (a, &qi) in ctx.red.qidx.iter().enumerate() {
+        let row = &s.ev.x[a * n..a * n + n];
+        s.z[qi] += row.iter().zip(dalpha).map(|(x, d)| x * d).sum::<f64>();
+    }
+}
+
 /// Project sample `s` onto its target: Newton steps
 /// `delta = argmin delta^T W delta` s.t. `J delta = r` (tip, `phi`, and every
 /// joint at or below its clearance height held there), joints that would
@@ -224,8 +240,11 @@ pub(crate) fn project_to(
             return Err(bind);
         }
         for i in 0..n {
-            s.alpha[i] = (s.alpha[i] + scale * delta[i]).clamp(ctx.lo[i], ctx.hi[i]);
+            let a = (s.alpha[i] + scale * delta[i]).clamp(ctx.lo[i], ctx.hi[i]);
+            delta[i] = a - s.alpha[i];
+            s.alpha[i] = a;
         }
+        predict_q(ctx, s, &delta);
         if step * scale < 1e-15 {
             break;
         }
@@ -294,6 +313,8 @@ pub(crate) struct Stats {
     pub decrease: f64,
     /// QPs handed to Clarabel (one SQP iteration may need several).
     pub qp_solves: usize,
+    /// QPs whose constraint curvature needed the inertia correction.
+    pub inertia_corrections: usize,
     /// s, in Clarabel (setup and solve).
     pub clarabel_s: f64,
     /// s, building the QPs (null spaces, blocks, rows, multipliers)
@@ -314,11 +335,24 @@ pub(crate) struct Duals {
     pub lo: Vec<f64>,
 }
 
+impl Duals {
+    /// No multipliers yet, for `ns` samples (anchor included) of `n` joints.
+    pub fn new(ns: usize, n: usize) -> Self {
+        Self {
+            valid: false,
+            tip: vec![[0.0, 0.0]; ns],
+            clear: vec![0.0; ns * n],
+            hi: vec![0.0; ns * n],
+            lo: vec![0.0; ns * n],
+        }
+    }
+}
+
 /// m, tip tolerance of the projections inside the line search: far below
 /// the path tolerance, so that the objective's dependence on where a
 /// projection stops (the smoothing term weights per-sample angle noise by
 /// `~16 c_s`) stays below the decreases the line search compares.
-const TOL_LINE_SEARCH: f64 = 1e-10;
+pub(crate) const TOL_LINE_SEARCH: f64 = 1e-10;
 
 /// Run the SQP from feasible (projected, evaluated) `samples`.
 ///
@@ -341,6 +375,7 @@ pub(crate) fn sqp(
     max_iterations: usize,
     tol_step: f64,
     tol_objective: f64,
+    duals: &mut Duals,
     stats: &mut Stats,
 ) -> Outcome {
     let n = ctx.red.n;
@@ -352,18 +387,11 @@ pub(crate) fn sqp(
     let tol_phi_ls = 1e-3 * ctx.tol_phi;
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
-    let mut duals = Duals {
-        valid: false,
-        tip: vec![[0.0, 0.0]; ms + 1],
-        clear: vec![0.0; (ms + 1) * n],
-        hi: vec![0.0; (ms + 1) * n],
-        lo: vec![0.0; (ms + 1) * n],
-    };
     let mut radius = qp::SCREEN;
     for it in 0..max_iterations {
         stats.iterations = it + 1;
         let t0 = Instant::now();
-        let st = match qp::step(ctx, c, samples, targets, &mut duals, radius, stats) {
+        let st = match qp::step(ctx, c, samples, targets, duals, radius, stats) {
             Ok(st) => st,
             Err(e) => {
                 stats.objective = f;
@@ -387,7 +415,7 @@ pub(crate) fn sqp(
             stats.objective = f;
             return Outcome::NumericalError;
         }
-        let lam = &duals.tip;
+        let lam = duals.tip.clone();
         let merit = |ss: &[Sample]| -> f64 {
             let mut m = objective(ctx, c, ss);
             for k in 1..=ms {
@@ -409,11 +437,20 @@ pub(crate) fn sqp(
                 .enumerate()
                 .skip(1)
                 .map(|(k, ((tr, s), tg))| {
+                    tr.z.copy_from_slice(&s.z);
                     for i in 0..n {
                         tr.alpha[i] =
                             (s.alpha[i] + t * d[(k - 1) * n + i]).clamp(ctx.lo[i], ctx.hi[i]);
                     }
-                    tr.z.copy_from_slice(&s.z);
+                    if ctx.flex {
+                        // q += X (alpha_trial - alpha), X of the current sample
+                        for (a, &qi) in ctx.red.qidx.iter().enumerate() {
+                            let row = &s.ev.x[a * n..a * n + n];
+                            tr.z[qi] += (0..n)
+                                .map(|i| row[i] * (tr.alpha[i] - s.alpha[i]))
+                                .sum::<f64>();
+                        }
+                    }
                     project_to(ctx, tr, tg, tol_ls, tol_phi_ls).is_ok()
                 })
                 .all(|ok| ok);
