@@ -41,18 +41,20 @@
 //!
 //! ## Curvature and positive definiteness
 //!
-//! `C_k = Z_k^T (sum_c lambda_c d2 tip_c + sum_j mu_j d2 (-y_j)) Z_k` with
-//! the rigid-chain second derivatives `d2 p / d alpha_i d alpha_j = -(p -
-//! o_max(i,j))` and the multipliers `lambda` (tip rows) and `mu` (clearance
-//! rows) of the previous QP. `B` is used as it is when it is positive
-//! definite (tested by a profile Cholesky factorisation); otherwise every
-//! `C_k` is replaced by its positive semidefinite part, which makes `B`
-//! positive definite (the motion term alone is). A positive definite `B`
-//! makes every QP step a descent direction: with the QP's multipliers
-//! `nu >= 0`, `q^T u = -u^T B u - nu^T e <= -u^T B u` (`e >= 0` at a
-//! feasible iterate), and its predicted decrease `-(g^T d + 1/2 d^T H d)` vanishes
-//! only at a KKT point (Nocedal & Wright, Numerical Optimization, 2nd ed.,
-//! sections 18.1 and 18.4).
+//! `C_k = Z_t,k^T (sum_c lambda_c d2 tip_c + sum_j mu_j d2 (-y_j)) Z_t,k`
+//! on the null space `Z_t,k` of the path's equality rows alone (so that
+//! every QP of an iteration, whatever rows it holds active, has the same
+//! Hessian), with the rigid-chain second derivatives `d2 p / d alpha_i d
+//! alpha_j = -(p - o_max(i,j))` and the multipliers `lambda` (tip rows)
+//! and `mu` (clearance rows) of the previous QP. The curvature used is `C +
+//! tau (C_+ - C)` (`C_+` the positive semidefinite part) with the first
+//! `tau` of [`TAUS`] for which `B` on `Z_t` is positive definite (profile
+//! Cholesky factorisation); `tau = 1` always is, since the motion term
+//! alone is. A positive definite `B` makes every QP step a descent
+//! direction: with the QP's multipliers `nu >= 0`, `q^T u = -u^T B u -
+//! nu^T e <= -u^T B u` (`e >= 0` at a feasible iterate), and its predicted
+//! decrease `-(g^T d + 1/2 d^T H d)` vanishes only at a KKT point (Nocedal &
+//! Wright, Numerical Optimization, 2nd ed., sections 3.4, 18.1, 18.4).
 //!
 //! ## Multipliers
 //!
@@ -79,7 +81,8 @@ pub(crate) const STEP_CAP: f64 = 1.0;
 /// IPOPT raises its correction tenfold the same way). On the 110-sample
 /// test path near the ground, exact-or-positive-part (`tau` 0 or 1) took 13
 /// SQP iterations with a 1 rad step cap and 50+ with 0.3 rad, crawling with
-/// short steps where the curvature is indefinite; with this ladder 10.
+/// short steps where the curvature is indefinite; with this ladder 10. The
+/// pump-42m5-wall problem: 14.
 const TAUS: [f64; 4] = [0.0, 0.01, 0.1, 1.0];
 
 /// rad, largest screening radius: a row enters the QP from the start when
@@ -106,10 +109,16 @@ struct Local {
     j: Vec<f64>,
     /// `(J J^T)^+`, `m x m`.
     jjt_pinv: Vec<f64>,
-    /// Null-space constraint curvature `Z^T M Z`, `r x r`.
-    cz: Vec<f64>,
-    /// Its positive semidefinite part.
-    cz_plus: Vec<f64>,
+}
+
+/// Constraint curvature of one sample in the full space, restricted to the
+/// null space `Z_t` of the path's equality rows: `Z_t C Z_t^T` with `C =
+/// Z_t^T M Z_t`, and the same with the positive semidefinite part `C_+`.
+/// Independent of the rows held active, so that every QP of an SQP
+/// iteration has the same Hessian.
+struct Curv {
+    exact: Vec<f64>,
+    plus: Vec<f64>,
 }
 
 /// Scalar coefficients of the motion (`a`, times `W`) and smoothing (`b`,
@@ -275,15 +284,7 @@ fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
     }
 }
 
-fn local(
-    ctx: &Ctx,
-    s: &Sample,
-    t: &Target,
-    fixed: &[Row],
-    lt: [f64; 2],
-    lc: &[f64],
-    dual: bool,
-) -> Local {
+fn local(ctx: &Ctx, s: &Sample, t: &Target, fixed: &[Row]) -> Local {
     let n = ctx.red.n;
     let ev = &s.ev;
     let mt = 2 + usize::from(t.phi.is_some());
@@ -351,44 +352,6 @@ fn local(
             dp[i] += j[a * n + i] * y[a];
         }
     }
-    // Null-space curvature and its positive semidefinite part.
-    let mut cz = vec![0.0; r * r];
-    let mut cz_plus = vec![0.0; r * r];
-    if dual && r > 0 {
-        let mf = curvature(ctx, ev, lt, lc);
-        let mut mz = vec![0.0; n * r];
-        for i in 0..n {
-            for b in 0..r {
-                let mut v = 0.0;
-                for l in 0..n {
-                    v += mf[i * n + l] * z[l * r + b];
-                }
-                mz[i * r + b] = v;
-            }
-        }
-        for a in 0..r {
-            for b in 0..r {
-                let mut v = 0.0;
-                for i in 0..n {
-                    v += z[i * r + a] * mz[i * r + b];
-                }
-                cz[a * r + b] = v;
-            }
-        }
-        let ce = SymmetricEigen::new(DMatrix::from_fn(r, r, |a, b| {
-            0.5 * (cz[a * r + b] + cz[b * r + a])
-        }));
-        for (e, &lam) in ce.eigenvalues.iter().enumerate() {
-            if lam > 0.0 {
-                let v = ce.eigenvectors.column(e);
-                for a in 0..r {
-                    for b in 0..r {
-                        cz_plus[a * r + b] += lam * v[a] * v[b];
-                    }
-                }
-            }
-        }
-    }
     Local {
         mt,
         m,
@@ -397,9 +360,50 @@ fn local(
         dp,
         j,
         jjt_pinv,
-        cz,
-        cz_plus,
     }
+}
+
+/// [`Curv`] of sample `s` (zero without multipliers).
+fn curv(ctx: &Ctx, s: &Sample, t: &Target, lt: [f64; 2], lc: &[f64]) -> Curv {
+    let n = ctx.red.n;
+    let mut exact = vec![0.0; n * n];
+    let mut plus = vec![0.0; n * n];
+    let mf = curvature(ctx, &s.ev, lt, lc);
+    if mf.iter().all(|&v| v == 0.0) {
+        return Curv { exact, plus };
+    }
+    let base = local(ctx, s, t, &[]);
+    let (z, r) = (&base.z, base.r);
+    let mut cz = DMatrix::<f64>::zeros(r, r);
+    for a in 0..r {
+        for b in 0..r {
+            let mut v = 0.0;
+            for i in 0..n {
+                for l in 0..n {
+                    v += z[i * r + a] * mf[i * n + l] * z[l * r + b];
+                }
+            }
+            cz[(a, b)] = v;
+        }
+    }
+    let ce = SymmetricEigen::new(cz);
+    for (e, &lam) in ce.eigenvalues.iter().enumerate() {
+        // Z v, the eigenvector in the full space
+        let v = ce.eigenvectors.column(e);
+        let zv: Vec<f64> = (0..n)
+            .map(|i| (0..r).map(|a| z[i * r + a] * v[a]).sum::<f64>())
+            .collect();
+        for i in 0..n {
+            for j in 0..n {
+                let w = lam * zv[i] * zv[j];
+                exact[i * n + j] += w;
+                if lam > 0.0 {
+                    plus[i * n + j] += w;
+                }
+            }
+        }
+    }
+    Curv { exact, plus }
 }
 
 /// Profile Cholesky test of positive definiteness of the reduced Hessian
@@ -525,6 +529,52 @@ pub(crate) fn step(
     let bd = band(c, ms);
     let g = gradient(ctx, c, samples);
     let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // Curvature and the inertia correction, on the null space of the
+    // path's equality rows (so for every set of rows held active).
+    let cv: Vec<Curv> = (1..=ms)
+        .into_par_iter()
+        .map(|k| {
+            if valid {
+                curv(
+                    ctx,
+                    &samples[k],
+                    &targets[k],
+                    duals.tip[k],
+                    &duals.clear[k * n..k * n + n],
+                )
+            } else {
+                Curv {
+                    exact: vec![0.0; n * n],
+                    plus: vec![0.0; n * n],
+                }
+            }
+        })
+        .collect();
+    let curved = cv.iter().any(|c| c.exact.iter().any(|&v| v != 0.0));
+    let mut tau = 0.0;
+    if curved {
+        let base: Vec<Local> = (1..=ms)
+            .into_par_iter()
+            .map(|k| local(ctx, &samples[k], &targets[k], &[]))
+            .collect();
+        let bref: Vec<&Local> = base.iter().collect();
+        let mut boff = vec![0usize; ms + 1];
+        for k in 1..=ms {
+            boff[k] = boff[k - 1] + bref[k - 1].r;
+        }
+        for (ti, &t) in TAUS.iter().enumerate() {
+            tau = t;
+            let dense = dense_blocks(c, samples, &cv, t);
+            let blk = reduced_blocks(ctx, &bref, &bd, &dense);
+            if ti + 1 == TAUS.len() || positive_definite(&bref, &boff, &blk) {
+                break;
+            }
+        }
+        if tau > 0.0 {
+            stats.inertia_corrections += 1;
+        }
+    }
+    let dense = dense_blocks(c, samples, &cv, tau);
     let mut loc: Vec<Option<Local>> = (0..ms).map(|_| None).collect();
     let mut dirty = vec![true; ms];
     for round in 0..8 {
@@ -532,20 +582,7 @@ pub(crate) fn step(
         let fresh: Vec<(usize, Local)> = (1..=ms)
             .into_par_iter()
             .filter(|&k| dirty[k - 1])
-            .map(|k| {
-                (
-                    k,
-                    local(
-                        ctx,
-                        &samples[k],
-                        &targets[k],
-                        &fixed[k - 1],
-                        duals.tip[k],
-                        &duals.clear[k * n..k * n + n],
-                        valid,
-                    ),
-                )
-            })
+            .map(|k| (k, local(ctx, &samples[k], &targets[k], &fixed[k - 1])))
             .collect();
         for (k, l) in fresh {
             loc[k - 1] = Some(l);
@@ -557,22 +594,7 @@ pub(crate) fn step(
             off[k] = off[k - 1] + lref[k - 1].r;
         }
         let nv = off[ms];
-        // Dense diagonal parts of H in the full space and reduced blocks,
-        // for the exact curvature first, then (if B is not positive
-        // definite) its positive part.
-        let mut ti = if valid { 0 } else { TAUS.len() - 1 };
-        let (dense, blk) = loop {
-            let tau = TAUS[ti];
-            let (dense, blk) = reduced_blocks(ctx, c, samples, &lref, &bd, tau);
-            if ti + 1 == TAUS.len() || positive_definite(&lref, &off, &blk) {
-                break (dense, blk);
-            }
-            ti += 1;
-        };
-        let exact = ti == 0;
-        if !exact && valid {
-            stats.inertia_corrections += 1;
-        }
+        let blk = reduced_blocks(ctx, &lref, &bd, &dense);
         // Reduced linear term q = Z^T (g + H d_p).
         let mut dpf = vec![0.0; ms * n];
         for k in 1..=ms {
@@ -768,52 +790,28 @@ pub(crate) fn step(
     Err(QpFailure::Numerical)
 }
 
-/// Dense diagonal blocks of `H` in the full space (`cf X^T K X + Z C Z^T`)
-/// and the reduced blocks `blk[l][o] = B_{l-o, l}`, with the exact
-/// null-space curvature `C` or its positive part.
-fn reduced_blocks(
-    ctx: &Ctx,
-    c: &Costs,
-    samples: &[Sample],
-    loc: &[&Local],
-    bd: &Band,
-    tau: f64,
-) -> (Vec<Vec<f64>>, Vec<[Vec<f64>; 3]>) {
+/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + M_exact +
+/// tau (M_plus - M_exact)` per sample.
+fn dense_blocks(c: &Costs, samples: &[Sample], cv: &[Curv], tau: f64) -> Vec<Vec<f64>> {
+    (1..samples.len())
+        .map(|k| {
+            let ck = &cv[k - 1];
+            ck.exact
+                .iter()
+                .zip(&ck.plus)
+                .zip(&samples[k].ev.henergy)
+                .map(|((e, p), h)| c.cf * h + e + tau * (p - e))
+                .collect()
+        })
+        .collect()
+}
+
+/// The reduced blocks `blk[l][o] = B_{l-o, l}` of `H` (band and `dense`).
+fn reduced_blocks(ctx: &Ctx, loc: &[&Local], bd: &Band, dense: &[Vec<f64>]) -> Vec<[Vec<f64>; 3]> {
     let n = ctx.red.n;
     let ms = loc.len();
-    let dense: Vec<Vec<f64>> = (1..=ms)
-        .map(|k| {
-            let lk = loc[k - 1];
-            let mut dk = vec![0.0; n * n];
-            if c.cf > 0.0 {
-                for (v, h) in dk.iter_mut().zip(&samples[k].ev.henergy) {
-                    *v = c.cf * h;
-                }
-            }
-            let cz: Vec<f64> = lk
-                .cz
-                .iter()
-                .zip(&lk.cz_plus)
-                .map(|(a, b)| a + tau * (b - a))
-                .collect();
-            let r = lk.r;
-            if cz.iter().any(|&v| v != 0.0) {
-                for i in 0..n {
-                    for j in 0..n {
-                        let mut v = 0.0;
-                        for a in 0..r {
-                            for b in 0..r {
-                                v += lk.z[i * r + a] * cz[a * r + b] * lk.z[j * r + b];
-                            }
-                        }
-                        dk[i * n + j] += v;
-                    }
-                }
-            }
-            dk
-        })
-        .collect();
-    let blk: Vec<[Vec<f64>; 3]> = (1..=ms)
+    (1..=ms)
+        .into_par_iter()
         .map(|l| {
             let ll = loc[l - 1];
             let mut out: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
@@ -847,8 +845,7 @@ fn reduced_blocks(
             }
             out
         })
-        .collect();
-    (dense, blk)
+        .collect()
 }
 
 /// The upper triangle of `B / scale` in compressed columns.
