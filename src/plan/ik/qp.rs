@@ -364,7 +364,7 @@ fn local(ctx: &Ctx, s: &Sample, t: &Target, fixed: &[Row]) -> Local {
 }
 
 /// [`Curv`] of sample `s` (zero without multipliers).
-fn curv(ctx: &Ctx, s: &Sample, t: &Target, lt: [f64; 2], lc: &[f64]) -> Curv {
+fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
     let n = ctx.red.n;
     let mut exact = vec![0.0; n * n];
     let mut plus = vec![0.0; n * n];
@@ -372,7 +372,6 @@ fn curv(ctx: &Ctx, s: &Sample, t: &Target, lt: [f64; 2], lc: &[f64]) -> Curv {
     if mf.iter().all(|&v| v == 0.0) {
         return Curv { exact, plus };
     }
-    let base = local(ctx, s, t, &[]);
     let (z, r) = (&base.z, base.r);
     let mut cz = DMatrix::<f64>::zeros(r, r);
     for a in 0..r {
@@ -529,8 +528,13 @@ pub(crate) fn step(
     let bd = band(c, ms);
     let g = gradient(ctx, c, samples);
     let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    // Curvature and the inertia correction, on the null space of the
-    // path's equality rows (so for every set of rows held active).
+    // Null spaces of the path's equality rows, the curvature on them and
+    // its inertia correction (so the same for every set of rows held
+    // active).
+    let base: Vec<Local> = (1..=ms)
+        .into_par_iter()
+        .map(|k| local(ctx, &samples[k], &targets[k], &[]))
+        .collect();
     let cv: Vec<Curv> = (1..=ms)
         .into_par_iter()
         .map(|k| {
@@ -538,7 +542,7 @@ pub(crate) fn step(
                 curv(
                     ctx,
                     &samples[k],
-                    &targets[k],
+                    &base[k - 1],
                     duals.tip[k],
                     &duals.clear[k * n..k * n + n],
                 )
@@ -553,10 +557,6 @@ pub(crate) fn step(
     let curved = cv.iter().any(|c| c.exact.iter().any(|&v| v != 0.0));
     let mut tau = 0.0;
     if curved {
-        let base: Vec<Local> = (1..=ms)
-            .into_par_iter()
-            .map(|k| local(ctx, &samples[k], &targets[k], &[]))
-            .collect();
         let bref: Vec<&Local> = base.iter().collect();
         let mut boff = vec![0usize; ms + 1];
         for k in 1..=ms {
@@ -575,8 +575,9 @@ pub(crate) fn step(
         }
     }
     let dense = dense_blocks(c, samples, &cv, tau);
-    let mut loc: Vec<Option<Local>> = (0..ms).map(|_| None).collect();
-    let mut dirty = vec![true; ms];
+    // Null spaces with the rows held active (the base where there are none).
+    let mut own: Vec<Option<Local>> = (0..ms).map(|_| None).collect();
+    let mut dirty: Vec<bool> = fixed.iter().map(|f| !f.is_empty()).collect();
     for round in 0..8 {
         let last = round == 7;
         let fresh: Vec<(usize, Local)> = (1..=ms)
@@ -585,10 +586,19 @@ pub(crate) fn step(
             .map(|k| (k, local(ctx, &samples[k], &targets[k], &fixed[k - 1])))
             .collect();
         for (k, l) in fresh {
-            loc[k - 1] = Some(l);
+            own[k - 1] = Some(l);
             dirty[k - 1] = false;
         }
-        let lref: Vec<&Local> = loc.iter().map(|l| l.as_ref().expect("local")).collect();
+        for k in 1..=ms {
+            if fixed[k - 1].is_empty() {
+                own[k - 1] = None;
+            }
+        }
+        let lref: Vec<&Local> = own
+            .iter()
+            .zip(&base)
+            .map(|(o, b)| o.as_ref().unwrap_or(b))
+            .collect();
         let mut off = vec![0usize; ms + 1];
         for k in 1..=ms {
             off[k] = off[k - 1] + lref[k - 1].r;
