@@ -47,10 +47,9 @@
 //! Hessian), with the rigid-chain second derivatives `d2 p / d alpha_i d
 //! alpha_j = -(p - o_max(i,j))` and the multipliers `lambda` (tip rows)
 //! and `mu` (clearance rows) of the previous QP. The curvature used is `C +
-//! tau (C_+ - C)` (`C_+` the positive semidefinite part) with the first
-//! `tau` of [`TAUS`] for which `B` on `Z_t` is positive definite (profile
-//! Cholesky factorisation); `tau = 1` always is, since the motion term
-//! alone is. A positive definite `B` makes every QP step a descent
+//! delta I` with the first `delta` of [`SHIFTS`] for which `B` on `Z_t` is
+//! positive definite (profile Cholesky factorisation); the last always is.
+//! A positive definite `B` makes every QP step a descent
 //! direction: with the QP's multipliers `nu >= 0`, `q^T u = -u^T B u -
 //! nu^T e <= -u^T B u` (`e >= 0` at a feasible iterate), and its predicted
 //! decrease `-(g^T d + 1/2 d^T H d)` vanishes only at a KKT point (Nocedal &
@@ -75,15 +74,18 @@ use std::time::Instant;
 /// rad, largest component of a step the line search starts from.
 pub(crate) const STEP_CAP: f64 = 1.0;
 
-/// Weights `tau` of the inertia correction: the null-space curvature is
-/// `C + tau (C_+ - C)` (`C_+` its positive semidefinite part) for the first
-/// `tau` that makes `B` positive definite (Nocedal & Wright section 3.4;
-/// IPOPT raises its correction tenfold the same way). On the 110-sample
-/// test path near the ground, exact-or-positive-part (`tau` 0 or 1) took 13
-/// SQP iterations with a 1 rad step cap and 50+ with 0.3 rad, crawling with
-/// short steps where the curvature is indefinite; with this ladder 10. The
-/// pump-42m5-wall problem: 14.
-const TAUS: [f64; 4] = [0.0, 0.01, 0.1, 1.0];
+/// Inertia correction: the null-space curvature is `C + delta I` with
+/// `delta` the first of these multiples of `delta_max` (the largest
+/// magnitude of a negative eigenvalue of any sample's `C`) that makes `B`
+/// positive definite; `delta_max` always does, since then every `C +
+/// delta I` is positive semidefinite and the motion term positive definite
+/// (Nocedal & Wright section 3.4; IPOPT raises its `delta_w` the same way).
+/// Scaling each sample's negative curvature instead (`C + tau (C_+ - C)`,
+/// `tau` = 0, 0.01, 0.1, 1) overcorrected where large negative and positive
+/// parts nearly cancel: the 5-section polyline bench crawled through 30 SQP
+/// iterations on the samples, 11 with this shift; pump-42m5-wall 14 either
+/// way.
+const SHIFTS: [f64; 6] = [0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0];
 
 /// rad, largest screening radius: a row enters the QP from the start when
 /// its slack is below the last step's largest component (at most this);
@@ -113,12 +115,12 @@ struct Local {
 
 /// Constraint curvature of one sample in the full space, restricted to the
 /// null space `Z_t` of the path's equality rows: `Z_t C Z_t^T` with `C =
-/// Z_t^T M Z_t`, and the same with the positive semidefinite part `C_+`.
-/// Independent of the rows held active, so that every QP of an SQP
-/// iteration has the same Hessian.
+/// Z_t^T M Z_t`. Independent of the rows held active, so that every QP of
+/// an SQP iteration has the same Hessian.
 struct Curv {
-    exact: Vec<f64>,
-    plus: Vec<f64>,
+    full: Vec<f64>,
+    /// Magnitude of the most negative eigenvalue of `C` (0 if none).
+    neg: f64,
 }
 
 /// Scalar coefficients of the motion (`a`, times `W`) and smoothing (`b`,
@@ -366,11 +368,10 @@ fn local(ctx: &Ctx, s: &Sample, t: &Target, fixed: &[Row]) -> Local {
 /// [`Curv`] of sample `s` (zero without multipliers).
 fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
     let n = ctx.red.n;
-    let mut exact = vec![0.0; n * n];
-    let mut plus = vec![0.0; n * n];
+    let mut full = vec![0.0; n * n];
     let mf = curvature(ctx, &s.ev, lt, lc);
     if mf.iter().all(|&v| v == 0.0) {
-        return Curv { exact, plus };
+        return Curv { full, neg: 0.0 };
     }
     let (z, r) = (&base.z, base.r);
     let mut cz = DMatrix::<f64>::zeros(r, r);
@@ -386,6 +387,7 @@ fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
         }
     }
     let ce = SymmetricEigen::new(cz);
+    let neg = ce.eigenvalues.iter().fold(0.0f64, |m, &l| m.max(-l));
     for (e, &lam) in ce.eigenvalues.iter().enumerate() {
         // Z v, the eigenvector in the full space
         let v = ce.eigenvectors.column(e);
@@ -394,15 +396,11 @@ fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
             .collect();
         for i in 0..n {
             for j in 0..n {
-                let w = lam * zv[i] * zv[j];
-                exact[i * n + j] += w;
-                if lam > 0.0 {
-                    plus[i * n + j] += w;
-                }
+                full[i * n + j] += lam * zv[i] * zv[j];
             }
         }
     }
-    Curv { exact, plus }
+    Curv { full, neg }
 }
 
 /// Profile Cholesky test of positive definiteness of the reduced Hessian
@@ -548,33 +546,34 @@ pub(crate) fn step(
                 )
             } else {
                 Curv {
-                    exact: vec![0.0; n * n],
-                    plus: vec![0.0; n * n],
+                    full: vec![0.0; n * n],
+                    neg: 0.0,
                 }
             }
         })
         .collect();
-    let curved = cv.iter().any(|c| c.exact.iter().any(|&v| v != 0.0));
-    let mut tau = 0.0;
+    let curved = cv.iter().any(|c| c.neg > 0.0);
+    let mut shift = 0.0;
     if curved {
         let bref: Vec<&Local> = base.iter().collect();
         let mut boff = vec![0usize; ms + 1];
         for k in 1..=ms {
             boff[k] = boff[k - 1] + bref[k - 1].r;
         }
-        for (ti, &t) in TAUS.iter().enumerate() {
-            tau = t;
-            let dense = dense_blocks(c, samples, &cv, t);
+        let nmax = cv.iter().fold(0.0f64, |m, c| m.max(c.neg));
+        for (ti, &t) in SHIFTS.iter().enumerate() {
+            shift = t * nmax;
+            let dense = dense_blocks(c, samples, &cv, &base, shift);
             let blk = reduced_blocks(ctx, &bref, &bd, &dense);
-            if ti + 1 == TAUS.len() || positive_definite(&bref, &boff, &blk) {
+            if ti + 1 == SHIFTS.len() || positive_definite(&bref, &boff, &blk) {
                 break;
             }
         }
-        if tau > 0.0 {
+        if shift > 0.0 {
             stats.inertia_corrections += 1;
         }
     }
-    let dense = dense_blocks(c, samples, &cv, tau);
+    let dense = dense_blocks(c, samples, &cv, &base, shift);
     // Null spaces with the rows held active (the base where there are none).
     let mut own: Vec<Option<Local>> = (0..ms).map(|_| None).collect();
     let mut dirty: Vec<bool> = fixed.iter().map(|f| !f.is_empty()).collect();
@@ -771,10 +770,16 @@ pub(crate) fn step(
             let mut keep = Vec::with_capacity(fixed[k - 1].len());
             for (f, &row) in fixed[k - 1].iter().enumerate() {
                 let nu = lam[lk.mt + f];
-                if nu < -1e-9 * gmax && !last {
-                    ineq[k - 1].push(row);
+                if nu < -1e-9 * gmax {
+                    // On the last round the row stays held and the step
+                    // is a descent direction, not the QP's solution.
                     released = true;
-                    dirty[k - 1] = true;
+                    if !last {
+                        ineq[k - 1].push(row);
+                        dirty[k - 1] = true;
+                        continue;
+                    }
+                    keep.push(row);
                 } else {
                     keep.push(row);
                     set(k, row, nu.max(0.0), duals);
@@ -783,7 +788,7 @@ pub(crate) fn step(
             fixed[k - 1] = keep;
         }
         duals.valid = true;
-        if released {
+        if released && !last {
             continue;
         }
         let slope: f64 = g.iter().zip(&d).map(|(a, b)| a * b).sum();
@@ -794,24 +799,40 @@ pub(crate) fn step(
             slope,
             decrease: -(slope + 0.5 * dhd),
             dmax,
-            solved: !changed,
+            solved: !changed && !released,
         });
     }
     Err(QpFailure::Numerical)
 }
 
-/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + M_exact +
-/// tau (M_plus - M_exact)` per sample.
-fn dense_blocks(c: &Costs, samples: &[Sample], cv: &[Curv], tau: f64) -> Vec<Vec<f64>> {
+/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + Z_t (C +
+/// shift I) Z_t^T` per sample.
+fn dense_blocks(
+    c: &Costs,
+    samples: &[Sample],
+    cv: &[Curv],
+    base: &[Local],
+    shift: f64,
+) -> Vec<Vec<f64>> {
     (1..samples.len())
         .map(|k| {
-            let ck = &cv[k - 1];
-            ck.exact
+            let mut d: Vec<f64> = cv[k - 1]
+                .full
                 .iter()
-                .zip(&ck.plus)
                 .zip(&samples[k].ev.henergy)
-                .map(|((e, p), h)| c.cf * h + e + tau * (p - e))
-                .collect()
+                .map(|(e, h)| c.cf * h + e)
+                .collect();
+            let (z, r) = (&base[k - 1].z, base[k - 1].r);
+            if shift > 0.0 && r > 0 {
+                let n = z.len() / r;
+                for i in 0..n {
+                    for j in 0..n {
+                        d[i * n + j] +=
+                            shift * (0..r).map(|a| z[i * r + a] * z[j * r + a]).sum::<f64>();
+                    }
+                }
+            }
+            d
         })
         .collect()
 }
