@@ -179,17 +179,72 @@ fn two_link_rigid_equals_closed_form_ik() {
     let (l1, l2) = (m.links[0].length, m.links[1].length);
     let mut s = PlannerSettings::new(2);
     s.joint_limits = vec![[-3.0, 3.0], [-3.0, 3.0]];
-    let (pts, wi) = resample(&[[5.0, 3.0], [3.0, 5.5], [1.5, 2.0]], 0.1);
-    let p = plan(&m, &pts, None, &wi, &s, PlannerKind::Rigid).unwrap();
-    assert_eq!(p.status, SolveStatus::Converged);
-    let branch = p.alpha[0][1].signum();
-    for (k, a) in p.alpha.iter().enumerate() {
-        let (x, y) = (pts[k][0] - m.base[0], pts[k][1] - m.base[1]);
-        let c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
-        let a2 = branch * c2.acos();
-        let a1 = y.atan2(x) - (l2 * a2.sin()).atan2(l1 + l2 * a2.cos());
-        assert!((a[0] - a1).abs() < 1e-6, "sample {k}: {} vs {a1}", a[0]);
-        assert!((a[1] - a2).abs() < 1e-6, "sample {k}: {} vs {a2}", a[1]);
+    // 71 samples (solved directly) and 234 (through the coarse level); the
+    // tip rows leave no freedom at any sample.
+    for spacing in [0.1, 0.03] {
+        let (pts, wi) = resample(&[[5.0, 3.0], [3.0, 5.5], [1.5, 2.0]], spacing);
+        let p = plan(&m, &pts, None, &wi, &s, PlannerKind::Rigid).unwrap();
+        assert_eq!(p.status, SolveStatus::Converged);
+        assert_eq!(
+            p.coarse_iterations > 0,
+            pts.len() > 100,
+            "{} samples",
+            pts.len()
+        );
+        let branch = p.alpha[0][1].signum();
+        for (k, a) in p.alpha.iter().enumerate() {
+            let (x, y) = (pts[k][0] - m.base[0], pts[k][1] - m.base[1]);
+            let c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);
+            let a2 = branch * c2.acos();
+            let a1 = y.atan2(x) - (l2 * a2.sin()).atan2(l1 + l2 * a2.cos());
+            assert!((a[0] - a1).abs() < 1e-6, "sample {k}: {} vs {a1}", a[0]);
+            assert!((a[1] - a2).abs() < 1e-6, "sample {k}: {} vs {a2}", a[1]);
+        }
+    }
+}
+
+/// The default boom along the slab line of `benches/planner.rs` (500
+/// samples, through the coarse level): a KKT point to the default
+/// tolerance, on the path, at the objective the converged SQP reaches
+/// (flex 1.2876, rigid 1.2422; the SQP whose stopping rule fired on
+/// non-descent steps stopped at 6.25 and 5.53).
+#[test]
+fn default_boom_slab_line_reaches_a_kkt_point() {
+    let spec = boomplan::model::boom::default_boom();
+    let m = Model::new(&spec).unwrap();
+    let s = PlannerSettings::from_spec(&spec).unwrap();
+    let n = 500;
+    let pts: Vec<[f64; 2]> = (0..n)
+        .map(|k| [32.0 - 14.0 * k as f64 / (n - 1) as f64, 4.5])
+        .collect();
+    let wi: Vec<Option<usize>> = (0..n).map(|k| (k == 0).then_some(0)).collect();
+    for (kind, bound) in [(PlannerKind::Flex, 1.30), (PlannerKind::Rigid, 1.26)] {
+        let p = plan(&m, &pts, None, &wi, &s, kind).unwrap();
+        eprintln!(
+            "slab line {}: {:?}, {} SQP iterations after {} coarse, objective {:.6}, predicted decrease {:.2e}",
+            kind.name(),
+            p.status,
+            p.iterations,
+            p.coarse_iterations,
+            p.objective,
+            p.predicted_decrease
+        );
+        assert_eq!(p.status, SolveStatus::Converged);
+        assert!(p.coarse_iterations > 0);
+        assert!(p.predicted_decrease <= s.tol_objective * p.objective);
+        assert!(p.max_position_residual_m < s.tol_position);
+        assert!(
+            p.objective < bound,
+            "{} objective {}",
+            kind.name(),
+            p.objective
+        );
+        for a in &p.alpha {
+            for (i, v) in a.iter().enumerate() {
+                let [lo, hi] = s.joint_limits[i];
+                assert!(*v >= lo && *v <= hi, "joint {i} at {v}");
+            }
+        }
     }
 }
 

@@ -47,10 +47,11 @@
 //! 2. Warm start: sample by sample, the pose nearest (in `W`) to the previous
 //!    one with the tip on `p_k` (damped minimum-norm Newton, limits and
 //!    clearance held). A sample that cannot be reached this way is reported
-//!    as [`crate::Error::Infeasible`] with what binds. Paths of more than 200
-//!    samples without `phi` are first solved on 51 evenly spaced points and
-//!    interpolated (see [`coarse_start`]); samples the interpolation does not
-//!    reach fall back to the previous sample's pose, with the same report.
+//!    as [`crate::Error::Infeasible`] with what binds. Paths of at least 81
+//!    samples without `phi` are first solved on up to 51 evenly spaced points
+//!    and interpolated (see [`coarse_start`]); samples the interpolation does
+//!    not reach fall back to the previous sample's pose, with the same
+//!    report.
 //! 3. SQP (Nocedal & Wright, Numerical Optimization, 2nd ed., ch. 18):
 //!    each iteration solves the whole path's QP (tip and `phi` rows
 //!    linearised, exact Hessian of the quadratic terms, Gauss-Newton Hessian
@@ -467,8 +468,14 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
 /// Intervals of the coarse level (see [`coarse_start`]).
 const COARSE_INTERVALS: usize = 50;
 
-/// Coarse-to-fine start for paths of at least `4 M + 1` samples (`M =
-/// COARSE_INTERVALS`) without `phi`: the same problem on `M + 1` points at
+/// Fewest intervals of a coarse level (so paths of at least 81 samples get
+/// one). Default boom, slab line, flex / rigid: 100 samples 17 / 15 ms
+/// without, 8.5 / 5.8 ms with one of 24 intervals; 200 samples 38 / 18 ms
+/// without, 18-23 / 13 ms with 49.
+const COARSE_MIN_INTERVALS: usize = 20;
+
+/// Coarse-to-fine start for paths without `phi` (`M` from
+/// [`coarse_intervals`]): the same problem on `M + 1` points at
 /// uniform spacing `h_c = h (N - 1) / M` along the polyline of the samples
 /// (with the cost scales of `h_c`, so the same integrals), warm started
 /// point by point and solved by the SQP; then every sample from the
@@ -495,6 +502,7 @@ const COARSE_INTERVALS: usize = 50;
 fn coarse_start(
     ctx: &Ctx,
     costs_c: &Costs,
+    mc: usize,
     first: &Sample,
     targets: &[Target],
     settings: &PlannerSettings,
@@ -503,10 +511,6 @@ fn coarse_start(
 ) -> Result<Option<Vec<Sample>>, (usize, Binding)> {
     let n = ctx.red.n;
     let np = targets.len();
-    let mc = coarse_intervals();
-    if np < 4 * mc + 1 || targets.iter().any(|t| t.phi.is_some()) {
-        return Ok(None);
-    }
     let spacing = (np - 1) as f64 / mc as f64;
     let ct: Vec<Target> = (0..=mc)
         .map(|j| {
@@ -598,8 +602,12 @@ fn coarse_start(
     Ok(Some(fine))
 }
 
-fn coarse_intervals() -> usize {
-    COARSE_INTERVALS
+/// Intervals of the coarse level for `np` samples: `COARSE_INTERVALS`, at
+/// most a quarter of the sample intervals, and none below
+/// `COARSE_MIN_INTERVALS`.
+fn coarse_intervals(np: usize) -> Option<usize> {
+    let m = COARSE_INTERVALS.min(np.saturating_sub(1) / 4);
+    (m >= COARSE_MIN_INTERVALS).then_some(m)
 }
 
 /// Plan joint angles for the resampled tip points `points` (m).
@@ -825,21 +833,27 @@ pub fn plan(
     //    sample by sample.
     let mut duals = Duals::new(np, n);
     let mut coarse_stats = Stats::default();
-    let hc = h * (np - 1) as f64 / coarse_intervals() as f64;
-    let costs_c = Costs {
-        cm: wts.motion * reach / hc,
-        cs: wts.smooth * reach.powi(3) / hc.powi(3),
-        cf: if flex { wts.flexure * hc / ec } else { 0.0 },
+    let coarse = match coarse_intervals(np) {
+        Some(mc) if phi.is_none_or(|ph| ph.iter().all(|v| v.is_none())) => {
+            let hc = h * (np - 1) as f64 / mc as f64;
+            let costs_c = Costs {
+                cm: wts.motion * reach / hc,
+                cs: wts.smooth * reach.powi(3) / hc.powi(3),
+                cf: if flex { wts.flexure * hc / ec } else { 0.0 },
+            };
+            coarse_start(
+                &ctx,
+                &costs_c,
+                mc,
+                &first,
+                &targets,
+                settings,
+                &mut duals,
+                &mut coarse_stats,
+            )
+        }
+        _ => Ok(None),
     };
-    let coarse = coarse_start(
-        &ctx,
-        &costs_c,
-        &first,
-        &targets,
-        settings,
-        &mut duals,
-        &mut coarse_stats,
-    );
     let mut samples = match coarse {
         Ok(Some(s)) => s,
         Ok(None) => {

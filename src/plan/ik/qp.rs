@@ -374,6 +374,9 @@ fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
         return Curv { full, neg: 0.0 };
     }
     let (z, r) = (&base.z, base.r);
+    if r == 0 {
+        return Curv { full, neg: 0.0 };
+    }
     let mut cz = DMatrix::<f64>::zeros(r, r);
     for a in 0..r {
         for b in 0..r {
@@ -661,6 +664,13 @@ pub(crate) fn step(
                 static_regularization_enable: false,
                 equilibrate_enable: false,
                 presolve_enable: false,
+                // The reduced Hessian spans ten decades; with the gradient
+                // scaled to 1 the first solve's dual residual comes out at
+                // 1e-8 to 2e-8 (iterative refinement included), and at the
+                // default 1e-8 Clarabel then iterates 7 times for nothing
+                // on QPs without rows (default boom, slab line: 15
+                // interior-point iterations per plan instead of 8).
+                tol_feas: 1e-7,
 
                 ..DefaultSettings::default()
             };
