@@ -407,8 +407,9 @@ fn curv(ctx: &Ctx, s: &Sample, base: &Local, lt: [f64; 2], lc: &[f64]) -> Curv {
 }
 
 /// Profile Cholesky test of positive definiteness of the reduced Hessian
-/// given as blocks `blk[l][o] = B_{l-o, l}` (`r_{l-o} x r_l`, row-major).
-fn positive_definite(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]]) -> bool {
+/// given as blocks `blk[l][o] = B_{l-o, l}` (`r_{l-o} x r_l`, row-major),
+/// plus `shift` on the diagonal.
+fn positive_definite(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], shift: f64) -> bool {
     let nv = *off.last().expect("offsets");
     let ms = loc.len();
     // first column of each row's profile and the row's sample
@@ -436,7 +437,7 @@ fn positive_definite(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]]) -> bo
             let aj = j - off[kj - 1];
             let o = ki - kj;
             let b = &blk[ki - 1][o];
-            l[at(i, j)] = b[aj * loc[ki - 1].r + ai];
+            l[at(i, j)] = b[aj * loc[ki - 1].r + ai] + if i == j { shift } else { 0.0 };
         }
     }
     for i in 0..nv {
@@ -556,9 +557,12 @@ pub(crate) fn step(
         })
         .collect();
     let curved = cv.iter().any(|c| c.neg > 0.0);
+    let dense0 = dense_blocks(c, samples, &cv, &base, 0.0);
+    let bref: Vec<&Local> = base.iter().collect();
+    // B on Z_t without the shift; with it, B + delta I (Z_t orthonormal).
+    let blk0 = reduced_blocks(ctx, &bref, &bd, &dense0);
     let mut shift = 0.0;
     if curved {
-        let bref: Vec<&Local> = base.iter().collect();
         let mut boff = vec![0usize; ms + 1];
         for k in 1..=ms {
             boff[k] = boff[k - 1] + bref[k - 1].r;
@@ -566,9 +570,7 @@ pub(crate) fn step(
         let nmax = cv.iter().fold(0.0f64, |m, c| m.max(c.neg));
         for (ti, &t) in SHIFTS.iter().enumerate() {
             shift = t * nmax;
-            let dense = dense_blocks(c, samples, &cv, &base, shift);
-            let blk = reduced_blocks(ctx, &bref, &bd, &dense);
-            if ti + 1 == SHIFTS.len() || positive_definite(&bref, &boff, &blk) {
+            if ti + 1 == SHIFTS.len() || positive_definite(&bref, &boff, &blk0, shift) {
                 break;
             }
         }
@@ -576,7 +578,11 @@ pub(crate) fn step(
             stats.inertia_corrections += 1;
         }
     }
-    let dense = dense_blocks(c, samples, &cv, &base, shift);
+    let dense = if shift > 0.0 {
+        dense_blocks(c, samples, &cv, &base, shift)
+    } else {
+        dense0.clone()
+    };
     // Null spaces with the rows held active (the base where there are none).
     let mut own: Vec<Option<Local>> = (0..ms).map(|_| None).collect();
     let mut dirty: Vec<bool> = fixed.iter().map(|f| !f.is_empty()).collect();
@@ -606,7 +612,19 @@ pub(crate) fn step(
             off[k] = off[k - 1] + lref[k - 1].r;
         }
         let nv = off[ms];
-        let blk = reduced_blocks(ctx, &lref, &bd, &dense);
+        let mut blk = if fixed.iter().all(|f| f.is_empty()) {
+            blk0.clone()
+        } else {
+            reduced_blocks(ctx, &lref, &bd, &dense0)
+        };
+        if shift > 0.0 {
+            for (l, b) in blk.iter_mut().enumerate() {
+                let r = lref[l].r;
+                for a in 0..r {
+                    b[0][a * r + a] += shift;
+                }
+            }
+        }
         // Reduced linear term q = Z^T (g + H d_p).
         let mut dpf = vec![0.0; ms * n];
         for k in 1..=ms {
@@ -855,6 +873,20 @@ fn reduced_blocks(ctx: &Ctx, loc: &[&Local], bd: &Band, dense: &[Vec<f64>]) -> V
         .into_par_iter()
         .map(|l| {
             let ll = loc[l - 1];
+            let rl = ll.r;
+            // (dense + band diagonal) Z_l, n x r_l
+            let dl = &dense[l - 1];
+            let mut dz = vec![0.0; n * rl];
+            for i in 0..n {
+                for j in 0..n {
+                    let dij = dl[i * n + j];
+                    if dij != 0.0 {
+                        for b in 0..rl {
+                            dz[i * rl + b] += dij * ll.z[j * rl + b];
+                        }
+                    }
+                }
+            }
             let mut out: [Vec<f64>; 3] = [Vec::new(), Vec::new(), Vec::new()];
             for o in 0..=2 {
                 if o >= l {
@@ -864,22 +896,18 @@ fn reduced_blocks(ctx: &Ctx, loc: &[&Local], bd: &Band, dense: &[Vec<f64>]) -> V
                 let lk = loc[k - 1];
                 let cw = if o < 2 { bd.a[o][k] } else { 0.0 };
                 let ci = bd.b[o][k];
-                let mut b = vec![0.0; lk.r * ll.r];
-                for a in 0..lk.r {
-                    for bb in 0..ll.r {
-                        let mut v = 0.0;
-                        for i in 0..n {
-                            v += lk.z[i * lk.r + a] * (cw * ctx.w[i] + ci) * ll.z[i * ll.r + bb];
-                        }
-                        if o == 0 {
-                            let dl = &dense[l - 1];
-                            for i in 0..n {
-                                for j in 0..n {
-                                    v += lk.z[i * lk.r + a] * dl[i * n + j] * ll.z[j * ll.r + bb];
-                                }
+                let mut b = vec![0.0; lk.r * rl];
+                for i in 0..n {
+                    let h = cw * ctx.w[i] + ci;
+                    for a in 0..lk.r {
+                        let za = lk.z[i * lk.r + a];
+                        for bb in 0..rl {
+                            let mut v = h * ll.z[i * rl + bb];
+                            if o == 0 {
+                                v += dz[i * rl + bb];
                             }
+                            b[a * rl + bb] += za * v;
                         }
-                        b[a * ll.r + bb] = v;
                     }
                 }
                 out[o] = b;
