@@ -35,7 +35,7 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
         r_opt / r_sh
     );
     assert!(
-        (sh.optimal_duration_s - opt.duration_s).abs() < 1e-9 * opt.duration_s,
+        (sh.optimal_duration_s - opt.optimal_duration_s).abs() < 1e-9 * opt.optimal_duration_s,
         "both report the same time-optimal duration"
     );
     assert!(
