@@ -7,9 +7,12 @@
 use std::path::Path;
 use std::process::Command;
 
+/// The crane's boom file with `force_margin` replaced and its `[check]`
+/// table dropped (these runs use other settings than `check`).
 fn boom_with_margin(margin: f64) -> String {
     let text = std::fs::read_to_string("problems/knuckle-crane-3/boom.toml").unwrap();
-    text.lines()
+    let body = text.split("\n[check]").next().unwrap();
+    body.lines()
         .map(|l| {
             if l.starts_with("force_margin") {
                 format!("force_margin = {margin}")
