@@ -728,7 +728,17 @@ pub fn solve(
             "duration_s": timed.law.duration(),
             "time_optimal_duration_s": optimal_duration,
             "ratio_to_optimal": timed.law.duration() / optimal_duration,
-            "status": format!("{:?}", d.status),
+            // re-timing after a sampled re-check shapes the law on tightened
+            // limits: judge the budget against the untightened optimal law
+            "status": match d.status {
+                timing::Status::Converged
+                    if o.profile == Profile::Shaped
+                        && timed.law.duration() > (1.0 + ShapedOptions::default().budget) * optimal_duration * (1.0 + 1e-9) =>
+                {
+                    format!("{:?}", timing::Status::OverBudget { ratio: timed.law.duration() / optimal_duration })
+                }
+                ref st => format!("{st:?}"),
+            },
             "shaper_hz": d.shaper.as_ref().map(|sh| sh.design_hz.clone()),
             "notes": d.notes,
             "wall_time_s": t_timing,

@@ -301,7 +301,9 @@ impl TimeLaw {
 
     /// Times at which to check a law: every kink of `s_ddot` from both
     /// sides and the midpoints between (for the min-jerk law
-    /// `max(4 N, 2000)` uniform points), ends included, sorted.
+    /// `max(4 N, 2000)` uniform points; for a shaped law the base law's
+    /// times shifted by every impulse plus `max(4 N, 4000)` uniform points),
+    /// ends included, sorted.
     pub(crate) fn check_times(&self) -> Vec<f64> {
         const FRACTIONS: [f64; 3] = [0.0, 0.5, 1.0 - 1e-9];
         let mut out = match &self.repr {
@@ -332,6 +334,11 @@ impl TimeLaw {
                 for &(tj, _) in impulses {
                     out.extend(bt.iter().map(|&t| t + tj));
                 }
+                // the shifted copies cross the grid's points (where the
+                // constraints' coefficients kink) at times of their own:
+                // uniform points as for the min-jerk law on top
+                let n = (4 * self.grid.len()).max(4000);
+                out.extend((0..n).map(|k| self.duration * k as f64 / n as f64));
                 out.sort_by(f64::total_cmp);
                 out
             }
