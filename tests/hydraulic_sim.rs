@@ -6,6 +6,9 @@
 //!
 //! Run with `cargo test --release -- --nocapture` to see the measured values.
 
+mod common;
+use common::trajectory_from_plan_table;
+
 use std::path::{Path, PathBuf};
 
 use boomplan::hydraulics::actuator::{
@@ -18,7 +21,6 @@ use boomplan::model::{Model, Workspace};
 use boomplan::pipeline::{SolveOptions, SolveOutcome, solve};
 use boomplan::plan::ik::{PlannerKind, PlannerSettings, plan};
 use boomplan::plan::path::{read_path, resample};
-use boomplan::report::Table;
 use boomplan::report::pose::analyse;
 use boomplan::sim::coupled::{
     CoupledSystem, Drive, JointTrajectory, SimResult, SimSettings, simulate_plan,
@@ -124,39 +126,6 @@ fn first_pose(model: &Model, spec: &BoomSpec, path_file: &Path) -> Vec<f64> {
     )
     .expect("first pose plans");
     pl.alpha[0].clone()
-}
-
-fn column(t: &Table, name: &str) -> usize {
-    t.headers
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("column `{name}` missing"))
-}
-
-/// The simulator's trajectory rebuilt from a pipeline's `plan.csv` table:
-/// `t, alpha_i, alpha_dot_i, alpha_ddot_i, tip_x, tip_y, force_i` are exactly
-/// what the pipeline hands to `simulate_plan` (the table holds the same
-/// `f64` values).
-fn trajectory_from_plan_table(t: &Table, n: usize) -> JointTrajectory {
-    let ct = column(t, "t");
-    let (cx, cy) = (column(t, "tip_x"), column(t, "tip_y"));
-    let idx =
-        |nm: &str| -> Vec<usize> { (1..=n).map(|i| column(t, &format!("{nm}_{i}"))).collect() };
-    let (ca, cad, cadd, cf) = (
-        idx("alpha"),
-        idx("alpha_dot"),
-        idx("alpha_ddot"),
-        idx("force"),
-    );
-    let pick = |r: &Vec<f64>, c: &[usize]| -> Vec<f64> { c.iter().map(|&k| r[k]).collect() };
-    JointTrajectory {
-        t: t.rows.iter().map(|r| r[ct]).collect(),
-        alpha: t.rows.iter().map(|r| pick(r, &ca)).collect(),
-        alpha_dot: t.rows.iter().map(|r| pick(r, &cad)).collect(),
-        alpha_ddot: t.rows.iter().map(|r| pick(r, &cadd)).collect(),
-        tip: t.rows.iter().map(|r| [r[cx], r[cy]]).collect(),
-        force_ff: t.rows.iter().map(|r| pick(r, &cf)).collect(),
-    }
 }
 
 /// Error scales of `simulate_plan` (see there): joint angles 1, modal

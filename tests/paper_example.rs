@@ -5,45 +5,16 @@
 //!
 //! Run with `cargo test --release -- --nocapture` to see the measured values.
 
+mod common;
+use common::trajectory_from_plan_table;
+
 use std::path::Path;
 
 use boomplan::model::Model;
 use boomplan::model::boom::{StartDeflection, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
-use boomplan::report::Table;
 use boomplan::report::pose::analyse;
-use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
-
-fn column(t: &Table, name: &str) -> usize {
-    t.headers
-        .iter()
-        .position(|h| h == name)
-        .unwrap_or_else(|| panic!("column `{name}` missing"))
-}
-
-/// The simulator's trajectory rebuilt exactly from the pipeline's `plan.csv`
-/// table (`t, alpha_i, alpha_dot_i, alpha_ddot_i, tip_x, tip_y, force_i`).
-fn trajectory_from_plan_table(t: &Table, n: usize) -> JointTrajectory {
-    let ct = column(t, "t");
-    let (cx, cy) = (column(t, "tip_x"), column(t, "tip_y"));
-    let idx =
-        |nm: &str| -> Vec<usize> { (1..=n).map(|i| column(t, &format!("{nm}_{i}"))).collect() };
-    let (ca, cad, cadd, cf) = (
-        idx("alpha"),
-        idx("alpha_dot"),
-        idx("alpha_ddot"),
-        idx("force"),
-    );
-    let pick = |r: &Vec<f64>, c: &[usize]| -> Vec<f64> { c.iter().map(|&k| r[k]).collect() };
-    JointTrajectory {
-        t: t.rows.iter().map(|r| r[ct]).collect(),
-        alpha: t.rows.iter().map(|r| pick(r, &ca)).collect(),
-        alpha_dot: t.rows.iter().map(|r| pick(r, &cad)).collect(),
-        alpha_ddot: t.rows.iter().map(|r| pick(r, &cadd)).collect(),
-        tip: t.rows.iter().map(|r| [r[cx], r[cy]]).collect(),
-        force_ff: t.rows.iter().map(|r| pick(r, &cf)).collect(),
-    }
-}
+use boomplan::sim::coupled::{SimSettings, simulate_plan};
 
 /// Least-squares straight line removed from `x` (samples at `t`).
 fn detrend(t: &[f64], x: &[f64]) -> Vec<f64> {

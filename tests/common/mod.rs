@@ -3,6 +3,8 @@
 
 use boomplan::model::Model;
 use boomplan::model::boom::BoomSpec;
+use boomplan::report::Table;
+use boomplan::sim::coupled::JointTrajectory;
 
 /// A boom spec from TOML text (test fixture, panics on error).
 pub fn spec(text: &str) -> BoomSpec {
@@ -35,4 +37,38 @@ pub fn chain(n: usize, modes: usize, g: f64, kin: &str, ei: f64) -> Model {
         );
     }
     Model::new(&spec(&t)).unwrap()
+}
+
+/// Index of column `name` of a result table (panics when missing).
+pub fn column(t: &Table, name: &str) -> usize {
+    t.headers
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("column `{name}` missing"))
+}
+
+/// The simulator's trajectory rebuilt from a pipeline's `plan.csv` table:
+/// `t, alpha_i, alpha_dot_i, alpha_ddot_i, tip_x, tip_y, force_i` are exactly
+/// what the pipeline hands to `simulate_plan` (the table holds the same
+/// `f64` values).
+pub fn trajectory_from_plan_table(t: &Table, n: usize) -> JointTrajectory {
+    let ct = column(t, "t");
+    let (cx, cy) = (column(t, "tip_x"), column(t, "tip_y"));
+    let idx =
+        |nm: &str| -> Vec<usize> { (1..=n).map(|i| column(t, &format!("{nm}_{i}"))).collect() };
+    let (ca, cad, cadd, cf) = (
+        idx("alpha"),
+        idx("alpha_dot"),
+        idx("alpha_ddot"),
+        idx("force"),
+    );
+    let pick = |r: &Vec<f64>, c: &[usize]| -> Vec<f64> { c.iter().map(|&k| r[k]).collect() };
+    JointTrajectory {
+        t: t.rows.iter().map(|r| r[ct]).collect(),
+        alpha: t.rows.iter().map(|r| pick(r, &ca)).collect(),
+        alpha_dot: t.rows.iter().map(|r| pick(r, &cad)).collect(),
+        alpha_ddot: t.rows.iter().map(|r| pick(r, &cadd)).collect(),
+        tip: t.rows.iter().map(|r| [r[cx], r[cy]]).collect(),
+        force_ff: t.rows.iter().map(|r| pick(r, &cf)).collect(),
+    }
 }
