@@ -84,73 +84,81 @@ impl JointTrajectory {
         *self.t.last().unwrap_or(&0.0)
     }
 
-    /// Desired state at `t` (held at the last sample after the end): cubic
-    /// Hermite in `alpha` with the sampled `alpha'`, linear in the rest.
+    /// Where `t` falls: `Ok((a, s))` between samples `a` and `a + 1` at the
+    /// fraction `s` in `[0, 1)`, or `Err(k)`, the sample held before the
+    /// start (`k = 0`) or after the end (`k = n - 1`).
+    fn locate(&self, t: f64) -> Result<(usize, f64), usize> {
+        let n = self.t.len();
+        let k = self.t.partition_point(|&x| x <= t);
+        if k == 0 || n == 1 {
+            return Err(0);
+        }
+        if k >= n {
+            return Err(n - 1);
+        }
+        let a = k - 1;
+        Ok((a, (t - self.t[a]) / (self.t[k] - self.t[a])))
+    }
+
+    /// Cubic Hermite weights at fraction `s` of an interval of `h` s: of
+    /// `(p_a, h v_a, p_b, h v_b)` for the position and of `(p_a, v_a, p_b,
+    /// v_b)` for the rate.
+    fn hermite(s: f64, h: f64) -> ([f64; 4], [f64; 4]) {
+        (
+            [
+                2.0 * s * s * s - 3.0 * s * s + 1.0,
+                s * s * s - 2.0 * s * s + s,
+                -2.0 * s * s * s + 3.0 * s * s,
+                s * s * s - s * s,
+            ],
+            [
+                (6.0 * s * s - 6.0 * s) / h,
+                3.0 * s * s - 4.0 * s + 1.0,
+                (-6.0 * s * s + 6.0 * s) / h,
+                3.0 * s * s - 2.0 * s,
+            ],
+        )
+    }
+
     /// Joint `i`'s planned angle (rad) and rate (rad/s) at time `t` (s), the
     /// same cubic Hermite interpolation as [`JointTrajectory::eval`], at rest
     /// outside the plan's span.
     pub fn joint_at(&self, t: f64, i: usize) -> (f64, f64) {
-        let n = self.t.len();
-        let k = self.t.partition_point(|&x| x <= t);
-        if k == 0 || n == 1 {
-            return (self.alpha[0][i], 0.0);
-        }
-        if k >= n {
-            return (self.alpha[n - 1][i], 0.0);
-        }
-        let (a, b) = (k - 1, k);
-        let h = self.t[b] - self.t[a];
-        let s = (t - self.t[a]) / h;
-        let (pa, pb) = (self.alpha[a][i], self.alpha[b][i]);
-        let (va, vb) = (self.alpha_dot[a][i], self.alpha_dot[b][i]);
-        let pos = (2.0 * s * s * s - 3.0 * s * s + 1.0) * pa
-            + (s * s * s - 2.0 * s * s + s) * h * va
-            + (-2.0 * s * s * s + 3.0 * s * s) * pb
-            + (s * s * s - s * s) * h * vb;
-        let vel = (6.0 * s * s - 6.0 * s) / h * pa
-            + (3.0 * s * s - 4.0 * s + 1.0) * va
-            + (-6.0 * s * s + 6.0 * s) / h * pb
-            + (3.0 * s * s - 2.0 * s) * vb;
-        (pos, vel)
+        let (a, s) = match self.locate(t) {
+            Ok(x) => x,
+            Err(k) => return (self.alpha[k][i], 0.0),
+        };
+        let h = self.t[a + 1] - self.t[a];
+        let (w, d) = Self::hermite(s, h);
+        let (pa, pb) = (self.alpha[a][i], self.alpha[a + 1][i]);
+        let (va, vb) = (self.alpha_dot[a][i], self.alpha_dot[a + 1][i]);
+        (
+            w[0] * pa + w[1] * h * va + w[2] * pb + w[3] * h * vb,
+            d[0] * pa + d[1] * va + d[2] * pb + d[3] * vb,
+        )
     }
 
+    /// Desired state at `t` (held at the last sample after the end): cubic
+    /// Hermite in `alpha` with the sampled `alpha'`, linear in the rest.
     pub fn eval(&self, t: f64, out: &mut Desired) {
-        let n = self.t.len();
-        let k = self.t.partition_point(|&x| x <= t);
-        if k == 0 || n == 1 {
-            out.alpha.copy_from_slice(&self.alpha[0]);
-            out.alpha_dot.iter_mut().for_each(|v| *v = 0.0);
-            out.force.copy_from_slice(&self.force_ff[0]);
-            out.tip = self.tip[0];
-            return;
-        }
-        if k >= n {
-            out.alpha.copy_from_slice(&self.alpha[n - 1]);
-            out.alpha_dot.iter_mut().for_each(|v| *v = 0.0);
-            out.force.copy_from_slice(&self.force_ff[n - 1]);
-            out.tip = self.tip[n - 1];
-            return;
-        }
-        let (a, b) = (k - 1, k);
+        let (a, s) = match self.locate(t) {
+            Ok(x) => x,
+            Err(k) => {
+                out.alpha.copy_from_slice(&self.alpha[k]);
+                out.alpha_dot.iter_mut().for_each(|v| *v = 0.0);
+                out.force.copy_from_slice(&self.force_ff[k]);
+                out.tip = self.tip[k];
+                return;
+            }
+        };
+        let b = a + 1;
         let h = self.t[b] - self.t[a];
-        let s = (t - self.t[a]) / h;
-        let (h00, h10, h01, h11) = (
-            2.0 * s * s * s - 3.0 * s * s + 1.0,
-            s * s * s - 2.0 * s * s + s,
-            -2.0 * s * s * s + 3.0 * s * s,
-            s * s * s - s * s,
-        );
-        let (d00, d10, d01, d11) = (
-            (6.0 * s * s - 6.0 * s) / h,
-            3.0 * s * s - 4.0 * s + 1.0,
-            (-6.0 * s * s + 6.0 * s) / h,
-            3.0 * s * s - 2.0 * s,
-        );
+        let (w, d) = Self::hermite(s, h);
         for i in 0..out.alpha.len() {
             let (pa, pb) = (self.alpha[a][i], self.alpha[b][i]);
             let (va, vb) = (self.alpha_dot[a][i], self.alpha_dot[b][i]);
-            out.alpha[i] = h00 * pa + h10 * h * va + h01 * pb + h11 * h * vb;
-            out.alpha_dot[i] = d00 * pa + d10 * va + d01 * pb + d11 * vb;
+            out.alpha[i] = w[0] * pa + w[1] * h * va + w[2] * pb + w[3] * h * vb;
+            out.alpha_dot[i] = d[0] * pa + d[1] * va + d[2] * pb + d[3] * vb;
             out.force[i] = (1.0 - s) * self.force_ff[a][i] + s * self.force_ff[b][i];
         }
         out.tip = [
