@@ -382,6 +382,10 @@ pub fn solve(
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;
     const ATTEMPTS: usize = 8;
+    let shaped_opts = ShapedOptions {
+        damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
+        ..Default::default()
+    };
     for attempt in 0..ATTEMPTS {
         let timed = if let Some(tg) = &rs.t {
             // path.csv `t` column: times at the waypoints replace the time law
@@ -403,11 +407,8 @@ pub fn solve(
                 Profile::Shaped => {
                     let fa = |s: f64| interp(&ms, &f1, s);
                     let fb = |s: f64| interp(&ms, &f2, s);
-                    let opts = ShapedOptions {
-                        damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
-                        ..Default::default()
-                    };
-                    timing::shaped(&cons, &fa, Some(&fb), &opts).map_err(crate::Error::from)?
+                    timing::shaped(&cons, &fa, Some(&fb), &shaped_opts)
+                        .map_err(crate::Error::from)?
                 }
             }
         };
@@ -733,7 +734,7 @@ pub fn solve(
             "status": match d.status {
                 timing::Status::Converged
                     if o.profile == Profile::Shaped
-                        && timed.law.duration() > (1.0 + ShapedOptions::default().budget) * optimal_duration * (1.0 + 1e-9) =>
+                        && timed.law.duration() > (1.0 + shaped_opts.budget) * optimal_duration * (1.0 + 1e-9) =>
                 {
                     format!("{:?}", timing::Status::OverBudget { ratio: timed.law.duration() / optimal_duration })
                 }
