@@ -4,101 +4,15 @@
 //! restored the same problem solves and every sampled force ratio of
 //! `plan.csv` stays within it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The crane's boom file with `force_margin` replaced and its `[check]`
-/// table dropped (these runs use other settings than `check`).
-fn boom_with_margin(margin: f64) -> String {
-    let text = std::fs::read_to_string("problems/knuckle-crane-3/boom.toml").unwrap();
+/// `problems/<problem>/boom.toml` with `force_margin` replaced and its
+/// `[check]` table dropped (these runs use other settings than `check`).
+fn boom_with_margin(problem: &str, margin: f64) -> String {
+    let text = std::fs::read_to_string(format!("problems/{problem}/boom.toml")).unwrap();
     let body = text.split("\n[check]").next().unwrap();
     body.lines()
-        .map(|l| {
-            if l.starts_with("force_margin") {
-                format!("force_margin = {margin}")
-            } else {
-                l.to_string()
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-fn solve(dir: &Path, margin: f64) -> std::process::Output {
-    let boom = dir.join(format!("boom_{margin}.toml"));
-    std::fs::write(&boom, boom_with_margin(margin)).unwrap();
-    Command::new(env!("CARGO_BIN_EXE_boomplan"))
-        .args(["solve", "problems/knuckle-crane-3/path.csv", "--boom"])
-        .arg(&boom)
-        .args(["--profile", "optimal", "--settle", "0.5", "--out"])
-        .arg(dir.join(format!("out_{margin}")))
-        .output()
-        .unwrap()
-}
-
-#[test]
-fn holding_load_beyond_the_margin_is_infeasible_and_names_the_cylinder() {
-    let tmp = tempfile::tempdir().unwrap();
-    // the crane's holding load reaches about 36 % of cylinder 1's force
-    let out = solve(tmp.path(), 0.30);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(3), "{err}");
-    assert!(
-        err.contains("holding cylinder 1") && err.contains("% of its available force"),
-        "{err}"
-    );
-    assert!(!err.contains("panicked"));
-    assert!(
-        !tmp.path().join("out_0.3").exists(),
-        "no results on an infeasible plan"
-    );
-}
-
-#[test]
-fn sampled_force_ratios_stay_within_the_margin() {
-    let tmp = tempfile::tempdir().unwrap();
-    let margin = 0.6;
-    let out = solve(tmp.path(), margin);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let plan = std::fs::read_to_string(tmp.path().join("out_0.6/plan.csv")).unwrap();
-    let mut lines = plan.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let cols: Vec<usize> = (0..header.len())
-        .filter(|&k| header[k].starts_with("force_ratio_"))
-        .collect();
-    assert_eq!(cols.len(), 3);
-    let mut peak: f64 = 0.0;
-    for l in lines {
-        let v: Vec<f64> = l
-            .split(',')
-            .map(|c| c.parse().unwrap_or(f64::NAN))
-            .collect();
-        for &c in &cols {
-            if v[c].is_finite() {
-                peak = peak.max(v[c].abs());
-            }
-        }
-    }
-    assert!(peak > 0.2, "the crane loads its cylinders ({peak})");
-    assert!(
-        peak <= margin * 1.001,
-        "peak force ratio {peak} above {margin}"
-    );
-}
-
-/// `solve --profile optimal` of problems/paper-2arm with `force_margin`
-/// replaced and the `[check]` table dropped; returns (motion duration s,
-/// largest sampled |force_ratio| of plan.csv).
-fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
-    let text = std::fs::read_to_string("problems/paper-2arm/boom.toml").unwrap();
-    let body = text.split("\n[check]").next().unwrap();
-    let boom: String = body
-        .lines()
         .map(|l| {
             if l.starts_with("force_margin") {
                 format!("force_margin = {margin}\n")
@@ -106,17 +20,81 @@ fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
                 format!("{l}\n")
             }
         })
-        .collect();
-    let file = dir.join(format!("paper_{margin}.toml"));
-    std::fs::write(&file, boom).unwrap();
-    let out_dir = dir.join(format!("paper_out_{margin}"));
+        .collect()
+}
+
+/// `solve --profile optimal --settle 0.5` of `problem` with `force_margin`
+/// replaced, results in `dir/<problem>_<margin>`.
+fn solve(dir: &Path, problem: &str, margin: f64) -> (std::process::Output, PathBuf) {
+    let boom = dir.join(format!("{problem}_{margin}.toml"));
+    std::fs::write(&boom, boom_with_margin(problem, margin)).unwrap();
+    let out_dir = dir.join(format!("{problem}_{margin}"));
     let out = Command::new(env!("CARGO_BIN_EXE_boomplan"))
-        .args(["solve", "problems/paper-2arm/path.csv", "--boom"])
-        .arg(&file)
+        .args(["solve", &format!("problems/{problem}/path.csv"), "--boom"])
+        .arg(&boom)
         .args(["--profile", "optimal", "--settle", "0.5", "--out"])
         .arg(&out_dir)
         .output()
         .unwrap();
+    (out, out_dir)
+}
+
+/// Largest `|force_ratio_i|` over the rows of `plan.csv` (NaN, a joint
+/// without a cylinder, left out), checking that it has `n` such columns.
+fn peak_force_ratio(plan_csv: &Path, n: usize) -> f64 {
+    let plan = std::fs::read_to_string(plan_csv).unwrap();
+    let mut lines = plan.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("force_ratio_"))
+        .collect();
+    assert_eq!(cols.len(), n);
+    lines
+        .flat_map(|l| {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            cols.iter().map(move |&c| v[c].abs()).collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn holding_load_beyond_the_margin_is_infeasible_and_names_the_cylinder() {
+    let tmp = tempfile::tempdir().unwrap();
+    // the crane's holding load reaches about 36 % of cylinder 1's force
+    let (out, out_dir) = solve(tmp.path(), "knuckle-crane-3", 0.30);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.contains("holding cylinder 1") && err.contains("% of its available force"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"));
+    assert!(!out_dir.exists(), "no results on an infeasible plan");
+}
+
+#[test]
+fn sampled_force_ratios_stay_within_the_margin() {
+    let tmp = tempfile::tempdir().unwrap();
+    let margin = 0.6;
+    let (out, out_dir) = solve(tmp.path(), "knuckle-crane-3", margin);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let peak = peak_force_ratio(&out_dir.join("plan.csv"), 3);
+    assert!(peak > 0.2, "the crane loads its cylinders ({peak})");
+    assert!(
+        peak <= margin * 1.001,
+        "peak force ratio {peak} above {margin}"
+    );
+}
+
+/// problems/paper-2arm solved with `force_margin` replaced: (motion
+/// duration s, largest sampled |force_ratio| of plan.csv).
+fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
+    let (out, out_dir) = solve(dir, "paper-2arm", margin);
     assert_eq!(
         out.status.code(),
         Some(0),
@@ -127,20 +105,7 @@ fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
         serde_json::from_str(&std::fs::read_to_string(out_dir.join("report.json")).unwrap())
             .unwrap();
     let duration = report["timing"]["duration_s"].as_f64().unwrap();
-    let plan = std::fs::read_to_string(out_dir.join("plan.csv")).unwrap();
-    let mut lines = plan.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let cols: Vec<usize> = (0..header.len())
-        .filter(|&k| header[k].starts_with("force_ratio_"))
-        .collect();
-    assert_eq!(cols.len(), 2);
-    let peak = lines
-        .flat_map(|l| {
-            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
-            cols.iter().map(move |&c| v[c].abs()).collect::<Vec<_>>()
-        })
-        .fold(0.0, f64::max);
-    (duration, peak)
+    (duration, peak_force_ratio(&out_dir.join("plan.csv"), 2))
 }
 
 /// On the paper's two-arm boom the time-optimal law uses some 27 % of a
