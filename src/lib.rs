@@ -5,7 +5,8 @@
 //! [`model`] (boom, modes, kinematics, dynamics, statics, modal analysis) ->
 //! [`hydraulics`] and [`control`] -> [`plan`] (inverse kinematics on the
 //! deflected tip) -> [`timing`] (time law) -> [`sim`] (coupled simulation) ->
-//! [`report`] (CSV, JSON, SVG). [`cli`] is the thin command-line layer.
+//! [`report`] (CSV, JSON, SVG). [`cli`] is the thin command-line layer;
+//! [`io`] (CSV reading, tables, whole-or-nothing output) sits below them all.
 //!
 //! The physics is specified in `docs/model.md` (a copy of the project's model
 //! contract); section numbers in the doc comments refer to it.
@@ -18,6 +19,7 @@ pub mod cli;
 pub mod control;
 pub mod error;
 pub mod hydraulics;
+pub mod io;
 pub mod model;
 pub mod pipeline;
 pub mod plan;

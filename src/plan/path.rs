@@ -9,7 +9,7 @@
 use std::io::Read;
 use std::path::Path;
 
-use crate::report::csv_read::NumericCsv;
+use crate::io::NumericCsv;
 use crate::{Error, Result};
 
 /// Largest number of waypoint rows accepted in `path.csv`.

@@ -5,7 +5,7 @@
 use std::io::Read;
 use std::path::Path;
 
-use super::csv_read::NumericCsv;
+use crate::io::NumericCsv;
 use crate::{Error, Result};
 
 /// Largest number of rows read from a track file.

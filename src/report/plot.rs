@@ -13,7 +13,7 @@ use std::path::Path;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::atomic::atomic_write;
+use crate::io::atomic_write;
 use crate::{Error, Result};
 
 /// Canvas of `tip.svg` (px).

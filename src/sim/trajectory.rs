@@ -3,12 +3,12 @@
 //! planned tip and feed-forward forces.
 
 use super::coupled::{Drive, JointTrajectory, drives};
+use crate::io::NumericCsv;
 use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
 use crate::model::statics::equilibrium_from;
 use crate::model::{Model, Workspace};
-use crate::report::csv_read::NumericCsv;
 use crate::timing::spline::{CubicSpline, EndCondition};
 use std::path::Path;
 

@@ -30,24 +30,6 @@ pub fn write_f64(out: &mut Vec<u8>, v: f64) {
     };
 }
 
-/// Append a header cell, quoted (RFC 4180) when it holds `,`, `"` or a line
-/// break.
-fn write_name(out: &mut Vec<u8>, name: &str) {
-    if name.contains([',', '"', '\n', '\r']) {
-        out.push(b'"');
-        for c in name.chars() {
-            if c == '"' {
-                out.push(b'"');
-            }
-            let mut b = [0u8; 4];
-            out.extend_from_slice(c.encode_utf8(&mut b).as_bytes());
-        }
-        out.push(b'"');
-    } else {
-        out.extend_from_slice(name.as_bytes());
-    }
-}
-
 impl Table {
     /// An empty table with these column names.
     pub fn new<S: Into<String>>(headers: impl IntoIterator<Item = S>) -> Self {
@@ -67,24 +49,26 @@ impl Table {
                 r.len()
             )));
         }
-        // About 20 bytes per value.
-        let mut out = Vec::with_capacity(16 * ncol + 20 * ncol * self.rows.len());
-        for (k, h) in self.headers.iter().enumerate() {
-            if k > 0 {
-                out.push(b',');
-            }
-            write_name(&mut out, h);
-        }
-        out.push(b'\n');
+        // About 20 bytes per value. The `csv` crate quotes header names
+        // (RFC 4180) and joins the cells; values are formatted by
+        // [`write_f64`] so the bytes stay exact and deterministic.
+        let out = Vec::with_capacity(16 * ncol + 20 * ncol * self.rows.len());
+        let mut w = csv::WriterBuilder::new()
+            .terminator(csv::Terminator::Any(b'\n'))
+            .from_writer(out);
+        let internal = |e: csv::Error| Error::Numerical(format!("internal: writing a table: {e}"));
+        w.write_record(&self.headers).map_err(internal)?;
+        let mut cells: Vec<Vec<u8>> = vec![Vec::new(); ncol];
         for row in &self.rows {
-            for (k, &v) in row.iter().enumerate() {
-                if k > 0 {
-                    out.push(b',');
-                }
-                write_f64(&mut out, v);
+            for (cell, &v) in cells.iter_mut().zip(row) {
+                cell.clear();
+                write_f64(cell, v);
             }
-            out.push(b'\n');
+            w.write_record(&cells).map_err(internal)?;
         }
+        let out = w
+            .into_inner()
+            .map_err(|e| Error::Numerical(format!("internal: writing a table: {e}")))?;
         Ok(out)
     }
 }
