@@ -57,6 +57,7 @@ pub fn problem(forces: bool) -> Constraints {
         }
         for (i, (fa, fb)) in rows.iter().enumerate() {
             c.push_second_order(
+                boomplan::timing::ConstraintKind::Force,
                 &format!("force cylinder {}", i + 1),
                 fa,
                 fb,

@@ -15,7 +15,7 @@
 //! Bounds may be infinite (one-sided limits). Each constraint has a name used
 //! in every report and error ("stroke speed joint 3 (extend)", "pump flow",
 //! "joint acceleration 2", "tip speed", "force cylinder 1") and a
-//! [`ConstraintKind`] for the per-kind summaries of [`super::LimitUse`].
+//! [`ConstraintKind`], given by the caller, for the per-kind summaries of [`super::LimitUse`].
 
 use super::path::JointPath;
 use crate::hydraulics::cylinder::CylinderGeometry;
@@ -38,30 +38,6 @@ pub enum ConstraintKind {
     Force,
     /// Anything else a caller pushes.
     Other,
-}
-
-impl ConstraintKind {
-    /// Kind from a constraint name's leading words: "stroke speed",
-    /// "joint speed", "pump flow"/"flow", "joint acceleration"/"acceleration",
-    /// "tip speed", "force"; otherwise [`ConstraintKind::Other`].
-    pub fn from_name(name: &str) -> Self {
-        let n = name.trim_start().to_ascii_lowercase();
-        if n.starts_with("stroke speed") {
-            Self::StrokeSpeed
-        } else if n.starts_with("joint speed") {
-            Self::JointSpeed
-        } else if n.starts_with("pump flow") || n.starts_with("flow") {
-            Self::Flow
-        } else if n.starts_with("joint acceleration") || n.starts_with("acceleration") {
-            Self::Acceleration
-        } else if n.starts_with("tip speed") {
-            Self::TipSpeed
-        } else if n.starts_with("force") {
-            Self::Force
-        } else {
-            Self::Other
-        }
-    }
 }
 
 /// `lo_k <= d_k s_dot <= hi_k` at every grid point `k`.
@@ -211,21 +187,10 @@ impl Constraints {
         &self.second
     }
 
-    /// Adds `lo_k <= d_k s_dot <= hi_k`, kind from the name
-    /// ([`ConstraintKind::from_name`]). Slices have one value per grid point;
-    /// `lo <= 0 <= hi` is required. Returns the constraint's index.
+    /// Adds `lo_k <= d_k s_dot <= hi_k` of the given kind. Slices have one
+    /// value per grid point; `lo <= 0 <= hi` is required. Returns the
+    /// constraint's index.
     pub fn push_first_order(
-        &mut self,
-        name: &str,
-        d: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-    ) -> Result<usize> {
-        self.push_first_order_kind(ConstraintKind::from_name(name), name, d, lo, hi)
-    }
-
-    /// [`push_first_order`](Self::push_first_order) with an explicit kind.
-    pub fn push_first_order_kind(
         &mut self,
         kind: ConstraintKind,
         name: &str,
@@ -261,27 +226,13 @@ impl Constraints {
         Ok(self.first.len() - 1)
     }
 
-    /// Adds `lo_k <= a_k s_ddot + b_k s_dot^2 + c_k <= hi_k` (e.g. cylinder
-    /// forces from the quasi-static inverse dynamics of model.md 7b:
-    /// `F = a s_ddot + b s_dot^2 + c`), kind from the name
-    /// ([`ConstraintKind::from_name`]: names starting with "force" count as
-    /// forces). Slices have one value per grid point, `lo <= hi`. Returns the
-    /// constraint's index.
-    pub fn push_second_order(
-        &mut self,
-        name: &str,
-        a: &[f64],
-        b: &[f64],
-        c: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-    ) -> Result<usize> {
-        self.push_second_order_kind(ConstraintKind::from_name(name), name, a, b, c, lo, hi)
-    }
-
-    /// [`push_second_order`](Self::push_second_order) with an explicit kind.
+    /// Adds `lo_k <= a_k s_ddot + b_k s_dot^2 + c_k <= hi_k` of the given
+    /// kind (e.g. [`ConstraintKind::Force`], cylinder forces from the
+    /// quasi-static inverse dynamics of model.md 7b: `F = a s_ddot + b
+    /// s_dot^2 + c`). Slices have one value per grid point, `lo <= hi`.
+    /// Returns the constraint's index.
     #[allow(clippy::too_many_arguments)]
-    pub fn push_second_order_kind(
+    pub fn push_second_order(
         &mut self,
         kind: ConstraintKind,
         name: &str,
@@ -430,14 +381,14 @@ impl Constraints {
                 let stroke: Vec<f64> = (0..npts)
                     .map(|k| cyl.geometry.moment_arm(al[i][k]) * d1[i][k])
                     .collect();
-                c.push_first_order_kind(
+                c.push_first_order(
                     ConstraintKind::StrokeSpeed,
                     &format!("stroke speed joint {} (extend)", i + 1),
                     &stroke,
                     &ninf,
                     &vec![cyl.max_extend_speed; npts],
                 )?;
-                c.push_first_order_kind(
+                c.push_first_order(
                     ConstraintKind::StrokeSpeed,
                     &format!("stroke speed joint {} (retract)", i + 1),
                     &stroke,
@@ -453,7 +404,7 @@ impl Constraints {
                 }
             }
             if let Some(Some(w)) = limits.joint_speed.get(i) {
-                c.push_first_order_kind(
+                c.push_first_order(
                     ConstraintKind::JointSpeed,
                     &format!("joint speed {}", i + 1),
                     &d1[i],
@@ -465,7 +416,7 @@ impl Constraints {
         if let Some(q) = limits.pump_flow
             && limits.cylinders.iter().any(Option::is_some)
         {
-            c.push_first_order_kind(
+            c.push_first_order(
                 ConstraintKind::Flow,
                 "pump flow",
                 &flow,
@@ -482,7 +433,7 @@ impl Constraints {
                     "tip_ds needs one finite value >= 0 per grid point",
                 ));
             }
-            c.push_first_order_kind(
+            c.push_first_order(
                 ConstraintKind::TipSpeed,
                 "tip speed",
                 ds,
@@ -492,7 +443,7 @@ impl Constraints {
         }
         for i in 0..n {
             if let Some(Some(acc)) = limits.joint_acceleration.get(i) {
-                c.push_second_order_kind(
+                c.push_second_order(
                     ConstraintKind::Acceleration,
                     &format!("joint acceleration {}", i + 1),
                     &d1[i],
@@ -588,31 +539,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn kinds_from_names() {
-        assert_eq!(
-            ConstraintKind::from_name("force cylinder 1"),
-            ConstraintKind::Force
-        );
-        assert_eq!(
-            ConstraintKind::from_name("stroke speed joint 3 (extend)"),
-            ConstraintKind::StrokeSpeed
-        );
-        assert_eq!(ConstraintKind::from_name("pump flow"), ConstraintKind::Flow);
-        assert_eq!(
-            ConstraintKind::from_name("joint acceleration 2"),
-            ConstraintKind::Acceleration
-        );
-        assert_eq!(
-            ConstraintKind::from_name("tip speed"),
-            ConstraintKind::TipSpeed
-        );
-        assert_eq!(
-            ConstraintKind::from_name("clearance"),
-            ConstraintKind::Other
-        );
-    }
-
-    #[test]
     fn use_ratio_and_center() {
         assert_eq!(use_ratio(0.5, -1.0, 2.0), 0.25);
         assert_eq!(use_ratio(-0.5, -1.0, 2.0), 0.5);
@@ -627,15 +553,33 @@ mod tests {
     fn pushes_validate_and_first_order_bounds_x() {
         let mut c = Constraints::new(vec![0.0, 1.0, 2.0]).unwrap();
         assert!(
-            c.push_first_order("tip speed", &[1.0; 2], &[0.0; 3], &[1.0; 3])
-                .is_err()
+            c.push_first_order(
+                ConstraintKind::TipSpeed,
+                "tip speed",
+                &[1.0; 2],
+                &[0.0; 3],
+                &[1.0; 3]
+            )
+            .is_err()
         );
         assert!(
-            c.push_first_order("tip speed", &[1.0; 3], &[0.1; 3], &[1.0; 3])
-                .is_err()
+            c.push_first_order(
+                ConstraintKind::TipSpeed,
+                "tip speed",
+                &[1.0; 3],
+                &[0.1; 3],
+                &[1.0; 3]
+            )
+            .is_err()
         );
         let j = c
-            .push_first_order("stroke", &[2.0, -0.5, 0.0], &[-1.0; 3], &[3.0; 3])
+            .push_first_order(
+                ConstraintKind::StrokeSpeed,
+                "stroke",
+                &[2.0, -0.5, 0.0],
+                &[-1.0; 3],
+                &[3.0; 3],
+            )
             .unwrap();
         let f = &c.first_order()[j];
         assert_eq!(f.x_max(0), 2.25);
@@ -643,6 +587,7 @@ mod tests {
         assert_eq!(f.x_max(2), f64::INFINITY);
         assert!(
             c.push_second_order(
+                ConstraintKind::Force,
                 "force cylinder 1",
                 &[1.0; 3],
                 &[0.0; 3],
@@ -653,6 +598,7 @@ mod tests {
             .is_err()
         );
         c.push_second_order(
+            ConstraintKind::Force,
             "force cylinder 1",
             &[1.0; 3],
             &[0.0; 3],

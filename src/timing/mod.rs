@@ -41,8 +41,8 @@ pub use constraints::{
 pub use law::{TimeLaw, TimeSample, sample};
 pub use path::JointPath;
 pub use profiles::{
-    Diagnostics, ProfileKind, ShapedOptions, Status, Timed, TimingFailure, TimingResult, fixed,
-    given, optimal, shaped,
+    Diagnostics, FailureReason, ProfileKind, ShapedOptions, Status, Timed, TimingFailure,
+    TimingResult, fixed, given, optimal, shaped,
 };
 pub use shaper::Shaper;
 

@@ -25,8 +25,10 @@ pub enum ProfileKind {
     Shaped,
 }
 
-/// Outcome of a profile.
-#[derive(Debug, Clone, PartialEq)]
+/// How a profile succeeded. Serialises as its `Debug` text
+/// (`"Converged"`, `"OverBudget { ratio: 1.2 }"`), report.json's
+/// `timing.status`.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Status {
     /// A law meeting every constraint.
     Converged,
@@ -36,6 +38,17 @@ pub enum Status {
         /// `T_shaped / T_optimal`.
         ratio: f64,
     },
+}
+
+impl serde::Serialize for Status {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&format!("{self:?}"))
+    }
+}
+
+/// Why a profile produced no law.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FailureReason {
     /// No admissible speed at grid point `index` (`s` in m); `constraint`
     /// names the limit(s) responsible.
     Infeasible {
@@ -115,9 +128,8 @@ pub struct Timed {
 pub struct TimingFailure {
     /// The profile.
     pub profile: ProfileKind,
-    /// [`Status::Infeasible`], [`Status::Violated`], [`Status::Invalid`] or
-    /// [`Status::Numerical`].
-    pub status: Status,
+    /// What went wrong.
+    pub reason: FailureReason,
 }
 
 /// Result of a profile.
@@ -131,8 +143,8 @@ impl std::fmt::Display for TimingFailure {
             ProfileKind::Given => "given",
             ProfileKind::Shaped => "shaped",
         };
-        match &self.status {
-            Status::Infeasible {
+        match &self.reason {
+            FailureReason::Infeasible {
                 index,
                 s,
                 constraint,
@@ -140,9 +152,10 @@ impl std::fmt::Display for TimingFailure {
                 f,
                 "{p} time law: no admissible speed at grid point {index} (s = {s:.3} m): {constraint}"
             ),
-            Status::Violated(v) => write!(f, "{p} time law: {v}"),
-            Status::Invalid(m) | Status::Numerical(m) => write!(f, "{p} time law: {m}"),
-            Status::Converged | Status::OverBudget { .. } => write!(f, "{p} time law: no failure"),
+            FailureReason::Violated(v) => write!(f, "{p} time law: {v}"),
+            FailureReason::Invalid(m) | FailureReason::Numerical(m) => {
+                write!(f, "{p} time law: {m}")
+            }
         }
     }
 }
@@ -150,16 +163,16 @@ impl std::fmt::Display for TimingFailure {
 impl From<Box<TimingFailure>> for Error {
     fn from(f: Box<TimingFailure>) -> Self {
         let msg = f.to_string();
-        match f.status {
-            Status::Invalid(_) => Error::input("time law", msg),
-            Status::Numerical(_) => Error::Numerical(msg),
+        match f.reason {
+            FailureReason::Invalid(_) => Error::input("time law", msg),
+            FailureReason::Numerical(_) => Error::Numerical(msg),
             _ => Error::Infeasible(msg),
         }
     }
 }
 
-fn fail<T>(profile: ProfileKind, status: Status) -> TimingResult<T> {
-    Err(Box::new(TimingFailure { profile, status }))
+fn fail<T>(profile: ProfileKind, reason: FailureReason) -> TimingResult<T> {
+    Err(Box::new(TimingFailure { profile, reason }))
 }
 
 /// Most re-solves with tightened limits.
@@ -196,7 +209,7 @@ fn solve_checked(
                 }
                 return fail(
                     profile,
-                    Status::Infeasible {
+                    FailureReason::Infeasible {
                         index,
                         s: c.grid()[index],
                         constraint,
@@ -206,7 +219,7 @@ fn solve_checked(
             Err(Failure::Unbounded { index }) => {
                 return fail(
                     profile,
-                    Status::Invalid(format!(
+                    FailureReason::Invalid(format!(
                         "no constraint bounds the speed at s = {:.3} m",
                         c.grid()[index]
                     )),
@@ -215,7 +228,7 @@ fn solve_checked(
         };
         let law = match TimeLaw::from_grid(c.grid(), &x) {
             Ok(l) => l,
-            Err(e) => return fail(profile, Status::Numerical(e.to_string())),
+            Err(e) => return fail(profile, FailureReason::Numerical(e.to_string())),
         };
         let (use_, v) = evaluate(c, &law.check_samples());
         match v {
@@ -228,7 +241,7 @@ fn solve_checked(
     }
     fail(
         profile,
-        Status::Violated(last.expect("at least one solve ran")),
+        FailureReason::Violated(last.expect("at least one solve ran")),
     )
 }
 
@@ -266,14 +279,14 @@ fn checked(
     let samples = law.check_samples();
     let (s0, s1) = (c.grid()[0], c.grid()[c.grid().len() - 1]);
     if let Err(v) = validate_law(&samples, s0, s1) {
-        return fail(profile, Status::Violated(v));
+        return fail(profile, FailureReason::Violated(v));
     }
     let (limit_use, v) = evaluate(c, &samples);
     if let Some(v) = v {
         // report the worst excess, not just the first one in time
         return fail(
             profile,
-            Status::Violated(limit_use.worst_violation().unwrap_or(v)),
+            FailureReason::Violated(limit_use.worst_violation().unwrap_or(v)),
         );
     }
     let duration = law.duration();
@@ -297,13 +310,13 @@ fn checked(
 /// Minimum-jerk law of `duration` (s) over the grid of `c`:
 /// `s(t) = s_0 + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t / T`. If it
 /// breaks a constraint by more than 0.1 %, the failure
-/// ([`Status::Violated`]) names the most exceeded constraint, the time of
+/// ([`FailureReason::Violated`]) names the most exceeded constraint, the time of
 /// its worst excess and the excess in percent.
 pub fn fixed(c: &Constraints, duration: f64) -> TimingResult<Timed> {
     let g = c.grid();
     let law = match TimeLaw::min_jerk(g[0], g[g.len() - 1], duration, g) {
         Ok(l) => l,
-        Err(e) => return fail(ProfileKind::Fixed, Status::Invalid(e.to_string())),
+        Err(e) => return fail(ProfileKind::Fixed, FailureReason::Invalid(e.to_string())),
     };
     checked(c, law, ProfileKind::Fixed, Vec::new())
 }
@@ -317,7 +330,7 @@ pub fn fixed(c: &Constraints, duration: f64) -> TimingResult<Timed> {
 /// Checked like [`fixed`].
 pub fn given(c: &Constraints, s: &[f64], t: &[f64]) -> TimingResult<Timed> {
     let p = ProfileKind::Given;
-    let bad = |m: String| fail(p, Status::Invalid(m));
+    let bad = |m: String| fail(p, FailureReason::Invalid(m));
     if s.len() < 2 || t.len() != s.len() {
         return bad(format!(
             "need >= 2 timed samples with one time each (s {}, t {})",
@@ -352,7 +365,7 @@ pub fn given(c: &Constraints, s: &[f64], t: &[f64]) -> TimingResult<Timed> {
     let mut notes = Vec::new();
     let spline = match CubicSpline::new(&tt, &ss, EndCondition::Clamped(0.0, 0.0)) {
         Ok(sp) => sp,
-        Err(e) => return fail(p, Status::Numerical(e.to_string())),
+        Err(e) => return fail(p, FailureReason::Numerical(e.to_string())),
     };
     // Slowest and fastest s_dot of the spline, 8 points per interval.
     let (mut vmin, mut vmax) = (f64::INFINITY, 0.0_f64);
@@ -370,7 +383,7 @@ pub fn given(c: &Constraints, s: &[f64], t: &[f64]) -> TimingResult<Timed> {
         );
         match CubicSpline::monotone(&tt, &ss, 0.0, 0.0) {
             Ok(sp) => TimeLaw::cubic(sp, g),
-            Err(e) => return fail(p, Status::Numerical(e.to_string())),
+            Err(e) => return fail(p, FailureReason::Numerical(e.to_string())),
         }
     } else {
         TimeLaw::cubic(spline, g)
@@ -431,16 +444,19 @@ pub fn shaped(
         && opts.budget.is_finite()
         && opts.budget >= 0.0)
     {
-        return fail(p, Status::Invalid(format!("bad shaping options {opts:?}")));
+        return fail(
+            p,
+            FailureReason::Invalid(format!("bad shaping options {opts:?}")),
+        );
     }
     let (f1lo, f1hi) = match freq_range(c, first_hz, "first") {
         Ok(r) => r,
-        Err(m) => return fail(p, Status::Invalid(m)),
+        Err(m) => return fail(p, FailureReason::Invalid(m)),
     };
     // the second frequency must be valid along the whole path
     let _f2_range = match second_hz.map(|f| freq_range(c, f, "second")).transpose() {
         Ok(r) => r,
-        Err(m) => return fail(p, Status::Invalid(m)),
+        Err(m) => return fail(p, FailureReason::Invalid(m)),
     };
     let (opt, gamma0, solves0, opt_use) = solve_checked(c, 1.0, p)?;
     let t_opt = opt.duration();

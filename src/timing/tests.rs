@@ -75,7 +75,7 @@ fn optimal_is_never_longer_than_a_feasible_fixed_law() {
                 assert!(t.law.duration() >= t_opt);
                 check(&c, &p, &sample(&t.law, 0.02).unwrap()).unwrap();
             }
-            Err(e) => assert!(matches!(e.status, Status::Violated(_)), "{e}"),
+            Err(e) => assert!(matches!(e.reason, FailureReason::Violated(_)), "{e}"),
         }
     }
     // Min-jerk peaks: speed 1.875 L/T, acceleration 5.7735 L/T^2, so
@@ -88,7 +88,7 @@ fn fixed_too_short_names_the_constraint_time_and_excess() {
     let (_, c) = unit_problem(9.3, 1.0, 0.4);
     let tt = 5.9;
     let e = fixed(&c, tt).unwrap_err();
-    let Status::Violated(v) = &e.status else {
+    let FailureReason::Violated(v) = &e.reason else {
         panic!("expected a violation, got {e}");
     };
     // Worst excess: acceleration 5.7735 L / T^2 against 0.4 at
@@ -147,7 +147,7 @@ fn given_timing_is_interpolated_and_checked() {
     // 2.5 times as fast: 1.25 m/s against the 1 m/s joint speed limit.
     let fast: Vec<f64> = t.iter().map(|x| x / 2.5).collect();
     let e = given(&c, &s, &fast).unwrap_err();
-    assert!(matches!(&e.status, Status::Violated(v) if v.constraint.starts_with("joint")));
+    assert!(matches!(&e.reason, FailureReason::Violated(v) if v.constraint.starts_with("joint")));
     // Bad inputs.
     assert!(given(&c, &s[..5], &t[..5]).is_err());
     let mut back = t.clone();
@@ -321,9 +321,16 @@ fn shaped_law_is_retightened_where_limits_vary() {
         .iter()
         .map(|&s| (1.0 - 2.5 * (s - 3.0).max(0.0)).max(0.5))
         .collect();
-    c.push_first_order("tip speed", &vec![1.0; n], &vec![f64::NEG_INFINITY; n], &hi)
-        .unwrap();
+    c.push_first_order(
+        ConstraintKind::TipSpeed,
+        "tip speed",
+        &vec![1.0; n],
+        &vec![f64::NEG_INFINITY; n],
+        &hi,
+    )
+    .unwrap();
     c.push_second_order(
+        ConstraintKind::Acceleration,
         "joint acceleration 1",
         &vec![1.0; n],
         &vec![0.0; n],
@@ -355,6 +362,7 @@ fn infeasible_point_is_named() {
         *v = 2000.0;
     }
     c.push_second_order(
+        ConstraintKind::Force,
         "force cylinder 1",
         &vec![10.0; n],
         &vec![0.0; n],
@@ -364,11 +372,11 @@ fn infeasible_point_is_named() {
     )
     .unwrap();
     let e = optimal(&c).unwrap_err();
-    let Status::Infeasible {
+    let FailureReason::Infeasible {
         index,
         s,
         constraint,
-    } = &e.status
+    } = &e.reason
     else {
         panic!("{e}");
     };

@@ -1,0 +1,158 @@
+//! The `solve` pipeline (interface.md "Commands"): read the path, resample,
+//! plan the joint angles, give the motion a time law, re-check every limit on
+//! the sampled plan, compute the required cylinder forces, simulate with PD
+//! tracking through the motion and a settle window, and collect the report.
+//! Each stage is a function of [`stages`] handing typed values to the next;
+//! the force re-timing loop of the time law is [`retime`]. Nothing here
+//! writes files: [`SolveOutcome::write`] does, whole or not at all.
+
+pub mod retime;
+pub mod stages;
+
+use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
+use crate::model::{Model, Workspace};
+use crate::plan::ik::PlannerKind;
+use crate::report::metrics::{Residual, TipError};
+use crate::report::outputs::{SolveReport, plan_table, sim_table};
+use crate::report::{ErrorPlot, OutputDir, Table, TipPlot};
+pub use stages::{first_frequencies, timing_limits};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Options of one solve (the command line's flags over the boom file's).
+#[derive(Debug, Clone)]
+pub struct SolveOptions {
+    /// Which tip the planner puts on the path.
+    pub planner: PlannerKind,
+    /// Time-law profile.
+    pub profile: Profile,
+    /// s, duration of the `fixed` profile.
+    pub duration: f64,
+    /// Actuator model of the simulation.
+    pub actuator: ActuatorKind,
+    /// Feed-forward of the controller.
+    pub feedforward: Feedforward,
+    /// s, output step.
+    pub dt: f64,
+    /// s, settle window.
+    pub settle: f64,
+    /// m, tolerances (exit 1 when exceeded).
+    pub max_tip_error: Option<f64>,
+    /// m.
+    pub max_rms_error: Option<f64>,
+    /// m.
+    pub max_residual: Option<f64>,
+}
+
+impl SolveOptions {
+    /// The boom file's settings.
+    pub fn from_spec(spec: &BoomSpec) -> Self {
+        Self {
+            planner: PlannerKind::Flex,
+            profile: spec.timing.profile,
+            duration: spec.timing.duration,
+            actuator: spec.simulation.actuator,
+            feedforward: spec.simulation.feedforward,
+            dt: spec.simulation.dt_output,
+            settle: spec.simulation.settle,
+            max_tip_error: spec.check.max_tip_error,
+            max_rms_error: spec.check.max_rms_error,
+            max_residual: spec.check.max_residual,
+        }
+    }
+}
+
+/// Everything a solve produced.
+#[derive(Debug)]
+pub struct SolveOutcome {
+    /// `plan.csv`.
+    pub plan_table: Table,
+    /// `sim.csv`.
+    pub sim_table: Table,
+    /// `report.json`.
+    pub report: SolveReport,
+    /// `tip.svg` content.
+    pub tip_plot: TipPlot,
+    /// `error.svg` content.
+    pub error_plot: ErrorPlot,
+    /// Tip error statistics.
+    pub tip_error: TipError,
+    /// Residual vibration.
+    pub residual: Residual,
+    /// s, motion duration.
+    pub duration_s: f64,
+    /// s, time-optimal duration.
+    pub optimal_duration_s: f64,
+    /// Tolerance failures (empty: passed).
+    pub failures: Vec<String>,
+    /// Short summary for stdout.
+    pub summary: String,
+}
+
+/// Solve a path file with a boom: the whole pipeline, no file output.
+pub fn solve(
+    spec: &BoomSpec,
+    boom_source: &str,
+    path_file: &Path,
+    o: &SolveOptions,
+) -> crate::Result<SolveOutcome> {
+    let t_all = Instant::now();
+    let model = Model::new(spec)?;
+    let mut ws = Workspace::new(&model);
+    let path = stages::read_and_resample(spec, path_file)?;
+    let plan = stages::plan_joints(&model, spec, o, &path.rs)?;
+    let time = stages::time_law(&model, &mut ws, spec, o, &path.rs, &plan.plan)?;
+    let sampled = stages::sample_plan(&model, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
+    let sim = stages::simulate(&model, spec, o, &sampled)?;
+    let judged = stages::judge(&model, spec, o, &path.path, &sampled, &sim);
+    let all = stages::Stages {
+        spec,
+        boom_source,
+        path_file,
+        o,
+        model: &model,
+        path: &path,
+        plan: &plan,
+        time: &time,
+        sampled: &sampled,
+        sim: &sim,
+        judged: &judged,
+    };
+    let report = all.report(t_all.elapsed().as_secs_f64());
+    let summary = all.summary();
+    Ok(SolveOutcome {
+        plan_table: plan_table(&model, &sampled.samples),
+        sim_table: sim_table(&model, &sim),
+        report,
+        duration_s: time.law.timed.law.duration(),
+        optimal_duration_s: time.optimal_duration,
+        summary,
+        tip_error: judged.tip_error,
+        residual: judged.residual,
+        failures: judged.failures,
+        tip_plot: judged.tip_plot,
+        error_plot: judged.error_plot,
+    })
+}
+
+impl SolveOutcome {
+    /// Write `plan.csv`, `sim.csv`, `report.json`, `tip.svg`, `error.svg`
+    /// into `dir`: all rendered first, then written to temporary names and
+    /// renamed together (a failure leaves a previous result untouched).
+    pub fn write(&self, dir: &Path) -> crate::Result<PathBuf> {
+        let plan = self.plan_table.to_csv()?;
+        let sim = self.sim_table.to_csv()?;
+        let rep = self.report.to_json()?;
+        let tip = crate::report::plot::render_tip_svg(&self.tip_plot)?;
+        let err = crate::report::plot::render_error_svg(&self.error_plot)?;
+        let out = OutputDir::create(dir)?;
+        out.write_all(&[
+            ("plan.csv", &plan),
+            ("sim.csv", &sim),
+            ("report.json", rep.as_bytes()),
+            ("tip.svg", tip.as_bytes()),
+            ("error.svg", err.as_bytes()),
+        ])?;
+        Ok(dir.to_path_buf())
+    }
+}

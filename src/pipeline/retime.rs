@@ -1,0 +1,304 @@
+//! The force re-timing loop of the time-law stage (model.md 7b): a law is
+//! produced on the time-law constraints plus the quasi-static cylinder force
+//! rows, sampled at the output step, re-checked against every limit on those
+//! samples and against the flexible inverse dynamics' forces; where either
+//! is exceeded the law is made slower and produced again.
+
+use crate::model::Model;
+use crate::model::boom::{BoomSpec, Profile};
+use crate::plan::path::Resampled;
+use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
+use crate::timing::{
+    self, ConstraintKind, Constraints, JointPath, LimitUse, ShapedOptions, TimeSample, Timed,
+};
+
+/// Most laws produced (the first one and its slower re-timings) before the
+/// stage gives up with the last excess.
+pub const ATTEMPTS: usize = 8;
+
+/// A flexible force peak counts as an excess above `force_margin (1 +
+/// FORCE_TOLERANCE)` (the quasi-static rows hold the margin exactly; the
+/// flexible inverse dynamics differ from them by its elastic part).
+pub const FORCE_TOLERANCE: f64 = 1e-3;
+
+/// After a sampled re-check finds a limit exceeded by the ratio `u > 1`,
+/// every limit is tightened to `min(RECHECK_TARGET / u, RECHECK_TARGET)` of
+/// what it was.
+pub const RECHECK_TARGET: f64 = 0.98;
+
+/// After a flexible force excess with peak ratio `p`, the dynamic share of
+/// every force row is scaled by `FLEX_STEP min(force_margin / p,
+/// FLEX_STEP_CAP)`.
+pub const FLEX_STEP: f64 = 0.9;
+
+/// Upper bound of the factor `force_margin / p` of [`FLEX_STEP`] (each
+/// re-timing shrinks the dynamic share by at least 1 %).
+pub const FLEX_STEP_CAP: f64 = 0.99;
+
+/// The dynamic share is not scaled below this fraction: a smaller one leaves
+/// the law crawling without removing the elastic part of the excess.
+pub const MIN_FORCE_SCALE: f64 = 0.05;
+
+/// The quasi-static force of one cylinder along the grid `s_k` (model.md
+/// 7b): `F_i = a_k s'' + b_k s'^2 + c_k` (N), with the available force
+/// `lo <= F <= hi` (N, retracting negative).
+#[derive(Debug, Clone)]
+pub struct ForceRow {
+    /// Joint (0-based).
+    pub joint: usize,
+    /// N s^2/m, `a_i / r_i` per grid point.
+    pub a: Vec<f64>,
+    /// N s^2/m^2, `b_i / r_i`.
+    pub b: Vec<f64>,
+    /// N, the holding force `c_i / r_i`.
+    pub c: Vec<f64>,
+    /// N, available retracting force (negative).
+    pub lo: f64,
+    /// N, available extending force.
+    pub hi: f64,
+}
+
+/// The quasi-static force rows of every cylinder joint at the grid points
+/// `s` (model.md 7b): the joint torque `tau = a s'' + b s'^2 + c` of
+/// [`QuasiStatic`] over the moment arm `r(alpha)`, and the available force
+/// in each direction.
+pub fn force_rows(
+    model: &Model,
+    spec: &BoomSpec,
+    jp: &JointPath,
+    s: &[f64],
+) -> crate::Result<Vec<ForceRow>> {
+    let n = model.n;
+    let mut qs = QuasiStatic::new(model);
+    let mut rows = Vec::new();
+    let mut geos = Vec::new();
+    for (i, l) in spec.links.iter().enumerate() {
+        if let Some(c) = &l.cylinder {
+            let p = crate::hydraulics::actuator::HydraulicParams::from_spec(
+                c,
+                &spec.hydraulics,
+                &l.display_name(i),
+            )?;
+            let (ext, ret) = crate::hydraulics::actuator::available_force(&p);
+            geos.push(c.geometry());
+            rows.push(ForceRow {
+                joint: i,
+                a: Vec::with_capacity(s.len()),
+                b: Vec::with_capacity(s.len()),
+                c: Vec::with_capacity(s.len()),
+                lo: -ret,
+                hi: ext,
+            });
+        }
+    }
+    let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for &sk in s {
+        jp.eval_into(sk, &mut a, &mut d1, &mut d2);
+        let co = qs.coefficients(&a, &d1, &d2)?;
+        for (row, g) in rows.iter_mut().zip(&geos) {
+            let i = row.joint;
+            let r = g.moment_arm(a[i]);
+            row.a.push(co.a[i] / r);
+            row.b.push(co.b[i] / r);
+            row.c.push(co.c[i] / r);
+        }
+    }
+    Ok(rows)
+}
+
+/// The time-law constraints plus one "force cylinder i" row per cylinder:
+/// the force within the fraction `margin` of the available force, the
+/// dynamic part (`a s'' + b s'^2`) scaled by `scale` around the holding
+/// force `c`: `c + scale (margin lo - c) <= F <= c + scale (margin hi - c)`
+/// (`scale < 1` slows the law where the flexible loads exceed the
+/// quasi-static ones).
+pub fn with_force_limits(
+    base: &Constraints,
+    rows: &[ForceRow],
+    margin: f64,
+    scale: f64,
+) -> crate::Result<Constraints> {
+    let mut out = base.clone();
+    for r in rows {
+        let lo: Vec<f64> =
+            r.c.iter()
+                .map(|&ck| ck + scale * (r.lo * margin - ck))
+                .collect();
+        let hi: Vec<f64> =
+            r.c.iter()
+                .map(|&ck| ck + scale * (r.hi * margin - ck))
+                .collect();
+        out.push_second_order(
+            ConstraintKind::Force,
+            &format!("force cylinder {}", r.joint + 1),
+            &r.a,
+            &r.b,
+            &r.c,
+            &lo,
+            &hi,
+        )?;
+    }
+    Ok(out)
+}
+
+/// How a law is produced on given constraints (one per profile; a path
+/// with a `t` column gives its times instead).
+pub struct LawMaker<'a> {
+    /// The resampled path (its `t` column, if any, replaces the profile).
+    pub rs: &'a Resampled,
+    /// The profile.
+    pub profile: Profile,
+    /// s, duration of the `fixed` profile.
+    pub duration: f64,
+    /// The shaped law's options.
+    pub shaped: &'a ShapedOptions,
+    /// Hz, first and second natural frequency along the path.
+    pub modes: &'a super::stages::Modes,
+}
+
+impl LawMaker<'_> {
+    /// Whether a re-timing may replace the law (given and fixed timings are
+    /// reported as they are).
+    fn may_retime(&self) -> bool {
+        self.rs.t.is_none() && self.profile != Profile::Fixed
+    }
+
+    fn make(&self, cons: &Constraints, optimal: Option<&Timed>) -> crate::Result<Timed> {
+        if let Some(tg) = &self.rs.t {
+            // path.csv `t` column: times at the waypoints replace the time law
+            let (ss, tt): (Vec<f64>, Vec<f64>) = self
+                .rs
+                .waypoint_index
+                .iter()
+                .enumerate()
+                .filter(|(_, w)| w.is_some())
+                .map(|(k, _)| (self.rs.s[k], tg[k]))
+                .unzip();
+            return Ok(timing::given(cons, &ss, &tt)?);
+        }
+        Ok(match self.profile {
+            Profile::Optimal => match optimal {
+                Some(t) => t.clone(),
+                None => timing::optimal(cons)?,
+            },
+            Profile::Fixed => timing::fixed(cons, self.duration)?,
+            Profile::Shaped => {
+                let m = self.modes;
+                let fa = |s: f64| super::stages::interp(&m.s, &m.first, s);
+                let fb = |s: f64| super::stages::interp(&m.s, &m.second, s);
+                timing::shaped(cons, &fa, Some(&fb), self.shaped)?
+            }
+        })
+    }
+}
+
+/// A law that met every limit on its output samples and whose flexible
+/// inverse dynamics stay within the force margin.
+pub struct Retimed {
+    /// The law.
+    pub timed: Timed,
+    /// Its output samples.
+    pub samples: Vec<TimeSample>,
+    /// Use of every limit on the samples.
+    pub limit_use: LimitUse,
+    /// The flexible inverse dynamics on the samples (model.md 7b).
+    pub inverse: InverseDynamics,
+}
+
+/// The re-timing loop: up to [`ATTEMPTS`] laws, each sampled at `dt` and
+/// checked against `limits` (the untightened constraints with the force
+/// rows) and against the flexible inverse dynamics' force peak. A sampled
+/// excess tightens every limit ([`RECHECK_TARGET`]); a flexible force
+/// excess shrinks the dynamic share of the force rows ([`FLEX_STEP`]).
+/// `optimal` is the law already solved on the unscaled constraints.
+#[allow(clippy::too_many_arguments)]
+pub fn retime(
+    model: &Model,
+    spec: &BoomSpec,
+    maker: &LawMaker<'_>,
+    jp: &JointPath,
+    base: &Constraints,
+    rows: &[ForceRow],
+    limits: &Constraints,
+    optimal: &Timed,
+    dt: f64,
+) -> crate::Result<Retimed> {
+    let n = model.n;
+    let margin = spec.limits.force_margin;
+    let mut force_scale = 1.0;
+    let mut cons = with_force_limits(base, rows, margin, force_scale)?;
+    // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
+    // exceeded the margin, for the message when every attempt fails
+    let mut last_excess: Option<(f64, f64, usize)> = None;
+    for attempt in 0..ATTEMPTS {
+        // the first attempt times with the constraints `optimal` was solved
+        // on; later ones with tightened constraints
+        let timed = maker.make(&cons, (attempt == 0).then_some(optimal))?;
+        let samples = timing::sample(&timed.law, dt)?;
+        // every produced trajectory is checked again against its limits on
+        // the output samples; an excess between grid points tightens all
+        // limits and re-times (a given or fixed timing is reported instead)
+        let limit_use = match timing::check(limits, jp, &samples) {
+            Ok(u) => u,
+            Err(v) if maker.may_retime() && attempt + 1 < ATTEMPTS => {
+                cons = cons.tightened((RECHECK_TARGET / v.ratio.max(1.0)).min(RECHECK_TARGET));
+                continue;
+            }
+            Err(v) => {
+                return Err(crate::Error::Infeasible(format!(
+                    "the sampled plan breaks `{}` at t = {:.3} s by {:.2} %",
+                    v.constraint,
+                    v.t,
+                    v.percent()
+                )));
+            }
+        };
+        // full flexible inverse dynamics on the sampled law (model.md 7b)
+        let motion = super::stages::JointSeries::sample(jp, n, &samples);
+        let tt: Vec<f64> = samples.iter().map(|s| s.t).collect();
+        let inverse = inverse_dynamics(
+            model,
+            JointMotion {
+                t: &tt,
+                alpha: &motion.alpha,
+                alpha_dot: &motion.alpha_dot,
+                alpha_ddot: &motion.alpha_ddot,
+            },
+        )?;
+        let peak = inverse.peak_ratio.ratio.abs();
+        let over = peak > margin * (1.0 + FORCE_TOLERANCE);
+        if over {
+            last_excess = Some((
+                peak,
+                samples[inverse.peak_ratio.sample].t,
+                inverse.peak_ratio.joint,
+            ));
+        }
+        if over && maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS {
+            // the flexible loads exceed the quasi-static ones: slow the law,
+            // shrinking the dynamic share by the excess of the flexible peak
+            force_scale *= FLEX_STEP * (margin / peak).min(FLEX_STEP_CAP);
+            cons = with_force_limits(base, rows, margin, force_scale)?;
+            continue;
+        }
+        return Ok(Retimed {
+            timed,
+            samples,
+            limit_use,
+            inverse,
+        });
+    }
+    Err(crate::Error::Infeasible(match last_excess {
+        Some((ratio, t, i)) => format!(
+            "the time law could not keep the cylinder forces within limits.force_margin = {margin}: \
+             after {ATTEMPTS} slower laws cylinder {} ({}) still needs {:.1} % of its available force at t = {t:.2} s \
+             (raise the margin, lighten the load or enlarge the cylinder)",
+            i + 1,
+            spec.links[i].display_name(i),
+            100.0 * ratio
+        ),
+        None => format!(
+            "the time law could not keep the sampled plan within its limits after {ATTEMPTS} attempts"
+        ),
+    }))
+}

@@ -1,0 +1,904 @@
+//! The stages of [`super::solve`], each a function from the values the
+//! stage before it handed on to the values the next one needs (interface.md
+//! "Commands"): read and resample the path, plan the joint angles, give the
+//! motion a time law, sample the plan with its forces, simulate, and report.
+
+use super::SolveOptions;
+use super::retime::{self, ForceRow, LawMaker, Retimed};
+use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
+use crate::hydraulics::oil_joint_stiffness;
+use crate::model::boom::{BoomSpec, Feedforward, Profile};
+use crate::model::dynamics::potential_gradient;
+use crate::model::kinematics::joint_positions;
+use crate::model::modal::{JointCondition, frequencies};
+use crate::model::statics::Statics;
+use crate::model::{Model, Workspace};
+use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
+use crate::plan::path::{PathSpec, Resampled, read_path, resample};
+use crate::report::metrics::{Residual, TipError, residual, tip_error};
+use crate::report::outputs::{
+    BoomInfo, CheckInfo, LimitsInfo, ModesInfo, PathInfo, PlanSample, PlannerInfo, SimulationInfo,
+    SolveReport, TimingInfo, WallTimes,
+};
+use crate::report::{BoomSnapshot, ErrorPlot, TipPlot};
+use crate::sim::coupled::{JointTrajectory, SimResult, SimSettings, simulate_plan};
+use crate::timing::{
+    self, Constraints, CylinderLimit, JointPath, LimitUse, ShapedOptions, Status, TimeSample,
+    Timed, TimingLimits,
+};
+use std::path::Path;
+use std::time::Instant;
+
+/// Time-law limits from the boom file: stroke speeds from the rated valve
+/// flow over the inflow area (`Q_N / A_A` extending, `Q_N / A_B`
+/// retracting) or `max_speed`, whichever is lower; the shared pump flow; the
+/// joint accelerations and the tip speed.
+pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
+    let cylinders = spec
+        .links
+        .iter()
+        .map(|l| {
+            l.cylinder.as_ref().map(|c| {
+                let q_n = c.valve_flow_lpm / 60_000.0;
+                let (aa, ab) = (c.area_a(), c.area_b());
+                let cap = c.max_speed.unwrap_or(f64::INFINITY);
+                CylinderLimit {
+                    geometry: c.geometry(),
+                    area_a: aa,
+                    area_b: ab,
+                    max_extend_speed: (q_n / aa).min(cap),
+                    max_retract_speed: (q_n / ab).min(cap),
+                }
+            })
+        })
+        .collect();
+    let n = spec.links.len();
+    TimingLimits {
+        cylinders,
+        joint_speed: match &spec.limits.joint_speed {
+            Some(js) => (0..n).map(|i| Some(js.get(i))).collect(),
+            None => vec![],
+        },
+        joint_acceleration: (0..n)
+            .map(|i| Some(spec.limits.joint_acceleration.get(i)))
+            .collect(),
+        pump_flow: Some(spec.hydraulics.pump_flow_lpm / 60_000.0),
+        tip_speed: Some(spec.limits.tip_speed),
+    }
+}
+
+/// First (and second) natural frequency in Hz at the static pose `z`:
+/// with the oil-column joint stiffness where the boom has cylinders, joints
+/// locked otherwise.
+pub fn first_frequencies(
+    model: &Model,
+    ws: &mut Workspace,
+    z: &[f64],
+) -> crate::Result<(f64, f64)> {
+    let alpha = model.alphas(z);
+    let mut grad = vec![0.0; model.ndof];
+    potential_gradient(model, ws, z, &mut grad);
+    let st = Statics {
+        z: z.to_vec(),
+        torques: model.links.iter().map(|l| grad[l.offset]).collect(),
+        iterations: 0,
+        residual: 0.0,
+    };
+    let f = match oil_joint_stiffness(model, &alpha)? {
+        Some(k) => frequencies(model, ws, &st, &JointCondition::Hydraulic(k)),
+        None => frequencies(model, ws, &st, &JointCondition::Locked),
+    };
+    Ok((
+        f.first().copied().unwrap_or(f64::NAN),
+        f.get(1).copied().unwrap_or(f64::NAN),
+    ))
+}
+
+/// Linear interpolation of `ys(xs)` at `x`, clamped to the ends.
+pub(crate) fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    let k = xs.partition_point(|&v| v <= x).clamp(1, xs.len() - 1);
+    let (a, b) = (k - 1, k);
+    if xs[b] == xs[a] {
+        return ys[a];
+    }
+    let w = ((x - xs[a]) / (xs[b] - xs[a])).clamp(0.0, 1.0);
+    ys[a] + w * (ys[b] - ys[a])
+}
+
+fn interp2(xs: &[f64], ps: &[[f64; 2]], x: f64) -> [f64; 2] {
+    let k = xs.partition_point(|&v| v <= x).clamp(1, xs.len() - 1);
+    let (a, b) = (k - 1, k);
+    let w = if xs[b] > xs[a] {
+        ((x - xs[a]) / (xs[b] - xs[a])).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    [
+        ps[a][0] + w * (ps[b][0] - ps[a][0]),
+        ps[a][1] + w * (ps[b][1] - ps[a][1]),
+    ]
+}
+
+/// Joint motion `alpha(s(t))`, `alpha_dot = alpha' s_dot`, `alpha_ddot =
+/// alpha' s_ddot + alpha'' s_dot^2` on time samples, per sample and joint.
+pub struct JointSeries {
+    /// rad.
+    pub alpha: Vec<Vec<f64>>,
+    /// rad/s.
+    pub alpha_dot: Vec<Vec<f64>>,
+    /// rad/s^2.
+    pub alpha_ddot: Vec<Vec<f64>>,
+}
+
+impl JointSeries {
+    /// The joint motion of `jp` (`n` joints) on `samples`.
+    pub fn sample(jp: &JointPath, n: usize, samples: &[TimeSample]) -> Self {
+        let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut out = Self {
+            alpha: Vec::with_capacity(samples.len()),
+            alpha_dot: Vec::with_capacity(samples.len()),
+            alpha_ddot: Vec::with_capacity(samples.len()),
+        };
+        for smp in samples {
+            jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
+            out.alpha.push(a.clone());
+            out.alpha_dot
+                .push((0..n).map(|i| d1[i] * smp.sdot).collect());
+            out.alpha_ddot.push(
+                (0..n)
+                    .map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot)
+                    .collect(),
+            );
+        }
+        out
+    }
+}
+
+/// Stage 1's result: the path file and its resampling.
+pub struct PathStage {
+    /// The file's waypoints.
+    pub path: PathSpec,
+    /// The planner's samples.
+    pub rs: Resampled,
+    /// s.
+    pub wall_s: f64,
+}
+
+/// Stage 1: read the path file (warnings on stderr) and resample it at
+/// `planner.resample`.
+pub fn read_and_resample(spec: &BoomSpec, path_file: &Path) -> crate::Result<PathStage> {
+    let t0 = Instant::now();
+    let path: PathSpec = read_path(path_file)?;
+    for w in &path.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut rs = resample(&path, spec.planner.resample)?;
+    if rs.points.len() < 3 {
+        // A rest-to-rest time law needs two grid intervals at least (zero
+        // speed at both ends, motion in between): a path shorter than one
+        // resample step is split in two halves instead.
+        let len = rs.s.last().copied().unwrap_or(0.0);
+        rs = resample(&path, 0.5 * len)?;
+    }
+    Ok(PathStage {
+        path,
+        rs,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Stage 2's result.
+pub struct PlanStage {
+    /// The planned joint angles and static poses.
+    pub plan: Plan,
+    /// s.
+    pub wall_s: f64,
+}
+
+/// Stage 2: plan the joint angles along the samples. A planner that ended
+/// `Infeasible` stops the run (exit 3), one that ended `NumericalError`
+/// too (exit 4), naming the planner's status.
+pub fn plan_joints(
+    model: &Model,
+    spec: &BoomSpec,
+    o: &SolveOptions,
+    rs: &Resampled,
+) -> crate::Result<PlanStage> {
+    let t0 = Instant::now();
+    let settings = PlannerSettings::from_spec(spec)?;
+    let phi: Option<Vec<Option<f64>>> = rs
+        .phi
+        .as_ref()
+        .map(|v| v.iter().map(|&p| Some(p)).collect());
+    let pl = plan(
+        model,
+        &rs.points,
+        phi.as_deref(),
+        &rs.waypoint_index,
+        &settings,
+        o.planner,
+    )?;
+    let what = || {
+        format!(
+            "the {} planner after {} iterations (largest tip residual {:.3e} m)",
+            o.planner.name(),
+            pl.iterations,
+            pl.max_position_residual_m
+        )
+    };
+    match pl.status {
+        SolveStatus::Infeasible => {
+            return Err(crate::Error::Infeasible(format!(
+                "{}: the linearised path constraints have no solution (a pose on the path within every limit was not found)",
+                what()
+            )));
+        }
+        SolveStatus::NumericalError => {
+            return Err(crate::Error::Numerical(format!(
+                "{}: the QP solver failed or no step decreased the merit",
+                what()
+            )));
+        }
+        SolveStatus::Converged | SolveStatus::MaxIterations => {}
+    }
+    Ok(PlanStage {
+        plan: pl,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// First and second natural frequency (Hz) at a few path parameters `s`.
+pub struct Modes {
+    /// m.
+    pub s: Vec<f64>,
+    /// Hz.
+    pub first: Vec<f64>,
+    /// Hz.
+    pub second: Vec<f64>,
+}
+
+impl Modes {
+    /// At 7 planner samples evenly spread (all of them when fewer), at the
+    /// static poses.
+    pub fn along(
+        model: &Model,
+        ws: &mut Workspace,
+        rs: &Resampled,
+        pl: &Plan,
+    ) -> crate::Result<Self> {
+        let nmodes = 7.min(rs.s.len());
+        let mut m = Self {
+            s: Vec::with_capacity(nmodes),
+            first: Vec::with_capacity(nmodes),
+            second: Vec::with_capacity(nmodes),
+        };
+        for j in 0..nmodes {
+            let k = if nmodes == 1 {
+                0
+            } else {
+                j * (rs.s.len() - 1) / (nmodes - 1)
+            };
+            let (a, b) = first_frequencies(model, ws, &pl.z_static[k])?;
+            m.s.push(rs.s[k]);
+            m.first.push(a);
+            m.second.push(b);
+        }
+        Ok(m)
+    }
+}
+
+/// A pose whose holding force alone exceeds the margin is infeasible:
+/// names the sample (waypoint), the cylinder and the ratio.
+fn check_holding(
+    rows: &[ForceRow],
+    margin: f64,
+    rs: &Resampled,
+    model: &Model,
+) -> crate::Result<()> {
+    for r in rows {
+        for (k, &ck) in r.c.iter().enumerate() {
+            let ratio = if ck >= 0.0 { ck / r.hi } else { ck / -r.lo };
+            if ratio.abs() > margin {
+                let wp = match rs.waypoint_index[k] {
+                    Some(w) => format!("waypoint {w}"),
+                    None => {
+                        let prev = rs.waypoint_index[..k]
+                            .iter()
+                            .rev()
+                            .flatten()
+                            .next()
+                            .copied()
+                            .unwrap_or(0);
+                        format!("path sample {k} after waypoint {prev}")
+                    }
+                };
+                return Err(crate::Error::Infeasible(format!(
+                    "{wp} ({:.3}, {:.3}) m: holding cylinder {} ({}) needs {:.1} % of its available force, above limits.force_margin = {:.2}",
+                    rs.points[k][0],
+                    rs.points[k][1],
+                    r.joint + 1,
+                    model.links[r.joint].name,
+                    100.0 * ratio.abs(),
+                    margin
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Stage 3's result: the law, its samples and everything the later stages
+/// read from the time-law stage.
+pub struct TimeStage {
+    /// The joint path `alpha(s)`.
+    pub jp: JointPath,
+    /// The limits the law was built on.
+    pub limits: TimingLimits,
+    /// The quasi-static force rows (model.md 7b).
+    pub force_rows: Vec<ForceRow>,
+    /// The law, its samples, limit use and flexible inverse dynamics.
+    pub law: Retimed,
+    /// s, duration of the time-optimal law on the untightened limits.
+    pub optimal_duration: f64,
+    /// `OverBudget` when a shaped law exceeds its budget over that optimal law.
+    pub status: Status,
+    /// `optimal`, `shaped`, `fixed` or `given`.
+    pub profile_name: String,
+    /// Natural frequencies along the path.
+    pub modes: Modes,
+    /// s.
+    pub wall_s: f64,
+}
+
+/// Stage 3: the time law within every limit and the force margin
+/// ([`retime::retime`]).
+pub fn time_law(
+    model: &Model,
+    ws: &mut Workspace,
+    spec: &BoomSpec,
+    o: &SolveOptions,
+    rs: &Resampled,
+    pl: &Plan,
+) -> crate::Result<TimeStage> {
+    let t0 = Instant::now();
+    let jp = JointPath::new(&rs.s, &pl.alpha)?;
+    let limits = timing_limits(spec);
+    let base = Constraints::from_limits(&jp, None, &limits, None)?;
+    // quasi-static cylinder forces along the path (model.md 7b):
+    // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
+    let margin = spec.limits.force_margin;
+    let force_rows = retime::force_rows(model, spec, &jp, &rs.s)?;
+    check_holding(&force_rows, margin, rs, model)?;
+    // the limits themselves (every sampled trajectory is checked against
+    // these; the law's constraints may be tightened to meet them)
+    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, 1.0)?;
+    let optimal: Timed = timing::optimal(&limits_cons)?;
+    let optimal_duration = optimal.law.duration();
+    let modes = Modes::along(model, ws, rs, pl)?;
+    let shaped = ShapedOptions {
+        damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
+        ..Default::default()
+    };
+    let maker = LawMaker {
+        rs,
+        profile: o.profile,
+        duration: o.duration,
+        shaped: &shaped,
+        modes: &modes,
+    };
+    let law = retime::retime(
+        model,
+        spec,
+        &maker,
+        &jp,
+        &base,
+        &force_rows,
+        &limits_cons,
+        &optimal,
+        o.dt,
+    )?;
+    let duration = law.timed.law.duration();
+    // re-timing after a sampled re-check shapes the law on tightened
+    // limits: judge the budget against the untightened optimal law
+    let status = match law.timed.diagnostics.status {
+        Status::Converged
+            if o.profile == Profile::Shaped
+                && duration > (1.0 + shaped.budget) * optimal_duration * (1.0 + 1e-9) =>
+        {
+            Status::OverBudget {
+                ratio: duration / optimal_duration,
+            }
+        }
+        st => st,
+    };
+    let profile_name = if rs.t.is_some() {
+        "given".to_string()
+    } else {
+        format!("{:?}", o.profile).to_lowercase()
+    };
+    Ok(TimeStage {
+        jp,
+        limits,
+        force_rows,
+        law,
+        optimal_duration,
+        status,
+        profile_name,
+        modes,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Stage 4's result: `plan.csv`'s samples, the trajectory the controller
+/// tracks, and the plan's largest use ratios.
+pub struct SampledPlan {
+    /// One per output sample.
+    pub samples: Vec<PlanSample>,
+    /// The reference and feed-forward of the simulation.
+    pub trajectory: JointTrajectory,
+    /// Largest `|force ratio|`.
+    pub max_force_ratio: f64,
+    /// m^3/s, largest pump flow.
+    pub max_flow: f64,
+    /// Largest stroke speed over its limit.
+    pub max_stroke_ratio: f64,
+    /// s.
+    pub wall_s: f64,
+}
+
+/// Stage 4: the sampled plan: joint motion, static deflection, strokes,
+/// flow, the flexible inverse dynamics' forces (model.md 7b), and the
+/// controller's feed-forward. A force past the margin on the samples stops
+/// the run (exit 3) naming the cylinder and the time.
+pub fn sample_plan(
+    model: &Model,
+    ws: &mut Workspace,
+    spec: &BoomSpec,
+    o: &SolveOptions,
+    rs: &Resampled,
+    pl: &Plan,
+    ts: &TimeStage,
+) -> crate::Result<SampledPlan> {
+    let t0 = Instant::now();
+    let n = model.n;
+    let jp = &ts.jp;
+    let samples = &ts.law.samples;
+    let id = &ts.law.inverse;
+    let qs: Vec<Vec<f64>> = pl
+        .z_static
+        .iter()
+        .map(|z| {
+            (0..model.ndof)
+                .filter(|&k| !model.is_joint(k))
+                .map(|k| z[k])
+                .collect()
+        })
+        .collect();
+    let nq = model.n_modal();
+    let qpath = if nq > 0 {
+        Some(JointPath::new(&rs.s, &qs)?)
+    } else {
+        None
+    };
+    // holding torques along the planner samples
+    let mut grad = vec![0.0; model.ndof];
+    let tau_s: Vec<Vec<f64>> = pl
+        .z_static
+        .iter()
+        .map(|z| {
+            potential_gradient(model, ws, z, &mut grad);
+            model.links.iter().map(|l| grad[l.offset]).collect()
+        })
+        .collect();
+    let taupath = JointPath::new(&rs.s, &tau_s)?;
+    let hyd: Vec<Option<HydraulicParams>> = spec
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            l.cylinder
+                .as_ref()
+                .map(|c| HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)))
+                .transpose()
+        })
+        .collect::<crate::Result<_>>()?;
+    let geos: Vec<_> = spec
+        .links
+        .iter()
+        .map(|l| l.cylinder.as_ref().map(|c| c.geometry()))
+        .collect();
+    let m = samples.len();
+    let mut tr = JointTrajectory {
+        t: Vec::with_capacity(m),
+        alpha: Vec::with_capacity(m),
+        alpha_dot: Vec::with_capacity(m),
+        alpha_ddot: Vec::with_capacity(m),
+        tip: Vec::with_capacity(m),
+        force_ff: Vec::with_capacity(m),
+    };
+    let mut out = Vec::with_capacity(m);
+    let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let (mut q, mut qd1, mut qd2) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
+    let (mut ta, mut td1, mut td2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut max_force_ratio: f64 = 0.0;
+    let mut max_flow: f64 = 0.0;
+    let mut max_stroke_ratio: f64 = 0.0;
+    for (kk, smp) in samples.iter().enumerate() {
+        jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
+        let ad: Vec<f64> = (0..n).map(|i| d1[i] * smp.sdot).collect();
+        let add: Vec<f64> = (0..n)
+            .map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot)
+            .collect();
+        if let Some(qp) = &qpath {
+            qp.eval_into(smp.s, &mut q, &mut qd1, &mut qd2);
+        }
+        taupath.eval_into(smp.s, &mut ta, &mut td1, &mut td2);
+        let tip = interp2(&rs.s, &rs.points, smp.s);
+        let mut strokes = vec![f64::NAN; n];
+        let mut speeds = vec![f64::NAN; n];
+        let mut flow = 0.0;
+        let mut forces = vec![0.0; n];
+        let mut ratios = vec![f64::NAN; n];
+        for i in 0..n {
+            match (&geos[i], &hyd[i]) {
+                (Some(g), Some(p)) => {
+                    let r = g.moment_arm(a[i]);
+                    strokes[i] = g.length(a[i]);
+                    speeds[i] = r * ad[i];
+                    flow += if speeds[i] > 0.0 { p.area_a } else { p.area_b } * speeds[i].abs();
+                    forces[i] = id.force[kk][i];
+                    ratios[i] = force_ratio(p, forces[i]);
+                    max_force_ratio = max_force_ratio.max(ratios[i].abs());
+                    if let Some(Some(cl)) = ts.limits.cylinders.get(i) {
+                        let vmax = if speeds[i] > 0.0 {
+                            cl.max_extend_speed
+                        } else {
+                            cl.max_retract_speed
+                        };
+                        max_stroke_ratio = max_stroke_ratio.max(speeds[i].abs() / vmax);
+                    }
+                }
+                _ => forces[i] = id.force[kk][i],
+            }
+        }
+        max_flow = max_flow.max(flow);
+        // feed-forward: inverse-dynamics force (dynamic) or static holding force
+        // The law ends at rest, s'' jumping to 0: the last sample carries the
+        // right-hand value, the static holding force, which the controller
+        // then holds for the settle window.
+        let last = kk + 1 == samples.len();
+        let ff: Vec<f64> = match o.feedforward {
+            Feedforward::Dynamic if !last => {
+                // quasi-static inverse dynamics (model.md 7b): smooth and
+                // ending exactly on the holding force; the flexible
+                // inverse dynamics' elastic ringing is not in phase with the
+                // real boom's and would be fed in as a disturbance
+                let mut f = forces.clone();
+                for r in &ts.force_rows {
+                    f[r.joint] = interp(&rs.s, &r.a, smp.s) * smp.sddot
+                        + interp(&rs.s, &r.b, smp.s) * smp.sdot * smp.sdot
+                        + interp(&rs.s, &r.c, smp.s);
+                }
+                f
+            }
+            _ => (0..n)
+                .map(|i| match &geos[i] {
+                    Some(g) if hyd[i].is_some() => ta[i] / g.moment_arm(a[i]),
+                    _ => ta[i],
+                })
+                .collect(),
+        };
+        tr.t.push(smp.t);
+        tr.alpha.push(a.clone());
+        tr.alpha_dot.push(ad.clone());
+        tr.alpha_ddot.push(add.clone());
+        tr.tip.push(tip);
+        tr.force_ff.push(ff);
+        out.push(PlanSample {
+            t: smp.t,
+            s: smp.s,
+            tip,
+            alpha: a.clone(),
+            alpha_dot: ad,
+            alpha_ddot: add,
+            stroke: strokes,
+            stroke_speed: speeds,
+            q: q.clone(),
+            flow,
+            force: forces,
+            force_ratio: ratios,
+        });
+    }
+    if max_force_ratio > spec.limits.force_margin * (1.0 + retime::FORCE_TOLERANCE) {
+        let (k, i) = out
+            .iter()
+            .enumerate()
+            .flat_map(|(k, p)| (0..n).map(move |i| (k, i, p)))
+            .filter(|(_, i, p)| p.force_ratio[*i].abs() >= max_force_ratio * (1.0 - 1e-12))
+            .map(|(k, i, _)| (k, i))
+            .next()
+            .unwrap_or((0, 0));
+        return Err(crate::Error::Infeasible(format!(
+            "cylinder {} ({}) needs {:.1} % of its available force at t = {:.2} s (limits.force_margin = {:.2})",
+            i + 1,
+            model.links[i].name,
+            100.0 * max_force_ratio,
+            samples[k].t,
+            spec.limits.force_margin
+        )));
+    }
+    Ok(SampledPlan {
+        samples: out,
+        trajectory: tr,
+        max_force_ratio,
+        max_flow,
+        max_stroke_ratio,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Stage 5: simulate the plan with PD tracking through the motion and the
+/// settle window (model.md 7).
+pub fn simulate(
+    model: &Model,
+    spec: &BoomSpec,
+    o: &SolveOptions,
+    sp: &SampledPlan,
+) -> crate::Result<SimResult> {
+    let settings = SimSettings {
+        actuator: o.actuator,
+        feedforward: o.feedforward,
+        dt_output: o.dt,
+        settle: o.settle,
+        ..SimSettings::from_spec(spec)
+    };
+    simulate_plan(model, &sp.trajectory, &settings)
+}
+
+/// Stage 6's result: what the run is judged on and the plots.
+pub struct Judged {
+    /// Tip error statistics.
+    pub tip_error: TipError,
+    /// Residual vibration.
+    pub residual: Residual,
+    /// Tolerance failures (empty: passed).
+    pub failures: Vec<String>,
+    /// `tip.svg`.
+    pub tip_plot: TipPlot,
+    /// `error.svg`.
+    pub error_plot: ErrorPlot,
+}
+
+/// Stage 6: tip error and residual vibration of the simulated run, judged
+/// against the given tolerances, and the plots.
+pub fn judge(
+    model: &Model,
+    spec: &BoomSpec,
+    o: &SolveOptions,
+    path: &PathSpec,
+    sp: &SampledPlan,
+    sim: &SimResult,
+) -> Judged {
+    let ts: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
+    let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
+    let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
+    let te = tip_error(&ts, &tips, &ptips);
+    let rv = residual(&ts, &tips, sim.motion_end);
+    let mut failures = Vec::new();
+    let mut tolerance = |name: &str, value: f64, tol: Option<f64>| {
+        if let Some(tol) = tol
+            && value > tol
+        {
+            failures.push(format!("{name} {value:.4} m > {tol} m"));
+        }
+    };
+    tolerance("max tip error", te.max_m, o.max_tip_error);
+    tolerance("RMS tip error", te.rms_m, o.max_rms_error);
+    tolerance("residual vibration", rv.amplitude_m, o.max_residual);
+    let nd = model.ndof;
+    let snapshots: Vec<BoomSnapshot> = [0.0, 0.25, 0.5, 0.75, 1.0]
+        .iter()
+        .map(|f| {
+            let tt = f * sim.motion_end;
+            let k = ts.partition_point(|&v| v < tt).min(ts.len() - 1);
+            BoomSnapshot {
+                t_s: ts[k],
+                points: joint_positions(model, &sim.samples[k].y[..nd]),
+            }
+        })
+        .collect();
+    let tip_plot = TipPlot {
+        title: format!(
+            "{}: planned vs simulated tip ({} planner, {} law, {} actuator)",
+            spec.name,
+            o.planner.name(),
+            format!("{:?}", o.profile).to_lowercase(),
+            format!("{:?}", o.actuator).to_lowercase()
+        ),
+        planned: sp.trajectory.tip.clone(),
+        simulated: tips.clone(),
+        waypoints: path.waypoints.clone(),
+        ground_y: spec.ground_y,
+        snapshots,
+    };
+    let rest = *tips.last().unwrap_or(&[0.0, 0.0]);
+    let error_plot = ErrorPlot {
+        title: format!("{}: tip error and residual vibration", spec.name),
+        tip_error: ts
+            .iter()
+            .zip(tips.iter().zip(&ptips))
+            .map(|(t, (a, b))| [*t, (a[0] - b[0]).hypot(a[1] - b[1])])
+            .collect(),
+        settle_start_s: Some(sim.motion_end),
+        residual: ts
+            .iter()
+            .zip(&tips)
+            .filter(|(t, _)| **t >= sim.motion_end)
+            .map(|(t, p)| [*t, (p[0] - rest[0]).hypot(p[1] - rest[1])])
+            .collect(),
+        max_tip_error: o.max_tip_error,
+        max_residual: o.max_residual,
+    };
+    Judged {
+        tip_error: te,
+        residual: rv,
+        failures,
+        tip_plot,
+        error_plot,
+    }
+}
+
+/// Everything `report.json` and the summary are made of.
+pub struct Stages<'a> {
+    /// The boom file.
+    pub spec: &'a BoomSpec,
+    /// Where it came from.
+    pub boom_source: &'a str,
+    /// The path file.
+    pub path_file: &'a Path,
+    /// The run's options.
+    pub o: &'a SolveOptions,
+    /// The model.
+    pub model: &'a Model,
+    /// Stage 1.
+    pub path: &'a PathStage,
+    /// Stage 2.
+    pub plan: &'a PlanStage,
+    /// Stage 3.
+    pub time: &'a TimeStage,
+    /// Stage 4.
+    pub sampled: &'a SampledPlan,
+    /// Stage 5.
+    pub sim: &'a SimResult,
+    /// Stage 6.
+    pub judged: &'a Judged,
+}
+
+impl Stages<'_> {
+    fn stroke_use(&self) -> f64 {
+        let lu: &LimitUse = &self.time.law.limit_use;
+        lu.stroke_speed().unwrap_or(self.sampled.max_stroke_ratio)
+    }
+
+    fn flow_use(&self) -> f64 {
+        self.time
+            .law
+            .limit_use
+            .flow()
+            .unwrap_or(self.sampled.max_flow / self.time.limits.pump_flow.unwrap_or(f64::INFINITY))
+    }
+
+    /// `report.json`. `total_s` is the wall time before the output.
+    pub fn report(&self, total_s: f64) -> SolveReport {
+        let (o, pl, tl, sim) = (self.o, &self.plan.plan, self.time, self.sim);
+        let law = &tl.law.timed;
+        let d = &law.diagnostics;
+        let rs = &self.path.rs;
+        let m = &tl.modes;
+        let forces_s = self.sampled.wall_s;
+        SolveReport {
+            boom: BoomInfo {
+                name: self.spec.name.clone(),
+                source: self.boom_source.to_string(),
+                links: self.model.n,
+                dof: self.model.ndof,
+            },
+            path: PathInfo {
+                file: self.path_file.display().to_string(),
+                waypoints: self.path.path.waypoints.len(),
+                samples: rs.points.len(),
+                length_m: rs.s.last().copied().unwrap_or(0.0),
+            },
+            planner: PlannerInfo {
+                kind: o.planner.name(),
+                status: pl.status,
+                iterations: pl.iterations,
+                max_position_residual_m: pl.max_position_residual_m,
+                wall_time_s: self.plan.wall_s,
+            },
+            timing: TimingInfo {
+                profile: tl.profile_name.clone(),
+                duration_s: law.law.duration(),
+                time_optimal_duration_s: tl.optimal_duration,
+                ratio_to_optimal: law.law.duration() / tl.optimal_duration,
+                status: tl.status,
+                shaper_hz: d.shaper.as_ref().map(|sh| sh.design_hz.clone()),
+                notes: d.notes.clone(),
+                wall_time_s: tl.wall_s,
+            },
+            simulation: SimulationInfo {
+                actuator: format!("{:?}", o.actuator).to_lowercase(),
+                feedforward: format!("{:?}", o.feedforward).to_lowercase(),
+                steps: sim.steps,
+                evaluations: sim.evaluations,
+                simulated_s: sim.samples.last().map_or(0.0, |s| s.t),
+                wall_time_s: sim.wall_time_s,
+            },
+            tip_error: self.judged.tip_error,
+            residual_vibration: self.judged.residual,
+            modes: ModesInfo {
+                first_hz_start: m.first.first().copied(),
+                first_hz_end: m.first.last().copied(),
+                second_hz_start: m.second.first().copied(),
+                second_hz_end: m.second.last().copied(),
+            },
+            limits: LimitsInfo {
+                max_stroke_speed_ratio: self.stroke_use(),
+                max_flow_ratio: self.flow_use(),
+                max_force_ratio: self.sampled.max_force_ratio,
+                max_acceleration_ratio: tl.law.limit_use.acceleration(),
+                max_tip_speed_ratio: tl.law.limit_use.tip_speed(),
+                min_clearance_m: pl.min_clearance_m,
+            },
+            check: CheckInfo {
+                passed: self.judged.failures.is_empty(),
+                failures: self.judged.failures.clone(),
+            },
+            wall_time_s: WallTimes {
+                read: self.path.wall_s,
+                plan: self.plan.wall_s,
+                timing: tl.wall_s,
+                forces: forces_s,
+                simulate: sim.wall_time_s,
+                total_before_output: total_s,
+            },
+        }
+    }
+
+    /// The summary printed on stdout.
+    pub fn summary(&self) -> String {
+        let (pl, tl) = (&self.plan.plan, self.time);
+        let (te, rv) = (&self.judged.tip_error, &self.judged.residual);
+        let rs = &self.path.rs;
+        format!(
+            "boom      {} ({})\npath      {} ({} waypoints, {:.2} m, {} samples)\nplanner   {} {:?}, {} iterations, residual {:.2e} m\nmotion    {:.2} s ({} law; time-optimal {:.2} s)\ntip error max {:.4} m  RMS {:.4} m  final {:.4} m\nresidual  {:.4} m, settles in {} (window {:.1} s)\nmodes     first {:.3} Hz at start, {:.3} Hz at end\nlimits    stroke speed {:.0} %, pump flow {:.0} %, force {:.0} %, least clearance {:.2} m\n",
+            self.spec.name,
+            self.boom_source,
+            self.path_file.display(),
+            self.path.path.waypoints.len(),
+            rs.s.last().copied().unwrap_or(0.0),
+            rs.points.len(),
+            self.o.planner.name(),
+            pl.status,
+            pl.iterations,
+            pl.max_position_residual_m,
+            tl.law.timed.law.duration(),
+            tl.profile_name,
+            tl.optimal_duration,
+            te.max_m,
+            te.rms_m,
+            te.final_m,
+            rv.amplitude_m,
+            rv.settling_time_s
+                .map(|v| format!("{v:.2} s"))
+                .unwrap_or_else(|| "never".into()),
+            rv.window_s,
+            tl.modes.first.first().copied().unwrap_or(f64::NAN),
+            tl.modes.first.last().copied().unwrap_or(f64::NAN),
+            100.0 * self.stroke_use(),
+            100.0 * self.flow_use(),
+            100.0 * self.sampled.max_force_ratio,
+            pl.min_clearance_m
+        )
+    }
+}
