@@ -182,6 +182,8 @@ pub struct Model {
     pub base: [f64; 2],
     /// Beam kinematics.
     pub kinematics: BeamKinematics,
+    /// Closed-form potential and statics of the links (model.md 4-5).
+    pub(crate) reduced: statics::Reduced,
 }
 
 impl Model {
@@ -302,7 +304,7 @@ impl Model {
             });
             offset += 1 + m;
         }
-        Ok(Self {
+        let mut model = Self {
             spec: spec.clone(),
             n: links.len(),
             ndof: offset,
@@ -310,7 +312,10 @@ impl Model {
             gravity: spec.gravity,
             base: spec.base,
             kinematics: spec.beam_kinematics,
-        })
+            reduced: statics::Reduced::empty(),
+        };
+        model.reduced = statics::Reduced::new(&model);
+        Ok(model)
     }
 
     /// Index of `alpha_i` (0-based joint `i`) in `z`.

@@ -1,11 +1,634 @@
-//! Statics (model.md section 5): the static equilibrium `q_s(alpha)` with
-//! `dU/dq = K q + g_q(alpha, q) = 0` (Newton; the deflection-dependent gravity
-//! makes it mildly nonlinear) and the holding torques `tau_s = dU/dalpha` at
-//! `(alpha, q_s)`.
+//! Statics (model.md section 5): the potential `U = U_e + U_g`, its
+//! gradient and Hessian in closed form, the static equilibrium `q_s(alpha)`
+//! (`dU/dq = K q + g_q(alpha, q) = 0`, Newton) with its sensitivity
+//! `dq_s/dalpha`, and the holding torques `tau_s = dU/dalpha` at
+//! `(alpha, q_s)` with theirs, `dtau_s/dalpha = H_aa + H_aq dq_s/dalpha`.
+//! One implementation serves the planner, `pose`, the quasi-static inverse
+//! dynamics and the modal analysis.
+//!
+//! ## Closed form
+//!
+//! The gravity potential of model.md section 4 collapses link by link. With
+//! `o_{k+1} = o_k + A(theta_k) r_k(l_k)` (section 3) the height of a mass
+//! point `P` of link `k` is `Y_P = y_b + sum_{j<k} [A(theta_j) r_j(l_j)]_y +
+//! [A(theta_k) r_P]_y`, so
+//!
+//! ```text
+//! U = sum_k 1/2 q_k^T K_k q_k + g sum_k [ sin(theta_k) S_kx(q_k) + cos(theta_k) S_ky(q_k) ] + g M y_b
+//! S_k(q) = [ s0_k - 1/2 q^T Gs_k q ,  b_k^T q ]                   (kg m, link-k frame)
+//! s0_k = sum_P m_P x_P + D_k l_k,  Gs_k = sum_P m_P G_P + D_k G_k(l_k),  b_k = sum_P m_P phi_P + D_k phi(l_k)
+//! theta_k = sum_{j<=k} alpha_j + sum_{j<k} psi_j^T q_j = c_k^T z
+//! ```
+//!
+//! (`D_k` the mass distal of link `k`, `M` the total mass; the sums run over
+//! the same quadrature points and point masses as the model, so this is the
+//! model's `U_g` to round-off.) Gradient and Hessian follow in closed form
+//! (`a_k = sin S_x + cos S_y`, `a'_k = cos S_x - sin S_y`):
+//!
+//! ```text
+//! dU/dz   = K q + g sum_k [ a'_k c_k + E_k^T (-sin Gs_k q_k + cos b_k) ]
+//! d2U/dz2 = K + g sum_k [ -a_k c_k c_k^T + c_k w_k^T E_k + E_k^T w_k c_k^T - sin(theta_k) E_k^T Gs_k E_k ]
+//! w_k     = -cos Gs_k q_k - sin b_k
+//! ```
+//!
+//! (one `O(n N^2)` assembly instead of `2N` gradient evaluations of a
+//! finite-difference Hessian). The static
+//! deflection `q_s(alpha)` solves `dU/dq = 0` by Newton, warm-started from the
+//! previous `q`; its sensitivity is the implicit-function-theorem result
+//! `dq_s/dalpha = -H_qq^{-1} H_qalpha`, using the last Newton factorisation.
 
-use super::dynamics::potential_gradient;
+// Dense index arithmetic over joints, modes and rows reads clearer with
+// explicit indices than with iterator chains.
+#![allow(clippy::needless_range_loop)]
+
+use super::boom::BeamKinematics;
+use super::linalg::{cholesky_in_place, cholesky_solve};
+use super::shapes::MAX_MODES;
 use super::{Model, Workspace};
 use nalgebra::{DMatrix, DVector};
+
+const MM: usize = MAX_MODES;
+
+/// Per-link constants of the reduced potential.
+#[derive(Debug, Clone)]
+pub(crate) struct RLink {
+    /// Index of `alpha_k` in `z`.
+    pub off: usize,
+    /// Modes.
+    pub m: usize,
+    /// Index of the link's first modal coordinate among all modal ones.
+    pub qoff: usize,
+    /// m, length.
+    pub l: f64,
+    /// kg m.
+    pub s0: f64,
+    /// kg/m, `Gs_k`, row-major `MM x MM`.
+    pub gs: [f64; MM * MM],
+    /// kg, `b_k`.
+    pub b: [f64; MM],
+    /// 1/m, `G_k(l_k)` of the link tip (zero for paper kinematics).
+    pub gt: [f64; MM * MM],
+    /// `phi_p(1)` at the tip (zero for paper kinematics).
+    pub phit: [f64; MM],
+    /// 1/m, tip slope `psi_p` (zero for paper kinematics).
+    pub tau: [f64; MM],
+    /// N/m, modal stiffness.
+    pub k: [f64; MM],
+}
+
+/// The reduced model.
+#[derive(Debug, Clone)]
+pub(crate) struct Reduced {
+    pub n: usize,
+    pub ndof: usize,
+    pub nq: usize,
+    /// `z` indices of the modal coordinates, in order.
+    pub qidx: Vec<usize>,
+    pub links: Vec<RLink>,
+    pub g: f64,
+    pub base: [f64; 2],
+    /// m, undeformed length.
+    pub length: f64,
+    /// N, `E_c / L`: the force scale of the residual test.
+    pub force_scale: f64,
+}
+
+/// Scratch of one sample (no allocation during evaluation).
+#[derive(Debug, Clone)]
+pub(crate) struct Scratch {
+    pub grad: Vec<f64>,
+    pub hess: Vec<f64>,
+    pub chol: Vec<f64>,
+    pub rhs: Vec<f64>,
+    cidx: Vec<usize>,
+    ccoef: Vec<f64>,
+    dth: Vec<f64>,
+}
+
+/// Pose data of one sample at its joint angles: positions, Jacobians with
+/// respect to `alpha` (total derivatives through `q_s(alpha)` for the flex
+/// planner), elastic energy and its derivatives.
+#[derive(Debug, Clone)]
+pub(crate) struct Eval {
+    /// m, `o_2 .. o_n` and the tip (`n` points).
+    pub pts: Vec<[f64; 2]>,
+    /// Jacobians of `pts`: entry `(j * 2 + c) * n + i` is `d pts[j][c] / d alpha_i`.
+    pub jpts: Vec<f64>,
+    /// rad, `theta_n` (absolute angle of the last link's base frame).
+    pub theta: f64,
+    /// `d theta_n / d alpha`.
+    pub jtheta: Vec<f64>,
+    /// J, `1/2 q^T K q`.
+    pub energy: f64,
+    /// J/rad, gradient of `energy` in `alpha`.
+    pub genergy: Vec<f64>,
+    /// Gauss-Newton Hessian `X^T K X` (`X = dq_s/dalpha`), row-major `n x n`.
+    pub henergy: Vec<f64>,
+    /// `X = dq_s/dalpha`, row-major `nq x n`.
+    pub x: Vec<f64>,
+    /// N m, holding torques `tau_s,i = dU/dalpha_i` at `(alpha, q)`.
+    pub tau: Vec<f64>,
+    /// `d tau_s / d alpha = H_aa + H_aq X`, row-major `n x n` (entry
+    /// `i * n + j` is `d tau_i / d alpha_j`).
+    pub jtau: Vec<f64>,
+}
+
+impl Reduced {
+    /// A placeholder of no links (replaced in [`Model::new`]).
+    pub(crate) fn empty() -> Self {
+        Self {
+            n: 0,
+            ndof: 0,
+            nq: 0,
+            qidx: Vec::new(),
+            links: Vec::new(),
+            g: 0.0,
+            base: [0.0; 2],
+            length: 0.0,
+            force_scale: 0.0,
+        }
+    }
+
+    /// The closed-form constants of `model`'s links.
+    pub fn new(model: &Model) -> Self {
+        let paper = model.kinematics == BeamKinematics::Paper;
+        let masses: Vec<f64> = model
+            .links
+            .iter()
+            .map(|l| l.points.iter().map(|p| p.mass).sum())
+            .collect();
+        let mut links = Vec::with_capacity(model.n);
+        let mut qoff = 0;
+        for (i, l) in model.links.iter().enumerate() {
+            let m = l.modes;
+            let distal: f64 = masses[i + 1..].iter().sum();
+            let mut s0 = distal * l.length;
+            let mut gs = [0.0; MM * MM];
+            let mut b = [0.0; MM];
+            for p in &l.points {
+                s0 += p.mass * p.x;
+                for a in 0..m {
+                    b[a] += p.mass * p.phi[a];
+                    for c in 0..m {
+                        gs[a * MM + c] += p.mass * p.g[a * MM + c];
+                    }
+                }
+            }
+            let (mut gt, mut phit, mut tau) = ([0.0; MM * MM], [0.0; MM], [0.0; MM]);
+            if !paper {
+                for a in 0..m {
+                    phit[a] = l.tip.phi[a];
+                    tau[a] = l.tip_slope[a];
+                    b[a] += distal * l.tip.phi[a];
+                    for c in 0..m {
+                        gt[a * MM + c] = l.tip.g[a * MM + c];
+                        gs[a * MM + c] += distal * l.tip.g[a * MM + c];
+                    }
+                }
+            }
+            let mut k = [0.0; MM];
+            k[..m].copy_from_slice(&l.stiffness[..m]);
+            links.push(RLink {
+                off: l.offset,
+                m,
+                qoff,
+                l: l.length,
+                s0,
+                gs,
+                b,
+                gt,
+                phit,
+                tau,
+                k,
+            });
+            qoff += m;
+        }
+        let qidx = (0..model.ndof).filter(|&k| !model.is_joint(k)).collect();
+        Self {
+            n: model.n,
+            ndof: model.ndof,
+            nq: qoff,
+            qidx,
+            links,
+            g: model.gravity,
+            base: model.base,
+            length: model.total_length(),
+            force_scale: model.characteristic_energy() / model.total_length(),
+        }
+    }
+
+    pub fn scratch(&self) -> Scratch {
+        let nd = self.ndof;
+        Scratch {
+            grad: vec![0.0; nd],
+            hess: vec![0.0; nd * nd],
+            chol: vec![0.0; self.nq * self.nq],
+            rhs: vec![0.0; self.nq],
+            cidx: Vec::with_capacity(nd),
+            ccoef: Vec::with_capacity(nd),
+            dth: vec![0.0; self.n],
+        }
+    }
+
+    pub fn eval_buffers(&self) -> Eval {
+        let n = self.n;
+        Eval {
+            pts: vec![[0.0; 2]; n],
+            jpts: vec![0.0; 2 * n * n],
+            theta: 0.0,
+            jtheta: vec![0.0; n],
+            energy: 0.0,
+            genergy: vec![0.0; n],
+            henergy: vec![0.0; n * n],
+            x: vec![0.0; self.nq * n],
+            tau: vec![0.0; n],
+            jtau: vec![0.0; n * n],
+        }
+    }
+
+    /// Gradient (and, if `with_hess`, Hessian into `sc.hess`, row-major) of
+    /// the potential `U` at `z` (module doc); gradient into `sc.grad`.
+    pub fn grad_hess(&self, z: &[f64], sc: &mut Scratch, with_hess: bool) {
+        let nd = self.ndof;
+        sc.grad.iter_mut().for_each(|v| *v = 0.0);
+        if with_hess {
+            sc.hess.iter_mut().for_each(|v| *v = 0.0);
+        }
+        sc.cidx.clear();
+        sc.ccoef.clear();
+        let g = self.g;
+        let mut theta = 0.0;
+        for l in &self.links {
+            let m = l.m;
+            theta += z[l.off];
+            sc.cidx.push(l.off);
+            sc.ccoef.push(1.0);
+            let q = &z[l.off + 1..l.off + 1 + m];
+            let mut gq = [0.0; MM];
+            let (mut sx, mut sy) = (l.s0, 0.0);
+            for a in 0..m {
+                let mut t = 0.0;
+                for c in 0..m {
+                    t += l.gs[a * MM + c] * q[c];
+                }
+                gq[a] = t;
+                sx -= 0.5 * t * q[a];
+                sy += l.b[a] * q[a];
+                let k = l.off + 1 + a;
+                sc.grad[k] += l.k[a] * q[a];
+                if with_hess {
+                    sc.hess[k * nd + k] += l.k[a];
+                }
+            }
+            let (s, c) = theta.sin_cos();
+            let aval = s * sx + c * sy;
+            let ap = c * sx - s * sy;
+            for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
+                sc.grad[i] += g * ap * ci;
+            }
+            for a in 0..m {
+                sc.grad[l.off + 1 + a] += g * (-s * gq[a] + c * l.b[a]);
+            }
+            if with_hess {
+                for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
+                    for (&j, &cj) in sc.cidx.iter().zip(&sc.ccoef) {
+                        sc.hess[i * nd + j] -= g * aval * ci * cj;
+                    }
+                    for a in 0..m {
+                        let w = -c * gq[a] - s * l.b[a];
+                        let k = l.off + 1 + a;
+                        sc.hess[i * nd + k] += g * w * ci;
+                        sc.hess[k * nd + i] += g * w * ci;
+                    }
+                }
+                for a in 0..m {
+                    for cc in 0..m {
+                        let (ka, kc) = (l.off + 1 + a, l.off + 1 + cc);
+                        sc.hess[ka * nd + kc] -= g * s * l.gs[a * MM + cc];
+                    }
+                }
+            }
+            for a in 0..m {
+                theta += l.tau[a] * q[a];
+                sc.cidx.push(l.off + 1 + a);
+                sc.ccoef.push(l.tau[a]);
+            }
+        }
+    }
+
+    /// Static equilibrium `dU/dq = 0` at the joint angles of `z` by Newton
+    /// from the `q` in `z` (updated in place), to the planner's tolerance
+    /// ([`Newton::PLANNER`]). Leaves the Cholesky factor of `H_qq` at (within
+    /// the step tolerance of) the solution in `sc.chol`, the full Hessian in
+    /// `sc.hess`, the gradient in `sc.grad` and the last Newton step in
+    /// `sc.rhs`. Returns the Newton iterations.
+    pub fn statics(&self, z: &mut [f64], sc: &mut Scratch) -> Result<usize, StaticsFailure> {
+        self.newton(z, sc, &Newton::PLANNER)
+    }
+
+    /// Newton on `dU/dq = 0` with `opts` (see [`Reduced::statics`]).
+    pub fn newton(
+        &self,
+        z: &mut [f64],
+        sc: &mut Scratch,
+        opts: &Newton,
+    ) -> Result<usize, StaticsFailure> {
+        let nq = self.nq;
+        if nq == 0 {
+            self.grad_hess(z, sc, true);
+            return Ok(0);
+        }
+        let nd = self.ndof;
+        let tol = opts.step_tol * (1.0 + self.length);
+        let rtol = opts.residual_tol * self.force_scale;
+        let mut step = f64::INFINITY;
+        for it in 1..=opts.max_iterations {
+            self.grad_hess(z, sc, true);
+            let mut residual: f64 = 0.0;
+            for a in 0..nq {
+                for b in 0..nq {
+                    sc.chol[a * nq + b] = sc.hess[self.qidx[a] * nd + self.qidx[b]];
+                }
+                sc.rhs[a] = -sc.grad[self.qidx[a]];
+                residual = residual.max(sc.rhs[a].abs());
+            }
+            if cholesky_in_place(&mut sc.chol, nq) {
+                cholesky_solve(&sc.chol, nq, &mut sc.rhs);
+            } else if opts.stable_only {
+                return Err(StaticsFailure::NotPositiveDefinite);
+            } else {
+                let hq = DMatrix::from_fn(nq, nq, |a, b| sc.hess[self.qidx[a] * nd + self.qidx[b]]);
+                let rq = DVector::from_column_slice(&sc.rhs);
+                let dq = hq.lu().solve(&rq).ok_or(StaticsFailure::Singular)?;
+                sc.rhs.copy_from_slice(dq.as_slice());
+            }
+            step = 0.0;
+            for a in 0..nq {
+                z[self.qidx[a]] += sc.rhs[a];
+                step = step.max(sc.rhs[a].abs());
+            }
+            if !step.is_finite() {
+                return Err(StaticsFailure::Diverged);
+            }
+            if step < tol || residual < rtol {
+                return Ok(it);
+            }
+        }
+        Err(StaticsFailure::NotConverged {
+            iterations: opts.max_iterations,
+            step,
+        })
+    }
+
+    /// Holding torques `tau_s = dU/dalpha` at the `z` [`Reduced::newton`]
+    /// ended at and `d tau_s/d alpha = H_aa + H_aq X` into `ev.tau`,
+    /// `ev.jtau` (needs `ev.x`). The gradient and Hessian in `sc` are those
+    /// before the last Newton step `dq` (`sc.rhs`), so the torques are
+    /// carried over it to first order, `tau += H_aq dq` (the remaining error
+    /// is `O(|dq|^2)`, below 1e-18 of the force scale at the tolerance).
+    pub fn holding(&self, sc: &Scratch, ev: &mut Eval, stepped: bool) {
+        let (n, nd, nq) = (self.n, self.ndof, self.nq);
+        for (i, li) in self.links.iter().enumerate() {
+            let row = li.off * nd;
+            let mut t = sc.grad[li.off];
+            if stepped {
+                for a in 0..nq {
+                    t += sc.hess[row + self.qidx[a]] * sc.rhs[a];
+                }
+            }
+            ev.tau[i] = t;
+            for (j, lj) in self.links.iter().enumerate() {
+                let mut v = sc.hess[row + lj.off];
+                for a in 0..nq {
+                    v += sc.hess[row + self.qidx[a]] * ev.x[a * n + j];
+                }
+                ev.jtau[i * n + j] = v;
+            }
+        }
+    }
+
+    /// `X = dq_s/dalpha = -H_qq^{-1} H_qalpha` from the factor and Hessian
+    /// left by [`Reduced::statics`]; row-major `nq x n` into `ev.x`.
+    /// All `n` right-hand sides at once (rows of `X` contiguous), which
+    /// halves the cost of `n` separate solves.
+    pub fn sensitivity(&self, sc: &mut Scratch, ev: &mut Eval) {
+        let (nq, nd, n) = (self.nq, self.ndof, self.n);
+        let l = &sc.chol;
+        let x = &mut ev.x;
+        for a in 0..nq {
+            let row = self.qidx[a] * nd;
+            for (i, lk) in self.links.iter().enumerate() {
+                x[a * n + i] = -sc.hess[row + lk.off];
+            }
+        }
+        // L Y = B, then L^T X = Y, row by row of X.
+        for a in 0..nq {
+            for k in 0..a {
+                let f = l[a * nq + k];
+                if f != 0.0 {
+                    for i in 0..n {
+                        x[a * n + i] -= f * x[k * n + i];
+                    }
+                }
+            }
+            let d = 1.0 / l[a * nq + a];
+            for i in 0..n {
+                x[a * n + i] *= d;
+            }
+        }
+        for a in (0..nq).rev() {
+            for k in a + 1..nq {
+                let f = l[k * nq + a];
+                if f != 0.0 {
+                    for i in 0..n {
+                        x[a * n + i] -= f * x[k * n + i];
+                    }
+                }
+            }
+            let d = 1.0 / l[a * nq + a];
+            for i in 0..n {
+                x[a * n + i] *= d;
+            }
+        }
+    }
+
+    /// Positions, Jacobians (through `ev.x`, which must be zero for the
+    /// rigid model), `theta_n` and the elastic energy at `z` (model.md
+    /// section 3: `o_{k+1} = o_k + A(theta_k) [l_k + u_k(l_k), v_k(l_k)]`).
+    pub fn kinematics(&self, z: &[f64], sc: &mut Scratch, ev: &mut Eval) {
+        let n = self.n;
+        let mut theta = 0.0;
+        sc.dth.iter_mut().for_each(|v| *v = 0.0);
+        let mut o = self.base;
+        let mut jo = [0.0f64; 64];
+        let use_stack = 2 * n <= jo.len();
+        let mut jo_heap = if use_stack {
+            Vec::new()
+        } else {
+            vec![0.0; 2 * n]
+        };
+        let jo: &mut [f64] = if use_stack {
+            &mut jo[..2 * n]
+        } else {
+            &mut jo_heap[..]
+        };
+        ev.energy = 0.0;
+        for (k, l) in self.links.iter().enumerate() {
+            let m = l.m;
+            theta += z[l.off];
+            sc.dth[k] += 1.0;
+            let q = &z[l.off + 1..l.off + 1 + m];
+            let (s, c) = theta.sin_cos();
+            let mut r = [l.l, 0.0];
+            let mut cols = [[0.0f64; 2]; MM];
+            for a in 0..m {
+                let mut t = 0.0;
+                for b in 0..m {
+                    t += l.gt[a * MM + b] * q[b];
+                }
+                r[0] -= 0.5 * t * q[a];
+                r[1] += l.phit[a] * q[a];
+                cols[a] = [c * -t - s * l.phit[a], s * -t + c * l.phit[a]];
+                ev.energy += 0.5 * l.k[a] * q[a] * q[a];
+            }
+            let d = [c * r[0] - s * r[1], s * r[0] + c * r[1]];
+            for i in 0..n {
+                let mut dx = -d[1] * sc.dth[i];
+                let mut dy = d[0] * sc.dth[i];
+                for (a, col) in cols.iter().enumerate().take(m) {
+                    let xa = ev.x[(l.qoff + a) * n + i];
+                    dx += col[0] * xa;
+                    dy += col[1] * xa;
+                }
+                jo[i] += dx;
+                jo[n + i] += dy;
+            }
+            o = [o[0] + d[0], o[1] + d[1]];
+            ev.pts[k] = o;
+            ev.jpts[2 * k * n..2 * k * n + 2 * n].copy_from_slice(jo);
+            if k + 1 == n {
+                ev.theta = theta;
+                ev.jtheta.copy_from_slice(&sc.dth);
+            }
+            for a in 0..m {
+                theta += l.tau[a] * q[a];
+                for i in 0..n {
+                    sc.dth[i] += l.tau[a] * ev.x[(l.qoff + a) * n + i];
+                }
+            }
+        }
+        // Energy derivatives through X.
+        ev.genergy.iter_mut().for_each(|v| *v = 0.0);
+        ev.henergy.iter_mut().for_each(|v| *v = 0.0);
+        for l in &self.links {
+            for a in 0..l.m {
+                let row = (l.qoff + a) * n;
+                let kq = l.k[a] * z[l.off + 1 + a];
+                for i in 0..n {
+                    let xi = ev.x[row + i];
+                    ev.genergy[i] += kq * xi;
+                    for j in 0..n {
+                        ev.henergy[i * n + j] += l.k[a] * xi * ev.x[row + j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Evaluate one sample: set `alpha` into `z`; for `flex` solve the statics
+    /// from the `q` already in `z` and the sensitivity, else `q = 0`; then the
+    /// kinematics and the holding torques with their derivatives.
+    pub fn evaluate(
+        &self,
+        alpha: &[f64],
+        flex: bool,
+        z: &mut [f64],
+        sc: &mut Scratch,
+        ev: &mut Eval,
+    ) -> Result<(), StaticsFailure> {
+        for (l, &a) in self.links.iter().zip(alpha) {
+            z[l.off] = a;
+        }
+        if flex && self.nq > 0 {
+            self.statics(z, sc)?;
+            self.sensitivity(sc, ev);
+            self.holding(sc, ev, true);
+        } else {
+            for &k in &self.qidx {
+                z[k] = 0.0;
+            }
+            ev.x.iter_mut().for_each(|v| *v = 0.0);
+            self.grad_hess(z, sc, true);
+            self.holding(sc, ev, false);
+        }
+        self.kinematics(z, sc, ev);
+        Ok(())
+    }
+}
+
+/// Options of the static Newton iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Newton {
+    /// Converged when the largest step component is below this times
+    /// `1 + L` (m, `L` the boom length) ...
+    pub step_tol: f64,
+    /// ... or the largest `|dU/dq|` below this times `E_c / L` (N).
+    pub residual_tol: f64,
+    /// Iteration limit; reaching it is [`StaticsFailure::NotConverged`].
+    pub max_iterations: usize,
+    /// Refuse an `H_qq` that is not positive definite (an unstable
+    /// equilibrium); otherwise step with an LU factorisation.
+    pub stable_only: bool,
+}
+
+impl Newton {
+    /// The planner's: 1e-9 (1 + L) m, stable equilibria only.
+    pub const PLANNER: Newton = Newton {
+        step_tol: 1e-9,
+        residual_tol: 0.0,
+        max_iterations: 40,
+        stable_only: true,
+    };
+    /// [`equilibrium`]'s: 1e-13 (1 + L) m or 1e-12 E_c / L, any equilibrium
+    /// (`pose` reports an unstable one as buckling).
+    pub const TIGHT: Newton = Newton {
+        step_tol: 1e-13,
+        residual_tol: 1e-12,
+        max_iterations: 50,
+        stable_only: false,
+    };
+}
+
+/// Why the static Newton iteration found no equilibrium.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StaticsFailure {
+    /// `H_qq` is not positive definite (the boom buckles under its weight).
+    NotPositiveDefinite,
+    /// `H_qq` is singular.
+    Singular,
+    /// A step was not finite.
+    Diverged,
+    /// The iteration limit was reached; `step` (m) the last step's largest
+    /// component.
+    NotConverged { iterations: usize, step: f64 },
+}
+
+impl std::fmt::Display for StaticsFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotPositiveDefinite => write!(
+                f,
+                "the static stiffness H_qq is not positive definite (buckling)"
+            ),
+            Self::Singular => write!(f, "the static stiffness H_qq is singular (buckling?)"),
+            Self::Diverged => write!(f, "the static Newton iteration diverged"),
+            Self::NotConverged { iterations, step } => write!(
+                f,
+                "the static Newton iteration did not converge in {iterations} steps (last step {step:.3e} m)"
+            ),
+        }
+    }
+}
 
 /// Result of a static solve.
 #[derive(Debug, Clone)]
@@ -20,26 +643,14 @@ pub struct Statics {
     pub residual: f64,
 }
 
-/// Hessian of the potential `U = U_e + U_g` with respect to all coordinates
-/// (central differences of the analytic gradient, step 1e-6), row-major.
-pub fn potential_hessian(model: &Model, ws: &mut Workspace, z: &[f64]) -> DMatrix<f64> {
-    let n = model.ndof;
-    let mut h = DMatrix::zeros(n, n);
-    let mut zp = z.to_vec();
-    let mut gp = vec![0.0; n];
-    let mut gm = vec![0.0; n];
-    let step = 1e-6;
-    for k in 0..n {
-        zp[k] = z[k] + step;
-        potential_gradient(model, ws, &zp, &mut gp);
-        zp[k] = z[k] - step;
-        potential_gradient(model, ws, &zp, &mut gm);
-        zp[k] = z[k];
-        for r in 0..n {
-            h[(r, k)] = (gp[r] - gm[r]) / (2.0 * step);
-        }
-    }
-    (&h + h.transpose()) * 0.5
+/// Hessian `d2U/dz2` of the potential `U = U_e + U_g` (closed form, module
+/// doc) at `z`. The workspace is not needed by the closed form; the
+/// argument keeps the callers' signature.
+pub fn potential_hessian(model: &Model, _ws: &mut Workspace, z: &[f64]) -> DMatrix<f64> {
+    let r = &model.reduced;
+    let mut sc = r.scratch();
+    r.grad_hess(z, &mut sc, true);
+    DMatrix::from_row_slice(r.ndof, r.ndof, &sc.hess)
 }
 
 /// Static equilibrium at joint angles `alpha` (rad), starting from `q = 0`.
@@ -48,62 +659,269 @@ pub fn equilibrium(model: &Model, ws: &mut Workspace, alpha: &[f64]) -> crate::R
     equilibrium_from(model, ws, &z0)
 }
 
-/// Static equilibrium at the joint angles of `z_start`, Newton from its `q`.
+/// Static equilibrium at the joint angles of `z_start`, Newton
+/// ([`Newton::TIGHT`]) from its `q`. Errors with
+/// [`crate::Error::Numerical`] naming the [`StaticsFailure`] when Newton
+/// does not converge.
 pub fn equilibrium_from(
     model: &Model,
-    ws: &mut Workspace,
+    _ws: &mut Workspace,
     z_start: &[f64],
 ) -> crate::Result<Statics> {
-    let n = model.ndof;
-    let qidx: Vec<usize> = (0..n).filter(|&k| !model.is_joint(k)).collect();
+    let r = &model.reduced;
+    let mut sc = r.scratch();
     let mut z = z_start.to_vec();
-    let mut grad = vec![0.0; n];
-    let nq = qidx.len();
-    let scale = model.characteristic_energy() / model.total_length();
-    let mut iterations = 0;
-    let mut residual = 0.0;
-    if nq > 0 {
-        for it in 0..50 {
-            iterations = it + 1;
-            potential_gradient(model, ws, &z, &mut grad);
-            residual = qidx.iter().map(|&k| grad[k].abs()).fold(0.0, f64::max);
-            let hess = potential_hessian(model, ws, &z);
-            let hq = DMatrix::from_fn(nq, nq, |a, b| hess[(qidx[a], qidx[b])]);
-            let rq = DVector::from_fn(nq, |a, _| -grad[qidx[a]]);
-            let dq = match hq.clone().cholesky() {
-                Some(ch) => ch.solve(&rq),
-                None => hq.lu().solve(&rq).ok_or_else(|| {
-                    crate::Error::Numerical(format!(
-                        "statics at alpha = {:?}: singular stiffness (buckling?)",
-                        model.alphas(&z)
-                    ))
-                })?,
-            };
-            let mut dmax: f64 = 0.0;
-            for (a, &k) in qidx.iter().enumerate() {
-                z[k] += dq[a];
-                dmax = dmax.max(dq[a].abs());
-            }
-            if !dmax.is_finite() {
-                return Err(crate::Error::Numerical(format!(
-                    "statics at alpha = {:?} diverged",
-                    model.alphas(z_start)
-                )));
-            }
-            if dmax < 1e-13 * (1.0 + model.total_length()) || residual < 1e-12 * scale {
-                break;
-            }
-        }
-    }
-    potential_gradient(model, ws, &z, &mut grad);
-    if nq > 0 {
-        residual = qidx.iter().map(|&k| grad[k].abs()).fold(0.0, f64::max);
-    }
-    let torques = model.links.iter().map(|l| grad[l.offset]).collect();
+    let iterations = r.newton(&mut z, &mut sc, &Newton::TIGHT).map_err(|e| {
+        crate::Error::Numerical(format!(
+            "statics at alpha = {:?} rad: {e}",
+            model.alphas(z_start)
+        ))
+    })?;
+    r.grad_hess(&z, &mut sc, false);
+    let residual = r.qidx.iter().map(|&k| sc.grad[k].abs()).fold(0.0, f64::max);
+    let torques = r.links.iter().map(|l| sc.grad[l.off]).collect();
     Ok(Statics {
         z,
         torques,
         iterations,
         residual,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::boom::BoomSpec;
+    use crate::model::{Workspace, dynamics, kinematics, statics};
+
+    fn model(kin: &str) -> Model {
+        let mut t = format!("gravity = 9.81\nbeam_kinematics = \"{kin}\"\nbase = [0.5, 2.0]\n");
+        for i in 0..4 {
+            let l = 7.0 + i as f64;
+            t += &format!(
+                "[[links]]\nlength = {l}\nmass = {}\nei = {}\nmodes = {}\npoint_masses = [{{ x = {}, mass = 120.0 }}]\n",
+                2000.0 - 300.0 * i as f64,
+                2.0e8 / (1.0 + i as f64),
+                1 + i % 3,
+                0.7 * l
+            );
+        }
+        let spec: BoomSpec = toml::from_str(&t).unwrap();
+        Model::new(&spec).unwrap()
+    }
+
+    fn state(m: &Model) -> Vec<f64> {
+        let alpha = [0.7, -0.4, 0.6, -0.9];
+        let q: Vec<Vec<f64>> = (0..m.n)
+            .map(|i| {
+                (0..m.links[i].modes)
+                    .map(|p| 0.05 / (1.0 + p as f64) - 0.01 * i as f64)
+                    .collect()
+            })
+            .collect();
+        m.pack(&alpha, &q)
+    }
+
+    /// Central differences (step 1e-6) of the model's own gradient
+    /// (`dynamics::potential_gradient`, independent of the closed form).
+    fn fd_hessian(m: &Model, z: &[f64]) -> Vec<f64> {
+        let nd = m.ndof;
+        let mut ws = Workspace::new(m);
+        let (mut gp, mut gm) = (vec![0.0; nd], vec![0.0; nd]);
+        let mut h = vec![0.0; nd * nd];
+        let mut zp = z.to_vec();
+        for k in 0..nd {
+            zp[k] = z[k] + 1e-6;
+            dynamics::potential_gradient(m, &mut ws, &zp, &mut gp);
+            zp[k] = z[k] - 1e-6;
+            dynamics::potential_gradient(m, &mut ws, &zp, &mut gm);
+            zp[k] = z[k];
+            for r in 0..nd {
+                h[r * nd + k] = (gp[r] - gm[r]) / 2e-6;
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn gradient_and_hessian_match_the_model() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let mut sc = r.scratch();
+            let mut ws = Workspace::new(&m);
+            let z = state(&m);
+            r.grad_hess(&z, &mut sc, true);
+            let mut g = vec![0.0; m.ndof];
+            dynamics::potential_gradient(&m, &mut ws, &z, &mut g);
+            let gs = g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for k in 0..m.ndof {
+                assert!(
+                    (g[k] - sc.grad[k]).abs() < 1e-9 * gs,
+                    "{kin} grad {k}: {} vs {}",
+                    g[k],
+                    sc.grad[k]
+                );
+            }
+            let h = fd_hessian(&m, &z);
+            let hs = h.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            let hp = statics::potential_hessian(&m, &mut ws, &z);
+            for a in 0..m.ndof {
+                for b in 0..m.ndof {
+                    let d = (h[a * m.ndof + b] - sc.hess[a * m.ndof + b]).abs();
+                    assert!(
+                        d < 1e-6 * hs,
+                        "{kin} hess {a},{b}: {} vs {}",
+                        h[a * m.ndof + b],
+                        sc.hess[a * m.ndof + b]
+                    );
+                    assert_eq!(hp[(a, b)], sc.hess[a * m.ndof + b]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn statics_and_tip_match_the_model() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let mut sc = r.scratch();
+            let mut ev = r.eval_buffers();
+            let alpha = [0.9, -0.5, 0.4, -0.7];
+            let mut z = vec![0.0; m.ndof];
+            r.evaluate(&alpha, true, &mut z, &mut sc, &mut ev).unwrap();
+            let mut ws = Workspace::new(&m);
+            let st = statics::equilibrium(&m, &mut ws, &alpha).unwrap();
+            for k in 0..m.ndof {
+                assert!((st.z[k] - z[k]).abs() < 1e-10, "{kin} z {k}");
+            }
+            // The model's own gradient vanishes in q at the equilibrium and
+            // gives the torques in alpha.
+            let mut g = vec![0.0; m.ndof];
+            dynamics::potential_gradient(&m, &mut ws, &st.z, &mut g);
+            let gs = g.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for k in 0..m.ndof {
+                if m.is_joint(k) {
+                    let i = m.links.iter().position(|l| l.offset == k).unwrap();
+                    assert!((g[k] - st.torques[i]).abs() < 1e-9 * gs);
+                    assert!((g[k] - ev.tau[i]).abs() < 1e-7 * gs, "{kin} tau {i}");
+                } else {
+                    assert!(g[k].abs() < 1e-9 * gs, "{kin} dU/dq {k} = {}", g[k]);
+                }
+            }
+            let pts = kinematics::joint_positions(&m, &st.z);
+            for j in 0..m.n {
+                for c in 0..2 {
+                    assert!((pts[j + 1][c] - ev.pts[j][c]).abs() < 1e-10);
+                }
+            }
+            let mut fr = vec![kinematics::Frame::default(); m.n + 1];
+            kinematics::frames(&m, &st.z, &mut fr);
+            assert!((fr[m.n - 1].theta - ev.theta).abs() < 1e-12);
+            assert!((dynamics::elastic_energy(&m, &st.z) - ev.energy).abs() < 1e-9 * ev.energy);
+        }
+    }
+
+    #[test]
+    fn non_convergence_is_an_error() {
+        let m = model("inextensible");
+        let r = Reduced::new(&m);
+        let mut sc = r.scratch();
+        let mut z = m.pack(&[0.9, -0.5, 0.4, -0.7], &[]);
+        let opts = Newton {
+            max_iterations: 1,
+            residual_tol: 0.0,
+            step_tol: 1e-30,
+            stable_only: true,
+        };
+        let e = r.newton(&mut z, &mut sc, &opts).unwrap_err();
+        assert!(
+            matches!(e, StaticsFailure::NotConverged { iterations: 1, .. }),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn sensitivities_match_central_differences() {
+        // X = dq_s/dalpha and dtau_s/dalpha = H_aa + H_aq X against central
+        // differences of converged statics.
+        for kin in ["inextensible", "linear"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let n = m.n;
+            let mut sc = r.scratch();
+            let (mut ev, mut evp, mut evm) = (r.eval_buffers(), r.eval_buffers(), r.eval_buffers());
+            let alpha = [0.9, -0.5, 0.4, -0.7];
+            let mut z = vec![0.0; m.ndof];
+            r.evaluate(&alpha, true, &mut z, &mut sc, &mut ev).unwrap();
+            let h = 1e-5;
+            let ts = ev.tau.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            for j in 0..n {
+                let (mut ap, mut am) = (alpha, alpha);
+                ap[j] += h;
+                am[j] -= h;
+                let (mut zp, mut zm) = (z.clone(), z.clone());
+                r.evaluate(&ap, true, &mut zp, &mut sc, &mut evp).unwrap();
+                r.evaluate(&am, true, &mut zm, &mut sc, &mut evm).unwrap();
+                for (a, &qi) in r.qidx.iter().enumerate() {
+                    let fd = (zp[qi] - zm[qi]) / (2.0 * h);
+                    let an = ev.x[a * n + j];
+                    assert!(
+                        (fd - an).abs() < 1e-6 * (1e-3 + an.abs()),
+                        "{kin} X {a},{j}: {fd} vs {an}"
+                    );
+                }
+                for i in 0..n {
+                    let fd = (evp.tau[i] - evm.tau[i]) / (2.0 * h);
+                    let an = ev.jtau[i * n + j];
+                    assert!(
+                        (fd - an).abs() < 1e-6 * ts,
+                        "{kin} dtau {i}/{j}: {fd} vs {an}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn total_jacobian_matches_central_differences_of_the_statics() {
+        let m = model("inextensible");
+        let r = Reduced::new(&m);
+        let n = m.n;
+        let mut sc = r.scratch();
+        let mut ev = r.eval_buffers();
+        let mut evp = r.eval_buffers();
+        let mut evm = r.eval_buffers();
+        let alpha = [0.9, -0.5, 0.4, -0.7];
+        let mut z = vec![0.0; m.ndof];
+        r.evaluate(&alpha, true, &mut z, &mut sc, &mut ev).unwrap();
+        let h = 1e-6;
+        for i in 0..n {
+            let (mut ap, mut am) = (alpha, alpha);
+            ap[i] += h;
+            am[i] -= h;
+            let (mut zp, mut zm) = (z.clone(), z.clone());
+            r.evaluate(&ap, true, &mut zp, &mut sc, &mut evp).unwrap();
+            r.evaluate(&am, true, &mut zm, &mut sc, &mut evm).unwrap();
+            for j in 0..n {
+                for c in 0..2 {
+                    let fd = (evp.pts[j][c] - evm.pts[j][c]) / (2.0 * h);
+                    let an = ev.jpts[(j * 2 + c) * n + i];
+                    assert!(
+                        (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                        "pt {j} c {c} a {i}: {fd} vs {an}"
+                    );
+                }
+            }
+            let fd = (evp.theta - evm.theta) / (2.0 * h);
+            assert!((fd - ev.jtheta[i]).abs() < 1e-7);
+            let fd = (evp.energy - evm.energy) / (2.0 * h);
+            assert!(
+                (fd - ev.genergy[i]).abs() < 1e-6 * (1.0 + fd.abs()),
+                "energy {fd} vs {}",
+                ev.genergy[i]
+            );
+        }
+    }
 }

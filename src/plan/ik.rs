@@ -68,13 +68,11 @@
 //!    that tolerance).
 
 mod qp;
-mod reduced;
 mod sqp;
 
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PlannerWeights};
 use rayon::prelude::*;
-use reduced::Reduced;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
 
@@ -667,7 +665,7 @@ pub fn plan(
         ));
     }
     let flex = kind == PlannerKind::Flex && model.n_modal() > 0 && model.gravity > 0.0;
-    let red = Reduced::new(model);
+    let red = &model.reduced;
     let w = settings
         .joint_weights
         .clone()
@@ -928,7 +926,7 @@ pub fn plan(
                 let k = 32 * c + j;
                 // rigid pose
                 red.evaluate(&s.alpha, false, &mut zq, &mut sc, &mut ev)
-                    .map_err(crate::Error::Numerical)?;
+                    .map_err(|e| crate::Error::Numerical(e.to_string()))?;
                 let rigid_tip = ev.pts[n - 1];
                 let rigid_min = ev.pts[..n.saturating_sub(1)]
                     .iter()

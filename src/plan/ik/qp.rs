@@ -229,7 +229,7 @@ fn hmul(ctx: &Ctx, bd: &Band, dense: &[Vec<f64>], x: &[f64]) -> Vec<f64> {
 
 /// Rigid-chain curvature of the multiplier-weighted constraints at sample
 /// `k`, `n x n` (zero without multipliers).
-fn curvature(ctx: &Ctx, ev: &super::reduced::Eval, lt: [f64; 2], lc: &[f64]) -> Vec<f64> {
+fn curvature(ctx: &Ctx, ev: &crate::model::statics::Eval, lt: [f64; 2], lc: &[f64]) -> Vec<f64> {
     let n = ctx.red.n;
     let mut m = vec![0.0; n * n];
     if lt == [0.0, 0.0] && lc.iter().all(|&v| v == 0.0) {

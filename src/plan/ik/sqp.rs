@@ -7,8 +7,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::qp::{self, QpFailure, STEP_CAP};
-use super::reduced::{Eval, Reduced, Scratch};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
+use crate::model::statics::{Eval, Reduced, Scratch};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -79,6 +79,7 @@ pub(crate) fn residual(ev: &Eval, t: &Target) -> (f64, f64, f64) {
 pub(crate) fn evaluate(ctx: &Ctx, s: &mut Sample) -> Result<(), String> {
     ctx.red
         .evaluate(&s.alpha, ctx.flex, &mut s.z, &mut s.sc, &mut s.ev)
+        .map_err(|e| e.to_string())
 }
 
 /// First-order prediction of the static deflection after the joint angles
