@@ -7,10 +7,9 @@ mod common;
 use boomplan::model::dynamics::forward;
 use boomplan::model::statics::equilibrium;
 use boomplan::model::{Model, Workspace};
-use boomplan::sim::inverse::{
-    InverseSettings, JointMotion, QuasiStatic, inverse_dynamics, inverse_dynamics_with,
-    quasi_static, quasi_static_coefficients,
-};
+use boomplan::sim::IntegratorSettings;
+use boomplan::sim::inverse::{JointMotion, inverse_dynamics, inverse_dynamics_with};
+use boomplan::sim::quasi_static::{QuasiStatic, quasi_static, quasi_static_coefficients};
 
 /// Deterministic uniform numbers in `[lo, hi)` (64-bit LCG).
 struct Lcg(u64);
@@ -408,10 +407,10 @@ fn quasi_static_coefficients_match_the_torques() {
 /// torque's own dynamic part `tau - tau_s`, `|q - q_s|` in m).
 fn slow_gaps(model: &Model, dur: f64) -> (f64, f64, f64) {
     let plan = min_jerk(&[0.2, -0.8], &[0.8, -0.2], dur, dur, 0.1);
-    let tight = InverseSettings {
+    let tight = IntegratorSettings {
         rtol: 1e-8,
         atol: 1e-10,
-        ..Default::default()
+        ..IntegratorSettings::inverse()
     };
     let id = inverse_dynamics_with(model, plan.motion(), &tight).unwrap();
     let mut qs = QuasiStatic::new(model);
@@ -485,10 +484,10 @@ fn default_boom_plan_cost() {
     let tight = inverse_dynamics_with(
         &model,
         plan.motion(),
-        &InverseSettings {
+        &IntegratorSettings {
             rtol: 1e-8,
             atol: 1e-10,
-            ..Default::default()
+            ..IntegratorSettings::inverse()
         },
     )
     .unwrap();

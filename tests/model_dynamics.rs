@@ -30,7 +30,7 @@ fn energy_is_conserved_on_free_swings() {
             let run = free_swing(&model, &alpha, 10.0, 0.01, &tight()).unwrap();
             eprintln!(
                 "{kin} {n} links: energy drift {:.2e} of m g l, {} steps",
-                run.relative_drift, run.traj.steps
+                run.relative_drift, run.traj.stats.steps
             );
             assert!(
                 run.relative_drift < 1e-6,

@@ -136,7 +136,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
             "boom": spec.name,
             "simulation": {
                 "kind": "free",
-                "steps": run.traj.steps,
+                "steps": run.traj.stats.steps,
                 "simulated_s": duration,
                 "wall_time_s": wall,
                 "energy_drift_relative": run.relative_drift,
@@ -148,7 +148,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
         super::say(&format!(
             "free swing {duration} s: {} steps, {:.3} s wall, energy drift {:.2e} of m g l -> {}\n",
-            run.traj.steps,
+            run.traj.stats.steps,
             wall,
             run.relative_drift,
             out.display()

@@ -16,8 +16,8 @@
 //!   (N m/rad): `tau = tau_ff - k_p e - k_d e'`.
 
 use super::free::state_name;
-use super::numerical_failure;
-use super::rosenbrock::{Ros2Failure, Ros2Settings, integrate_ros2};
+use super::integrator::{FnSystem, Integrator, IntegratorSettings, Span};
+use super::rosenbrock::Ros2;
 use crate::control::Controller;
 use crate::control::feedforward::{load_feedforward, velocity_feedforward};
 use crate::hydraulics::actuator::{
@@ -304,8 +304,9 @@ pub struct SimSettings {
     pub dt_output: f64,
     /// s, settle window after the motion (default 8).
     pub settle: f64,
-    /// Integrator settings (ROS2, [`super::rosenbrock`]).
-    pub integrator: Ros2Settings,
+    /// Integrator settings (ROS2, [`super::rosenbrock::Ros2`]; defaults
+    /// [`IntegratorSettings::coupled`]).
+    pub integrator: IntegratorSettings,
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
     /// (spool per unit of available force; default [`DEFAULT_PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
@@ -320,7 +321,7 @@ impl Default for SimSettings {
             feedforward: Feedforward::Dynamic,
             dt_output: 0.01,
             settle: 8.0,
-            integrator: Ros2Settings::default(),
+            integrator: IntegratorSettings::coupled(),
             pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
             start: crate::model::boom::StartDeflection::Static,
         }
@@ -340,10 +341,10 @@ impl SimSettings {
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
             start: sim.start,
-            integrator: Ros2Settings {
+            integrator: IntegratorSettings {
                 rtol: sim.rtol,
                 atol: sim.rtol * 1e-2,
-                ..Default::default()
+                ..IntegratorSettings::coupled()
             },
         }
     }
@@ -769,31 +770,27 @@ pub fn simulate_plan(
     let mut out_y = Vec::new();
     let stats = {
         let sys_cell = std::cell::RefCell::new(&mut sys);
-        let rhs = |t: f64, y: &[f64], dy: &mut [f64]| sys_cell.borrow_mut().rhs(t, y, dy);
-        integrate_ros2(
-            rhs,
-            0.0,
-            t_end,
-            s.dt_output,
+        let mut rhs =
+            FnSystem(|t: f64, y: &[f64], dy: &mut [f64]| sys_cell.borrow_mut().rhs(t, y, dy));
+        Ros2::new(s.integrator).integrate(
+            &mut rhs,
+            Span {
+                t0: 0.0,
+                t1: t_end,
+                dt_out: s.dt_output,
+            },
             &y0,
             &scale,
-            &s.integrator,
-            |t, y| {
+            &mut |t, y| {
                 out_t.push(t);
                 out_y.push(y.to_vec());
+                true
             },
         )
     };
     let stats = match stats {
         Ok(st) => st,
-        Err(f) => {
-            let (what, t, y) = match f {
-                Ros2Failure::StepFloor { t, y } => ("the step size fell below its floor", t, y),
-                Ros2Failure::NonFinite { t, y } => ("the state became non-finite", t, y),
-                Ros2Failure::MaxSteps { t, y } => ("the step budget ran out", t, y),
-            };
-            return Err(numerical_failure(what, t, Some(&y), &|k| sys.state_name(k)));
-        }
+        Err(f) => return Err(f.to_error(&|k| sys.state_name(k))),
     };
     let wall = start.elapsed().as_secs_f64();
     let samples = out_t

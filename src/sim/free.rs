@@ -1,7 +1,9 @@
 //! `simulate --free` (interface.md): no actuator, joints free, from rest with
 //! straight links (`q = 0`) at the given joint angles. State `y = (z, z')`.
 
-use super::{IntegratorSettings, Trajectory, integrate};
+use super::dop853::Dop853;
+use super::integrator::{FnSystem, Integrator, IntegratorSettings};
+use super::{Trajectory, integrate};
 use crate::model::dynamics::{energies, forward};
 use crate::model::{Model, Workspace};
 
@@ -31,13 +33,31 @@ pub fn state_name(model: &Model, k: usize) -> String {
     format!("y[{k}]")
 }
 
-/// Unactuated, undamped-as-given motion from rest at `alpha0` with `q = 0`.
+/// Unactuated, undamped-as-given motion from rest at `alpha0` with `q = 0`,
+/// on DOP853 with `settings` (see [`free_swing_with`]).
 pub fn free_swing(
     model: &Model,
     alpha0: &[f64],
     duration: f64,
     dt_out: f64,
     settings: &IntegratorSettings,
+) -> crate::Result<FreeSwing> {
+    free_swing_with(model, alpha0, duration, dt_out, &mut Dop853::new(*settings))
+}
+
+/// Unactuated, undamped-as-given motion from rest at `alpha0` with `q = 0`
+/// on `integrator`: `M(z) z'' = -h - D z' - K z - g` (model.md 4), state
+/// `y = (z, z')`, output every `dt_out` s.
+///
+/// # Errors
+/// [`crate::Error::Numerical`] when the integration fails or the mass
+/// matrix loses definiteness (the right-hand side turns non-finite).
+pub fn free_swing_with(
+    model: &Model,
+    alpha0: &[f64],
+    duration: f64,
+    dt_out: f64,
+    integrator: &mut dyn Integrator,
 ) -> crate::Result<FreeSwing> {
     let nd = model.ndof;
     let mut ws = Workspace::new(model);
@@ -54,7 +74,16 @@ pub fn free_swing(
         }
     };
     let names = |k: usize| state_name(model, k);
-    let traj = integrate(rhs, 0.0, duration, dt_out, &y0, settings, &names)?;
+    let traj = integrate(
+        integrator,
+        &mut FnSystem(rhs),
+        0.0,
+        duration,
+        dt_out,
+        &y0,
+        &[],
+        &names,
+    )?;
     let mut ws = Workspace::new(model);
     let energy: Vec<f64> = traj
         .y

@@ -18,10 +18,7 @@
 //! chamber pressures give with the return side at tank pressure, and whose
 //! share of the available force is the signed force ratio (model.md 7b).
 //!
-//! The quasi-static form (model.md 7b), for the time law's constraints that
-//! are linear in `(s'', s'^2)`: `q = q_s(alpha)`, `q' = 0`,
-//! `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') + tau_s(alpha)`
-//! ([`QuasiStatic`], [`quasi_static`], [`quasi_static_coefficients`]).
+//! The quasi-static form used by the time law is in [`super::quasi_static`].
 //!
 //! ## Joint motion between samples
 //!
@@ -67,7 +64,7 @@
 //! | ROS2, structural `W`, secant `f_t` | 1e-4 / 1e-6 | 8 300 | 1.3e-3 | 1.5e-5 m |
 //! | ROS2, structural `W`, `f_t = 0` | 1e-6 / 1e-8 | 341 000 | | |
 //! | ROS2, finite-difference Jacobian ([`super::rosenbrock`]) | 1e-4 / 1e-6 | 17 700 | | 1.6e-5 m |
-//! | DOP853 ([`super::integrate`]) | 1e-6 / 1e-8 | 227 000 | | 4.1e-7 m |
+//! | DOP853 ([`super::dop853`]) | 1e-6 / 1e-8 | 227 000 | | 4.1e-7 m |
 //!
 //! DOP853's steps do not end on the samples, so it keeps meeting the kinks of
 //! the interpolated motion; ROS2 without `f_t` loses accuracy on the stiff
@@ -82,9 +79,16 @@ use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::boom::ActuatorKind;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
-use crate::model::statics::{equilibrium, equilibrium_from};
+use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 use crate::sim::coupled::{Drive, JointTrajectory, drives};
+use crate::sim::integrator::{IntegratorSettings, Stats};
+/// The quasi-static form moved to [`super::quasi_static`]; re-exported here
+/// for the time law's callers.
+pub use crate::sim::quasi_static::{
+    QuasiStatic, QuasiStaticCoefficients, quasi_static, quasi_static_coefficients,
+};
+use crate::sim::tableau::ROS34PW2;
 use crate::{Error, Result};
 
 /// A planned joint motion sampled in time: the input of
@@ -209,73 +213,6 @@ impl JointMotion<'_> {
     }
 }
 
-/// Settings of the elastic-row integration in [`inverse_dynamics_with`]
-/// (documented defaults; `validate`).
-///
-/// Errors are measured per component of `(q, q')` against
-/// `atol + rtol |y|` (`q` in m, `q'` in m/s).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InverseSettings {
-    /// Relative tolerance (default 1e-4).
-    pub rtol: f64,
-    /// Absolute tolerance, m and m/s (default 1e-6).
-    pub atol: f64,
-    /// s, largest step (default 0.05).
-    pub h_max: f64,
-    /// s, smallest step before giving up (default 1e-9).
-    pub h_min: f64,
-    /// Step budget for the whole plan (default 10 000 000).
-    pub max_steps: usize,
-}
-
-impl Default for InverseSettings {
-    fn default() -> Self {
-        Self {
-            rtol: 1e-4,
-            atol: 1e-6,
-            h_max: 0.05,
-            h_min: 1e-9,
-            max_steps: 10_000_000,
-        }
-    }
-}
-
-impl InverseSettings {
-    /// Check the settings.
-    ///
-    /// # Errors
-    /// [`Error::Usage`] when a value is not finite or not positive, or
-    /// `h_max <= h_min`.
-    pub fn validate(&self) -> Result<()> {
-        let ok = self.rtol > 0.0
-            && self.rtol < 1.0
-            && self.atol > 0.0
-            && self.atol.is_finite()
-            && self.h_min > 0.0
-            && self.h_max > self.h_min
-            && self.h_max.is_finite()
-            && self.max_steps > 0;
-        if ok {
-            Ok(())
-        } else {
-            Err(Error::Usage(format!(
-                "invalid inverse-dynamics settings {self:?}"
-            )))
-        }
-    }
-}
-
-/// Integration statistics of [`inverse_dynamics`].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct InverseStats {
-    /// Accepted steps.
-    pub steps: usize,
-    /// Rejected steps.
-    pub rejected: usize,
-    /// Evaluations of the equations of motion (`dynamics::evaluate`).
-    pub evaluations: usize,
-}
-
 /// The largest `|force_ratio|` along a plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PeakRatio {
@@ -321,7 +258,7 @@ pub struct InverseDynamics {
     /// The largest `|ratio|` over samples and joints.
     pub peak_ratio: PeakRatio,
     /// Integration statistics.
-    pub stats: InverseStats,
+    pub stats: Stats,
 }
 
 /// The elastic rows of the equations of motion under a prescribed joint
@@ -446,10 +383,11 @@ impl<'m> ElasticRows<'m> {
     }
 }
 
-/// Inverse dynamics along a plan with the default [`InverseSettings`].
+/// Inverse dynamics along a plan with the default settings,
+/// [`IntegratorSettings::inverse`].
 /// See [`inverse_dynamics_with`].
 pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseDynamics> {
-    inverse_dynamics_with(model, plan, &InverseSettings::default())
+    inverse_dynamics_with(model, plan, &IntegratorSettings::inverse())
 }
 
 /// Inverse dynamics along a plan (model.md 7b).
@@ -480,7 +418,7 @@ pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseD
 pub fn inverse_dynamics_with(
     model: &Model,
     plan: JointMotion<'_>,
-    settings: &InverseSettings,
+    settings: &IntegratorSettings,
 ) -> Result<InverseDynamics> {
     settings.validate()?;
     plan.validate(model.n)?;
@@ -518,7 +456,7 @@ pub fn inverse_dynamics_with(
             sample: 0,
             joint: 0,
         },
-        stats: InverseStats::default(),
+        stats: Stats::default(),
     };
 
     let mut stepper = Ros34::new(m);
@@ -664,50 +602,6 @@ fn record_sample(
     Ok(())
 }
 
-/// The coefficients of ROS34PW2 (Rang & Angermann, BIT Numer. Math. 45,
-/// 2005): 4 stages, order 3 for *any* `W` (a W-method), L-stable and
-/// stiffly accurate (`b_i = a_4i + g_4i`, `b_4 = g`), with an embedded
-/// order-2 solution `bh`. Classical form (Hairer & Wanner, IV.7), with `W`
-/// the Jacobian approximation and `f_t` the time derivative:
-///
-/// ```text
-/// (I - g h W) k_i = f(t + c_i h, y + h sum_{j<i} a_ij k_j) + h W sum_{j<i} g_ij k_j + g_i h f_t
-/// c_i = sum_j a_ij,   g_i = g + sum_j g_ij
-/// y+  = y + h sum_i b_i k_i,        err = h sum_i (b_i - bh_i) k_i
-/// ```
-#[allow(clippy::excessive_precision)] // the published 17-digit values
-mod ros34pw2 {
-    pub const GAMMA: f64 = 4.358_665_215_084_590e-1;
-    pub const A: [[f64; 3]; 4] = [
-        [0.0, 0.0, 0.0],
-        [8.717_330_430_169_180_1e-1, 0.0, 0.0],
-        [8.445_706_001_536_942_3e-1, -1.129_906_423_648_418_5e-1, 0.0],
-        [0.0, 0.0, 1.0],
-    ];
-    pub const G: [[f64; 3]; 4] = [
-        [0.0, 0.0, 0.0],
-        [-8.717_330_430_169_180_1e-1, 0.0, 0.0],
-        [-9.033_805_701_304_408_2e-1, 5.418_067_238_809_532_6e-2, 0.0],
-        [
-            2.421_238_070_609_534_6e-1,
-            -1.223_250_583_904_514_7,
-            5.452_602_553_351_021_4e-1,
-        ],
-    ];
-    pub const B: [f64; 4] = [
-        2.421_238_070_609_534_6e-1,
-        -1.223_250_583_904_514_7,
-        1.545_260_255_335_102_0,
-        4.358_665_215_084_590_0e-1,
-    ];
-    pub const BH: [f64; 4] = [
-        3.781_090_314_581_936_9e-1,
-        -9.604_229_221_242_317_8e-2,
-        5.0e-1,
-        2.179_332_607_542_295_0e-1,
-    ];
-}
-
 /// One ROS34PW2 step on the elastic rows with the structural `W` (module
 /// documentation), scratch included. Velocity-row right-hand sides are kept
 /// multiplied by `M_0 = M_qq(t, y)` (N), so that `W` products need no
@@ -785,12 +679,12 @@ impl Ros34 {
         t_end: f64,
         q: &[f64],
         v: &[f64],
-        s: &InverseSettings,
+        s: &IntegratorSettings,
     ) -> f64 {
-        use ros34pw2::*;
+        let tb = &ROS34PW2;
         let m = q.len();
         let h = t_end - t;
-        let gh = GAMMA * h;
+        let gh = tb.gamma * h;
         self.m0.copy_from_slice(&rows.mqq);
         self.f0.copy_from_slice(&rows.force);
         self.a0.copy_from_slice(&rows.acc);
@@ -802,15 +696,15 @@ impl Ros34 {
             return f64::INFINITY;
         }
         for i in 0..4 {
-            let ci: f64 = A[i].iter().sum();
-            let gi: f64 = GAMMA + G[i].iter().sum::<f64>();
+            let ci = tb.c(i);
+            let gi = tb.g_sum(i);
             if i == 0 {
                 self.yv.copy_from_slice(v);
                 self.rhs.copy_from_slice(&self.f0);
             } else {
                 for j in 0..m {
                     let (mut dq, mut dv) = (0.0, 0.0);
-                    for (l, a) in A[i][..i].iter().enumerate() {
+                    for (l, a) in tb.a[i][..i].iter().enumerate() {
                         dq += a * self.kq[l][j];
                         dv += a * self.kv[l][j];
                     }
@@ -839,7 +733,7 @@ impl Ros34 {
             // r = f + h W (sum_j g_ij k_j) + g_i h f_t, in M0-scaled velocity rows
             for j in 0..m {
                 let (mut wq, mut wv) = (0.0, 0.0);
-                for (l, g) in G[i][..i].iter().enumerate() {
+                for (l, g) in tb.g[i][..i].iter().enumerate() {
                     wq += g * self.kq[l][j];
                     wv += g * self.kv[l][j];
                 }
@@ -857,10 +751,10 @@ impl Ros34 {
         for j in 0..m {
             let (mut nq, mut nv, mut eq, mut ev) = (0.0, 0.0, 0.0, 0.0);
             for i in 0..4 {
-                nq += B[i] * self.kq[i][j];
-                nv += B[i] * self.kv[i][j];
-                eq += (B[i] - BH[i]) * self.kq[i][j];
-                ev += (B[i] - BH[i]) * self.kv[i][j];
+                nq += tb.b[i] * self.kq[i][j];
+                nv += tb.b[i] * self.kv[i][j];
+                eq += (tb.b[i] - tb.bh[i]) * self.kq[i][j];
+                ev += (tb.b[i] - tb.bh[i]) * self.kv[i][j];
             }
             self.q_new[j] = q[j] + h * nq;
             self.v_new[j] = v[j] + h * nv;
@@ -878,217 +772,6 @@ impl Ros34 {
         }
         err
     }
-}
-
-/// Quasi-static joint torques and time-law coefficients (model.md 7b) with
-/// the statics warm-started from the previous call (consecutive poses of a
-/// path are close, so Newton needs one or two iterations).
-///
-/// At joint angles `alpha` the elastic coordinates sit at their static
-/// equilibrium `q = q_s(alpha)` with `q' = 0`, and
-///
-/// ```text
-/// tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, q_s; alpha', 0) + tau_s(alpha)     (N m)
-/// ```
-///
-/// with `tau_s = dU/dalpha (alpha, q_s) = g_a(alpha, q_s)` the static holding
-/// torques (model.md 5; `K` acts on the elastic rows only).
-#[derive(Debug, Clone)]
-pub struct QuasiStatic<'m> {
-    model: &'m Model,
-    ws: Workspace,
-    /// Last equilibrium `(alpha, q_s)`.
-    z: Vec<f64>,
-    zd: Vec<f64>,
-    warm: bool,
-}
-
-/// Per-joint coefficients of the quasi-static torque along a path
-/// `alpha(s)`: `tau_i = a_i s'' + b_i s'^2 + c_i` (N m per unit of `s''`,
-/// of `s'^2`, and N m), model.md 7b.
-#[derive(Debug, Clone, PartialEq)]
-pub struct QuasiStaticCoefficients {
-    /// `a = M_aa dalpha/ds`.
-    pub a: Vec<f64>,
-    /// `b = M_aa d2alpha/ds2 + h_a(alpha, dalpha/ds)`.
-    pub b: Vec<f64>,
-    /// `c = tau_s(alpha)`.
-    pub c: Vec<f64>,
-}
-
-impl<'m> QuasiStatic<'m> {
-    /// New evaluator (the first call solves the statics from `q = 0`).
-    pub fn new(model: &'m Model) -> Self {
-        Self {
-            model,
-            ws: Workspace::new(model),
-            z: vec![0.0; model.ndof],
-            zd: vec![0.0; model.ndof],
-            warm: false,
-        }
-    }
-
-    fn check(&self, what: &str, v: &[f64]) -> Result<()> {
-        if v.len() != self.model.n {
-            return Err(Error::input(
-                "plan",
-                format!(
-                    "{what} has {} values, the boom has {} joints",
-                    v.len(),
-                    self.model.n
-                ),
-            ));
-        }
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(Error::input(
-                "plan",
-                format!("{what}_{} = {} is not finite", i + 1, v[i]),
-            ));
-        }
-        Ok(())
-    }
-
-    /// Static equilibrium `z = (alpha, q_s(alpha))` (model ordering),
-    /// Newton warm-started from the previous pose's `q_s` (falling back to
-    /// `q = 0` if that fails).
-    ///
-    /// # Errors
-    /// [`Error::Input`] for a wrong length or a non-finite angle,
-    /// [`Error::Numerical`] when the statics fail.
-    pub fn statics(&mut self, alpha: &[f64]) -> Result<&[f64]> {
-        self.check("alpha", alpha)?;
-        let model = self.model;
-        for (i, &a) in alpha.iter().enumerate() {
-            self.z[model.alpha_index(i)] = a;
-        }
-        let st = if self.warm {
-            equilibrium_from(model, &mut self.ws, &self.z)
-                .or_else(|_| equilibrium(model, &mut self.ws, alpha))?
-        } else {
-            equilibrium(model, &mut self.ws, alpha)?
-        };
-        self.z.copy_from_slice(&st.z);
-        self.warm = true;
-        Ok(&self.z)
-    }
-
-    /// Evaluate the equations at `(alpha, q_s)` with joint rates `rate`
-    /// (`q' = 0`): `ws.mass`, `ws.h`, `ws.grav`.
-    fn evaluate_at(&mut self, alpha: &[f64], rate: &[f64]) -> Result<()> {
-        self.statics(alpha)?;
-        self.check("alpha rate", rate)?;
-        let model = self.model;
-        self.zd.iter_mut().for_each(|x| *x = 0.0);
-        for (i, &r) in rate.iter().enumerate() {
-            self.zd[model.alpha_index(i)] = r;
-        }
-        evaluate(model, &mut self.ws, &self.z, &self.zd, Parts::All);
-        Ok(())
-    }
-
-    /// `sum_j M_aa[i][j] x_j` (N m).
-    fn maa_times(&self, i: usize, x: &[f64]) -> f64 {
-        let model = self.model;
-        let nd = model.ndof;
-        let ki = model.alpha_index(i);
-        (0..model.n)
-            .map(|j| self.ws.mass[ki * nd + model.alpha_index(j)] * x[j])
-            .sum()
-    }
-
-    /// Quasi-static joint torques (N m) at `alpha` (rad), `alpha'` (rad/s),
-    /// `alpha''` (rad/s^2): `tau = M_aa alpha'' + h_a(alpha, alpha') +
-    /// tau_s(alpha)`.
-    ///
-    /// # Errors
-    /// As [`Self::statics`].
-    pub fn torques(
-        &mut self,
-        alpha: &[f64],
-        alpha_dot: &[f64],
-        alpha_ddot: &[f64],
-    ) -> Result<Vec<f64>> {
-        self.check("alpha_ddot", alpha_ddot)?;
-        self.evaluate_at(alpha, alpha_dot)?;
-        let model = self.model;
-        Ok((0..model.n)
-            .map(|i| {
-                let k = model.alpha_index(i);
-                self.maa_times(i, alpha_ddot) + self.ws.h[k] + self.ws.grav[k]
-            })
-            .collect())
-    }
-
-    /// Coefficients `(a, b, c)` of `tau = a s'' + b s'^2 + c` along a path
-    /// `alpha(s)` at the point where `alpha = alpha(s)`, `dalpha/ds`,
-    /// `d2alpha/ds2` (rad per unit of `s`, and per unit squared). With
-    /// `alpha' = dalpha/ds s'` and `alpha'' = dalpha/ds s'' + d2alpha/ds2
-    /// s'^2`, and `h_a` quadratic in `alpha'` (so `h_a(alpha, dalpha/ds s') =
-    /// s'^2 h_a(alpha, dalpha/ds)`):
-    ///
-    /// ```text
-    /// a = M_aa dalpha/ds,   b = M_aa d2alpha/ds2 + h_a(alpha, dalpha/ds),   c = tau_s(alpha)
-    /// ```
-    ///
-    /// The cylinder force is `F_i = tau_i / r_i(alpha_i)`, so the force
-    /// limits of the time law are `|(a_i s'' + b_i s'^2 + c_i) / r_i| <=`
-    /// the available force (model.md 7b) in the force's direction.
-    ///
-    /// # Errors
-    /// As [`Self::statics`].
-    pub fn coefficients(
-        &mut self,
-        alpha: &[f64],
-        dalpha_ds: &[f64],
-        d2alpha_ds2: &[f64],
-    ) -> Result<QuasiStaticCoefficients> {
-        self.check("d2alpha_ds2", d2alpha_ds2)?;
-        self.evaluate_at(alpha, dalpha_ds)?;
-        let model = self.model;
-        let n = model.n;
-        let mut c = QuasiStaticCoefficients {
-            a: vec![0.0; n],
-            b: vec![0.0; n],
-            c: vec![0.0; n],
-        };
-        for i in 0..n {
-            let k = model.alpha_index(i);
-            c.a[i] = self.maa_times(i, dalpha_ds);
-            c.b[i] = self.maa_times(i, d2alpha_ds2) + self.ws.h[k];
-            c.c[i] = self.ws.grav[k];
-        }
-        Ok(c)
-    }
-}
-
-/// Quasi-static joint torques at one sample (model.md 7b), statics from
-/// `q = 0`: `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') +
-/// tau_s(alpha)` (N m). Use [`QuasiStatic`] along a path to warm-start the
-/// statics.
-///
-/// # Errors
-/// As [`QuasiStatic::statics`].
-pub fn quasi_static(
-    model: &Model,
-    alpha: &[f64],
-    alpha_dot: &[f64],
-    alpha_ddot: &[f64],
-) -> Result<Vec<f64>> {
-    QuasiStatic::new(model).torques(alpha, alpha_dot, alpha_ddot)
-}
-
-/// Time-law coefficients `tau = a s'' + b s'^2 + c` at one point of a path
-/// (model.md 7b), see [`QuasiStatic::coefficients`].
-///
-/// # Errors
-/// As [`QuasiStatic::statics`].
-pub fn quasi_static_coefficients(
-    model: &Model,
-    alpha: &[f64],
-    dalpha_ds: &[f64],
-    d2alpha_ds2: &[f64],
-) -> Result<QuasiStaticCoefficients> {
-    QuasiStatic::new(model).coefficients(alpha, dalpha_ds, d2alpha_ds2)
 }
 
 #[cfg(test)]
@@ -1202,17 +885,17 @@ mod tests {
             alpha_ddot: &short,
         };
         for bad in [
-            InverseSettings {
+            IntegratorSettings {
                 rtol: 0.0,
-                ..Default::default()
+                ..IntegratorSettings::inverse()
             },
-            InverseSettings {
+            IntegratorSettings {
                 atol: f64::NAN,
-                ..Default::default()
+                ..IntegratorSettings::inverse()
             },
-            InverseSettings {
+            IntegratorSettings {
                 h_max: 1e-10,
-                ..Default::default()
+                ..IntegratorSettings::inverse()
             },
         ] {
             assert!(matches!(
@@ -1246,7 +929,7 @@ mod tests {
     #[test]
     fn elastic_rows_converge_at_third_order() {
         let mdl = model(ONE_LINK);
-        let run = |dt: f64, s: &InverseSettings| {
+        let run = |dt: f64, s: &IntegratorSettings| {
             let ns = (1.0 / dt).round() as usize + 1;
             let t: Vec<f64> = (0..ns).map(|k| k as f64 * dt).collect();
             let (mut a, mut ad, mut add) = (vec![], vec![], vec![]);
@@ -1271,15 +954,15 @@ mod tests {
             let q: Vec<f64> = id.q.iter().step_by(every).map(|q| q[0]).collect();
             (q, id.stats)
         };
-        let loose = InverseSettings {
+        let loose = IntegratorSettings {
             rtol: 0.5,
             atol: 1.0,
-            ..Default::default()
+            ..IntegratorSettings::inverse()
         };
-        let tight = InverseSettings {
+        let tight = IntegratorSettings {
             rtol: 1e-11,
             atol: 1e-13,
-            ..Default::default()
+            ..IntegratorSettings::inverse()
         };
         let (q_ref, _) = run(0.00125, &tight);
         let mut errs = vec![];

@@ -1,0 +1,273 @@
+//! The integrators' common shape (model.md section 8): one settings struct,
+//! one statistics record, one failure, and one trait, [`Integrator`], in the
+//! manner of diffsol's `OdeSolverMethod`: a method is built from its
+//! settings and integrates an [`OdeSystem`] over a span with output at fixed
+//! times.
+//!
+//! The methods:
+//!
+//! | [`Method`] | kind | where |
+//! |---|---|---|
+//! | `Dop853` | explicit Runge–Kutta 8(5,3), dense output (`ode_solvers`) | [`super::dop853`] |
+//! | `Ros2` | Rosenbrock–W, order 2, L-stable, Jacobian reused | [`super::rosenbrock`] |
+//! | `Ros34pw2` | Rosenbrock–W, order 3, L-stable, stiffly accurate | [`super::rosenbrock`] |
+//!
+//! The inverse dynamics ([`super::inverse`]) step ROS34PW2 with the
+//! structural `W` of the elastic rows in mass-matrix form; it reads the same
+//! tableau ([`super::tableau`]) and reports in the same [`Stats`] /
+//! [`Failure`] shape.
+
+use nalgebra::DMatrix;
+
+/// Integrator settings (Clarabel-style: documented defaults and
+/// `validate`). Errors are measured per component against
+/// `atol * scale_k + rtol * |y_k|` (`scale_k` given by the caller, 1 where
+/// it gives none).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegratorSettings {
+    /// Relative tolerance (default 1e-8).
+    pub rtol: f64,
+    /// Absolute tolerance, applied to the scaled state (default 1e-9).
+    pub atol: f64,
+    /// s, largest step (default 0.05).
+    pub h_max: f64,
+    /// s, smallest step before giving up (default 1e-9; implicit methods).
+    pub h_min: f64,
+    /// Step budget (default 2 000 000).
+    pub max_steps: usize,
+    /// Steps between Jacobian refreshes of the Rosenbrock–W methods
+    /// (default 100; refreshed also after two rejections in a row).
+    /// Measured on the slab pour (24.7 s simulated, against `rtol = 1e-7`):
+    /// 25 / 50 / 100 steps take 0.157 / 0.120 / 0.101 s with the same 12-13
+    /// um tip deviation.
+    pub jacobian_every: usize,
+}
+
+impl Default for IntegratorSettings {
+    fn default() -> Self {
+        Self {
+            rtol: 1e-8,
+            atol: 1e-9,
+            h_max: 0.05,
+            h_min: 1e-9,
+            max_steps: 2_000_000,
+            jacobian_every: 100,
+        }
+    }
+}
+
+impl IntegratorSettings {
+    /// The coupled hydraulic run's defaults (ROS2): `rtol = 1e-4`,
+    /// `atol = 1e-6`, `h_max = 0.01` s.
+    pub fn coupled() -> Self {
+        Self {
+            rtol: 1e-4,
+            atol: 1e-6,
+            h_max: 0.01,
+            ..Self::default()
+        }
+    }
+
+    /// The inverse dynamics' defaults (structural ROS34PW2): `rtol = 1e-4`,
+    /// `atol = 1e-6` (m, m/s), `h_max = 0.05` s, a budget of 10 000 000
+    /// steps for the whole plan.
+    pub fn inverse() -> Self {
+        Self {
+            rtol: 1e-4,
+            atol: 1e-6,
+            max_steps: 10_000_000,
+            ..Self::default()
+        }
+    }
+
+    /// Check the settings.
+    ///
+    /// # Errors
+    /// [`crate::Error::Usage`] when a value is not finite or not positive,
+    /// `rtol >= 1` or `h_max <= h_min`.
+    pub fn validate(&self) -> crate::Result<()> {
+        let ok = self.rtol > 0.0
+            && self.rtol < 1.0
+            && self.atol > 0.0
+            && self.atol.is_finite()
+            && self.h_min > 0.0
+            && self.h_max > self.h_min
+            && self.h_max.is_finite()
+            && self.max_steps > 0
+            && self.jacobian_every > 0;
+        if ok {
+            Ok(())
+        } else {
+            Err(crate::Error::Usage(format!(
+                "invalid integrator settings {self:?}"
+            )))
+        }
+    }
+}
+
+/// Statistics of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stats {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps.
+    pub rejected: usize,
+    /// Right-hand-side evaluations (those of finite-difference Jacobians
+    /// included).
+    pub evaluations: usize,
+    /// Jacobian evaluations.
+    pub jacobians: usize,
+    /// LU or Cholesky factorisations of the iteration matrix `I - g h W`.
+    pub factorisations: usize,
+}
+
+/// Why an integration stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FailureKind {
+    /// The step fell below `h_min`.
+    StepFloor,
+    /// The right-hand side or the state became non-finite.
+    NonFinite,
+    /// The step budget ran out.
+    MaxSteps,
+    /// An explicit method found the problem stiff.
+    Stiff,
+    /// The output callback asked to stop (a wall-time limit, say).
+    Stopped,
+}
+
+impl FailureKind {
+    /// The project's wording (used in exit-4 messages).
+    pub fn describe(self) -> &'static str {
+        match self {
+            FailureKind::StepFloor => "the step size fell below its floor",
+            FailureKind::NonFinite => "the state became non-finite",
+            FailureKind::MaxSteps => "the step budget ran out",
+            FailureKind::Stiff => {
+                "the explicit integrator found the problem stiff (use an implicit one)"
+            }
+            FailureKind::Stopped => "the run was stopped",
+        }
+    }
+}
+
+/// An integration that stopped early: why, where, and the state there.
+#[derive(Debug, Clone)]
+pub struct Failure {
+    /// Why.
+    pub kind: FailureKind,
+    /// s, the time reached.
+    pub t: f64,
+    /// The state at `t` (empty when unavailable).
+    pub y: Vec<f64>,
+    /// Statistics up to the failure.
+    pub stats: Stats,
+}
+
+impl Failure {
+    /// The project's error (exit 4) naming the time and the state; `names`
+    /// labels the state components.
+    pub fn to_error(&self, names: &dyn Fn(usize) -> String) -> crate::Error {
+        let y = (!self.y.is_empty()).then_some(self.y.as_slice());
+        super::numerical_failure(self.kind.describe(), self.t, y, names)
+    }
+}
+
+/// The integration methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Method {
+    /// Explicit Runge–Kutta 8(5,3) of Dormand & Prince (Hairer's DOP853).
+    Dop853,
+    /// Two-stage Rosenbrock–W method ROS2 (order 2).
+    Ros2,
+    /// Four-stage Rosenbrock–W method ROS34PW2 (order 3).
+    Ros34pw2,
+}
+
+impl Method {
+    /// Lower-case name as used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Dop853 => "dop853",
+            Method::Ros2 => "ros2",
+            Method::Ros34pw2 => "ros34pw2",
+        }
+    }
+}
+
+/// A first-order system `y' = f(t, y)`.
+pub trait OdeSystem {
+    /// `dy = f(t, y)`.
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]);
+
+    /// The Jacobian `df/dy` at `(t, y)` (with `f0 = f(t, y)`) into `jac`,
+    /// returning the right-hand-side evaluations it cost; `None` (the
+    /// default) lets the integrator difference it column by column.
+    fn jacobian(
+        &mut self,
+        _t: f64,
+        _y: &[f64],
+        _f0: &[f64],
+        _jac: &mut DMatrix<f64>,
+    ) -> Option<usize> {
+        None
+    }
+}
+
+/// An [`OdeSystem`] from a closure `f(t, y, dy)`.
+pub struct FnSystem<F>(pub F);
+
+impl<F: FnMut(f64, &[f64], &mut [f64])> OdeSystem for FnSystem<F> {
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        (self.0)(t, y, dy)
+    }
+}
+
+/// The span of an integration: from `t0` to `t1` with output at `t0` and
+/// every `dt_out` after it (and at `t1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Span {
+    /// s.
+    pub t0: f64,
+    /// s.
+    pub t1: f64,
+    /// s.
+    pub dt_out: f64,
+}
+
+/// Receives the state at the output times; returning `false` stops the run
+/// ([`FailureKind::Stopped`]).
+pub type Output<'a> = dyn FnMut(f64, &[f64]) -> bool + 'a;
+
+/// One integration method with its settings.
+pub trait Integrator {
+    /// Which method.
+    fn method(&self) -> Method;
+
+    /// Its settings.
+    fn settings(&self) -> &IntegratorSettings;
+
+    /// Integrate `sys` over `span` from `y0`, calling `out` at the output
+    /// times. `scale[k]` is a typical magnitude of component `k` (absolute
+    /// errors are measured on `y / scale`; empty for all ones).
+    ///
+    /// # Errors
+    /// A [`Failure`] naming the kind, the time reached and the state there.
+    fn integrate(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        span: Span,
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure>;
+}
+
+/// The integrator for `method` with `settings`.
+pub fn integrator(method: Method, settings: IntegratorSettings) -> Box<dyn Integrator> {
+    match method {
+        Method::Dop853 => Box::new(super::dop853::Dop853::new(settings)),
+        Method::Ros2 => Box::new(super::rosenbrock::Ros2::new(settings)),
+        Method::Ros34pw2 => Box::new(super::rosenbrock::Ros34pw2::new(settings)),
+    }
+}
