@@ -65,6 +65,18 @@ pub fn default_out(name: &str) -> PathBuf {
     PathBuf::from("results").join(name)
 }
 
+/// `--max-wall S`: the wall-time limit (s) of the simulations of this
+/// command (exit 4 beyond it).
+pub fn set_max_wall(seconds: f64) -> crate::Result<()> {
+    if !(seconds > 0.0) {
+        return Err(crate::Error::Usage(format!(
+            "--max-wall: expected a time > 0 s, got {seconds}"
+        )));
+    }
+    crate::sim::set_default_max_wall(seconds);
+    Ok(())
+}
+
 /// Write `text` to stdout; a closed pipe (`| head`) is not an error.
 pub fn say(text: &str) {
     use std::io::Write;

@@ -5,10 +5,11 @@ use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::report::OutputDir;
 use crate::report::metrics::{residual, tip_error};
 use crate::report::outputs::{free_table, sim_table};
-use crate::sim::IntegratorSettings;
 use crate::sim::coupled::{SimSettings, simulate_plan};
-use crate::sim::free::free_swing;
+use crate::sim::free::free_swing_with;
+use crate::sim::integrator::integrator;
 use crate::sim::trajectory::{build_trajectory, read_plan};
+use crate::sim::{IntegratorSettings, Method};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -43,9 +44,41 @@ pub struct SimulateArgs {
     /// Settle window after the plan (s; default: the boom file's).
     #[arg(long)]
     pub settle: Option<f64>,
+    /// Relative tolerance of the integrator (default: the boom file's
+    /// `simulation.rtol`; `atol = rtol / 100`).
+    #[arg(long, allow_hyphen_values = true)]
+    pub rtol: Option<f64>,
+    /// Integrator of the free swing (default ros34pw2).
+    #[arg(long, value_enum, requires = "free")]
+    pub integrator: Option<IntegratorArg>,
+    /// Wall-time limit (s) of the simulation (default 3600): a longer run
+    /// stops with exit 4 saying how far it got.
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_wall: Option<f64>,
     /// Output folder (default `results/simulate/`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// `--integrator` values.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum IntegratorArg {
+    /// Rosenbrock–W, order 3, L-stable (finite-difference Jacobian).
+    Ros34pw2,
+    /// Rosenbrock–W, order 2, L-stable.
+    Ros2,
+    /// Explicit Runge–Kutta 8(5,3).
+    Dop853,
+}
+
+impl From<IntegratorArg> for Method {
+    fn from(a: IntegratorArg) -> Self {
+        match a {
+            IntegratorArg::Ros34pw2 => Method::Ros34pw2,
+            IntegratorArg::Ros2 => Method::Ros2,
+            IntegratorArg::Dop853 => Method::Dop853,
+        }
+    }
 }
 
 /// `--actuator` values.
@@ -98,6 +131,18 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         spec.links.iter_mut().for_each(|l| l.damping_ratio = 0.0);
     }
     let model = Model::new(&spec)?;
+    if let Some(w) = a.max_wall {
+        super::set_max_wall(w)?;
+    }
+    let rtol = match a.rtol {
+        Some(r) if !(r > 0.0 && r < 1.0) => {
+            return Err(crate::Error::Usage(format!(
+                "--rtol: expected 0 < rtol < 1, got {r}"
+            )));
+        }
+        Some(r) => r,
+        None => spec.simulation.rtol,
+    };
     let out = a
         .out
         .clone()
@@ -117,18 +162,19 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
                 "--duration must be > 0 (got {duration})"
             )));
         }
+        let method: Method = a.integrator.map(Into::into).unwrap_or(Method::Ros34pw2);
         let settings = IntegratorSettings {
-            rtol: 1e-10,
-            atol: 1e-11,
-            ..Default::default()
+            rtol,
+            atol: rtol * 1e-2,
+            ..IntegratorSettings::default()
         };
         let start = std::time::Instant::now();
-        let run = free_swing(
+        let run = free_swing_with(
             &model,
             &alpha,
             duration,
             spec.simulation.dt_output,
-            &settings,
+            integrator(method, settings).as_mut(),
         )?;
         let wall = start.elapsed().as_secs_f64();
         let csv = free_table(&model, &run).to_csv()?;
@@ -136,7 +182,14 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
             "boom": spec.name,
             "simulation": {
                 "kind": "free",
+                "integrator": method.name(),
+                "rtol": settings.rtol,
+                "atol": settings.atol,
                 "steps": run.traj.stats.steps,
+                "rejected": run.traj.stats.rejected,
+                "evaluations": run.traj.stats.evaluations,
+                "jacobians": run.traj.stats.jacobians,
+                "factorisations": run.traj.stats.factorisations,
                 "simulated_s": duration,
                 "wall_time_s": wall,
                 "energy_drift_relative": run.relative_drift,
@@ -147,8 +200,13 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         let dir = OutputDir::create(&out)?;
         dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
         super::say(&format!(
-            "free swing {duration} s: {} steps, {:.3} s wall, energy drift {:.2e} of m g l -> {}\n",
+            "free swing {duration} s ({}, rtol {rtol:e}): {} steps, {} evaluations, {} Jacobians, \
+             {} factorisations, {:.3} s wall, energy drift {:.2e} of m g l -> {}\n",
+            method.name(),
             run.traj.stats.steps,
+            run.traj.stats.evaluations,
+            run.traj.stats.jacobians,
+            run.traj.stats.factorisations,
             wall,
             run.relative_drift,
             out.display()
@@ -175,6 +233,14 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         settle: a.settle.unwrap_or(spec.simulation.settle),
         ..SimSettings::from_spec(&spec)
     };
+    let s = SimSettings {
+        integrator: IntegratorSettings {
+            rtol,
+            atol: rtol * 1e-2,
+            ..s.integrator
+        },
+        ..s
+    };
     let r = simulate_plan(&model, &traj, &s)?;
     let t: Vec<f64> = r.samples.iter().map(|s| s.t).collect();
     let tips: Vec<[f64; 2]> = r.samples.iter().map(|s| s.tip).collect();
@@ -187,8 +253,12 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         "simulation": {
             "actuator": format!("{:?}", s.actuator).to_lowercase(),
             "feedforward": format!("{:?}", ff).to_lowercase(),
+            "rtol": s.integrator.rtol,
             "steps": r.steps,
+            "rejected": r.rejected,
             "evaluations": r.evaluations,
+            "jacobians": r.jacobians,
+            "factorisations": r.factorisations,
             "simulated_s": t.last().copied().unwrap_or(0.0),
             "wall_time_s": r.wall_time_s,
         },

@@ -47,6 +47,10 @@ pub struct SolveArgs {
     /// Feed-forward (default: the boom file's).
     #[arg(long, value_enum)]
     pub feedforward: Option<FeedforwardArg>,
+    /// Wall-time limit (s) of the simulation (default 3600): a longer run
+    /// stops with exit 4 saying how far it got.
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_wall: Option<f64>,
 }
 
 /// `--planner` values.
@@ -162,6 +166,9 @@ pub fn verdict(out: &SolveOutcome) -> crate::Result<()> {
 
 /// Run `solve`.
 pub fn run(a: &SolveArgs) -> crate::Result<()> {
+    if let Some(w) = a.max_wall {
+        super::set_max_wall(w)?;
+    }
     if !a.path.is_file() {
         return Err(crate::Error::io(&a.path, "no such file"));
     }

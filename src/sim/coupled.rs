@@ -16,7 +16,7 @@
 //!   (N m/rad): `tau = tau_ff - k_p e - k_d e'`.
 
 use super::free::state_name;
-use super::integrator::{FnSystem, Integrator, IntegratorSettings, Span};
+use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
 use super::rosenbrock::Ros2;
 use crate::control::Controller;
 use crate::control::feedforward::{load_feedforward, velocity_feedforward};
@@ -27,8 +27,10 @@ use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
 use crate::model::kinematics::tip;
+use crate::model::linalg::cholesky_solve;
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
+use nalgebra::DMatrix;
 
 /// rad/s, joint bandwidth of the seed force law when its gains are derived
 /// from the boom's inertia (a boom file tuned for the hydraulic actuator run
@@ -312,6 +314,10 @@ pub struct SimSettings {
     pub pressure_feedback: f64,
     /// Initial deflection (default: static equilibrium).
     pub start: crate::model::boom::StartDeflection,
+    /// s, wall-time limit of the run (default [`super::default_max_wall`]:
+    /// `--max-wall`, else 3600 s); exceeding it is a numerical failure
+    /// (exit 4) saying how far the run got.
+    pub max_wall_s: f64,
 }
 
 impl Default for SimSettings {
@@ -324,6 +330,7 @@ impl Default for SimSettings {
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
             start: crate::model::boom::StartDeflection::Static,
+            max_wall_s: super::default_max_wall(),
         }
     }
 }
@@ -341,6 +348,7 @@ impl SimSettings {
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
             start: sim.start,
+            max_wall_s: super::default_max_wall(),
             integrator: IntegratorSettings {
                 rtol: sim.rtol,
                 atol: sim.rtol * 1e-2,
@@ -361,6 +369,12 @@ impl SimSettings {
             return Err(crate::Error::Usage(format!(
                 "settle must be >= 0 (got {})",
                 self.settle
+            )));
+        }
+        if !(self.max_wall_s > 0.0) {
+            return Err(crate::Error::Usage(format!(
+                "--max-wall must be > 0 s (got {})",
+                self.max_wall_s
             )));
         }
         self.integrator.validate()
@@ -403,6 +417,9 @@ pub struct SimResult {
     pub evaluations: u32,
     /// LU factorisations of the integrator's iteration matrix.
     pub factorisations: u32,
+    /// Jacobian evaluations (finite differences: one right-hand side per
+    /// state component each, counted in `evaluations`).
+    pub jacobians: u32,
     /// Rejected integrator steps.
     pub rejected: u32,
     /// s, end of the motion (settle window starts here).
@@ -768,12 +785,11 @@ pub fn simulate_plan(
         .collect();
     let mut out_t = Vec::new();
     let mut out_y = Vec::new();
+    let mut watch = super::RunWatch::new(t_end, s.max_wall_s);
     let stats = {
-        let sys_cell = std::cell::RefCell::new(&mut sys);
-        let mut rhs =
-            FnSystem(|t: f64, y: &[f64], dy: &mut [f64]| sys_cell.borrow_mut().rhs(t, y, dy));
+        let mut jsys = StructuredJacobian::new(&mut sys, &scale);
         Ros2::new(s.integrator).integrate(
-            &mut rhs,
+            &mut jsys,
             Span {
                 t0: 0.0,
                 t1: t_end,
@@ -784,14 +800,16 @@ pub fn simulate_plan(
             &mut |t, y| {
                 out_t.push(t);
                 out_y.push(y.to_vec());
-                true
+                watch.tick(t)
             },
         )
     };
     let stats = match stats {
         Ok(st) => st,
+        Err(f) if f.kind == FailureKind::Stopped => return Err(watch.wall_error()),
         Err(f) => return Err(f.to_error(&|k| sys.state_name(k))),
     };
+    drop(watch);
     let wall = start.elapsed().as_secs_f64();
     let samples = out_t
         .iter()
@@ -802,9 +820,132 @@ pub fn simulate_plan(
         samples,
         steps: stats.steps as u32,
         factorisations: stats.factorisations as u32,
+        jacobians: stats.jacobians as u32,
         rejected: stats.rejected as u32,
         evaluations: stats.evaluations as u32,
         motion_end: plan.duration(),
         wall_time_s: wall,
     })
+}
+
+/// The coupled system with a Jacobian that uses its structure (model.md 8):
+/// the hydraulic states `(p_A, p_B, u)` of cylinder `i` drive only their own
+/// rates and, through the joint torque `tau_i`, the accelerations
+/// `z'' = M^-1 (Q - h - D z' - K z - g)`. So
+///
+/// ```text
+/// d(x_j')/d(x_i) = 0 for cylinders j != i            (block-diagonal hydraulics)
+/// d z''/d x_i    = M^-1 e_i  d tau_i/d x_i            (one column of M^-1 per joint)
+/// d z' /d x_i    = 0
+/// ```
+///
+/// The hydraulic columns then cost three actuator-only evaluations (every
+/// cylinder's `p_A` perturbed at once, then `p_B`, then `u`: forward
+/// differences, no dynamics evaluation) and `n` Cholesky solves with the
+/// factor of the base point; the `2 n_dof` mechanical columns are forward
+/// differences of the whole right-hand side. On the default boom (15
+/// coordinates, 5 cylinders, 45 states) a Jacobian takes 31 evaluations
+/// instead of 45.
+struct StructuredJacobian<'s, 'a> {
+    sys: &'s mut CoupledSystem<'a>,
+    scale: &'s [f64],
+    /// Scratch: a perturbed state, its rates, the base torques and the
+    /// columns of `M^-1` at the joints.
+    ytmp: Vec<f64>,
+    f1: Vec<f64>,
+    tau0: Vec<f64>,
+    minv: Vec<f64>,
+}
+
+impl<'s, 'a> StructuredJacobian<'s, 'a> {
+    fn new(sys: &'s mut CoupledSystem<'a>, scale: &'s [f64]) -> Self {
+        let dim = sys.dim;
+        let nd = sys.model.ndof;
+        let n = sys.model.n;
+        Self {
+            sys,
+            scale,
+            ytmp: vec![0.0; dim],
+            f1: vec![0.0; dim],
+            tau0: vec![0.0; n],
+            minv: vec![0.0; n * nd],
+        }
+    }
+
+    fn delta(&self, y: &[f64], c: usize) -> f64 {
+        1e-7 * self.scale[c].max(y[c].abs())
+    }
+}
+
+impl OdeSystem for StructuredJacobian<'_, '_> {
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        self.sys.rhs(t, y, dy);
+    }
+
+    fn jacobian(&mut self, t: f64, y: &[f64], f0: &[f64], jac: &mut DMatrix<f64>) -> Option<usize> {
+        let model = self.sys.model;
+        let nd = model.ndof;
+        let dim = self.sys.dim;
+        jac.fill(0.0);
+        // base point: torques and the factor of M
+        self.sys.rhs(t, y, &mut self.f1);
+        let mut evaluations = 1;
+        self.tau0.copy_from_slice(&self.sys.tau);
+        for (i, l) in model.links.iter().enumerate() {
+            let col = &mut self.minv[i * nd..(i + 1) * nd];
+            col.iter_mut().for_each(|v| *v = 0.0);
+            col[l.offset] = 1.0;
+            cholesky_solve(&self.sys.ws.chol, nd, col);
+        }
+        // hydraulic columns, one state kind of every cylinder at a time
+        for g in 0..3 {
+            self.ytmp.copy_from_slice(y);
+            let mut any = false;
+            for d in &self.sys.drives {
+                if let Drive::Hydraulic { state_offset, .. } = d {
+                    let c = state_offset + g;
+                    self.ytmp[c] += self.delta(y, c);
+                    any = true;
+                }
+            }
+            if !any {
+                break;
+            }
+            self.f1.copy_from_slice(f0);
+            let ytmp = std::mem::take(&mut self.ytmp);
+            let mut f1 = std::mem::take(&mut self.f1);
+            self.sys.actuate(t, &ytmp, Some(&mut f1), None);
+            for (i, d) in self.sys.drives.iter().enumerate() {
+                if let Drive::Hydraulic { state_offset, .. } = d {
+                    let c = state_offset + g;
+                    let dc = ytmp[c] - y[c];
+                    for r in *state_offset..state_offset + 3 {
+                        jac[(r, c)] = (f1[r] - f0[r]) / dc;
+                    }
+                    let dtau = (self.sys.tau[i] - self.tau0[i]) / dc;
+                    for r in 0..nd {
+                        jac[(nd + r, c)] = self.minv[i * nd + r] * dtau;
+                    }
+                }
+            }
+            self.ytmp = ytmp;
+            self.f1 = f1;
+        }
+        // mechanical columns: forward differences of the whole system
+        for c in 0..2 * nd {
+            let d = self.delta(y, c);
+            self.ytmp.copy_from_slice(y);
+            self.ytmp[c] += d;
+            let ytmp = std::mem::take(&mut self.ytmp);
+            let mut f1 = std::mem::take(&mut self.f1);
+            self.sys.rhs(t, &ytmp, &mut f1);
+            for r in 0..dim {
+                jac[(r, c)] = (f1[r] - f0[r]) / d;
+            }
+            self.ytmp = ytmp;
+            self.f1 = f1;
+        }
+        evaluations += 2 * nd;
+        Some(evaluations)
+    }
 }

@@ -74,6 +74,20 @@ pub fn free_swing_with(
         }
     };
     let names = |k: usize| state_name(model, k);
+    // Error scales as in the coupled run (`atol * scale` absolute): joint
+    // angles 1 rad, modal coordinates 100 m, velocities 100 rad/s or m/s.
+    // With `atol = rtol / 100` at `rtol = 1e-4` that is 1 urad on the joints
+    // (10 um at a 10 m tip) while the lightly damped high bending modes,
+    // which hardly move the tip, do not set the step.
+    let scale: Vec<f64> = (0..2 * nd)
+        .map(|k| {
+            if k < nd && model.is_joint(k) {
+                1.0
+            } else {
+                100.0
+            }
+        })
+        .collect();
     let traj = integrate(
         integrator,
         &mut FnSystem(rhs),
@@ -81,7 +95,7 @@ pub fn free_swing_with(
         duration,
         dt_out,
         &y0,
-        &[],
+        &scale,
         &names,
     )?;
     let mut ws = Workspace::new(model);

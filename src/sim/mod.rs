@@ -40,12 +40,13 @@ pub struct Trajectory {
 }
 
 /// Integrate `sys` from `t0` to `t1` with `integrator`, keeping the state
-/// at `t0` and every `dt_out` (and `t1`). `names` labels the state
-/// components in messages.
+/// at `t0` and every `dt_out` (and `t1`), within the wall-time limit
+/// [`default_max_wall`] (with a progress bar for long spans, [`RunWatch`]).
+/// `names` labels the state components in messages.
 ///
 /// # Errors
 /// [`crate::Error::Numerical`] (exit 4) naming the reason, the time and the
-/// state.
+/// state, or how far the run got when the wall-time limit stopped it.
 #[allow(clippy::too_many_arguments)]
 pub fn integrate(
     integrator: &mut dyn Integrator,
@@ -60,6 +61,7 @@ pub fn integrate(
     integrator.settings().validate()?;
     let mut t = Vec::new();
     let mut y = Vec::new();
+    let mut watch = RunWatch::new(t1, default_max_wall());
     let stats = integrator
         .integrate(
             sys,
@@ -69,10 +71,13 @@ pub fn integrate(
             &mut |tk, yk| {
                 t.push(tk);
                 y.push(yk.to_vec());
-                true
+                watch.tick(tk)
             },
         )
-        .map_err(|f| f.to_error(names))?;
+        .map_err(|f| match f.kind {
+            FailureKind::Stopped => watch.wall_error(),
+            _ => f.to_error(names),
+        })?;
     Ok(Trajectory {
         t,
         y,
@@ -113,4 +118,96 @@ pub fn numerical_failure(
         None => "state unavailable".to_string(),
     };
     crate::Error::Numerical(format!("at t = {t:.4} s: {what}; {state}"))
+}
+
+/// s, the default wall-time limit of one simulation (`--max-wall`).
+pub const DEFAULT_MAX_WALL_S: f64 = 3600.0;
+
+/// The process-wide default wall-time limit, in bits of an `f64` (set once
+/// by the command line's `--max-wall`; [`DEFAULT_MAX_WALL_S`] otherwise).
+static MAX_WALL_BITS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Set the default wall-time limit (s) of the simulations that follow.
+pub fn set_default_max_wall(seconds: f64) {
+    MAX_WALL_BITS.store(seconds.to_bits(), std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The default wall-time limit (s): [`set_default_max_wall`]'s, else
+/// [`DEFAULT_MAX_WALL_S`].
+pub fn default_max_wall() -> f64 {
+    match MAX_WALL_BITS.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => DEFAULT_MAX_WALL_S,
+        b => f64::from_bits(b),
+    }
+}
+
+/// s of simulated time above which a run shows a progress bar (when stderr
+/// is a terminal).
+pub const PROGRESS_SPAN_S: f64 = 60.0;
+
+/// Watches a run from the output callback: the wall-time limit and, for a
+/// long span on a terminal, a progress bar on stderr (simulated time).
+pub struct RunWatch {
+    start: std::time::Instant,
+    max_wall: f64,
+    t_end: f64,
+    bar: Option<indicatif::ProgressBar>,
+    /// s, simulated time last seen.
+    pub t_reached: f64,
+}
+
+impl RunWatch {
+    /// A run over `[0, t_end]` s allowed `max_wall` s of wall time.
+    pub fn new(t_end: f64, max_wall: f64) -> Self {
+        use std::io::IsTerminal;
+        let bar = (t_end >= PROGRESS_SPAN_S && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new((t_end * 1e3).ceil() as u64);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:30} {msg} simulated, {elapsed} wall (eta {eta})",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        Self {
+            start: std::time::Instant::now(),
+            max_wall,
+            t_end,
+            bar,
+            t_reached: 0.0,
+        }
+    }
+
+    /// Record simulated time `t`; `false` once the wall-time limit is
+    /// passed.
+    pub fn tick(&mut self, t: f64) -> bool {
+        self.t_reached = t;
+        if let Some(b) = &self.bar {
+            b.set_position((t * 1e3) as u64);
+            b.set_message(format!("{t:.1} / {:.1} s", self.t_end));
+        }
+        self.start.elapsed().as_secs_f64() <= self.max_wall
+    }
+
+    /// The exit-4 error of a run stopped by the wall-time limit, saying how
+    /// far it got.
+    pub fn wall_error(&self) -> crate::Error {
+        crate::Error::Numerical(format!(
+            "the wall-time limit of {} s (--max-wall) was reached at t = {:.4} s of {:.4} s \
+             simulated ({:.1} %)",
+            self.max_wall,
+            self.t_reached,
+            self.t_end,
+            100.0 * self.t_reached / self.t_end.max(f64::MIN_POSITIVE)
+        ))
+    }
+}
+
+impl Drop for RunWatch {
+    fn drop(&mut self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
 }

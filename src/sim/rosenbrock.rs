@@ -136,6 +136,14 @@ impl Integrator for Ros2 {
         let mut k1 = DVector::<f64>::zeros(n);
         let mut k2 = DVector::<f64>::zeros(n);
         let mut n_out = 0usize;
+        // Dense output when the step may exceed the output step: steps run
+        // freely and the outputs between step ends are the cubic Hermite
+        // interpolant of (y, f) at both ends (third order; the stiff
+        // components sit on their slow manifold after a transient, where it
+        // is smooth). Otherwise steps land on the output times.
+        let dense = dt_out < s.h_max;
+        let mut yout = vec![0.0; if dense { n } else { 0 }];
+        let mut finished = false;
         let fail = |kind, t, y: &[f64], st| Failure {
             kind,
             t,
@@ -161,10 +169,16 @@ impl Integrator for Ros2 {
             // the controller's step, so a steady step size keeps the
             // factorisation.
             let to = (t0 + n_out as f64 * dt_out).min(t_final);
-            let rem = to - t;
             let h_nom = h.min(s.h_max);
-            let pieces = (rem / h_nom * (1.0 - 1e-9)).ceil().max(1.0);
-            let h_step = rem / pieces;
+            let (pieces, h_step) = if dense {
+                // the last step stretches up to 1.5 h to end on t1
+                let rem = t_final - t;
+                (1.0, if rem <= 1.5 * h_nom { rem } else { h_nom })
+            } else {
+                let rem = to - t;
+                let pieces = (rem / h_nom * (1.0 - 1e-9)).ceil().max(1.0);
+                (pieces, rem / pieces)
+            };
             let hn_prev = h;
             h = h_step;
             if since_jac >= s.jacobian_every {
@@ -227,7 +241,35 @@ impl Integrator for Ros2 {
                 if bad(&fnew) {
                     return Err(fail(FailureKind::NonFinite, t + h, &ynew, st));
                 }
-                if pieces <= 1.0 {
+                if dense {
+                    let t_new = t + h;
+                    while !finished {
+                        let to = (t0 + n_out as f64 * dt_out).min(t_final);
+                        if to > t_new + 1e-12 * (1.0 + t_new.abs()) {
+                            break;
+                        }
+                        finished = to >= t_final;
+                        let th = ((to - t) / h).clamp(0.0, 1.0);
+                        let yo: &[f64] = if (t_new - to).abs() <= 1e-12 * (1.0 + to.abs()) {
+                            &ynew
+                        } else {
+                            let (t2, t3) = (th * th, th * th * th);
+                            let (h00, h10) = (2.0 * t3 - 3.0 * t2 + 1.0, t3 - 2.0 * t2 + th);
+                            let (h01, h11) = (3.0 * t2 - 2.0 * t3, t3 - t2);
+                            for k in 0..n {
+                                yout[k] = h00 * y[k]
+                                    + h10 * h * f0[k]
+                                    + h01 * ynew[k]
+                                    + h11 * h * fnew[k];
+                            }
+                            &yout
+                        };
+                        if !out(to, yo) {
+                            return Err(fail(FailureKind::Stopped, to, yo, st));
+                        }
+                        n_out += 1;
+                    }
+                } else if pieces <= 1.0 {
                     if !out(to, &ynew) {
                         return Err(fail(FailureKind::Stopped, to, &ynew, st));
                     }
@@ -615,5 +657,112 @@ mod tests {
         let e1 = run(1e-5);
         let e2 = run(1e-7);
         assert!(e1 < 1e-2 && e2 < e1 / 5.0, "{e1} {e2}");
+    }
+
+    /// ROS34PW2 on the stiff linear test: accurate with steps far above the
+    /// explicit stability bound, and third order on the harmonic oscillator
+    /// (a tolerance 1000x tighter cuts the error by about 1000^(3/4)).
+    #[test]
+    fn ros34pw2_is_stable_and_third_order() {
+        let mut outs = vec![];
+        let st = Ros34pw2::new(IntegratorSettings {
+            rtol: 1e-6,
+            atol: 1e-8,
+            h_max: 0.1,
+            ..Default::default()
+        })
+        .integrate(
+            &mut FnSystem(|t: f64, y: &[f64], dy: &mut [f64]| {
+                dy[0] = -1e5 * (y[0] - t.cos());
+                dy[1] = -0.5 * y[1];
+            }),
+            Span {
+                t0: 0.0,
+                t1: 5.0,
+                dt_out: 0.5,
+            },
+            &[1.0, 1.0],
+            &[],
+            &mut |t, y| {
+                outs.push((t, y.to_vec()));
+                true
+            },
+        )
+        .unwrap();
+        assert_eq!(outs.len(), 11);
+        for (t, y) in &outs {
+            assert!((y[1] - (-t / 2.0).exp()).abs() < 1e-5, "t {t}: {}", y[1]);
+            if *t > 0.1 {
+                assert!((y[0] - (t.cos() + t.sin() / 1e5)).abs() < 1e-5);
+            }
+        }
+        assert!(st.steps < 500 && st.factorisations > 0, "{st:?}");
+        let run = |rtol: f64| {
+            let mut last = vec![];
+            Ros34pw2::new(IntegratorSettings {
+                rtol,
+                atol: rtol,
+                h_max: 0.1,
+                ..Default::default()
+            })
+            .integrate(
+                &mut FnSystem(|_: f64, y: &[f64], dy: &mut [f64]| {
+                    dy[0] = y[1];
+                    dy[1] = -y[0];
+                }),
+                Span {
+                    t0: 0.0,
+                    t1: 2.0 * std::f64::consts::PI,
+                    dt_out: std::f64::consts::PI / 10.0,
+                },
+                &[1.0, 0.0],
+                &[],
+                &mut |_, y| {
+                    last = y.to_vec();
+                    true
+                },
+            )
+            .unwrap();
+            ((last[0] - 1.0).powi(2) + last[1].powi(2)).sqrt()
+        };
+        let (e1, e2) = (run(1e-4), run(1e-7));
+        assert!(e1 < 1e-2 && e2 < e1 / 50.0, "{e1} {e2}");
+    }
+
+    /// With `h_max` above the output step, ROS2 steps freely and
+    /// interpolates the outputs (cubic Hermite): every output time is
+    /// reported once, in order, and the values stay on the oscillator's
+    /// exact solution to the tolerance's order.
+    #[test]
+    fn ros2_dense_output_between_steps() {
+        let mut outs = vec![];
+        let st = integrate_ros2(
+            |_, y, dy| {
+                dy[0] = y[1];
+                dy[1] = -y[0];
+            },
+            0.0,
+            3.0,
+            0.01,
+            &[1.0, 0.0],
+            &[1.0, 1.0],
+            &IntegratorSettings {
+                rtol: 1e-7,
+                atol: 1e-7,
+                h_max: 0.2,
+                ..Default::default()
+            },
+            |t, y| outs.push((t, y.to_vec())),
+        )
+        .unwrap();
+        assert_eq!(outs.len(), 301);
+        for (k, (t, y)) in outs.iter().enumerate() {
+            assert!((t - 0.01 * k as f64).abs() < 1e-12, "output {k} at {t}");
+            assert!((y[0] - t.cos()).abs() < 1e-4, "t {t}: {}", y[0]);
+        }
+        assert!(
+            st.steps < 300,
+            "{st:?}: the steps are not tied to the outputs"
+        );
     }
 }

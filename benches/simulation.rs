@@ -1,0 +1,118 @@
+//! Simulation speed (model.md section 8).
+//!
+//! * `free_swing/2x4_1.5s/<method>`: `simulate --free`'s integration of the
+//!   two-link chain of `problems/paper-2arm` with four modes a link (10
+//!   coordinates), from rest at `alpha = (1.48, -0.43)` for 1.5 s, output
+//!   every 0.01 s, at the default `rtol = 5e-4` (ROS34PW2, ROS2) and at the
+//!   reference tolerance `rtol = 1e-10` (DOP853);
+//! * `coupled/default_boom_10s_motion`: `simulate_plan` of the embedded
+//!   default boom (5 sections, 2 modes each, hydraulic actuator, dynamic
+//!   feed-forward) on a 10 s rest-to-rest quintic joint motion plus 2 s
+//!   settle, at the boom file's default tolerance.
+//!
+//! Each case's counts (steps, evaluations, Jacobians, factorisations) are
+//! printed once before it is timed.
+
+use boomplan::model::Model;
+use boomplan::model::boom::{BoomSpec, Feedforward, default_boom};
+use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
+use boomplan::sim::free::free_swing_with;
+use boomplan::sim::integrator::integrator;
+use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
+use boomplan::sim::{IntegratorSettings, Method};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+/// The free-swing boom: `problems/paper-2arm` with four modes a link.
+fn chain_2x4() -> Model {
+    let text = include_str!("../problems/paper-2arm/boom.toml");
+    let mut spec: BoomSpec = toml::from_str(text).expect("paper-2arm parses");
+    spec.links.iter_mut().for_each(|l| l.modes = 4);
+    Model::new(&spec).expect("2x4 chain builds")
+}
+
+/// A 10 s quintic rest-to-rest joint motion of the default boom (each joint
+/// 0.2 rad), sampled every 0.1 s.
+fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
+    const T: f64 = 10.0;
+    let mut p = PlanSamples {
+        t: Vec::new(),
+        alpha: Vec::new(),
+        alpha_dot: Some(Vec::new()),
+        alpha_ddot: Some(Vec::new()),
+    };
+    for k in 0..=100 {
+        let t = T * k as f64 / 100.0;
+        let u = t / T;
+        let s = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+        let sd = 30.0 * u * u * (1.0 - u) * (1.0 - u) / T;
+        let sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T);
+        p.t.push(t);
+        p.alpha.push(alpha0.iter().map(|a| a + 0.2 * s).collect());
+        if let Some(v) = p.alpha_dot.as_mut() {
+            v.push(vec![0.2 * sd; alpha0.len()]);
+        }
+        if let Some(v) = p.alpha_ddot.as_mut() {
+            v.push(vec![0.2 * sdd; alpha0.len()]);
+        }
+    }
+    build_trajectory(model, &p, Feedforward::Dynamic).expect("motion builds")
+}
+
+fn bench_free(c: &mut Criterion) {
+    let model = chain_2x4();
+    let alpha = [1.48, -0.43];
+    let mut g = c.benchmark_group("free_swing/2x4_1.5s");
+    for (method, rtol) in [
+        (Method::Ros34pw2, 5e-4),
+        (Method::Ros2, 5e-4),
+        (Method::Dop853, 1e-10),
+    ] {
+        let s = IntegratorSettings {
+            rtol,
+            atol: rtol * 1e-2,
+            ..IntegratorSettings::default()
+        };
+        let run = || {
+            free_swing_with(&model, &alpha, 1.5, 0.01, integrator(method, s).as_mut())
+                .expect("free swing runs")
+        };
+        let r = run();
+        eprintln!(
+            "free swing 2x4 1.5 s, {} rtol {rtol:e}: {:?}, energy drift {:.2e}",
+            method.name(),
+            r.traj.stats,
+            r.relative_drift
+        );
+        g.bench_function(method.name(), |b| b.iter(run));
+    }
+    g.finish();
+}
+
+fn bench_coupled(c: &mut Criterion) {
+    let spec = default_boom();
+    let model = Model::new(&spec).expect("default boom builds");
+    let alpha0 = spec
+        .planner
+        .alpha_start
+        .clone()
+        .expect("the default boom has a start pose");
+    let tr = motion(&model, &alpha0);
+    let s = SimSettings {
+        settle: 2.0,
+        ..SimSettings::from_spec(&spec)
+    };
+    let r = simulate_plan(&model, &tr, &s).expect("coupled run");
+    eprintln!(
+        "coupled default boom 12 s: {} steps, {} evaluations, {} factorisations, {} rejected",
+        r.steps, r.evaluations, r.factorisations, r.rejected
+    );
+    let mut g = c.benchmark_group("coupled");
+    g.sample_size(10);
+    g.bench_function("default_boom_10s_motion", |b| {
+        b.iter(|| simulate_plan(&model, &tr, &s).expect("coupled run"))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_free, bench_coupled);
+criterion_main!(benches);
