@@ -68,7 +68,7 @@ pub fn default_out(name: &str) -> PathBuf {
 /// `--max-wall S`: the wall-time limit (s) of the simulations of this
 /// command (exit 4 beyond it).
 pub fn set_max_wall(seconds: f64) -> crate::Result<()> {
-    if !(seconds > 0.0) {
+    if seconds.is_nan() || seconds <= 0.0 {
         return Err(crate::Error::Usage(format!(
             "--max-wall: expected a time > 0 s, got {seconds}"
         )));

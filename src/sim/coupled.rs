@@ -371,7 +371,7 @@ impl SimSettings {
                 self.settle
             )));
         }
-        if !(self.max_wall_s > 0.0) {
+        if self.max_wall_s.is_nan() || self.max_wall_s <= 0.0 {
             return Err(crate::Error::Usage(format!(
                 "--max-wall must be > 0 s (got {})",
                 self.max_wall_s
