@@ -35,7 +35,10 @@ use boomplan::model::dynamics::forward;
 use boomplan::model::{Model, Workspace};
 use boomplan::plan::ik::{PlannerKind, plan};
 use boomplan::sim::coupled::{Drive, JointTrajectory, SimSettings, drives, simulate_plan};
+use boomplan::sim::free::free_swing_with;
+use boomplan::sim::integrator::integrator;
 use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
+use boomplan::sim::{IntegratorSettings, Method};
 use boomplan::timing::optimal;
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -636,7 +639,7 @@ fn main() {
         w,
         "\nThe 40 s simulations that run take about the same number of steps (the step is \
          capped at `h_max` = {} s, {:.0} steps for 40 s): their growth is the cost of one \
-         step (the ROS2 stages' right-hand sides, a Jacobian by differences every {} steps and after two rejections in a row, \
+         step (the ROS2 stages' right-hand sides, a Jacobian every {} steps and after two rejections in a row (forward differences in the mechanical states, the hydraulic columns from the per-cylinder structure), \
          the LU factorisations of the `2 DOF + 3 n` state's iteration matrix).\n",
         ros.h_max,
         SPAN / ros.h_max,
@@ -797,10 +800,95 @@ fn main() {
             );
         }
     }
+    free_swing_section(w);
     let _ = writeln!(
         w,
         "\nWhole generation: {:.0} s of wall time.",
         t_all.elapsed().as_secs_f64()
     );
     print!("{md}");
+}
+
+/// The free swing of `problems/paper-2arm` with four modes a link (10
+/// coordinates), 1.5 s from rest at `(1.48, -0.43)`, output every 5 ms, per
+/// integrator and tolerance: cost and the largest tip distance from DOP853 at
+/// `rtol = 1e-12`.
+fn free_swing_section(w: &mut String) {
+    let text = include_str!("../problems/paper-2arm/boom.toml");
+    let mut spec: boomplan::model::boom::BoomSpec = toml::from_str(text).expect("paper-2arm");
+    spec.links.iter_mut().for_each(|l| l.modes = 4);
+    let alpha = [1.48, -0.43];
+    let cases = [
+        (Method::Dop853, 1e-12),
+        (Method::Dop853, 1e-10),
+        (Method::Ros2, 1e-4),
+        (Method::Ros34pw2, 1e-3),
+        (Method::Ros34pw2, 1e-4),
+        (Method::Ros34pw2, 5e-5),
+    ];
+    let _ = writeln!(w, "\n## Free swing\n");
+    let _ = writeln!(
+        w,
+        "`simulate --free` of `problems/paper-2arm` with four modes a link (10 coordinates), \
+         1.5 s from rest at alpha = (1.48, -0.43) rad, output every 5 ms; `atol = rtol / 100`. \
+         *tip error*: the largest tip distance from DOP853 at `rtol = 1e-12`. Wall time: median \
+         of {SIM_RUNS} runs in process. The default is ROS34PW2 at the boom file's `rtol` (1e-4).\n"
+    );
+    for undamped in [false, true] {
+        let mut sp = spec.clone();
+        if undamped {
+            sp.links.iter_mut().for_each(|l| l.damping_ratio = 0.0);
+        }
+        let model = Model::new(&sp).expect("2x4 chain");
+        let _ = writeln!(
+            w,
+            "{}:\n\n| integrator | rtol | steps | evaluations | Jacobians | factorisations | wall [ms] | tip error [mm] | energy drift / (m g l) |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+            if undamped {
+                "Undamped (`--undamped`)"
+            } else {
+                "With the file's structural damping"
+            }
+        );
+        let mut reference: Option<Vec<[f64; 2]>> = None;
+        for (m, rtol) in cases {
+            let s = IntegratorSettings {
+                rtol,
+                atol: rtol * 1e-2,
+                ..IntegratorSettings::default()
+            };
+            let (t, r) = repeat(SIM_RUNS, || {
+                free_swing_with(&model, &alpha, 1.5, 0.005, integrator(m, s).as_mut())
+                    .expect("free swing")
+            });
+            let tips: Vec<[f64; 2]> = r
+                .traj
+                .y
+                .iter()
+                .map(|y| boomplan::model::kinematics::tip(&model, &y[..model.ndof]))
+                .collect();
+            let err = reference.as_ref().map_or(0.0, |rf| {
+                rf.iter()
+                    .zip(&tips)
+                    .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+                    .fold(0.0, f64::max)
+            });
+            if reference.is_none() {
+                reference = Some(tips);
+            }
+            let st = r.traj.stats;
+            let _ = writeln!(
+                w,
+                "| {} | {rtol:e} | {} | {} | {} | {} | {:.1} | {:.4} | {:.1e} |",
+                m.name(),
+                st.steps,
+                st.evaluations,
+                st.jacobians,
+                st.factorisations,
+                1e3 * t,
+                1e3 * err,
+                r.relative_drift
+            );
+        }
+        let _ = writeln!(w);
+    }
 }

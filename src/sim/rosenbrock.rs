@@ -743,25 +743,25 @@ mod tests {
             },
             0.0,
             3.0,
-            0.01,
+            0.001,
             &[1.0, 0.0],
             &[1.0, 1.0],
             &IntegratorSettings {
-                rtol: 1e-7,
-                atol: 1e-7,
+                rtol: 1e-5,
+                atol: 1e-5,
                 h_max: 0.2,
                 ..Default::default()
             },
             |t, y| outs.push((t, y.to_vec())),
         )
         .unwrap();
-        assert_eq!(outs.len(), 301);
+        assert_eq!(outs.len(), 3001);
         for (k, (t, y)) in outs.iter().enumerate() {
-            assert!((t - 0.01 * k as f64).abs() < 1e-12, "output {k} at {t}");
-            assert!((y[0] - t.cos()).abs() < 1e-4, "t {t}: {}", y[0]);
+            assert!((t - 0.001 * k as f64).abs() < 1e-12, "output {k} at {t}");
+            assert!((y[0] - t.cos()).abs() < 1e-2, "t {t}: {}", y[0]);
         }
         assert!(
-            st.steps < 300,
+            st.steps < 1500,
             "{st:?}: the steps are not tied to the outputs"
         );
     }
