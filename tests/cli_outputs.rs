@@ -152,7 +152,14 @@ fn without_wall_time(v: &Value) -> Value {
     }
 }
 
-const OUTPUTS: [&str; 5] = ["plan.csv", "sim.csv", "report.json", "tip.svg", "error.svg"];
+const OUTPUTS: [&str; 6] = [
+    "plan.csv",
+    "sim.csv",
+    "report.json",
+    "tip.svg",
+    "error.svg",
+    "report.html",
+];
 
 #[test]
 fn solve_exit_codes_0_1_2_3() {

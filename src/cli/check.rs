@@ -131,6 +131,19 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
         })
         .collect();
     bar.finish_and_clear();
+    let rows: Vec<crate::report::html::IndexRow> = verdicts
+        .iter()
+        .map(|v| crate::report::html::IndexRow {
+            name: v.name.clone(),
+            motion_s: v.motion_s,
+            max_m: v.max_m,
+            rms_m: v.rms_m,
+            residual_m: v.residual_m,
+            failure: v.failure.clone(),
+            has_page: a.out.join(&v.name).join("report.html").is_file(),
+        })
+        .collect();
+    crate::report::html::write_index(&a.out, &rows)?;
     let mut s = format!(
         "{:<22} {:>9} {:>10} {:>10} {:>11}  verdict\n",
         "problem", "motion[s]", "max err[m]", "RMS err[m]", "residual[m]"

@@ -265,9 +265,15 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         "tip_error": te,
         "residual_vibration": rv,
     });
-    let csv = sim_table(&model, &r).to_csv()?;
+    let sim_tab = sim_table(&model, &r);
+    let csv = sim_tab.to_csv()?;
+    let page = crate::report::html::simulate_page(&spec, &model, plan_path, &sim_tab, &report)?;
     let dir = OutputDir::create(&out)?;
-    dir.write_all(&[("sim.csv", &csv), ("report.json", &to_json(&report))])?;
+    dir.write_all(&[
+        ("sim.csv", &csv),
+        ("report.json", &to_json(&report)),
+        ("report.html", page.as_bytes()),
+    ])?;
     super::say(&format!(
         "simulated {:.2} s ({} steps, {:.3} s wall): tip error max {:.4} m, RMS {:.4} m, final {:.4} m; residual {:.4} m -> {}\n",
         t.last().copied().unwrap_or(0.0),

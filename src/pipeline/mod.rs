@@ -65,6 +65,8 @@ impl SolveOptions {
 /// Everything a solve produced.
 #[derive(Debug)]
 pub struct SolveOutcome {
+    /// `report.html`.
+    pub page: String,
     /// `plan.csv`.
     pub plan_table: Table,
     /// `sim.csv`.
@@ -120,9 +122,22 @@ pub fn solve(
     };
     let report = all.report(t_all.elapsed().as_secs_f64());
     let summary = all.summary();
+    let (plan_table, sim_table) = (
+        plan_table(&model, &sampled.samples),
+        sim_table(&model, &sim),
+    );
+    let page = crate::report::html::solve_page(
+        spec,
+        &model,
+        &plan_table,
+        &sim_table,
+        &report,
+        &path.path.waypoints,
+    )?;
     Ok(SolveOutcome {
-        plan_table: plan_table(&model, &sampled.samples),
-        sim_table: sim_table(&model, &sim),
+        page,
+        plan_table,
+        sim_table,
         report,
         duration_s: time.law.timed.law.duration(),
         optimal_duration_s: time.optimal_duration,
@@ -136,8 +151,8 @@ pub fn solve(
 }
 
 impl SolveOutcome {
-    /// Write `plan.csv`, `sim.csv`, `report.json`, `tip.svg`, `error.svg`
-    /// into `dir`: all rendered first, then written to temporary names and
+    /// Write `plan.csv`, `sim.csv`, `report.json`, `tip.svg`, `error.svg`,
+    /// `report.html` into `dir`: all rendered first, then written to temporary names and
     /// renamed together (a failure leaves a previous result untouched).
     pub fn write(&self, dir: &Path) -> crate::Result<PathBuf> {
         let plan = self.plan_table.to_csv()?;
@@ -152,6 +167,7 @@ impl SolveOutcome {
             ("report.json", rep.as_bytes()),
             ("tip.svg", tip.as_bytes()),
             ("error.svg", err.as_bytes()),
+            ("report.html", self.page.as_bytes()),
         ])?;
         Ok(dir.to_path_buf())
     }

@@ -9,7 +9,6 @@ use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
 use crate::hydraulics::oil_joint_stiffness;
 use crate::model::boom::{BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
-use crate::model::kinematics::joint_positions;
 use crate::model::modal::{JointCondition, frequencies};
 use crate::model::statics::Statics;
 use crate::model::{Model, Workspace};
@@ -701,10 +700,7 @@ pub fn judge(
         .map(|f| {
             let tt = f * sim.motion_end;
             let k = ts.partition_point(|&v| v < tt).min(ts.len() - 1);
-            BoomSnapshot {
-                t_s: ts[k],
-                points: joint_positions(model, &sim.samples[k].y[..nd]),
-            }
+            BoomSnapshot::deflected(spec, model, ts[k], &sim.samples[k].y[..nd])
         })
         .collect();
     let tip_plot = TipPlot {

@@ -2,6 +2,7 @@
 //! metrics, and comparing tip tracks. Files are read and written through
 //! [`crate::io`].
 pub mod compare;
+pub mod html;
 pub mod plot;
 
 pub use crate::io::{OutputDir, Table, atomic_write, atomic_write_with};

@@ -29,15 +29,45 @@ const TOL_TIP: RGBColor = RGBColor(255, 127, 14);
 const TOL_RES: RGBColor = RGBColor(148, 103, 189);
 const SETTLE: RGBColor = RGBColor(120, 160, 220);
 
-/// The boom at one instant: joint positions from the base joint to the
-/// last joint, then the tip (m, world frame).
+/// The boom at one instant (m, world frame): the drawn polyline from the
+/// base joint through the links' deflected shapes to the tip, the joints
+/// marked on it, and the rigid boom (`q = 0`, the same angles) beneath.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BoomSnapshot {
     /// Time of the snapshot (s), shown as its label.
     pub t_s: f64,
-    /// Base joint, further joints, tip `[x, y]` (m). Deflected link shapes
-    /// may be given by more points between the joints.
+    /// The boom's polyline: base joint, points along each link, tip.
     pub points: Vec<[f64; 2]>,
+    /// Joints `o_1 .. o_n` and the tip, marked with dots (empty: every
+    /// point of `points` is marked).
+    pub joints: Vec<[f64; 2]>,
+    /// The rigid boom's joints and tip (empty: not drawn).
+    pub rigid: Vec<[f64; 2]>,
+}
+
+impl BoomSnapshot {
+    /// The boom at state `z` as the model bends it (model.md 2-3: each link
+    /// sampled at [`super::html::SEGMENTS`] segments, foreshortening
+    /// included), over its rigid boom.
+    pub fn deflected(
+        spec: &crate::model::boom::BoomSpec,
+        model: &crate::model::Model,
+        t_s: f64,
+        z: &[f64],
+    ) -> Self {
+        let boom = super::html::boom_draw(spec, model);
+        let g = super::html::geometry(&boom, z, 1.0);
+        let mut points = vec![boom.base];
+        for l in &g.links {
+            points.extend_from_slice(&l[1..]);
+        }
+        Self {
+            t_s,
+            points,
+            joints: g.joints,
+            rigid: super::html::geometry(&boom, z, 0.0).joints,
+        }
+    }
 }
 
 /// Content of `tip.svg`.
@@ -261,6 +291,29 @@ fn render_tip(data: &TipPlot) -> std::result::Result<(String, f64, f64), String>
                 .map_err(draw_err)?;
         }
         for (k, snap) in data.snapshots.iter().enumerate() {
+            if snap.rigid.len() > 1 {
+                let series = chart
+                    .draw_series(DashedLineSeries::new(
+                        snap.rigid
+                            .iter()
+                            .filter(|p| finite(p))
+                            .map(|p| (p[0], p[1])),
+                        8,
+                        5,
+                        BOOM.mix(0.45).stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
+                if k == 0 {
+                    series
+                        .label("rigid boom (same joint angles)")
+                        .legend(|(x, y)| {
+                            PathElement::new(
+                                vec![(x, y), (x + 20, y)],
+                                BOOM.mix(0.45).stroke_width(2),
+                            )
+                        });
+                }
+            }
             let pts = thin_track(&snap.points, tol);
             let style = BOOM.mix(0.75).stroke_width(4);
             let series = chart
@@ -268,14 +321,19 @@ fn render_tip(data: &TipPlot) -> std::result::Result<(String, f64, f64), String>
                 .map_err(draw_err)?;
             if k == 0 {
                 series
-                    .label("boom (labelled with its time)")
+                    .label("boom as it bends (labelled with its time)")
                     .legend(|(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], BOOM.stroke_width(4))
                     });
             }
+            let marks = if snap.joints.is_empty() {
+                &snap.points
+            } else {
+                &snap.joints
+            };
             chart
                 .draw_series(
-                    snap.points
+                    marks
                         .iter()
                         .filter(|p| finite(p))
                         .map(|p| Circle::new((p[0], p[1]), 3, BOOM.filled())),
@@ -546,6 +604,8 @@ mod tests {
                 .map(|&a| BoomSnapshot {
                     t_s: a * t_motion,
                     points: pose(a * a * (3.0 - 2.0 * a)),
+                    joints: vec![],
+                    rigid: vec![],
                 })
                 .collect(),
         };
@@ -674,6 +734,8 @@ mod tests {
             snapshots: vec![BoomSnapshot {
                 t_s: 1.0,
                 points: vec![],
+                joints: vec![],
+                rigid: vec![],
             }],
             ..TipPlot::default()
         };
