@@ -128,6 +128,8 @@ pub struct Limit {
     pub value: f64,
     /// `true`: values above break it; `false`: values below.
     pub upper: bool,
+    /// Indices of the curves it judges (empty: drawn for reference only).
+    pub curves: Vec<usize>,
 }
 
 /// One plot under the boom, synchronised with the slider.
@@ -472,13 +474,26 @@ fn z_at(ts: &[f64], zs: &[Vec<f64>], t: f64) -> Vec<f64> {
 /// A plot of per-cylinder (or single) series from a table.
 fn series(t: &[f64], y: &[f64], label: String) -> Curve {
     let (t, y) = peak_buckets(t, y, MAX_POINTS);
-    Curve { label, t, y }
+    Curve {
+        label,
+        t: t.iter().map(|&v| round_sig(v, 7)).collect(),
+        y: y.iter().map(|&v| round_sig(v, 5)).collect(),
+    }
+}
+
+/// `v` to `digits` significant digits (display series only: the page's
+/// size is mostly digits; the frames keep every bit).
+pub fn round_sig(v: f64, digits: usize) -> f64 {
+    if v == 0.0 || !v.is_finite() {
+        return v;
+    }
+    format!("{v:.*e}", digits - 1).parse().unwrap_or(v)
 }
 
 /// Messages for every curve value beyond a limit of the plot.
 fn judge(plot: &mut Plot) {
-    for c in &plot.curves {
-        for lim in &plot.limits {
+    for (i, c) in plot.curves.iter().enumerate() {
+        for lim in plot.limits.iter().filter(|l| l.curves.contains(&i)) {
             let worst = if lim.upper {
                 c.y.iter().copied().fold(f64::NEG_INFINITY, f64::max)
             } else {
@@ -499,7 +514,10 @@ fn judge(plot: &mut Plot) {
     }
 }
 
-fn plot(id: &str, title: &str, unit: &str, curves: Vec<Curve>, limits: Vec<Limit>) -> Plot {
+fn plot(id: &str, title: &str, unit: &str, curves: Vec<Curve>, mut limits: Vec<Limit>) -> Plot {
+    for l in limits.iter_mut().filter(|l| l.curves.is_empty()) {
+        l.curves = (0..curves.len()).collect();
+    }
     let mut p = Plot {
         id: id.into(),
         title: title.into(),
@@ -518,6 +536,7 @@ fn limit(label: &str, value: f64, upper: bool) -> Limit {
         label: label.into(),
         value,
         upper,
+        curves: Vec::new(),
     }
 }
 
@@ -665,7 +684,9 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
     let xy = |t: &Table, file: &str| -> crate::Result<Vec<[f64; 2]>> {
         let (x, y) = (need(t, file, "tip_x")?, need(t, file, "tip_y")?);
         let k = frame_rows(x.len(), MAX_POINTS);
-        Ok(k.iter().map(|&k| [x[k], y[k]]).collect())
+        Ok(k.iter()
+            .map(|&k| [round_sig(x[k], 7), round_sig(y[k], 7)])
+            .collect())
     };
     let plan_tip = xy(inp.plan, "plan.csv")?;
     let sim_tip = xy(inp.sim, "sim.csv")?;
@@ -695,6 +716,21 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
         if let Some(v) = spec.check.max_tip_error {
             lims.push(limit("max_tip_error", v, true));
         }
+        let mut lims: Vec<Limit> = lims
+            .into_iter()
+            .map(|l| Limit {
+                curves: vec![0],
+                ..l
+            })
+            .collect();
+        if let Some(v) = spec.check.max_residual {
+            // the tolerance is on half the peak-to-peak deviation, not on
+            // this distance: drawn for reference, judged in the summary
+            lims.push(Limit {
+                curves: vec![usize::MAX],
+                ..limit("max_residual (on half peak-to-peak)", v, true)
+            });
+        }
         let mut p = plot(
             "tip-error",
             "Tip error and residual vibration",
@@ -702,12 +738,6 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
             curves,
             lims,
         );
-        if let Some(v) = spec.check.max_residual {
-            // the tolerance is on half the peak-to-peak deviation: shown, not judged
-            p.limits
-                .push(limit("max_residual (on half peak-to-peak)", v, true));
-            p.broken.retain(|b| !b.contains("final rest"));
-        }
         p.window_from = Some(motion_end);
         plots.push(p);
     }

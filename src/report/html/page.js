@@ -269,9 +269,10 @@
       var col = PALETTE[i % PALETTE.length];
       var pts = c.t.map(function (t, k) { return X(t).toFixed(1) + "," + Y(c.y[k]).toFixed(1); }).join(" ");
       el("polyline", { points: pts, fill: "none", stroke: col, "stroke-width": 1.5, "class": "curve" }, s);
+      var mine = p.limits.filter(function (l) { return l.curves.indexOf(i) >= 0; });
       c.t.forEach(function (t, k) {
         var v = c.y[k];
-        var bad = p.limits.some(function (l) { return l.upper ? v > l.value : v < l.value; });
+        var bad = mine.some(function (l) { return l.upper ? v > l.value : v < l.value; });
         if (bad) el("circle", { cx: X(t), cy: Y(v), r: 2.2, fill: BAD, "class": "broken-point" }, s);
       });
     });
