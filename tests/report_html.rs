@@ -37,13 +37,19 @@ fn read_csv(p: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = text.lines();
     let h: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
     let rows = lines
-        .map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect())
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
         .collect();
     (h, rows)
 }
 
 fn col(h: &[String], name: &str) -> usize {
-    h.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"))
+    h.iter()
+        .position(|c| c == name)
+        .unwrap_or_else(|| panic!("no column {name}"))
 }
 
 /// Solve the knuckle crane (3 links, 2 modes each, foreshortening, a
@@ -82,10 +88,17 @@ fn embedded_data_round_trips_with_the_run_tables() {
     assert_eq!(data.samples.plan, plan.len());
     assert_eq!(data.samples.sim, sim.len());
     assert!(html.len() < 2_000_000, "page {} bytes", html.len());
-    assert!(!html.contains("<script src") && !html.contains("<link "), "self-contained");
+    assert!(
+        !html.contains("<script src") && !html.contains("<link "),
+        "self-contained"
+    );
     let fr = &data.frames;
     assert!(fr.t.len() <= MAX_FRAMES && fr.t.len() > 10);
-    assert_eq!(*fr.row.last().unwrap(), sim.len() - 1, "last frame is the last sample");
+    assert_eq!(
+        *fr.row.last().unwrap(),
+        sim.len() - 1,
+        "last frame is the last sample"
+    );
     let t = col(&sh, "t");
     for (k, &r) in fr.row.iter().enumerate() {
         assert_eq!(fr.t[k], sim[r][t]);
@@ -96,7 +109,13 @@ fn embedded_data_round_trips_with_the_run_tables() {
     assert!(data.plots.len() >= 6, "{} plots", data.plots.len());
     for p in &data.plots {
         for c in &p.curves {
-            assert!(c.t.len() <= MAX_POINTS, "{} {}: {}", p.id, c.label, c.t.len());
+            assert!(
+                c.t.len() <= MAX_POINTS,
+                "{} {}: {}",
+                p.id,
+                c.label,
+                c.t.len()
+            );
             assert_eq!(c.t.len(), c.y.len());
         }
     }
@@ -106,8 +125,15 @@ fn embedded_data_round_trips_with_the_run_tables() {
     let fc = col(&ph, "force_ratio_1");
     let peak = plan.iter().map(|r| r[fc]).fold(f64::NEG_INFINITY, f64::max);
     let fp = data.plots.iter().find(|p| p.id == "force-ratio").unwrap();
-    let shown = fp.curves[0].y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    assert!((shown - peak).abs() <= 1e-4 * peak.abs(), "{shown} vs {peak}");
+    let shown = fp.curves[0]
+        .y
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (shown - peak).abs() <= 1e-4 * peak.abs(),
+        "{shown} vs {peak}"
+    );
 }
 
 #[test]
@@ -135,15 +161,24 @@ fn drawn_geometry_is_the_model_kinematics() {
             worst_stroke = worst_stroke.max((y - s).abs());
         }
     }
-    assert!(worst_joint < 1e-12, "links miss the joints by {worst_joint:e} m");
-    assert!(worst_stroke < 1e-9, "cylinders differ from strokes by {worst_stroke:e} m");
+    assert!(
+        worst_joint < 1e-12,
+        "links miss the joints by {worst_joint:e} m"
+    );
+    assert!(
+        worst_stroke < 1e-9,
+        "cylinders differ from strokes by {worst_stroke:e} m"
+    );
     assert_eq!(boom.cylinders.len(), 3);
     // the last frame's tip is sim.csv's final tip
     let last = sim.last().unwrap();
     let g = geometry(boom, fr.sim.last().unwrap(), 1.0);
     let tip = g.joints.last().unwrap();
     let (tx, ty) = (last[col(&sh, "tip_x")], last[col(&sh, "tip_y")]);
-    assert!((tip[0] - tx).hypot(tip[1] - ty) < 1e-9, "{tip:?} vs ({tx}, {ty})");
+    assert!(
+        (tip[0] - tx).hypot(tip[1] - ty) < 1e-9,
+        "{tip:?} vs ({tx}, {ty})"
+    );
     // magnification 0 is the rigid boom: joints a link length apart
     let r = geometry(boom, fr.sim.last().unwrap(), 0.0);
     for (i, l) in boom.links.iter().enumerate() {
@@ -215,7 +250,10 @@ fn simulate_plan_and_check_write_their_pages() {
     let (_, data) = page(&sim_out);
     let (_, plan) = read_csv(&out.join("plan.csv"));
     let (_, sim) = read_csv(&sim_out.join("sim.csv"));
-    assert_eq!((data.samples.plan, data.samples.sim), (plan.len(), sim.len()));
+    assert_eq!(
+        (data.samples.plan, data.samples.sim),
+        (plan.len(), sim.len())
+    );
     assert_eq!(data.passed, None);
 
     // check: index.html with one linked row per problem
@@ -229,11 +267,19 @@ fn simulate_plan_and_check_write_their_pages() {
     let res = d.path().join("res");
     boomplan(
         d.path(),
-        &["check", probs.to_str().unwrap(), "--out", res.to_str().unwrap()],
+        &[
+            "check",
+            probs.to_str().unwrap(),
+            "--out",
+            res.to_str().unwrap(),
+        ],
     );
     let index = std::fs::read_to_string(res.join("index.html")).unwrap();
     for name in ["a", "b"] {
-        assert!(index.contains(&format!("href=\"{name}/report.html\"")), "{index}");
+        assert!(
+            index.contains(&format!("href=\"{name}/report.html\"")),
+            "{index}"
+        );
         assert!(res.join(name).join("report.html").is_file());
     }
     assert_eq!(index.matches("<tr><td>").count(), 2);

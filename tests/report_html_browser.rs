@@ -36,11 +36,18 @@ impl Drop for Driver {
 #[derive(Debug)]
 struct BrowserLog;
 impl WebDriverCompatibleCommand for BrowserLog {
-    fn endpoint(&self, base: &url::Url, session: Option<&str>) -> Result<url::Url, url::ParseError> {
+    fn endpoint(
+        &self,
+        base: &url::Url,
+        session: Option<&str>,
+    ) -> Result<url::Url, url::ParseError> {
         base.join(&format!("session/{}/se/log", session.unwrap_or("")))
     }
     fn method_and_body(&self, _: &url::Url) -> (http::Method, Option<String>) {
-        (http::Method::POST, Some(json!({"type": "browser"}).to_string()))
+        (
+            http::Method::POST,
+            Some(json!({"type": "browser"}).to_string()),
+        )
     }
 }
 
@@ -98,7 +105,11 @@ async fn report_page_in_headless_chromium() {
     let out = solve_crane(d.path());
     let page = out.join("report.html");
 
-    let port = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let port = TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
     let _driver = Driver(
         Command::new(DRIVER)
             .arg(format!("--port={port}"))
@@ -109,7 +120,10 @@ async fn report_page_in_headless_chromium() {
     );
     let t0 = Instant::now();
     while TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(t0.elapsed() < Duration::from_secs(20), "chromedriver did not listen");
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "chromedriver did not listen"
+        );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let caps = json!({
@@ -141,10 +155,22 @@ async fn report_page_in_headless_chromium() {
     assert!(severe.is_empty(), "console errors: {severe:?}");
 
     // one polyline per link, simulated and planned
-    let sim_links = c.find_all(Locator::Css("#boom polyline.link.sim")).await.unwrap();
-    let plan_links = c.find_all(Locator::Css("#boom polyline.link.plan")).await.unwrap();
+    let sim_links = c
+        .find_all(Locator::Css("#boom polyline.link.sim"))
+        .await
+        .unwrap();
+    let plan_links = c
+        .find_all(Locator::Css("#boom polyline.link.plan"))
+        .await
+        .unwrap();
     assert_eq!((sim_links.len(), plan_links.len()), (3, 3));
-    assert_eq!(c.find_all(Locator::Css("#boom line.cyl")).await.unwrap().len(), 3);
+    assert_eq!(
+        c.find_all(Locator::Css("#boom line.cyl"))
+            .await
+            .unwrap()
+            .len(),
+        3
+    );
     assert!(c.find_all(Locator::Css(".plot")).await.unwrap().len() >= 6);
 
     // the slider to its end (End key): the drawn tip is sim.csv's final tip
@@ -155,24 +181,54 @@ async fn report_page_in_headless_chromium() {
     let end = tip_of(points(&sim_links[2].attr("points").await.unwrap().unwrap()));
     let svg = c.find(Locator::Id("boom")).await.unwrap();
     let mut tf = [0.0; 5];
-    for (v, k) in tf.iter_mut().zip(["data-scale", "data-x0", "data-y0", "data-ox", "data-oy"]) {
+    for (v, k) in tf
+        .iter_mut()
+        .zip(["data-scale", "data-x0", "data-y0", "data-ox", "data-oy"])
+    {
         *v = svg.attr(k).await.unwrap().unwrap().parse().unwrap();
     }
     let last = csv_last(&out.join("sim.csv"), &["tip_x", "tip_y"]);
-    let want = [tf[3] + (last[0] - tf[1]) * tf[0], tf[4] - (last[1] - tf[2]) * tf[0]];
+    let want = [
+        tf[3] + (last[0] - tf[1]) * tf[0],
+        tf[4] - (last[1] - tf[2]) * tf[0],
+    ];
     let miss = (end[0] - want[0]).hypot(end[1] - want[1]);
-    assert!(miss < 0.5, "drawn tip {end:?} px, simulated final tip at {want:?} px");
-    assert!((end[0] - start[0]).hypot(end[1] - start[1]) > 20.0, "the tip moved on the page");
+    assert!(
+        miss < 0.5,
+        "drawn tip {end:?} px, simulated final tip at {want:?} px"
+    );
+    assert!(
+        (end[0] - start[0]).hypot(end[1] - start[1]) > 20.0,
+        "the tip moved on the page"
+    );
 
     // play advances time
     slider.send_keys("\u{E011}").await.unwrap(); // Home
     let t_at = |v: Value| v.as_f64().unwrap();
-    let t_before = t_at(c.execute("return window.boomplan.state.t", vec![]).await.unwrap());
-    c.find(Locator::Id("play")).await.unwrap().click().await.unwrap();
+    let t_before = t_at(
+        c.execute("return window.boomplan.state.t", vec![])
+            .await
+            .unwrap(),
+    );
+    c.find(Locator::Id("play"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
     tokio::time::sleep(Duration::from_millis(800)).await;
-    let t_after = t_at(c.execute("return window.boomplan.state.t", vec![]).await.unwrap());
+    let t_after = t_at(
+        c.execute("return window.boomplan.state.t", vec![])
+            .await
+            .unwrap(),
+    );
     assert!(t_after > t_before + 0.1, "play: t {t_before} -> {t_after}");
-    c.find(Locator::Id("play")).await.unwrap().click().await.unwrap();
+    c.find(Locator::Id("play"))
+        .await
+        .unwrap()
+        .click()
+        .await
+        .unwrap();
 
     // a screenshot with the boom in it
     slider.send_keys("\u{E010}").await.unwrap();
@@ -182,9 +238,27 @@ async fn report_page_in_headless_chromium() {
     let mut buf = vec![0; rd.output_buffer_size().unwrap()];
     let info = rd.next_frame(&mut buf).unwrap();
     let ch = info.color_type.samples();
+    // inside the boom drawing only (the slider's own blue is elsewhere)
+    let r = c
+        .execute(
+            "var r = document.getElementById('boom').getBoundingClientRect(); \
+             return [r.left, r.top, r.right, r.bottom];",
+            vec![],
+        )
+        .await
+        .unwrap();
+    let r: Vec<usize> = r
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap() as usize)
+        .collect();
+    let w = info.width as usize;
     let boom_px = buf[..info.buffer_size()]
         .chunks(ch)
-        .filter(|p| (0..3).all(|i| (p[i] as i32 - BOOM_RGB[i] as i32).abs() <= 12))
+        .enumerate()
+        .filter(|(k, _)| (r[0]..r[2]).contains(&(k % w)) && (r[1]..r[3]).contains(&(k / w)))
+        .filter(|(_, p)| (0..3).all(|i| (p[i] as i32 - BOOM_RGB[i] as i32).abs() <= 12))
         .count();
     assert!(boom_px > 1500, "{boom_px} pixels of the boom's colour");
     if let Ok(f) = std::env::var("BOOMPLAN_SCREENSHOT") {

@@ -25,7 +25,7 @@
   // R_i(x_k) = o_i + A(theta_i) [x_k - 1/2 q^T G_k q, phi_k^T q]; o_{i+1} = R_i(l_i)
   function geometry(z, mag) {
     var boom = data.boom, o = boom.base.slice(), theta = 0;
-    var g = { links: [], joints: [o.slice()], cylinders: [] };
+    var g = { links: [], joints: [o.slice()], theta: [], cylinders: [] };
     boom.links.forEach(function (l, i) {
       var alpha = z[l.offset], m = l.modes, q = [];
       theta += alpha;
@@ -50,6 +50,7 @@
           [o[0] + (c * cy.b[0] - s * cy.b[1]), o[1] + (s * cy.b[0] + c * cy.b[1])]
         ]);
       });
+      g.theta.push(theta);
       o = pts[pts.length - 1];
       g.joints.push(o.slice());
       g.links.push(pts);
@@ -110,6 +111,10 @@
   var planLinks = data.boom.links.map(function (l, i) {
     return el("polyline", { "class": "link plan", "data-link": i, fill: "none", stroke: PLAN, "stroke-width": 3, "stroke-dasharray": "7 4", "stroke-linejoin": "round" }, svg);
   });
+  // brackets: each pin joined to the axis of the frame it is fixed in
+  var brackets = data.boom.cylinders.map(function () {
+    return [0, 1].map(function () { return el("line", { "class": "bracket", stroke: "#9a9a9a", "stroke-width": 2 }, svg); });
+  });
   var cyls = data.boom.cylinders.map(function (c) {
     return el("line", { "class": "cyl", "data-joint": c.joint, stroke: CYL, "stroke-width": 5, "stroke-linecap": "round" }, svg);
   });
@@ -142,6 +147,12 @@
     gs.links.forEach(function (pts, i) { simLinks[i].setAttribute("points", ptsAttr(pts)); });
     gs.cylinders.forEach(function (c, i) {
       var a = toPx(c[0][0], c[0][1]), b = toPx(c[1][0], c[1][1]);
+      var cy = data.boom.cylinders[i], j = cy.joint, o = gs.joints[j];
+      var th = gs.theta[j], al = fr.sim[k][data.boom.links[j].offset];
+      [[cy.a[0], th - al, a], [cy.b[0], th, b]].forEach(function (e, s) {
+        var f = toPx(o[0] + e[0] * Math.cos(e[1]), o[1] + e[0] * Math.sin(e[1])), ln = brackets[i][s];
+        ln.setAttribute("x1", f[0]); ln.setAttribute("y1", f[1]); ln.setAttribute("x2", e[2][0]); ln.setAttribute("y2", e[2][1]);
+      });
       cyls[i].setAttribute("x1", a[0]); cyls[i].setAttribute("y1", a[1]);
       cyls[i].setAttribute("x2", b[0]); cyls[i].setAttribute("y2", b[1]);
     });
