@@ -160,7 +160,8 @@ pub struct PageData {
     pub summary: Vec<(String, String)>,
     /// `Some(passed)` when the run was judged.
     pub passed: Option<bool>,
-    /// Failures of the check (and of any limit).
+    /// Failures of the check (the plots' broken limits are in
+    /// [`Plot::broken`]).
     pub failures: Vec<String>,
     /// Other output files of the run, linked from the page.
     pub outputs: Vec<String>,
@@ -825,7 +826,11 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
                 "Simulated chamber pressures",
                 "bar",
                 curves,
-                vec![limit("supply_bar", spec.hydraulics.supply_bar, true)],
+                // a chamber above the supply is a held load, not a broken limit
+                vec![Limit {
+                    curves: vec![usize::MAX],
+                    ..limit("supply_bar", spec.hydraulics.supply_bar, true)
+                }],
             ));
         }
     }
@@ -906,7 +911,7 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
 
     let check = &inp.report["check"];
     let passed = check["passed"].as_bool();
-    let mut failures: Vec<String> = check["failures"]
+    let failures: Vec<String> = check["failures"]
         .as_array()
         .map(|v| {
             v.iter()
@@ -914,7 +919,6 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
                 .collect()
         })
         .unwrap_or_default();
-    failures.extend(plots.iter().flat_map(|p| p.broken.iter().cloned()));
     let name = match &inp.report["boom"] {
         Value::Object(o) => o.get("name").and_then(|v| v.as_str()).unwrap_or(""),
         Value::String(s) => s.as_str(),

@@ -211,6 +211,13 @@
     var ul = html("ul", null, verdict, "fail");
     data.failures.forEach(function (f) { html("li", f, ul); });
   }
+  var broken = [];
+  data.plots.forEach(function (p) { broken = broken.concat(p.broken); });
+  if (broken.length) {
+    html("div", "limits broken (drawn red in the plots):", verdict, "fail");
+    var ub = html("ul", null, verdict, "fail");
+    broken.forEach(function (f) { html("li", f, ub); });
+  }
   var tab = document.getElementById("summary");
   data.summary.forEach(function (r) {
     var tr = html("tr", null, tab); html("th", r[0], tr); html("td", r[1], tr);
