@@ -321,7 +321,7 @@ fn render_tip(data: &TipPlot) -> std::result::Result<(String, f64, f64), String>
                 .map_err(draw_err)?;
             if k == 0 {
                 series
-                    .label("boom as it bends (labelled with its time)")
+                    .label("boom (labelled with its time)")
                     .legend(|(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], BOOM.stroke_width(4))
                     });
