@@ -104,7 +104,7 @@ pub fn solve(
     let time = stages::time_law(&model, &mut ws, spec, o, &path.rs, &plan.plan)?;
     let sampled = stages::sample_plan(&model, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
     let sim = stages::simulate(&model, spec, o, &sampled)?;
-    let judged = stages::judge(&model, spec, o, &path.path, &sampled, &sim);
+    let judged = stages::judge(&model, spec, o, &path.path, &sampled, &sim)?;
     let all = stages::Stages {
         spec,
         boom_source,

@@ -7,7 +7,7 @@ use super::SolveOptions;
 use super::retime::{self, ForceRow, LawMaker, Retimed};
 use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
 use crate::hydraulics::oil_joint_stiffness;
-use crate::model::boom::{BoomSpec, Feedforward, Profile};
+use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
 use crate::model::kinematics::joint_positions;
 use crate::model::modal::{JointCondition, frequencies};
@@ -15,7 +15,8 @@ use crate::model::statics::Statics;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
 use crate::plan::path::{PathSpec, Resampled, read_path, resample};
-use crate::report::metrics::{Residual, TipError, residual, tip_error};
+use crate::report::judge::{RunLimits, run_limits};
+use crate::report::metrics::{Energy, Residual, TipError, hydraulic_energy, residual, tip_error};
 use crate::report::outputs::{
     BoomInfo, CheckInfo, LimitsInfo, ModesInfo, PathInfo, PlanSample, PlannerInfo, SimulationInfo,
     SolveReport, TimingInfo, WallTimes,
@@ -661,8 +662,13 @@ pub struct Judged {
     pub tip_error: TipError,
     /// Residual vibration.
     pub residual: Residual,
-    /// Tolerance failures (empty: passed).
+    /// Tolerance failures and the boom's own limits broken by the run
+    /// (empty: passed).
     pub failures: Vec<String>,
+    /// The run against the boom's own limits.
+    pub run: RunLimits,
+    /// Hydraulic energy over the motion.
+    pub energy: Energy,
     /// `tip.svg`.
     pub tip_plot: TipPlot,
     /// `error.svg`.
@@ -670,7 +676,8 @@ pub struct Judged {
 }
 
 /// Stage 6: tip error and residual vibration of the simulated run, judged
-/// against the given tolerances, and the plots.
+/// against the given tolerances and against the boom's own limits
+/// ([`run_limits`]); the hydraulic energy over the motion; the plots.
 pub fn judge(
     model: &Model,
     spec: &BoomSpec,
@@ -678,7 +685,7 @@ pub fn judge(
     path: &PathSpec,
     sp: &SampledPlan,
     sim: &SimResult,
-) -> Judged {
+) -> crate::Result<Judged> {
     let ts: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
     let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
     let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
@@ -695,6 +702,28 @@ pub fn judge(
     tolerance("max tip error", te.max_m, o.max_tip_error);
     tolerance("RMS tip error", te.rms_m, o.max_rms_error);
     tolerance("residual vibration", rv.amplitude_m, o.max_residual);
+    let run = run_limits(model, spec, &sim.samples);
+    failures.extend(run.failures.iter().cloned());
+    for w in &run.warnings {
+        eprintln!("warning: {w}");
+    }
+    let params: Vec<Option<HydraulicParams>> = spec
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match (&l.cylinder, o.actuator) {
+            (Some(c), ActuatorKind::Hydraulic) => {
+                HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)).map(Some)
+            }
+            _ => Ok(None),
+        })
+        .collect::<crate::Result<_>>()?;
+    let states: Vec<Vec<[f64; 3]>> = sim
+        .samples
+        .iter()
+        .map(|s| (0..model.n).map(|i| [s.p_a[i], s.p_b[i], s.u[i]]).collect())
+        .collect();
+    let energy = hydraulic_energy(&ts, &states, &params, sim.motion_end);
     let nd = model.ndof;
     let snapshots: Vec<BoomSnapshot> = [0.0, 0.25, 0.5, 0.75, 1.0]
         .iter()
@@ -739,13 +768,15 @@ pub fn judge(
         max_tip_error: o.max_tip_error,
         max_residual: o.max_residual,
     };
-    Judged {
+    Ok(Judged {
         tip_error: te,
         residual: rv,
         failures,
+        run,
+        energy,
         tip_plot,
         error_plot,
-    }
+    })
 }
 
 /// Everything `report.json` and the summary are made of.
@@ -848,11 +879,14 @@ impl Stages<'_> {
                 max_force_ratio: self.sampled.max_force_ratio,
                 max_acceleration_ratio: tl.law.limit_use.acceleration(),
                 max_tip_speed_ratio: tl.law.limit_use.tip_speed(),
-                min_clearance_m: pl.min_clearance_m,
+                min_clearance_m: self.judged.run.min_clearance_m,
+                planned_min_clearance_m: pl.min_clearance_m,
             },
+            energy: self.judged.energy,
             check: CheckInfo {
                 passed: self.judged.failures.is_empty(),
                 failures: self.judged.failures.clone(),
+                warnings: self.judged.run.warnings.clone(),
             },
             wall_time_s: WallTimes {
                 read: self.path.wall_s,
@@ -898,7 +932,7 @@ impl Stages<'_> {
             100.0 * self.stroke_use(),
             100.0 * self.flow_use(),
             100.0 * self.sampled.max_force_ratio,
-            pl.min_clearance_m
+            self.judged.run.min_clearance_m
         )
     }
 }

@@ -1,6 +1,72 @@
 //! Tracking metrics of a simulated run (interface.md "report.json").
 
+use crate::hydraulics::actuator::{HydraulicParams, sat_spool, valve_flows};
 use serde::Serialize;
+
+/// Hydraulic energy over the motion (interface.md `energy`), J.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Energy {
+    /// J, `p_S integral Q_P dt`: what a constant-pressure supply delivers,
+    /// `Q_P` the total flow out of the supply into the valves' P edges.
+    pub pump_j: Option<f64>,
+    /// J, `sum_i integral p_in,i Q_in,i dt`: the work of the flows into the
+    /// inflow chambers at their pressures (what a load-sensing pump must
+    /// deliver at least).
+    pub cylinders_j: Option<f64>,
+}
+
+/// [`Energy`] from output samples `(t_k, p_A, p_B, u)` per cylinder joint
+/// (`None` for a joint without hydraulics) over `t <= t_end`, trapezoidal
+/// in time. Per cylinder the valve's P edge feeds chamber A when `u >= 0`
+/// (`Q_P = Q_A`, `p_in = p_A`) and chamber B otherwise (`Q_P = -Q_B`,
+/// `p_in = p_B`), the flows of [`valve_flows`] (model.md 7); a reversed edge
+/// flow (into the supply) counts as zero: the pump takes no power back.
+/// `None` fields when no joint is hydraulic.
+pub fn hydraulic_energy(
+    t: &[f64],
+    states: &[Vec<[f64; 3]>],
+    params: &[Option<HydraulicParams>],
+    t_end: f64,
+) -> Energy {
+    if params.iter().all(Option::is_none) {
+        return Energy {
+            pump_j: None,
+            cylinders_j: None,
+        };
+    }
+    let power = |k: usize| -> (f64, f64) {
+        let (mut pump, mut cyl) = (0.0, 0.0);
+        for (i, p) in params.iter().enumerate() {
+            let Some(p) = p else { continue };
+            let st = states[k][i];
+            let (qa, qb) = valve_flows(p, &st);
+            let (q_in, p_in) = if sat_spool(st[2]) >= 0.0 {
+                (qa, st[0])
+            } else {
+                (-qb, st[1])
+            };
+            let q_in = q_in.max(0.0);
+            pump += p.p_s * q_in;
+            cyl += p_in * q_in;
+        }
+        (pump, cyl)
+    };
+    let (mut pump_j, mut cylinders_j) = (0.0, 0.0);
+    for k in 1..t.len() {
+        if t[k] > t_end + 1e-12 {
+            break;
+        }
+        let dt = t[k] - t[k - 1];
+        let (a0, b0) = power(k - 1);
+        let (a1, b1) = power(k);
+        pump_j += 0.5 * dt * (a0 + a1);
+        cylinders_j += 0.5 * dt * (b0 + b1);
+    }
+    Energy {
+        pump_j: Some(pump_j),
+        cylinders_j: Some(cylinders_j),
+    }
+}
 
 /// Tip error statistics over the whole simulated time (motion and settle
 /// window), `e(t) = |tip(t) - plan_tip(t)|` in m.
@@ -101,6 +167,37 @@ pub fn residual(t: &[f64], tip: &[[f64; 2]], motion_end: f64) -> Residual {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn energy_of_a_steady_valve_opening_is_its_closed_form() {
+        // one cylinder, spool u at constant chamber pressures: Q_A = K_v u
+        // sqrt(p_S - p_A) (turbulent, dp >> 1 bar), pump_j = p_S Q_A T,
+        // cylinders_j = p_A Q_A T; a second, retracting one: Q_P = -Q_B =
+        // K_v |u| sqrt(p_S - p_B), p_in = p_B.
+        let b = crate::model::boom::default_boom();
+        let p = HydraulicParams::from_spec(
+            b.links[0].cylinder.as_ref().unwrap(),
+            &b.hydraulics,
+            "links[1]",
+        )
+        .unwrap();
+        let (pa, pb, u) = (120e5, 30e5, 0.4);
+        let t: Vec<f64> = (0..=100).map(|k| 0.05 * k as f64).collect();
+        let states = vec![vec![[pa, pb, u], [pa, pb, -u]]; t.len()];
+        let e = hydraulic_energy(&t, &states, &[Some(p), Some(p)], 4.0);
+        let qa = p.k_v * u * (p.p_s - pa).sqrt();
+        let qb = p.k_v * u * (p.p_s - pb).sqrt();
+        let want_pump = p.p_s * (qa + qb) * 4.0;
+        let want_cyl = (pa * qa + pb * qb) * 4.0;
+        assert!((e.pump_j.unwrap() / want_pump - 1.0).abs() < 1e-3, "{e:?}");
+        assert!(
+            (e.cylinders_j.unwrap() / want_cyl - 1.0).abs() < 1e-3,
+            "{e:?}"
+        );
+        // no hydraulic joint: no energy
+        let none = hydraulic_energy(&t, &states, &[None, None], 4.0);
+        assert_eq!(none.pump_j, None);
+    }
 
     #[test]
     fn residual_of_a_decaying_oscillation() {

@@ -3,7 +3,7 @@
 //! ([`SolveReport`]).
 
 use super::Table;
-use super::metrics::{Residual, TipError};
+use super::metrics::{Energy, Residual, TipError};
 use crate::model::Model;
 use crate::model::kinematics::tip;
 use crate::plan::ik::SolveStatus;
@@ -126,6 +126,8 @@ pub struct SolveReport {
     pub modes: ModesInfo,
     /// Use of the limits by the plan.
     pub limits: LimitsInfo,
+    /// Hydraulic energy over the motion (null for the seed actuator).
+    pub energy: Energy,
     /// The run's verdict.
     pub check: CheckInfo,
     /// s, wall time per stage.
@@ -238,8 +240,11 @@ pub struct LimitsInfo {
     pub max_acceleration_ratio: Option<f64>,
     /// Tip speed over its limit.
     pub max_tip_speed_ratio: Option<f64>,
-    /// m.
+    /// m, least height of the joints `o_2 .. o_n` above `ground_y` over
+    /// the simulated run.
     pub min_clearance_m: f64,
+    /// m, the same over the planned static poses.
+    pub planned_min_clearance_m: f64,
 }
 
 /// `report.json` `check`.
@@ -249,6 +254,8 @@ pub struct CheckInfo {
     pub passed: bool,
     /// Each failure in words.
     pub failures: Vec<String>,
+    /// What is worth knowing but does not fail the run.
+    pub warnings: Vec<String>,
 }
 
 /// `report.json` `wall_time_s` (s).
