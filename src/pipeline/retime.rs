@@ -108,25 +108,28 @@ pub fn force_rows(
 
 /// The time-law constraints plus one "force cylinder i" row per cylinder:
 /// the force within the fraction `margin` of the available force, the
-/// dynamic part (`a s'' + b s'^2`) scaled by `scale` around the holding
-/// force `c`: `c + scale (margin lo - c) <= F <= c + scale (margin hi - c)`
-/// (`scale < 1` slows the law where the flexible loads exceed the
-/// quasi-static ones).
+/// dynamic part (`a s'' + b s'^2`) scaled by `scale[row][k]` around the
+/// holding force `c` at grid point `k`: `c + scale (margin lo - c) <= F <=
+/// c + scale (margin hi - c)` (`scale < 1` slows the law where the flexible
+/// loads exceed the quasi-static ones); `None`: 1 everywhere.
 pub fn with_force_limits(
     base: &Constraints,
     rows: &[ForceRow],
     margin: f64,
-    scale: f64,
+    scale: Option<&[Vec<f64>]>,
 ) -> crate::Result<Constraints> {
     let mut out = base.clone();
-    for r in rows {
+    for (j, r) in rows.iter().enumerate() {
+        let sc = |k: usize| scale.map_or(1.0, |s| s[j][k]);
         let lo: Vec<f64> =
             r.c.iter()
-                .map(|&ck| ck + scale * (r.lo * margin - ck))
+                .enumerate()
+                .map(|(k, &ck)| ck + sc(k) * (r.lo * margin - ck))
                 .collect();
         let hi: Vec<f64> =
             r.c.iter()
-                .map(|&ck| ck + scale * (r.hi * margin - ck))
+                .enumerate()
+                .map(|(k, &ck)| ck + sc(k) * (r.hi * margin - ck))
                 .collect();
         out.push_second_order(
             ConstraintKind::Force,
@@ -203,13 +206,17 @@ pub struct Retimed {
     pub limit_use: LimitUse,
     /// The flexible inverse dynamics on the samples (model.md 7b).
     pub inverse: InverseDynamics,
+    /// Laws produced (1: the first one was kept).
+    pub laws: usize,
 }
 
 /// The re-timing loop: up to [`ATTEMPTS`] laws, each sampled at `dt` and
 /// checked against `limits` (the untightened constraints with the force
 /// rows) and against the flexible inverse dynamics' force peak. A sampled
 /// excess tightens every limit ([`RECHECK_TARGET`]); a flexible force
-/// excess shrinks the dynamic share of the force rows ([`FLEX_STEP`]).
+/// excess shrinks the dynamic share of every force row ([`FLEX_STEP`]). When a slower law cannot
+/// be produced, the last law that met the sampled limits is kept (its force
+/// excess, if any, is then reported by the sampled plan's check).
 /// `optimal` is the law already solved on the unscaled constraints.
 #[allow(clippy::too_many_arguments)]
 pub fn retime(
@@ -224,16 +231,23 @@ pub fn retime(
     dt: f64,
 ) -> crate::Result<Retimed> {
     let n = model.n;
+    let grid = base.grid();
     let margin = spec.limits.force_margin;
     let mut force_scale = 1.0;
-    let mut cons = with_force_limits(base, rows, margin, force_scale)?;
+    let mut scale: Vec<Vec<f64>> = vec![vec![1.0; grid.len()]; rows.len()];
+    let mut cons = with_force_limits(base, rows, margin, None)?;
     // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;
+    let mut last_ok: Option<Retimed> = None;
     for attempt in 0..ATTEMPTS {
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
-        let timed = maker.make(&cons, (attempt == 0).then_some(optimal))?;
+        let timed = match maker.make(&cons, (attempt == 0).then_some(optimal)) {
+            Ok(t) => t,
+            Err(_) if attempt > 0 && last_ok.is_some() => break,
+            Err(e) => return Err(e),
+        };
         let samples = timing::sample(&timed.law, dt)?;
         // every produced trajectory is checked again against its limits on
         // the output samples; an excess between grid points tightens all
@@ -244,6 +258,7 @@ pub fn retime(
                 cons = cons.tightened((RECHECK_TARGET / v.ratio.max(1.0)).min(RECHECK_TARGET));
                 continue;
             }
+            Err(_) if last_ok.is_some() => break,
             Err(v) => {
                 return Err(crate::Error::Infeasible(format!(
                     "the sampled plan breaks `{}` at t = {:.3} s by {:.2} %",
@@ -267,26 +282,35 @@ pub fn retime(
         )?;
         let peak = inverse.peak_ratio.ratio.abs();
         let over = peak > margin * (1.0 + FORCE_TOLERANCE);
-        if over {
-            last_excess = Some((
-                peak,
-                samples[inverse.peak_ratio.sample].t,
-                inverse.peak_ratio.joint,
-            ));
-        }
-        if over && maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS {
-            // the flexible loads exceed the quasi-static ones: slow the law,
-            // shrinking the dynamic share by the excess of the flexible peak
-            force_scale *= FLEX_STEP * (margin / peak).min(FLEX_STEP_CAP);
-            cons = with_force_limits(base, rows, margin, force_scale)?;
-            continue;
-        }
-        return Ok(Retimed {
+        let (kp, jpk) = (inverse.peak_ratio.sample, inverse.peak_ratio.joint);
+        let done = Retimed {
             timed,
             samples,
             limit_use,
             inverse,
-        });
+            laws: attempt + 1,
+        };
+        if !over {
+            return Ok(done);
+        }
+        last_excess = Some((peak, done.samples[kp].t, jpk));
+        if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
+            return Ok(done);
+        }
+        // the flexible loads exceed the quasi-static ones: slow the law,
+        // shrinking the dynamic share by the excess of the flexible peak
+        // (measured from zero: a step measured above the holding force, or
+        // a slow-down local to the peak, were tried on a zigzag path of the
+        // 42 m boom and left the laws slower or the ringing in place)
+        force_scale *= FLEX_STEP * (margin / peak).min(FLEX_STEP_CAP);
+        for row in &mut scale {
+            row.fill(force_scale);
+        }
+        last_ok = Some(done);
+        cons = with_force_limits(base, rows, margin, Some(&scale))?;
+    }
+    if let Some(ok) = last_ok {
+        return Ok(ok);
     }
     Err(crate::Error::Infeasible(match last_excess {
         Some((ratio, t, i)) => format!(

@@ -362,7 +362,8 @@ pub fn time_law(
     pl: &Plan,
 ) -> crate::Result<TimeStage> {
     let t0 = Instant::now();
-    let jp = JointPath::new(&rs.s, &pl.alpha)?;
+    let ranges: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
+    let jp = JointPath::within(&rs.s, &pl.alpha, &ranges)?;
     let limits = timing_limits(spec);
     let base = Constraints::from_limits(&jp, None, &limits, None)?;
     // quasi-static cylinder forces along the path (model.md 7b):
@@ -372,7 +373,7 @@ pub fn time_law(
     check_holding(&force_rows, margin, rs, model)?;
     // the limits themselves (every sampled trajectory is checked against
     // these; the law's constraints may be tightened to meet them)
-    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, 1.0)?;
+    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
     let optimal: Timed = timing::optimal(&limits_cons)?;
     let optimal_duration = optimal.law.duration();
     let modes = Modes::along(model, ws, rs, pl)?;
@@ -429,6 +430,9 @@ pub fn time_law(
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
+
+/// rad, how far an output sample's joint angle may round past its range.
+pub const JOINT_RANGE_SLACK: f64 = 1e-9;
 
 /// Stage 4's result: `plan.csv`'s samples, the trajectory the controller
 /// tracks, and the plan's largest use ratios.
@@ -609,6 +613,24 @@ pub fn sample_plan(
             force: forces,
             force_ratio: ratios,
         });
+    }
+    // the joint ranges hold on every output sample, not only on the
+    // planner's grid (the joint path's spline could leave them in between)
+    for (i, l) in spec.links.iter().enumerate() {
+        let Some([lo, hi]) = l.joint_range() else {
+            continue;
+        };
+        if let Some(p) = out
+            .iter()
+            .find(|p| p.alpha[i] < lo - JOINT_RANGE_SLACK || p.alpha[i] > hi + JOINT_RANGE_SLACK)
+        {
+            return Err(crate::Error::Numerical(format!(
+                "plan.csv would put the joint of {} at {:.6} rad at t = {:.3} s, outside its range [{lo:.6}, {hi:.6}] rad",
+                l.display_name(i),
+                p.alpha[i],
+                p.t
+            )));
+        }
     }
     if max_force_ratio > spec.limits.force_margin * (1.0 + retime::FORCE_TOLERANCE) {
         let (k, i) = out
@@ -855,6 +877,8 @@ impl Stages<'_> {
                 status: tl.status,
                 shaper_hz: d.shaper.as_ref().map(|sh| sh.design_hz.clone()),
                 notes: d.notes.clone(),
+                laws: tl.law.laws,
+                solves: d.solves,
                 wall_time_s: tl.wall_s,
             },
             simulation: SimulationInfo {

@@ -193,6 +193,10 @@ pub struct TimingInfo {
     pub shaper_hz: Option<Vec<f64>>,
     /// Remarks of the profile.
     pub notes: Vec<String>,
+    /// Laws the force re-timing produced (1: the first one was kept).
+    pub laws: usize,
+    /// TOPP-RA solves of the kept law.
+    pub solves: usize,
     /// s.
     pub wall_time_s: f64,
 }

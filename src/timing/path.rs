@@ -68,6 +68,39 @@ impl JointPath {
         })
     }
 
+    /// [`new`](Self::new), kept within the joint ranges `ranges[i] = [lo,
+    /// hi]` (rad; `None`: no range): where the C2 spline of a joint would
+    /// leave its range between two samples (a corner of the path makes it
+    /// overshoot), the slopes at that interval's knots are replaced by
+    /// shape-preserving ones ([`CubicSpline::limit_slopes`]), repeated until
+    /// no interval leaves the range or every knot was limited. Samples
+    /// inside the range then give a path inside it.
+    pub fn within<A: AsRef<[f64]>>(
+        s: &[f64],
+        alpha: &[A],
+        ranges: &[Option<[f64; 2]>],
+    ) -> Result<Self> {
+        let mut p = Self::new(s, alpha)?;
+        for (sp, r) in p.joints.iter_mut().zip(ranges) {
+            let Some([lo, hi]) = *r else { continue };
+            for _ in 0..s.len() {
+                let bad: Vec<usize> = (0..s.len() - 1)
+                    .filter(|&k| {
+                        let (a, b) = sp.interval_extremes(k);
+                        a < lo || b > hi
+                    })
+                    .collect();
+                if bad.is_empty() {
+                    break;
+                }
+                for k in bad {
+                    sp.limit_slopes(k);
+                }
+            }
+        }
+        Ok(p)
+    }
+
     /// Number of joints `n`.
     pub fn joints(&self) -> usize {
         self.joints.len()
@@ -156,6 +189,28 @@ mod tests {
             assert!((d1[1] - 0.6 * v).abs() < 1e-11);
             assert!((d2[1] - 0.6).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn within_keeps_a_corner_inside_the_range_and_leaves_a_smooth_path_alone() {
+        // two samples on the upper limit: the C2 spline bulges above it
+        let s = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
+        let a = [[0.0], [0.6], [1.0], [1.0], [0.4], [0.0]];
+        let free = JointPath::new(&s, &a).unwrap();
+        let peak = (0..=400)
+            .map(|k| free.alpha(5.0 * k as f64 / 400.0)[0])
+            .fold(f64::MIN, f64::max);
+        assert!(peak > 1.0 + 1e-3, "{peak}");
+        let kept = JointPath::within(&s, &a, &[Some([-0.1, 1.0])]).unwrap();
+        for k in 0..=400 {
+            let v = kept.alpha(5.0 * k as f64 / 400.0)[0];
+            assert!((-0.1..=1.0 + 1e-12).contains(&v), "{v}");
+        }
+        // still through the samples
+        assert!((kept.alpha(2.0)[0] - 1.0).abs() < 1e-12);
+        // far from the range: the C2 spline unchanged
+        let wide = JointPath::within(&s, &a, &[Some([-1.0, 2.0])]).unwrap();
+        assert_eq!(wide, free);
     }
 
     #[test]

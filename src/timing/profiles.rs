@@ -180,6 +180,35 @@ const MAX_SOLVES: usize = 8;
 /// Target use after a tightening step (just inside the limit).
 const TARGET_USE: f64 = 1.0 - 2e-4;
 
+/// The factor by which to tighten after the violation `v` of the untightened
+/// `c`: tightening scales a second-order bound around the holding value `c`
+/// ([`Constraints::tightened`]), so the step is measured on the part above
+/// it, `TARGET_USE (bound - c) / (value - c)` (first-order: `c = 0`), not on
+/// the whole value.
+fn excess_step(c: &Constraints, v: &Violation) -> f64 {
+    let grid = c.grid();
+    let m = c
+        .second_order()
+        .iter()
+        .find(|f| f.name == v.constraint)
+        .map_or(0.0, |f| {
+            let k = grid.partition_point(|&g| g <= v.s).clamp(1, grid.len() - 1) - 1;
+            let w = ((v.s - grid[k]) / (grid[k + 1] - grid[k])).clamp(0.0, 1.0);
+            let ck = f.c[k] + w * (f.c[k + 1] - f.c[k]);
+            let (lo, hi) = (
+                f.lo[k] + w * (f.lo[k + 1] - f.lo[k]),
+                f.hi[k] + w * (f.hi[k + 1] - f.hi[k]),
+            );
+            if lo <= ck && ck <= hi { ck } else { 0.0 }
+        });
+    let step = TARGET_USE * (v.bound - m) / (v.value - m);
+    if step.is_finite() && step > 0.0 && step < 1.0 {
+        step
+    } else {
+        TARGET_USE / v.ratio
+    }
+}
+
 /// TOPP-RA on `c` tightened by `gamma`, re-solved with tighter limits until
 /// the continuous law meets the original `c`. Returns the law, the final
 /// factor, the number of solves and the limit use.
@@ -234,7 +263,7 @@ fn solve_checked(
         match v {
             None => return Ok((law, gamma, it + 1, use_)),
             Some(v) => {
-                gamma *= TARGET_USE / use_.max();
+                gamma *= excess_step(c, &use_.worst_violation().unwrap_or_else(|| v.clone()));
                 last = Some(v);
             }
         }

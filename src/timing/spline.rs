@@ -185,6 +185,75 @@ impl CubicSpline {
         Ok(s)
     }
 
+    /// The extreme values `(min, max)` of the cubic on interval `k`
+    /// (its ends and where `S' = 0` inside).
+    pub fn interval_extremes(&self, k: usize) -> (f64, f64) {
+        let (x0, x1) = (self.x[k], self.x[k + 1]);
+        let h = x1 - x0;
+        let d = (self.y[k + 1] - self.y[k]) / h;
+        let (m0, m1) = (self.m[k], self.m[k + 1]);
+        let c2 = (3.0 * d - 2.0 * m0 - m1) / h;
+        let c3 = (m0 + m1 - 2.0 * d) / (h * h);
+        // S'(t) = m0 + 2 c2 t + 3 c3 t^2
+        let (a, b, c) = (3.0 * c3, 2.0 * c2, m0);
+        let mut lo = self.y[k].min(self.y[k + 1]);
+        let mut hi = self.y[k].max(self.y[k + 1]);
+        let mut at = |t: f64| {
+            if t > 0.0 && t < h {
+                let v = self.eval_in(k, x0 + t).0;
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        };
+        if a.abs() < 1e-300 {
+            if b != 0.0 {
+                at(-c / b);
+            }
+        } else {
+            let disc = b * b - 4.0 * a * c;
+            if disc >= 0.0 {
+                let r = disc.sqrt();
+                at((-b + r) / (2.0 * a));
+                at((-b - r) / (2.0 * a));
+            }
+        }
+        (lo, hi)
+    }
+
+    /// Replaces the slopes at the two knots of interval `k` by
+    /// shape-preserving ones (Fritsch-Carlson: zero at a local extremum of
+    /// the data, else at most three times the smaller neighbouring secant,
+    /// with its sign): the interpolant then stays between its knot values on
+    /// the intervals next to them. The spline is C1 there.
+    pub fn limit_slopes(&mut self, k: usize) {
+        let n = self.x.len();
+        let sec = |j: usize| (self.y[j + 1] - self.y[j]) / (self.x[j + 1] - self.x[j]);
+        for j in [k, k + 1] {
+            let left = (j > 0).then(|| sec(j - 1));
+            let right = (j + 1 < n).then(|| sec(j));
+            let m = self.m[j];
+            self.m[j] = match (left, right) {
+                (Some(l), Some(r)) if l * r <= 0.0 => 0.0,
+                (Some(l), Some(r)) => {
+                    let cap = 3.0 * l.abs().min(r.abs());
+                    if m * l <= 0.0 {
+                        0.0
+                    } else {
+                        m.signum() * m.abs().min(cap)
+                    }
+                }
+                (Some(d), None) | (None, Some(d)) => {
+                    if m * d <= 0.0 {
+                        0.0
+                    } else {
+                        m.signum() * m.abs().min(3.0 * d.abs())
+                    }
+                }
+                (None, None) => m,
+            };
+        }
+    }
+
     /// Knot abscissae.
     pub fn knots(&self) -> &[f64] {
         &self.x
