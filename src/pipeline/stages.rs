@@ -7,14 +7,15 @@ use super::SolveOptions;
 use super::retime::{self, ForceRow, LawMaker, Retimed};
 use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
 use crate::hydraulics::oil_joint_stiffness;
-use crate::model::boom::{BoomSpec, Feedforward, Profile};
+use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
 use crate::model::modal::{JointCondition, frequencies};
 use crate::model::statics::Statics;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
 use crate::plan::path::{PathSpec, Resampled, read_path, resample};
-use crate::report::metrics::{Residual, TipError, residual, tip_error};
+use crate::report::judge::{RunLimits, run_limits};
+use crate::report::metrics::{Energy, Residual, TipError, hydraulic_energy, residual, tip_error};
 use crate::report::outputs::{
     BoomInfo, CheckInfo, LimitsInfo, ModesInfo, PathInfo, PlanSample, PlannerInfo, SimulationInfo,
     SolveReport, TimingInfo, WallTimes,
@@ -360,7 +361,8 @@ pub fn time_law(
     pl: &Plan,
 ) -> crate::Result<TimeStage> {
     let t0 = Instant::now();
-    let jp = JointPath::new(&rs.s, &pl.alpha)?;
+    let ranges: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
+    let jp = JointPath::within(&rs.s, &pl.alpha, &ranges)?;
     let limits = timing_limits(spec);
     let base = Constraints::from_limits(&jp, None, &limits, None)?;
     // quasi-static cylinder forces along the path (model.md 7b):
@@ -370,7 +372,7 @@ pub fn time_law(
     check_holding(&force_rows, margin, rs, model)?;
     // the limits themselves (every sampled trajectory is checked against
     // these; the law's constraints may be tightened to meet them)
-    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, 1.0)?;
+    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
     let optimal: Timed = timing::optimal(&limits_cons)?;
     let optimal_duration = optimal.law.duration();
     let modes = Modes::along(model, ws, rs, pl)?;
@@ -427,6 +429,9 @@ pub fn time_law(
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
+
+/// rad, how far an output sample's joint angle may round past its range.
+pub const JOINT_RANGE_SLACK: f64 = 1e-9;
 
 /// Stage 4's result: `plan.csv`'s samples, the trajectory the controller
 /// tracks, and the plan's largest use ratios.
@@ -608,6 +613,24 @@ pub fn sample_plan(
             force_ratio: ratios,
         });
     }
+    // the joint ranges hold on every output sample, not only on the
+    // planner's grid (the joint path's spline could leave them in between)
+    for (i, l) in spec.links.iter().enumerate() {
+        let Some([lo, hi]) = l.joint_range() else {
+            continue;
+        };
+        if let Some(p) = out
+            .iter()
+            .find(|p| p.alpha[i] < lo - JOINT_RANGE_SLACK || p.alpha[i] > hi + JOINT_RANGE_SLACK)
+        {
+            return Err(crate::Error::Numerical(format!(
+                "plan.csv would put the joint of {} at {:.6} rad at t = {:.3} s, outside its range [{lo:.6}, {hi:.6}] rad",
+                l.display_name(i),
+                p.alpha[i],
+                p.t
+            )));
+        }
+    }
     if max_force_ratio > spec.limits.force_margin * (1.0 + retime::FORCE_TOLERANCE) {
         let (k, i) = out
             .iter()
@@ -660,8 +683,13 @@ pub struct Judged {
     pub tip_error: TipError,
     /// Residual vibration.
     pub residual: Residual,
-    /// Tolerance failures (empty: passed).
+    /// Tolerance failures and the boom's own limits broken by the run
+    /// (empty: passed).
     pub failures: Vec<String>,
+    /// The run against the boom's own limits.
+    pub run: RunLimits,
+    /// Hydraulic energy over the motion.
+    pub energy: Energy,
     /// `tip.svg`.
     pub tip_plot: TipPlot,
     /// `error.svg`.
@@ -669,7 +697,8 @@ pub struct Judged {
 }
 
 /// Stage 6: tip error and residual vibration of the simulated run, judged
-/// against the given tolerances, and the plots.
+/// against the given tolerances and against the boom's own limits
+/// ([`run_limits`]); the hydraulic energy over the motion; the plots.
 pub fn judge(
     model: &Model,
     spec: &BoomSpec,
@@ -677,7 +706,7 @@ pub fn judge(
     path: &PathSpec,
     sp: &SampledPlan,
     sim: &SimResult,
-) -> Judged {
+) -> crate::Result<Judged> {
     let ts: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
     let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
     let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
@@ -694,6 +723,28 @@ pub fn judge(
     tolerance("max tip error", te.max_m, o.max_tip_error);
     tolerance("RMS tip error", te.rms_m, o.max_rms_error);
     tolerance("residual vibration", rv.amplitude_m, o.max_residual);
+    let run = run_limits(model, spec, &sim.samples);
+    failures.extend(run.failures.iter().cloned());
+    for w in &run.warnings {
+        eprintln!("warning: {w}");
+    }
+    let params: Vec<Option<HydraulicParams>> = spec
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| match (&l.cylinder, o.actuator) {
+            (Some(c), ActuatorKind::Hydraulic) => {
+                HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)).map(Some)
+            }
+            _ => Ok(None),
+        })
+        .collect::<crate::Result<_>>()?;
+    let states: Vec<Vec<[f64; 3]>> = sim
+        .samples
+        .iter()
+        .map(|s| (0..model.n).map(|i| [s.p_a[i], s.p_b[i], s.u[i]]).collect())
+        .collect();
+    let energy = hydraulic_energy(&ts, &states, &params, sim.motion_end);
     let nd = model.ndof;
     let snapshots: Vec<BoomSnapshot> = [0.0, 0.25, 0.5, 0.75, 1.0]
         .iter()
@@ -735,13 +786,15 @@ pub fn judge(
         max_tip_error: o.max_tip_error,
         max_residual: o.max_residual,
     };
-    Judged {
+    Ok(Judged {
         tip_error: te,
         residual: rv,
         failures,
+        run,
+        energy,
         tip_plot,
         error_plot,
-    }
+    })
 }
 
 /// Everything `report.json` and the summary are made of.
@@ -820,6 +873,8 @@ impl Stages<'_> {
                 status: tl.status,
                 shaper_hz: d.shaper.as_ref().map(|sh| sh.design_hz.clone()),
                 notes: d.notes.clone(),
+                laws: tl.law.laws,
+                solves: d.solves,
                 wall_time_s: tl.wall_s,
             },
             simulation: SimulationInfo {
@@ -844,11 +899,14 @@ impl Stages<'_> {
                 max_force_ratio: self.sampled.max_force_ratio,
                 max_acceleration_ratio: tl.law.limit_use.acceleration(),
                 max_tip_speed_ratio: tl.law.limit_use.tip_speed(),
-                min_clearance_m: pl.min_clearance_m,
+                min_clearance_m: self.judged.run.min_clearance_m,
+                planned_min_clearance_m: pl.min_clearance_m,
             },
+            energy: self.judged.energy,
             check: CheckInfo {
                 passed: self.judged.failures.is_empty(),
                 failures: self.judged.failures.clone(),
+                warnings: self.judged.run.warnings.clone(),
             },
             wall_time_s: WallTimes {
                 read: self.path.wall_s,
@@ -894,7 +952,7 @@ impl Stages<'_> {
             100.0 * self.stroke_use(),
             100.0 * self.flow_use(),
             100.0 * self.sampled.max_force_ratio,
-            pl.min_clearance_m
+            self.judged.run.min_clearance_m
         )
     }
 }
