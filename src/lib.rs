@@ -26,5 +26,6 @@ pub mod plan;
 pub mod report;
 pub mod sim;
 pub mod timing;
+pub mod units;
 
 pub use error::{Error, Result};

@@ -32,6 +32,7 @@
 //! The paper's force element (eq. 9, 11, 12), see [`seed_force`].
 
 use crate::model::boom::{CylinderSpec, HydraulicsSpec};
+use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
 use crate::{Error, Result};
 
 /// `[p_A, p_B, u]`: chamber pressures (Pa) and spool position (-).
@@ -212,14 +213,14 @@ impl HydraulicParams {
             return Err(hyd_err("bulk_modulus_bar", must_pos));
         }
 
-        let bore = cyl.bore_mm * 1e-3;
-        let rod = cyl.rod_mm * 1e-3;
+        let bore = mm_to_m(cyl.bore_mm);
+        let rod = mm_to_m(cyl.rod_mm);
         let area_a = std::f64::consts::FRAC_PI_4 * bore * bore;
         let area_b = std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod);
-        let p_s = hyd.supply_bar * 1e5;
-        let p_t = hyd.tank_bar * 1e5;
-        let q_n = cyl.valve_flow_lpm / 60_000.0;
-        let dp_n = cyl.valve_dp_bar * 1e5;
+        let p_s = bar_to_pa(hyd.supply_bar);
+        let p_t = bar_to_pa(hyd.tank_bar);
+        let q_n = lpm_to_m3s(cyl.valve_flow_lpm);
+        let dp_n = bar_to_pa(cyl.valve_dp_bar);
         let extend = p_s * area_a - p_t * area_b;
         let retract = p_s * area_b - p_t * area_a;
         check(
@@ -232,11 +233,11 @@ impl HydraulicParams {
         Ok(Self {
             area_a,
             area_b,
-            v_a0: cyl.dead_volume_l[0] * 1e-3,
-            v_b0: cyl.dead_volume_l[1] * 1e-3,
+            v_a0: litre_to_m3(cyl.dead_volume_l[0]),
+            v_b0: litre_to_m3(cyl.dead_volume_l[1]),
             y_min,
             y_max,
-            beta: hyd.bulk_modulus_bar * 1e5,
+            beta: bar_to_pa(hyd.bulk_modulus_bar),
             p_s,
             p_t,
             q_n,

@@ -534,13 +534,13 @@ impl CylinderSpec {
 
     /// m^2, piston area `A_A = pi/4 D^2`, `D = bore_mm / 1000`.
     pub fn area_a(&self) -> f64 {
-        let d = self.bore_mm * 1e-3;
+        let d = crate::units::mm_to_m(self.bore_mm);
         std::f64::consts::FRAC_PI_4 * d * d
     }
 
     /// m^2, annulus (rod side) area `A_B = pi/4 (D^2 - d^2)`, `d = rod_mm / 1000`.
     pub fn area_b(&self) -> f64 {
-        let d = self.rod_mm * 1e-3;
+        let d = crate::units::mm_to_m(self.rod_mm);
         self.area_a() - std::f64::consts::FRAC_PI_4 * d * d
     }
 

@@ -39,7 +39,7 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
         .iter()
         .map(|l| {
             l.cylinder.as_ref().map(|c| {
-                let q_n = c.valve_flow_lpm / 60_000.0;
+                let q_n = crate::units::lpm_to_m3s(c.valve_flow_lpm);
                 let (aa, ab) = (c.area_a(), c.area_b());
                 let cap = c.max_speed.unwrap_or(f64::INFINITY);
                 CylinderLimit {
@@ -62,7 +62,7 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
         joint_acceleration: (0..n)
             .map(|i| Some(spec.limits.joint_acceleration.get(i)))
             .collect(),
-        pump_flow: Some(spec.hydraulics.pump_flow_lpm / 60_000.0),
+        pump_flow: Some(crate::units::lpm_to_m3s(spec.hydraulics.pump_flow_lpm)),
         tip_speed: Some(spec.limits.tip_speed),
     }
 }

@@ -96,7 +96,7 @@ pub fn plan_table(model: &Model, samples: &[PlanSample]) -> Table {
         row.extend(&p.stroke);
         row.extend(&p.stroke_speed);
         row.extend(&p.q);
-        row.push(p.flow * 60_000.0);
+        row.push(crate::units::m3s_to_lpm(p.flow));
         row.extend(&p.force);
         row.extend(&p.force_ratio);
         t.rows.push(row);
@@ -312,8 +312,8 @@ pub fn sim_table(model: &Model, r: &SimResult) -> Table {
         state_values(model, &s.y, &mut row);
         row.extend(&s.stroke);
         row.extend(&s.force);
-        row.extend(s.p_a.iter().map(|p| p / 1e5));
-        row.extend(s.p_b.iter().map(|p| p / 1e5));
+        row.extend(s.p_a.iter().map(|&p| crate::units::pa_to_bar(p)));
+        row.extend(s.p_b.iter().map(|&p| crate::units::pa_to_bar(p)));
         row.extend(&s.u);
         row.push(s.energy);
         t.rows.push(row);
