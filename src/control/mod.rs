@@ -193,7 +193,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hydraulics::cylinder::CylinderGeometry;
+    use crate::model::cylinder::CylinderGeometry;
 
     /// For either sign of the moment arm, a positive angle error gives a
     /// spool whose stroke motion reduces the error: the stroke rate it

@@ -1,6 +1,5 @@
 //! hydraulics stage.
 pub mod actuator;
-pub mod cylinder;
 
 use crate::model::Model;
 

@@ -509,7 +509,7 @@ fn default_gravity() -> f64 {
 // Helpers on the file structures
 // ---------------------------------------------------------------------------
 
-use crate::hydraulics::cylinder::CylinderGeometry;
+use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
 
 /// Largest number of links a boom file may have.

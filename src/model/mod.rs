@@ -12,6 +12,7 @@
 //! [`Model::q_index`] rather than computing indices by hand.
 
 pub mod boom;
+pub mod cylinder;
 pub mod dynamics;
 pub mod kinematics;
 pub mod linalg;

@@ -180,9 +180,9 @@ impl PlannerSettings {
     /// on the branch containing the middle of `joint_limits`, else
     /// `alpha_start`, else 0).
     ///
-    /// [`CylinderGeometry::joint_range`]: crate::hydraulics::cylinder::CylinderGeometry::joint_range
+    /// [`CylinderGeometry::joint_range`]: crate::model::cylinder::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
-        use crate::hydraulics::cylinder::CylinderGeometry;
+        use crate::model::cylinder::CylinderGeometry;
         let n = spec.links.len();
         let mut s = Self::new(n);
         s.weights = spec.planner.weights;

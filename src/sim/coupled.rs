@@ -23,8 +23,8 @@ use crate::control::feedforward::{load_feedforward, velocity_feedforward};
 use crate::hydraulics::actuator::{
     self, ActuatorState, HydraulicParams, derivatives, holding_state,
 };
-use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::boom::{ActuatorKind, Feedforward};
+use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
 use crate::model::kinematics::tip;
 use crate::model::linalg::cholesky_solve;

@@ -75,8 +75,8 @@
 use crate::hydraulics::actuator::{
     HydraulicParams, force_ratio, friction_force, pressures_for_force,
 };
-use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::boom::ActuatorKind;
+use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::equilibrium;

@@ -2,7 +2,7 @@
 //! computations.
 
 use super::*;
-use crate::hydraulics::cylinder::CylinderGeometry;
+use crate::model::cylinder::CylinderGeometry;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 
