@@ -164,7 +164,7 @@ mod tests {
             moving_mass: 180.0,
             max_speed: None,
         };
-        HydraulicParams::from_spec(&cyl, &HydraulicsSpec::default(), "links[1]").unwrap()
+        HydraulicParams::from_spec(&cyl, &HydraulicsSpec::default(), "link 1").unwrap()
     }
 
     #[test]

@@ -22,7 +22,7 @@
 pub mod feedforward;
 
 use crate::hydraulics::actuator::{sat_spool, seed_joint_force, sign};
-use crate::model::boom::{ActuatorKind, BoomSpec};
+use crate::model::boom::{ActuatorKind, BoomSpec, LinkSpec};
 use crate::{Error, Result};
 
 /// Spool command of one joint (dimensionless, in `[-1, 1]`), model.md 7 with
@@ -114,16 +114,9 @@ impl Controller {
     }
 
     fn validate_named(&self, boom: Option<&BoomSpec>) -> Result<()> {
-        let label = |i: usize| {
-            let name = boom
-                .and_then(|b| b.links.get(i))
-                .map(|l| l.name.as_str())
-                .unwrap_or("");
-            if name.is_empty() {
-                format!("links[{}]", i + 1)
-            } else {
-                format!("links[{}] ({name})", i + 1)
-            }
+        let label = |i: usize| match boom.and_then(|b| b.links.get(i)) {
+            Some(l) => l.display_name(i),
+            None => LinkSpec::placeholder().display_name(i),
         };
         for (i, g) in self.gains.iter().enumerate() {
             for (key, v) in [("kp", g.kp), ("kd", g.kd)] {
@@ -275,7 +268,7 @@ mod tests {
         bad.gains[0].kd = -1.0;
         let e = bad.validate().unwrap_err();
         assert_eq!(e.exit_code(), 2);
-        assert!(e.to_string().contains("kd") && e.to_string().contains("links[1]"));
+        assert!(e.to_string().contains("kd") && e.to_string().contains("link 1"));
         let mut bad = c.clone();
         bad.spool_limit = 1.5;
         assert!(bad.validate().is_err());
@@ -283,7 +276,7 @@ mod tests {
         let mut bad_boom = boom.clone();
         bad_boom.links[0].control.as_mut().unwrap().kp = f64::NAN;
         let e = Controller::from_spec(&bad_boom, ActuatorKind::Hydraulic).unwrap_err();
-        assert!(e.to_string().contains("links[1] (A)"), "{e}");
+        assert!(e.to_string().contains("link 1 \"A\""), "{e}");
 
         // Spool limit applies after the PD law.
         let mut lim = c.clone();

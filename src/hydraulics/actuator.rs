@@ -125,7 +125,7 @@ impl HydraulicParams {
     /// Build from the boom file's `[links.cylinder]` and `[hydraulics]`
     /// tables, converting units (mm -> m, l -> m^3, L/min -> m^3/s,
     /// bar -> Pa). `link` names the link in error messages (e.g.
-    /// `"links[2] (B)"`).
+    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)).
     ///
     /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
     /// the full extending force pushes 1 mm into the stop (about 16 times the
@@ -820,7 +820,7 @@ mod tests {
 
     fn params() -> HydraulicParams {
         let (c, h) = spec();
-        HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap()
+        HydraulicParams::from_spec(&c, &h, "link 1 \"A\"").unwrap()
     }
 
     fn rel(a: f64, b: f64) -> f64 {
@@ -846,9 +846,9 @@ mod tests {
     fn bad_spec_is_an_input_error() {
         let (mut c, h) = spec();
         c.rod_mm = 230.0;
-        let e = HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap_err();
+        let e = HydraulicParams::from_spec(&c, &h, "link 1 \"A\"").unwrap_err();
         assert_eq!(e.exit_code(), 2);
-        assert!(e.to_string().contains("rod_mm") && e.to_string().contains("links[1]"));
+        assert!(e.to_string().contains("rod_mm") && e.to_string().contains("link 1"));
         let (mut c, h) = spec();
         c.length_range = [3.0, 2.0];
         assert!(HydraulicParams::from_spec(&c, &h, "x").is_err());

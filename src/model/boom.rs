@@ -739,7 +739,7 @@ fn describe_path(table: &toml::de::DeTable<'_>, path: &[PathStep]) -> String {
 
 impl LinkSpec {
     /// A link with every field at its zero value; used to name links.
-    fn placeholder() -> Self {
+    pub(crate) fn placeholder() -> Self {
         LinkSpec {
             name: String::new(),
             length: 0.0,

@@ -182,7 +182,6 @@ impl PlannerSettings {
     ///
     /// [`CylinderGeometry::joint_range`]: crate::model::cylinder::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
-        use crate::model::cylinder::CylinderGeometry;
         let n = spec.links.len();
         let mut s = Self::new(n);
         s.weights = spec.planner.weights;
@@ -192,12 +191,7 @@ impl PlannerSettings {
         for (i, l) in spec.links.iter().enumerate() {
             let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
             if let Some(c) = &l.cylinder {
-                let geo = CylinderGeometry {
-                    a: c.parent_point,
-                    b: c.link_point,
-                    y_min: c.length_range[0],
-                    y_max: c.length_range[1],
-                };
+                let geo = c.geometry();
                 let aref = match l.joint_limits {
                     Some([a, b]) => 0.5 * (a + b),
                     None => s
@@ -210,7 +204,8 @@ impl PlannerSettings {
                     crate::Error::input(
                         "boom",
                         format!(
-                            "links[{i}].cylinder: length_range {:?} is not reached on a monotonic branch near alpha = {aref:.4} rad",
+                            "{}: key cylinder.length_range {:?} is not reached on a monotonic branch near alpha = {aref:.4} rad",
+                            l.display_name(i),
                             c.length_range
                         ),
                     )
@@ -220,8 +215,11 @@ impl PlannerSettings {
                     return Err(crate::Error::input(
                         "boom",
                         format!(
-                            "links[{i}]: joint_limits {:?} and the cylinder's stroke range [{:.4}, {:.4}] rad do not overlap",
-                            l.joint_limits, r[0], r[1]
+                            "{}: joint_limits {:?} and the cylinder's stroke range [{:.4}, {:.4}] rad do not overlap",
+                            l.display_name(i),
+                            l.joint_limits,
+                            r[0],
+                            r[1]
                         ),
                     ));
                 }

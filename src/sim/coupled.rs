@@ -258,7 +258,7 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
                     y_min: c.length_range[0],
                     y_max: c.length_range[1],
                 };
-                let label = format!("links[{}] ({})", i + 1, model.links[i].name);
+                let label = l.display_name(i);
                 match kind {
                     ActuatorKind::Hydraulic => {
                         let params = HydraulicParams::from_spec(c, &model.spec.hydraulics, &label)?;
@@ -559,9 +559,8 @@ impl<'a> CoupledSystem<'a> {
                 let f = st.torques[i] / geo.moment_arm(alpha0[i]);
                 let hs = holding_state(params, f, geo.length(alpha0[i])).map_err(|e| {
                     crate::Error::Infeasible(format!(
-                        "joint {} ({}) at the first pose: {e}",
-                        i + 1,
-                        model.links[i].name
+                        "{} at the first pose: {e}",
+                        model.spec.links[i].display_name(i)
                     ))
                 })?;
                 y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
