@@ -1,7 +1,51 @@
-//! hydraulics stage.
+//! hydraulics stage: per-cylinder actuator physics (model.md 5c, 7, 7b)
+//! and the per-joint cylinder data built once from the boom file.
 pub mod actuator;
 
 use crate::model::Model;
+use crate::model::boom::BoomSpec;
+use crate::model::cylinder::CylinderGeometry;
+use actuator::HydraulicParams;
+
+/// One joint's cylinder: its pin geometry (model.md 6) and its cylinder and
+/// valve parameters in SI units (model.md 7).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointCylinder {
+    /// Pin geometry `A`, `B`, `[y_min, y_max]` (m).
+    pub geometry: CylinderGeometry,
+    /// Areas, volumes, valve, friction and end stops.
+    pub params: HydraulicParams,
+}
+
+/// Every joint's cylinder, base to tip (`None` for a joint without one),
+/// from the boom file's `[links.cylinder]` and `[hydraulics]` tables: the
+/// one place the per-joint actuator data is built.
+///
+/// # Errors
+/// [`crate::Error::Input`] from [`HydraulicParams::from_spec`], naming the
+/// first link (as [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)
+/// does) whose cylinder is invalid.
+pub fn cylinders(spec: &BoomSpec) -> crate::Result<Vec<Option<JointCylinder>>> {
+    spec.links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            l.cylinder
+                .as_ref()
+                .map(|c| {
+                    Ok(JointCylinder {
+                        geometry: c.geometry(),
+                        params: HydraulicParams::from_spec(
+                            c,
+                            &spec.hydraulics,
+                            &l.display_name(i),
+                        )?,
+                    })
+                })
+                .transpose()
+        })
+        .collect()
+}
 
 /// Oil-column joint stiffness `k_alpha_i = r_i^2 beta (A_A^2 / V_A + A_B^2 / V_B)`
 /// (N m/rad, model.md 5c) of every joint at joint angles `alpha`; 0 for a
@@ -9,13 +53,14 @@ use crate::model::Model;
 pub fn oil_joint_stiffness(model: &Model, alpha: &[f64]) -> crate::Result<Option<Vec<f64>>> {
     let mut any = false;
     let mut k = vec![0.0; model.n];
-    for (i, l) in model.spec.links.iter().enumerate() {
-        if let Some(c) = &l.cylinder {
+    for (i, c) in cylinders(&model.spec)?.iter().enumerate() {
+        if let Some(JointCylinder {
+            geometry: g,
+            params: p,
+        }) = c
+        {
             any = true;
-            let label = l.display_name(i);
-            let p = actuator::HydraulicParams::from_spec(c, &model.spec.hydraulics, &label)?;
-            let g = c.geometry();
-            k[i] = actuator::joint_stiffness(&p, g.length(alpha[i]), g.moment_arm(alpha[i]));
+            k[i] = actuator::joint_stiffness(p, g.length(alpha[i]), g.moment_arm(alpha[i]));
         }
     }
     Ok(any.then_some(k))

@@ -72,15 +72,10 @@ pub fn force_rows(
     let mut qs = QuasiStatic::new(model);
     let mut rows = Vec::new();
     let mut geos = Vec::new();
-    for (i, l) in spec.links.iter().enumerate() {
-        if let Some(c) = &l.cylinder {
-            let p = crate::hydraulics::actuator::HydraulicParams::from_spec(
-                c,
-                &spec.hydraulics,
-                &l.display_name(i),
-            )?;
-            let (ext, ret) = crate::hydraulics::actuator::available_force(&p);
-            geos.push(c.geometry());
+    for (i, c) in crate::hydraulics::cylinders(spec)?.iter().enumerate() {
+        if let Some(c) = c {
+            let (ext, ret) = crate::hydraulics::actuator::available_force(&c.params);
+            geos.push(c.geometry);
             rows.push(ForceRow {
                 joint: i,
                 a: Vec::with_capacity(s.len()),

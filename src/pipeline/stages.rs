@@ -491,22 +491,9 @@ pub fn sample_plan(
         })
         .collect();
     let taupath = JointPath::new(&rs.s, &tau_s)?;
-    let hyd: Vec<Option<HydraulicParams>> = spec
-        .links
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            l.cylinder
-                .as_ref()
-                .map(|c| HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)))
-                .transpose()
-        })
-        .collect::<crate::Result<_>>()?;
-    let geos: Vec<_> = spec
-        .links
-        .iter()
-        .map(|l| l.cylinder.as_ref().map(|c| c.geometry()))
-        .collect();
+    let cyls = crate::hydraulics::cylinders(spec)?;
+    let hyd: Vec<Option<HydraulicParams>> = cyls.iter().map(|c| c.map(|c| c.params)).collect();
+    let geos: Vec<_> = cyls.iter().map(|c| c.map(|c| c.geometry)).collect();
     let m = samples.len();
     let mut tr = JointTrajectory {
         t: Vec::with_capacity(m),

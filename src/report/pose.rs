@@ -3,8 +3,8 @@
 //! arms and forces, natural frequencies locked / free / hydraulic
 //! (model.md sections 5, 5c, 6).
 
-use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
-use crate::hydraulics::oil_joint_stiffness;
+use crate::hydraulics::actuator::force_ratio;
+use crate::hydraulics::{JointCylinder, oil_joint_stiffness};
 use crate::model::kinematics::{frames, tip};
 use crate::model::modal::{JointCondition, frequencies};
 use crate::model::statics::equilibrium;
@@ -78,18 +78,23 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
     let mut fr = vec![Default::default(); model.n + 1];
     frames(model, &st.z, &mut fr);
     let mut cylinders = Vec::new();
-    for (i, l) in model.spec.links.iter().enumerate() {
-        if let Some(c) = &l.cylinder {
-            let g = c.geometry();
+    for (i, c) in crate::hydraulics::cylinders(&model.spec)?
+        .iter()
+        .enumerate()
+    {
+        if let Some(JointCylinder {
+            geometry: g,
+            params: p,
+        }) = c
+        {
             let r = g.moment_arm(alpha[i]);
             let f = st.torques[i] / r;
-            let p = HydraulicParams::from_spec(c, &model.spec.hydraulics, &l.display_name(i))?;
             cylinders.push(CylinderAtPose {
                 joint: i + 1,
                 length_m: g.length(alpha[i]),
                 moment_arm_m: r,
                 force_n: f,
-                force_ratio: force_ratio(&p, f),
+                force_ratio: force_ratio(p, f),
             });
         }
     }
