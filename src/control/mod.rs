@@ -17,13 +17,34 @@
 //! where `sgn(r)` maps the joint direction to the stroke direction (a joint
 //! whose cylinder shortens as the angle grows, `r < 0`, needs the opposite
 //! spool). The seed actuator's force law has the same issue and is handled the
-//! same way ([`crate::hydraulics::actuator::seed_joint_force`]).
+//! same way ([`seed::force`]).
+//!
+//! The whole law a simulation applies lives here: the gains
+//! ([`Controller::for_run`]), the spool law with its gain schedule, pressure
+//! feedback and feed-forward ([`spool`], [`feedforward`]) and the seed force
+//! law with its gain derivation ([`seed`]).
 
 pub mod feedforward;
+pub mod seed;
+pub mod spool;
 
-use crate::hydraulics::actuator::{sat_spool, seed_joint_force, sign};
+use crate::hydraulics::actuator::sat_spool;
+use crate::model::Model;
 use crate::model::boom::{ActuatorKind, BoomSpec, LinkSpec};
+use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
+
+/// `+1`, `-1`, or `0` for `x = 0` or NaN.
+#[inline]
+pub(crate) fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
 
 /// Spool command of one joint (dimensionless, in `[-1, 1]`), model.md 7 with
 /// the sign correction of the module docs:
@@ -105,6 +126,54 @@ impl Controller {
         Ok(c)
     }
 
+    /// The controller a simulation with `actuator` applies to `model`, whose
+    /// plan starts at `alpha0` (rad); `geometry[i]` is joint `i`'s cylinder
+    /// (`None` without one).
+    ///
+    /// The boom file's gains ([`Self::from_spec`]) are meant for the file's
+    /// `[simulation] actuator`. Run with the other actuator they would be read
+    /// in the wrong units, so: a file tuned for `seed` run `hydraulic` gets
+    /// [`Self::DEFAULT_HYDRAULIC`] on every joint (seed force gains as spool
+    /// gains would saturate the valve), and a file tuned for `hydraulic` run
+    /// `seed` gets gains derived from the boom's inertia at `alpha0`
+    /// ([`seed::gains_from_inertia`]; spool gains as force gains would hold
+    /// nothing).
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
+    pub fn for_run(
+        model: &Model,
+        actuator: ActuatorKind,
+        alpha0: &[f64],
+        geometry: &[Option<CylinderGeometry>],
+    ) -> Result<Self> {
+        let mut ctrl = Self::from_spec(&model.spec, actuator)?;
+        let tuned_for = model.spec.simulation.actuator;
+        if actuator == ActuatorKind::Hydraulic && tuned_for == ActuatorKind::Seed {
+            ctrl.gains
+                .iter_mut()
+                .for_each(|g| *g = Self::DEFAULT_HYDRAULIC);
+        }
+        if actuator == ActuatorKind::Seed && tuned_for != ActuatorKind::Seed {
+            let arms: Vec<Option<f64>> = geometry
+                .iter()
+                .enumerate()
+                .map(|(i, g)| g.map(|g| g.moment_arm(alpha0[i]).abs()))
+                .collect();
+            ctrl.gains = seed::gains_from_inertia(model, alpha0, &arms)?;
+        }
+        Ok(ctrl)
+    }
+
+    /// Gains of joint `joint`; zero gains for an index without any.
+    #[inline]
+    pub fn gains_of(&self, joint: usize) -> JointGains {
+        self.gains
+            .get(joint)
+            .copied()
+            .unwrap_or(JointGains { kp: 0.0, kd: 0.0 })
+    }
+
     /// Check every gain is finite and `>= 0`, and `0 < spool_limit <= 1`.
     ///
     /// # Errors
@@ -157,29 +226,6 @@ impl Controller {
         } else {
             u
         }
-    }
-
-    /// Seed-actuator force of joint `joint` (N):
-    /// [`seed_joint_force`] with that joint's gains, viscous friction `c`
-    /// (N s/m), stroke rate `ydot` (m/s) and holding force `f_ff` (N).
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub fn seed_force(
-        &self,
-        joint: usize,
-        c: f64,
-        e: f64,
-        edot: f64,
-        r: f64,
-        ydot: f64,
-        f_ff: f64,
-    ) -> f64 {
-        let g = self
-            .gains
-            .get(joint)
-            .copied()
-            .unwrap_or(JointGains { kp: 0.0, kd: 0.0 });
-        seed_joint_force(g.kp, g.kd, c, e, edot, r, ydot, f_ff)
     }
 }
 
@@ -283,8 +329,15 @@ mod tests {
         lim.spool_limit = 0.5;
         assert_eq!(lim.spool(0, -1.0, 0.0, 0.4, 0.0), 0.5);
         assert_eq!(lim.spool(7, 0.0, 0.0, 0.4, 0.9), 0.5);
-        // Seed force through the controller opposes the error.
-        let f = s.seed_force(1, 0.0, 0.01, 0.0, -0.4, 0.0, 1e5);
+        // Seed force with the controller's gains opposes the error.
+        let x = seed::SeedInputs {
+            e: 0.01,
+            edot: 0.0,
+            r: -0.4,
+            stroke_rate: 0.0,
+            f_ff: 1e5,
+        };
+        let f = seed::force(s.gains_of(1), 0.0, &x);
         assert!((f - (1e5 + 760.0)).abs() < 1e-9);
     }
 }

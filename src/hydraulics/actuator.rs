@@ -29,7 +29,8 @@
 //!
 //! # Seed actuator (model.md 7, `actuator = "seed"`)
 //!
-//! The paper's force element (eq. 9, 11, 12), see [`seed_force`].
+//! The paper's force element (eq. 9, 11, 12) is a control law: see
+//! [`crate::control::seed`].
 
 use crate::model::boom::{CylinderSpec, HydraulicsSpec};
 use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
@@ -736,62 +737,6 @@ pub fn power_flows(p: &HydraulicParams, state: &ActuatorState, ydot: f64) -> Pow
     }
 }
 
-/// Seed-paper actuator force in N (paper eq. 9, 11, 12; model.md 7):
-///
-/// `F = f_ff - k_p e - k_d e' - c y'`
-///
-/// with `f_ff = tau_s(alpha_d) / r` the static holding force (N), `k_p`
-/// (N/rad), `k_d` (N s/rad), `c` (N s/m) the viscous friction, `y'` (m/s).
-///
-/// `e`, `e'` (rad, rad/s) are the errors **in the stroke sense**:
-/// `e = sgn(r) (alpha - alpha_d)`. Only then does a positive error shorten
-/// the cylinder whatever the sign of the moment arm; with the raw joint error
-/// the law is positive feedback at joints where `r < 0` (the same sign issue
-/// as the spool law, see `crate::control`). [`seed_joint_force`] applies the
-/// sign for you.
-///
-/// The paper's `m_v y''` term is not in this force: `y'' = r alpha'' +
-/// r' alpha'^2`, so `-m_v y''` in `F` contributes `m_v r^2` to the joint's
-/// diagonal mass-matrix entry and `m_v r r' alpha'^2` to its velocity terms;
-/// the simulator adds those to `M` and `h` (keeps the right-hand side
-/// explicit in the accelerations).
-#[inline]
-pub fn seed_force(kp: f64, kd: f64, c: f64, e: f64, edot: f64, ydot: f64, f_ff: f64) -> f64 {
-    f_ff - kp * e - kd * edot - c * ydot
-}
-
-/// [`seed_force`] from the joint-angle errors `e = alpha - alpha_d` (rad),
-/// `e'` (rad/s) and the moment arm `r` (m): the errors are multiplied by
-/// `sgn(r)` (0 at a singular pose `r = 0`), so that the joint torque
-/// `r F = r f_ff - |r| (k_p e + k_d e') - r c y'` always opposes the error.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn seed_joint_force(
-    kp: f64,
-    kd: f64,
-    c: f64,
-    e: f64,
-    edot: f64,
-    r: f64,
-    ydot: f64,
-    f_ff: f64,
-) -> f64 {
-    let s = sign(r);
-    seed_force(kp, kd, c, s * e, s * edot, ydot, f_ff)
-}
-
-/// `+1`, `-1`, or `0` for `x = 0` or NaN.
-#[inline]
-pub(crate) fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1240,24 +1185,5 @@ mod tests {
             check("d/ducmd", e / 2e-7, j.d_ucmd[2], 1.0);
         }
         assert!(rel(signed_sqrt_slope(0.0, DP_LAMINAR), 1.25 / DP_LAMINAR.sqrt()) < 1e-15);
-    }
-
-    /// The seed law opposes the angle error for either sign of the arm.
-    #[test]
-    fn seed_force_sign() {
-        let (kp, kd, c) = (7.6e4, 4.5e4, 2.0e4);
-        assert_eq!(
-            seed_force(kp, kd, c, 0.01, 0.02, 0.03, 1e5),
-            1e5 - 760.0 - 900.0 - 600.0
-        );
-        for r in [0.4, -0.4] {
-            let f0 = 2e5;
-            let f = seed_joint_force(kp, kd, 0.0, 0.01, 0.0, r, 0.0, f0);
-            // Torque relative to the feed-forward torque opposes e > 0.
-            assert!(r * (f - f0) < 0.0);
-            let f = seed_joint_force(kp, kd, 0.0, 0.0, -0.05, r, 0.0, f0);
-            assert!(r * (f - f0) > 0.0);
-        }
-        assert_eq!(seed_joint_force(kp, kd, 0.0, 0.3, 0.3, 0.0, 0.0, 5.0), 5.0);
     }
 }

@@ -18,11 +18,12 @@
 use super::free::state_name;
 use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
 use super::rosenbrock::Ros2;
-use crate::control::Controller;
-use crate::control::feedforward::{load_feedforward, velocity_feedforward};
+use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
+use crate::control::{Controller, seed};
 use crate::hydraulics::actuator::{
     self, ActuatorState, HydraulicParams, derivatives, holding_state,
 };
+use crate::hydraulics::{JointCylinder, cylinders};
 use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
@@ -32,20 +33,7 @@ use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 use nalgebra::DMatrix;
 
-/// rad/s, joint bandwidth of the seed force law when its gains are derived
-/// from the boom's inertia (a boom file tuned for the hydraulic actuator run
-/// with `--actuator seed`): well below the first bending mode of large booms
-/// (0.4-1 Hz, 2.5-6 rad/s).
-pub const SEED_BANDWIDTH: f64 = 1.5;
-
-/// Default load-pressure feedback gain `K_F` of the hydraulic controller
-/// (`[simulation] pressure_feedback`). A zero-lap valve without leakage
-/// has no flow-pressure coefficient at null, so nothing but friction damps
-/// the oil columns and decentralised PD tracking of a long boom grows into
-/// an oscillation; with `K_F = 1` (a load deviation of the whole available
-/// force opens the spool fully against it) the 42 m problems settle within
-/// a second and track to a few cm RMS (0 reproduces the bare PD law).
-pub const DEFAULT_PRESSURE_FEEDBACK: f64 = 1.0;
+pub use crate::control::spool::DEFAULT_PRESSURE_FEEDBACK;
 
 /// A planned joint motion sampled in time (rest to rest), with the planned
 /// tip and the feed-forward cylinder forces.
@@ -203,9 +191,9 @@ pub enum Drive {
         params: HydraulicParams,
         /// Index of `p_A` in the simulation state.
         state_offset: usize,
-        /// m, reference moment arm of the gain schedule: `|r|` at the middle
-        /// of the joint range.
-        r_ref: f64,
+        /// Constants of the joint's spool law (gain-schedule arm, available
+        /// force).
+        law: SpoolJoint,
     },
     /// Seed force element.
     Seed {
@@ -248,27 +236,28 @@ impl Drive {
 pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
     let mut off = 2 * model.ndof;
     let mut out = Vec::with_capacity(model.n);
-    for (i, l) in model.spec.links.iter().enumerate() {
-        let d = match &l.cylinder {
+    for (i, (l, cyl)) in model
+        .spec
+        .links
+        .iter()
+        .zip(cylinders(&model.spec)?)
+        .enumerate()
+    {
+        let d = match cyl {
             None => Drive::Torque,
-            Some(c) => {
-                let geo = CylinderGeometry {
-                    a: c.parent_point,
-                    b: c.link_point,
-                    y_min: c.length_range[0],
-                    y_max: c.length_range[1],
-                };
-                let label = l.display_name(i);
+            Some(jc) => {
+                let JointCylinder {
+                    geometry: geo,
+                    params,
+                } = jc;
+                let c = l.cylinder.as_ref().expect("a joint cylinder has its spec");
                 match kind {
                     ActuatorKind::Hydraulic => {
-                        let params = HydraulicParams::from_spec(c, &model.spec.hydraulics, &label)?;
-                        let mid = l.joint_range().map(|r| 0.5 * (r[0] + r[1])).unwrap_or(0.0);
-                        let r_ref = geo.moment_arm(mid).abs().max(1e-3);
                         let d = Drive::Hydraulic {
                             geo,
                             params,
                             state_offset: off,
-                            r_ref,
+                            law: SpoolJoint::new(&model.spec, i, &jc),
                         };
                         off += 3;
                         d
@@ -277,15 +266,7 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
                         geo,
                         c: c.friction_viscous,
                         m_v: c.moving_mass,
-                        spring: if model.spec.simulation.seed_spring {
-                            Some(HydraulicParams::from_spec(
-                                c,
-                                &model.spec.hydraulics,
-                                &label,
-                            )?)
-                        } else {
-                            None
-                        },
+                        spring: model.spec.simulation.seed_spring.then_some(params),
                     },
                 }
             }
@@ -435,14 +416,11 @@ pub struct CoupledSystem<'a> {
     plan: &'a JointTrajectory,
     drives: Vec<Drive>,
     ctrl: Controller,
-    ff: Feedforward,
+    spool_law: SpoolLaw,
     start: crate::model::boom::StartDeflection,
     ws: Workspace,
     des: Desired,
     tau: Vec<f64>,
-    pressure_feedback: f64,
-    /// N, available extending force per joint (1 where not hydraulic).
-    f_ext: Vec<f64>,
     /// State length.
     pub dim: usize,
 }
@@ -455,52 +433,8 @@ impl<'a> CoupledSystem<'a> {
         s: &SimSettings,
     ) -> crate::Result<Self> {
         let drives = drives(model, s.actuator)?;
-        let f_ext: Vec<f64> = drives
-            .iter()
-            .map(|d| match d {
-                Drive::Hydraulic { params, .. } => actuator::available_force(params).0,
-                _ => 1.0,
-            })
-            .collect();
-        let mut ctrl = Controller::from_spec(&model.spec, s.actuator)?;
-        if s.actuator == ActuatorKind::Hydraulic
-            && model.spec.simulation.actuator == ActuatorKind::Seed
-        {
-            // the file's gains are seed force gains (N/rad); as spool gains
-            // they would saturate the valve: use the documented hydraulic
-            // defaults instead
-            ctrl.gains
-                .iter_mut()
-                .for_each(|g| *g = Controller::DEFAULT_HYDRAULIC);
-        }
-        if s.actuator == ActuatorKind::Seed && model.spec.simulation.actuator != ActuatorKind::Seed
-        {
-            // The file's gains are spool gains (1/rad) for the hydraulic
-            // actuator; as force gains (N/rad) they would hold nothing. Tune
-            // the seed force law instead: joint stiffness
-            // `k = J_i w_c^2` and damping `c = 2 zeta J_i w_c`, `J_i = M_ii` at
-            // the first pose (the inertia the joint sees with the distal joints
-            // locked), `w_c = SEED_BANDWIDTH`, `zeta = 1`; as cylinder gains
-            // `k_p = k / |r|`, `k_d = c / |r|`.
-            let mut ws = Workspace::new(model);
-            let st = equilibrium(model, &mut ws, &plan.alpha[0])?;
-            let zero = vec![0.0; model.ndof];
-            evaluate(model, &mut ws, &st.z, &zero, Parts::All);
-            for (i, d) in drives.iter().enumerate() {
-                let k = model.links[i].offset;
-                let j = ws.mass[k * model.ndof + k];
-                let r = d
-                    .geometry()
-                    .map(|g| g.moment_arm(plan.alpha[0][i]).abs())
-                    .unwrap_or(1.0)
-                    .max(1e-3);
-                let w = SEED_BANDWIDTH;
-                ctrl.gains[i] = crate::control::JointGains {
-                    kp: j * w * w / r,
-                    kd: 2.0 * j * w / r,
-                };
-            }
-        }
+        let geometry: Vec<_> = drives.iter().map(|d| d.geometry().copied()).collect();
+        let ctrl = Controller::for_run(model, s.actuator, &plan.alpha[0], &geometry)?;
         let n_h = drives
             .iter()
             .filter(|d| matches!(d, Drive::Hydraulic { .. }))
@@ -511,7 +445,10 @@ impl<'a> CoupledSystem<'a> {
             plan,
             drives,
             ctrl,
-            ff: s.feedforward,
+            spool_law: SpoolLaw {
+                feedforward: s.feedforward,
+                pressure_feedback: s.pressure_feedback,
+            },
             start: s.start,
             ws: Workspace::new(model),
             des: Desired {
@@ -521,8 +458,6 @@ impl<'a> CoupledSystem<'a> {
                 tip: [0.0; 2],
             },
             tau: vec![0.0; n],
-            pressure_feedback: s.pressure_feedback,
-            f_ext,
             dim: 2 * model.ndof + 3 * n_h,
         })
     }
@@ -593,7 +528,7 @@ impl<'a> CoupledSystem<'a> {
                     geo,
                     params,
                     state_offset,
-                    r_ref,
+                    law,
                 } => {
                     let r = geo.moment_arm(a);
                     let yl = geo.length(a);
@@ -601,37 +536,22 @@ impl<'a> CoupledSystem<'a> {
                     let st: ActuatorState =
                         [y[*state_offset], y[state_offset + 1], y[state_offset + 2]];
                     let rd = geo.moment_arm(self.des.alpha[i]);
-                    let yd_dot = rd * self.des.alpha_dot[i];
-                    let u_ff = match self.ff {
-                        Feedforward::Static => velocity_feedforward(params, yd_dot),
-                        Feedforward::Dynamic => {
-                            // the spool follows its command with the lag T_v:
-                            // command the stroke rate planned T_v ahead
-                            let (al, adl) = self.plan.joint_at(t + params.t_v, i);
-                            let yl_dot = geo.moment_arm(al) * adl;
-                            load_feedforward(params, self.des.force[i], yl_dot)
-                        }
+                    let lead_stroke_rate = if self.spool_law.needs_lead() {
+                        let (al, adl) = self.plan.joint_at(t + params.t_v, i);
+                        geo.moment_arm(al) * adl
+                    } else {
+                        0.0
                     };
-                    // Gain schedule by moment arm: the spool drives the stroke,
-                    // `y' ~ u`, so the joint loop gain is `K_p / |r|`; scaling
-                    // the joint errors by `|r| / r_ref` keeps the position-loop
-                    // bandwidth of the file's gains (tuned at mid range) at every
-                    // pose, where near a folded limit (small `r`) it would
-                    // otherwise rise past the oil-column resonance.
-                    let sched = r.abs() / *r_ref;
-                    // Load-pressure feedback (active damping of the oil column):
-                    // `- K_F (F_p - F_ff) / F_ext`, the pressure force's
-                    // deviation from the planned load, normalised by the
-                    // extending force available. It plays the part of the
-                    // valve's missing flow-pressure coefficient at null.
-                    // The plan's pressure force is its load plus the friction
-                    // at the planned stroke rate (what the feed-forward
-                    // meters for); comparing with the load alone would bias
-                    // the spool against the motion by `K_F F_friction / F_ext`.
-                    let f_p = actuator::pressure_force(params, &st);
-                    let f_p_plan = self.des.force[i] + actuator::friction_force(params, yd_dot);
-                    let u_pf = -self.pressure_feedback * (f_p - f_p_plan) / self.f_ext[i];
-                    let u_cmd = self.ctrl.spool(i, e * sched, ed * sched, r, u_ff + u_pf);
+                    let inputs = SpoolInputs {
+                        e,
+                        edot: ed,
+                        r,
+                        pressure_force: actuator::pressure_force(params, &st),
+                        planned_force: self.des.force[i],
+                        planned_stroke_rate: rd * self.des.alpha_dot[i],
+                        lead_stroke_rate,
+                    };
+                    let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
                     if let Some(dy) = dy.as_deref_mut() {
                         let der = derivatives(params, &st, yl, ydot, u_cmd);
                         dy[*state_offset..state_offset + 3].copy_from_slice(&der);
@@ -641,10 +561,14 @@ impl<'a> CoupledSystem<'a> {
                 }
                 Drive::Seed { geo, c, spring, .. } => {
                     let r = geo.moment_arm(a);
-                    let ydot = r * ad;
-                    let mut f = self
-                        .ctrl
-                        .seed_force(i, *c, e, ed, r, ydot, self.des.force[i]);
+                    let inputs = seed::SeedInputs {
+                        e,
+                        edot: ed,
+                        r,
+                        stroke_rate: r * ad,
+                        f_ff: self.des.force[i],
+                    };
+                    let mut f = seed::force(self.ctrl.gains_of(i), *c, &inputs);
                     if let Some(p) = spring {
                         // paper eq. 12's `k y`: the oil column about the
                         // planned stroke
@@ -660,7 +584,7 @@ impl<'a> CoupledSystem<'a> {
                         .get(i)
                         .copied()
                         .unwrap_or(Controller::DEFAULT_SEED);
-                    let tau = self.des.force[i] - g.kp * e - g.kd * ed;
+                    let tau = seed::torque(g, e, ed, self.des.force[i]);
                     (tau, tau)
                 }
             };

@@ -1,0 +1,123 @@
+//! The applied spool law of the hydraulic actuator (model.md 7):
+//!
+//! ```text
+//! u_i = sat(u_ff,i - sgn(r_i) (|r_i| / r_ref,i) (K_p,i e_i + K_d,i e_i')
+//!           - K_F (F_p,i - F_plan,i) / F_ext,i)
+//! ```
+//!
+//! - gain schedule `|r| / r_ref`: the spool drives the stroke, `y' ~ u`, so
+//!   the joint loop gain is `K_p / |r|`; scaling the joint errors by
+//!   `|r| / r_ref` keeps the position-loop bandwidth of the file's gains
+//!   (tuned at `r_ref`, the arm at the middle of the joint range) at every
+//!   pose, where near a folded limit (small `r`) it would otherwise rise past
+//!   the oil-column resonance;
+//! - load-pressure feedback `K_F` (dimensionless, `[simulation]
+//!   pressure_feedback`): the pressure force `F_p = A_A p_A - A_B p_B` (N)
+//!   against the plan's, `F_plan = F_ff + c_v y_d' + F_c tanh(y_d'/v_s)` (the
+//!   planned load plus the friction at the planned stroke rate, what the
+//!   feed-forward meters for), normalised by the extending force available
+//!   `F_ext = p_S A_A - p_T A_B`. It plays the part of the zero-lap valve's
+//!   missing flow-pressure coefficient at null (active damping of the oil
+//!   columns);
+//! - feed-forward `u_ff` ([`super::feedforward`]): `static`, the nominal-flow
+//!   ratio of the planned stroke rate; `dynamic`, the opening that meters the
+//!   planned flow at the planned load, taken one spool time constant `T_v`
+//!   ahead (the spool follows its command with that lag).
+
+use super::Controller;
+use super::feedforward::{load_feedforward, velocity_feedforward};
+use crate::hydraulics::JointCylinder;
+use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
+use crate::model::boom::{BoomSpec, Feedforward};
+
+/// Default load-pressure feedback gain `K_F` (`[simulation]
+/// pressure_feedback`). A zero-lap valve without leakage has no
+/// flow-pressure coefficient at null, so nothing but friction damps the oil
+/// columns and decentralised PD tracking of a long boom grows into an
+/// oscillation; with `K_F = 1` (a load deviation of the whole available
+/// force opens the spool fully against it) the 42 m problems settle within
+/// a second and track to a few cm RMS (0 reproduces the bare PD law).
+pub const DEFAULT_PRESSURE_FEEDBACK: f64 = 1.0;
+
+/// Per-joint constants of the spool law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpoolJoint {
+    /// m, reference arm `r_ref` of the gain schedule: `|r|` at the middle of
+    /// the joint range (floored at 1 mm).
+    pub r_ref: f64,
+    /// N, extending force available `F_ext = p_S A_A - p_T A_B`.
+    pub f_ext: f64,
+}
+
+impl SpoolJoint {
+    /// From the link's joint range (model.md 6: `r_ref = |r(mid range)|`, 0
+    /// when the link has no range) and its cylinder.
+    pub fn new(spec: &BoomSpec, joint: usize, cyl: &JointCylinder) -> Self {
+        let mid = spec.links[joint]
+            .joint_range()
+            .map(|r| 0.5 * (r[0] + r[1]))
+            .unwrap_or(0.0);
+        Self {
+            r_ref: cyl.geometry.moment_arm(mid).abs().max(1e-3),
+            f_ext: available_force(&cyl.params).0,
+        }
+    }
+}
+
+/// What the spool law of one joint reads at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpoolInputs {
+    /// rad, joint error `e = alpha - alpha_d`.
+    pub e: f64,
+    /// rad/s, `e' = alpha' - alpha_d'`.
+    pub edot: f64,
+    /// m, moment arm `r(alpha)` at the actual angle.
+    pub r: f64,
+    /// N, pressure force `F_p = A_A p_A - A_B p_B` of the cylinder's state.
+    pub pressure_force: f64,
+    /// N, planned cylinder force `F_ff` (holding or inverse dynamics).
+    pub planned_force: f64,
+    /// m/s, planned stroke rate `y_d' = r(alpha_d) alpha_d'`.
+    pub planned_stroke_rate: f64,
+    /// m/s, planned stroke rate one spool time constant ahead (used by the
+    /// `dynamic` feed-forward only).
+    pub lead_stroke_rate: f64,
+}
+
+/// The spool law of every hydraulic joint of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpoolLaw {
+    /// Feed-forward kind.
+    pub feedforward: Feedforward,
+    /// Load-pressure feedback gain `K_F` (dimensionless).
+    pub pressure_feedback: f64,
+}
+
+impl SpoolLaw {
+    /// True when [`SpoolInputs::lead_stroke_rate`] is read.
+    pub fn needs_lead(&self) -> bool {
+        self.feedforward == Feedforward::Dynamic
+    }
+
+    /// Spool command of joint `joint` (in `[-spool_limit, spool_limit]`) with
+    /// the gains of `ctrl`, the cylinder parameters `p` and the joint's
+    /// constants `j`: the law of the module docs.
+    #[inline]
+    pub fn command(
+        &self,
+        ctrl: &Controller,
+        joint: usize,
+        p: &HydraulicParams,
+        j: &SpoolJoint,
+        x: &SpoolInputs,
+    ) -> f64 {
+        let u_ff = match self.feedforward {
+            Feedforward::Static => velocity_feedforward(p, x.planned_stroke_rate),
+            Feedforward::Dynamic => load_feedforward(p, x.planned_force, x.lead_stroke_rate),
+        };
+        let sched = x.r.abs() / j.r_ref;
+        let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);
+        let u_pf = -self.pressure_feedback * (x.pressure_force - f_p_plan) / j.f_ext;
+        ctrl.spool(joint, x.e * sched, x.edot * sched, x.r, u_ff + u_pf)
+    }
+}
