@@ -126,25 +126,25 @@ impl Controller {
         Ok(c)
     }
 
-    /// The controller a simulation with `actuator` applies to `model`, whose
-    /// plan starts at `alpha0` (rad); `geometry[i]` is joint `i`'s cylinder
-    /// (`None` without one).
+    /// The controller a simulation with `actuator` applies to `model` along
+    /// the plan poses `poses` (rad, [`seed::pose_indices`] of the plan);
+    /// `geometry[i]` is joint `i`'s cylinder (`None` without one).
     ///
     /// The boom file's gains ([`Self::from_spec`]) are meant for the file's
     /// `[simulation] actuator`. Run with the other actuator they would be read
     /// in the wrong units, so: a file tuned for `seed` run `hydraulic` gets
     /// [`Self::DEFAULT_HYDRAULIC`] on every joint (seed force gains as spool
     /// gains would saturate the valve), and a file tuned for `hydraulic` run
-    /// `seed` gets gains derived from the boom's inertia at `alpha0`
-    /// ([`seed::gains_from_inertia`]; spool gains as force gains would hold
-    /// nothing).
+    /// `seed` gets gains derived from the boom's inertia and stiffness along
+    /// the plan ([`seed::gains_along_plan`]; spool gains as force gains would
+    /// hold nothing).
     ///
     /// # Errors
     /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
     pub fn for_run(
         model: &Model,
         actuator: ActuatorKind,
-        alpha0: &[f64],
+        poses: &[&[f64]],
         geometry: &[Option<CylinderGeometry>],
     ) -> Result<Self> {
         let mut ctrl = Self::from_spec(&model.spec, actuator)?;
@@ -155,12 +155,7 @@ impl Controller {
                 .for_each(|g| *g = Self::DEFAULT_HYDRAULIC);
         }
         if actuator == ActuatorKind::Seed && tuned_for != ActuatorKind::Seed {
-            let arms: Vec<Option<f64>> = geometry
-                .iter()
-                .enumerate()
-                .map(|(i, g)| g.map(|g| g.moment_arm(alpha0[i]).abs()))
-                .collect();
-            ctrl.gains = seed::gains_from_inertia(model, alpha0, &arms)?;
+            ctrl.gains = seed::gains_along_plan(model, poses, geometry)?;
         }
         Ok(ctrl)
     }

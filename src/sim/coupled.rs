@@ -434,7 +434,33 @@ impl<'a> CoupledSystem<'a> {
     ) -> crate::Result<Self> {
         let drives = drives(model, s.actuator)?;
         let geometry: Vec<_> = drives.iter().map(|d| d.geometry().copied()).collect();
-        let ctrl = Controller::for_run(model, s.actuator, &plan.alpha[0], &geometry)?;
+        let picks = seed::pose_indices(plan.alpha.len());
+        let poses: Vec<&[f64]> = picks.iter().map(|&k| plan.alpha[k].as_slice()).collect();
+        let ctrl = Controller::for_run(model, s.actuator, &poses, &geometry)?;
+        if s.actuator == ActuatorKind::Seed {
+            // the linearised closed loop must be stable along the whole plan
+            // (control::seed::closed_loop_stiffness)
+            let springs: Vec<Option<HydraulicParams>> = drives
+                .iter()
+                .map(|d| match d {
+                    Drive::Seed { spring, .. } => *spring,
+                    _ => None,
+                })
+                .collect();
+            if let Some(u) =
+                seed::check_closed_loop(model, &poses, &geometry, &springs, &ctrl.gains)?
+            {
+                let k = picks[u.pose];
+                return Err(crate::Error::Infeasible(format!(
+                    "seed actuator: the closed loop is unstable at plan sample {k} (t = {:.3} s): \
+                     the linearised stiffness H + diag(|r| k_p) has the eigenvalue {:.4e} N m/rad, \
+                     mostly at the joint of {}; raise its kp (N/rad) in [links.control]",
+                    plan.t[k],
+                    u.least,
+                    model.spec.links[u.joint].display_name(u.joint)
+                )));
+            }
+        }
         let n_h = drives
             .iter()
             .filter(|d| matches!(d, Drive::Hydraulic { .. }))
@@ -561,12 +587,19 @@ impl<'a> CoupledSystem<'a> {
                 }
                 Drive::Seed { geo, c, spring, .. } => {
                     let r = geo.moment_arm(a);
+                    // model.md 7: the feed-forward torque (the planned force at
+                    // the planned arm) turned into force at the actual arm
+                    let tau_ff = self.des.force[i] * geo.moment_arm(self.des.alpha[i]);
                     let inputs = seed::SeedInputs {
                         e,
                         edot: ed,
                         r,
                         stroke_rate: r * ad,
-                        f_ff: self.des.force[i],
+                        f_ff: if r != 0.0 {
+                            tau_ff / r
+                        } else {
+                            self.des.force[i]
+                        },
                     };
                     let mut f = seed::force(self.ctrl.gains_of(i), *c, &inputs);
                     if let Some(p) = spring {
