@@ -12,7 +12,8 @@
 //! stroke rate.
 
 use crate::hydraulics::actuator::{
-    HydraulicParams, available_force, friction_force, pressures_for_force, sat_spool,
+    Counterbalance, HydraulicParams, available_force, friction_force, pressures_for_force,
+    sat_spool, signed_sqrt,
 };
 
 /// Static velocity feed-forward (model.md 7): `u_ff = A_in y_d' / Q_N`,
@@ -77,6 +78,9 @@ pub fn steady_metering(p: &HydraulicParams, f: f64, yd_dot: f64) -> Metering {
             feasible: yd_dot == 0.0 && fp < ext && -fp < ret,
         };
     }
+    if let Some(cb) = &p.counterbalance {
+        return metering_through_counterbalance(p, cb, fp, yd_dot);
+    }
     let (ext, ret) = available_force(p);
     let cubes = p.area_a.powi(3) + p.area_b.powi(3);
     let margin = if yd_dot > 0.0 { ext - fp } else { ret + fp };
@@ -132,6 +136,85 @@ pub fn steady_metering(p: &HydraulicParams, f: f64, yd_dot: f64) -> Metering {
     }
 }
 
+/// [`steady_metering`] of a cylinder with a counterbalance valve on its
+/// return side (`cb`, see [`Counterbalance`]), for the oil force `fp` (N,
+/// load plus friction) and the stroke rate `y'` (m/s, non-zero).
+///
+/// Unknowns: the inflow-chamber pressure `p_in`, the draining chamber's
+/// `p_out` and the spool `u`, from
+///
+/// ```text
+/// A_in |y'| = K_v |u| s(p_S - p_in)                       (inflow edge)
+/// A_out |y'| = G(u, x(p_out, p_in)) s(p_out - p_T)         (spool edge and valve in series)
+/// A_A p_A - A_B p_B = fp                                  (force)
+/// ```
+///
+/// For a given `p_in` the force gives `p_out` and the inflow edge gives `u`;
+/// the draining flow's residual then grows with `p_in` (a wider spool, a
+/// higher `p_out` and a wider valve), so `p_in` is found by bisection on
+/// `[0, p_S - dp_laminar]` (60 halvings: far below a pascal). An overrunning
+/// load is thus metered with the inflow chamber pressurised to open the
+/// valve. Flagged infeasible when even the highest inflow pressure cannot
+/// drain the return chamber fast enough (spool saturated); when the load
+/// alone opens the valve at `p_in = 0` the inflow chamber is left at the
+/// vapour floor as without a valve.
+fn metering_through_counterbalance(
+    p: &HydraulicParams,
+    cb: &Counterbalance,
+    fp: f64,
+    yd_dot: f64,
+) -> Metering {
+    let extend = yd_dot > 0.0;
+    let v = yd_dot.abs();
+    let (a_in, a_out) = if extend {
+        (p.area_a, p.area_b)
+    } else {
+        (p.area_b, p.area_a)
+    };
+    // (p_out, |u|) at the inflow pressure p_in
+    let at = |p_in: f64| {
+        let p_out = if extend {
+            (p.area_a * p_in - fp) / p.area_b
+        } else {
+            (fp + p.area_b * p_in) / p.area_a
+        };
+        let u = a_in * v / (p.k_v * signed_sqrt(p.p_s - p_in, p.dp_laminar));
+        (p_out, u)
+    };
+    let residual = |p_in: f64| {
+        let (p_out, u) = at(p_in);
+        if p_out <= p.p_t {
+            return -a_out * v;
+        }
+        let g = cb.series(p.k_v * u, cb.opening(p_out, p_in));
+        g * signed_sqrt(p_out - p.p_t, p.dp_laminar) - a_out * v
+    };
+    let (mut lo, mut hi) = (0.0, p.p_s - p.dp_laminar);
+    let p_in = if residual(hi) < 0.0 {
+        hi
+    } else if residual(lo) >= 0.0 {
+        lo
+    } else {
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if residual(mid) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    };
+    let (p_out, u) = at(p_in);
+    let (p_a, p_b) = if extend { (p_in, p_out) } else { (p_out, p_in) };
+    Metering {
+        p_a,
+        p_b,
+        u: sat_spool(u.copysign(yd_dot)),
+        feasible: u <= 1.0 && residual(p.p_s - p.dp_laminar) >= 0.0,
+    }
+}
+
 /// Load-compensated feed-forward (`--feedforward dynamic`): the spool of
 /// [`steady_metering`] for the planned stroke rate `y_d'` (m/s) and the
 /// inverse-dynamics cylinder force `f` (N), in `[-1, 1]`.
@@ -163,6 +246,7 @@ mod tests {
             leakage: 0.0,
             moving_mass: 180.0,
             max_speed: None,
+            counterbalance: None,
         };
         HydraulicParams::from_spec(&cyl, &HydraulicsSpec::default(), "link 1").unwrap()
     }

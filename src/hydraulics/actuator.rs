@@ -66,6 +66,74 @@ pub const END_STOP_DAMPING_RAMP: f64 = 1.0e-4;
 /// stops). Inside `[y_min, y_max]` this never applies.
 pub const MIN_VOLUME_FRACTION: f64 = 0.1;
 
+/// Fraction of the setting `p_set` over which a counterbalance valve goes
+/// from closed to fully open ([`Counterbalance::opening`]).
+pub const COUNTERBALANCE_OPENING_BAND: f64 = 0.15;
+
+/// Conductance of a fully open counterbalance valve as a multiple of the
+/// spool edge's `K_v`: sized so that, fully open, it takes a quarter of the
+/// drop the spool edge takes at the same flow (`(K_v / K_cb)^2 = 1/4`).
+pub const COUNTERBALANCE_CAPACITY: f64 = 2.0;
+
+/// Counterbalance (load-holding) valve of a cylinder, on the return side in
+/// series with the spool's metering-out edge (interface.md
+/// `counterbalance = { setting_bar, pilot_ratio }`).
+///
+/// The chamber that empties (B for `u >= 0`, A for `u < 0`) drains through
+/// the valve, piloted by the other chamber's pressure. Its opening
+///
+/// ```text
+/// s = (p_out + k_pi p_pilot - p_set) / (COUNTERBALANCE_OPENING_BAND p_set)
+/// x = S(clamp(s, 0, 1)),   S(s) = s^2 (3 - 2 s)      (C^1, x in [0, 1])
+/// ```
+///
+/// (`p_out`, `p_pilot`, `p_set` in Pa, `k_pi` dimensionless) passes the
+/// return flow through the conductance `K_cb x` (m^3/(s Pa^0.5), `K_cb =
+/// COUNTERBALANCE_CAPACITY K_v`) in series with the spool edge `K_v |u|`:
+///
+/// ```text
+/// Q_out = G s(p_out - p_T),   1/G^2 = 1/(K_v u)^2 + 1/(K_cb x)^2
+/// ```
+///
+/// A load that pulls in the direction of motion then cannot drain its
+/// chamber faster than the pilot pressure allows: the inflow chamber must be
+/// pressurised to `(p_set - p_out) / k_pi` before the valve opens, so it
+/// never falls to the vapour floor. Flow into a chamber passes the valve's
+/// check valve freely; with the spool centred the edges are closed anyway
+/// (the valve's load holding is then the zero-lap spool's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counterbalance {
+    /// Pa, setting `p_set`.
+    pub p_set: f64,
+    /// Pilot ratio `k_pi` (dimensionless).
+    pub pilot_ratio: f64,
+    /// m^3/(s Pa^0.5), fully open conductance `K_cb`.
+    pub k_cb: f64,
+}
+
+impl Counterbalance {
+    /// Opening `x` in `[0, 1]` at the draining chamber's pressure `p_out`
+    /// and the pilot (other chamber's) pressure `p_pilot`, both Pa.
+    #[inline]
+    pub fn opening(&self, p_out: f64, p_pilot: f64) -> f64 {
+        let s = ((p_out + self.pilot_ratio * p_pilot - self.p_set)
+            / (COUNTERBALANCE_OPENING_BAND * self.p_set))
+            .clamp(0.0, 1.0);
+        s * s * (3.0 - 2.0 * s)
+    }
+
+    /// Series conductance `G` (signed like `g_spool = K_v u`) of the spool
+    /// edge and the valve at opening `x`.
+    #[inline]
+    pub fn series(&self, g_spool: f64, x: f64) -> f64 {
+        let gc = self.k_cb * x;
+        if g_spool == 0.0 || gc == 0.0 {
+            return 0.0;
+        }
+        g_spool * gc / (g_spool * g_spool + gc * gc).sqrt()
+    }
+}
+
 /// Parameters of one hydraulic cylinder with its valve, in SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HydraulicParams {
@@ -109,6 +177,8 @@ pub struct HydraulicParams {
     pub k_stop: f64,
     /// N s/m, end-stop damping `c_stop`.
     pub c_stop: f64,
+    /// Counterbalance valve on the return side, if fitted.
+    pub counterbalance: Option<Counterbalance>,
 }
 
 fn check(ok: bool, link: &str, key: &str, what: &str) -> Result<()> {
@@ -231,6 +301,29 @@ impl HydraulicParams {
             "leaves no retracting force (p_S A_B <= p_T A_A)",
         )?;
         let k_stop = extend / END_STOP_PENETRATION;
+        let k_v = q_n / dp_n.sqrt();
+        let counterbalance = match cyl.counterbalance {
+            None => None,
+            Some(cb) => {
+                check(
+                    pos(cb.setting_bar),
+                    link,
+                    "counterbalance.setting_bar",
+                    must_pos,
+                )?;
+                check(
+                    pos(cb.pilot_ratio),
+                    link,
+                    "counterbalance.pilot_ratio",
+                    must_pos,
+                )?;
+                Some(Counterbalance {
+                    p_set: bar_to_pa(cb.setting_bar),
+                    pilot_ratio: cb.pilot_ratio,
+                    k_cb: COUNTERBALANCE_CAPACITY * k_v,
+                })
+            }
+        };
         Ok(Self {
             area_a,
             area_b,
@@ -242,7 +335,7 @@ impl HydraulicParams {
             p_s,
             p_t,
             q_n,
-            k_v: q_n / dp_n.sqrt(),
+            k_v,
             t_v: cyl.valve_time_constant,
             c_l: cyl.leakage,
             c_v: cyl.friction_viscous,
@@ -252,6 +345,7 @@ impl HydraulicParams {
             dp_laminar: DP_LAMINAR,
             k_stop,
             c_stop: END_STOP_TIME * k_stop,
+            counterbalance,
         })
     }
 }
@@ -314,7 +408,10 @@ pub fn sat_spool(u: f64) -> f64 {
 /// `Q_A` is the flow *into* chamber A, `Q_B` the flow *out of* chamber B, `s`
 /// the regularised signed square root [`signed_sqrt`]; both flows vanish at
 /// `u = 0` (zero lap, no flow in centre). A reversed pressure drop reverses
-/// the edge flow (no check valves).
+/// the edge flow (no check valves). With a [`Counterbalance`] the draining
+/// edge (B -> T for `u >= 0`, A -> T for `u < 0`) has the series conductance
+/// of [`Counterbalance::series`] in place of `K_v u` while its chamber is
+/// above tank pressure.
 #[inline]
 pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
     let [pa, pb, u] = *state;
@@ -323,13 +420,26 @@ pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
     if u >= 0.0 {
         (
             g * signed_sqrt(p.p_s - pa, p.dp_laminar),
-            g * signed_sqrt(pb - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pb, pa) * signed_sqrt(pb - p.p_t, p.dp_laminar),
         )
     } else {
         (
-            g * signed_sqrt(pa - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pa, pb) * signed_sqrt(pa - p.p_t, p.dp_laminar),
             g * signed_sqrt(p.p_s - pb, p.dp_laminar),
         )
+    }
+}
+
+/// Conductance of the draining edge (m^3/(s Pa^0.5), signed like
+/// `g_spool = K_v u`) with the draining chamber at `p_out` and the other at
+/// `p_pilot` (Pa): `g_spool` without a counterbalance valve or while the flow
+/// runs into the chamber (`p_out <= p_T`, through the check valve), else the
+/// series conductance of [`Counterbalance`].
+#[inline]
+pub fn return_conductance(p: &HydraulicParams, g_spool: f64, p_out: f64, p_pilot: f64) -> f64 {
+    match &p.counterbalance {
+        Some(cb) if p_out > p.p_t => cb.series(g_spool, cb.opening(p_out, p_pilot)),
+        _ => g_spool,
     }
 }
 
@@ -471,7 +581,9 @@ pub struct ActuatorJacobian {
 
 /// Analytic partial derivatives of [`derivatives`] and [`force`] at one
 /// point (one-sided where those functions have kinks: the `u >= 0` branch at
-/// `u = 0`, the open side at the saturation and volume floors).
+/// `u = 0`, the open side at the saturation and volume floors). Without a
+/// counterbalance valve only: the coupled simulation differences its
+/// right-hand side, so the valve's terms are not written out here.
 pub fn jacobian(
     p: &HydraulicParams,
     state: &ActuatorState,
@@ -759,6 +871,7 @@ mod tests {
             leakage: 0.0,
             moving_mass: 180.0,
             max_speed: None,
+            counterbalance: None,
         };
         (cyl, HydraulicsSpec::default())
     }

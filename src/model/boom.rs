@@ -75,6 +75,23 @@ pub struct CylinderSpec {
     /// m/s, optional explicit stroke-speed limit (both directions).
     #[serde(default)]
     pub max_speed: Option<f64>,
+    /// Optional counterbalance (load-holding) valve on the return side,
+    /// `counterbalance = { setting_bar, pilot_ratio }` (model.md 7; the law
+    /// is [`crate::hydraulics::actuator::Counterbalance`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance: Option<CounterbalanceSpec>,
+}
+
+/// `counterbalance = { setting_bar, pilot_ratio }` of a `[links.cylinder]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CounterbalanceSpec {
+    /// bar, setting `p_set`: the return-chamber pressure at which the valve
+    /// starts to open with no pilot pressure.
+    pub setting_bar: f64,
+    /// Pilot ratio `k_pi` (dimensionless): the inflow chamber's pressure
+    /// counts `k_pi` times towards the opening.
+    pub pilot_ratio: f64,
 }
 
 fn default_dead_volume() -> [f64; 2] {
@@ -1162,6 +1179,10 @@ fn validate_cylinder(
     c.non_negative(&key("moving_mass"), cyl.moving_mass)?;
     if let Some(v) = cyl.max_speed {
         c.positive(&key("max_speed"), v)?;
+    }
+    if let Some(cb) = &cyl.counterbalance {
+        c.positive(&key("counterbalance.setting_bar"), cb.setting_bar)?;
+        c.positive(&key("counterbalance.pilot_ratio"), cb.pilot_ratio)?;
     }
     check_reach(c, link, cyl, who)
 }

@@ -1,0 +1,150 @@
+//! Overrunning loads metered by a counterbalance valve (model.md 7,
+//! interface.md `counterbalance = { setting_bar, pilot_ratio }`).
+//!
+//! One rigid arm hanging below its joint, its cylinder above the arm
+//! (`A = (1.0, 0.8)` m, `B = (2.0, 0)` m: `y^2 = 5.64 - 4 cos(alpha) - 3.2
+//! sin(alpha)`, moment arm `r < 0` over the stroke range `[1.4, 2.6]` m,
+//! `alpha` in about `[-1.117, -0.091]` rad). Gravity pulls the arm down, so
+//! the cylinder holds it in tension (rod side B loaded); lowering the arm
+//! extends the cylinder with the load pulling the same way: an overrunning
+//! load. Without a valve on the return side the spool's B -> T edge alone
+//! meters the motion and the piston chamber A, fed through P -> A, empties to
+//! the vapour floor; with the valve the draining chamber B only opens
+//! against the pilot pressure of A, which must therefore stay up.
+
+use boomplan::model::Model;
+use boomplan::model::boom::{BoomSpec, Feedforward};
+use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
+use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
+
+const HANGING_ARM: &str = r#"
+name = "hanging-arm"
+gravity = 9.81
+base = [0.0, 0.0]
+ground_y = -10.0
+[[links]]
+name = "arm"
+length = 6.0
+mass = 1500.0
+ei = 1.0e9
+modes = 0
+damping_ratio = 0.02
+point_masses = [{ x = 6.0, mass = 2000.0 }]
+  [links.cylinder]
+  parent_point = [1.0, 0.8]
+  link_point = [2.0, 0.0]
+  length_range = [1.4, 2.6]
+  bore_mm = 125.0
+  rod_mm = 80.0
+  dead_volume_l = [0.3, 0.3]
+  valve_flow_lpm = 60.0
+  valve_dp_bar = 10.0
+  valve_time_constant = 0.02
+  friction_viscous = 2.0e4
+  friction_coulomb = 0.0
+  leakage = 0.0
+  {valve}
+  [links.control]
+  kp = 8.0
+  kd = 0.5
+[hydraulics]
+supply_bar = 320.0
+tank_bar = 3.0
+bulk_modulus_bar = 12000.0
+pump_flow_lpm = 120.0
+"#;
+
+fn model(valve: &str) -> Model {
+    let spec: BoomSpec = toml::from_str(&HANGING_ARM.replace("{valve}", valve)).unwrap();
+    Model::new(&spec).unwrap()
+}
+
+/// Rest at -0.3 rad for 0.5 s, a quintic lowering to -0.9 rad over 3 s,
+/// rest (samples every 10 ms); feed-forward forces from the inverse
+/// dynamics.
+fn lowering(model: &Model) -> JointTrajectory {
+    let (a0, step, t0, ramp, t_end, dt) = (-0.3, -0.6, 0.5, 3.0, 4.0, 0.01);
+    let m = (t_end / dt) as usize;
+    let (mut t, mut a, mut ad, mut add) = (vec![], vec![], vec![], vec![]);
+    for k in 0..=m {
+        let tk = k as f64 * dt;
+        let x = ((tk - t0) / ramp).clamp(0.0, 1.0);
+        t.push(tk);
+        a.push(vec![
+            a0 + step * x * x * x * (10.0 - 15.0 * x + 6.0 * x * x),
+        ]);
+        ad.push(vec![step * 30.0 * x * x * (1.0 - x) * (1.0 - x) / ramp]);
+        add.push(vec![
+            step * 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / (ramp * ramp),
+        ]);
+    }
+    let p = PlanSamples {
+        t,
+        alpha: a,
+        alpha_dot: Some(ad),
+        alpha_ddot: Some(add),
+    };
+    build_trajectory(model, &p, Feedforward::Dynamic).unwrap()
+}
+
+/// (least p_A in bar, time in s with p_A below 0.5 bar, max joint error in
+/// mrad) of the lowering with the default settings (dynamic feed-forward).
+fn run(valve: &str) -> (f64, f64, f64) {
+    let model = model(valve);
+    let plan = lowering(&model);
+    let s = SimSettings {
+        settle: 2.0,
+        ..Default::default()
+    };
+    let r = simulate_plan(&model, &plan, &s).unwrap();
+    let least = r
+        .samples
+        .iter()
+        .map(|x| x.p_a[0])
+        .fold(f64::INFINITY, f64::min);
+    let dt = r.samples[1].t - r.samples[0].t;
+    let floor = r.samples.iter().filter(|x| x.p_a[0] < 0.5e5).count() as f64 * dt;
+    let mut des = plan.alpha[0].clone();
+    let mut err: f64 = 0.0;
+    for x in &r.samples {
+        let (a, _) = plan.joint_at(x.t, 0);
+        des[0] = a;
+        err = err.max((x.y[0] - des[0]).abs());
+    }
+    (least / 1e5, floor, 1e3 * err)
+}
+
+#[test]
+fn counterbalance_keeps_the_piston_chamber_off_the_vapour_floor() {
+    let (least0, floor0, err0) = run("");
+    let (least1, floor1, err1) = run("counterbalance = { setting_bar = 250.0, pilot_ratio = 3.0 }");
+    eprintln!(
+        "lowering an overrunning load: without valve least p_A {least0:.2} bar, {floor0:.2} s below 0.5 bar, \
+         joint error {err0:.2} mrad; with 250 bar 3:1 valve least p_A {least1:.2} bar, {floor1:.2} s, {err1:.2} mrad"
+    );
+    // without the valve the inflow chamber empties for most of the lowering
+    assert!(floor0 > 1.0, "without valve: {floor0} s at the floor");
+    // with it, never below the tank pressure the held start leaves in A
+    // (3 bar)
+    assert!(least1 > 2.9, "with valve: least p_A {least1} bar");
+    assert_eq!(floor1, 0.0);
+    // and the motion is still tracked (joint error within 10 mrad)
+    assert!(err1 < 10.0, "with valve: joint error {err1} mrad");
+}
+
+/// The valve's keys are validated with the cylinder's and named.
+#[test]
+fn counterbalance_keys_are_checked() {
+    let text = HANGING_ARM.replace(
+        "{valve}",
+        "counterbalance = { setting_bar = -5.0, pilot_ratio = 3.0 }",
+    );
+    let spec: Result<BoomSpec, _> = toml::from_str(&text);
+    let err = match spec {
+        Ok(s) => boomplan::hydraulics::cylinders(&s).unwrap_err().to_string(),
+        Err(e) => e.to_string(),
+    };
+    assert!(err.contains("counterbalance.setting_bar"), "{err}");
+    let text = HANGING_ARM.replace("{valve}", "counterbalance = { setting_bar = 100.0 }");
+    assert!(toml::from_str::<BoomSpec>(&text).is_err());
+}
