@@ -349,26 +349,18 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
     assert!((f_sim / f_pose - 1.0).abs() < 5e-3, "{f_sim} vs {f_pose}");
     let amp = al.iter().map(|a| (a - alpha0[0]).abs()).fold(0.0, f64::max);
     assert!(amp < 2e-4, "held: amplitude {amp} rad");
-    // without the spring nothing holds the kicked link near the pose
+    // without the spring nothing holds the link near the pose: the
+    // linearised closed loop (gravity's stiffness, no PD spring) is unstable,
+    // and the run is refused before simulating it, naming the link
     let free = with(false);
     let plan = JointTrajectory::hold(&free, &alpha0, 0.0).unwrap();
-    let mut sys = CoupledSystem::new(&free, &plan, &settings).unwrap();
-    let mut y0 = sys.initial_state().unwrap();
-    y0[free.ndof] = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
-    let mut far: f64 = 0.0;
-    let _ = integrate_ros2(
-        |t, y, dy| sys.rhs(t, y, dy),
-        0.0,
-        2.0,
-        0.01,
-        &y0,
-        &scale,
-        &settings.integrator,
-        |_, y| far = far.max((y[0] - alpha0[0]).abs()),
-    );
+    let err = CoupledSystem::new(&free, &plan, &settings)
+        .err()
+        .expect("without the spring the pose cannot be held");
+    assert_eq!(err.exit_code(), 3, "{err}");
     assert!(
-        far > 1e-3,
-        "without the spring the kick drifts away ({far} rad)"
+        err.to_string().contains("unstable") && err.to_string().contains("link 1 \"arm\""),
+        "{err}"
     );
 }
 
