@@ -28,7 +28,7 @@ use crate::model::statics::{equilibrium, potential_hessian};
 use crate::model::{Model, Workspace};
 
 /// rad/s, joint bandwidth `w_c` of the seed force law when its gains are
-/// derived from the boom's inertia ([`gains_from_inertia`]): well below the
+/// derived from the boom's inertia ([`gains_along_plan`]): well below the
 /// first bending mode of large booms (0.4-1 Hz, 2.5-6 rad/s).
 pub const SEED_BANDWIDTH: f64 = 1.5;
 
