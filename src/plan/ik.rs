@@ -672,7 +672,7 @@ pub fn plan(
     let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
     let ymin = settings.ground_y + settings.clearance;
     let ctx = Ctx {
-        red: &red,
+        red,
         flex,
         w: &w,
         lo: &lo,
@@ -750,7 +750,7 @@ pub fn plan(
                 )));
             }
         }
-        let mut s = Sample::new(&red, a0);
+        let mut s = Sample::new(red, a0);
         sqp::project(&ctx, &mut s, &targets[0]).map_err(|b| {
             crate::Error::Infeasible(format!(
                 "{}: from alpha_start, {}",
@@ -784,12 +784,12 @@ pub fn plan(
                     (neutral[i] + off).clamp(lo[i], hi[i])
                 })
                 .collect();
-            let mut s = Sample::new(&red, &a);
+            let mut s = Sample::new(red, &a);
             if let Err(b) = sqp::project(&ctx, &mut s, &targets[0]) {
                 last_bind = b;
                 continue;
             }
-            let mut pair = vec![Sample::new(&red, &neutral), s];
+            let mut pair = vec![Sample::new(red, &neutral), s];
             let mut st = Stats::default();
             let out = sqp::sqp(
                 &ctx,
