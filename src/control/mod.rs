@@ -17,13 +17,34 @@
 //! where `sgn(r)` maps the joint direction to the stroke direction (a joint
 //! whose cylinder shortens as the angle grows, `r < 0`, needs the opposite
 //! spool). The seed actuator's force law has the same issue and is handled the
-//! same way ([`crate::hydraulics::actuator::seed_joint_force`]).
+//! same way ([`seed::force`]).
+//!
+//! The whole law a simulation applies lives here: the gains
+//! ([`Controller::for_run`]), the spool law with its gain schedule, pressure
+//! feedback and feed-forward ([`spool`], [`feedforward`]) and the seed force
+//! law with its gain derivation ([`seed`]).
 
 pub mod feedforward;
+pub mod seed;
+pub mod spool;
 
-use crate::hydraulics::actuator::{sat_spool, seed_joint_force, sign};
-use crate::model::boom::{ActuatorKind, BoomSpec};
+use crate::hydraulics::actuator::sat_spool;
+use crate::model::Model;
+use crate::model::boom::{ActuatorKind, BoomSpec, LinkSpec};
+use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
+
+/// `+1`, `-1`, or `0` for `x = 0` or NaN.
+#[inline]
+pub(crate) fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
 
 /// Spool command of one joint (dimensionless, in `[-1, 1]`), model.md 7 with
 /// the sign correction of the module docs:
@@ -105,6 +126,49 @@ impl Controller {
         Ok(c)
     }
 
+    /// The controller a simulation with `actuator` applies to `model` along
+    /// the plan poses `poses` (rad, [`seed::pose_indices`] of the plan);
+    /// `geometry[i]` is joint `i`'s cylinder (`None` without one).
+    ///
+    /// The boom file's gains ([`Self::from_spec`]) are meant for the file's
+    /// `[simulation] actuator`. Run with the other actuator they would be read
+    /// in the wrong units, so: a file tuned for `seed` run `hydraulic` gets
+    /// [`Self::DEFAULT_HYDRAULIC`] on every joint (seed force gains as spool
+    /// gains would saturate the valve), and a file tuned for `hydraulic` run
+    /// `seed` gets gains derived from the boom's inertia and stiffness along
+    /// the plan ([`seed::gains_along_plan`]; spool gains as force gains would
+    /// hold nothing).
+    ///
+    /// # Errors
+    /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
+    pub fn for_run(
+        model: &Model,
+        actuator: ActuatorKind,
+        poses: &[&[f64]],
+        geometry: &[Option<CylinderGeometry>],
+    ) -> Result<Self> {
+        let mut ctrl = Self::from_spec(&model.spec, actuator)?;
+        let tuned_for = model.spec.simulation.actuator;
+        if actuator == ActuatorKind::Hydraulic && tuned_for == ActuatorKind::Seed {
+            ctrl.gains
+                .iter_mut()
+                .for_each(|g| *g = Self::DEFAULT_HYDRAULIC);
+        }
+        if actuator == ActuatorKind::Seed && tuned_for != ActuatorKind::Seed {
+            ctrl.gains = seed::gains_along_plan(model, poses, geometry)?;
+        }
+        Ok(ctrl)
+    }
+
+    /// Gains of joint `joint`; zero gains for an index without any.
+    #[inline]
+    pub fn gains_of(&self, joint: usize) -> JointGains {
+        self.gains
+            .get(joint)
+            .copied()
+            .unwrap_or(JointGains { kp: 0.0, kd: 0.0 })
+    }
+
     /// Check every gain is finite and `>= 0`, and `0 < spool_limit <= 1`.
     ///
     /// # Errors
@@ -114,16 +178,9 @@ impl Controller {
     }
 
     fn validate_named(&self, boom: Option<&BoomSpec>) -> Result<()> {
-        let label = |i: usize| {
-            let name = boom
-                .and_then(|b| b.links.get(i))
-                .map(|l| l.name.as_str())
-                .unwrap_or("");
-            if name.is_empty() {
-                format!("links[{}]", i + 1)
-            } else {
-                format!("links[{}] ({name})", i + 1)
-            }
+        let label = |i: usize| match boom.and_then(|b| b.links.get(i)) {
+            Some(l) => l.display_name(i),
+            None => LinkSpec::placeholder().display_name(i),
         };
         for (i, g) in self.gains.iter().enumerate() {
             for (key, v) in [("kp", g.kp), ("kd", g.kd)] {
@@ -165,35 +222,12 @@ impl Controller {
             u
         }
     }
-
-    /// Seed-actuator force of joint `joint` (N):
-    /// [`seed_joint_force`] with that joint's gains, viscous friction `c`
-    /// (N s/m), stroke rate `ydot` (m/s) and holding force `f_ff` (N).
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    pub fn seed_force(
-        &self,
-        joint: usize,
-        c: f64,
-        e: f64,
-        edot: f64,
-        r: f64,
-        ydot: f64,
-        f_ff: f64,
-    ) -> f64 {
-        let g = self
-            .gains
-            .get(joint)
-            .copied()
-            .unwrap_or(JointGains { kp: 0.0, kd: 0.0 });
-        seed_joint_force(g.kp, g.kd, c, e, edot, r, ydot, f_ff)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hydraulics::cylinder::CylinderGeometry;
+    use crate::model::cylinder::CylinderGeometry;
 
     /// For either sign of the moment arm, a positive angle error gives a
     /// spool whose stroke motion reduces the error: the stroke rate it
@@ -275,7 +309,7 @@ mod tests {
         bad.gains[0].kd = -1.0;
         let e = bad.validate().unwrap_err();
         assert_eq!(e.exit_code(), 2);
-        assert!(e.to_string().contains("kd") && e.to_string().contains("links[1]"));
+        assert!(e.to_string().contains("kd") && e.to_string().contains("link 1"));
         let mut bad = c.clone();
         bad.spool_limit = 1.5;
         assert!(bad.validate().is_err());
@@ -283,15 +317,22 @@ mod tests {
         let mut bad_boom = boom.clone();
         bad_boom.links[0].control.as_mut().unwrap().kp = f64::NAN;
         let e = Controller::from_spec(&bad_boom, ActuatorKind::Hydraulic).unwrap_err();
-        assert!(e.to_string().contains("links[1] (A)"), "{e}");
+        assert!(e.to_string().contains("link 1 \"A\""), "{e}");
 
         // Spool limit applies after the PD law.
         let mut lim = c.clone();
         lim.spool_limit = 0.5;
         assert_eq!(lim.spool(0, -1.0, 0.0, 0.4, 0.0), 0.5);
         assert_eq!(lim.spool(7, 0.0, 0.0, 0.4, 0.9), 0.5);
-        // Seed force through the controller opposes the error.
-        let f = s.seed_force(1, 0.0, 0.01, 0.0, -0.4, 0.0, 1e5);
+        // Seed force with the controller's gains opposes the error.
+        let x = seed::SeedInputs {
+            e: 0.01,
+            edot: 0.0,
+            r: -0.4,
+            stroke_rate: 0.0,
+            f_ff: 1e5,
+        };
+        let f = seed::force(s.gains_of(1), 0.0, &x);
         assert!((f - (1e5 + 760.0)).abs() < 1e-9);
     }
 }

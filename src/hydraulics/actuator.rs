@@ -11,7 +11,7 @@
 //! the vapour pressure floor) and the spool position `u` in `[-1, 1]`
 //! (dimensionless, `u > 0` extends). The stroke `y` (pin-to-pin length, m)
 //! and its rate `y'` (m/s) come from the joint through
-//! [`CylinderGeometry`](super::cylinder::CylinderGeometry) (model.md 6):
+//! [`CylinderGeometry`](crate::model::cylinder::CylinderGeometry) (model.md 6):
 //! `y = y(alpha)`, `y' = r alpha'`.
 //!
 //! ```text
@@ -29,9 +29,11 @@
 //!
 //! # Seed actuator (model.md 7, `actuator = "seed"`)
 //!
-//! The paper's force element (eq. 9, 11, 12), see [`seed_force`].
+//! The paper's force element (eq. 9, 11, 12) is a control law: see
+//! [`crate::control::seed`].
 
 use crate::model::boom::{CylinderSpec, HydraulicsSpec};
+use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
 use crate::{Error, Result};
 
 /// `[p_A, p_B, u]`: chamber pressures (Pa) and spool position (-).
@@ -63,6 +65,74 @@ pub const END_STOP_DAMPING_RAMP: f64 = 1.0e-4;
 /// volume formulas return when the stroke runs past its limits (into the end
 /// stops). Inside `[y_min, y_max]` this never applies.
 pub const MIN_VOLUME_FRACTION: f64 = 0.1;
+
+/// Fraction of the setting `p_set` over which a counterbalance valve goes
+/// from closed to fully open ([`Counterbalance::opening`]).
+pub const COUNTERBALANCE_OPENING_BAND: f64 = 0.15;
+
+/// Conductance of a fully open counterbalance valve as a multiple of the
+/// spool edge's `K_v`: sized so that, fully open, it takes a quarter of the
+/// drop the spool edge takes at the same flow (`(K_v / K_cb)^2 = 1/4`).
+pub const COUNTERBALANCE_CAPACITY: f64 = 2.0;
+
+/// Counterbalance (load-holding) valve of a cylinder, on the return side in
+/// series with the spool's metering-out edge (interface.md
+/// `counterbalance = { setting_bar, pilot_ratio }`).
+///
+/// The chamber that empties (B for `u >= 0`, A for `u < 0`) drains through
+/// the valve, piloted by the other chamber's pressure. Its opening
+///
+/// ```text
+/// s = (p_out + k_pi p_pilot - p_set) / (COUNTERBALANCE_OPENING_BAND p_set)
+/// x = S(clamp(s, 0, 1)),   S(s) = s^2 (3 - 2 s)      (C^1, x in [0, 1])
+/// ```
+///
+/// (`p_out`, `p_pilot`, `p_set` in Pa, `k_pi` dimensionless) passes the
+/// return flow through the conductance `K_cb x` (m^3/(s Pa^0.5), `K_cb =
+/// COUNTERBALANCE_CAPACITY K_v`) in series with the spool edge `K_v |u|`:
+///
+/// ```text
+/// Q_out = G s(p_out - p_T),   1/G^2 = 1/(K_v u)^2 + 1/(K_cb x)^2
+/// ```
+///
+/// A load that pulls in the direction of motion then cannot drain its
+/// chamber faster than the pilot pressure allows: the inflow chamber must be
+/// pressurised to `(p_set - p_out) / k_pi` before the valve opens, so it
+/// never falls to the vapour floor. Flow into a chamber passes the valve's
+/// check valve freely; with the spool centred the edges are closed anyway
+/// (the valve's load holding is then the zero-lap spool's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counterbalance {
+    /// Pa, setting `p_set`.
+    pub p_set: f64,
+    /// Pilot ratio `k_pi` (dimensionless).
+    pub pilot_ratio: f64,
+    /// m^3/(s Pa^0.5), fully open conductance `K_cb`.
+    pub k_cb: f64,
+}
+
+impl Counterbalance {
+    /// Opening `x` in `[0, 1]` at the draining chamber's pressure `p_out`
+    /// and the pilot (other chamber's) pressure `p_pilot`, both Pa.
+    #[inline]
+    pub fn opening(&self, p_out: f64, p_pilot: f64) -> f64 {
+        let s = ((p_out + self.pilot_ratio * p_pilot - self.p_set)
+            / (COUNTERBALANCE_OPENING_BAND * self.p_set))
+            .clamp(0.0, 1.0);
+        s * s * (3.0 - 2.0 * s)
+    }
+
+    /// Series conductance `G` (signed like `g_spool = K_v u`) of the spool
+    /// edge and the valve at opening `x`.
+    #[inline]
+    pub fn series(&self, g_spool: f64, x: f64) -> f64 {
+        let gc = self.k_cb * x;
+        if g_spool == 0.0 || gc == 0.0 {
+            return 0.0;
+        }
+        g_spool * gc / (g_spool * g_spool + gc * gc).sqrt()
+    }
+}
 
 /// Parameters of one hydraulic cylinder with its valve, in SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -107,6 +177,8 @@ pub struct HydraulicParams {
     pub k_stop: f64,
     /// N s/m, end-stop damping `c_stop`.
     pub c_stop: f64,
+    /// Counterbalance valve on the return side, if fitted.
+    pub counterbalance: Option<Counterbalance>,
 }
 
 fn check(ok: bool, link: &str, key: &str, what: &str) -> Result<()> {
@@ -124,7 +196,7 @@ impl HydraulicParams {
     /// Build from the boom file's `[links.cylinder]` and `[hydraulics]`
     /// tables, converting units (mm -> m, l -> m^3, L/min -> m^3/s,
     /// bar -> Pa). `link` names the link in error messages (e.g.
-    /// `"links[2] (B)"`).
+    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)).
     ///
     /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
     /// the full extending force pushes 1 mm into the stop (about 16 times the
@@ -212,14 +284,14 @@ impl HydraulicParams {
             return Err(hyd_err("bulk_modulus_bar", must_pos));
         }
 
-        let bore = cyl.bore_mm * 1e-3;
-        let rod = cyl.rod_mm * 1e-3;
+        let bore = mm_to_m(cyl.bore_mm);
+        let rod = mm_to_m(cyl.rod_mm);
         let area_a = std::f64::consts::FRAC_PI_4 * bore * bore;
         let area_b = std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod);
-        let p_s = hyd.supply_bar * 1e5;
-        let p_t = hyd.tank_bar * 1e5;
-        let q_n = cyl.valve_flow_lpm / 60_000.0;
-        let dp_n = cyl.valve_dp_bar * 1e5;
+        let p_s = bar_to_pa(hyd.supply_bar);
+        let p_t = bar_to_pa(hyd.tank_bar);
+        let q_n = lpm_to_m3s(cyl.valve_flow_lpm);
+        let dp_n = bar_to_pa(cyl.valve_dp_bar);
         let extend = p_s * area_a - p_t * area_b;
         let retract = p_s * area_b - p_t * area_a;
         check(
@@ -229,18 +301,41 @@ impl HydraulicParams {
             "leaves no retracting force (p_S A_B <= p_T A_A)",
         )?;
         let k_stop = extend / END_STOP_PENETRATION;
+        let k_v = q_n / dp_n.sqrt();
+        let counterbalance = match cyl.counterbalance {
+            None => None,
+            Some(cb) => {
+                check(
+                    pos(cb.setting_bar),
+                    link,
+                    "counterbalance.setting_bar",
+                    must_pos,
+                )?;
+                check(
+                    pos(cb.pilot_ratio),
+                    link,
+                    "counterbalance.pilot_ratio",
+                    must_pos,
+                )?;
+                Some(Counterbalance {
+                    p_set: bar_to_pa(cb.setting_bar),
+                    pilot_ratio: cb.pilot_ratio,
+                    k_cb: COUNTERBALANCE_CAPACITY * k_v,
+                })
+            }
+        };
         Ok(Self {
             area_a,
             area_b,
-            v_a0: cyl.dead_volume_l[0] * 1e-3,
-            v_b0: cyl.dead_volume_l[1] * 1e-3,
+            v_a0: litre_to_m3(cyl.dead_volume_l[0]),
+            v_b0: litre_to_m3(cyl.dead_volume_l[1]),
             y_min,
             y_max,
-            beta: hyd.bulk_modulus_bar * 1e5,
+            beta: bar_to_pa(hyd.bulk_modulus_bar),
             p_s,
             p_t,
             q_n,
-            k_v: q_n / dp_n.sqrt(),
+            k_v,
             t_v: cyl.valve_time_constant,
             c_l: cyl.leakage,
             c_v: cyl.friction_viscous,
@@ -250,6 +345,7 @@ impl HydraulicParams {
             dp_laminar: DP_LAMINAR,
             k_stop,
             c_stop: END_STOP_TIME * k_stop,
+            counterbalance,
         })
     }
 }
@@ -312,7 +408,10 @@ pub fn sat_spool(u: f64) -> f64 {
 /// `Q_A` is the flow *into* chamber A, `Q_B` the flow *out of* chamber B, `s`
 /// the regularised signed square root [`signed_sqrt`]; both flows vanish at
 /// `u = 0` (zero lap, no flow in centre). A reversed pressure drop reverses
-/// the edge flow (no check valves).
+/// the edge flow (no check valves). With a [`Counterbalance`] the draining
+/// edge (B -> T for `u >= 0`, A -> T for `u < 0`) has the series conductance
+/// of [`Counterbalance::series`] in place of `K_v u` while its chamber is
+/// above tank pressure.
 #[inline]
 pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
     let [pa, pb, u] = *state;
@@ -321,13 +420,26 @@ pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
     if u >= 0.0 {
         (
             g * signed_sqrt(p.p_s - pa, p.dp_laminar),
-            g * signed_sqrt(pb - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pb, pa) * signed_sqrt(pb - p.p_t, p.dp_laminar),
         )
     } else {
         (
-            g * signed_sqrt(pa - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pa, pb) * signed_sqrt(pa - p.p_t, p.dp_laminar),
             g * signed_sqrt(p.p_s - pb, p.dp_laminar),
         )
+    }
+}
+
+/// Conductance of the draining edge (m^3/(s Pa^0.5), signed like
+/// `g_spool = K_v u`) with the draining chamber at `p_out` and the other at
+/// `p_pilot` (Pa): `g_spool` without a counterbalance valve or while the flow
+/// runs into the chamber (`p_out <= p_T`, through the check valve), else the
+/// series conductance of [`Counterbalance`].
+#[inline]
+pub fn return_conductance(p: &HydraulicParams, g_spool: f64, p_out: f64, p_pilot: f64) -> f64 {
+    match &p.counterbalance {
+        Some(cb) if p_out > p.p_t => cb.series(g_spool, cb.opening(p_out, p_pilot)),
+        _ => g_spool,
     }
 }
 
@@ -469,7 +581,9 @@ pub struct ActuatorJacobian {
 
 /// Analytic partial derivatives of [`derivatives`] and [`force`] at one
 /// point (one-sided where those functions have kinks: the `u >= 0` branch at
-/// `u = 0`, the open side at the saturation and volume floors).
+/// `u = 0`, the open side at the saturation and volume floors). Without a
+/// counterbalance valve only: the coupled simulation differences its
+/// right-hand side, so the valve's terms are not written out here.
 pub fn jacobian(
     p: &HydraulicParams,
     state: &ActuatorState,
@@ -735,62 +849,6 @@ pub fn power_flows(p: &HydraulicParams, state: &ActuatorState, ydot: f64) -> Pow
     }
 }
 
-/// Seed-paper actuator force in N (paper eq. 9, 11, 12; model.md 7):
-///
-/// `F = f_ff - k_p e - k_d e' - c y'`
-///
-/// with `f_ff = tau_s(alpha_d) / r` the static holding force (N), `k_p`
-/// (N/rad), `k_d` (N s/rad), `c` (N s/m) the viscous friction, `y'` (m/s).
-///
-/// `e`, `e'` (rad, rad/s) are the errors **in the stroke sense**:
-/// `e = sgn(r) (alpha - alpha_d)`. Only then does a positive error shorten
-/// the cylinder whatever the sign of the moment arm; with the raw joint error
-/// the law is positive feedback at joints where `r < 0` (the same sign issue
-/// as the spool law, see `crate::control`). [`seed_joint_force`] applies the
-/// sign for you.
-///
-/// The paper's `m_v y''` term is not in this force: `y'' = r alpha'' +
-/// r' alpha'^2`, so `-m_v y''` in `F` contributes `m_v r^2` to the joint's
-/// diagonal mass-matrix entry and `m_v r r' alpha'^2` to its velocity terms;
-/// the simulator adds those to `M` and `h` (keeps the right-hand side
-/// explicit in the accelerations).
-#[inline]
-pub fn seed_force(kp: f64, kd: f64, c: f64, e: f64, edot: f64, ydot: f64, f_ff: f64) -> f64 {
-    f_ff - kp * e - kd * edot - c * ydot
-}
-
-/// [`seed_force`] from the joint-angle errors `e = alpha - alpha_d` (rad),
-/// `e'` (rad/s) and the moment arm `r` (m): the errors are multiplied by
-/// `sgn(r)` (0 at a singular pose `r = 0`), so that the joint torque
-/// `r F = r f_ff - |r| (k_p e + k_d e') - r c y'` always opposes the error.
-#[inline]
-#[allow(clippy::too_many_arguments)]
-pub fn seed_joint_force(
-    kp: f64,
-    kd: f64,
-    c: f64,
-    e: f64,
-    edot: f64,
-    r: f64,
-    ydot: f64,
-    f_ff: f64,
-) -> f64 {
-    let s = sign(r);
-    seed_force(kp, kd, c, s * e, s * edot, ydot, f_ff)
-}
-
-/// `+1`, `-1`, or `0` for `x = 0` or NaN.
-#[inline]
-pub(crate) fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -813,13 +871,14 @@ mod tests {
             leakage: 0.0,
             moving_mass: 180.0,
             max_speed: None,
+            counterbalance: None,
         };
         (cyl, HydraulicsSpec::default())
     }
 
     fn params() -> HydraulicParams {
         let (c, h) = spec();
-        HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap()
+        HydraulicParams::from_spec(&c, &h, "link 1 \"A\"").unwrap()
     }
 
     fn rel(a: f64, b: f64) -> f64 {
@@ -845,9 +904,9 @@ mod tests {
     fn bad_spec_is_an_input_error() {
         let (mut c, h) = spec();
         c.rod_mm = 230.0;
-        let e = HydraulicParams::from_spec(&c, &h, "links[1] (A)").unwrap_err();
+        let e = HydraulicParams::from_spec(&c, &h, "link 1 \"A\"").unwrap_err();
         assert_eq!(e.exit_code(), 2);
-        assert!(e.to_string().contains("rod_mm") && e.to_string().contains("links[1]"));
+        assert!(e.to_string().contains("rod_mm") && e.to_string().contains("link 1"));
         let (mut c, h) = spec();
         c.length_range = [3.0, 2.0];
         assert!(HydraulicParams::from_spec(&c, &h, "x").is_err());
@@ -1239,24 +1298,5 @@ mod tests {
             check("d/ducmd", e / 2e-7, j.d_ucmd[2], 1.0);
         }
         assert!(rel(signed_sqrt_slope(0.0, DP_LAMINAR), 1.25 / DP_LAMINAR.sqrt()) < 1e-15);
-    }
-
-    /// The seed law opposes the angle error for either sign of the arm.
-    #[test]
-    fn seed_force_sign() {
-        let (kp, kd, c) = (7.6e4, 4.5e4, 2.0e4);
-        assert_eq!(
-            seed_force(kp, kd, c, 0.01, 0.02, 0.03, 1e5),
-            1e5 - 760.0 - 900.0 - 600.0
-        );
-        for r in [0.4, -0.4] {
-            let f0 = 2e5;
-            let f = seed_joint_force(kp, kd, 0.0, 0.01, 0.0, r, 0.0, f0);
-            // Torque relative to the feed-forward torque opposes e > 0.
-            assert!(r * (f - f0) < 0.0);
-            let f = seed_joint_force(kp, kd, 0.0, 0.0, -0.05, r, 0.0, f0);
-            assert!(r * (f - f0) > 0.0);
-        }
-        assert_eq!(seed_joint_force(kp, kd, 0.0, 0.3, 0.3, 0.0, 0.0, 5.0), 5.0);
     }
 }

@@ -75,6 +75,23 @@ pub struct CylinderSpec {
     /// m/s, optional explicit stroke-speed limit (both directions).
     #[serde(default)]
     pub max_speed: Option<f64>,
+    /// Optional counterbalance (load-holding) valve on the return side,
+    /// `counterbalance = { setting_bar, pilot_ratio }` (model.md 7; the law
+    /// is [`crate::hydraulics::actuator::Counterbalance`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub counterbalance: Option<CounterbalanceSpec>,
+}
+
+/// `counterbalance = { setting_bar, pilot_ratio }` of a `[links.cylinder]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CounterbalanceSpec {
+    /// bar, setting `p_set`: the return-chamber pressure at which the valve
+    /// starts to open with no pilot pressure.
+    pub setting_bar: f64,
+    /// Pilot ratio `k_pi` (dimensionless): the inflow chamber's pressure
+    /// counts `k_pi` times towards the opening.
+    pub pilot_ratio: f64,
 }
 
 fn default_dead_volume() -> [f64; 2] {
@@ -509,7 +526,7 @@ fn default_gravity() -> f64 {
 // Helpers on the file structures
 // ---------------------------------------------------------------------------
 
-use crate::hydraulics::cylinder::CylinderGeometry;
+use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
 
 /// Largest number of links a boom file may have.
@@ -534,13 +551,13 @@ impl CylinderSpec {
 
     /// m^2, piston area `A_A = pi/4 D^2`, `D = bore_mm / 1000`.
     pub fn area_a(&self) -> f64 {
-        let d = self.bore_mm * 1e-3;
+        let d = crate::units::mm_to_m(self.bore_mm);
         std::f64::consts::FRAC_PI_4 * d * d
     }
 
     /// m^2, annulus (rod side) area `A_B = pi/4 (D^2 - d^2)`, `d = rod_mm / 1000`.
     pub fn area_b(&self) -> f64 {
-        let d = self.rod_mm * 1e-3;
+        let d = crate::units::mm_to_m(self.rod_mm);
         self.area_a() - std::f64::consts::FRAC_PI_4 * d * d
     }
 
@@ -739,7 +756,7 @@ fn describe_path(table: &toml::de::DeTable<'_>, path: &[PathStep]) -> String {
 
 impl LinkSpec {
     /// A link with every field at its zero value; used to name links.
-    fn placeholder() -> Self {
+    pub(crate) fn placeholder() -> Self {
         LinkSpec {
             name: String::new(),
             length: 0.0,
@@ -1162,6 +1179,10 @@ fn validate_cylinder(
     c.non_negative(&key("moving_mass"), cyl.moving_mass)?;
     if let Some(v) = cyl.max_speed {
         c.positive(&key("max_speed"), v)?;
+    }
+    if let Some(cb) = &cyl.counterbalance {
+        c.positive(&key("counterbalance.setting_bar"), cb.setting_bar)?;
+        c.positive(&key("counterbalance.pilot_ratio"), cb.pilot_ratio)?;
     }
     check_reach(c, link, cyl, who)
 }

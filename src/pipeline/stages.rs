@@ -39,7 +39,7 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
         .iter()
         .map(|l| {
             l.cylinder.as_ref().map(|c| {
-                let q_n = c.valve_flow_lpm / 60_000.0;
+                let q_n = crate::units::lpm_to_m3s(c.valve_flow_lpm);
                 let (aa, ab) = (c.area_a(), c.area_b());
                 let cap = c.max_speed.unwrap_or(f64::INFINITY);
                 CylinderLimit {
@@ -62,7 +62,7 @@ pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
         joint_acceleration: (0..n)
             .map(|i| Some(spec.limits.joint_acceleration.get(i)))
             .collect(),
-        pump_flow: Some(spec.hydraulics.pump_flow_lpm / 60_000.0),
+        pump_flow: Some(crate::units::lpm_to_m3s(spec.hydraulics.pump_flow_lpm)),
         tip_speed: Some(spec.limits.tip_speed),
     }
 }
@@ -495,22 +495,9 @@ pub fn sample_plan(
         })
         .collect();
     let taupath = JointPath::new(&rs.s, &tau_s)?;
-    let hyd: Vec<Option<HydraulicParams>> = spec
-        .links
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            l.cylinder
-                .as_ref()
-                .map(|c| HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)))
-                .transpose()
-        })
-        .collect::<crate::Result<_>>()?;
-    let geos: Vec<_> = spec
-        .links
-        .iter()
-        .map(|l| l.cylinder.as_ref().map(|c| c.geometry()))
-        .collect();
+    let cyls = crate::hydraulics::cylinders(spec)?;
+    let hyd: Vec<Option<HydraulicParams>> = cyls.iter().map(|c| c.map(|c| c.params)).collect();
+    let geos: Vec<_> = cyls.iter().map(|c| c.map(|c| c.geometry)).collect();
     let m = samples.len();
     let mut tr = JointTrajectory {
         t: Vec::with_capacity(m),

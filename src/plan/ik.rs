@@ -180,9 +180,8 @@ impl PlannerSettings {
     /// on the branch containing the middle of `joint_limits`, else
     /// `alpha_start`, else 0).
     ///
-    /// [`CylinderGeometry::joint_range`]: crate::hydraulics::cylinder::CylinderGeometry::joint_range
+    /// [`CylinderGeometry::joint_range`]: crate::model::cylinder::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
-        use crate::hydraulics::cylinder::CylinderGeometry;
         let n = spec.links.len();
         let mut s = Self::new(n);
         s.weights = spec.planner.weights;
@@ -192,12 +191,7 @@ impl PlannerSettings {
         for (i, l) in spec.links.iter().enumerate() {
             let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
             if let Some(c) = &l.cylinder {
-                let geo = CylinderGeometry {
-                    a: c.parent_point,
-                    b: c.link_point,
-                    y_min: c.length_range[0],
-                    y_max: c.length_range[1],
-                };
+                let geo = c.geometry();
                 let aref = match l.joint_limits {
                     Some([a, b]) => 0.5 * (a + b),
                     None => s
@@ -210,7 +204,8 @@ impl PlannerSettings {
                     crate::Error::input(
                         "boom",
                         format!(
-                            "links[{i}].cylinder: length_range {:?} is not reached on a monotonic branch near alpha = {aref:.4} rad",
+                            "{}: key cylinder.length_range {:?} is not reached on a monotonic branch near alpha = {aref:.4} rad",
+                            l.display_name(i),
                             c.length_range
                         ),
                     )
@@ -220,8 +215,11 @@ impl PlannerSettings {
                     return Err(crate::Error::input(
                         "boom",
                         format!(
-                            "links[{i}]: joint_limits {:?} and the cylinder's stroke range [{:.4}, {:.4}] rad do not overlap",
-                            l.joint_limits, r[0], r[1]
+                            "{}: joint_limits {:?} and the cylinder's stroke range [{:.4}, {:.4}] rad do not overlap",
+                            l.display_name(i),
+                            l.joint_limits,
+                            r[0],
+                            r[1]
                         ),
                     ));
                 }
@@ -674,7 +672,7 @@ pub fn plan(
     let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
     let ymin = settings.ground_y + settings.clearance;
     let ctx = Ctx {
-        red: &red,
+        red,
         flex,
         w: &w,
         lo: &lo,
@@ -752,7 +750,7 @@ pub fn plan(
                 )));
             }
         }
-        let mut s = Sample::new(&red, a0);
+        let mut s = Sample::new(red, a0);
         sqp::project(&ctx, &mut s, &targets[0]).map_err(|b| {
             crate::Error::Infeasible(format!(
                 "{}: from alpha_start, {}",
@@ -786,12 +784,12 @@ pub fn plan(
                     (neutral[i] + off).clamp(lo[i], hi[i])
                 })
                 .collect();
-            let mut s = Sample::new(&red, &a);
+            let mut s = Sample::new(red, &a);
             if let Err(b) = sqp::project(&ctx, &mut s, &targets[0]) {
                 last_bind = b;
                 continue;
             }
-            let mut pair = vec![Sample::new(&red, &neutral), s];
+            let mut pair = vec![Sample::new(red, &neutral), s];
             let mut st = Stats::default();
             let out = sqp::sqp(
                 &ctx,
