@@ -442,3 +442,65 @@ fn random_reachable_paths_converge_within_limits() {
     eprintln!("random paths: {runs} plans converged, at most {most} SQP iterations");
     assert_eq!(runs, 24);
 }
+
+/// The 42 m pump boom of `problems/` with its supply pressure at `supply`
+/// bar.
+fn pump42(supply: f64) -> boomplan::model::boom::BoomSpec {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/problems/pump-42m5-slab/boom.toml"
+    ))
+    .unwrap();
+    let mut spec = common::spec(&text);
+    spec.hydraulics.supply_bar = supply;
+    spec
+}
+
+/// Largest holding ratio `|tau_s,i / r_i| / available_i` of the plan's
+/// samples, by the model's statics and the hydraulic parameters
+/// (independently of the planner's own rows).
+fn worst_holding_ratio(
+    spec: &boomplan::model::boom::BoomSpec,
+    m: &Model,
+    alpha: &[Vec<f64>],
+) -> f64 {
+    use boomplan::hydraulics::actuator::{HydraulicParams, force_ratio};
+    let mut ws = Workspace::new(m);
+    let mut worst: f64 = 0.0;
+    for a in alpha {
+        let st = statics::equilibrium(m, &mut ws, a).unwrap();
+        for (i, l) in spec.links.iter().enumerate() {
+            if let Some(c) = &l.cylinder {
+                let p = HydraulicParams::from_spec(c, &spec.hydraulics, "l").unwrap();
+                let f = st.torques[i] / c.geometry().moment_arm(a[i]);
+                worst = worst.max(force_ratio(&p, f).abs());
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn holding_ratios_are_planned_within_the_margin() {
+    // At 290 bar the slab line's plan without load rows needs more than
+    // force_margin - load_headroom = 0.80 of a cylinder; with them it stays
+    // within, the static tip on the path.
+    let spec = pump42(290.0);
+    let m = Model::new(&spec).unwrap();
+    let (pts, idx) = resample(&[[32.0, 4.5], [18.0, 4.5]], 0.1);
+    let s = PlannerSettings::from_spec(&spec).unwrap();
+    assert!((s.load_limit - 0.80).abs() < 1e-12);
+    let mut free = s.clone();
+    free.cylinders.clear();
+    let p0 = plan(&m, &pts, None, &idx, &free, PlannerKind::Flex).unwrap();
+    let w0 = worst_holding_ratio(&spec, &m, &p0.alpha);
+    let p1 = plan(&m, &pts, None, &idx, &s, PlannerKind::Flex).unwrap();
+    let w1 = worst_holding_ratio(&spec, &m, &p1.alpha);
+    eprintln!(
+        "worst ratio without rows {w0:.4}, with {w1:.4}; status {:?} {:?}, iters {} {}, resid {:.2e}",
+        p0.status, p1.status, p0.iterations, p1.iterations, p1.max_position_residual_m
+    );
+    assert!(w0 > 0.81, "{w0}");
+    assert!(w1 <= 0.80 + 1e-6, "{w1}");
+    assert!(p1.max_position_residual_m < 1e-4);
+}

@@ -257,6 +257,9 @@ pub struct PlannerWeights {
     /// Weight of the second difference of the joint angles.
     #[serde(default = "default_smooth")]
     pub smooth: f64,
+    /// Weight of the squared holding force ratios (0: loads only as limits).
+    #[serde(default)]
+    pub load: f64,
 }
 
 fn one() -> f64 {
@@ -272,6 +275,7 @@ impl Default for PlannerWeights {
             motion: 1.0,
             flexure: 1.0,
             smooth: 0.1,
+            load: 0.0,
         }
     }
 }
@@ -289,6 +293,14 @@ pub struct PlannerSpec {
     /// rad, optional initial joint angles (relative).
     #[serde(default)]
     pub alpha_start: Option<Vec<f64>>,
+    /// Holding force ratios are planned within `limits.force_margin` less
+    /// this (the time law's dynamic share).
+    #[serde(default = "default_load_headroom")]
+    pub load_headroom: f64,
+}
+
+fn default_load_headroom() -> f64 {
+    0.05
 }
 
 fn default_resample() -> f64 {
@@ -301,6 +313,7 @@ impl Default for PlannerSpec {
             weights: PlannerWeights::default(),
             resample: default_resample(),
             alpha_start: None,
+            load_headroom: default_load_headroom(),
         }
     }
 }
@@ -1013,6 +1026,8 @@ impl BoomSpec {
         c.non_negative("key planner.weights.motion", p.weights.motion)?;
         c.non_negative("key planner.weights.flexure", p.weights.flexure)?;
         c.non_negative("key planner.weights.smooth", p.weights.smooth)?;
+        c.non_negative("key planner.weights.load", p.weights.load)?;
+        c.non_negative("key planner.load_headroom", p.load_headroom)?;
         c.positive("key planner.resample", p.resample)?;
         if let Some(a0) = &p.alpha_start {
             if a0.len() != n {

@@ -70,6 +70,7 @@
 mod qp;
 mod sqp;
 
+use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PlannerWeights};
 use rayon::prelude::*;
@@ -152,6 +153,26 @@ pub struct PlannerSettings {
     pub neutral_weight: f64,
     /// Optional joint weights `W` (> 0) replacing [`joint_weights`].
     pub joint_weights: Option<Vec<f64>>,
+    /// Cylinders whose holding force ratios the plan keeps within
+    /// `load_limit` (empty: no load rows).
+    pub cylinders: Vec<CylinderLoad>,
+    /// Largest holding force ratio of a planned pose,
+    /// `limits.force_margin - planner.load_headroom` (infinite: none).
+    pub load_limit: f64,
+}
+
+/// What the planner needs of a cylinder: its joint, pin geometry and
+/// available forces (model.md 6, 7b).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CylinderLoad {
+    /// 0-based joint the cylinder drives.
+    pub joint: usize,
+    /// Pin geometry.
+    pub geometry: CylinderGeometry,
+    /// N, available extending force `p_S A_A - p_T A_B` (> 0).
+    pub extend_n: f64,
+    /// N, available retracting force `p_S A_B - p_T A_A` (> 0).
+    pub retract_n: f64,
 }
 
 impl PlannerSettings {
@@ -171,6 +192,8 @@ impl PlannerSettings {
             neutral: None,
             neutral_weight: 0.1,
             joint_weights: None,
+            cylinders: Vec::new(),
+            load_limit: f64::INFINITY,
         }
     }
 
@@ -182,22 +205,35 @@ impl PlannerSettings {
     ///
     /// [`CylinderGeometry::joint_range`]: crate::hydraulics::cylinder::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
-        use crate::hydraulics::cylinder::CylinderGeometry;
+        use crate::hydraulics::actuator::{HydraulicParams, available_force};
         let n = spec.links.len();
         let mut s = Self::new(n);
         s.weights = spec.planner.weights;
         s.alpha_start = spec.planner.alpha_start.clone();
         s.ground_y = spec.ground_y;
         s.clearance = spec.clearance;
+        s.load_limit = spec.limits.force_margin - spec.planner.load_headroom;
+        if s.load_limit <= 0.0 {
+            return Err(crate::Error::input(
+                "boom",
+                format!(
+                    "key planner.load_headroom = {} leaves no holding force under limits.force_margin = {}",
+                    spec.planner.load_headroom, spec.limits.force_margin
+                ),
+            ));
+        }
         for (i, l) in spec.links.iter().enumerate() {
             let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
             if let Some(c) = &l.cylinder {
-                let geo = CylinderGeometry {
-                    a: c.parent_point,
-                    b: c.link_point,
-                    y_min: c.length_range[0],
-                    y_max: c.length_range[1],
-                };
+                let p = HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i))?;
+                let (extend_n, retract_n) = available_force(&p);
+                s.cylinders.push(CylinderLoad {
+                    joint: i,
+                    geometry: c.geometry(),
+                    extend_n,
+                    retract_n,
+                });
+                let geo = c.geometry();
                 let aref = match l.joint_limits {
                     Some([a, b]) => 0.5 * (a + b),
                     None => s
@@ -241,7 +277,11 @@ impl PlannerSettings {
                 format!("{} must be finite and > 0", w.motion),
             );
         }
-        for (k, v) in [("weights.flexure", w.flexure), ("weights.smooth", w.smooth)] {
+        for (k, v) in [
+            ("weights.flexure", w.flexure),
+            ("weights.smooth", w.smooth),
+            ("weights.load", w.load),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, format!("{v} must be finite and >= 0"));
             }
@@ -311,6 +351,20 @@ impl PlannerSettings {
             && w.iter().any(|&x| x <= 0.0)
         {
             return bad("joint_weights", "values must be > 0".into());
+        }
+        if !(self.load_limit > 0.0) {
+            return bad("load_limit", format!("{} must be > 0", self.load_limit));
+        }
+        for c in &self.cylinders {
+            if c.joint >= n || !(c.extend_n > 0.0 && c.retract_n > 0.0) {
+                return bad(
+                    "cylinders",
+                    format!(
+                        "joint {}: needs a joint of the boom and forces > 0",
+                        c.joint + 1
+                    ),
+                );
+            }
         }
         Ok(())
     }
@@ -682,6 +736,8 @@ pub fn plan(
         ymin,
         tol: 0.01 * settings.tol_position,
         tol_phi: 0.01 * settings.tol_phi,
+        cyl: &settings.cylinders,
+        load_limit: settings.load_limit,
     };
     let targets: Vec<Target> = (0..np)
         .map(|k| Target {
@@ -724,6 +780,7 @@ pub fn plan(
         cm: wts.motion * reach / h,
         cs: wts.smooth * reach.powi(3) / h.powi(3),
         cf: cf_path,
+        cl: wts.load * h / reach,
     };
     let mut stats = Stats::default();
 
@@ -766,6 +823,7 @@ pub fn plan(
             cm: settings.neutral_weight,
             cs: 0.0,
             cf: if flex { wts.flexure / ec } else { 0.0 },
+            cl: wts.load,
         };
         let mut best: Option<(f64, Sample)> = None;
         let mut last_bind = Binding::default();
@@ -838,6 +896,7 @@ pub fn plan(
                 cm: wts.motion * reach / hc,
                 cs: wts.smooth * reach.powi(3) / hc.powi(3),
                 cf: if flex { wts.flexure * hc / ec } else { 0.0 },
+                cl: wts.load * hc / reach,
             };
             coarse_start(
                 &ctx,

@@ -64,7 +64,7 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, residual};
+use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, holding_force, load_term, residual};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -174,6 +174,15 @@ pub(crate) fn gradient(ctx: &Ctx, c: &Costs, samples: &[Sample]) -> Vec<f64> {
                 g[var(k, i)] += c.cf * samples[k].ev.genergy[i];
             }
         }
+        if c.cl > 0.0 {
+            load_term(
+                ctx,
+                &samples[k],
+                c.cl,
+                Some(&mut g[var(k, 0)..var(k, 0) + n]),
+                None,
+            );
+        }
     }
     if c.cs > 0.0 {
         let co = [1.0, -2.0, 1.0];
@@ -255,12 +264,16 @@ fn curvature(ctx: &Ctx, ev: &crate::model::statics::Eval, lt: [f64; 2], lc: &[f6
 }
 
 /// A row `a^T d_k <= rhs` of sample `k`: a joint's upper or lower limit,
-/// or the clearance of point `o_{j+2}`.
+/// the clearance of point `o_{j+2}`, or the holding ratio of cylinder `c`
+/// pushing (`Load(c, true)`: `F / extend <= L`) or pulling (`-F / retract
+/// <= L`), linearised with `dF/dalpha` (exact: `dtau_s/dalpha = H_aa + H_aq
+/// X`, `dr/dalpha` of the pin geometry).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Row {
     Upper(usize),
     Lower(usize),
     Clear(usize),
+    Load(usize, bool),
 }
 
 /// Coefficients and right-hand side (the current slack) of `row` at `s`.
@@ -282,6 +295,19 @@ fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
                 a[i] = -jr[i];
             }
             (a, s.ev.pts[j][1] - ctx.ymin)
+        }
+        Row::Load(c, push) => {
+            let f = holding_force(ctx, s, c, &mut a);
+            let cy = &ctx.cyl[c];
+            let (sg, avail) = if push {
+                (1.0, cy.extend_n)
+            } else {
+                (-1.0, cy.retract_n)
+            };
+            for v in a.iter_mut() {
+                *v *= sg / avail;
+            }
+            (a, ctx.load_limit - sg * f / avail)
         }
     }
 }
@@ -526,6 +552,18 @@ pub(crate) fn step(
                 ineq[k - 1].push(Row::Clear(j));
             }
         }
+        if ctx.load_limit.is_finite() {
+            for c in 0..ctx.cyl.len() {
+                for push in [true, false] {
+                    let row = Row::Load(c, push);
+                    let (a, slack) = row_data(ctx, s, row);
+                    let reach: f64 = a.iter().map(|v| v.abs() * radius).sum();
+                    if slack < reach {
+                        ineq[k - 1].push(row);
+                    }
+                }
+            }
+        }
     }
     let bd = band(c, ms);
     let g = gradient(ctx, c, samples);
@@ -557,7 +595,7 @@ pub(crate) fn step(
         })
         .collect();
     let curved = cv.iter().any(|c| c.neg > 0.0);
-    let dense0 = dense_blocks(c, samples, &cv, &base, 0.0);
+    let dense0 = dense_blocks(ctx, c, samples, &cv, &base, 0.0);
     let bref: Vec<&Local> = base.iter().collect();
     // B on Z_t without the shift; with it, B + delta I (Z_t orthonormal).
     let blk0 = reduced_blocks(ctx, &bref, &bd, &dense0);
@@ -579,7 +617,7 @@ pub(crate) fn step(
         }
     }
     let dense = if shift > 0.0 {
-        dense_blocks(c, samples, &cv, &base, shift)
+        dense_blocks(ctx, c, samples, &cv, &base, shift)
     } else {
         dense0.clone()
     };
@@ -664,7 +702,14 @@ pub(crate) fn step(
                         av.push(v);
                     }
                 }
-                b.push((rhs - adp).max(0.0));
+                // A holding ratio above its limit (a start that is not yet
+                // holdable) is pulled down by the step; other rows are met
+                // at every iterate.
+                b.push(if matches!(row, Row::Load(..)) {
+                    rhs - adp
+                } else {
+                    (rhs - adp).max(0.0)
+                });
                 rows.push((k, row, a));
             }
         }
@@ -746,6 +791,18 @@ pub(crate) fn step(
                     cand.push(Row::Clear(j));
                 }
             }
+            if ctx.load_limit.is_finite() {
+                for c in 0..ctx.cyl.len() {
+                    for push in [true, false] {
+                        let row = Row::Load(c, push);
+                        let (a, rhs) = row_data(ctx, s, row);
+                        let ad: f64 = (0..n).map(|i| a[i] * dk[i]).sum();
+                        if ad > rhs.max(0.0) + 1e-12 {
+                            cand.push(row);
+                        }
+                    }
+                }
+            }
             for row in cand {
                 if !ineq[k - 1].contains(&row) && !fixed[k - 1].contains(&row) {
                     ineq[k - 1].push(row);
@@ -774,6 +831,7 @@ pub(crate) fn step(
             Row::Upper(i) => duals.hi[k * n + i] = nu,
             Row::Lower(i) => duals.lo[k * n + i] = nu,
             Row::Clear(j) => duals.clear[k * n + j] = nu,
+            Row::Load(..) => {}
         };
         for (ri, (k, row, _)) in rows.iter().enumerate() {
             set(*k, *row, z[ri], duals);
@@ -833,9 +891,10 @@ pub(crate) fn step(
     Err(QpFailure::Numerical)
 }
 
-/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + Z_t (C +
-/// shift I) Z_t^T` per sample.
+/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + cl 2
+/// sum_c drho_c drho_c^T + Z_t (C + shift I) Z_t^T` per sample.
 fn dense_blocks(
+    ctx: &Ctx,
     c: &Costs,
     samples: &[Sample],
     cv: &[Curv],
@@ -850,6 +909,9 @@ fn dense_blocks(
                 .zip(&samples[k].ev.henergy)
                 .map(|(e, h)| c.cf * h + e)
                 .collect();
+            if c.cl > 0.0 {
+                load_term(ctx, &samples[k], c.cl, None, Some(&mut d));
+            }
             let (z, r) = (&base[k - 1].z, base[k - 1].r);
             if shift > 0.0 && r > 0 {
                 let n = z.len() / r;

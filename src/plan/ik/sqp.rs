@@ -6,7 +6,9 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
+use super::CylinderLoad;
 use super::qp::{self, QpFailure, STEP_CAP};
+use crate::hydraulics::cylinder::CylinderGeometry;
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::{Eval, Reduced, Scratch};
 use rayon::prelude::*;
@@ -60,6 +62,60 @@ pub(crate) struct Ctx<'a> {
     pub tol: f64,
     /// rad, projection tolerance on `phi`.
     pub tol_phi: f64,
+    /// Cylinders with holding-ratio rows.
+    pub cyl: &'a [CylinderLoad],
+    /// Largest holding force ratio (infinite: no rows).
+    pub load_limit: f64,
+}
+
+/// Moment arm `r = (A x Rot(alpha) B) / y` (m, model.md 6) and its slope
+/// `dr/dalpha = (A . Rot(alpha) B - r^2) / y` (m/rad, from `dy/dalpha = r`).
+pub(crate) fn arm_and_slope(g: &CylinderGeometry, alpha: f64) -> (f64, f64) {
+    let (sn, cs) = alpha.sin_cos();
+    let rb = [cs * g.b[0] - sn * g.b[1], sn * g.b[0] + cs * g.b[1]];
+    let y = (rb[0] - g.a[0]).hypot(rb[1] - g.a[1]);
+    let r = (g.a[0] * rb[1] - g.a[1] * rb[0]) / y;
+    (r, (g.a[0] * rb[0] + g.a[1] * rb[1] - r * r) / y)
+}
+
+/// Holding force `F = tau_s,i / r_i` (N, positive pushes) of cylinder `c`
+/// at sample `s` and `dF/dalpha = (dtau_s,i/dalpha) / r_i - tau_s,i r_i' /
+/// r_i^2 e_i` (N/rad) into `df`.
+pub(crate) fn holding_force(ctx: &Ctx, s: &Sample, c: usize, df: &mut [f64]) -> f64 {
+    let n = ctx.red.n;
+    let cy = &ctx.cyl[c];
+    let i = cy.joint;
+    let (r, dr) = arm_and_slope(&cy.geometry, s.alpha[i]);
+    let tau = s.ev.tau[i];
+    for j in 0..n {
+        df[j] = s.ev.jtau[i * n + j] / r;
+    }
+    df[i] -= tau * dr / (r * r);
+    tau / r
+}
+
+/// Signed holding ratio `F / extend` (`F >= 0`) or `F / retract` (`F < 0`)
+/// of cylinder `c` and its available force in that direction.
+pub(crate) fn signed_ratio(cy: &CylinderLoad, f: f64) -> (f64, f64) {
+    let avail = if f >= 0.0 { cy.extend_n } else { cy.retract_n };
+    (f / avail, avail)
+}
+
+/// Largest holding ratio `|F_c| / available_c` over the cylinders at `s`
+/// and the cylinder (index into `ctx.cyl`) that has it (0 and `None` without
+/// cylinders).
+pub(crate) fn worst_ratio(ctx: &Ctx, s: &Sample) -> (f64, Option<usize>) {
+    let n = ctx.red.n;
+    let mut df = vec![0.0; n];
+    let mut worst = (0.0, None);
+    for c in 0..ctx.cyl.len() {
+        let f = holding_force(ctx, s, c, &mut df);
+        let rho = signed_ratio(&ctx.cyl[c], f).0.abs();
+        if worst.1.is_none() || rho > worst.0 {
+            worst = (rho, Some(c));
+        }
+    }
+    worst
 }
 
 /// Target of one sample.
@@ -265,12 +321,47 @@ pub(crate) fn project_to(
 
 /// Cost coefficients of a problem over samples `s_0` (fixed anchor) and
 /// `s_1 .. s_M` (variables):
-/// `f = cm sum_{k=1}^M |s_k - s_{k-1}|_W^2 + cs sum_{k=1}^{M-1} |s_{k+1} - 2 s_k + s_{k-1}|^2 + cf sum_{k=1}^M E_k`.
+/// `f = cm sum_{k=1}^M |s_k - s_{k-1}|_W^2 + cs sum_{k=1}^{M-1} |s_{k+1} - 2 s_k + s_{k-1}|^2 + cf sum_{k=1}^M E_k
+///    + cl sum_{k=1}^M sum_c rho_kc^2` (`rho` the signed holding ratios).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Costs {
     pub cm: f64,
     pub cs: f64,
     pub cf: f64,
+    pub cl: f64,
+}
+
+/// `sum_c rho_c^2` at `s`, and (if `grad`) its gradient `2 sum_c rho_c
+/// drho_c` added times `scale` to `grad`, and (if `hess`) its Gauss-Newton
+/// Hessian `2 sum_c drho_c drho_c^T` times `scale` added to `hess` (`n x n`).
+pub(crate) fn load_term(
+    ctx: &Ctx,
+    s: &Sample,
+    scale: f64,
+    mut grad: Option<&mut [f64]>,
+    mut hess: Option<&mut [f64]>,
+) -> f64 {
+    let n = ctx.red.n;
+    let mut df = vec![0.0; n];
+    let mut sum = 0.0;
+    for c in 0..ctx.cyl.len() {
+        let f = holding_force(ctx, s, c, &mut df);
+        let (rho, avail) = signed_ratio(&ctx.cyl[c], f);
+        sum += rho * rho;
+        if let Some(g) = grad.as_deref_mut() {
+            for j in 0..n {
+                g[j] += scale * 2.0 * rho * df[j] / avail;
+            }
+        }
+        if let Some(h) = hess.as_deref_mut() {
+            for a in 0..n {
+                for b in 0..n {
+                    h[a * n + b] += scale * 2.0 * df[a] * df[b] / (avail * avail);
+                }
+            }
+        }
+    }
+    sum
 }
 
 /// Objective value of the samples (`samples[0]` the anchor).
@@ -290,6 +381,9 @@ pub(crate) fn objective(ctx: &Ctx, c: &Costs, samples: &[Sample]) -> f64 {
             }
         }
         f += c.cf * samples[k].ev.energy;
+        if c.cl > 0.0 {
+            f += c.cl * load_term(ctx, &samples[k], 1.0, None, None);
+        }
     }
     f
 }
@@ -453,6 +547,12 @@ pub(crate) fn sqp(
                         }
                     }
                     project_to(ctx, tr, tg, tol_ls, tol_phi_ls).is_ok()
+                        && (ctx.cyl.is_empty() || !ctx.load_limit.is_finite() || {
+                            // Holding ratios stay within the limit (or do not
+                            // grow where a sample is still above it).
+                            let cap = ctx.load_limit.max(worst_ratio(ctx, s).0);
+                            worst_ratio(ctx, tr).0 <= cap + 1e-9
+                        })
                 })
                 .all(|ok| ok);
             if ok {
@@ -476,4 +576,100 @@ pub(crate) fn sqp(
     }
     stats.objective = f;
     Outcome::MaxIterations
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Model;
+    use crate::model::boom::BoomSpec;
+
+    const BOOM: &str = r#"
+gravity = 9.81
+base = [0.0, 2.0]
+[[links]]
+length = 8.0
+mass = 2000.0
+ei = 1.0e9
+modes = 2
+point_masses = [{ x = 8.0, mass = 200.0 }]
+  [links.cylinder]
+  parent_point = [0.6, -1.2]
+  link_point = [2.6, -0.35]
+  length_range = [2.2, 3.7]
+  bore_mm = 200.0
+  rod_mm = 120.0
+  valve_flow_lpm = 120.0
+[[links]]
+length = 7.0
+mass = 1200.0
+ei = 4.0e8
+modes = 2
+point_masses = [{ x = 7.0, mass = 150.0 }]
+  [links.cylinder]
+  parent_point = [-1.2, 0.5]
+  link_point = [0.9, 0.45]
+  length_range = [1.6, 2.9]
+  bore_mm = 160.0
+  rod_mm = 100.0
+  valve_flow_lpm = 90.0
+[hydraulics]
+supply_bar = 300.0
+tank_bar = 3.0
+"#;
+
+    #[test]
+    fn holding_force_sensitivity_matches_central_differences() {
+        let spec: BoomSpec = toml::from_str(BOOM).unwrap();
+        let model = Model::new(&spec).unwrap();
+        let set = super::super::PlannerSettings::from_spec(&spec).unwrap();
+        let red = &model.reduced;
+        let w = vec![1.0; 2];
+        let (lo, hi) = (vec![-3.0; 2], vec![3.0; 2]);
+        let ctx = Ctx {
+            red,
+            flex: true,
+            w: &w,
+            lo: &lo,
+            hi: &hi,
+            ymin: f64::NEG_INFINITY,
+            tol: 1e-9,
+            tol_phi: 1e-9,
+            cyl: &set.cylinders,
+            load_limit: 0.8,
+        };
+        let alpha = [0.5, -0.6];
+        let mut s = Sample::new(red, &alpha);
+        evaluate(&ctx, &mut s).unwrap();
+        for c in 0..2 {
+            let g = &set.cylinders[c].geometry;
+            for a in [-0.4, 0.1, 0.7] {
+                let (r, dr) = arm_and_slope(g, a);
+                assert!((r - g.moment_arm(a)).abs() < 1e-12);
+                let h = 1e-6;
+                let fd = (g.moment_arm(a + h) - g.moment_arm(a - h)) / (2.0 * h);
+                assert!((dr - fd).abs() < 1e-7 * (1.0 + fd.abs()), "{dr} vs {fd}");
+            }
+            let mut df = [0.0; 2];
+            let f = holding_force(&ctx, &s, c, &mut df);
+            for j in 0..2 {
+                let h = 1e-6;
+                let mut sp = s.clone();
+                let mut sm = s.clone();
+                sp.alpha[j] += h;
+                sm.alpha[j] -= h;
+                evaluate(&ctx, &mut sp).unwrap();
+                evaluate(&ctx, &mut sm).unwrap();
+                let mut tmp = [0.0; 2];
+                let fd = (holding_force(&ctx, &sp, c, &mut tmp)
+                    - holding_force(&ctx, &sm, c, &mut tmp))
+                    / (2.0 * h);
+                assert!(
+                    (fd - df[j]).abs() < 1e-6 * f.abs().max(1.0),
+                    "cyl {c} alpha {j}: {fd} vs {}",
+                    df[j]
+                );
+            }
+        }
+    }
 }
