@@ -107,6 +107,10 @@ fn flex_static_tip_on_path_limits_clearance_and_continuity() {
     // ground_y = 0, clearance 0.5 from the boom file; lift the ground to
     // tighten the clearance near the last (2 m high) waypoint.
     s.ground_y = 1.0;
+    // Joint 1's cylinder would need 0.95 of its force on this path; the
+    // holding rows (tests below) would bend the plan, so this test plans
+    // without them.
+    s.cylinders.clear();
     let (pts, wi) = resample(&path5(), 0.25);
     let p = plan(&m, &pts, None, &wi, &s, PlannerKind::Flex).unwrap();
     assert_eq!(p.status, SolveStatus::Converged, "{:?}", p.status);
@@ -306,9 +310,13 @@ fn infeasible_inputs_name_the_waypoint_and_what_binds() {
         other => panic!("expected infeasible, got {other:?}"),
     }
     // a tip this low forces joints below their clearance (the tip itself,
-    // being on the path, is not held to it)
+    // being on the path, is not held to it): with joints held 9 m above the
+    // ground the last 7.8 m link cannot reach 0.2 m (at 0.5 m clearance the
+    // per-sample search finds poses that hold the whole line)
     let (pts, wi) = resample(&[[20.0, 10.0], [25.0, 0.2]], 1.0);
-    match plan(&m, &pts, None, &wi, &s, PlannerKind::Flex) {
+    let mut s9 = s.clone();
+    s9.clearance = 9.0;
+    match plan(&m, &pts, None, &wi, &s9, PlannerKind::Flex) {
         Err(Error::Infeasible(msg)) => {
             assert!(
                 msg.contains("waypoint") && msg.contains("clearance of joint"),
@@ -503,4 +511,46 @@ fn holding_ratios_are_planned_within_the_margin() {
     assert!(w0 > 0.81, "{w0}");
     assert!(w1 <= 0.80 + 1e-6, "{w1}");
     assert!(p1.max_position_residual_m < 1e-4);
+}
+
+#[test]
+fn unholdable_point_is_refused_with_the_least_ratio() {
+    // At 200 bar no pose holds the slab line's far end within 0.80; the
+    // refusal names the point, the cylinder and the least ratio found, which
+    // no pose of the plan without load rows beats at that point.
+    let spec = pump42(200.0);
+    let m = Model::new(&spec).unwrap();
+    let (pts, idx) = resample(&[[32.0, 4.5], [18.0, 4.5]], 0.1);
+    let s = PlannerSettings::from_spec(&spec).unwrap();
+    let e = plan(&m, &pts, None, &idx, &s, PlannerKind::Flex).unwrap_err();
+    let msg = e.to_string();
+    eprintln!("{msg}");
+    assert!(matches!(e, Error::Infeasible(_)), "{msg}");
+    let pct: f64 = msg
+        .split("the least any pose needs is ")
+        .nth(1)
+        .and_then(|t| t.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no certificate in: {msg}"));
+    assert!(
+        msg.contains("no pose holds") && msg.contains("of cylinder "),
+        "{msg}"
+    );
+    assert!(pct > 80.0, "{pct}");
+    let mut free = s.clone();
+    free.cylinders.clear();
+    let p0 = plan(&m, &pts, None, &idx, &free, PlannerKind::Flex).unwrap();
+    let at = msg.contains("waypoint 0").then_some(0).unwrap_or_else(|| {
+        msg.split("path sample ")
+            .nth(1)
+            .and_then(|t| t.split(' ').next())
+            .unwrap()
+            .parse()
+            .unwrap()
+    });
+    let w = worst_holding_ratio(&spec, &m, &p0.alpha[at..=at]);
+    assert!(
+        pct <= 100.0 * w + 0.05,
+        "certificate {pct} % vs a plan's pose {w}"
+    );
 }

@@ -68,6 +68,7 @@
 //!    that tolerance).
 
 mod qp;
+mod search;
 mod sqp;
 
 use crate::hydraulics::cylinder::CylinderGeometry;
@@ -517,6 +518,116 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
     }
 }
 
+/// Seeded starts of the per-sample search (besides the neutral variants
+/// or the previous sample's pose).
+const SEARCH_STARTS: usize = 16;
+
+/// Whether sample `s` is within the holding-ratio limit (to 1e-6).
+fn holds(ctx: &Ctx, s: &Sample) -> bool {
+    ctx.cyl.is_empty()
+        || !ctx.load_limit.is_finite()
+        || sqp::worst_ratio(ctx, s).0 <= ctx.load_limit + 1e-6
+}
+
+/// The refusal with its certificate: no pose found by the per-sample
+/// search holds sample `k` within the load limit.
+fn no_pose_holds(
+    k: usize,
+    points: &[[f64; 2]],
+    wpt: &[Option<usize>],
+    least: &search::Least,
+    ctx: &Ctx,
+) -> crate::Error {
+    crate::Error::Infeasible(format!(
+        "{}: no pose holds: the least any pose needs is {:.1} % of cylinder {} \
+         (plans keep {:.1} %: limits.force_margin less planner.load_headroom)",
+        location(k, points, wpt),
+        100.0 * least.ratio,
+        least.cylinder.map_or(0, |c| ctx.cyl[c].joint + 1),
+        100.0 * ctx.load_limit
+    ))
+}
+
+/// Warm start sample by sample from `first`: each sample projected from the
+/// previous one; where that fails or the pose needs more than the load
+/// limit, repaired by the per-sample search (seeded with the previous pose).
+/// Errors name the sample and, for loads, the certificate.
+fn continuation(
+    ctx: &Ctx,
+    first: Sample,
+    targets: &[Target],
+    points: &[[f64; 2]],
+    wpt: &[Option<usize>],
+) -> crate::Result<Vec<Sample>> {
+    let np = targets.len();
+    let mut samples = Vec::with_capacity(np);
+    samples.push(first);
+    for k in 1..np {
+        let mut s = samples[k - 1].clone();
+        let projected = sqp::project(ctx, &mut s, &targets[k]);
+        if projected.is_err() || !holds(ctx, &s) {
+            let mut seeds = vec![samples[k - 1].alpha.clone()];
+            seeds.extend(search::starts(ctx, &[], SEARCH_STARTS, k as u64));
+            match search::least_ratio(ctx, &targets[k], &seeds) {
+                Ok(l) if l.ratio <= ctx.load_limit => {
+                    // Join the pose found to the start by continuation
+                    // backwards (the boom cannot jump between samples).
+                    let mut back = vec![l.sample];
+                    for j in (0..k).rev() {
+                        let mut b = back[back.len() - 1].clone();
+                        let ok = sqp::project(ctx, &mut b, &targets[j]).is_ok() && holds(ctx, &b);
+                        if !ok {
+                            let why = match &projected {
+                                Err(b) => describe(b, ctx, " from the previous sample's pose"),
+                                Ok(()) => {
+                                    let (r, c) = sqp::worst_ratio(ctx, &s);
+                                    format!(
+                                        "the pose reached from the previous sample needs {:.1} % of cylinder {}",
+                                        100.0 * r,
+                                        c.map_or(0, |c| ctx.cyl[c].joint + 1)
+                                    )
+                                }
+                            };
+                            let (r, c) = sqp::worst_ratio(ctx, &back[0]);
+                            let found = match c {
+                                Some(c) => format!(
+                                    "poses that hold it exist (the least needs {:.1} % of cylinder {})",
+                                    100.0 * r,
+                                    ctx.cyl[c].joint + 1
+                                ),
+                                None => "poses on the point exist".to_string(),
+                            };
+                            return Err(crate::Error::Infeasible(format!(
+                                "{}: {why}; {found} but none joins the path's start without a jump",
+                                location(k, points, wpt),
+                            )));
+                        }
+                        back.push(b);
+                    }
+                    back.reverse();
+                    s = back.pop().expect("sample k");
+                    samples.clear();
+                    samples.extend(back);
+                }
+                Ok(l) => return Err(no_pose_holds(k, points, wpt, &l, ctx)),
+                Err(b) => {
+                    return Err(crate::Error::Infeasible(format!(
+                        "{}: {}",
+                        location(k, points, wpt),
+                        describe(
+                            &projected.err().unwrap_or(b),
+                            ctx,
+                            " from the previous sample's pose"
+                        )
+                    )));
+                }
+            }
+        }
+        samples.push(s);
+    }
+    Ok(samples)
+}
+
 /// Intervals of the coarse level (see [`coarse_start`]).
 const COARSE_INTERVALS: usize = 50;
 
@@ -809,7 +920,7 @@ pub fn plan(
                 )));
             }
         }
-        let mut s = Sample::new(&red, a0);
+        let mut s = Sample::new(red, a0);
         sqp::project(&ctx, &mut s, &targets[0]).map_err(|b| {
             crate::Error::Infeasible(format!(
                 "{}: from alpha_start, {}",
@@ -827,6 +938,7 @@ pub fn plan(
         };
         let mut best: Option<(f64, Sample)> = None;
         let mut last_bind = Binding::default();
+        let mut variants = Vec::with_capacity(3);
         for variant in 0..3 {
             let a: Vec<f64> = (0..n)
                 .map(|i| {
@@ -844,12 +956,13 @@ pub fn plan(
                     (neutral[i] + off).clamp(lo[i], hi[i])
                 })
                 .collect();
-            let mut s = Sample::new(&red, &a);
+            variants.push(a.clone());
+            let mut s = Sample::new(red, &a);
             if let Err(b) = sqp::project(&ctx, &mut s, &targets[0]) {
                 last_bind = b;
                 continue;
             }
-            let mut pair = vec![Sample::new(&red, &neutral), s];
+            let mut pair = vec![Sample::new(red, &neutral), s];
             let mut st = Stats::default();
             let out = sqp::sqp(
                 &ctx,
@@ -869,18 +982,54 @@ pub fn plan(
             let _ = out;
             let f = sqp::objective(&ctx, &cost0, &pair);
             let s = pair.pop().expect("two samples");
-            if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+            // A start that holds beats one that does not.
+            let better = match &best {
+                None => true,
+                Some((bf, bs)) => match (holds(&ctx, &s), holds(&ctx, bs)) {
+                    (true, false) => true,
+                    (false, true) => false,
+                    _ => f < *bf,
+                },
+            };
+            if better {
                 best = Some((f, s));
             }
         }
         match best {
-            Some((_, s)) => s,
-            None => {
-                return Err(crate::Error::Infeasible(format!(
-                    "{}: no initial pose, {}",
-                    location(0, points, waypoint_index),
-                    describe(&last_bind, &ctx, "")
-                )));
+            Some((_, s)) if holds(&ctx, &s) => s,
+            _ => {
+                // Search the redundancy for a pose within every limit and
+                // the holding margin; polish it like the starts above.
+                let least = search::least_ratio(
+                    &ctx,
+                    &targets[0],
+                    &search::starts(&ctx, &variants, SEARCH_STARTS, 0),
+                )
+                .map_err(|b| {
+                    crate::Error::Infeasible(format!(
+                        "{}: no initial pose from {} starts, {}",
+                        location(0, points, waypoint_index),
+                        variants.len() + SEARCH_STARTS,
+                        describe(&b, &ctx, "")
+                    ))
+                })?;
+                if least.ratio > ctx.load_limit {
+                    return Err(no_pose_holds(0, points, waypoint_index, &least, &ctx));
+                }
+                let mut pair = vec![least.sample.clone(), least.sample];
+                let _ = sqp::sqp(
+                    &ctx,
+                    &cost0,
+                    &mut pair,
+                    &[targets[0], targets[0]],
+                    settings.max_iterations,
+                    settings.tol_step,
+                    settings.tol_objective,
+                    &mut Duals::new(2, n),
+                    &mut Stats::default(),
+                );
+                let _ = last_bind;
+                pair.pop().expect("two samples")
             }
         }
     };
@@ -915,20 +1064,7 @@ pub fn plan(
         Ok(Some(s)) => s,
         Ok(None) => {
             duals = Duals::new(np, n);
-            let mut samples = Vec::with_capacity(np);
-            samples.push(first);
-            for k in 1..np {
-                let mut s = samples[k - 1].clone();
-                if let Err(b) = sqp::project(&ctx, &mut s, &targets[k]) {
-                    return Err(crate::Error::Infeasible(format!(
-                        "{}: {}",
-                        location(k, points, waypoint_index),
-                        describe(&b, &ctx, " from the previous sample's pose")
-                    )));
-                }
-                samples.push(s);
-            }
-            samples
+            continuation(&ctx, first.clone(), &targets, points, waypoint_index)?
         }
         Err((k, b)) => {
             return Err(crate::Error::Infeasible(format!(
@@ -952,6 +1088,49 @@ pub fn plan(
         &mut duals,
         &mut stats,
     );
+    // Refusal only with a certificate: where a sample still needs more than
+    // the load limit, search its redundancy; if a pose holds there, restart
+    // from the continuation that repairs through it, else refuse with the
+    // least ratio found.
+    let mut outcome = outcome;
+    if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k])) {
+        let mut seeds = vec![samples[k].alpha.clone()];
+        seeds.extend(search::starts(&ctx, &[], SEARCH_STARTS, k as u64));
+        let least = search::least_ratio(&ctx, &targets[k], &seeds).map_err(|b| {
+            crate::Error::Infeasible(format!(
+                "{}: {}",
+                location(k, points, waypoint_index),
+                describe(&b, &ctx, "")
+            ))
+        })?;
+        if least.ratio > ctx.load_limit {
+            return Err(no_pose_holds(k, points, waypoint_index, &least, &ctx));
+        }
+        samples = continuation(&ctx, first, &targets, points, waypoint_index)?;
+        duals = Duals::new(np, n);
+        outcome = sqp::sqp(
+            &ctx,
+            &costs,
+            &mut samples,
+            &targets,
+            settings.max_iterations,
+            settings.tol_step,
+            settings.tol_objective,
+            &mut duals,
+            &mut stats,
+        );
+        if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k])) {
+            let (r, c) = sqp::worst_ratio(&ctx, &samples[k]);
+            return Err(crate::Error::Infeasible(format!(
+                "{}: the plan needs {:.1} % of cylinder {} where a pose within {:.1} % exists; \
+                 the path-wide plan could not be joined through it",
+                location(k, points, waypoint_index),
+                100.0 * r,
+                c.map_or(0, |c| ctx.cyl[c].joint + 1),
+                100.0 * ctx.load_limit
+            )));
+        }
+    }
     let status = match outcome {
         Outcome::Converged => SolveStatus::Converged,
         Outcome::MaxIterations => SolveStatus::MaxIterations,
