@@ -934,7 +934,11 @@ pub fn plan(
             cm: settings.neutral_weight,
             cs: 0.0,
             cf: if flex { wts.flexure / ec } else { 0.0 },
-            cl: wts.load,
+            // The first pose is the neutral one within the limits (the load
+            // rows hold); a load term here would outweigh the weak neutral
+            // attraction and move the whole plan (42 m slab, weights.load
+            // 0.03: RMS tip error 0.0191 -> 0.0249 m).
+            cl: 0.0,
         };
         let mut best: Option<(f64, Sample)> = None;
         let mut last_bind = Binding::default();
