@@ -540,14 +540,15 @@ fn unholdable_point_is_refused_with_the_least_ratio() {
     let mut free = s.clone();
     free.cylinders.clear();
     let p0 = plan(&m, &pts, None, &idx, &free, PlannerKind::Flex).unwrap();
-    let at = msg.contains("waypoint 0").then_some(0).unwrap_or_else(|| {
+    let at: usize = if msg.contains("waypoint 0") {
+        0
+    } else {
         msg.split("path sample ")
             .nth(1)
             .and_then(|t| t.split(' ').next())
-            .unwrap()
-            .parse()
-            .unwrap()
-    });
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no sample in: {msg}"))
+    };
     let w = worst_holding_ratio(&spec, &m, &p0.alpha[at..=at]);
     assert!(
         pct <= 100.0 * w + 0.05,

@@ -353,7 +353,7 @@ impl PlannerSettings {
         {
             return bad("joint_weights", "values must be > 0".into());
         }
-        if !(self.load_limit > 0.0) {
+        if self.load_limit.is_nan() || self.load_limit <= 0.0 {
             return bad("load_limit", format!("{} must be > 0", self.load_limit));
         }
         for c in &self.cylinders {
@@ -839,7 +839,7 @@ pub fn plan(
     let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
     let ymin = settings.ground_y + settings.clearance;
     let ctx = Ctx {
-        red: &red,
+        red,
         flex,
         w: &w,
         lo: &lo,
