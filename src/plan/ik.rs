@@ -160,6 +160,10 @@ pub struct PlannerSettings {
     /// Largest holding force ratio of a planned pose,
     /// `limits.force_margin - planner.load_headroom` (infinite: none).
     pub load_limit: f64,
+    /// Holding force ratio above which a point is refused
+    /// (`limits.force_margin`; infinite: none). Where no pose meets
+    /// `load_limit` but one meets this, the plan uses it.
+    pub force_margin: f64,
 }
 
 /// What the planner needs of a cylinder: its joint, pin geometry and
@@ -195,6 +199,7 @@ impl PlannerSettings {
             joint_weights: None,
             cylinders: Vec::new(),
             load_limit: f64::INFINITY,
+            force_margin: f64::INFINITY,
         }
     }
 
@@ -214,6 +219,7 @@ impl PlannerSettings {
         s.ground_y = spec.ground_y;
         s.clearance = spec.clearance;
         s.load_limit = spec.limits.force_margin - spec.planner.load_headroom;
+        s.force_margin = spec.limits.force_margin;
         if s.load_limit <= 0.0 {
             return Err(crate::Error::input(
                 "boom",
@@ -538,13 +544,15 @@ fn no_pose_holds(
     least: &search::Least,
     ctx: &Ctx,
 ) -> crate::Error {
+    let c = least.cylinder.map_or(0, |c| ctx.cyl[c].joint + 1);
     crate::Error::Infeasible(format!(
-        "{}: no pose holds: the least any pose needs is {:.1} % of cylinder {} \
-         (plans keep {:.1} %: limits.force_margin less planner.load_headroom)",
+        "{}: no pose holds: the least any pose needs is {:.1} % of cylinder {c} \
+         (holding cylinder {c} needs {:.1} % of its available force, above \
+         limits.force_margin = {:.2})",
         location(k, points, wpt),
         100.0 * least.ratio,
-        least.cylinder.map_or(0, |c| ctx.cyl[c].joint + 1),
-        100.0 * ctx.load_limit
+        100.0 * least.ratio,
+        ctx.force_margin
     ))
 }
 
@@ -569,13 +577,23 @@ fn continuation(
             let mut seeds = vec![samples[k - 1].alpha.clone()];
             seeds.extend(search::starts(ctx, &[], SEARCH_STARTS, k as u64));
             match search::least_ratio(ctx, &targets[k], &seeds) {
-                Ok(l) if l.ratio <= ctx.load_limit => {
+                Ok(l) if l.ratio <= ctx.force_margin => {
                     // Join the pose found to the start by continuation
                     // backwards (the boom cannot jump between samples).
                     let mut back = vec![l.sample];
                     for j in (0..k).rev() {
                         let mut b = back[back.len() - 1].clone();
-                        let ok = sqp::project(ctx, &mut b, &targets[j]).is_ok() && holds(ctx, &b);
+                        let ok = sqp::project(ctx, &mut b, &targets[j]).is_ok()
+                            && sqp::worst_ratio(ctx, &b).0 <= ctx.force_margin + 1e-6;
+                        if !ok
+                            && projected.is_ok()
+                            && sqp::worst_ratio(ctx, &s).0 <= ctx.force_margin
+                        {
+                            // The pose reached forwards is within the margin:
+                            // keep it when the repair cannot be joined.
+                            back.clear();
+                            break;
+                        }
                         if !ok {
                             let why = match &projected {
                                 Err(b) => describe(b, ctx, " from the previous sample's pose"),
@@ -604,11 +622,14 @@ fn continuation(
                         }
                         back.push(b);
                     }
-                    back.reverse();
-                    s = back.pop().expect("sample k");
-                    samples.clear();
-                    samples.extend(back);
+                    if !back.is_empty() {
+                        back.reverse();
+                        s = back.pop().expect("sample k");
+                        samples.clear();
+                        samples.extend(back);
+                    }
                 }
+                Ok(_) if projected.is_ok() && sqp::worst_ratio(ctx, &s).0 <= ctx.force_margin => {}
                 Ok(l) => return Err(no_pose_holds(k, points, wpt, &l, ctx)),
                 Err(b) => {
                     return Err(crate::Error::Infeasible(format!(
@@ -849,6 +870,7 @@ pub fn plan(
         tol_phi: 0.01 * settings.tol_phi,
         cyl: &settings.cylinders,
         load_limit: settings.load_limit,
+        force_margin: settings.force_margin.max(settings.load_limit),
     };
     let targets: Vec<Target> = (0..np)
         .map(|k| Target {
@@ -1017,7 +1039,7 @@ pub fn plan(
                         describe(&b, &ctx, "")
                     ))
                 })?;
-                if least.ratio > ctx.load_limit {
+                if least.ratio > ctx.force_margin {
                     return Err(no_pose_holds(0, points, waypoint_index, &least, &ctx));
                 }
                 let mut pair = vec![least.sample.clone(), least.sample];
@@ -1097,7 +1119,9 @@ pub fn plan(
     // from the continuation that repairs through it, else refuse with the
     // least ratio found.
     let mut outcome = outcome;
-    if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k])) {
+    if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k]))
+        && (1..np).any(|k| sqp::worst_ratio(&ctx, &samples[k]).0 > ctx.force_margin)
+    {
         let mut seeds = vec![samples[k].alpha.clone()];
         seeds.extend(search::starts(&ctx, &[], SEARCH_STARTS, k as u64));
         let least = search::least_ratio(&ctx, &targets[k], &seeds).map_err(|b| {
@@ -1107,7 +1131,7 @@ pub fn plan(
                 describe(&b, &ctx, "")
             ))
         })?;
-        if least.ratio > ctx.load_limit {
+        if least.ratio > ctx.force_margin {
             return Err(no_pose_holds(k, points, waypoint_index, &least, &ctx));
         }
         samples = continuation(&ctx, first, &targets, points, waypoint_index)?;
@@ -1123,7 +1147,9 @@ pub fn plan(
             &mut duals,
             &mut stats,
         );
-        if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k])) {
+        if let Some(k) =
+            (1..np).find(|&k| sqp::worst_ratio(&ctx, &samples[k]).0 > ctx.force_margin + 1e-6)
+        {
             let (r, c) = sqp::worst_ratio(&ctx, &samples[k]);
             return Err(crate::Error::Infeasible(format!(
                 "{}: the plan needs {:.1} % of cylinder {} where a pose within {:.1} % exists; \

@@ -702,14 +702,10 @@ pub(crate) fn step(
                         av.push(v);
                     }
                 }
-                // A holding ratio above its limit (a start that is not yet
-                // holdable) is pulled down by the step; other rows are met
-                // at every iterate.
-                b.push(if matches!(row, Row::Load(..)) {
-                    rhs - adp
-                } else {
-                    (rhs - adp).max(0.0)
-                });
+                // A row not met at the iterate (a holding ratio above the
+                // load limit where no pose meets it) may not grow; the QP
+                // stays feasible with d = 0.
+                b.push((rhs - adp).max(0.0));
                 rows.push((k, row, a));
             }
         }

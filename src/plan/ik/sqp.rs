@@ -66,6 +66,8 @@ pub(crate) struct Ctx<'a> {
     pub cyl: &'a [CylinderLoad],
     /// Largest holding force ratio (infinite: no rows).
     pub load_limit: f64,
+    /// Holding force ratio above which a point is refused (`>= load_limit`).
+    pub force_margin: f64,
 }
 
 /// Moment arm `r = (A x Rot(alpha) B) / y` (m, model.md 6) and its slope
@@ -637,6 +639,7 @@ tank_bar = 3.0
             tol_phi: 1e-9,
             cyl: &set.cylinders,
             load_limit: 0.8,
+            force_margin: 0.85,
         };
         let alpha = [0.5, -0.6];
         let mut s = Sample::new(red, &alpha);
