@@ -68,8 +68,10 @@
 //!    that tolerance).
 
 mod qp;
+mod search;
 mod sqp;
 
+use crate::model::cylinder::CylinderGeometry;
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PlannerWeights};
 use rayon::prelude::*;
@@ -152,6 +154,30 @@ pub struct PlannerSettings {
     pub neutral_weight: f64,
     /// Optional joint weights `W` (> 0) replacing [`joint_weights`].
     pub joint_weights: Option<Vec<f64>>,
+    /// Cylinders whose holding force ratios the plan keeps within
+    /// `load_limit` (empty: no load rows).
+    pub cylinders: Vec<CylinderLoad>,
+    /// Largest holding force ratio of a planned pose,
+    /// `limits.force_margin - planner.load_headroom` (infinite: none).
+    pub load_limit: f64,
+    /// Holding force ratio above which a point is refused
+    /// (`limits.force_margin`; infinite: none). Where no pose meets
+    /// `load_limit` but one meets this, the plan uses it.
+    pub force_margin: f64,
+}
+
+/// What the planner needs of a cylinder: its joint, pin geometry and
+/// available forces (model.md 6, 7b).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CylinderLoad {
+    /// 0-based joint the cylinder drives.
+    pub joint: usize,
+    /// Pin geometry.
+    pub geometry: CylinderGeometry,
+    /// N, available extending force `p_S A_A - p_T A_B` (> 0).
+    pub extend_n: f64,
+    /// N, available retracting force `p_S A_B - p_T A_A` (> 0).
+    pub retract_n: f64,
 }
 
 impl PlannerSettings {
@@ -171,6 +197,9 @@ impl PlannerSettings {
             neutral: None,
             neutral_weight: 0.1,
             joint_weights: None,
+            cylinders: Vec::new(),
+            load_limit: f64::INFINITY,
+            force_margin: f64::INFINITY,
         }
     }
 
@@ -182,15 +211,36 @@ impl PlannerSettings {
     ///
     /// [`CylinderGeometry::joint_range`]: crate::model::cylinder::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
+        use crate::hydraulics::actuator::available_force;
+        let cyls = crate::hydraulics::cylinders(spec)?;
         let n = spec.links.len();
         let mut s = Self::new(n);
         s.weights = spec.planner.weights;
         s.alpha_start = spec.planner.alpha_start.clone();
         s.ground_y = spec.ground_y;
         s.clearance = spec.clearance;
+        s.load_limit = spec.limits.force_margin - spec.planner.load_headroom;
+        s.force_margin = spec.limits.force_margin;
+        if s.load_limit <= 0.0 {
+            return Err(crate::Error::input(
+                "boom",
+                format!(
+                    "key planner.load_headroom = {} leaves no holding force under limits.force_margin = {}",
+                    spec.planner.load_headroom, spec.limits.force_margin
+                ),
+            ));
+        }
         for (i, l) in spec.links.iter().enumerate() {
             let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
             if let Some(c) = &l.cylinder {
+                let jc = cyls[i].as_ref().expect("a cylinder table gives a joint cylinder");
+                let (extend_n, retract_n) = available_force(&jc.params);
+                s.cylinders.push(CylinderLoad {
+                    joint: i,
+                    geometry: jc.geometry,
+                    extend_n,
+                    retract_n,
+                });
                 let geo = c.geometry();
                 let aref = match l.joint_limits {
                     Some([a, b]) => 0.5 * (a + b),
@@ -239,7 +289,11 @@ impl PlannerSettings {
                 format!("{} must be finite and > 0", w.motion),
             );
         }
-        for (k, v) in [("weights.flexure", w.flexure), ("weights.smooth", w.smooth)] {
+        for (k, v) in [
+            ("weights.flexure", w.flexure),
+            ("weights.smooth", w.smooth),
+            ("weights.load", w.load),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, format!("{v} must be finite and >= 0"));
             }
@@ -309,6 +363,20 @@ impl PlannerSettings {
             && w.iter().any(|&x| x <= 0.0)
         {
             return bad("joint_weights", "values must be > 0".into());
+        }
+        if self.load_limit.is_nan() || self.load_limit <= 0.0 {
+            return bad("load_limit", format!("{} must be > 0", self.load_limit));
+        }
+        for c in &self.cylinders {
+            if c.joint >= n || !(c.extend_n > 0.0 && c.retract_n > 0.0) {
+                return bad(
+                    "cylinders",
+                    format!(
+                        "joint {}: needs a joint of the boom and forces > 0",
+                        c.joint + 1
+                    ),
+                );
+            }
         }
         Ok(())
     }
@@ -459,6 +527,131 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
             b.residual
         )
     }
+}
+
+/// Seeded starts of the per-sample search (besides the neutral variants
+/// or the previous sample's pose).
+const SEARCH_STARTS: usize = 16;
+
+/// Whether sample `s` is within the holding-ratio limit (to 1e-6).
+fn holds(ctx: &Ctx, s: &Sample) -> bool {
+    ctx.cyl.is_empty()
+        || !ctx.load_limit.is_finite()
+        || sqp::worst_ratio(ctx, s).0 <= ctx.load_limit + 1e-6
+}
+
+/// The refusal with its certificate: no pose found by the per-sample
+/// search holds sample `k` within the load limit.
+fn no_pose_holds(
+    k: usize,
+    points: &[[f64; 2]],
+    wpt: &[Option<usize>],
+    least: &search::Least,
+    ctx: &Ctx,
+) -> crate::Error {
+    let c = least.cylinder.map_or(0, |c| ctx.cyl[c].joint + 1);
+    crate::Error::Infeasible(format!(
+        "{}: no pose holds: the least any pose needs is {:.1} % of cylinder {c} \
+         (holding cylinder {c} needs {:.1} % of its available force, above \
+         limits.force_margin = {:.2})",
+        location(k, points, wpt),
+        100.0 * least.ratio,
+        100.0 * least.ratio,
+        ctx.force_margin
+    ))
+}
+
+/// Warm start sample by sample from `first`: each sample projected from the
+/// previous one; where that fails or the pose needs more than the load
+/// limit, repaired by the per-sample search (seeded with the previous pose).
+/// Errors name the sample and, for loads, the certificate.
+fn continuation(
+    ctx: &Ctx,
+    first: Sample,
+    targets: &[Target],
+    points: &[[f64; 2]],
+    wpt: &[Option<usize>],
+) -> crate::Result<Vec<Sample>> {
+    let np = targets.len();
+    let mut samples = Vec::with_capacity(np);
+    samples.push(first);
+    for k in 1..np {
+        let mut s = samples[k - 1].clone();
+        let projected = sqp::project(ctx, &mut s, &targets[k]);
+        if projected.is_err() || !holds(ctx, &s) {
+            let mut seeds = vec![samples[k - 1].alpha.clone()];
+            seeds.extend(search::starts(ctx, &[], SEARCH_STARTS, k as u64));
+            match search::least_ratio(ctx, &targets[k], &seeds) {
+                Ok(l) if l.ratio <= ctx.force_margin => {
+                    // Join the pose found to the start by continuation
+                    // backwards (the boom cannot jump between samples).
+                    let mut back = vec![l.sample];
+                    for j in (0..k).rev() {
+                        let mut b = back[back.len() - 1].clone();
+                        let ok = sqp::project(ctx, &mut b, &targets[j]).is_ok()
+                            && sqp::worst_ratio(ctx, &b).0 <= ctx.force_margin + 1e-6;
+                        if !ok
+                            && projected.is_ok()
+                            && sqp::worst_ratio(ctx, &s).0 <= ctx.force_margin
+                        {
+                            // The pose reached forwards is within the margin:
+                            // keep it when the repair cannot be joined.
+                            back.clear();
+                            break;
+                        }
+                        if !ok {
+                            let why = match &projected {
+                                Err(b) => describe(b, ctx, " from the previous sample's pose"),
+                                Ok(()) => {
+                                    let (r, c) = sqp::worst_ratio(ctx, &s);
+                                    format!(
+                                        "the pose reached from the previous sample needs {:.1} % of cylinder {}",
+                                        100.0 * r,
+                                        c.map_or(0, |c| ctx.cyl[c].joint + 1)
+                                    )
+                                }
+                            };
+                            let (r, c) = sqp::worst_ratio(ctx, &back[0]);
+                            let found = match c {
+                                Some(c) => format!(
+                                    "poses that hold it exist (the least needs {:.1} % of cylinder {})",
+                                    100.0 * r,
+                                    ctx.cyl[c].joint + 1
+                                ),
+                                None => "poses on the point exist".to_string(),
+                            };
+                            return Err(crate::Error::Infeasible(format!(
+                                "{}: {why}; {found} but none joins the path's start without a jump",
+                                location(k, points, wpt),
+                            )));
+                        }
+                        back.push(b);
+                    }
+                    if !back.is_empty() {
+                        back.reverse();
+                        s = back.pop().expect("sample k");
+                        samples.clear();
+                        samples.extend(back);
+                    }
+                }
+                Ok(_) if projected.is_ok() && sqp::worst_ratio(ctx, &s).0 <= ctx.force_margin => {}
+                Ok(l) => return Err(no_pose_holds(k, points, wpt, &l, ctx)),
+                Err(b) => {
+                    return Err(crate::Error::Infeasible(format!(
+                        "{}: {}",
+                        location(k, points, wpt),
+                        describe(
+                            &projected.err().unwrap_or(b),
+                            ctx,
+                            " from the previous sample's pose"
+                        )
+                    )));
+                }
+            }
+        }
+        samples.push(s);
+    }
+    Ok(samples)
 }
 
 /// Intervals of the coarse level (see [`coarse_start`]).
@@ -680,6 +873,9 @@ pub fn plan(
         ymin,
         tol: 0.01 * settings.tol_position,
         tol_phi: 0.01 * settings.tol_phi,
+        cyl: &settings.cylinders,
+        load_limit: settings.load_limit,
+        force_margin: settings.force_margin.max(settings.load_limit),
     };
     let targets: Vec<Target> = (0..np)
         .map(|k| Target {
@@ -722,6 +918,7 @@ pub fn plan(
         cm: wts.motion * reach / h,
         cs: wts.smooth * reach.powi(3) / h.powi(3),
         cf: cf_path,
+        cl: wts.load * h / reach,
     };
     let mut stats = Stats::default();
 
@@ -764,9 +961,15 @@ pub fn plan(
             cm: settings.neutral_weight,
             cs: 0.0,
             cf: if flex { wts.flexure / ec } else { 0.0 },
+            // The first pose is the neutral one within the limits (the load
+            // rows hold); a load term here would outweigh the weak neutral
+            // attraction and move the whole plan (42 m slab, weights.load
+            // 0.03: RMS tip error 0.0191 -> 0.0249 m).
+            cl: 0.0,
         };
         let mut best: Option<(f64, Sample)> = None;
         let mut last_bind = Binding::default();
+        let mut variants = Vec::with_capacity(3);
         for variant in 0..3 {
             let a: Vec<f64> = (0..n)
                 .map(|i| {
@@ -784,6 +987,7 @@ pub fn plan(
                     (neutral[i] + off).clamp(lo[i], hi[i])
                 })
                 .collect();
+            variants.push(a.clone());
             let mut s = Sample::new(red, &a);
             if let Err(b) = sqp::project(&ctx, &mut s, &targets[0]) {
                 last_bind = b;
@@ -809,18 +1013,54 @@ pub fn plan(
             let _ = out;
             let f = sqp::objective(&ctx, &cost0, &pair);
             let s = pair.pop().expect("two samples");
-            if best.as_ref().is_none_or(|(bf, _)| f < *bf) {
+            // A start that holds beats one that does not.
+            let better = match &best {
+                None => true,
+                Some((bf, bs)) => match (holds(&ctx, &s), holds(&ctx, bs)) {
+                    (true, false) => true,
+                    (false, true) => false,
+                    _ => f < *bf,
+                },
+            };
+            if better {
                 best = Some((f, s));
             }
         }
         match best {
-            Some((_, s)) => s,
-            None => {
-                return Err(crate::Error::Infeasible(format!(
-                    "{}: no initial pose, {}",
-                    location(0, points, waypoint_index),
-                    describe(&last_bind, &ctx, "")
-                )));
+            Some((_, s)) if holds(&ctx, &s) => s,
+            _ => {
+                // Search the redundancy for a pose within every limit and
+                // the holding margin; polish it like the starts above.
+                let least = search::least_ratio(
+                    &ctx,
+                    &targets[0],
+                    &search::starts(&ctx, &variants, SEARCH_STARTS, 0),
+                )
+                .map_err(|b| {
+                    crate::Error::Infeasible(format!(
+                        "{}: no initial pose from {} starts, {}",
+                        location(0, points, waypoint_index),
+                        variants.len() + SEARCH_STARTS,
+                        describe(&b, &ctx, "")
+                    ))
+                })?;
+                if least.ratio > ctx.force_margin {
+                    return Err(no_pose_holds(0, points, waypoint_index, &least, &ctx));
+                }
+                let mut pair = vec![least.sample.clone(), least.sample];
+                let _ = sqp::sqp(
+                    &ctx,
+                    &cost0,
+                    &mut pair,
+                    &[targets[0], targets[0]],
+                    settings.max_iterations,
+                    settings.tol_step,
+                    settings.tol_objective,
+                    &mut Duals::new(2, n),
+                    &mut Stats::default(),
+                );
+                let _ = last_bind;
+                pair.pop().expect("two samples")
             }
         }
     };
@@ -836,6 +1076,7 @@ pub fn plan(
                 cm: wts.motion * reach / hc,
                 cs: wts.smooth * reach.powi(3) / hc.powi(3),
                 cf: if flex { wts.flexure * hc / ec } else { 0.0 },
+                cl: wts.load * hc / reach,
             };
             coarse_start(
                 &ctx,
@@ -854,20 +1095,7 @@ pub fn plan(
         Ok(Some(s)) => s,
         Ok(None) => {
             duals = Duals::new(np, n);
-            let mut samples = Vec::with_capacity(np);
-            samples.push(first);
-            for k in 1..np {
-                let mut s = samples[k - 1].clone();
-                if let Err(b) = sqp::project(&ctx, &mut s, &targets[k]) {
-                    return Err(crate::Error::Infeasible(format!(
-                        "{}: {}",
-                        location(k, points, waypoint_index),
-                        describe(&b, &ctx, " from the previous sample's pose")
-                    )));
-                }
-                samples.push(s);
-            }
-            samples
+            continuation(&ctx, first.clone(), &targets, points, waypoint_index)?
         }
         Err((k, b)) => {
             return Err(crate::Error::Infeasible(format!(
@@ -891,6 +1119,53 @@ pub fn plan(
         &mut duals,
         &mut stats,
     );
+    // Refusal only with a certificate: where a sample still needs more than
+    // the load limit, search its redundancy; if a pose holds there, restart
+    // from the continuation that repairs through it, else refuse with the
+    // least ratio found.
+    let mut outcome = outcome;
+    if let Some(k) = (1..np).find(|&k| !holds(&ctx, &samples[k]))
+        && (1..np).any(|k| sqp::worst_ratio(&ctx, &samples[k]).0 > ctx.force_margin)
+    {
+        let mut seeds = vec![samples[k].alpha.clone()];
+        seeds.extend(search::starts(&ctx, &[], SEARCH_STARTS, k as u64));
+        let least = search::least_ratio(&ctx, &targets[k], &seeds).map_err(|b| {
+            crate::Error::Infeasible(format!(
+                "{}: {}",
+                location(k, points, waypoint_index),
+                describe(&b, &ctx, "")
+            ))
+        })?;
+        if least.ratio > ctx.force_margin {
+            return Err(no_pose_holds(k, points, waypoint_index, &least, &ctx));
+        }
+        samples = continuation(&ctx, first, &targets, points, waypoint_index)?;
+        duals = Duals::new(np, n);
+        outcome = sqp::sqp(
+            &ctx,
+            &costs,
+            &mut samples,
+            &targets,
+            settings.max_iterations,
+            settings.tol_step,
+            settings.tol_objective,
+            &mut duals,
+            &mut stats,
+        );
+        if let Some(k) =
+            (1..np).find(|&k| sqp::worst_ratio(&ctx, &samples[k]).0 > ctx.force_margin + 1e-6)
+        {
+            let (r, c) = sqp::worst_ratio(&ctx, &samples[k]);
+            return Err(crate::Error::Infeasible(format!(
+                "{}: the plan needs {:.1} % of cylinder {} where a pose within {:.1} % exists; \
+                 the path-wide plan could not be joined through it",
+                location(k, points, waypoint_index),
+                100.0 * r,
+                c.map_or(0, |c| ctx.cyl[c].joint + 1),
+                100.0 * ctx.load_limit
+            )));
+        }
+    }
     let status = match outcome {
         Outcome::Converged => SolveStatus::Converged,
         Outcome::MaxIterations => SolveStatus::MaxIterations,
