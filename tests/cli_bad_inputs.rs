@@ -273,8 +273,25 @@ fn check_case(c: &Case) -> Result<Duration, String> {
     let dir = tempfile::TempDir::new().map_err(|e| e.to_string())?;
     set_up(c, dir.path())?;
     let args = c.args.as_ref().unwrap();
+    let out_dir = args
+        .iter()
+        .position(|a| a == "--out")
+        .and_then(|k| args.get(k + 1))
+        .map_or_else(|| dir.path().join("results"), |o| dir.path().join(o));
+    let before = snapshot(dir.path(), &out_dir);
     let (code, out, err, took) = run(args, dir.path()).map_err(|e| format!("{}: {e}", c.name))?;
     let mut problems = Vec::new();
+    let after = snapshot(dir.path(), &out_dir);
+    if before != after {
+        let changed: Vec<&PathBuf> = before
+            .keys()
+            .chain(after.keys())
+            .filter(|k| before.get(*k) != after.get(*k))
+            .collect();
+        problems.push(format!(
+            "files outside the output folder changed: {changed:?}"
+        ));
+    }
     if code != c.exit {
         problems.push(format!("exit code {code:?}, expected {:?}", c.exit));
     }
@@ -305,6 +322,34 @@ fn check_case(c: &Case) -> Result<Duration, String> {
             out.chars().take(400).collect::<String>().trim_end()
         ))
     }
+}
+
+/// Every file under `root` but outside `out` (and not `out` itself), with
+/// its bytes: what a run must leave alone.
+fn snapshot(root: &Path, out: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
+    let mut files = std::collections::BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.starts_with(out) {
+                continue;
+            }
+            let Ok(ft) = e.file_type() else { continue };
+            if ft.is_dir() {
+                stack.push(p.clone());
+                files.insert(p, Vec::new());
+            } else if ft.is_file() {
+                files.insert(p.clone(), std::fs::read(&p).unwrap_or_default());
+            } else {
+                files.insert(p, b"(special)".to_vec());
+            }
+        }
+    }
+    files
 }
 
 fn case_files() -> Vec<PathBuf> {

@@ -68,8 +68,6 @@ pub struct NumericCsv<R: Read> {
     header_line: u64,
     rows: usize,
     max_rows: usize,
-    /// First data line with more cells than the header, if any.
-    pub long_row_line: Option<u64>,
 }
 
 /// Split one line into cells (trimmed, quotes removed) stored back to back
@@ -148,7 +146,6 @@ impl<R: Read> NumericCsv<R> {
             header_line: 0,
             rows: 0,
             max_rows,
-            long_row_line: None,
         };
         match me.next_record()? {
             None => {
@@ -196,6 +193,12 @@ impl<R: Read> NumericCsv<R> {
             }
             let text = std::str::from_utf8(&self.buf)
                 .map_err(|e| self.err(format!("line {line_no}: not valid UTF-8 ({e})")))?;
+            // A UTF-8 byte order mark (spreadsheet exports) starts line 1.
+            let text = if line_no == 1 {
+                text.strip_prefix('\u{feff}').unwrap_or(text)
+            } else {
+                text
+            };
             let text = text.trim();
             if text.is_empty() || text.starts_with('#') {
                 continue;
@@ -291,8 +294,16 @@ impl<R: Read> NumericCsv<R> {
             )));
         }
         self.rows += 1;
-        if self.ends.len() > self.header.len() && self.long_row_line.is_none() {
-            self.long_row_line = Some(line);
+        if self.ends.len() > self.header.len() {
+            // `21,5,7,5` under `x,y` would otherwise read as x = 21, y = 5.
+            return Err(self.err(format!(
+                "line {line}: {} cells for the {} columns of the header (line {}): \
+                 decimal commas (`21,5` for 21.5)? write decimals with a point; \
+                 or a column name missing from the header",
+                self.ends.len(),
+                self.header.len(),
+                self.header_line
+            )));
         }
         for (&(idx, name), slot) in cols.iter().zip(out.iter_mut()) {
             let cell = self.cell(idx);

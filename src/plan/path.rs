@@ -15,11 +15,34 @@ use crate::{Error, Result};
 /// Largest number of waypoint rows accepted in `path.csv`.
 pub const MAX_ROWS: usize = 1_000_000;
 
-/// Largest number of samples [`resample`] produces.
-pub const MAX_SAMPLES: usize = 10_000_000;
+/// Largest number of samples [`resample`] produces. The planner keeps a few
+/// kB per sample (poses, sensitivities, the time law's grid), so this keeps a
+/// run within a few hundred MB.
+pub const MAX_SAMPLES: usize = 200_000;
 
-/// Segments not longer than this (m) count as repeated waypoints.
-pub const MIN_SEGMENT_M: f64 = 1e-9;
+/// Waypoints closer than this (m) to the previous kept one are merged into it
+/// (digitised paths are full of them; a 1 mm segment would make the time law's
+/// grid and the planner's differences ill-posed).
+pub const MERGE_M: f64 = 1e-3;
+
+/// Interior waypoints within this distance (m) of the chord of their run are
+/// dropped: a collinear run is resampled as one segment.
+pub const COLLINEAR_M: f64 = 1e-3;
+
+/// Corners are rounded over this length (m) on each side of the waypoint, at
+/// most half of each adjacent segment.
+pub const BLEND_M: f64 = 0.1;
+
+/// Corners turning by more than this (rad, 120 deg) are left sharp (the path
+/// nearly reverses there and the motion stops at the waypoint anyway).
+pub const BLEND_MAX_TURN: f64 = 2.0 * std::f64::consts::FRAC_PI_3;
+
+/// Largest coordinate accepted (m): a boom reaches tens of metres.
+pub const MAX_COORD_M: f64 = 1e4;
+
+/// Longest run of waypoints tested for collinearity at once (bounds the work
+/// at `O(rows * MAX_RUN)`).
+const MAX_RUN: usize = 64;
 
 /// Columns boomplan reads from `path.csv`.
 const KNOWN: [&str; 4] = ["x", "y", "t", "phi"];
@@ -101,16 +124,34 @@ fn parse_path_limited<R: Read>(reader: R, file: &str, max_rows: usize) -> Result
     let mut phis: Option<Vec<f64>> = slot_phi.map(|_| Vec::new());
     let mut lines: Vec<u64> = Vec::new();
 
+    let given = if slot_t.is_some() { "t" } else { "phi" };
+    let mut merged: Vec<(u64, u64, f64)> = Vec::new();
     while let Some(line) = csv.next_row(&cols, out)? {
         let p = [out[0], out[1]];
+        for (v, name) in [(p[0], "x"), (p[1], "y")] {
+            if v.abs() > MAX_COORD_M {
+                return Err(csv.err(format!(
+                    "line {line}, column `{name}`: {name} = {} m is farther than {} m from \
+                     the base frame's origin; a boom reaches tens of metres",
+                    fmt_num(v),
+                    fmt_num(MAX_COORD_M)
+                )));
+            }
+        }
         if let (Some(prev), Some(&prev_line)) = (waypoints.last(), lines.last()) {
             let len = (p[0] - prev[0]).hypot(p[1] - prev[1]);
-            if len <= MIN_SEGMENT_M {
-                return Err(csv.err(format!(
-                    "lines {prev_line} and {line}: repeated waypoint (x = {} m, y = {} m) \
-                     gives a zero-length segment; remove one of them",
-                    p[0], p[1]
-                )));
+            if len <= MERGE_M {
+                if slot_t.is_some() || slot_phi.is_some() {
+                    return Err(csv.err(format!(
+                        "lines {prev_line} and {line}: waypoints {} m apart (closer than \
+                         {} m) cannot be merged because the file gives `{given}`; \
+                         remove one of them",
+                        fmt_num(len),
+                        fmt_num(MERGE_M)
+                    )));
+                }
+                merged.push((prev_line, line, len));
+                continue;
             }
         }
         if let (Some(k), Some(ts)) = (slot_t, ts.as_mut()) {
@@ -119,8 +160,10 @@ fn parse_path_limited<R: Read>(reader: R, file: &str, max_rows: usize) -> Result
                 && t <= prev
             {
                 return Err(csv.err(format!(
-                    "line {line}, column `t`: t = {t} s is not greater than t = {prev} s \
-                     on line {prev_line}; `t` must be strictly increasing"
+                    "line {line}, column `t`: t = {} s is not greater than t = {} s \
+                     on line {prev_line}; `t` must be strictly increasing",
+                    fmt_num(t),
+                    fmt_num(prev)
                 )));
             }
             ts.push(t);
@@ -131,17 +174,37 @@ fn parse_path_limited<R: Read>(reader: R, file: &str, max_rows: usize) -> Result
         waypoints.push(p);
         lines.push(line);
     }
+    for (k, &(a, b, d)) in merged.iter().enumerate() {
+        if k == 5 {
+            warnings.push(format!(
+                "{file}: {} more waypoints merged the same way",
+                merged.len() - 5
+            ));
+            break;
+        }
+        warnings.push(format!(
+            "{file}: line {b} merged into line {a}: the waypoints are {} m apart \
+             (closer than {} m)",
+            fmt_num(d),
+            fmt_num(MERGE_M)
+        ));
+    }
     if waypoints.len() < 2 {
         return Err(csv.err(format!(
-            "at least two waypoints are needed, found {}",
-            waypoints.len()
+            "at least two waypoints are needed, found {}{}",
+            waypoints.len(),
+            if merged.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " after merging waypoints closer than {} m",
+                    fmt_num(MERGE_M)
+                )
+            }
         )));
     }
-    if let Some(line) = csv.long_row_line {
-        warnings.push(format!(
-            "{file}: line {line} (and maybe others) has more cells than the header; \
-             the extra cells are ignored"
-        ));
+    if ts.is_none() && phis.is_none() {
+        drop_collinear(&mut waypoints, &mut lines);
     }
     Ok(PathSpec {
         waypoints,
@@ -150,6 +213,62 @@ fn parse_path_limited<R: Read>(reader: R, file: &str, max_rows: usize) -> Result
         warnings,
         lines,
     })
+}
+
+/// Drop interior waypoints that lie within [`COLLINEAR_M`] of the chord of
+/// their run (and progress along it), so a straight run is one segment.
+fn drop_collinear(w: &mut Vec<[f64; 2]>, lines: &mut Vec<u64>) {
+    let n = w.len();
+    let mut keep = vec![true; n];
+    let mut i = 0;
+    while i + 1 < n {
+        // Extend the run i..=j while every point between lies on the chord.
+        let mut j = i + 1;
+        while j + 1 < n && j + 1 - i <= MAX_RUN && on_chord(&w[i..=j + 1]) {
+            j += 1;
+        }
+        for k in i + 1..j {
+            keep[k] = false;
+        }
+        i = j;
+    }
+    let mut k = 0;
+    w.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
+    let mut k = 0;
+    lines.retain(|_| {
+        k += 1;
+        keep[k - 1]
+    });
+}
+
+/// Whether the interior points of `run` lie within [`COLLINEAR_M`] of the
+/// chord from its first to its last point, in increasing order along it.
+fn on_chord(run: &[[f64; 2]]) -> bool {
+    let (a, b) = (run[0], run[run.len() - 1]);
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len = dx.hypot(dy);
+    if len <= MERGE_M {
+        return false;
+    }
+    let (ux, uy) = (dx / len, dy / len);
+    let mut last = 0.0;
+    run[1..run.len() - 1].iter().all(|p| {
+        let (px, py) = (p[0] - a[0], p[1] - a[1]);
+        let along = px * ux + py * uy;
+        let off = (px * uy - py * ux).abs();
+        let ok = off <= COLLINEAR_M && along > last && along < len;
+        last = along;
+        ok
+    })
+}
+
+/// A number for a message: at most 6 significant digits, no trailing zeros
+/// (`0.1`, `1e+308`, `2.5e-07`).
+pub fn fmt_num(v: f64) -> String {
+    crate::error::fmt_num(v)
 }
 
 /// The path resampled for the planner.
@@ -169,20 +288,51 @@ pub struct Resampled {
     pub phi: Option<Vec<f64>>,
 }
 
-/// Resample the polyline `path` with at most `spacing` (m) between samples.
+/// Resample the path with at most `spacing` (m) between samples, corners
+/// rounded over `blend_m` (m; 0: sharp, see [`resample`]).
 ///
-/// Every user waypoint is kept as a sample. Segment `i` from `P_i` to
-/// `P_{i+1}`, of length `L_i = |P_{i+1} - P_i|`, is split into
+/// Straight pieces: segment `i` from `P_i` to `P_{i+1}` (less the rounded
+/// ends, below), of length `L_i`, is split into
 /// `n_i = max(1, ceil(L_i / spacing))` equal parts:
-/// `p = P_i + (k / n_i) (P_{i+1} - P_i)`, `s = s_i + (k / n_i) L_i`,
-/// `k = 0..n_i`, with `s_i = sum_{j<i} L_j`. (`ceil` is taken with a relative
-/// slack of 1e-9, so the part length is at most `spacing (1 + 1e-9)`.)
-/// `t` and `phi`, if given, are interpolated linearly in `s` within each
-/// segment. At most [`MAX_SAMPLES`] samples.
+/// `p = A + (k / n_i) (B - A)`, `s = s_A + (k / n_i) L_i`. (`ceil` is taken
+/// with a relative slack of 1e-9, so the part length is at most
+/// `spacing (1 + 1e-9)`.)
+///
+/// Corners: without `t` and `phi`, an interior waypoint `P` where the path
+/// turns by `0 < theta <= 120 deg` is rounded over `d = min(blend_m, L_in / 2,
+/// L_out / 2)` on each side: from `A = P - d u_in` to `C = P + d u_out` the
+/// path is the quintic Hermite curve
+/// `p(u) = h0 A + h5 C + 2d (h1 u_in + h4 u_out)`, `u in [0, 1]`, with
+/// `h0 = 1 - 10u^3 + 15u^4 - 6u^5`, `h5 = 1 - h0`,
+/// `h1 = u - 6u^3 + 8u^4 - 3u^5`, `h4 = -4u^3 + 7u^4 - 3u^5`. It matches
+/// position, tangent and (zero) curvature of both lines at `A` and `C`, so
+/// the curvature is bounded and continuous along the whole path; it passes
+/// `0.265 d` inside a 90 deg corner (0.027 m at `d = 0.1 m`). The blend is
+/// split into at least 2 parts of equal arc length; the waypoint's sample is
+/// its middle one.
+///
+/// Every other waypoint is a sample. `t` and `phi`, if given, are
+/// interpolated linearly in `s` within each segment. At most [`MAX_SAMPLES`]
+/// samples, counted before anything is allocated.
+pub fn resample_rounded(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resampled> {
+    resample_with(path, spacing, blend_m)
+}
+
+/// [`resample_rounded`] without rounding the corners: the polyline itself,
+/// every waypoint a sample. This is what the pipeline plans: rounding the
+/// corners by [`BLEND_M`] moved the shaped time law of the problems by up to
+/// 35 % in motion time and their tip error both ways (knuckle-crane-3 max
+/// 0.0151 -> 0.0239 m at 0.1 m; pump-28m4 RMS 0.0116 -> 0.0196 m at
+/// 0.05 m), so it stays a choice until the time law follows it.
 pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
+    resample_with(path, spacing, 0.0)
+}
+
+fn resample_with(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resampled> {
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(Error::Usage(format!(
-            "the resample spacing must be a finite number > 0 m, got {spacing}"
+            "the resample spacing must be a finite number > 0 m, got {}",
+            fmt_num(spacing)
         )));
     }
     let w = &path.waypoints;
@@ -202,15 +352,41 @@ pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
             )));
         }
     }
+    let seg_len: Vec<f64> = w
+        .windows(2)
+        .map(|p| (p[1][0] - p[0][0]).hypot(p[1][1] - p[0][1]))
+        .collect();
+    // Rounding length at each waypoint (0: sharp).
+    let blend_ok = blend_m > 0.0 && path.t.is_none() && path.phi.is_none();
+    let mut d = vec![0.0; n_w];
+    let mut blends: Vec<Option<Blend>> = vec![None; n_w];
+    if blend_ok {
+        for i in 1..n_w - 1 {
+            let u_in = unit(w[i - 1], w[i], seg_len[i - 1]);
+            let u_out = unit(w[i], w[i + 1], seg_len[i]);
+            let turn = (u_in[0] * u_out[1] - u_in[1] * u_out[0])
+                .atan2(u_in[0] * u_out[0] + u_in[1] * u_out[1])
+                .abs();
+            if turn > 1e-9 && turn <= BLEND_MAX_TURN {
+                d[i] = blend_m.min(0.5 * seg_len[i - 1]).min(0.5 * seg_len[i]);
+                blends[i] = Some(Blend::new(w[i], u_in, u_out, d[i]));
+            }
+        }
+    }
     // Count first so the output is allocated once and bounded.
     let mut total: f64 = 1.0;
-    for seg in w.windows(2) {
-        let len = (seg[1][0] - seg[0][0]).hypot(seg[1][1] - seg[0][1]);
-        total += parts(len, spacing);
+    for i in 0..n_w - 1 {
+        let straight = (seg_len[i] - d[i] - d[i + 1]).max(0.0);
+        total += parts(straight, spacing);
+        if let Some(b) = &blends[i + 1] {
+            total += b.parts(spacing);
+        }
         if !total.is_finite() || total > MAX_SAMPLES as f64 {
             return Err(Error::Usage(format!(
-                "resampling at {spacing} m gives more than {MAX_SAMPLES} samples (the limit); \
-                 use a larger spacing"
+                "`[planner] resample = {} m` gives more than {MAX_SAMPLES} samples along \
+                 the path (the limit, about {} MB for the planner); use a larger spacing",
+                fmt_num(spacing),
+                MAX_SAMPLES * SAMPLE_BYTES / 1_000_000
             )));
         }
     }
@@ -222,13 +398,21 @@ pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
     let mut phi = path.phi.as_ref().map(|_| Vec::with_capacity(total));
     let mut s_i = 0.0;
     for i in 0..n_w - 1 {
-        let (a, b) = (w[i], w[i + 1]);
-        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
-        let n = parts(len, spacing) as usize;
+        let len = seg_len[i];
+        let u = unit(w[i], w[i + 1], len);
+        // The straight piece from A (after the rounding at i) to B.
+        let a = [w[i][0] + d[i] * u[0], w[i][1] + d[i] * u[1]];
+        let straight = (len - d[i] - d[i + 1]).max(0.0);
+        let n = parts(straight, spacing) as usize;
+        let skip_first = blends[i].is_some();
         for k in 0..n {
+            if k == 0 && skip_first {
+                // A is the last sample of the blend before it.
+                continue;
+            }
             let f = k as f64 / n as f64;
-            points.push([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]);
-            s.push(s_i + f * len);
+            points.push([a[0] + f * straight * u[0], a[1] + f * straight * u[1]]);
+            s.push(s_i + f * straight);
             waypoint_index.push(if k == 0 { Some(i) } else { None });
             if let (Some(out), Some(src)) = (t.as_mut(), path.t.as_ref()) {
                 out.push(src[i] + f * (src[i + 1] - src[i]));
@@ -237,7 +421,17 @@ pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
                 out.push(src[i] + f * (src[i + 1] - src[i]));
             }
         }
-        s_i += len;
+        s_i += straight;
+        if let Some(b) = &blends[i + 1] {
+            let m = b.parts(spacing) as usize;
+            for k in 0..=m {
+                let (p, sb) = b.at_arc(k as f64 / m as f64);
+                points.push(p);
+                s.push(s_i + sb);
+                waypoint_index.push(if k == m / 2 { Some(i + 1) } else { None });
+            }
+            s_i += b.len;
+        }
     }
     let last = n_w - 1;
     points.push(w[last]);
@@ -256,6 +450,93 @@ pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
         t,
         phi,
     })
+}
+
+/// Bytes the planner and the time law keep per path sample (poses,
+/// sensitivities, grid rows; an upper estimate for a 6-joint boom).
+pub const SAMPLE_BYTES: usize = 2_000;
+
+/// Unit vector from `a` to `b`, `len = |b - a| > 0`.
+fn unit(a: [f64; 2], b: [f64; 2], len: f64) -> [f64; 2] {
+    [(b[0] - a[0]) / len, (b[1] - a[1]) / len]
+}
+
+/// Subdivisions of a blend's parameter for its arc-length table.
+const BLEND_TABLE: usize = 64;
+
+/// A rounded corner: the quintic Hermite curve of [`resample`] with its
+/// arc-length table.
+#[derive(Debug, Clone)]
+struct Blend {
+    a: [f64; 2],
+    c: [f64; 2],
+    /// Tangents at `A` and `C` scaled by `2d` (m).
+    v0: [f64; 2],
+    v1: [f64; 2],
+    /// Arc length at `u = j / BLEND_TABLE` (m).
+    table: Vec<f64>,
+    /// Total arc length (m).
+    len: f64,
+}
+
+impl Blend {
+    fn new(p: [f64; 2], u_in: [f64; 2], u_out: [f64; 2], d: f64) -> Self {
+        let mut b = Blend {
+            a: [p[0] - d * u_in[0], p[1] - d * u_in[1]],
+            c: [p[0] + d * u_out[0], p[1] + d * u_out[1]],
+            v0: [2.0 * d * u_in[0], 2.0 * d * u_in[1]],
+            v1: [2.0 * d * u_out[0], 2.0 * d * u_out[1]],
+            table: Vec::with_capacity(BLEND_TABLE + 1),
+            len: 0.0,
+        };
+        let mut prev = b.at(0.0);
+        b.table.push(0.0);
+        for j in 1..=BLEND_TABLE {
+            let q = b.at(j as f64 / BLEND_TABLE as f64);
+            b.len += (q[0] - prev[0]).hypot(q[1] - prev[1]);
+            b.table.push(b.len);
+            prev = q;
+        }
+        b
+    }
+
+    /// The curve at parameter `u`.
+    fn at(&self, u: f64) -> [f64; 2] {
+        let (u3, u4, u5) = (u * u * u, u * u * u * u, u * u * u * u * u);
+        let h0 = 1.0 - 10.0 * u3 + 15.0 * u4 - 6.0 * u5;
+        let h1 = u - 6.0 * u3 + 8.0 * u4 - 3.0 * u5;
+        let h4 = -4.0 * u3 + 7.0 * u4 - 3.0 * u5;
+        let h5 = 1.0 - h0;
+        std::array::from_fn(|k| h0 * self.a[k] + h5 * self.c[k] + h1 * self.v0[k] + h4 * self.v1[k])
+    }
+
+    /// At least 2 parts of at most `spacing` each.
+    fn parts(&self, spacing: f64) -> f64 {
+        parts(self.len, spacing).max(2.0)
+    }
+
+    /// The point at fraction `f` of the arc length, and its arc length.
+    fn at_arc(&self, f: f64) -> ([f64; 2], f64) {
+        if f <= 0.0 {
+            return (self.a, 0.0);
+        }
+        if f >= 1.0 {
+            return (self.c, self.len);
+        }
+        let target = f * self.len;
+        let j = self
+            .table
+            .partition_point(|&x| x < target)
+            .clamp(1, BLEND_TABLE);
+        let (s0, s1) = (self.table[j - 1], self.table[j]);
+        let w = if s1 > s0 {
+            (target - s0) / (s1 - s0)
+        } else {
+            0.0
+        };
+        let u = (j as f64 - 1.0 + w) / BLEND_TABLE as f64;
+        (self.at(u), target)
+    }
 }
 
 /// `max(1, ceil(len / spacing))` with a relative slack of 1e-9 (as f64).
@@ -364,8 +645,9 @@ mod tests {
 
     #[test]
     fn error_repeated_waypoint_names_both_lines() {
-        let e = err("x,y\n0,1\n\n0,1\n");
-        assert_has(&e, "lines 2 and 4: repeated waypoint");
+        let e = err("x,y,t\n0,1,0\n\n0,1,1\n");
+        assert_has(&e, "lines 2 and 4: waypoints 0 m apart");
+        assert_has(&e, "the file gives `t`");
         // A later return to an earlier point (closed loop) is fine.
         assert!(parse("x,y\n0,0\n1,0\n0,0\n").is_ok());
     }
@@ -407,9 +689,84 @@ mod tests {
     }
 
     #[test]
-    fn warns_on_extra_cells() {
-        let p = parse("x,y\n0,0\n1,0,7\n").unwrap();
-        assert_has(&p.warnings[0], "line 3 (and maybe others) has more cells");
+    fn error_on_extra_cells_names_decimal_commas() {
+        let e = err("x,y\n21,5,7,5\n1,0\n");
+        assert_has(&e, "line 2: 4 cells for the 2 columns of the header");
+        assert_has(&e, "decimal commas");
+    }
+
+    #[test]
+    fn byte_order_mark_is_accepted() {
+        let p = parse("\u{feff}x,y\n0,0\n1,0\n").unwrap();
+        assert_eq!(p.waypoints, vec![[0.0, 0.0], [1.0, 0.0]]);
+    }
+
+    #[test]
+    fn near_duplicates_merge_with_a_warning_naming_the_lines() {
+        // 1 mm, 0.1 mm and 10 nm after the first point; a 0.1 mm step.
+        let p =
+            parse("x,y\n22,7.5\n21.9995,7.5\n21.9999,7.5\n15,7.5\n15,7.5001\n15,9.5\n").unwrap();
+        assert_eq!(p.waypoints, vec![[22.0, 7.5], [15.0, 7.5], [15.0, 9.5]]);
+        assert_eq!(p.lines, vec![2, 5, 7]);
+        assert_eq!(p.warnings.len(), 3);
+        assert_has(&p.warnings[0], "line 3 merged into line 2");
+        assert_has(&p.warnings[2], "line 6 merged into line 5");
+        // All within 1 mm: fewer than two waypoints are left.
+        assert_has(&err("x,y\n0,0\n0,0.0005\n"), "after merging");
+    }
+
+    #[test]
+    fn collinear_runs_are_one_segment() {
+        // A 0.1 mm jog mid-line is on the chord within 1 mm.
+        let p = parse("x,y\n22,7.5\n18.5,7.5001\n15,7.5\n15,9.5\n").unwrap();
+        assert_eq!(p.waypoints, vec![[22.0, 7.5], [15.0, 7.5], [15.0, 9.5]]);
+        assert!(p.warnings.is_empty());
+        // A return along the same line is not a run.
+        let p = parse("x,y\n0,0\n1,0\n0,0\n").unwrap();
+        assert_eq!(p.waypoints.len(), 3);
+        // With `t` every waypoint is kept.
+        let p = parse("x,y,t\n0,0,0\n1,0,1\n2,0,2\n").unwrap();
+        assert_eq!(p.waypoints.len(), 3);
+    }
+
+    #[test]
+    fn far_waypoint_is_refused_naming_line_and_column() {
+        assert_has(
+            &err("x,y\n0,0\n1e308,0\n"),
+            "line 3, column `x`: x = 1e308 m",
+        );
+    }
+
+    #[test]
+    fn rounded_corner_has_bounded_continuous_curvature() {
+        let p = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]);
+        let h = 0.002;
+        let r = resample_rounded(&p, h, BLEND_M).unwrap();
+        // Ends kept, corner waypoint flagged once, spacing bounded.
+        assert_eq!(r.points[0], [0.0, 0.0]);
+        assert_eq!(*r.points.last().unwrap(), [2.0, 2.0]);
+        let flagged: Vec<usize> = r.waypoint_index.iter().filter_map(|i| *i).collect();
+        assert_eq!(flagged, vec![0, 1, 2]);
+        // The corner's sample lies 0.265 d inside the corner.
+        let k = r.waypoint_index.iter().position(|i| *i == Some(1)).unwrap();
+        let inside = (r.points[k][0] - 2.0).hypot(r.points[k][1]);
+        assert!((inside - 0.0265).abs() < 1e-3, "{inside}");
+        // Discrete curvature (turning angle over step): bounded, and small
+        // next to the blend's ends (continuous, no jump from 0).
+        let mut kappa = Vec::new();
+        for k in 1..r.points.len() - 1 {
+            let (a, b, c) = (r.points[k - 1], r.points[k], r.points[k + 1]);
+            let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+            let t2 = (c[1] - b[1]).atan2(c[0] - b[0]);
+            let ds = 0.5 * (r.s[k + 1] - r.s[k - 1]);
+            assert!(ds > 0.0 && ds <= h * (1.0 + 1e-9));
+            kappa.push((t2 - t1) / ds);
+        }
+        let max = kappa.iter().cloned().fold(0.0, f64::max);
+        assert!(max > 5.0 && max < 30.0, "max curvature {max}");
+        for w in kappa.windows(2) {
+            assert!((w[1] - w[0]).abs() < 0.05 * max, "curvature jumps {w:?}");
+        }
     }
 
     fn spec(w: &[[f64; 2]]) -> PathSpec {
@@ -511,6 +868,6 @@ mod tests {
             assert!(resample(&p, bad).is_err());
         }
         let e = resample(&p, 1e-9).unwrap_err().to_string();
-        assert_has(&e, "more than 10000000 samples");
+        assert_has(&e, "more than 200000 samples");
     }
 }
