@@ -29,6 +29,8 @@
 //! - `stderr: FRAGMENT` a text stderr must contain (one or more; at least one
 //!   required).
 //! - `stdout: FRAGMENT` a text stdout must contain (optional).
+//! - `exists: NAME` a file that must exist after the run (optional; stands
+//!   in for `stderr:` where a run prints nothing there).
 //!
 //! For every case the test also asserts that neither stdout nor stderr
 //! contains `panicked`, `RUST_BACKTRACE` or `internal error`, and that no
@@ -59,6 +61,7 @@ struct Case {
     exit: Option<i32>,
     stderr: Vec<String>,
     stdout: Vec<String>,
+    exists: Vec<String>,
 }
 
 #[derive(Debug)]
@@ -97,6 +100,7 @@ fn parse_case(path: &Path) -> Result<Case, String> {
             "exit" => c.exit = Some(rest.parse().map_err(|_| at("exit: not a number"))?),
             "stderr" => c.stderr.push(rest.to_string()),
             "stdout" => c.stdout.push(rest.to_string()),
+            "exists" => c.exists.push(rest.to_string()),
             "file" => {
                 let mut body = String::new();
                 loop {
@@ -166,8 +170,8 @@ fn parse_case(path: &Path) -> Result<Case, String> {
     if c.exit.is_none() {
         return Err(format!("{}: no `exit:` line", c.name));
     }
-    if c.stderr.is_empty() {
-        return Err(format!("{}: no `stderr:` line", c.name));
+    if c.stderr.is_empty() && c.exists.is_empty() {
+        return Err(format!("{}: no `stderr:` (or `exists:`) line", c.name));
     }
     Ok(c)
 }
@@ -303,6 +307,11 @@ fn check_case(c: &Case) -> Result<Duration, String> {
     for f in &c.stdout {
         if !out.contains(f.as_str()) {
             problems.push(format!("stdout lacks `{f}`"));
+        }
+    }
+    for f in &c.exists {
+        if !dir.path().join(f).is_file() {
+            problems.push(format!("no file `{f}` after the run"));
         }
     }
     for bad in FORBIDDEN {

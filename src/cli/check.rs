@@ -21,27 +21,51 @@ pub struct CheckArgs {
     pub out: PathBuf,
 }
 
+/// Whether `p` is a regular file itself (a symbolic link is not followed).
+fn plain_file(p: &Path) -> bool {
+    std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_file())
+}
+
 /// Every folder at or below `dir` holding `boom.toml` and `path.csv`, sorted.
+/// Symbolic links are never followed (a link to `.` would solve the same
+/// problems again, two such links would never end), and each folder is
+/// visited once (by canonical path).
 pub fn find_problems(dir: &Path) -> crate::Result<Vec<PathBuf>> {
     if !dir.is_dir() {
         return Err(crate::Error::io(dir, "not a folder"));
     }
     let mut out = Vec::new();
+    let mut seen = std::collections::HashSet::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        if d.join("boom.toml").is_file() && d.join("path.csv").is_file() {
+        if !seen.insert(d.canonicalize().map_err(|e| crate::Error::io(&d, e))?) {
+            continue;
+        }
+        if plain_file(&d.join("boom.toml")) && plain_file(&d.join("path.csv")) {
             out.push(d.clone());
         }
         let rd = std::fs::read_dir(&d).map_err(|e| crate::Error::io(&d, e))?;
         for e in rd.flatten() {
-            let p = e.path();
-            if p.is_dir() {
-                stack.push(p);
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                stack.push(e.path());
             }
         }
     }
     out.sort();
     Ok(out)
+}
+
+/// Output name of problem folder `p` found under `root`: its path relative
+/// to `root` (`a/p1`, `b/p1`), or its folder name when it is `root` itself.
+fn problem_name(root: &Path, p: &Path) -> String {
+    match p.strip_prefix(root) {
+        Ok(rel) if !rel.as_os_str().is_empty() => rel.to_string_lossy().to_string(),
+        _ => p
+            .canonicalize()
+            .ok()
+            .and_then(|c| c.file_name().map(|s| s.to_string_lossy().to_string()))
+            .unwrap_or_else(|| "problem".into()),
+    }
 }
 
 /// Verdict of one problem.
@@ -59,13 +83,12 @@ pub struct Verdict {
     pub residual_m: f64,
     /// `None` passed; `Some(reason)` failed (a tolerance, or an error).
     pub failure: Option<String>,
+    /// The problem's input is invalid (exit 2 on its own): counted apart.
+    pub invalid: bool,
 }
 
-fn check_one(dir: &Path, out_root: &Path) -> Verdict {
-    let name = dir
-        .file_name()
-        .map(|s| s.to_string_lossy().to_string())
-        .unwrap_or_default();
+fn check_one(dir: &Path, name: &str, out_root: &Path) -> Verdict {
+    let name = name.to_string();
     let run = || -> crate::Result<Verdict> {
         let boom = dir.join("boom.toml");
         let spec = load_boom(&boom)?;
@@ -84,6 +107,7 @@ fn check_one(dir: &Path, out_root: &Path) -> Verdict {
             rms_m: r.tip_error.rms_m,
             residual_m: r.residual.amplitude_m,
             failure: (!r.failures.is_empty()).then(|| r.failures.join("; ")),
+            invalid: false,
         })
     };
     run().unwrap_or_else(|e| Verdict {
@@ -93,6 +117,7 @@ fn check_one(dir: &Path, out_root: &Path) -> Verdict {
         rms_m: f64::NAN,
         residual_m: f64::NAN,
         failure: Some(format!("error (exit {}): {e}", e.exit_code())),
+        invalid: e.exit_code() == 2,
     })
 }
 
@@ -103,9 +128,24 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
     } else {
         a.dirs.clone()
     };
-    let mut problems = Vec::new();
+    let mut problems: Vec<(PathBuf, String)> = Vec::new();
     for d in &dirs {
-        problems.extend(find_problems(d)?);
+        for p in find_problems(d)? {
+            let name = problem_name(d, &p);
+            if let Some((q, _)) = problems.iter().find(|(_, n)| *n == name) {
+                return Err(crate::Error::Usage(format!(
+                    "problems {} and {} would both write {}; check them separately or \
+                     give them different folder names",
+                    q.display(),
+                    p.display(),
+                    a.out.join(&name).display()
+                )));
+            }
+            problems.push((p, name));
+        }
+    }
+    for (p, _) in &problems {
+        crate::io::atomic::protect_inputs(&[&p.join("boom.toml"), &p.join("path.csv")]);
     }
     if problems.is_empty() {
         return Err(crate::Error::Usage(format!(
@@ -123,8 +163,8 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
     );
     let verdicts: Vec<Verdict> = problems
         .par_iter()
-        .map(|p| {
-            let v = check_one(p, &a.out);
+        .map(|(p, name)| {
+            let v = check_one(p, name, &a.out);
             bar.inc(1);
             bar.set_message(v.name.clone());
             v
@@ -158,21 +198,38 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
             v.residual_m,
             match &v.failure {
                 None => "pass".to_string(),
+                Some(f) if v.invalid => format!("INVALID: {f}"),
                 Some(f) => format!("FAIL: {f}"),
             }
         );
     }
     let failed = verdicts.iter().filter(|v| v.failure.is_some()).count();
-    s += &format!(
-        "{} of {} problems passed\n",
-        verdicts.len() - failed,
-        verdicts.len()
-    );
+    let invalid = verdicts.iter().filter(|v| v.invalid).count();
+    let total = verdicts.len();
+    s += &format!("{} of {total} problems passed", total - failed);
+    if invalid > 0 {
+        s += &format!(" ({invalid} invalid)");
+    }
+    s += "\n";
     super::say(&s);
-    if failed > 0 {
+    if invalid == total {
+        // Nothing could be judged: the input itself is wrong (exit 2).
+        Err(crate::Error::Usage(format!(
+            "every problem is invalid ({invalid} of {total}); nothing was judged"
+        )))
+    } else if failed > invalid {
         Err(crate::Error::Tolerance(format!(
-            "{failed} of {} problems fell short",
-            verdicts.len()
+            "{} of {total} problems fell short{}",
+            failed - invalid,
+            if invalid > 0 {
+                format!(", {invalid} invalid")
+            } else {
+                String::new()
+            }
+        )))
+    } else if invalid > 0 {
+        Err(crate::Error::Tolerance(format!(
+            "{invalid} of {total} problems invalid (none fell short)"
         )))
     } else {
         Ok(())

@@ -24,9 +24,17 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
     let alpha = super::parse_list(&a.alpha, "--alpha")?;
     let model = Model::new(&spec)?;
     let r = analyse(&model, &alpha)?;
+    let warnings = super::outside_limits(&spec, &alpha, 0.0);
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json {
+        let mut v = serde_json::to_value(&r).map_err(|e| crate::Error::Numerical(e.to_string()))?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("warnings".into(), serde_json::json!(warnings));
+        }
         super::say(
-            &(serde_json::to_string_pretty(&r)
+            &(serde_json::to_string_pretty(&v)
                 .map_err(|e| crate::Error::Numerical(e.to_string()))?
                 + "
 "),

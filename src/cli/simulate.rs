@@ -29,7 +29,7 @@ pub struct SimulateArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub alpha: Option<String>,
     /// Duration (s) of the free swing.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Free swing with structural damping off (`zeta = 0` on every link):
     /// the energy-conservation check of model.md section 8.
@@ -42,7 +42,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum)]
     pub feedforward: Option<FeedforwardArg>,
     /// Settle window after the plan (s; default: the boom file's).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub settle: Option<f64>,
     /// Relative tolerance of the integrator (default: the boom file's
     /// `simulation.rtol`; `atol = rtol / 100`).
@@ -126,6 +126,9 @@ fn to_json(v: &serde_json::Value) -> Vec<u8> {
 /// Run `simulate`.
 pub fn run(a: &SimulateArgs) -> crate::Result<()> {
     let (mut spec, src) = super::resolve_boom(a.boom.as_deref())?;
+    if let Some(b) = &a.boom {
+        crate::io::atomic::protect_inputs(&[b]);
+    }
     eprintln!("boom: {src}");
     if a.undamped {
         spec.links.iter_mut().for_each(|l| l.damping_ratio = 0.0);
@@ -159,9 +162,17 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         let duration = a.duration.unwrap_or(0.0);
         if !(duration > 0.0 && duration.is_finite()) {
             return Err(crate::Error::Usage(format!(
-                "--duration must be > 0 (got {duration})"
+                "--duration must be > 0 (got {})",
+                crate::error::fmt_num(duration)
             )));
         }
+        super::bound_output(
+            duration,
+            "--duration",
+            spec.simulation.dt_output,
+            "[simulation] dt_output",
+            model.n,
+        )?;
         let method: Method = a.integrator.map(Into::into).unwrap_or(Method::Ros34pw2);
         let settings = IntegratorSettings {
             rtol,
@@ -217,7 +228,38 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         .plan
         .as_ref()
         .ok_or_else(|| crate::Error::Usage("give --plan FILE or --free".into()))?;
+    crate::io::atomic::protect_inputs(&[plan_path]);
     let samples = read_plan(plan_path, model.n)?;
+    // 5 mrad: the run-limit tolerance on joints.
+    let outside = super::outside_limits(&spec, &samples.alpha[0], 5e-3);
+    if !outside.is_empty() {
+        return Err(crate::Error::input(
+            plan_path.display().to_string(),
+            format!(
+                "the first pose is outside the boom's joint limits ({src}): {}",
+                outside.join("; ")
+            ),
+        ));
+    }
+    let settle = a.settle.unwrap_or(spec.simulation.settle);
+    if !(settle.is_finite() && settle >= 0.0) {
+        return Err(crate::Error::Usage(format!(
+            "--settle must be >= 0 (got {})",
+            crate::error::fmt_num(settle)
+        )));
+    }
+    let plan_span = samples.t.last().copied().unwrap_or(0.0) - samples.t[0];
+    super::bound_output(
+        plan_span + settle,
+        if a.settle.is_some() {
+            "the plan's duration + --settle"
+        } else {
+            "the plan's duration + [simulation] settle"
+        },
+        spec.simulation.dt_output,
+        "[simulation] dt_output",
+        model.n,
+    )?;
     let ff: Feedforward = a
         .feedforward
         .map(Into::into)
@@ -230,7 +272,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
             .unwrap_or(spec.simulation.actuator),
         feedforward: ff,
         dt_output: spec.simulation.dt_output,
-        settle: a.settle.unwrap_or(spec.simulation.settle),
+        settle,
         ..SimSettings::from_spec(&spec)
     };
     let s = SimSettings {

@@ -24,25 +24,25 @@ pub struct SolveArgs {
     #[arg(long, value_enum)]
     pub profile: Option<ProfileArg>,
     /// Duration of the `fixed` profile (s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Actuator model (default: the boom file's).
     #[arg(long, value_enum)]
     pub actuator: Option<ActuatorArg>,
     /// Output sample step (s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub dt: Option<f64>,
     /// Settle window after the motion (s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub settle: Option<f64>,
     /// Tolerance on the largest tip error (m): exit 1 when exceeded.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub max_tip_error: Option<f64>,
     /// Tolerance on the RMS tip error (m).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub max_rms_error: Option<f64>,
     /// Tolerance on the residual vibration amplitude (m).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub max_residual: Option<f64>,
     /// Feed-forward (default: the boom file's).
     #[arg(long, value_enum)]
@@ -76,7 +76,8 @@ pub enum ProfileArg {
 fn positive(flag: &str, v: Option<f64>) -> crate::Result<()> {
     match v {
         Some(x) if !(x.is_finite() && x > 0.0) => Err(crate::Error::Usage(format!(
-            "{flag} must be a positive number (got {x})"
+            "{flag} must be a positive number (got {})",
+            crate::error::fmt_num(x)
         ))),
         _ => Ok(()),
     }
@@ -124,7 +125,8 @@ pub fn options(a: &SolveArgs, spec: &BoomSpec) -> crate::Result<SolveOptions> {
         && !(s.is_finite() && s >= 0.0)
     {
         return Err(crate::Error::Usage(format!(
-            "--settle must be >= 0 (got {s})"
+            "--settle must be >= 0 (got {})",
+            crate::error::fmt_num(s)
         )));
     }
     let mut o = SolveOptions::from_spec(spec);
@@ -152,6 +154,30 @@ pub fn options(a: &SolveArgs, spec: &BoomSpec) -> crate::Result<SolveOptions> {
     o.max_tip_error = a.max_tip_error.or(o.max_tip_error);
     o.max_rms_error = a.max_rms_error.or(o.max_rms_error);
     o.max_residual = a.max_residual.or(o.max_residual);
+    let settle_name = if a.settle.is_some() {
+        "--settle"
+    } else {
+        "[simulation] settle"
+    };
+    let dt_name = if a.dt.is_some() {
+        "--dt"
+    } else {
+        "[simulation] dt_output"
+    };
+    if o.profile == Profile::Fixed && !(o.duration >= 2.0 * o.dt) {
+        return Err(crate::Error::Usage(format!(
+            "{} = {} s is shorter than two output steps ({dt_name} = {} s)",
+            if a.duration.is_some() {
+                "--duration"
+            } else {
+                "[timing] duration"
+            },
+            crate::error::fmt_num(o.duration),
+            crate::error::fmt_num(o.dt)
+        )));
+    }
+    // The motion's own length is bounded where the time law is sampled.
+    super::bound_output(o.settle, settle_name, o.dt, dt_name, spec.links.len())?;
     Ok(o)
 }
 
@@ -169,10 +195,9 @@ pub fn run(a: &SolveArgs) -> crate::Result<()> {
     if let Some(w) = a.max_wall {
         super::set_max_wall(w)?;
     }
-    if !a.path.is_file() {
-        return Err(crate::Error::io(&a.path, "no such file"));
-    }
+    crate::io::check_regular(&a.path)?;
     let (spec, src) = resolve_solve_boom(a.boom.as_deref(), &a.path)?;
+    crate::io::atomic::protect_inputs(&[&a.path, Path::new(&src)]);
     eprintln!("boom: {src}");
     let o = options(a, &spec)?;
     let out_dir = a.out.clone().unwrap_or_else(|| default_out_for(&a.path));

@@ -10,10 +10,40 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use crate::{Error, Result};
 
 static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+/// Canonical paths of this run's input files: no output may replace them.
+static PROTECTED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Declare `paths` inputs of this run: [`OutputDir::write_all`] then refuses
+/// (before touching any file) to write over any of them, compared by
+/// canonical path (so `--out .` beside an input named `plan.csv`, or a link
+/// to it, is caught).
+pub fn protect_inputs(paths: &[&Path]) {
+    let mut v = PROTECTED.lock().unwrap_or_else(|e| e.into_inner());
+    v.extend(paths.iter().filter_map(|p| p.canonicalize().ok()));
+}
+
+/// Whether `target` is a declared input.
+fn is_protected(target: &Path) -> bool {
+    let Ok(c) = target.canonicalize() else {
+        return false;
+    };
+    PROTECTED
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .contains(&c)
+}
+
+/// Whether a file name is one of ours left behind by a killed run
+/// (`.<name>.tmp-<pid>-<n>`).
+fn is_leftover(name: &str) -> bool {
+    name.starts_with('.') && name.contains(".tmp-")
+}
 
 /// A fresh temporary name beside `target`: `.<name>.tmp-<pid>-<n>`.
 fn temp_path(target: &Path) -> Result<PathBuf> {
@@ -90,10 +120,13 @@ where
     Ok(())
 }
 
-/// An output folder whose files are replaced as a group.
+/// An output folder whose files are replaced as a group, held under an
+/// advisory lock (`flock` on the folder) while this value lives: a second
+/// run writing the same folder at the same time is refused.
 #[derive(Debug, Clone)]
 pub struct OutputDir {
     dir: PathBuf,
+    _lock: Arc<File>,
 }
 
 impl OutputDir {
@@ -112,8 +145,37 @@ impl OutputDir {
             .open(&probe)
             .map_err(|e| Error::io(dir, format!("cannot write in the output folder: {e}")))?;
         let _ = fs::remove_file(&probe);
+        let lock = File::open(dir).map_err(|e| Error::io(dir, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => {
+                return Err(Error::io(
+                    dir,
+                    "another boomplan run is writing this output folder (it holds the \
+                     folder's lock); wait for it to end or choose another --out",
+                ));
+            }
+            Err(fs::TryLockError::Error(e)) => {
+                return Err(Error::io(
+                    dir,
+                    format!("cannot lock the output folder: {e}"),
+                ));
+            }
+        }
+        // Under the lock no other run is writing here: temporary files are
+        // leftovers of a killed run.
+        if let Ok(rd) = fs::read_dir(dir) {
+            for e in rd.flatten() {
+                if e.file_type().is_ok_and(|t| t.is_file())
+                    && is_leftover(&e.file_name().to_string_lossy())
+                {
+                    let _ = fs::remove_file(e.path());
+                }
+            }
+        }
         Ok(OutputDir {
             dir: dir.to_path_buf(),
+            _lock: Arc::new(lock),
         })
     }
 
@@ -150,6 +212,12 @@ impl OutputDir {
             let target = self.dir.join(name);
             if target.is_dir() {
                 return Err(Error::io(&target, "a folder of this name is in the way"));
+            }
+            if is_protected(&target) {
+                return Err(Error::io(
+                    &target,
+                    "the output would replace an input file of this run; choose another --out",
+                ));
             }
             if targets.contains(&target) {
                 return Err(Error::io(&target, "named twice in one output group"));

@@ -4,8 +4,10 @@
 //! through it; it imports no stage.
 pub mod atomic;
 pub mod csv_read;
+pub mod input;
 pub mod table;
 
 pub use atomic::{OutputDir, atomic_write, atomic_write_with};
 pub use csv_read::NumericCsv;
+pub use input::{check_regular, open_regular, read_regular_to_string};
 pub use table::Table;

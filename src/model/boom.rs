@@ -858,7 +858,7 @@ pub fn parse_boom_unvalidated(text: &str, file: &str) -> Result<BoomSpec> {
 /// file is named by its path in messages. A file that cannot be read is an
 /// [`Error::Io`] (exit code 2).
 pub fn load_boom(path: &std::path::Path) -> Result<BoomSpec> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::io::read_regular_to_string(path)?;
     parse_boom(&text, &path.display().to_string())
 }
 
@@ -1158,11 +1158,13 @@ fn validate_cylinder(
             ),
         ));
     }
-    c.non_negative(
+    // The chamber's hydraulic capacitance needs V > 0 even at the stroke's
+    // end (model.md 6).
+    c.positive(
         &format!("{}[0]", key("dead_volume_l")),
         cyl.dead_volume_l[0],
     )?;
-    c.non_negative(
+    c.positive(
         &format!("{}[1]", key("dead_volume_l")),
         cyl.dead_volume_l[1],
     )?;

@@ -69,7 +69,7 @@ pub struct PathSpec {
 
 /// Read `path.csv` from disk. See [`parse_path`].
 pub fn read_path(path: &Path) -> Result<PathSpec> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = crate::io::open_regular(path)?;
     parse_path(f, &path.display().to_string())
 }
 

@@ -30,7 +30,7 @@ pub struct Track {
 /// columns are ignored). Same rules and messages as `path.csv`: header row,
 /// `#` comments, finite numbers, `t` strictly increasing, at least two rows.
 pub fn read_track(path: &Path) -> Result<Track> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let f = crate::io::open_regular(path)?;
     parse_track(f, &path.display().to_string())
 }
 

@@ -33,9 +33,24 @@ pub struct PlanSamples {
 /// `alpha_ddot_i` used when all are present.
 pub fn read_plan(path: &Path, n: usize) -> crate::Result<PlanSamples> {
     let file = path.display().to_string();
-    let f = std::fs::File::open(path).map_err(|e| crate::Error::io(path, e))?;
+    let f = crate::io::open_regular(path)?;
     let mut csv = NumericCsv::open(f, &file, MAX_PLAN_ROWS)?;
     let expected = "t,alpha_1,..";
+    let joints = csv
+        .header()
+        .iter()
+        .filter(|h| {
+            h.strip_prefix("alpha_")
+                .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+        })
+        .count();
+    if joints != n {
+        return Err(csv.err(format!(
+            "line {}: the plan has {joints} joint columns (alpha_1..alpha_{joints}) but the \
+             boom has {n} joints; a plan is made for one boom",
+            csv.header_line()
+        )));
+    }
     let mut names: Vec<String> = vec!["t".into()];
     names.extend((1..=n).map(|i| format!("alpha_{i}")));
     let mut cols = Vec::new();

@@ -118,15 +118,22 @@ impl Violation {
 
 impl std::fmt::Display for Violation {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Bounded precision whatever the magnitude (a limit near zero gives
+        // percentages of 1e9 and more).
+        let pct = self.percent();
+        let pct = if pct.abs() < 1e4 {
+            format!("{pct:.2}")
+        } else {
+            crate::error::fmt_num(pct)
+        };
         write!(
             f,
-            "{} exceeded by {:.2} % at t = {:.3} s (s = {:.3} m): {:.6e} against limit {:.6e}",
+            "{} exceeded by {pct} % at t = {} s (s = {} m): {} against limit {}",
             self.constraint,
-            self.percent(),
-            self.t,
-            self.s,
-            self.value,
-            self.bound
+            crate::error::fmt_num(self.t),
+            crate::error::fmt_num(self.s),
+            crate::error::fmt_num(self.value),
+            crate::error::fmt_num(self.bound)
         )
     }
 }

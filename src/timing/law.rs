@@ -364,14 +364,18 @@ impl TimeLaw {
 pub fn sample(law: &TimeLaw, dt: f64) -> Result<Vec<TimeSample>> {
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(Error::Usage(format!(
-            "sampling step dt = {dt} s must be > 0"
+            "sampling step dt = {} s must be > 0",
+            crate::error::fmt_num(dt)
         )));
     }
     let tt = law.duration();
     let n = (tt / dt).floor();
     if n > 1e8 {
         return Err(Error::Usage(format!(
-            "sampling step dt = {dt} s gives more than 1e8 samples over {tt} s"
+            "sampling step dt = {} s gives more than 1e8 samples over the motion's {} s \
+             (a slow limit? see [limits] tip_speed and [hydraulics] pump_flow_lpm)",
+            crate::error::fmt_num(dt),
+            crate::error::fmt_num(tt)
         )));
     }
     let n = n as usize;
