@@ -110,7 +110,7 @@ pub fn bound_output(
     use crate::error::fmt_num;
     let samples = span_s / dt;
     let bytes = samples * bytes_per_sample(n);
-    if !(bytes <= MAX_OUTPUT_BYTES) {
+    if bytes.is_nan() || bytes > MAX_OUTPUT_BYTES {
         return Err(crate::Error::Usage(format!(
             "{span_name} = {} s sampled at {dt_name} = {} s gives {} output samples, \
              about {} MB (the limit is {} MB); shorten {span_name} or enlarge {dt_name}",

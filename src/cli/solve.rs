@@ -164,7 +164,7 @@ pub fn options(a: &SolveArgs, spec: &BoomSpec) -> crate::Result<SolveOptions> {
     } else {
         "[simulation] dt_output"
     };
-    if o.profile == Profile::Fixed && !(o.duration >= 2.0 * o.dt) {
+    if o.profile == Profile::Fixed && (o.duration.is_nan() || o.duration < 2.0 * o.dt) {
         return Err(crate::Error::Usage(format!(
             "{} = {} s is shorter than two output steps ({dt_name} = {} s)",
             if a.duration.is_some() {
