@@ -475,7 +475,7 @@ fn check_reports_passing_and_failing_problems() {
     let so = text(&o.stdout);
     assert_eq!(code(&o), Some(1), "{so}");
     assert!(
-        line_of(&so, "broken").contains("FAIL: error (exit 2)"),
+        line_of(&so, "broken").contains("INVALID: error (exit 2)"),
         "{so}"
     );
     assert!(so.contains("1 of 3 problems passed"), "{so}");
