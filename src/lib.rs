@@ -18,6 +18,7 @@
 pub mod cli;
 pub mod control;
 pub mod error;
+pub mod fit;
 pub mod hydraulics;
 pub mod io;
 pub mod model;

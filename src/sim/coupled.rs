@@ -299,6 +299,37 @@ pub struct SimSettings {
     /// `--max-wall`, else 3600 s); exceeding it is a numerical failure
     /// (exit 4) saying how far the run got.
     pub max_wall_s: f64,
+    /// Recorded spool commands that replace the controller's (open loop,
+    /// `simulate --replay`); `None` (default) runs the controller.
+    pub spool: Option<std::sync::Arc<SpoolRecord>>,
+}
+
+/// Recorded spool commands `u_i(t)` (dimensionless, `[-1, 1]`) of a measured
+/// run, driving the valves open loop: linear between samples, held before
+/// the first and after the last; the valve lag `T_v` (model.md 6) acts on
+/// them as on the controller's command.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpoolRecord {
+    /// s, strictly increasing, on the simulation's clock (first sample 0).
+    pub t: Vec<f64>,
+    /// Command per sample, per joint (joints without a cylinder ignored).
+    pub u: Vec<Vec<f64>>,
+}
+
+impl SpoolRecord {
+    /// Joint `i`'s command at time `t` (s), saturated to `[-1, 1]`.
+    pub fn at(&self, t: f64, i: usize) -> f64 {
+        let k = self.t.partition_point(|&x| x <= t);
+        let v = if k == 0 {
+            self.u[0][i]
+        } else if k >= self.t.len() {
+            self.u[self.t.len() - 1][i]
+        } else {
+            let s = (t - self.t[k - 1]) / (self.t[k] - self.t[k - 1]);
+            (1.0 - s) * self.u[k - 1][i] + s * self.u[k][i]
+        };
+        actuator::sat_spool(v)
+    }
 }
 
 impl Default for SimSettings {
@@ -312,6 +343,7 @@ impl Default for SimSettings {
             pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
             start: crate::model::boom::StartDeflection::Static,
             max_wall_s: super::default_max_wall(),
+            spool: None,
         }
     }
 }
@@ -330,6 +362,7 @@ impl SimSettings {
             pressure_feedback: sim.pressure_feedback,
             start: sim.start,
             max_wall_s: super::default_max_wall(),
+            spool: None,
             integrator: IntegratorSettings {
                 rtol: sim.rtol,
                 atol: sim.rtol * 1e-2,
@@ -383,6 +416,8 @@ pub struct SimSample {
     pub p_b: Vec<f64>,
     /// Spool position per joint (NaN where not hydraulic).
     pub u: Vec<f64>,
+    /// Spool command per joint, the valve's input (NaN where not hydraulic).
+    pub u_cmd: Vec<f64>,
     /// J, mechanical energy `T + U_e + U_g`.
     pub energy: f64,
 }
@@ -421,6 +456,10 @@ pub struct CoupledSystem<'a> {
     ws: Workspace,
     des: Desired,
     tau: Vec<f64>,
+    /// Recorded commands replacing the controller's, if any.
+    spool: Option<std::sync::Arc<SpoolRecord>>,
+    /// Last spool command per joint (NaN where not hydraulic).
+    u_cmd: Vec<f64>,
     /// State length.
     pub dim: usize,
 }
@@ -484,6 +523,8 @@ impl<'a> CoupledSystem<'a> {
                 tip: [0.0; 2],
             },
             tau: vec![0.0; n],
+            spool: s.spool.clone(),
+            u_cmd: vec![f64::NAN; n],
             dim: 2 * model.ndof + 3 * n_h,
         })
     }
@@ -578,6 +619,8 @@ impl<'a> CoupledSystem<'a> {
                         lead_stroke_rate,
                     };
                     let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
+                    let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
+                    self.u_cmd[i] = u_cmd;
                     if let Some(dy) = dy.as_deref_mut() {
                         let der = derivatives(params, &st, yl, ydot, u_cmd);
                         dy[*state_offset..state_offset + 3].copy_from_slice(&der);
@@ -705,6 +748,7 @@ impl<'a> CoupledSystem<'a> {
             p_a,
             p_b,
             u,
+            u_cmd: self.u_cmd.clone(),
             energy: te + ue + ug,
         }
     }
