@@ -4,6 +4,7 @@
 pub mod check;
 pub mod compare;
 pub mod example_boom;
+pub mod fit;
 pub mod pose;
 pub mod simulate;
 pub mod solve;
@@ -36,6 +37,8 @@ pub enum Command {
     Compare(compare::CompareArgs),
     /// Print the embedded default boom, annotated.
     ExampleBoom,
+    /// Calibrate boom parameters from measured runs (least squares).
+    Fit(fit::FitArgs),
 }
 
 /// Load `--boom`, or the embedded default when `None`; returns the spec and
@@ -94,6 +97,7 @@ pub fn run(cli: Cli) -> crate::Result<()> {
         Command::Compare(a) => compare::run(&a),
         Command::Check(a) => check::run(&a),
         Command::ExampleBoom => example_boom::run(),
+        Command::Fit(a) => fit::run(&a),
     }
 }
 

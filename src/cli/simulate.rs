@@ -20,8 +20,12 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub boom: Option<PathBuf>,
     /// Joint-space plan (`t, alpha_1..alpha_n`, derivative columns optional).
-    #[arg(long, conflicts_with_all = ["free", "alpha"], required_unless_present = "free")]
+    #[arg(long, conflicts_with_all = ["free", "alpha", "replay"], required_unless_present_any = ["free", "replay"])]
     pub plan: Option<PathBuf>,
+    /// Measured run (log.csv) replayed open loop through its recorded spool
+    /// commands `u_i`, from static equilibrium at its first row's angles.
+    #[arg(long, conflicts_with_all = ["free", "alpha"])]
+    pub replay: Option<PathBuf>,
     /// Free swing: no actuator, joints free, from rest with straight links.
     #[arg(long, requires_all = ["alpha", "duration"])]
     pub free: bool,
@@ -147,6 +151,9 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| super::default_out("simulate"));
+    if let Some(log) = &a.replay {
+        return super::fit::replay(&model, log, &out);
+    }
     if a.free {
         let alpha = super::parse_list(a.alpha.as_deref().unwrap_or(""), "--alpha")?;
         if alpha.len() != model.n {

@@ -24,6 +24,7 @@ pub mod output;
 pub mod params;
 pub mod replay;
 pub mod solver;
+pub mod synth;
 
 use std::collections::BTreeMap;
 use std::time::Instant;

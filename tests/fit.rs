@@ -1,0 +1,231 @@
+//! `boomplan fit` on synthetic measured runs of the paper's two-arm boom
+//! (problems/paper-2arm/boom.toml): data made by the model with perturbed
+//! parameters plus noise, fitted back from the file's values through the
+//! real binary.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use boomplan::fit::log::{SignalKind, TimeRun};
+use boomplan::fit::params::{apply, parse_params};
+use boomplan::fit::synth::{pulse_commands, synthesize};
+use boomplan::model::boom::{BoomSpec, load_boom};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_boomplan"))
+}
+
+fn boom_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm/boom.toml")
+}
+
+/// Noise of the issue: 0.5 mrad angles, 2 bar pressures, 5 mm tip.
+fn sigma(kind: SignalKind) -> f64 {
+    match kind {
+        SignalKind::Alpha | SignalKind::Stroke => 5e-4,
+        SignalKind::PressureA | SignalKind::PressureB => 2.0,
+        SignalKind::TipX | SignalKind::TipY => 5e-3,
+    }
+}
+
+fn add_noise(run: &mut TimeRun, seed: u64) {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    for s in &mut run.signals {
+        let d = Normal::new(0.0, sigma(s.kind)).unwrap();
+        s.values.iter_mut().for_each(|v| *v += d.sample(&mut rng));
+    }
+}
+
+/// A noisy run of `truth` written to `dir/name`.
+fn write_run(truth: &BoomSpec, dir: &Path, name: &str, dur: f64, amp: f64, shift: f64, seed: u64) {
+    let has: Vec<bool> = truth.links.iter().map(|l| l.cylinder.is_some()).collect();
+    let (t, u) = pulse_commands(&has, dur, 0.01, amp, shift);
+    let alpha0 = truth.planner.alpha_start.clone().unwrap();
+    let mut run = synthesize(truth, &alpha0, t, u, Some(1e-6)).unwrap();
+    add_noise(&mut run, seed);
+    std::fs::write(dir.join(name), run.to_table(&has).to_csv().unwrap()).unwrap();
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+#[test]
+fn recovers_perturbed_parameters_and_predicts_a_second_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = load_boom(&boom_path()).unwrap();
+    let params = parse_params("ei.1,ei.2,damping,bulk_modulus,valve_flow", &spec).unwrap();
+    // EI -15 % on both links, damping x2, bulk modulus -30 %, valve flow +10 %
+    let truth_theta = [0.85f64.ln(), 0.85f64.ln(), 2f64.ln(), 0.7f64.ln(), 1.1f64.ln()];
+    let truth = apply(&spec, &params, &truth_theta);
+    write_run(&truth, dir.path(), "run1.csv", 6.0, 0.6, 0.0, 1);
+    write_run(&truth, dir.path(), "run2.csv", 6.0, -0.6, 1.0, 2);
+    write_run(&truth, dir.path(), "run3.csv", 6.0, 0.4, 0.5, 3);
+    let out = dir.path().join("fit");
+    let o = Command::new(bin())
+        .arg("fit")
+        .arg("--boom")
+        .arg(boom_path())
+        .arg(dir.path().join("run1.csv"))
+        .arg(dir.path().join("run2.csv"))
+        .args(["--params", "ei.1,ei.2,damping,bulk_modulus,valve_flow"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&out.join("fit.json"));
+    assert_eq!(j["status"], "converged", "{j:#}");
+    let cost_after = j["cost_after"].as_f64().unwrap();
+    assert!(cost_after < j["cost_before"].as_f64().unwrap());
+    for (k, p) in params.iter().enumerate() {
+        let e = &j["parameters"][&p.name];
+        let v = e["value"].as_f64().unwrap();
+        let se = e["std_error"].as_f64().unwrap();
+        let tr = p.value(&spec, truth_theta[k]);
+        let tol = if p.name == "damping" { 0.20 } else { 0.03 };
+        assert!(
+            (v - tr).abs() <= 3.0 * se,
+            "{}: fitted {v}, true {tr}, std error {se}",
+            p.name
+        );
+        assert!(
+            (v / tr - 1.0).abs() <= tol,
+            "{}: fitted {v}, true {tr} (more than {tol} off)",
+            p.name
+        );
+    }
+    // the estimated noise levels are close to the true ones
+    for s in j["signals"].as_array().unwrap() {
+        let name = s["signal"].as_str().unwrap();
+        let want = if name.starts_with("alpha") {
+            5e-4
+        } else if name.starts_with('p') {
+            2.0
+        } else {
+            5e-3
+        };
+        let got = s["noise"].as_f64().unwrap();
+        assert!((got / want - 1.0).abs() < 0.1, "{name}: noise {got} vs {want}");
+    }
+    // the calibrated boom.toml loads, keeps the file's comments, and
+    // predicts a third run (not fitted) within the noise
+    let cal = std::fs::read_to_string(out.join("boom.toml")).unwrap();
+    assert!(cal.contains("[paper, l_1]"), "comments kept");
+    assert!(cal.contains("fit `bulk_modulus`"), "{cal}");
+    let rep = dir.path().join("replay");
+    let o = Command::new(bin())
+        .args(["simulate", "--boom"])
+        .arg(out.join("boom.toml"))
+        .arg("--replay")
+        .arg(dir.path().join("run3.csv"))
+        .arg("--out")
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = json(&rep.join("report.json"));
+    let rms = r["simulated_minus_recorded"].as_object().unwrap();
+    assert!(rms.len() >= 8);
+    for (name, v) in rms {
+        let want = if name.starts_with("alpha") {
+            5e-4
+        } else if name.starts_with('p') {
+            2.0
+        } else {
+            5e-3
+        };
+        let got = v["rms"].as_f64().unwrap();
+        assert!(got < 1.1 * want, "{name}: prediction RMS {got} vs noise {want}");
+    }
+    // and the file's values do not (the test can fail)
+    let o = Command::new(bin())
+        .args(["simulate", "--boom"])
+        .arg(boom_path())
+        .arg("--replay")
+        .arg(dir.path().join("run3.csv"))
+        .arg("--out")
+        .arg(dir.path().join("replay0"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let r0 = json(&dir.path().join("replay0/report.json"));
+    let p0 = r0["simulated_minus_recorded"]["p_a_1"]["rms"].as_f64().unwrap();
+    assert!(p0 > 3.0 * 2.0, "uncalibrated p_a_1 RMS {p0}");
+}
+
+#[test]
+fn one_frequency_cannot_separate_two_stiffnesses() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("freq.csv");
+    // one pose, one measured frequency (5 % above the file's model)
+    let spec = load_boom(&boom_path()).unwrap();
+    let model = boomplan::model::Model::new(&spec).unwrap();
+    let rep = boomplan::report::pose::analyse(&model, &[1.48, -0.43]).unwrap();
+    let f1 = rep.frequencies_hz.hydraulic[0] * 1.05;
+    std::fs::write(&f, format!("alpha_1,alpha_2,f1\n1.48,-0.43,{f1}\n")).unwrap();
+    let out = dir.path().join("fit");
+    let o = Command::new(bin())
+        .arg("fit")
+        .arg("--boom")
+        .arg(boom_path())
+        .arg(&f)
+        .args(["--params", "ei.1,ei.2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&out.join("fit.json"));
+    assert_eq!(j["status"], "ill_conditioned", "{j:#}");
+    let und = j["undetermined"].as_array().unwrap();
+    assert_eq!(und.len(), 1, "{und:?}");
+    let text = und[0].as_str().unwrap();
+    assert!(text.contains("ei.1") && text.contains("ei.2"), "{text}");
+    // the one frequency itself is matched
+    assert!(j["rms"]["f1"]["after"].as_f64().unwrap() < 1e-3 * f1);
+    // the same data fitted for one scale of both links is determined
+    let o = Command::new(bin())
+        .arg("fit")
+        .arg("--boom")
+        .arg(boom_path())
+        .arg(&f)
+        .args(["--params", "ei", "--out"])
+        .arg(dir.path().join("fit1"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j = json(&dir.path().join("fit1/fit.json"));
+    assert_eq!(j["status"], "converged", "{j:#}");
+    let v = j["parameters"]["ei"]["value"].as_f64().unwrap();
+    // f ~ sqrt(EI): a 5 % higher frequency needs ~10 % more stiffness
+    assert!((v - 1.1025).abs() < 0.02, "ei factor {v}");
+}
+
+#[test]
+fn bad_fit_inputs_are_refused_with_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("log.csv");
+    std::fs::write(&log, "t,alpha_1,alpha_2\n0,1.48,-0.43\n0.1,1.48,-0.43\n0.2,1.48,-0.43\n")
+        .unwrap();
+    for (params, file, needle) in [
+        ("ei.1", &log, "u_1"),
+        ("stiffness", &log, "stiffness"),
+        ("ei.3", &log, "ei.3"),
+    ] {
+        let o = Command::new(bin())
+            .arg("fit")
+            .arg("--boom")
+            .arg(boom_path())
+            .arg(file)
+            .args(["--params", params, "--out"])
+            .arg(dir.path().join("out"))
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{params}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(needle), "{params}: {err}");
+        assert!(!dir.path().join("out/fit.json").exists());
+    }
+}
