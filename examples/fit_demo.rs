@@ -58,7 +58,13 @@ fn main() {
     let n = spec.links.len();
     let names = format!("ei.{},ei.{},damping,bulk_modulus,valve_flow", n - 1, n);
     let params = parse_params(&names, &spec).expect("params");
-    let truth_theta = [0.85f64.ln(), 0.85f64.ln(), 2f64.ln(), 0.7f64.ln(), 1.1f64.ln()];
+    let truth_theta = [
+        0.85f64.ln(),
+        0.85f64.ln(),
+        2f64.ln(),
+        0.7f64.ln(),
+        1.1f64.ln(),
+    ];
     let truth = apply(&spec, &params, &truth_theta);
     let has_cyl: Vec<bool> = spec.links.iter().map(|l| l.cylinder.is_some()).collect();
     let alpha0 = spec.planner.alpha_start.clone().unwrap_or_else(|| {
@@ -71,7 +77,10 @@ fn main() {
     let t0 = std::time::Instant::now();
     let mk = |amp: f64, shift: f64, seed: u64, name: &str| {
         let (t, u) = pulse_commands(&has_cyl, duration, dt, amp, shift);
-        let mut r = noisy(synthesize(&truth, &alpha0, t, u, Some(1e-6)).expect("synthesize"), seed);
+        let mut r = noisy(
+            synthesize(&truth, &alpha0, t, u, Some(1e-6)).expect("synthesize"),
+            seed,
+        );
         r.file = name.to_string();
         r
     };
@@ -98,7 +107,11 @@ fn main() {
     println!("| parameter | file | true | fitted | std error | error | error / std error |");
     println!("|---|---|---|---|---|---|---|");
     for (k, p) in params.iter().enumerate() {
-        let (f, tr, v) = (p.value(&spec, 0.0), p.value(&spec, truth_theta[k]), o.value(&spec, k));
+        let (f, tr, v) = (
+            p.value(&spec, 0.0),
+            p.value(&spec, truth_theta[k]),
+            o.value(&spec, k),
+        );
         let se = o.std_error(&spec, k).unwrap_or(f64::NAN);
         println!(
             "| {} | {f:.4e} | {tr:.4e} | {v:.4e} | {se:.2e} | {:+.2} % | {:.2} |",
@@ -109,10 +122,16 @@ fn main() {
     }
     let cal = o.calibrated(&spec);
     let run2 = Run::Time(mk(-0.4, 1.0, 2, "run2.csv"));
-    let pred = boomplan::fit::simulate_runs(&cal, std::slice::from_ref(&run2), Some(1e-6)).expect("predict");
+    let pred = boomplan::fit::simulate_runs(&cal, std::slice::from_ref(&run2), Some(1e-6))
+        .expect("predict");
     if let (Run::Time(r2), boomplan::fit::RunOutput::Time(v)) = (&run2, &pred[0]) {
         for (s, v) in r2.signals.iter().zip(v) {
-            let rms = (s.values.iter().zip(v).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+            let rms = (s
+                .values
+                .iter()
+                .zip(v)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
                 / v.len() as f64)
                 .sqrt();
             println!("second run {}: RMS {rms:.4e} {}", s.name, s.kind.unit());

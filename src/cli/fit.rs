@@ -32,9 +32,9 @@ pub struct FitArgs {
     /// Most solver iterations.
     #[arg(long, default_value_t = 30)]
     pub max_iterations: u64,
-    /// Integrator tolerance of the replays (default: the boom file's).
-    #[arg(long)]
-    pub rtol: Option<f64>,
+    /// Integrator tolerance of the replays.
+    #[arg(long, default_value_t = crate::fit::FIT_RTOL)]
+    pub rtol: f64,
     /// Output folder (default `results/fit/`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -74,10 +74,11 @@ pub fn run(a: &FitArgs) -> Result<()> {
         Some(t) => parse_noise(t)?,
         None => BTreeMap::new(),
     };
-    if let Some(r) = a.rtol
-        && !(r > 0.0 && r < 1.0)
-    {
-        return Err(Error::Usage(format!("--rtol must be in (0, 1) (got {r})")));
+    if !(a.rtol > 0.0 && a.rtol < 1.0) {
+        return Err(Error::Usage(format!(
+            "--rtol must be in (0, 1) (got {})",
+            a.rtol
+        )));
     }
     if a.max_iterations == 0 {
         return Err(Error::Usage("--max-iterations must be >= 1".into()));
@@ -88,10 +89,7 @@ pub fn run(a: &FitArgs) -> Result<()> {
         .iter()
         .map(|p| read_run(p, spec.links.len(), &has_cyl))
         .collect::<Result<Vec<_>>>()?;
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| super::default_out("fit"));
+    let out = a.out.clone().unwrap_or_else(|| super::default_out("fit"));
     let dir = OutputDir::create(&out)?;
     eprintln!(
         "fit: {} parameter(s) of {boom_file} to {} run(s)",
@@ -104,7 +102,7 @@ pub fn run(a: &FitArgs) -> Result<()> {
         &runs,
         &FitOptions {
             max_iterations: a.max_iterations,
-            rtol: a.rtol,
+            rtol: Some(a.rtol),
             noise,
             ..Default::default()
         },
@@ -160,10 +158,19 @@ pub fn run(a: &FitArgs) -> Result<()> {
 /// simulation, then `recorded_<column>` for every column of the log, at the
 /// simulated times) and `report.json` (RMS of simulated minus recorded per
 /// signal).
-pub fn replay(model: &crate::model::Model, log: &std::path::Path, out: &std::path::Path) -> Result<()> {
+pub fn replay(
+    model: &crate::model::Model,
+    log: &std::path::Path,
+    out: &std::path::Path,
+) -> Result<()> {
     use crate::fit::log::Run;
     use crate::fit::replay::{interp, replay as run_replay, simulated_signals};
-    let has_cyl: Vec<bool> = model.spec.links.iter().map(|l| l.cylinder.is_some()).collect();
+    let has_cyl: Vec<bool> = model
+        .spec
+        .links
+        .iter()
+        .map(|l| l.cylinder.is_some())
+        .collect();
     let run = match read_run(log, model.n, &has_cyl)? {
         Run::Time(r) => r,
         Run::Freq(_) => {
@@ -198,10 +205,18 @@ pub fn replay(model: &crate::model::Model, log: &std::path::Path, out: &std::pat
     let sim = simulated_signals(model, &run, &r);
     let mut rms = serde_json::Map::new();
     for (s, v) in run.signals.iter().zip(&sim) {
-        let e = (s.values.iter().zip(v).map(|(a, b)| (a - b) * (a - b)).sum::<f64>()
+        let e = (s
+            .values
+            .iter()
+            .zip(v)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f64>()
             / s.values.len() as f64)
             .sqrt();
-        rms.insert(s.name.clone(), serde_json::json!({ "rms": e, "unit": s.kind.unit() }));
+        rms.insert(
+            s.name.clone(),
+            serde_json::json!({ "rms": e, "unit": s.kind.unit() }),
+        );
     }
     let report = serde_json::json!({
         "boom": model.spec.name,

@@ -11,6 +11,9 @@ use crate::{Error, Result};
 /// Most data rows read from one log.
 pub const MAX_ROWS: usize = 2_000_000;
 
+/// Most leading rows at rest averaged for the start pose.
+pub const START_ROWS: usize = 50;
+
 /// What a measured signal is (its noise group and unit).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum SignalKind {
@@ -83,10 +86,13 @@ pub struct TimeRun {
     pub t: Vec<f64>,
     /// Spool command per row, per joint (0 for joints without a cylinder).
     pub u: Vec<Vec<f64>>,
-    /// rad, the first row's joint angles (the start pose).
+    /// rad, the start pose: the first row's joint angles, averaged over the
+    /// leading rows at rest (all `|u_i| < 1e-3`, at most [`START_ROWS`]).
     pub alpha0: Vec<f64>,
     /// The measured signals (u excluded).
     pub signals: Vec<Signal>,
+    /// Rows averaged for `alpha0`.
+    pub start_rows: usize,
 }
 
 /// Measured natural frequencies at given poses.
@@ -203,7 +209,10 @@ pub fn parse_run<R: std::io::Read>(
             f: fs,
         }));
     }
-    let tc = csv.require("t", "the time of each row (s), or f1/f2 for a frequency log")?;
+    let tc = csv.require(
+        "t",
+        "the time of each row (s), or f1/f2 for a frequency log",
+    )?;
     let mut spec: Vec<(usize, String)> = vec![(tc, "t".into())];
     let mut u_cols = vec![None; n];
     for i in 0..n {
@@ -308,12 +317,22 @@ pub fn parse_run<R: std::io::Read>(
             values,
         })
         .collect();
+    // the start pose: the mean of the leading rows at rest (every spool
+    // command below 1e-3, at most START_ROWS), the first row alone when the
+    // commands move at once; averaging keeps the angle sensors' noise out of
+    // the start pose, which the open-loop replay would carry through the run
+    let rest = u
+        .iter()
+        .take(START_ROWS)
+        .take_while(|r| r.iter().all(|v: &f64| v.abs() < 1e-3))
+        .count()
+        .max(1);
     let alpha0 = (0..n)
         .map(|i| {
             signals
                 .iter()
                 .find(|s| s.kind == SignalKind::Alpha && s.joint == Some(i))
-                .map(|s| s.values[0])
+                .map(|s| s.values[..rest].iter().sum::<f64>() / rest as f64)
                 .unwrap_or(0.0)
         })
         .collect();
@@ -323,6 +342,7 @@ pub fn parse_run<R: std::io::Read>(
         u,
         alpha0,
         signals,
+        start_rows: rest,
     }))
 }
 
@@ -385,9 +405,14 @@ mod tests {
         let Run::Time(r) = r else { panic!() };
         assert_eq!(r.alpha0, vec![1.0]);
         assert_eq!(r.signals.len(), 2);
-        let e = parse_run("t,alpha_1\n0,1\n1,1\n2,1\n".as_bytes(), "log.csv", 1, &[true])
-            .unwrap_err()
-            .to_string();
+        let e = parse_run(
+            "t,alpha_1\n0,1\n1,1\n2,1\n".as_bytes(),
+            "log.csv",
+            1,
+            &[true],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("u_1"), "{e}");
         let e = parse_run(
             "t,alpha_1,u_1\n0,1,0\n1,1,0\n1,1,0\n".as_bytes(),

@@ -18,6 +18,9 @@
 //! the data when `lambda < 1e-10 lambda_max` or its standard error
 //! `s / sqrt(lambda)` exceeds 1 (the parameters uncertain by a factor `e`
 //! along it): the fit then ends `ill_conditioned` naming `v`'s parameters.
+//! The start pose of a replay is measured too (the mean of the leading rows
+//! at rest); its error shifts the whole open-loop run, and its share of the
+//! covariance is added (`start_pose_covariance`).
 
 pub mod log;
 pub mod output;
@@ -45,16 +48,25 @@ pub const RANK_TOLERANCE: f64 = 1e-10;
 /// Standard error (in `theta`, a log factor) above which a direction is
 /// undetermined.
 pub const MAX_DIRECTION_ERROR: f64 = 1.0;
+/// A parameter takes part in an undetermined direction `v` (is named, and
+/// gets no standard error) when `|v_i| >= NAME_THRESHOLD max |v|`.
+pub const NAME_THRESHOLD: f64 = 0.01;
 /// Noise level of a measured frequency when not given: 0.5 % of it.
 pub const FREQUENCY_NOISE_FRACTION: f64 = 0.005;
+
+/// Default integrator tolerance of the fit's replays: the file's default
+/// (1e-4) biases a fitted bulk modulus by ~2 % (12 standard errors on the
+/// two-arm boom's 6 s runs), while 1e-6 keeps the integration error and the
+/// finite-difference noise well below the measurement noise.
+pub const FIT_RTOL: f64 = 1e-6;
 
 /// Fit settings.
 #[derive(Debug, Clone)]
 pub struct FitOptions {
     /// Most solver iterations (default 30).
     pub max_iterations: u64,
-    /// Integrator tolerance of the replays (default: the boom file's
-    /// `[simulation] rtol`).
+    /// Integrator tolerance of the replays (default [`FIT_RTOL`]; `None`:
+    /// the boom file's `[simulation] rtol`).
     pub rtol: Option<f64>,
     /// Given noise levels by group (`alpha` rad, `stroke` m, `p` bar,
     /// `tip` m, `f` Hz); the others are estimated.
@@ -67,7 +79,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         Self {
             max_iterations: 30,
-            rtol: None,
+            rtol: Some(FIT_RTOL),
             noise: BTreeMap::new(),
             fd_step: 1e-3,
         }
@@ -141,21 +153,21 @@ pub fn noise_levels(runs: &[Run], given: &BTreeMap<String, f64>) -> Vec<Vec<Nois
                     },
                 })
                 .collect(),
-            Run::Freq(r) => r
-                .f
-                .iter()
-                .flat_map(|f| f.iter().flatten())
-                .map(|&f| match given.get("f") {
-                    Some(&g) => Noise {
-                        sigma: g,
-                        given: true,
-                    },
-                    None => Noise {
-                        sigma: FREQUENCY_NOISE_FRACTION * f,
-                        given: false,
-                    },
-                })
-                .collect(),
+            Run::Freq(r) => {
+                r.f.iter()
+                    .flat_map(|f| f.iter().flatten())
+                    .map(|&f| match given.get("f") {
+                        Some(&g) => Noise {
+                            sigma: g,
+                            given: true,
+                        },
+                        None => Noise {
+                            sigma: FREQUENCY_NOISE_FRACTION * f,
+                            given: false,
+                        },
+                    })
+                    .collect()
+            }
         })
         .collect()
 }
@@ -361,16 +373,20 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
         .sum::<u64>()
         .saturating_add(1);
     let reason = state.get_termination_reason().cloned();
-    let problem = res.problem.problem.as_ref().ok_or_else(|| {
-        Error::Numerical("fit: the solver did not hand the problem back".into())
-    })?;
+    let problem =
+        res.problem.problem.as_ref().ok_or_else(|| {
+            Error::Numerical("fit: the solver did not hand the problem back".into())
+        })?;
     let after = problem.simulate(&theta)?;
     let r = residuals(runs, &after, &noise);
     let cost_after = half_sq(&r);
     // Gauss-Newton Hessian at the optimum
     let j = fd_jacobian(&theta, &r, o.fd_step, &bounds, |pts| {
         use rayon::prelude::*;
-        Ok(pts.par_iter().map(|p| problem.apply(p)).collect::<std::result::Result<Vec<_>, _>>()?)
+        Ok(pts
+            .par_iter()
+            .map(|p| problem.apply(p))
+            .collect::<std::result::Result<Vec<_>, _>>()?)
     })
     .map_err(argmin_err)?;
     let p = params.len();
@@ -379,7 +395,9 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
     } else {
         1.0
     };
-    let (se_theta, correlations, undetermined) = covariance(&(j.transpose() * &j), s2, params);
+    let start_cov = start_pose_covariance(problem, &theta, &r, &j)?;
+    let (se_theta, correlations, undetermined) =
+        covariance(&(j.transpose() * &j), s2, params, start_cov.as_ref());
     let status = if !undetermined.is_empty() {
         Status::IllConditioned
     } else if reason == Some(TerminationReason::SolverConverged) {
@@ -408,17 +426,72 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
     })
 }
 
+/// The start poses' share of the parameters' covariance, as
+/// `(J^T J)^-1 J^T J_a`'s factor `(J^T J_a, Sigma_a)`: the start pose of
+/// each time run is measured (the mean of its leading rows at rest, with
+/// variance `sigma_alpha^2 / rows`), and an error in it shifts the whole
+/// open-loop replay; `J_a = dr/dalpha_0` by forward differences (1e-5 rad),
+/// one replay per joint and run, in parallel. `None` without time runs.
+fn start_pose_covariance(
+    problem: &FitProblem<'_>,
+    theta: &[f64],
+    r: &[f64],
+    j: &DMatrix<f64>,
+) -> Result<Option<(DMatrix<f64>, Vec<f64>)>> {
+    use rayon::prelude::*;
+    const H: f64 = 1e-5;
+    let mut shifts: Vec<(usize, usize, f64)> = Vec::new();
+    for (k, run) in problem.runs.iter().enumerate() {
+        if let Run::Time(t) = run {
+            for i in 0..t.alpha0.len() {
+                let var = t
+                    .signals
+                    .iter()
+                    .position(|s| s.kind == SignalKind::Alpha && s.joint == Some(i))
+                    .map(|q| problem.noise[k][q].sigma.powi(2) / t.start_rows.max(1) as f64)
+                    .unwrap_or(0.0);
+                shifts.push((k, i, var));
+            }
+        }
+    }
+    if shifts.is_empty() {
+        return Ok(None);
+    }
+    let spec = params::apply(problem.base, problem.params, theta);
+    let cols: Vec<Vec<f64>> = shifts
+        .par_iter()
+        .map(|&(k, i, _)| {
+            let mut runs = problem.runs.to_vec();
+            if let Run::Time(t) = &mut runs[k] {
+                t.alpha0[i] += H;
+            }
+            let sim = simulate_runs(&spec, &runs, problem.rtol)?;
+            let rk = residuals(&runs, &sim, problem.noise);
+            Ok(rk.iter().zip(r).map(|(a, b)| (a - b) / H).collect())
+        })
+        .collect::<Result<_>>()?;
+    let ja = DMatrix::from_fn(r.len(), shifts.len(), |row, c| cols[c][row]);
+    Ok(Some((
+        j.transpose() * ja,
+        shifts.iter().map(|s| s.2).collect(),
+    )))
+}
+
 /// Standard errors, correlations and undetermined directions from the
-/// Gauss-Newton Hessian `a = J^T J` and residual variance `s2` (module doc).
+/// Gauss-Newton Hessian `a = J^T J` and residual variance `s2` (module doc);
+/// `start = (J^T J_a, Sigma_a)` adds the start poses' share
+/// `A^+ J^T J_a Sigma_a J_a^T J A^+`.
 pub fn covariance(
     a: &DMatrix<f64>,
     s2: f64,
     params: &[Param],
+    start: Option<&(DMatrix<f64>, Vec<f64>)>,
 ) -> (Vec<Option<f64>>, DMatrix<f64>, Vec<String>) {
     let p = a.nrows();
     let eig = a.clone().symmetric_eigen();
     let lmax = eig.eigenvalues.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     let mut cov = DMatrix::zeros(p, p);
+    let mut pinv = DMatrix::<f64>::zeros(p, p);
     let mut undetermined = Vec::new();
     let mut loose = vec![false; p];
     for k in 0..p {
@@ -431,7 +504,7 @@ pub fn covariance(
             let lead = v.iter().copied().find(|x| x.abs() == vmax).unwrap_or(1.0);
             for i in 0..p {
                 let c = v[i] / lead;
-                if c.abs() >= 0.1 {
+                if c.abs() >= NAME_THRESHOLD {
                     loose[i] = true;
                     terms.push((i, c));
                 }
@@ -444,7 +517,7 @@ pub fn covariance(
                 let coef = if (mag - 1.0).abs() < 5e-3 {
                     String::new()
                 } else {
-                    format!("{mag:.2} ")
+                    format!("{mag:.3} ")
                 };
                 if n == 0 {
                     text.push_str(&format!("{}{coef}{name}", if *c < 0.0 { "-" } else { "" }));
@@ -455,7 +528,13 @@ pub fn covariance(
             undetermined.push(text);
         } else {
             cov += (s2 / l) * v * v.transpose();
+            pinv += (1.0 / l) * v * v.transpose();
         }
+    }
+    if let Some((jtja, var)) = start {
+        let g = &pinv * jtja;
+        let sa = DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(var));
+        cov += &g * sa * g.transpose();
     }
     let se: Vec<Option<f64>> = (0..p)
         .map(|i| (!loose[i]).then(|| cov[(i, i)].max(0.0).sqrt()))
@@ -475,7 +554,10 @@ pub fn covariance(
 
 /// RMS (in the signal's unit) of simulated minus measured, per run and
 /// signal: `(run index, signal name, kind, before, after)`.
-pub fn signal_rms(runs: &[Run], o: &FitOutcome) -> Vec<(usize, String, Option<SignalKind>, f64, f64)> {
+pub fn signal_rms(
+    runs: &[Run],
+    o: &FitOutcome,
+) -> Vec<(usize, String, Option<SignalKind>, f64, f64)> {
     let mut out = Vec::new();
     let rms = |a: &[f64], b: &[f64]| {
         (a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>() / a.len().max(1) as f64)

@@ -204,7 +204,10 @@ pub fn calibrated_toml(text: &str, file: &str, base: &BoomSpec, o: &FitOutcome) 
                                     c,
                                     "friction_coulomb",
                                     fc.friction_coulomb,
-                                    &format!("scaled with friction_viscous (file: {})", bc.friction_coulomb),
+                                    &format!(
+                                        "scaled with friction_viscous (file: {})",
+                                        bc.friction_coulomb
+                                    ),
                                 );
                             }
                         }
@@ -219,15 +222,11 @@ pub fn calibrated_toml(text: &str, file: &str, base: &BoomSpec, o: &FitOutcome) 
                                     .or_insert(value(Array::new()))
                                     .as_array_mut()
                                     .ok_or_else(|| {
-                                        Error::input(
-                                            file,
-                                            format!("links[{}].point_masses", j + 1),
-                                        )
+                                        Error::input(file, format!("links[{}].point_masses", j + 1))
                                     })?;
                                 arr.push(pm);
                                 if let Some(last) = arr.iter_mut().last() {
-                                    last.decor_mut()
-                                        .set_suffix(format!(" # {} ", note(k)));
+                                    last.decor_mut().set_suffix(format!(" # {} ", note(k)));
                                 }
                             }
                         }
@@ -274,7 +273,8 @@ pub fn fit_svg(runs: &[Run], o: &FitOutcome) -> Result<String> {
             }
             (Run::Freq(r), RunOutput::Freq(b), RunOutput::Freq(a)) => {
                 for j in 0..2 {
-                    let rows: Vec<usize> = (0..r.f.len()).filter(|&q| r.f[q][j].is_some()).collect();
+                    let rows: Vec<usize> =
+                        (0..r.f.len()).filter(|&q| r.f[q][j].is_some()).collect();
                     if !rows.is_empty() && panels.len() < 6 {
                         panels.push((
                             format!("{} f{} per pose (Hz)", r.file_name(), j + 1),
@@ -310,7 +310,12 @@ pub fn fit_svg(runs: &[Run], o: &FitOutcome) -> Result<String> {
             .map_err(|x| e(&x))?;
         let areas = body.split_evenly((rows as usize, 2));
         for (area, (name, x, m, b, a)) in areas.iter().zip(&panels) {
-            let finite = m.iter().chain(b).chain(a).copied().filter(|v| v.is_finite());
+            let finite = m
+                .iter()
+                .chain(b)
+                .chain(a)
+                .copied()
+                .filter(|v| v.is_finite());
             let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), v| {
                 (l.min(v), h.max(v))
             });
@@ -335,8 +340,12 @@ pub fn fit_svg(runs: &[Run], o: &FitOutcome) -> Result<String> {
                     .map(|(a, b)| (*a, *b))
                     .collect()
             };
-            ch.draw_series(thin(m).into_iter().map(|p| Circle::new(p, 1, MEASURED.filled())))
-                .map_err(|x| e(&x))?;
+            ch.draw_series(
+                thin(m)
+                    .into_iter()
+                    .map(|p| Circle::new(p, 1, MEASURED.filled())),
+            )
+            .map_err(|x| e(&x))?;
             ch.draw_series(LineSeries::new(thin(b), BEFORE.stroke_width(1)))
                 .map_err(|x| e(&x))?;
             ch.draw_series(LineSeries::new(thin(a), AFTER.stroke_width(2)))

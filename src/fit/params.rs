@@ -173,9 +173,7 @@ pub fn parse_params(text: &str, spec: &BoomSpec) -> Result<Vec<Param>> {
                     .parse()
                     .ok()
                     .filter(|j| (1..=n).contains(j))
-                    .ok_or_else(|| {
-                        usage(format!("`{item}`: link `{l}` is not one of 1..{n}"))
-                    })?;
+                    .ok_or_else(|| usage(format!("`{item}`: link `{l}` is not one of 1..{n}")))?;
                 (k, Some(j - 1))
             }
             None => (item, None),

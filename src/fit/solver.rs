@@ -5,8 +5,10 @@
 //! Residuals `r(theta)` (weighted, dimensionless), cost `c = r.r / 2`,
 //! Jacobian `J = dr/dtheta` by forward differences `h = fd_step` (reversed
 //! at an upper bound). Each iteration solves
-//! `(J^T J + mu D) delta = -J^T r`, `D = diag(J^T J)` (Marquardt's scaling,
-//! floored at `1e-12 max D`), projects `theta + delta` on the bounds and
+//! `(J^T J + mu d I) delta = -J^T r`, `d = max diag(J^T J)` (Levenberg's
+//! damping: the parameters are dimensionless log factors, so the identity is
+//! their natural scale; Marquardt's `diag(J^T J)` would move a parameter the
+//! data hardly sees the most, along a direction the data cannot fix), projects `theta + delta` on the bounds and
 //! accepts it when the cost falls; `mu` follows Nielsen's rule (gain ratio
 //! `rho` of the actual to the predicted decrease: `mu *= max(1/3, 1 -
 //! (2 rho - 1)^3)` on success, `mu *= nu, nu *= 2` on failure).
@@ -167,7 +169,7 @@ impl<O: Residuals> Solver<O, LmState> for LevenbergMarquardt {
         for _ in 0..12 {
             let mut m = a.clone();
             for k in 0..p {
-                m[(k, k)] += self.mu * a[(k, k)].max(1e-12 * dmax).max(1e-300);
+                m[(k, k)] += self.mu * dmax.max(1e-300);
             }
             let Some(ch) = m.cholesky() else {
                 self.mu *= self.nu;
@@ -267,7 +269,10 @@ mod tests {
             .run()
             .unwrap();
         let p = res.state.get_best_param().unwrap();
-        assert!((p[0] - 2.5).abs() < 1e-4 && (p[1] - 0.7).abs() < 1e-4, "{p:?}");
+        assert!(
+            (p[0] - 2.5).abs() < 1e-4 && (p[1] - 0.7).abs() < 1e-4,
+            "{p:?}"
+        );
         assert_eq!(
             res.state.get_termination_reason(),
             Some(&TerminationReason::SolverConverged)

@@ -19,7 +19,7 @@ fn bump(s: f64) -> f64 {
 
 /// Spool commands of a test motion of `duration` s sampled every `dt` s:
 /// for the `c`-th of `nc` cylinders, a pulse of height `amplitude` and
-/// width `0.2 duration` starting at `(0.05 + 0.1 c / nc + 0.05 shift)
+/// width `0.1 duration` (sharp enough to set the boom ringing) starting at `(0.05 + 0.1 c / nc + 0.05 shift)
 /// duration`, and the opposite pulse `0.4 duration` later (back near the
 /// start pose); the last quarter is left to free ringing. `shift` in
 /// `[0, 1]` staggers a second run.
@@ -33,7 +33,7 @@ pub fn pulse_commands(
     let nc = has_cylinder.iter().filter(|c| **c).count().max(1);
     let rows = (duration / dt).round() as usize + 1;
     let t: Vec<f64> = (0..rows).map(|k| k as f64 * dt).collect();
-    let w = 0.2 * duration;
+    let w = 0.1 * duration;
     let u = t
         .iter()
         .map(|&tk| {
@@ -70,7 +70,10 @@ pub fn synthesize(
     for i in 0..n {
         signals.push((format!("alpha_{}", i + 1), SignalKind::Alpha, Some(i)));
     }
-    for (prefix, kind) in [("p_a", SignalKind::PressureA), ("p_b", SignalKind::PressureB)] {
+    for (prefix, kind) in [
+        ("p_a", SignalKind::PressureA),
+        ("p_b", SignalKind::PressureB),
+    ] {
         for i in 0..n {
             if spec.links[i].cylinder.is_some() {
                 signals.push((format!("{prefix}_{}", i + 1), kind, Some(i)));
@@ -84,6 +87,7 @@ pub fn synthesize(
         t,
         u,
         alpha0: alpha0.to_vec(),
+        start_rows: 1,
         signals: signals
             .into_iter()
             .map(|(name, kind, joint)| Signal {
@@ -115,7 +119,9 @@ impl TimeRun {
     pub fn to_table(&self, has_cylinder: &[bool]) -> Table {
         let mut h = vec!["t".to_string()];
         h.extend(self.signals.iter().map(|s| s.name.clone()));
-        let uj: Vec<usize> = (0..has_cylinder.len()).filter(|&i| has_cylinder[i]).collect();
+        let uj: Vec<usize> = (0..has_cylinder.len())
+            .filter(|&i| has_cylinder[i])
+            .collect();
         h.extend(uj.iter().map(|i| format!("u_{}", i + 1)));
         let mut tab = Table::new(h);
         for (k, &t) in self.t.iter().enumerate() {
