@@ -35,7 +35,7 @@ fn noisy(mut run: TimeRun, seed: u64) -> TimeRun {
             .iter_mut()
             .for_each(|v| *v = ((*v + d.sample(&mut rng)) / q).round() * q);
     }
-    run
+    run.with_start_pose()
 }
 
 fn main() {

@@ -95,6 +95,34 @@ pub struct TimeRun {
     pub start_rows: usize,
 }
 
+impl TimeRun {
+    /// The run with its start pose set from its angles: the mean of the
+    /// leading rows at rest (every spool command below 1e-3, at most
+    /// [`START_ROWS`]), the first row alone when the commands move at once.
+    /// Averaging keeps the angle sensors' noise out of the start pose, which
+    /// the open-loop replay would carry through the whole run.
+    pub fn with_start_pose(mut self) -> Self {
+        let rest = self
+            .u
+            .iter()
+            .take(START_ROWS)
+            .take_while(|r| r.iter().all(|v| v.abs() < 1e-3))
+            .count()
+            .max(1);
+        for i in 0..self.alpha0.len() {
+            if let Some(s) = self
+                .signals
+                .iter()
+                .find(|s| s.kind == SignalKind::Alpha && s.joint == Some(i))
+            {
+                self.alpha0[i] = s.values[..rest].iter().sum::<f64>() / rest as f64;
+            }
+        }
+        self.start_rows = rest;
+        self
+    }
+}
+
 /// Measured natural frequencies at given poses.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FreqRun {
@@ -317,33 +345,17 @@ pub fn parse_run<R: std::io::Read>(
             values,
         })
         .collect();
-    // the start pose: the mean of the leading rows at rest (every spool
-    // command below 1e-3, at most START_ROWS), the first row alone when the
-    // commands move at once; averaging keeps the angle sensors' noise out of
-    // the start pose, which the open-loop replay would carry through the run
-    let rest = u
-        .iter()
-        .take(START_ROWS)
-        .take_while(|r| r.iter().all(|v: &f64| v.abs() < 1e-3))
-        .count()
-        .max(1);
-    let alpha0 = (0..n)
-        .map(|i| {
-            signals
-                .iter()
-                .find(|s| s.kind == SignalKind::Alpha && s.joint == Some(i))
-                .map(|s| s.values[..rest].iter().sum::<f64>() / rest as f64)
-                .unwrap_or(0.0)
-        })
-        .collect();
-    Ok(Run::Time(TimeRun {
-        file: file.to_string(),
-        t,
-        u,
-        alpha0,
-        signals,
-        start_rows: rest,
-    }))
+    Ok(Run::Time(
+        TimeRun {
+            file: file.to_string(),
+            t,
+            u,
+            alpha0: vec![0.0; n],
+            signals,
+            start_rows: 1,
+        }
+        .with_start_pose(),
+    ))
 }
 
 /// Noise level (standard deviation) of a sampled signal estimated from its
