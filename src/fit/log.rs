@@ -220,7 +220,7 @@ pub fn parse_run<R: std::io::Read>(
             let mut f = [None, None];
             for (k, (_, name)) in fc.iter().enumerate() {
                 let v = row[n + k];
-                if !(v > 0.0) {
+                if v.is_nan() || v <= 0.0 {
                     return Err(csv.err(format!("line {line}: {name} must be > 0 Hz (got {v})")));
                 }
                 f[if name == "f1" { 0 } else { 1 }] = Some(v);
@@ -303,7 +303,7 @@ pub fn parse_run<R: std::io::Read>(
     let mut values: Vec<Vec<f64>> = vec![Vec::new(); sigs.len()];
     while let Some(line) = csv.next_row(&cols, &mut row)? {
         if let Some(&last) = t.last()
-            && !(row[0] > last)
+            && (row[0].is_nan() || row[0] <= last)
         {
             return Err(csv.err(format!(
                 "line {line}: t = {} is not after the previous row's {last}",

@@ -383,10 +383,9 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
     // Gauss-Newton Hessian at the optimum
     let j = fd_jacobian(&theta, &r, o.fd_step, &bounds, |pts| {
         use rayon::prelude::*;
-        Ok(pts
-            .par_iter()
+        pts.par_iter()
             .map(|p| problem.apply(p))
-            .collect::<std::result::Result<Vec<_>, _>>()?)
+            .collect::<std::result::Result<Vec<_>, _>>()
     })
     .map_err(argmin_err)?;
     let p = params.len();
@@ -497,7 +496,7 @@ pub fn covariance(
     for k in 0..p {
         let l = eig.eigenvalues[k];
         let v = eig.eigenvectors.column(k);
-        let bad = !(l > RANK_TOLERANCE * lmax) || (s2 / l).sqrt() > MAX_DIRECTION_ERROR;
+        let bad = l.is_nan() || l <= RANK_TOLERANCE * lmax || (s2 / l).sqrt() > MAX_DIRECTION_ERROR;
         if bad {
             let vmax = v.amax();
             let mut terms = Vec::new();

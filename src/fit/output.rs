@@ -247,6 +247,9 @@ pub fn calibrated_toml(text: &str, file: &str, base: &BoomSpec, o: &FitOutcome) 
     Ok(head + &doc.to_string())
 }
 
+/// One panel of fit.svg: title, abscissa, measured, before, after.
+type Panel = (String, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 const MEASURED: RGBColor = RGBColor(120, 120, 120);
 const BEFORE: RGBColor = RGBColor(255, 127, 14);
 const AFTER: RGBColor = RGBColor(31, 119, 180);
@@ -255,7 +258,7 @@ const AFTER: RGBColor = RGBColor(31, 119, 180);
 /// measured, simulated with the file's values and with the fitted ones; for
 /// a frequency run, measured and model frequencies per pose.
 pub fn fit_svg(runs: &[Run], o: &FitOutcome) -> Result<String> {
-    let mut panels: Vec<(String, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut panels: Vec<Panel> = Vec::new();
     for (k, run) in runs.iter().enumerate() {
         match (run, &o.before[k], &o.after[k]) {
             (Run::Time(r), RunOutput::Time(b), RunOutput::Time(a)) => {
