@@ -6,7 +6,7 @@ use super::log::{Signal, SignalKind, TimeRun};
 use super::replay::{replay, simulated_value};
 use crate::model::Model;
 use crate::model::boom::BoomSpec;
-use crate::report::table::Table;
+use crate::io::Table;
 
 /// Raised-cosine pulse on `s in [0, 1]`, 0 outside: `(1 - cos 2 pi s) / 2`.
 fn bump(s: f64) -> f64 {
