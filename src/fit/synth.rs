@@ -4,9 +4,9 @@
 
 use super::log::{Signal, SignalKind, TimeRun};
 use super::replay::{replay, simulated_value};
+use crate::io::Table;
 use crate::model::Model;
 use crate::model::boom::BoomSpec;
-use crate::io::Table;
 
 /// Raised-cosine pulse on `s in [0, 1]`, 0 outside: `(1 - cos 2 pi s) / 2`.
 fn bump(s: f64) -> f64 {
