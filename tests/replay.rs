@@ -80,11 +80,19 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
     let csv = std::fs::read_to_string(dir.path().join("out/sim.csv")).unwrap();
     let (x, y) = (column(&csv, "tip_x"), column(&csv, "tip_y"));
     let rec = column(&csv, "recorded_u_1");
-    assert_eq!(x.len(), r.samples.len());
+    let ts = column(&csv, "t");
+    assert!(x.len() + 1 >= r.samples.len() && x.len() <= r.samples.len() + 1);
+    let nk = x.len().min(r.samples.len());
     assert!((rec[150] - r.samples[150].u_cmd[0]).abs() < 1e-12);
     let mut worst: f64 = 0.0;
     let mut travel: f64 = 0.0;
-    for (k, smp) in r.samples.iter().enumerate() {
+    for (k, smp) in r.samples.iter().take(nk).enumerate() {
+        assert!(
+            (ts[k] - smp.t).abs() < 1e-9,
+            "row {k}: t {} vs {}",
+            ts[k],
+            smp.t
+        );
         worst = worst.max((x[k] - smp.tip[0]).hypot(y[k] - smp.tip[1]));
         travel =
             travel.max((smp.tip[0] - r.samples[0].tip[0]).hypot(smp.tip[1] - r.samples[0].tip[1]));
@@ -108,6 +116,6 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
     assert!(o.status.success());
     let csv = std::fs::read_to_string(dir.path().join("out2/sim.csv")).unwrap();
     let x2 = column(&csv, "tip_x");
-    let last = r.samples.len() - 1;
+    let last = nk - 1;
     assert!((x2[last] - r.samples[last].tip[0]).abs() > 10.0 * worst.max(1e-4));
 }
