@@ -246,7 +246,12 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
     let tips: Vec<[f64; 2]> = r.samples.iter().map(|s| s.tip).collect();
     let plan: Vec<[f64; 2]> = r.samples.iter().map(|s| s.plan_tip).collect();
     let te = tip_error(&t, &tips, &plan);
-    let rv = residual(&t, &tips, r.motion_end);
+    let rv = residual(
+        &t,
+        &tips,
+        r.motion_end,
+        crate::pipeline::stages::rest_first_hz(&model, &r),
+    );
     let report = json!({
         "boom": spec.name,
         "plan": plan_path.display().to_string(),

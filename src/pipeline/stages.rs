@@ -15,7 +15,9 @@ use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
 use crate::plan::path::{PathSpec, Resampled, read_path, resample};
 use crate::report::judge::{RunLimits, run_limits};
-use crate::report::metrics::{Energy, Residual, TipError, hydraulic_energy, residual, tip_error};
+use crate::report::metrics::{
+    Energy, Residual, TipError, detrend, hydraulic_energy, residual, tip_error,
+};
 use crate::report::outputs::{
     BoomInfo, CheckInfo, LimitsInfo, ModesInfo, PathInfo, PlanSample, PlannerInfo, SimulationInfo,
     SolveReport, TimingInfo, WallTimes,
@@ -92,6 +94,17 @@ pub fn first_frequencies(
         f.first().copied().unwrap_or(f64::NAN),
         f.get(1).copied().unwrap_or(f64::NAN),
     ))
+}
+
+/// Hz, the first natural frequency at the simulated run's last state (the
+/// boom at rest; NaN when it cannot be computed): the residual metric's
+/// trend filter is set from it.
+pub fn rest_first_hz(model: &Model, sim: &SimResult) -> f64 {
+    let Some(last) = sim.samples.last() else {
+        return f64::NAN;
+    };
+    let mut ws = Workspace::new(model);
+    first_frequencies(model, &mut ws, &last.y[..model.ndof]).map_or(f64::NAN, |f| f.0)
 }
 
 /// Linear interpolation of `ys(xs)` at `x`, clamped to the ends.
@@ -698,7 +711,10 @@ pub fn judge(
     let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
     let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
     let te = tip_error(&ts, &tips, &ptips);
-    let rv = residual(&ts, &tips, sim.motion_end);
+    let f1_rest = rest_first_hz(model, sim);
+    let rv = residual(&ts, &tips, sim.motion_end, f1_rest);
+    let d = detrend(&ts, &tips, sim.motion_end, f1_rest);
+    let trend_rest = d.trend.last().copied().unwrap_or([0.0, 0.0]);
     let mut failures = Vec::new();
     let mut tolerance = |name: &str, value: f64, tol: Option<f64>| {
         if let Some(tol) = tol
@@ -770,6 +786,19 @@ pub fn judge(
             .filter(|(t, _)| **t >= sim.motion_end)
             .map(|(t, p)| [*t, (p[0] - rest[0]).hypot(p[1] - rest[1])])
             .collect(),
+        ringing: d
+            .t
+            .iter()
+            .zip(&d.ringing)
+            .map(|(t, r)| [*t, r[0].hypot(r[1])])
+            .collect(),
+        creep: d
+            .t
+            .iter()
+            .zip(&d.trend)
+            .map(|(t, p)| [*t, (p[0] - trend_rest[0]).hypot(p[1] - trend_rest[1])])
+            .collect(),
+        ringing_creep_m: Some([rv.ringing_m, rv.creep_m]),
         max_tip_error: o.max_tip_error,
         max_residual: o.max_residual,
     };

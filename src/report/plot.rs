@@ -28,6 +28,8 @@ const GROUND: RGBColor = RGBColor(160, 120, 80);
 const TOL_TIP: RGBColor = RGBColor(255, 127, 14);
 const TOL_RES: RGBColor = RGBColor(148, 103, 189);
 const SETTLE: RGBColor = RGBColor(120, 160, 220);
+const RINGING: RGBColor = RGBColor(44, 160, 44);
+const CREEP: RGBColor = RGBColor(140, 86, 75);
 
 /// The boom at one instant (m, world frame): the drawn polyline from the
 /// base joint through the links' deflected shapes to the tip, the joints
@@ -100,6 +102,13 @@ pub struct ErrorPlot {
     /// Residual deviation `[t (s), |tip(t) - tip at rest| (m)]` in the settle
     /// window.
     pub residual: Vec<[f64; 2]>,
+    /// Ringing `[t (s), |tip(t) - trend(t)| (m)]` in the settle window
+    /// (report::metrics::detrend).
+    pub ringing: Vec<[f64; 2]>,
+    /// Creep `[t (s), |trend(t) - trend at rest| (m)]` in the settle window.
+    pub creep: Vec<[f64; 2]>,
+    /// `residual_vibration.ringing_m` and `creep_m` (m), named in the legend.
+    pub ringing_creep_m: Option<[f64; 2]>,
     /// Tolerance on the tip error (m), drawn over the whole span.
     pub max_tip_error: Option<f64>,
     /// Tolerance on the residual vibration (m), drawn over the settle window.
@@ -408,7 +417,13 @@ pub fn tip_svg(path: &Path, data: &TipPlot) -> Result<()> {
 }
 
 fn render_error(data: &ErrorPlot) -> std::result::Result<String, String> {
-    let tb = bounds(data.tip_error.iter().chain(&data.residual));
+    let tb = bounds(
+        data.tip_error
+            .iter()
+            .chain(&data.residual)
+            .chain(&data.ringing)
+            .chain(&data.creep),
+    );
     let (mut t0, mut t1, mut ymax) = match tb {
         Some(b) => (b[0], b[1], b[3].max(0.0)),
         None => (0.0, 1.0, 0.0),
@@ -524,6 +539,39 @@ fn render_error(data: &ErrorPlot) -> std::result::Result<String, String> {
                     PathElement::new(vec![(x, y), (x + 20, y)], SIMULATED.stroke_width(2))
                 });
         }
+        let (ring_m, creep_m) = match data.ringing_creep_m {
+            Some([r, c]) => (
+                format!(" (ringing_m = {r:.4} m)"),
+                format!(" (creep_m = {c:.4} m)"),
+            ),
+            None => (String::new(), String::new()),
+        };
+        for (series, colour, label) in [
+            (
+                &data.ringing,
+                RINGING,
+                format!("ringing: |tip - trend|{ring_m}"),
+            ),
+            (
+                &data.creep,
+                CREEP,
+                format!("creep: |trend - trend at rest|{creep_m}"),
+            ),
+        ] {
+            if series.is_empty() {
+                continue;
+            }
+            chart
+                .draw_series(LineSeries::new(
+                    thin_series(series, t0, t1, columns),
+                    colour.stroke_width(2),
+                ))
+                .map_err(draw_err)?
+                .label(label)
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                });
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperRight)
@@ -613,6 +661,9 @@ mod tests {
             title: "pump-42m5: tip error and residual vibration".into(),
             tip_error,
             settle_start_s: Some(t_motion),
+            ringing: residual.iter().map(|p| [p[0], 0.8 * p[1]]).collect(),
+            creep: residual.iter().map(|p| [p[0], 0.2 * p[1]]).collect(),
+            ringing_creep_m: Some([0.0123, 0.0045]),
             residual,
             max_tip_error: Some(0.15),
             max_residual: Some(0.05),
@@ -680,6 +731,8 @@ mod tests {
             "max_residual = 0.05 m",
             "tip error |tip - planned tip|",
             "residual: |tip - tip at rest|",
+            "ringing: |tip - trend| (ringing_m = 0.0123 m)",
+            "creep: |trend - trend at rest| (creep_m = 0.0045 m)",
         ] {
             assert!(has_text(&svg, t), "missing text `{t}`");
         }
