@@ -417,6 +417,49 @@ pub struct SimulationSpec {
     /// false (model.md 7's force law, which leaves the spring out).
     #[serde(default)]
     pub seed_spring: bool,
+    /// How the simulated boom differs from the nominal one the plan, the
+    /// shaper and the feed-forward are made for; none by default.
+    #[serde(default)]
+    pub model_error: Option<ModelError>,
+}
+
+/// `[simulation] model_error = { ei = 0.8, tip_mass = 300.0 }`: applied to
+/// the simulated boom only. The first bending frequency scales about as
+/// `sqrt(ei)` (model.md 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelError {
+    /// Factor on every link's bending stiffness `EI` (default 1).
+    #[serde(default = "default_ei_factor")]
+    pub ei: f64,
+    /// kg, point mass added at the last link's tip (default 0).
+    #[serde(default)]
+    pub tip_mass: f64,
+}
+
+fn default_ei_factor() -> f64 {
+    1.0
+}
+
+impl ModelError {
+    /// The boom as simulated: `spec` with every `EI` times `ei` and
+    /// `tip_mass` added at the last link's tip.
+    pub fn apply(&self, spec: &BoomSpec) -> BoomSpec {
+        let mut out = spec.clone();
+        for l in &mut out.links {
+            l.ei *= self.ei;
+        }
+        if self.tip_mass > 0.0
+            && let Some(l) = out.links.last_mut()
+        {
+            l.point_masses.push(PointMass {
+                x: l.length,
+                mass: self.tip_mass,
+            });
+        }
+        out.simulation.model_error = None;
+        out
+    }
 }
 
 /// Initial deflection of a plan simulation (`[simulation] start`).
@@ -455,6 +498,7 @@ impl Default for SimulationSpec {
             pressure_feedback: default_pressure_feedback(),
             start: StartDeflection::Static,
             seed_spring: false,
+            model_error: None,
         }
     }
 }
@@ -1060,6 +1104,10 @@ impl BoomSpec {
         let s = &self.simulation;
         c.positive("key simulation.dt_output", s.dt_output)?;
         c.non_negative("key simulation.settle", s.settle)?;
+        if let Some(me) = &s.model_error {
+            c.positive("key simulation.model_error.ei", me.ei)?;
+            c.non_negative("key simulation.model_error.tip_mass", me.tip_mass)?;
+        }
         if !(s.rtol.is_finite() && s.rtol > 0.0 && s.rtol < 1.0) {
             return Err(c.fail(
                 "key simulation.rtol",

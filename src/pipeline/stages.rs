@@ -660,7 +660,8 @@ pub fn sample_plan(
 }
 
 /// Stage 5: simulate the plan with PD tracking through the motion and the
-/// settle window (model.md 7).
+/// settle window (model.md 7), on the boom with `[simulation] model_error`
+/// applied when the file names one.
 pub fn simulate(
     model: &Model,
     spec: &BoomSpec,
@@ -674,7 +675,15 @@ pub fn simulate(
         settle: o.settle,
         ..SimSettings::from_spec(spec)
     };
-    simulate_plan(model, &sp.trajectory, &settings)
+    match &spec.simulation.model_error {
+        // The boom as built differs from the one planned for: only the
+        // simulated plant changes; the plan, shaper and feed-forward stay.
+        Some(me) => {
+            let plant = Model::new(&me.apply(spec))?;
+            simulate_plan(&plant, &sp.trajectory, &settings)
+        }
+        None => simulate_plan(model, &sp.trajectory, &settings),
+    }
 }
 
 /// Stage 6's result: what the run is judged on and the plots.

@@ -1,0 +1,70 @@
+//! `[simulation] model_error`: the simulated boom differs from the planned
+//! one; the plan stays the nominal one.
+
+use std::path::Path;
+use std::process::Command;
+
+fn solve(dir: &Path, boom: &str, out: &str) -> std::process::Output {
+    let b = dir.join(format!("{out}.toml"));
+    std::fs::write(&b, boom).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(["solve", "--boom"])
+        .arg(&b)
+        .arg("problems/pump-42m5-slab/path.csv")
+        .arg("--out")
+        .arg(dir.join(out))
+        .output()
+        .unwrap()
+}
+
+fn with_error(nominal: &str, key: &str) -> String {
+    nominal.replacen(
+        "[simulation]",
+        &format!("[simulation]\nmodel_error = {key}"),
+        1,
+    )
+}
+
+#[test]
+fn model_error_changes_the_simulated_boom_only() {
+    let d = tempfile::tempdir().unwrap();
+    let nominal = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
+    let a = solve(d.path(), &nominal, "nominal");
+    assert!(a.status.success(), "{}", String::from_utf8_lossy(&a.stderr));
+    let b = solve(d.path(), &with_error(&nominal, "{ ei = 0.64 }"), "off");
+    // the nominal static sag is planned for: the softer boom sags ~0.7 m
+    // more, over the slab's tolerances (exit 1, results written)
+    assert_eq!(
+        b.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&b.stderr)
+    );
+    let read = |o: &str, f: &str| std::fs::read_to_string(d.path().join(o).join(f)).unwrap();
+    // the plan is made for the nominal boom
+    assert_eq!(read("nominal", "plan.csv"), read("off", "plan.csv"));
+    let residual = |o: &str| {
+        let r: serde_json::Value = serde_json::from_str(&read(o, "report.json")).unwrap();
+        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
+    };
+    // a softer boom than planned (bending frequencies about 0.8x) rings more
+    let (rn, ro) = (residual("nominal"), residual("off"));
+    assert!(ro > 1.2 * rn, "ringing {ro} off vs {rn} nominal");
+}
+
+#[test]
+fn bad_model_error_is_refused_naming_the_key() {
+    let d = tempfile::tempdir().unwrap();
+    let nominal = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
+    for (bad, key) in [
+        ("{ ei = 0.0 }", "simulation.model_error.ei"),
+        ("{ tip_mass = -1.0 }", "simulation.model_error.tip_mass"),
+        ("{ stiffness = 0.8 }", "stiffness"),
+    ] {
+        let o = solve(d.path(), &with_error(&nominal, bad), "bad");
+        assert_eq!(o.status.code(), Some(2), "{bad}");
+        let msg = String::from_utf8_lossy(&o.stderr);
+        assert!(msg.contains(key), "{bad}: {msg}");
+        assert!(!d.path().join("bad").join("report.json").exists());
+    }
+}
