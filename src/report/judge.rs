@@ -209,6 +209,7 @@ mod tests {
             p_a: vec![100e5; n],
             p_b: vec![20e5; n],
             u: vec![0.0; n],
+            u_cmd: vec![0.0; n],
             energy: 0.0,
         };
         let samples: Vec<SimSample> = (0..11)
