@@ -2,12 +2,24 @@
 //! written whole or not at all; an error never leaves a half-written results
 //! folder and never clobbers a previous good result).
 //!
-//! Every file is first written under a temporary name in the target's own
+//! A single file is first written under a temporary name in the target's own
 //! folder (so the final `rename` stays on one file system and is atomic),
 //! flushed to disk with `fsync`, and only then renamed over the target.
+//!
+//! An output folder's set of files ([`OutputDir::write_all`]) is replaced as
+//! one group: the whole set is written into a fresh sibling folder
+//! `.<name>.tmp-<pid>-<n>` and exchanged with the target in one
+//! `renameat2(RENAME_EXCHANGE)`; the old set, now under the temporary name,
+//! is then removed. A reader holding the folder open sees one run's set or
+//! the next one's, never a mix. Where the folder holds anything that is not
+//! part of the set being written (a user's file, a subfolder, files of
+//! another command), or is `.`, a symbolic link, or on a file system without
+//! the exchange, the set is still rendered and fsynced first and then
+//! renamed in file by file, so nothing else in the folder is touched.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
+use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -122,31 +134,22 @@ where
 
 /// An output folder whose files are replaced as a group, held under an
 /// advisory lock (`flock` on the folder) while this value lives: a second
-/// run writing the same folder at the same time is refused.
+/// run writing the same folder at the same time is refused. When the set is
+/// swapped in, the lock moves with it: the new folder is locked before the
+/// exchange and the old one is unlocked only after its removal.
 #[derive(Debug, Clone)]
 pub struct OutputDir {
     dir: PathBuf,
-    _lock: Arc<File>,
+    lock: Arc<Mutex<File>>,
 }
 
-impl OutputDir {
-    /// Create the folder `dir` (and its parents) if needed and check that
-    /// files can be written in it.
-    pub fn create(dir: &Path) -> Result<Self> {
-        if dir.exists() && !dir.is_dir() {
-            return Err(Error::io(dir, "the output path is not a folder"));
-        }
-        fs::create_dir_all(dir)
-            .map_err(|e| Error::io(dir, format!("cannot create the output folder: {e}")))?;
-        let probe = temp_path(&dir.join("write-probe"))?;
-        OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&probe)
-            .map_err(|e| Error::io(dir, format!("cannot write in the output folder: {e}")))?;
-        let _ = fs::remove_file(&probe);
-        let lock = File::open(dir).map_err(|e| Error::io(dir, e))?;
-        match lock.try_lock() {
+/// Open and lock the folder now at `dir`. The folder may be swapped between
+/// the open and the lock (the lock then sits on the old, outgoing folder),
+/// so the locked handle is checked to still be the folder at `dir`.
+fn lock_dir(dir: &Path) -> Result<File> {
+    for _ in 0..16 {
+        let f = File::open(dir).map_err(|e| Error::io(dir, e))?;
+        match f.try_lock() {
             Ok(()) => {}
             Err(fs::TryLockError::WouldBlock) => {
                 return Err(Error::io(
@@ -162,8 +165,73 @@ impl OutputDir {
                 ));
             }
         }
-        // Under the lock no other run is writing here: temporary files are
-        // leftovers of a killed run.
+        let held = f.metadata().map_err(|e| Error::io(dir, e))?;
+        let now = fs::metadata(dir).map_err(|e| Error::io(dir, e))?;
+        if (held.dev(), held.ino()) == (now.dev(), now.ino()) {
+            return Ok(f);
+        }
+    }
+    Err(Error::io(
+        dir,
+        "another boomplan run keeps replacing this output folder; choose another --out",
+    ))
+}
+
+/// Whether `entry` (a name in the folder beside an output folder named
+/// `name`) is a sibling temporary folder `.<name>.tmp-<pid>-<n>`.
+fn is_sibling_temp(entry: &str, name: &str) -> bool {
+    entry
+        .strip_prefix('.')
+        .and_then(|r| r.strip_prefix(name))
+        .and_then(|r| r.strip_prefix(".tmp-"))
+        .is_some_and(|r| !r.is_empty() && r.bytes().all(|b| b.is_ascii_digit() || b == b'-'))
+}
+
+/// Remove a set folder: its plain files and links, then the folder itself
+/// (left in place if it holds anything else). Links are removed, never
+/// followed.
+fn remove_set(dir: &Path) {
+    if let Ok(rd) = fs::read_dir(dir) {
+        for e in rd.flatten() {
+            if e.file_type().is_ok_and(|t| !t.is_dir()) {
+                let _ = fs::remove_file(e.path());
+            }
+        }
+    }
+    let _ = fs::remove_dir(dir);
+}
+
+/// The folder holding `dir` and `dir`'s own name, when `dir` can be swapped
+/// as a whole: its last component is a plain name and it is a real folder,
+/// not a link to one.
+fn swap_place(dir: &Path) -> Option<(&Path, &std::ffi::OsStr)> {
+    let Some(std::path::Component::Normal(name)) = dir.components().next_back() else {
+        return None;
+    };
+    let meta = fs::symlink_metadata(dir).ok()?;
+    meta.is_dir().then_some((parent_of(dir), name))
+}
+
+impl OutputDir {
+    /// Create the folder `dir` (and its parents) if needed, check that files
+    /// can be written in it, lock it, and remove what a killed run left
+    /// behind: temporary files in it and sibling temporary folders beside it.
+    pub fn create(dir: &Path) -> Result<Self> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(Error::io(dir, "the output path is not a folder"));
+        }
+        fs::create_dir_all(dir)
+            .map_err(|e| Error::io(dir, format!("cannot create the output folder: {e}")))?;
+        let probe = temp_path(&dir.join("write-probe"))?;
+        OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&probe)
+            .map_err(|e| Error::io(dir, format!("cannot write in the output folder: {e}")))?;
+        let _ = fs::remove_file(&probe);
+        let lock = lock_dir(dir)?;
+        // Under the lock no other run is writing here: temporary files and
+        // sibling temporary folders are leftovers of a killed run.
         if let Ok(rd) = fs::read_dir(dir) {
             for e in rd.flatten() {
                 if e.file_type().is_ok_and(|t| t.is_file())
@@ -173,9 +241,21 @@ impl OutputDir {
                 }
             }
         }
+        if let Some((parent, name)) = swap_place(dir)
+            && let Ok(rd) = fs::read_dir(parent)
+        {
+            let name = name.to_string_lossy();
+            for e in rd.flatten() {
+                if e.file_type().is_ok_and(|t| t.is_dir())
+                    && is_sibling_temp(&e.file_name().to_string_lossy(), &name)
+                {
+                    remove_set(&e.path());
+                }
+            }
+        }
         Ok(OutputDir {
             dir: dir.to_path_buf(),
-            _lock: Arc::new(lock),
+            lock: Arc::new(Mutex::new(lock)),
         })
     }
 
@@ -190,13 +270,14 @@ impl OutputDir {
         Ok(out.remove(0))
     }
 
-    /// Write several files as a group: all are written to temporary names
-    /// and fsynced first; only when every one succeeded are they renamed
-    /// into place. On an error before the renames, no target is touched and
-    /// the temporary files are removed. (A rename itself failing midway, on
-    /// a healthy local file system, is not expected after the checks made
-    /// here; the targets then hold a mix of old and new whole files, never a
-    /// partial one.) Returns the written paths, in order.
+    /// Write several files as a group. When the folder holds nothing but
+    /// files of this group (a previous run of the same command), the whole
+    /// set is written and fsynced in a sibling folder which is exchanged
+    /// with this one in one rename; the old set is then removed. Otherwise
+    /// (see the module notes) all files are written to temporary names and
+    /// fsynced first and only then renamed into place one by one. On an
+    /// error before the exchange or the renames, no target is touched and
+    /// the temporary files are removed. Returns the written paths, in order.
     pub fn write_all(&self, files: &[(&str, &[u8])]) -> Result<Vec<PathBuf>> {
         let mut targets = Vec::with_capacity(files.len());
         for (name, _) in files {
@@ -224,6 +305,9 @@ impl OutputDir {
             }
             targets.push(target);
         }
+        if self.only_holds(files) && self.swap_in(files)? {
+            return Ok(targets);
+        }
         let mut temps: Vec<PathBuf> = Vec::with_capacity(files.len());
         for ((_, bytes), target) in files.iter().zip(&targets) {
             match write_temp(target, |w| w.write_all(bytes)) {
@@ -246,6 +330,91 @@ impl OutputDir {
         }
         sync_dir(&self.dir);
         Ok(targets)
+    }
+
+    /// Whether every entry of the folder is a plain file named in `files`
+    /// (so swapping the folder loses nothing but the files being replaced).
+    fn only_holds(&self, files: &[(&str, &[u8])]) -> bool {
+        let Ok(rd) = fs::read_dir(&self.dir) else {
+            return false;
+        };
+        rd.into_iter().all(|e| {
+            e.is_ok_and(|e| {
+                e.file_type().is_ok_and(|t| t.is_file())
+                    && files.iter().any(|(n, _)| e.file_name() == *n)
+            })
+        })
+    }
+
+    /// Write the set into a fresh sibling folder and exchange it with this
+    /// one. `Ok(false)`: the folder cannot be swapped here (not a plain
+    /// folder name, or the file system refuses the exchange), nothing was
+    /// changed; the caller renames file by file.
+    fn swap_in(&self, files: &[(&str, &[u8])]) -> Result<bool> {
+        let Some((parent, name)) = swap_place(&self.dir) else {
+            return Ok(false);
+        };
+        let mut tmp_name = std::ffi::OsString::from(".");
+        tmp_name.push(name);
+        tmp_name.push(format!(
+            ".tmp-{}-{}",
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        let tmp = parent.join(tmp_name);
+        fs::create_dir(&tmp)
+            .map_err(|e| Error::io(&tmp, format!("cannot create a temporary folder: {e}")))?;
+        let filled = (|| -> Result<File> {
+            if let Ok(m) = fs::metadata(&self.dir) {
+                let _ = fs::set_permissions(&tmp, m.permissions());
+            }
+            // Locked before it becomes the output folder, so the lock never
+            // lapses across the exchange.
+            let lock = File::open(&tmp).map_err(|e| Error::io(&tmp, e))?;
+            lock.try_lock()
+                .map_err(|e| Error::io(&tmp, format!("cannot lock a temporary folder: {e}")))?;
+            for (n, bytes) in files {
+                let p = tmp.join(n);
+                let mut f = OpenOptions::new()
+                    .write(true)
+                    .create_new(true)
+                    .open(&p)
+                    .map_err(|e| Error::io(&p, e))?;
+                f.write_all(bytes)
+                    .and_then(|()| f.sync_all())
+                    .map_err(|e| Error::io(self.dir.join(n), e))?;
+            }
+            sync_dir(&tmp);
+            Ok(lock)
+        })();
+        let new_lock = match filled {
+            Ok(l) => l,
+            Err(e) => {
+                remove_set(&tmp);
+                return Err(e);
+            }
+        };
+        if rustix::fs::renameat_with(
+            rustix::fs::CWD,
+            &tmp,
+            rustix::fs::CWD,
+            &self.dir,
+            rustix::fs::RenameFlags::EXCHANGE,
+        )
+        .is_err()
+        {
+            remove_set(&tmp);
+            return Ok(false);
+        }
+        sync_dir(parent);
+        // `tmp` now holds the old set, still locked by the old handle.
+        let old_lock = std::mem::replace(
+            &mut *self.lock.lock().unwrap_or_else(|e| e.into_inner()),
+            new_lock,
+        );
+        remove_set(&tmp);
+        drop(old_lock);
+        Ok(true)
     }
 }
 
