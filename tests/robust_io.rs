@@ -1,7 +1,9 @@
 //! Robustness through the real binary where a case file cannot say it: near
 //! duplicate waypoints on a real problem (the plan must not notice them),
 //! FIFOs as inputs, symbolic-link loops under `check`, a second writer into
-//! a locked output folder, and a killed run's temporary files.
+//! a locked output folder, a killed run's temporary files, and output sets
+//! replaced as one group (a reader, a killed writer and two writers never
+//! leave or see files of two runs together).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -13,7 +15,11 @@ fn repo() -> PathBuf {
 
 /// Run boomplan in `dir`, killing it after `limit` (a blocked run fails the
 /// test instead of hanging it).
-fn run_in(dir: &Path, args: &[&str], limit: Duration) -> Output {
+fn run_in<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(
+    dir: &Path,
+    args: &[S],
+    limit: Duration,
+) -> Output {
     let mut child = Command::new(env!("CARGO_BIN_EXE_boomplan"))
         .args(args)
         .current_dir(dir)
@@ -206,4 +212,214 @@ fn second_writer_is_refused_and_leftovers_are_removed() {
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
         .collect();
     assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
+}
+
+/// The files of one solve that do not vary from run to run of the same input.
+const SET: [&str; 4] = ["plan.csv", "sim.csv", "tip.svg", "error.svg"];
+/// Every file a solve writes.
+const ALL: [&str; 6] = [
+    "error.svg",
+    "plan.csv",
+    "report.html",
+    "report.json",
+    "sim.csv",
+    "tip.svg",
+];
+
+/// A folder with the small boom and two paths `a.csv`, `b.csv` whose plans
+/// differ, and the reference outputs of each (`ref-a`, `ref-b`).
+fn two_inputs() -> (tempfile::TempDir, [Vec<Vec<u8>>; 2]) {
+    let tmp = tempfile::TempDir::new().unwrap();
+    let d = tmp.path();
+    std::fs::copy(
+        repo().join("tests/bad_inputs/cli_base_boom.txt"),
+        d.join("boom.toml"),
+    )
+    .unwrap();
+    std::fs::write(d.join("a.csv"), "x,y\n2.4726,8.4380\n2.9,8.1\n").unwrap();
+    std::fs::write(d.join("b.csv"), "x,y\n2.4726,8.4380\n2.7,8.3\n2.9,8.1\n").unwrap();
+    let refs: [Vec<Vec<u8>>; 2] = ["a", "b"].map(|n| {
+        let o = run_in(
+            d,
+            &solve_args(n, &format!("ref-{n}")),
+            Duration::from_secs(60),
+        );
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        SET.iter()
+            .map(|f| std::fs::read(d.join(format!("ref-{n}")).join(f)).unwrap())
+            .collect()
+    });
+    assert_ne!(refs[0][0], refs[1][0], "the two plans must differ");
+    (tmp, refs)
+}
+
+fn solve_args(input: &str, out: &str) -> Vec<String> {
+    [
+        "solve",
+        &format!("{input}.csv"),
+        "--boom",
+        "boom.toml",
+        "--out",
+        out,
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn spawn(dir: &Path, args: &[String]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("boomplan starts")
+}
+
+/// Read the set in `dir` (a path that stays on one folder while it is read,
+/// e.g. `/proc/self/fd/N`). `None` if a file is missing (the set was swapped
+/// out and removed while being read); otherwise which input the report names
+/// (0 for `a.csv`, 1 for `b.csv`) and whether every file is that input's.
+fn read_set(dir: &Path, refs: &[Vec<Vec<u8>>; 2]) -> Option<(usize, bool)> {
+    let report = std::fs::read_to_string(dir.join("report.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&report).expect("report.json is whole");
+    let k = match v["path"]["file"].as_str() {
+        Some("a.csv") => 0,
+        Some("b.csv") => 1,
+        other => panic!("report names {other:?}"),
+    };
+    let mut same = true;
+    for (f, want) in SET.iter().zip(&refs[k]) {
+        same &= std::fs::read(dir.join(f)).ok()? == *want;
+    }
+    Some((k, same))
+}
+
+/// The names in `dir`, sorted.
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    v.sort();
+    v
+}
+
+/// The folder `out` holds exactly one run's whole set.
+fn assert_one_whole_set(d: &Path, refs: &[Vec<Vec<u8>>; 2], what: &str) {
+    let out = d.join("out");
+    assert_eq!(names_in(&out), ALL, "{what}");
+    let (k, same) = read_set(&out, refs).expect("all files present");
+    assert!(same, "{what}: files of two runs (report names input {k})");
+}
+
+#[test]
+fn a_reader_never_sees_two_runs_files_together() {
+    let (tmp, refs) = two_inputs();
+    let d = tmp.path().to_path_buf();
+    let out = d.join("out");
+    let o = run_in(&d, &solve_args("a", "out"), Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let done = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let reader = {
+        let done = done.clone();
+        let refs = refs.clone();
+        std::thread::spawn(move || {
+            use std::os::fd::AsRawFd;
+            let (mut whole, mut mixed, mut gone, mut seen) = (0, 0, 0, [0; 2]);
+            while !done.load(std::sync::atomic::Ordering::Relaxed) {
+                // One open folder: every file is read from the same set.
+                let f = std::fs::File::open(&out).unwrap();
+                let at = PathBuf::from(format!("/proc/self/fd/{}", f.as_raw_fd()));
+                match read_set(&at, &refs) {
+                    Some((k, true)) => {
+                        whole += 1;
+                        seen[k] += 1;
+                    }
+                    Some((_, false)) => mixed += 1,
+                    None => gone += 1,
+                }
+            }
+            (whole, mixed, gone, seen)
+        })
+    };
+    for i in 0..30 {
+        let o = run_in(
+            &d,
+            &solve_args(["b", "a"][i % 2], "out"),
+            Duration::from_secs(60),
+        );
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    }
+    done.store(true, std::sync::atomic::Ordering::Relaxed);
+    let (whole, mixed, gone, seen) = reader.join().unwrap();
+    assert_eq!(
+        mixed, 0,
+        "mixed sets read: {mixed} (whole {whole}, gone {gone})"
+    );
+    assert!(
+        seen[0] > 0 && seen[1] > 0,
+        "whole sets read per input: {seen:?}"
+    );
+    assert_one_whole_set(&d, &refs, "after the runs");
+}
+
+#[test]
+fn a_killed_run_leaves_the_previous_set_and_the_next_run_cleans_up() {
+    let (tmp, refs) = two_inputs();
+    let d = tmp.path();
+    let o = run_in(d, &solve_args("a", "out"), Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // A folder a run killed before its exchange left beside the output.
+    let left = d.join(".out.tmp-999999-0");
+    std::fs::create_dir(&left).unwrap();
+    std::fs::write(left.join("plan.csv"), "partial").unwrap();
+    // A folder that only looks similar is not ours.
+    std::fs::create_dir(d.join(".out.tmp-keep.me")).unwrap();
+    for k in 0..16u64 {
+        let mut child = spawn(d, &solve_args(["b", "a"][k as usize % 2], "out"));
+        std::thread::sleep(Duration::from_millis(8 * k));
+        child.kill().unwrap(); // SIGKILL
+        let _ = child.wait();
+        assert_one_whole_set(d, &refs, &format!("killed after {} ms", 8 * k));
+    }
+    let o = run_in(d, &solve_args("b", "out"), Duration::from_secs(60));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert_one_whole_set(d, &refs, "after a whole run");
+    assert_eq!(read_set(&d.join("out"), &refs), Some((1, true)));
+    let siblings: Vec<String> = names_in(d)
+        .into_iter()
+        .filter(|n| n.starts_with(".out."))
+        .collect();
+    assert_eq!(siblings, [".out.tmp-keep.me"]);
+}
+
+#[test]
+fn two_writers_into_one_folder_leave_one_runs_set() {
+    let (tmp, refs) = two_inputs();
+    let d = tmp.path();
+    let (mut ok, mut refused) = (0, 0);
+    for round in 0..10 {
+        let mut a = spawn(d, &solve_args("a", "out"));
+        let mut b = spawn(d, &solve_args("b", "out"));
+        for c in [&mut a, &mut b] {
+            let status = c.wait().unwrap();
+            let mut err = String::new();
+            std::io::Read::read_to_string(c.stderr.as_mut().unwrap(), &mut err).unwrap();
+            match status.code() {
+                Some(0) => ok += 1,
+                Some(2) => {
+                    assert!(err.contains("another boomplan run"), "{err}");
+                    refused += 1;
+                }
+                other => panic!("round {round}: exit {other:?}: {err}"),
+            }
+        }
+        assert_one_whole_set(d, &refs, &format!("round {round}"));
+    }
+    assert!(
+        ok >= 10,
+        "at least one writer per round ends the job: {ok} ok, {refused} refused"
+    );
 }
