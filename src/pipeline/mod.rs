@@ -104,6 +104,13 @@ pub fn solve(
     let path = stages::read_and_resample(spec, path_file)?;
     let plan = stages::plan_joints(&model, spec, o, &path.rs)?;
     let time = stages::time_law(&model, &mut ws, spec, o, &path.rs, &plan.plan)?;
+    crate::io::bound_output(
+        time.law.timed.law.duration() + o.settle,
+        "the motion's duration (the time law) plus the settle window",
+        o.dt,
+        "the output step (--dt or [simulation] dt_output)",
+        model.n,
+    )?;
     let sampled = stages::sample_plan(&model, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
     let sim = stages::simulate(&model, spec, o, &sampled)?;
     let judged = stages::judge(&model, spec, o, &path.path, &sampled, &sim)?;

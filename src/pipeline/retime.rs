@@ -243,6 +243,15 @@ pub fn retime(
             Err(_) if attempt > 0 && last_ok.is_some() => break,
             Err(e) => return Err(e),
         };
+        // the motion's own length is known only now: bound its samples
+        // before they (and the inverse dynamics on them) are allocated
+        crate::io::bound_output(
+            timed.law.duration(),
+            "the motion's duration (the time law on [limits] and [hydraulics])",
+            dt,
+            "the output step (--dt or [simulation] dt_output)",
+            n,
+        )?;
         let samples = timing::sample(&timed.law, dt)?;
         // every produced trajectory is checked again against its limits on
         // the output samples; an excess between grid points tightens all

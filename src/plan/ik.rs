@@ -71,9 +71,9 @@ mod qp;
 mod search;
 mod sqp;
 
-use crate::model::cylinder::CylinderGeometry;
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PlannerWeights};
+use crate::model::cylinder::CylinderGeometry;
 use rayon::prelude::*;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
@@ -233,7 +233,9 @@ impl PlannerSettings {
         for (i, l) in spec.links.iter().enumerate() {
             let mut lim = l.joint_limits.unwrap_or([f64::NEG_INFINITY, f64::INFINITY]);
             if let Some(c) = &l.cylinder {
-                let jc = cyls[i].as_ref().expect("a cylinder table gives a joint cylinder");
+                let jc = cyls[i]
+                    .as_ref()
+                    .expect("a cylinder table gives a joint cylinder");
                 let (extend_n, retract_n) = available_force(&jc.params);
                 s.cylinders.push(CylinderLoad {
                     joint: i,
