@@ -19,6 +19,7 @@ pub mod cli;
 pub mod control;
 pub mod error;
 pub mod fit;
+pub mod generate;
 pub mod hydraulics;
 pub mod io;
 pub mod model;

@@ -1297,3 +1297,58 @@ pub fn plan(
         joint_weights: w,
     })
 }
+
+/// A pose found by the per-sample least-ratio search (`search.rs`).
+#[derive(Debug, Clone)]
+pub struct LeastPose {
+    /// rad, joint angles.
+    pub alpha: Vec<f64>,
+    /// m, joints `o_2 .. o_n` and the static tip (world frame, model.md 5).
+    pub points: Vec<[f64; 2]>,
+    /// Worst holding force ratio `max_c |F_c| / available_c` of the pose.
+    pub ratio: f64,
+    /// 0-based joint of the cylinder that needs `ratio`, if any.
+    pub joint: Option<usize>,
+}
+
+/// The least-ratio pose with the static tip on `p` (m), searched from
+/// `seeds` (rad) and `extra` seeded uniform starts in the joint box, inside
+/// the joint limits and the clearance of `settings` (the search the planner
+/// uses for its first pose, repairs and refusals). `None` when no start
+/// reaches the point.
+pub fn least_ratio_pose(
+    model: &Model,
+    settings: &PlannerSettings,
+    p: [f64; 2],
+    seeds: &[Vec<f64>],
+    extra: usize,
+    seed: u64,
+) -> Option<LeastPose> {
+    let w = settings
+        .joint_weights
+        .clone()
+        .unwrap_or_else(|| joint_weights(model));
+    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
+    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
+    let ctx = Ctx {
+        red: &model.reduced,
+        flex: model.n_modal() > 0 && model.gravity > 0.0,
+        w: &w,
+        lo: &lo,
+        hi: &hi,
+        ymin: settings.ground_y + settings.clearance,
+        tol: 0.01 * settings.tol_position,
+        tol_phi: 0.01 * settings.tol_phi,
+        cyl: &settings.cylinders,
+        load_limit: settings.load_limit,
+        force_margin: settings.force_margin.max(settings.load_limit),
+    };
+    let all = search::starts(&ctx, seeds, extra, seed);
+    let l = search::least_ratio(&ctx, &Target { p, phi: None }, &all).ok()?;
+    Some(LeastPose {
+        alpha: l.sample.alpha.clone(),
+        points: l.sample.ev.pts.clone(),
+        ratio: l.ratio,
+        joint: l.cylinder.map(|c| settings.cylinders[c].joint),
+    })
+}

@@ -1,0 +1,159 @@
+//! Generated problems through the planner (`boomplan::generate`).
+//!
+//! ```text
+//! cargo run --release --example generated -- [N] [SEED] [--solve]
+//! ```
+//!
+//! N problems (default 200) of seed SEED (default 1): each certified
+//! feasible one is planned and judged (static tip within 2 mm of the path,
+//! every holding ratio within `limits.force_margin` at the planned poses);
+//! the infeasible ones must be refused. With `--solve`, the certified ones
+//! also run the whole pipeline (`pipeline::solve`, no files) and the RMS
+//! tip error is reported against 0.1 % of the reach. Prints the success
+//! rate, worst static tip error, worst ratio, mean and max planner time,
+//! and the failures with their seeds.
+
+use boomplan::generate::{Expect, problem};
+use boomplan::hydraulics::actuator::available_force;
+use boomplan::model::Model;
+use boomplan::model::cylinder::CylinderGeometry;
+use boomplan::model::statics::equilibrium;
+use boomplan::pipeline::{SolveOptions, solve};
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let run_solve = args.iter().any(|a| a == "--solve");
+    let nums: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let n = nums.first().copied().unwrap_or(200) as usize;
+    let seed = nums.get(1).copied().unwrap_or(1);
+    let (mut cert, mut ok, mut infeas, mut refused, mut uncert, mut unc_planned) =
+        (0, 0, 0, 0, 0, 0);
+    let (mut worst_tip, mut worst_ratio) = (0.0f64, 0.0f64);
+    let mut times = Vec::new();
+    let (mut solved, mut solve_ok) = (0, 0);
+    for i in 0..n {
+        let p = match problem(seed, i) {
+            Ok(p) => p,
+            Err(e) => {
+                println!("problem {i}: generator error: {e}");
+                continue;
+            }
+        };
+        let t = Instant::now();
+        let res = p.plan();
+        let dt = t.elapsed().as_secs_f64();
+        match &p.expect {
+            Expect::Feasible(_) => {
+                cert += 1;
+                times.push(dt);
+                match res {
+                    Ok((pts, pl)) => {
+                        let (tip, ratio) = judge(&p, &pts, &pl.alpha);
+                        worst_tip = worst_tip.max(tip);
+                        worst_ratio = worst_ratio.max(ratio);
+                        if tip <= 2e-3 && ratio <= p.spec.limits.force_margin + 1e-6 {
+                            ok += 1;
+                        } else {
+                            println!(
+                                "FAIL problem {i} (seed {}, {}): tip {tip:.2e} m, ratio {ratio:.3}",
+                                p.seed,
+                                p.kind.name()
+                            );
+                        }
+                    }
+                    Err(e) => {
+                        println!("FAIL problem {i} (seed {}, {}): {e}", p.seed, p.kind.name())
+                    }
+                }
+                if run_solve {
+                    solved += 1;
+                    let dir = std::env::temp_dir().join(format!("boomplan-gen-{}", p.seed));
+                    std::fs::create_dir_all(&dir).expect("temp dir");
+                    let path = dir.join("path.csv");
+                    std::fs::write(&path, p.path_csv()).expect("path.csv");
+                    match solve(
+                        &p.spec,
+                        "generated",
+                        &path,
+                        &SolveOptions::from_spec(&p.spec),
+                    ) {
+                        Ok(o) => {
+                            let rms = o.tip_error.rms_m;
+                            let bar = 1e-3 * p.reach();
+                            if rms <= bar {
+                                solve_ok += 1;
+                            }
+                            println!(
+                                "solve problem {i} (seed {}): RMS {rms:.4} m (bar {bar:.4} m)",
+                                p.seed
+                            );
+                        }
+                        Err(e) => println!("solve problem {i} (seed {}): {e}", p.seed),
+                    }
+                }
+            }
+            Expect::Infeasible(why) => {
+                infeas += 1;
+                match res {
+                    Err(e) => {
+                        refused += 1;
+                        if i < 40 {
+                            println!("refused problem {i} ({}; {why}): {e}", p.kind.name());
+                        }
+                    }
+                    Ok(_) => println!(
+                        "NOT REFUSED problem {i} (seed {}, {}): {why}",
+                        p.seed,
+                        p.kind.name()
+                    ),
+                }
+            }
+            Expect::Uncertified(why) => {
+                uncert += 1;
+                if std::env::var_os("GEN_VERBOSE").is_some() {
+                    println!("uncertified problem {i} ({}): {why}", p.kind.name());
+                }
+                if res.is_ok() {
+                    unc_planned += 1;
+                }
+            }
+        }
+    }
+    let mean = times.iter().sum::<f64>() / times.len().max(1) as f64;
+    let max = times.iter().copied().fold(0.0, f64::max);
+    println!(
+        "seed {seed}, {n} problems: {cert} certified feasible, {ok} planned within the bar ({:.1} %); \
+         {infeas} infeasible, {refused} refused; {uncert} uncertified ({unc_planned} of them planned)",
+        100.0 * ok as f64 / cert.max(1) as f64
+    );
+    println!(
+        "worst static tip error {worst_tip:.2e} m, worst ratio {worst_ratio:.3}, planner mean {mean:.3} s, max {max:.3} s"
+    );
+    if run_solve {
+        println!("solve: {solve_ok} of {solved} within RMS 0.1 % of the reach");
+    }
+}
+
+/// Worst static tip distance (m) from its path point and worst holding ratio
+/// over the planned poses, from statics recomputed at `alpha` (model.md 5,
+/// 6, 7b).
+fn judge(p: &boomplan::generate::Problem, pts: &[[f64; 2]], alpha: &[Vec<f64>]) -> (f64, f64) {
+    let model = Model::new(&p.spec).expect("model");
+    let mut ws = boomplan::model::Workspace::new(&model);
+    let cyl = boomplan::hydraulics::cylinders(&p.spec).expect("cylinders");
+    let (mut tip, mut ratio) = (0.0f64, 0.0f64);
+    for (k, a) in alpha.iter().enumerate() {
+        let st = equilibrium(&model, &mut ws, a).expect("statics");
+        let t = boomplan::model::kinematics::tip(&model, &st.z);
+        tip = tip.max((t[0] - pts[k][0]).hypot(t[1] - pts[k][1]));
+        for (i, c) in cyl.iter().enumerate() {
+            let Some(c) = c else { continue };
+            let g: CylinderGeometry = c.geometry;
+            let f = st.torques[i] / g.moment_arm(a[i]);
+            let (ext, ret) = available_force(&c.params);
+            ratio = ratio.max(if f >= 0.0 { f / ext } else { -f / ret });
+        }
+    }
+    (tip, ratio)
+}

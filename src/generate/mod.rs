@@ -1,0 +1,651 @@
+//! Seeded generator of plausible booms and tip paths, for testing the
+//! planner and the pipeline on many problems.
+//!
+//! A boom: 3 to 6 sections, 15 to 60 m in total, built by editing the
+//! embedded default boom (`src/model/default_boom.toml`) and validated as a
+//! boom file is. Scaling laws, with `L` the total length (m) and `L_0 =
+//! 39.6 m` the default's:
+//!
+//! * section lengths: the first longest, falling about 5 % per section, +-8 %;
+//! * mass per metre `mu_i = 261 (L / L_0)^0.7 * 0.25^(i / (n-1))` kg/m
+//!   (the default falls from 261 to 62 kg/m base to tip), +-10 %;
+//! * `EI_i = 4e8 (L / L_0)^3 * 0.03^(i / (n-1))` N m^2, +-15 %;
+//! * cylinder pins and stroke: the default's section of the same role
+//!   (joint 1, or a fold joint) scaled by the section length, so the joint
+//!   range the stroke allows is the default's (model.md 6: a uniformly
+//!   scaled two-pin cylinder has the same angles); `joint_limits` the
+//!   default's;
+//! * bores: each cylinder holds the straight horizontal boom (all
+//!   `alpha = 0`) and [`SIZING_POSES`] seeded poses in the joint box clear
+//!   of the ground at [`SIZING_RATIO`] of its available force (`p_S A_A - p_T A_B`
+//!   extending, `p_S A_B - p_T A_A` retracting, model.md 7b), rod 0.62 of the
+//!   bore; valve flow, friction and dead volumes scale with the piston area.
+//!
+//! A path: a line, a column, a diagonal, a polyline with corners, an arc
+//! about the base or a low path near the ground, inside the annulus
+//! `0.35 R .. 0.85 R` about joint 1 (`R` the reach, the sum of the section
+//! lengths) and above the clearance; or an infeasible one: out of reach,
+//! unholdable (a heavy tip mass or a low supply pressure), below ground.
+//!
+//! Each feasible-looking problem is certified independently of the path-wide
+//! SQP: at [`CERT_POINTS`] points along the path the per-sample least-ratio
+//! search ([`crate::plan::ik::least_ratio_pose`]) finds a pose with the static
+//! tip on the point, inside every joint limit and the clearance, every
+//! holding ratio within `limits.force_margin`, and each pose within
+//! [`CERT_STEP`] of the previous one. Problems that fail the certificate are
+//! [`Expect::Uncertified`]: neither feasible nor infeasible.
+
+use crate::model::Model;
+use crate::model::boom::{BoomSpec, PerJoint, PointMass, default_boom};
+use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan};
+use crate::plan::path::{PathSpec, resample};
+
+/// Holding ratio each cylinder is sized for in the straight horizontal pose.
+pub const SIZING_RATIO: f64 = 0.6;
+/// Seeded poses (besides the straight horizontal one) the bores are sized over.
+pub const SIZING_POSES: usize = 40;
+/// Points along the path at which a problem is certified.
+pub const CERT_POINTS: usize = 30;
+/// rad, largest joint change between consecutive certified poses.
+pub const CERT_STEP: f64 = 0.35;
+/// Default boom's total section length (m).
+const L0: f64 = 39.6;
+
+/// What a path asks of the boom.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A straight line in the workspace.
+    Line,
+    /// A vertical line (a wall or column pour).
+    Column,
+    /// A line at 30-60 degrees.
+    Diagonal,
+    /// Three or four waypoints with corners.
+    Polyline,
+    /// An arc about joint 1.
+    Arc,
+    /// A horizontal line near the ground.
+    Low,
+    /// Ends beyond the reach (infeasible).
+    OutOfReach,
+    /// A heavy tip mass or a low supply pressure (infeasible).
+    Unholdable,
+    /// Dips below the ground (infeasible).
+    BelowGround,
+}
+
+impl Kind {
+    /// Short name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kind::Line => "line",
+            Kind::Column => "column",
+            Kind::Diagonal => "diagonal",
+            Kind::Polyline => "polyline",
+            Kind::Arc => "arc",
+            Kind::Low => "low",
+            Kind::OutOfReach => "out-of-reach",
+            Kind::Unholdable => "unholdable",
+            Kind::BelowGround => "below-ground",
+        }
+    }
+
+    /// Whether the kind is meant to be refused.
+    pub fn infeasible(&self) -> bool {
+        matches!(
+            self,
+            Kind::OutOfReach | Kind::Unholdable | Kind::BelowGround
+        )
+    }
+}
+
+/// What the certificate says of a problem.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Expect {
+    /// A pose sequence holds the whole path (rad, one per certified point).
+    Feasible(Vec<Vec<f64>>),
+    /// Refused for a stated reason (geometry, or no pose the search found
+    /// holds a point).
+    Infeasible(String),
+    /// Neither shown.
+    Uncertified(String),
+}
+
+/// One generated problem.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// Seed it was generated from.
+    pub seed: u64,
+    /// Path kind.
+    pub kind: Kind,
+    /// The boom (validated).
+    pub spec: BoomSpec,
+    /// m, tip waypoints (world frame).
+    pub waypoints: Vec<[f64; 2]>,
+    /// The certificate.
+    pub expect: Expect,
+}
+
+/// splitmix64: a ten-line seeded generator keeps the problems reproducible
+/// from their seed across versions without a dependency.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform in `[a, b)`.
+    fn uniform(&mut self, a: f64, b: f64) -> f64 {
+        a + (b - a) * ((self.next() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// A boom from `seed` (module doc), validated as a boom file.
+pub fn boom(seed: u64) -> crate::Result<BoomSpec> {
+    let mut rng = Rng(seed ^ 0x5eed_b00e);
+    boom_from(&mut rng, seed)
+}
+
+fn boom_from(rng: &mut Rng, seed: u64) -> crate::Result<BoomSpec> {
+    let base = default_boom();
+    let n = 3 + rng.below(4);
+    let total = rng.uniform(15.0, 60.0);
+    let s = total / L0;
+    let w: Vec<f64> = (0..n)
+        .map(|i| (1.0 - 0.05 * i as f64) * rng.uniform(0.92, 1.08))
+        .collect();
+    let wsum: f64 = w.iter().sum();
+    let mut spec = base.clone();
+    spec.name = format!("gen-{seed}-{n}x{total:.0}m");
+    spec.base = [0.0, 3.0 * s.sqrt()];
+    spec.links.clear();
+    let names = ["A", "B", "C", "D", "E", "F"];
+    for i in 0..n {
+        let t = i as f64 / (n - 1) as f64;
+        let len = total * w[i] / wsum;
+        // Template: joint 1 from section A, fold joints from B.
+        let tpl = &base.links[if i == 0 { 0 } else { 1 }];
+        let mut l = tpl.clone();
+        let k = len / tpl.length;
+        l.name = names[i].to_string();
+        l.length = len;
+        l.mass = 261.0 * s.powf(0.7) * 0.25f64.powf(t) * rng.uniform(0.9, 1.1) * len;
+        l.ei = 4.0e8 * s.powi(3) * 0.03f64.powf(t) * rng.uniform(0.85, 1.15);
+        let hw = 0.12 * l.mass;
+        l.point_masses = vec![
+            PointMass {
+                x: 0.04 * len,
+                mass: 0.08 * l.mass,
+            },
+            PointMass {
+                x: 0.85 * len,
+                mass: 0.06 * l.mass,
+            },
+            PointMass { x: len, mass: hw },
+        ];
+        if i == n - 1 {
+            l.point_masses.push(PointMass {
+                x: len,
+                mass: 180.0 * s,
+            });
+        }
+        if let Some(c) = l.cylinder.as_mut() {
+            c.parent_point = [k * c.parent_point[0], k * c.parent_point[1]];
+            c.link_point = [k * c.link_point[0], k * c.link_point[1]];
+            c.length_range = [k * c.length_range[0], k * c.length_range[1]];
+        }
+        spec.links.push(l);
+    }
+    spec.limits.joint_acceleration = PerJoint::List(
+        (0..n)
+            .map(|i| 0.1 + 0.2 * i as f64 / (n - 1) as f64)
+            .collect(),
+    );
+    size_bores(&mut spec, rng)?;
+    spec.validate("generated boom")?;
+    Ok(spec)
+}
+
+/// Size every bore so its cylinder holds the boom at [`SIZING_RATIO`] over
+/// the stated part of the workspace: the straight horizontal boom and
+/// [`SIZING_POSES`] seeded poses in the joint box with every joint above the
+/// clearance (module doc). With `k = d_rod / d`, the piston area `A_A = |F|
+/// / (rho (p_S - p_T (1 - k^2)))` pushing, `|F| / (rho (p_S (1 - k^2) -
+/// p_T))` pulling, `F = tau_s,i / r_i(alpha_i)` (model.md 5, 6), the largest
+/// over the poses.
+fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
+    let model = Model::new(spec)?;
+    let mut ws = crate::model::Workspace::new(&model);
+    let set = PlannerSettings::from_spec(spec)?;
+    let n = spec.links.len();
+    let ps = spec.hydraulics.supply_bar * 1e5;
+    let pt = spec.hydraulics.tank_bar * 1e5;
+    let k = 0.62;
+    let ymin = spec.ground_y + spec.clearance;
+    let mut need = vec![0.0f64; n];
+    let mut poses = vec![vec![0.0; n]];
+    for _ in 0..SIZING_POSES {
+        poses.push(
+            set.joint_limits
+                .iter()
+                .map(|l| rng.uniform(l[0], l[1]))
+                .collect(),
+        );
+    }
+    for a in &poses {
+        let st = crate::model::statics::equilibrium(&model, &mut ws, a)?;
+        let pts = crate::model::kinematics::joint_positions(&model, &st.z);
+        if pts.iter().skip(1).any(|p| p[1] < ymin) {
+            continue;
+        }
+        for (i, l) in spec.links.iter().enumerate() {
+            let Some(c) = l.cylinder.as_ref() else {
+                continue;
+            };
+            let f = st.torques[i] / c.geometry().moment_arm(a[i]);
+            let per_area = if f >= 0.0 {
+                ps - pt * (1.0 - k * k)
+            } else {
+                ps * (1.0 - k * k) - pt
+            };
+            need[i] = need[i].max(f.abs() / (SIZING_RATIO * per_area));
+        }
+    }
+    let mut max_flow: f64 = 0.0;
+    for (i, l) in spec.links.iter_mut().enumerate() {
+        let Some(c) = l.cylinder.as_mut() else {
+            continue;
+        };
+        let bore = (4.0 * need[i] / std::f64::consts::PI).sqrt().max(0.04);
+        let a_ratio = (bore / (c.bore_mm * 1e-3)).powi(2);
+        c.bore_mm = 1e3 * bore;
+        c.rod_mm = 1e3 * k * bore;
+        c.valve_flow_lpm *= a_ratio;
+        c.friction_viscous *= a_ratio;
+        c.friction_coulomb *= a_ratio;
+        c.moving_mass *= a_ratio;
+        c.dead_volume_l = [c.dead_volume_l[0] * a_ratio, c.dead_volume_l[1] * a_ratio];
+        max_flow = max_flow.max(c.valve_flow_lpm);
+    }
+    spec.hydraulics.pump_flow_lpm = max_flow;
+    Ok(())
+}
+
+/// Path kinds in the order the generator cycles through them (every tenth
+/// problem one of the infeasible kinds).
+const FEASIBLE: [Kind; 6] = [
+    Kind::Line,
+    Kind::Column,
+    Kind::Diagonal,
+    Kind::Polyline,
+    Kind::Arc,
+    Kind::Low,
+];
+const INFEASIBLE: [Kind; 3] = [Kind::OutOfReach, Kind::Unholdable, Kind::BelowGround];
+
+/// Problem number `index` of the set seeded by `seed`: a boom, a path and
+/// its certificate (module doc). Every tenth is one of the infeasible kinds.
+pub fn problem(seed: u64, index: usize) -> crate::Result<Problem> {
+    let pseed = seed
+        .wrapping_mul(0x1000_0000_01b3)
+        .wrapping_add(index as u64);
+    let mut rng = Rng(pseed);
+    let kind = if index % 10 == 9 {
+        INFEASIBLE[(index / 10) % 3]
+    } else {
+        FEASIBLE[rng.below(FEASIBLE.len())]
+    };
+    let mut spec = boom_from(&mut rng, pseed)?;
+    let reach: f64 = spec.links.iter().map(|l| l.length).sum();
+    let b = spec.base;
+    let ymin = spec.ground_y + spec.clearance + 0.3;
+    let inside = |p: [f64; 2]| {
+        let d = (p[0] - b[0]).hypot(p[1] - b[1]);
+        (0.35 * reach..=0.85 * reach).contains(&d) && p[1] >= ymin && p[0] > 0.0
+    };
+    let mut waypoints = Vec::new();
+    for _ in 0..200 {
+        waypoints = path_of(&mut rng, kind, b, reach, spec.ground_y + spec.clearance);
+        let ok = match kind {
+            Kind::OutOfReach | Kind::BelowGround => inside(waypoints[0]),
+            _ => {
+                waypoints.iter().all(|&p| inside(p))
+                    && densified(&waypoints).iter().all(|&p| inside(p))
+            }
+        };
+        if ok {
+            break;
+        }
+        waypoints.clear();
+    }
+    if waypoints.is_empty() {
+        return Err(crate::Error::input(
+            "generator",
+            format!(
+                "problem {index} of seed {seed}: no {} path found inside the workspace",
+                kind.name()
+            ),
+        ));
+    }
+    if kind == Kind::Unholdable {
+        if rng.below(2) == 0 {
+            let m: f64 = spec.links.iter().map(|l| l.mass).sum();
+            let last = spec.links.last_mut().expect("at least three links");
+            last.point_masses.push(PointMass {
+                x: last.length,
+                mass: 1.5 * m,
+            });
+        } else {
+            spec.hydraulics.supply_bar *= 0.3;
+        }
+        spec.validate("generated boom")?;
+    }
+    let expect = certify(&spec, &waypoints, kind)?;
+    Ok(Problem {
+        seed: pseed,
+        kind,
+        spec,
+        waypoints,
+        expect,
+    })
+}
+
+/// Points every `R / 100` along the polyline (for the inside test).
+fn densified(w: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    along(w, 60)
+}
+
+/// `count` points evenly spaced in arc length along the polyline `w`.
+fn along(w: &[[f64; 2]], count: usize) -> Vec<[f64; 2]> {
+    let seg: Vec<f64> = w
+        .windows(2)
+        .map(|p| (p[1][0] - p[0][0]).hypot(p[1][1] - p[0][1]))
+        .collect();
+    let total: f64 = seg.iter().sum();
+    (0..count)
+        .map(|j| {
+            let mut s = total * j as f64 / (count - 1) as f64;
+            for (i, &l) in seg.iter().enumerate() {
+                if s <= l || i == seg.len() - 1 {
+                    let u = if l > 0.0 { (s / l).min(1.0) } else { 0.0 };
+                    return [
+                        w[i][0] + u * (w[i + 1][0] - w[i][0]),
+                        w[i][1] + u * (w[i + 1][1] - w[i][1]),
+                    ];
+                }
+                s -= l;
+            }
+            w[w.len() - 1]
+        })
+        .collect()
+}
+
+fn path_of(rng: &mut Rng, kind: Kind, b: [f64; 2], reach: f64, floor: f64) -> Vec<[f64; 2]> {
+    let polar = |rng: &mut Rng, r0: f64, r1: f64| {
+        let r = rng.uniform(r0, r1) * reach;
+        let a = rng.uniform(-0.6, 1.3);
+        [b[0] + r * a.cos(), b[1] + r * a.sin()]
+    };
+    let line = |p: [f64; 2], ang: f64, len: f64| [p[0] + len * ang.cos(), p[1] + len * ang.sin()];
+    match kind {
+        Kind::Line => {
+            let p = polar(rng, 0.4, 0.8);
+            let ang = rng.uniform(0.0, std::f64::consts::TAU);
+            vec![p, line(p, ang, rng.uniform(0.1, 0.4) * reach)]
+        }
+        Kind::Column => {
+            let p = polar(rng, 0.4, 0.8);
+            let len = rng.uniform(0.1, 0.35) * reach;
+            vec![
+                p,
+                [
+                    p[0],
+                    p[1] + len * if rng.below(2) == 0 { 1.0 } else { -1.0 },
+                ],
+            ]
+        }
+        Kind::Diagonal => {
+            let p = polar(rng, 0.4, 0.8);
+            let ang = rng.uniform(0.52, 1.05) + if rng.below(2) == 0 { 0.0 } else { 1.57 };
+            vec![p, line(p, ang, rng.uniform(0.1, 0.35) * reach)]
+        }
+        Kind::Polyline => {
+            let mut w = vec![polar(rng, 0.4, 0.8)];
+            for _ in 0..2 + rng.below(2) {
+                let ang = rng.uniform(0.0, std::f64::consts::TAU);
+                let p = line(w[w.len() - 1], ang, rng.uniform(0.08, 0.2) * reach);
+                w.push(p);
+            }
+            w
+        }
+        Kind::Arc => {
+            let r = rng.uniform(0.45, 0.8) * reach;
+            let a0 = rng.uniform(-0.3, 0.9);
+            let span = rng.uniform(0.3, 0.8) * if rng.below(2) == 0 { 1.0 } else { -1.0 };
+            (0..13)
+                .map(|j| {
+                    let a = a0 + span * j as f64 / 12.0;
+                    [b[0] + r * a.cos(), b[1] + r * a.sin()]
+                })
+                .collect()
+        }
+        Kind::Low => {
+            let y = floor + rng.uniform(0.5, 1.5);
+            let x0 = rng.uniform(0.4, 0.6) * reach;
+            let x1 =
+                x0 + rng.uniform(0.1, 0.25) * reach * if rng.below(2) == 0 { 1.0 } else { -1.0 };
+            vec![[x0, y], [x1, y]]
+        }
+        Kind::OutOfReach => {
+            let p = polar(rng, 0.5, 0.7);
+            let a = (p[1] - b[1]).atan2(p[0] - b[0]);
+            vec![
+                p,
+                [b[0] + 1.1 * reach * a.cos(), b[1] + 1.1 * reach * a.sin()],
+            ]
+        }
+        Kind::BelowGround => {
+            let p = polar(rng, 0.4, 0.7);
+            vec![
+                p,
+                [
+                    p[0] + rng.uniform(-0.1, 0.1) * reach,
+                    -1.0 - rng.uniform(0.0, 2.0),
+                ],
+            ]
+        }
+        Kind::Unholdable => {
+            let p = polar(rng, 0.5, 0.8);
+            vec![
+                p,
+                line(p, rng.uniform(0.0, std::f64::consts::TAU), 0.2 * reach),
+            ]
+        }
+    }
+}
+
+/// The certificate of a problem (module doc).
+fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result<Expect> {
+    let reach: f64 = spec.links.iter().map(|l| l.length).sum();
+    let b = spec.base;
+    match kind {
+        Kind::OutOfReach => {
+            let d = waypoints
+                .iter()
+                .map(|p| (p[0] - b[0]).hypot(p[1] - b[1]))
+                .fold(0.0, f64::max);
+            return Ok(Expect::Infeasible(format!(
+                "{d:.3} m from the base, the boom is {reach:.3} m long"
+            )));
+        }
+        Kind::BelowGround => {
+            let y = waypoints.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min);
+            return Ok(Expect::Infeasible(format!(
+                "the path reaches y = {y:.3} m, ground_y = {:.3} m",
+                spec.ground_y
+            )));
+        }
+        _ => {}
+    }
+    let model = Model::new(spec)?;
+    let set = PlannerSettings::from_spec(spec)?;
+    let pts = along(waypoints, CERT_POINTS);
+    let mut poses: Vec<Vec<f64>> = Vec::with_capacity(pts.len());
+    for (k, &p) in pts.iter().enumerate() {
+        let pose = match poses.last() {
+            None => least_ratio_pose(&model, &set, p, &[], 24, k as u64),
+            Some(prev) => {
+                let near = least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 0, 0);
+                match near {
+                    Some(l) if l.ratio <= set.force_margin && step(prev, &l.alpha) <= CERT_STEP => {
+                        Some(l)
+                    }
+                    _ => {
+                        least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 12, k as u64)
+                    }
+                }
+            }
+        };
+        let Some(l) = pose else {
+            return Ok(Expect::Uncertified(format!(
+                "point {k}: no pose reaches it"
+            )));
+        };
+        if l.ratio > set.force_margin {
+            if kind == Kind::Unholdable {
+                return Ok(Expect::Infeasible(format!(
+                    "{:.1} % of cylinder {}",
+                    100.0 * l.ratio,
+                    l.joint.map_or(0, |j| j + 1)
+                )));
+            }
+            return Ok(Expect::Uncertified(format!(
+                "point {k}: least ratio {:.3} above the margin",
+                l.ratio
+            )));
+        }
+        let inside = l
+            .alpha
+            .iter()
+            .zip(&set.joint_limits)
+            .all(|(a, lim)| *a >= lim[0] - 1e-9 && *a <= lim[1] + 1e-9)
+            && l.points
+                .iter()
+                .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6);
+        if !inside {
+            return Ok(Expect::Uncertified(format!(
+                "point {k}: pose outside the limits"
+            )));
+        }
+        if let Some(prev) = poses.last()
+            && step(prev, &l.alpha) > CERT_STEP
+        {
+            return Ok(Expect::Uncertified(format!(
+                "point {k}: the pose jumps {:.3} rad",
+                step(prev, &l.alpha)
+            )));
+        }
+        poses.push(l.alpha);
+    }
+    if kind == Kind::Unholdable {
+        return Ok(Expect::Uncertified(
+            "unholdable kind, but every point has a pose within the margin".into(),
+        ));
+    }
+    Ok(Expect::Feasible(poses))
+}
+
+fn step(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+impl Problem {
+    /// The boom as a boom file (TOML).
+    pub fn boom_toml(&self) -> crate::Result<String> {
+        toml::to_string(&self.spec)
+            .map_err(|e| crate::Error::input("generator", format!("boom to TOML: {e}")))
+    }
+
+    /// The path as a `path.csv` (columns `x,y`, m).
+    pub fn path_csv(&self) -> String {
+        let mut s = format!(
+            "# generated: seed {}, {}\nx,y\n",
+            self.seed,
+            self.kind.name()
+        );
+        for p in &self.waypoints {
+            s.push_str(&format!("{:.6},{:.6}\n", p[0], p[1]));
+        }
+        s
+    }
+
+    /// m, the reach (sum of the section lengths).
+    pub fn reach(&self) -> f64 {
+        self.spec.links.iter().map(|l| l.length).sum()
+    }
+
+    /// Resample the path at `planner.resample` (as `solve` does) and plan it
+    /// with the flex planner.
+    pub fn plan(&self) -> crate::Result<(Vec<[f64; 2]>, crate::plan::ik::Plan)> {
+        let model = Model::new(&self.spec)?;
+        let set = PlannerSettings::from_spec(&self.spec)?;
+        let ps = PathSpec {
+            waypoints: self.waypoints.clone(),
+            t: None,
+            phi: None,
+            warnings: Vec::new(),
+            lines: (0..self.waypoints.len() as u64).map(|i| i + 3).collect(),
+        };
+        let rs = resample(&ps, self.spec.planner.resample)?;
+        let pl = plan(
+            &model,
+            &rs.points,
+            None,
+            &rs.waypoint_index,
+            &set,
+            PlannerKind::Flex,
+        )?;
+        Ok((rs.points, pl))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn booms_are_valid_and_in_the_stated_ranges() {
+        for seed in 0..20 {
+            let b = boom(seed).unwrap();
+            let n = b.links.len();
+            assert!((3..=6).contains(&n));
+            let total: f64 = b.links.iter().map(|l| l.length).sum();
+            assert!((15.0..=60.0).contains(&total), "{total}");
+            let mpm: Vec<f64> = b.links.iter().map(|l| l.mass / l.length).collect();
+            assert!(mpm[n - 1] < mpm[0]);
+            assert!(b.links[n - 1].ei < b.links[0].ei);
+            // The boom file round-trips through TOML and validates.
+            let text = toml::to_string(&b).unwrap();
+            let back = crate::model::boom::parse_boom(&text, "gen").unwrap();
+            assert_eq!(back.links.len(), n);
+        }
+    }
+
+    #[test]
+    fn generation_is_reproducible() {
+        let a = problem(7, 3).unwrap();
+        let b = problem(7, 3).unwrap();
+        assert_eq!(a.waypoints, b.waypoints);
+        assert_eq!(a.spec, b.spec);
+    }
+}
