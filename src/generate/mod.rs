@@ -208,6 +208,11 @@ fn boom_from(rng: &mut Rng, seed: u64) -> crate::Result<BoomSpec> {
             .map(|i| 0.1 + 0.2 * i as f64 / (n - 1) as f64)
             .collect(),
     );
+    // Tolerances in proportion to the reach: RMS tip error 0.1 %, largest
+    // 0.5 %, residual vibration 0.3 %.
+    spec.check.max_rms_error = Some(1e-3 * total);
+    spec.check.max_tip_error = Some(5e-3 * total);
+    spec.check.max_residual = Some(3e-3 * total);
     size_bores(&mut spec, rng)?;
     spec.validate("generated boom")?;
     Ok(spec)
