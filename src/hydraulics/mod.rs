@@ -2,9 +2,12 @@
 //! and the per-joint cylinder data built once from the boom file.
 pub mod actuator;
 
-use crate::model::Model;
 use crate::model::boom::BoomSpec;
 use crate::model::cylinder::CylinderGeometry;
+use crate::model::dynamics::potential_gradient;
+use crate::model::modal::{JointCondition, frequencies};
+use crate::model::statics::Statics;
+use crate::model::{Model, Workspace};
 use actuator::HydraulicParams;
 
 /// One joint's cylinder: its pin geometry (model.md 6) and its cylinder and
@@ -64,4 +67,31 @@ pub fn oil_joint_stiffness(model: &Model, alpha: &[f64]) -> crate::Result<Option
         }
     }
     Ok(any.then_some(k))
+}
+
+/// First (and second) natural frequency in Hz at the static pose `z`:
+/// with the oil-column joint stiffness where the boom has cylinders, joints
+/// locked otherwise.
+pub fn first_frequencies(
+    model: &Model,
+    ws: &mut Workspace,
+    z: &[f64],
+) -> crate::Result<(f64, f64)> {
+    let alpha = model.alphas(z);
+    let mut grad = vec![0.0; model.ndof];
+    potential_gradient(model, ws, z, &mut grad);
+    let st = Statics {
+        z: z.to_vec(),
+        torques: model.links.iter().map(|l| grad[l.offset]).collect(),
+        iterations: 0,
+        residual: 0.0,
+    };
+    let f = match oil_joint_stiffness(model, &alpha)? {
+        Some(k) => frequencies(model, ws, &st, &JointCondition::Hydraulic(k)),
+        None => frequencies(model, ws, &st, &JointCondition::Locked),
+    };
+    Ok((
+        f.first().copied().unwrap_or(f64::NAN),
+        f.get(1).copied().unwrap_or(f64::NAN),
+    ))
 }

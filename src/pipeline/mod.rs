@@ -9,13 +9,14 @@
 pub mod retime;
 pub mod stages;
 
+pub use crate::hydraulics::first_frequencies;
 use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::{Model, Workspace};
 use crate::plan::ik::PlannerKind;
 use crate::report::metrics::{Residual, TipError};
 use crate::report::outputs::{SolveReport, plan_table, sim_table};
 use crate::report::{ErrorPlot, OutputDir, Table, TipPlot};
-pub use stages::{first_frequencies, timing_limits};
+pub use crate::timing::timing_limits;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 

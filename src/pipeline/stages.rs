@@ -6,11 +6,9 @@
 use super::SolveOptions;
 use super::retime::{self, ForceRow, LawMaker, Retimed};
 use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
-use crate::hydraulics::oil_joint_stiffness;
+use crate::hydraulics::first_frequencies;
 use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
-use crate::model::modal::{JointCondition, frequencies};
-use crate::model::statics::Statics;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
 use crate::plan::path::{PathSpec, Resampled, read_path, resample};
@@ -24,77 +22,12 @@ use crate::report::outputs::{
 };
 use crate::report::{BoomSnapshot, ErrorPlot, TipPlot};
 use crate::sim::coupled::{JointTrajectory, SimResult, SimSettings, simulate_plan};
+use crate::timing::timing_limits;
 use crate::timing::{
-    self, Constraints, CylinderLimit, JointPath, LimitUse, ShapedOptions, Status, TimeSample,
-    Timed, TimingLimits,
+    self, Constraints, JointPath, LimitUse, ShapedOptions, Status, TimeSample, Timed, TimingLimits,
 };
 use std::path::Path;
 use std::time::Instant;
-
-/// Time-law limits from the boom file: stroke speeds from the rated valve
-/// flow over the inflow area (`Q_N / A_A` extending, `Q_N / A_B`
-/// retracting) or `max_speed`, whichever is lower; the shared pump flow; the
-/// joint accelerations and the tip speed.
-pub fn timing_limits(spec: &BoomSpec) -> TimingLimits {
-    let cylinders = spec
-        .links
-        .iter()
-        .map(|l| {
-            l.cylinder.as_ref().map(|c| {
-                let q_n = crate::units::lpm_to_m3s(c.valve_flow_lpm);
-                let (aa, ab) = (c.area_a(), c.area_b());
-                let cap = c.max_speed.unwrap_or(f64::INFINITY);
-                CylinderLimit {
-                    geometry: c.geometry(),
-                    area_a: aa,
-                    area_b: ab,
-                    max_extend_speed: (q_n / aa).min(cap),
-                    max_retract_speed: (q_n / ab).min(cap),
-                }
-            })
-        })
-        .collect();
-    let n = spec.links.len();
-    TimingLimits {
-        cylinders,
-        joint_speed: match &spec.limits.joint_speed {
-            Some(js) => (0..n).map(|i| Some(js.get(i))).collect(),
-            None => vec![],
-        },
-        joint_acceleration: (0..n)
-            .map(|i| Some(spec.limits.joint_acceleration.get(i)))
-            .collect(),
-        pump_flow: Some(crate::units::lpm_to_m3s(spec.hydraulics.pump_flow_lpm)),
-        tip_speed: Some(spec.limits.tip_speed),
-    }
-}
-
-/// First (and second) natural frequency in Hz at the static pose `z`:
-/// with the oil-column joint stiffness where the boom has cylinders, joints
-/// locked otherwise.
-pub fn first_frequencies(
-    model: &Model,
-    ws: &mut Workspace,
-    z: &[f64],
-) -> crate::Result<(f64, f64)> {
-    let alpha = model.alphas(z);
-    let mut grad = vec![0.0; model.ndof];
-    potential_gradient(model, ws, z, &mut grad);
-    let st = Statics {
-        z: z.to_vec(),
-        torques: model.links.iter().map(|l| grad[l.offset]).collect(),
-        iterations: 0,
-        residual: 0.0,
-    };
-    let f = match oil_joint_stiffness(model, &alpha)? {
-        Some(k) => frequencies(model, ws, &st, &JointCondition::Hydraulic(k)),
-        None => frequencies(model, ws, &st, &JointCondition::Locked),
-    };
-    Ok((
-        f.first().copied().unwrap_or(f64::NAN),
-        f.get(1).copied().unwrap_or(f64::NAN),
-    ))
-}
 
 /// Hz, the first natural frequency at the simulated run's last state (the
 /// boom at rest; NaN when it cannot be computed): the residual metric's

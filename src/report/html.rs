@@ -14,11 +14,12 @@
 //! and its largest value, so no limit excursion disappears from a plot).
 
 use super::Table;
+use crate::hydraulics::first_frequencies;
 use crate::model::Model;
 use crate::model::boom::{BeamKinematics, BoomSpec};
 use crate::model::kinematics::rotate;
 use crate::model::shapes::{CantileverMode, MAX_MODES, gauss_legendre};
-use crate::pipeline::{first_frequencies, timing_limits};
+use crate::timing::timing_limits;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 

@@ -28,6 +28,7 @@
 pub mod check;
 pub mod constraints;
 pub mod law;
+pub mod limits;
 pub mod path;
 pub mod profiles;
 pub mod shaper;
@@ -39,6 +40,7 @@ pub use constraints::{
     ConstraintKind, Constraints, CylinderLimit, FirstOrder, SecondOrder, TimingLimits,
 };
 pub use law::{TimeLaw, TimeSample, sample};
+pub use limits::timing_limits;
 pub use path::JointPath;
 pub use profiles::{
     Diagnostics, FailureReason, ProfileKind, ShapedOptions, Status, Timed, TimingFailure,
