@@ -68,24 +68,9 @@ fn problem_name(root: &Path, p: &Path) -> String {
     }
 }
 
-/// Verdict of one problem.
-#[derive(Debug, Clone)]
-pub struct Verdict {
-    /// Problem name (folder name).
-    pub name: String,
-    /// s, motion time.
-    pub motion_s: f64,
-    /// m.
-    pub max_m: f64,
-    /// m.
-    pub rms_m: f64,
-    /// m.
-    pub residual_m: f64,
-    /// `None` passed; `Some(reason)` failed (a tolerance, or an error).
-    pub failure: Option<String>,
-    /// The problem's input is invalid (exit 2 on its own): counted apart.
-    pub invalid: bool,
-}
+/// Verdict of one problem: its row of the summary table and of
+/// `index.html` (`has_page` is set once the results are written).
+pub type Verdict = crate::report::html::IndexRow;
 
 fn check_one(dir: &Path, name: &str, out_root: &Path) -> Verdict {
     let name = name.to_string();
@@ -108,6 +93,7 @@ fn check_one(dir: &Path, name: &str, out_root: &Path) -> Verdict {
             residual_m: r.residual.amplitude_m,
             failure: (!r.failures.is_empty()).then(|| r.failures.join("; ")),
             invalid: false,
+            has_page: false,
         })
     };
     run().unwrap_or_else(|e| Verdict {
@@ -118,6 +104,7 @@ fn check_one(dir: &Path, name: &str, out_root: &Path) -> Verdict {
         residual_m: f64::NAN,
         failure: Some(format!("error (exit {}): {e}", e.exit_code())),
         invalid: e.exit_code() == 2,
+        has_page: false,
     })
 }
 
@@ -161,7 +148,7 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
         indicatif::ProgressStyle::with_template("{bar:30} {pos}/{len} problems {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let verdicts: Vec<Verdict> = problems
+    let mut verdicts: Vec<Verdict> = problems
         .par_iter()
         .map(|(p, name)| {
             let v = check_one(p, name, &a.out);
@@ -171,19 +158,10 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
         })
         .collect();
     bar.finish_and_clear();
-    let rows: Vec<crate::report::html::IndexRow> = verdicts
-        .iter()
-        .map(|v| crate::report::html::IndexRow {
-            name: v.name.clone(),
-            motion_s: v.motion_s,
-            max_m: v.max_m,
-            rms_m: v.rms_m,
-            residual_m: v.residual_m,
-            failure: v.failure.clone(),
-            has_page: a.out.join(&v.name).join("report.html").is_file(),
-        })
-        .collect();
-    crate::report::html::write_index(&a.out, &rows)?;
+    for v in &mut verdicts {
+        v.has_page = a.out.join(&v.name).join("report.html").is_file();
+    }
+    crate::report::html::write_index(&a.out, &verdicts)?;
     let mut s = format!(
         "{:<22} {:>9} {:>10} {:>10} {:>11}  verdict\n",
         "problem", "motion[s]", "max err[m]", "RMS err[m]", "residual[m]"

@@ -1068,8 +1068,11 @@ pub struct IndexRow {
     pub rms_m: f64,
     /// m.
     pub residual_m: f64,
-    /// `None`: passed.
+    /// `None` passed; `Some(reason)` failed (a tolerance, or an error).
     pub failure: Option<String>,
+    /// The problem's input is invalid (exit 2 on its own): counted apart in
+    /// `check`'s summary.
+    pub invalid: bool,
     /// The problem's `report.html` was written.
     pub has_page: bool,
 }
