@@ -1,7 +1,7 @@
 //! Generated problems through the planner (`boomplan::generate`).
 //!
 //! ```text
-//! cargo run --release --example generated -- [N] [SEED] [--solve]
+//! cargo run --release --example generated -- [N] [SEED] [--solve] [--write DIR]
 //! ```
 //!
 //! N problems (default 200) of seed SEED (default 1): each certified
@@ -11,7 +11,9 @@
 //! also run the whole pipeline (`pipeline::solve`, no files) and the RMS
 //! tip error is reported against 0.1 % of the reach. Prints the success
 //! rate, worst static tip error, worst ratio, mean and max planner time,
-//! and the failures with their seeds.
+//! and the failures with their seeds. With `--write DIR`, each problem is
+//! also written as a problem folder `DIR/gen-<i>` (boom.toml, path.csv) for
+//! `boomplan solve` or `boomplan check`.
 
 use boomplan::generate::{Expect, problem};
 use boomplan::hydraulics::actuator::available_force;
@@ -24,7 +26,21 @@ use std::time::Instant;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let run_solve = args.iter().any(|a| a == "--solve");
-    let nums: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let write = args
+        .iter()
+        .position(|a| a == "--write")
+        .and_then(|k| args.get(k + 1))
+        .map(std::path::PathBuf::from);
+    let nums: Vec<u64> = args
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| {
+            k.checked_sub(1)
+                .map(|j| args[j] != "--write")
+                .unwrap_or(true)
+        })
+        .filter_map(|(_, a)| a.parse().ok())
+        .collect();
     let n = nums.first().copied().unwrap_or(200) as usize;
     let seed = nums.get(1).copied().unwrap_or(1);
     let (mut cert, mut ok, mut infeas, mut refused, mut uncert, mut unc_planned) =
@@ -40,6 +56,13 @@ fn main() {
                 continue;
             }
         };
+        if let Some(root) = &write {
+            let dir = root.join(format!("gen-{i}"));
+            std::fs::create_dir_all(&dir).expect("problem folder");
+            std::fs::write(dir.join("boom.toml"), p.boom_toml().expect("boom.toml"))
+                .expect("boom.toml");
+            std::fs::write(dir.join("path.csv"), p.path_csv()).expect("path.csv");
+        }
         let t = Instant::now();
         let res = p.plan();
         let dt = t.elapsed().as_secs_f64();
