@@ -25,6 +25,7 @@
 //! law with its gain derivation ([`seed`]).
 
 pub mod feedforward;
+pub mod gains;
 pub mod seed;
 pub mod spool;
 
@@ -84,7 +85,10 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// Default hydraulic gains (1/rad, s/rad): interface.md's example boom.
+    /// Hydraulic gains (1/rad, s/rad) of interface.md's example boom, the
+    /// placeholder [`Self::from_spec`] fills in for a joint without
+    /// `[links.control]`; a run replaces it with derived gains
+    /// ([`Self::for_run`], [`gains`]).
     /// 1 % of spool per 1.25 mrad of error; with a 120 L/min valve on a
     /// 220 mm bore this is a position loop of roughly 1-2 rad/s bandwidth,
     /// well below the first boom modes.
@@ -131,13 +135,17 @@ impl Controller {
     /// `geometry[i]` is joint `i`'s cylinder (`None` without one).
     ///
     /// The boom file's gains ([`Self::from_spec`]) are meant for the file's
-    /// `[simulation] actuator`. Run with the other actuator they would be read
-    /// in the wrong units, so: a file tuned for `seed` run `hydraulic` gets
-    /// [`Self::DEFAULT_HYDRAULIC`] on every joint (seed force gains as spool
-    /// gains would saturate the valve), and a file tuned for `hydraulic` run
-    /// `seed` gets gains derived from the boom's inertia and stiffness along
-    /// the plan ([`seed::gains_along_plan`]; spool gains as force gains would
-    /// hold nothing).
+    /// `[simulation] actuator`. Where they are missing or meant for the other
+    /// actuator they are derived from the boom along the plan:
+    /// - `hydraulic`: a joint without `[links.control]`, or every joint of a
+    ///   file tuned for `seed` (seed force gains as spool gains would
+    ///   saturate the valve), gets [`gains::derived`]: the position loop at
+    ///   [`gains::CROSSOVER_RATIO`] of the least first frequency along the
+    ///   plan;
+    /// - `seed`: every joint of a file tuned for `hydraulic` (spool gains as
+    ///   force gains would hold nothing) gets [`seed::gains_along_plan`]; a
+    ///   joint without `[links.control]` in a file tuned for `seed` keeps
+    ///   [`Self::DEFAULT_SEED`].
     ///
     /// # Errors
     /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
@@ -149,10 +157,23 @@ impl Controller {
     ) -> Result<Self> {
         let mut ctrl = Self::from_spec(&model.spec, actuator)?;
         let tuned_for = model.spec.simulation.actuator;
-        if actuator == ActuatorKind::Hydraulic && tuned_for == ActuatorKind::Seed {
-            ctrl.gains
-                .iter_mut()
-                .for_each(|g| *g = Self::DEFAULT_HYDRAULIC);
+        if actuator == ActuatorKind::Hydraulic {
+            let derive: Vec<bool> = model
+                .spec
+                .links
+                .iter()
+                .map(|l| tuned_for == ActuatorKind::Seed || l.control.is_none())
+                .collect();
+            if derive.iter().any(|&d| d) && !poses.is_empty() {
+                let cyl = crate::hydraulics::cylinders(&model.spec)?;
+                let w1 = gains::least_first_frequency(model, poses)?;
+                let g = gains::derived(&model.spec, &cyl, w1);
+                for (i, d) in derive.iter().enumerate() {
+                    if *d {
+                        ctrl.gains[i] = g[i];
+                    }
+                }
+            }
         }
         if actuator == ActuatorKind::Seed && tuned_for != ActuatorKind::Seed {
             ctrl.gains = seed::gains_along_plan(model, poses, geometry)?;

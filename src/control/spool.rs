@@ -29,6 +29,7 @@ use super::feedforward::{load_feedforward, velocity_feedforward};
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
 use crate::model::boom::{BoomSpec, Feedforward};
+use crate::model::cylinder::CylinderGeometry;
 
 /// Default load-pressure feedback gain `K_F` (`[simulation]
 /// pressure_feedback`). A zero-lap valve without leakage has no
@@ -53,15 +54,22 @@ impl SpoolJoint {
     /// From the link's joint range (model.md 6: `r_ref = |r(mid range)|`, 0
     /// when the link has no range) and its cylinder.
     pub fn new(spec: &BoomSpec, joint: usize, cyl: &JointCylinder) -> Self {
-        let mid = spec.links[joint]
-            .joint_range()
-            .map(|r| 0.5 * (r[0] + r[1]))
-            .unwrap_or(0.0);
         Self {
-            r_ref: cyl.geometry.moment_arm(mid).abs().max(1e-3),
+            r_ref: reference_arm(spec, joint, &cyl.geometry),
             f_ext: available_force(&cyl.params).0,
         }
     }
+}
+
+/// m, reference arm `r_ref` of joint `joint`'s gain schedule: `|r|` of its
+/// cylinder `geometry` at the middle of the link's joint range (at 0 when
+/// the link has no range), floored at 1 mm.
+pub fn reference_arm(spec: &BoomSpec, joint: usize, geometry: &CylinderGeometry) -> f64 {
+    let mid = spec.links[joint]
+        .joint_range()
+        .map(|r| 0.5 * (r[0] + r[1]))
+        .unwrap_or(0.0);
+    geometry.moment_arm(mid).abs().max(1e-3)
 }
 
 /// What the spool law of one joint reads at one instant.

@@ -176,6 +176,9 @@ fn boom_from(rng: &mut Rng, seed: u64) -> crate::Result<BoomSpec> {
         let k = len / tpl.length;
         l.name = names[i].to_string();
         l.length = len;
+        // no [links.control]: the simulation derives the gains from this
+        // boom (control::gains), as it does for a user's file without them
+        l.control = None;
         l.mass = 261.0 * s.powf(0.7) * 0.25f64.powf(t) * rng.uniform(0.9, 1.1) * len;
         l.ei = 4.0e8 * s.powi(3) * 0.03f64.powf(t) * rng.uniform(0.85, 1.15);
         let hw = 0.12 * l.mass;
