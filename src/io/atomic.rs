@@ -15,7 +15,12 @@
 //! part of the set being written (a user's file, a subfolder, files of
 //! another command), or is `.`, a symbolic link, or on a file system without
 //! the exchange, the set is still rendered and fsynced first and then
-//! renamed in file by file, so nothing else in the folder is touched.
+//! renamed in file by file, so nothing else in the folder is touched. That
+//! commit is a transaction ([`OutputDir::write_all`]): the previous files
+//! are kept as backups and listed in a journal first, a failed rename puts
+//! them back, and a run killed half-way is rolled back by the next run into
+//! the folder, so the folder never keeps a mix of two runs' files (a reader
+//! may see one while the renames run).
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufWriter, Write};
@@ -51,8 +56,14 @@ fn is_protected(target: &Path) -> bool {
         .contains(&c)
 }
 
+/// The journal of a file-by-file commit in an output folder (see
+/// [`OutputDir::commit_by_file`]): one line `target<TAB>backup` (or `-`)
+/// per file of the set.
+const JOURNAL: &str = ".boomplan-commit.tmp-journal";
+
 /// Whether a file name is one of ours left behind by a killed run
-/// (`.<name>.tmp-<pid>-<n>`).
+/// (`.<name>.tmp-<pid>-<n>`, backups `.<name>.tmp-<pid>-<n>.old`, the
+/// [`JOURNAL`]).
 fn is_leftover(name: &str) -> bool {
     name.starts_with('.') && name.contains(".tmp-")
 }
@@ -177,6 +188,21 @@ fn lock_dir(dir: &Path) -> Result<File> {
     ))
 }
 
+/// Undo renames over `targets`: each backup is renamed back over its
+/// target, a target without one (it did not exist) is removed.
+fn roll_back(targets: &[PathBuf], backups: &[Option<PathBuf>]) {
+    for (t, b) in targets.iter().zip(backups) {
+        match b {
+            Some(b) => {
+                let _ = fs::rename(b, t);
+            }
+            None => {
+                let _ = fs::remove_file(t);
+            }
+        }
+    }
+}
+
 /// Whether `entry` (a name in the folder beside an output folder named
 /// `name`) is a sibling temporary folder `.<name>.tmp-<pid>-<n>`.
 fn is_sibling_temp(entry: &str, name: &str) -> bool {
@@ -230,8 +256,10 @@ impl OutputDir {
             .map_err(|e| Error::io(dir, format!("cannot write in the output folder: {e}")))?;
         let _ = fs::remove_file(&probe);
         let lock = lock_dir(dir)?;
-        // Under the lock no other run is writing here: temporary files and
-        // sibling temporary folders are leftovers of a killed run.
+        // Under the lock no other run is writing here: an unfinished commit
+        // is rolled back, then temporary files (and backups) and sibling
+        // temporary folders are leftovers of a killed run.
+        Self::recover(dir);
         if let Ok(rd) = fs::read_dir(dir) {
             for e in rd.flatten() {
                 if e.file_type().is_ok_and(|t| t.is_file())
@@ -320,16 +348,136 @@ impl OutputDir {
                 }
             }
         }
-        for (k, (tmp, target)) in temps.iter().zip(&targets).enumerate() {
-            if let Err(e) = fs::rename(tmp, target) {
-                for t in &temps[k..] {
-                    let _ = fs::remove_file(t);
+        self.commit_by_file(&temps, &targets)?;
+        Ok(targets)
+    }
+
+    /// Rename the fsynced temporary files `temps` over `targets` one by one,
+    /// as one transaction: every existing target is first kept as a backup
+    /// (a hard link, or a copy where links are not available) and the
+    /// journal [`JOURNAL`] lists each target with its backup (or none).
+    /// A failed rename rolls back the renames made so far (the backups are
+    /// renamed back, targets that did not exist are removed), so the old set
+    /// stays whole; a run killed before the journal is removed is rolled
+    /// back the same way by the next [`OutputDir::create`]. Once every file
+    /// is in place the journal is removed (the commit point) and then the
+    /// backups. A reader may see a mix while the renames run (no exchange
+    /// here); no mix is ever left behind.
+    fn commit_by_file(&self, temps: &[PathBuf], targets: &[PathBuf]) -> Result<()> {
+        let cleanup = |backups: &[Option<PathBuf>]| {
+            for t in temps {
+                let _ = fs::remove_file(t);
+            }
+            for b in backups.iter().flatten() {
+                let _ = fs::remove_file(b);
+            }
+        };
+        let mut backups: Vec<Option<PathBuf>> = Vec::with_capacity(targets.len());
+        for target in targets {
+            if fs::symlink_metadata(target).is_err() {
+                backups.push(None);
+                continue;
+            }
+            let made = temp_path(target).and_then(|mut b| {
+                b.as_mut_os_string().push(".old");
+                fs::hard_link(target, &b)
+                    .or_else(|_| fs::copy(target, &b).map(|_| ()))
+                    .map(|()| b)
+                    .map_err(|e| Error::io(target, format!("cannot keep the previous file: {e}")))
+            });
+            match made {
+                Ok(b) => backups.push(Some(b)),
+                Err(e) => {
+                    cleanup(&backups);
+                    return Err(e);
                 }
-                return Err(Error::io(target, e));
+            }
+        }
+        let mut journal = String::new();
+        for (t, b) in targets.iter().zip(&backups) {
+            let name = |p: &Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+            journal += &format!(
+                "{}\t{}\n",
+                name(t).unwrap_or_default(),
+                b.as_deref().and_then(name).unwrap_or_else(|| "-".into())
+            );
+        }
+        let journal_path = self.dir.join(JOURNAL);
+        if let Err(e) = atomic_write(&journal_path, journal.as_bytes()) {
+            cleanup(&backups);
+            return Err(e);
+        }
+        for (k, (tmp, target)) in temps.iter().zip(targets).enumerate() {
+            #[cfg(test)]
+            match test_hook::at(k) {
+                Some(test_hook::Fault::Fail) => {
+                    let e = std::io::Error::other("simulated rename failure");
+                    roll_back(&targets[..k], &backups[..k]);
+                    let _ = fs::remove_file(&journal_path);
+                    cleanup(&backups);
+                    sync_dir(&self.dir);
+                    return Err(Error::io(target, e));
+                }
+                Some(test_hook::Fault::Kill) => {
+                    return Err(Error::io(target, "simulated kill"));
+                }
+                None => {}
+            }
+            if let Err(e) = fs::rename(tmp, target) {
+                roll_back(&targets[..k], &backups[..k]);
+                let _ = fs::remove_file(&journal_path);
+                cleanup(&backups);
+                sync_dir(&self.dir);
+                return Err(Error::io(
+                    target,
+                    format!("{e}; the previous files were put back"),
+                ));
             }
         }
         sync_dir(&self.dir);
-        Ok(targets)
+        let _ = fs::remove_file(&journal_path);
+        sync_dir(&self.dir);
+        cleanup(&backups);
+        Ok(())
+    }
+
+    /// Roll back a file-by-file commit a killed run left unfinished (its
+    /// journal is still there); see [`OutputDir::commit_by_file`].
+    fn recover(dir: &Path) {
+        let journal = dir.join(JOURNAL);
+        let Ok(text) = fs::read_to_string(&journal) else {
+            return;
+        };
+        let mut targets = Vec::new();
+        let mut backups = Vec::new();
+        for line in text.lines() {
+            let Some((t, b)) = line.split_once('\t') else {
+                continue;
+            };
+            // Only plain names of this folder (the journal is ours, but a
+            // damaged one must not reach outside it).
+            let plain = |n: &str| {
+                let p = Path::new(n);
+                p.components().count() == 1
+                    && matches!(p.components().next(), Some(std::path::Component::Normal(_)))
+            };
+            if !plain(t) || (b != "-" && !plain(b)) {
+                continue;
+            }
+            let backup = (b != "-").then(|| dir.join(b));
+            if let Some(bp) = &backup
+                && fs::symlink_metadata(bp).is_err()
+            {
+                // Already renamed back or never made: leave the target.
+                continue;
+            }
+            targets.push(dir.join(t));
+            backups.push(backup);
+        }
+        roll_back(&targets, &backups);
+        sync_dir(dir);
+        let _ = fs::remove_file(&journal);
+        sync_dir(dir);
     }
 
     /// Whether every entry of the folder is a plain file named in `files`
@@ -415,6 +563,39 @@ impl OutputDir {
         remove_set(&tmp);
         drop(old_lock);
         Ok(true)
+    }
+}
+
+/// Faults injected into the file-by-file commit by the tests.
+#[cfg(test)]
+mod test_hook {
+    use std::cell::Cell;
+
+    #[derive(Debug, Clone, Copy)]
+    pub enum Fault {
+        /// The rename fails (as on a full or read-only file system).
+        Fail,
+        /// The run stops here, leaving everything as a kill would.
+        Kill,
+    }
+
+    thread_local! {
+        static AT: Cell<Option<(usize, Fault)>> = const { Cell::new(None) };
+    }
+
+    /// Inject `fault` before the rename of file `k` of the next commit.
+    pub fn set(k: usize, fault: Fault) {
+        AT.with(|a| a.set(Some((k, fault))));
+    }
+
+    pub fn at(k: usize) -> Option<Fault> {
+        AT.with(|a| match a.get() {
+            Some((j, f)) if j == k => {
+                a.set(None);
+                Some(f)
+            }
+            _ => None,
+        })
     }
 }
 
@@ -509,6 +690,87 @@ mod tests {
         assert_eq!(fs::read(&written[0]).unwrap(), b"a4");
         assert_eq!(fs::read(&written[1]).unwrap(), b"b4");
         assert_eq!(names(out.path()), vec!["a.csv", "b.json", "c.svg"]);
+    }
+
+    /// A folder that forces the file-by-file commit (it holds a user's
+    /// file), with a previous set `a.csv = a1`, `b.json = b1`.
+    fn shared_folder(root: &Path) -> PathBuf {
+        let dir = root.join("out");
+        fs::create_dir(&dir).unwrap();
+        fs::write(dir.join("notes.txt"), b"mine").unwrap();
+        let out = OutputDir::create(&dir).unwrap();
+        out.write_all(&[("a.csv", b"a1"), ("b.json", b"b1")])
+            .unwrap();
+        dir
+    }
+
+    fn content(dir: &Path, name: &str) -> Option<Vec<u8>> {
+        fs::read(dir.join(name)).ok()
+    }
+
+    #[test]
+    fn file_by_file_commit_rolls_back_a_failed_rename() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = shared_folder(d.path());
+        let out = OutputDir::create(&dir).unwrap();
+        // The third rename fails: the two before it are undone, the new
+        // file `c.svg` (no previous one) is removed again.
+        test_hook::set(2, test_hook::Fault::Fail);
+        let e = out
+            .write_all(&[("c.svg", b"c2"), ("a.csv", b"a2"), ("b.json", b"b2")])
+            .unwrap_err();
+        assert!(e.to_string().contains("simulated rename failure"), "{e}");
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(content(&dir, "a.csv").unwrap(), b"a1");
+        assert_eq!(content(&dir, "b.json").unwrap(), b"b1");
+        assert_eq!(content(&dir, "notes.txt").unwrap(), b"mine");
+        assert_eq!(names(&dir), vec!["a.csv", "b.json", "notes.txt"]);
+        // And the next commit goes through whole.
+        out.write_all(&[("c.svg", b"c3"), ("a.csv", b"a3"), ("b.json", b"b3")])
+            .unwrap();
+        assert_eq!(content(&dir, "c.svg").unwrap(), b"c3");
+        assert_eq!(content(&dir, "a.csv").unwrap(), b"a3");
+        assert_eq!(content(&dir, "b.json").unwrap(), b"b3");
+        assert_eq!(names(&dir), vec!["a.csv", "b.json", "c.svg", "notes.txt"]);
+    }
+
+    #[test]
+    fn file_by_file_commit_killed_half_way_is_rolled_back_by_the_next_run() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = shared_folder(d.path());
+        {
+            let out = OutputDir::create(&dir).unwrap();
+            // Killed after `c.svg` and `a.csv` are in place, before `b.json`.
+            test_hook::set(2, test_hook::Fault::Kill);
+            out.write_all(&[("c.svg", b"c2"), ("a.csv", b"a2"), ("b.json", b"b2")])
+                .unwrap_err();
+            // What the killed run leaves: a mix, the journal, the backups.
+            assert_eq!(content(&dir, "a.csv").unwrap(), b"a2");
+            assert_eq!(content(&dir, "b.json").unwrap(), b"b1");
+            assert!(dir.join(JOURNAL).is_file());
+        }
+        // The next run into the folder puts the previous set back whole and
+        // removes what the killed run left.
+        let _out = OutputDir::create(&dir).unwrap();
+        assert_eq!(content(&dir, "a.csv").unwrap(), b"a1");
+        assert_eq!(content(&dir, "b.json").unwrap(), b"b1");
+        assert_eq!(content(&dir, "c.svg"), None);
+        assert_eq!(names(&dir), vec!["a.csv", "b.json", "notes.txt"]);
+    }
+
+    #[test]
+    fn file_by_file_commit_leaves_no_journal_or_backup() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = shared_folder(d.path());
+        let out = OutputDir::create(&dir).unwrap();
+        out.write_all(&[("a.csv", b"a2"), ("b.json", b"b2")])
+            .unwrap();
+        drop(out);
+        // A later run finds nothing to roll back: the new set stays.
+        let _out = OutputDir::create(&dir).unwrap();
+        assert_eq!(content(&dir, "a.csv").unwrap(), b"a2");
+        assert_eq!(content(&dir, "b.json").unwrap(), b"b2");
+        assert_eq!(names(&dir), vec!["a.csv", "b.json", "notes.txt"]);
     }
 
     #[test]
