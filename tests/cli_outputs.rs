@@ -478,7 +478,31 @@ fn check_reports_passing_and_failing_problems() {
         line_of(&so, "broken").contains("INVALID: error (exit 2)"),
         "{so}"
     );
-    assert!(so.contains("1 of 3 problems passed"), "{so}");
+    assert!(so.contains("1 of 3 problems passed (1 invalid)"), "{so}");
+    // index.html says the same: INVALID with the reason, not FAIL.
+    let index = std::fs::read_to_string(d.path().join("res2/index.html")).unwrap();
+    let row = index
+        .lines()
+        .find(|l| l.starts_with("<tr><td>broken</td>"))
+        .unwrap_or_else(|| panic!("no index row for broken:\n{index}"));
+    assert!(
+        row.contains("<td class=\"invalid\">INVALID: error (exit 2)"),
+        "{row}"
+    );
+    assert!(
+        row.contains("boom.toml"),
+        "the reason names the file: {row}"
+    );
+    assert!(
+        index.contains("1 of 3 problems passed (1 invalid)"),
+        "{index}"
+    );
+    assert!(
+        index
+            .lines()
+            .any(|l| l.starts_with("<tr>") && l.contains("FAIL: max tip error")),
+        "{index}"
+    );
 }
 
 fn line_of(s: &str, name: &str) -> String {

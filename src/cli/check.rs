@@ -174,20 +174,13 @@ pub fn run(a: &CheckArgs) -> crate::Result<()> {
             v.max_m,
             v.rms_m,
             v.residual_m,
-            match &v.failure {
-                None => "pass".to_string(),
-                Some(f) if v.invalid => format!("INVALID: {f}"),
-                Some(f) => format!("FAIL: {f}"),
-            }
+            v.verdict()
         );
     }
     let failed = verdicts.iter().filter(|v| v.failure.is_some()).count();
     let invalid = verdicts.iter().filter(|v| v.invalid).count();
     let total = verdicts.len();
-    s += &format!("{} of {total} problems passed", total - failed);
-    if invalid > 0 {
-        s += &format!(" ({invalid} invalid)");
-    }
+    s += &crate::report::html::index_summary(&verdicts);
     s += "\n";
     super::say(&s);
     if invalid == total {

@@ -1077,9 +1077,42 @@ pub struct IndexRow {
     pub has_page: bool,
 }
 
+impl IndexRow {
+    /// The verdict as `check` prints it and `index.html` shows it: `pass`,
+    /// `FAIL: <reason>` (a tolerance exceeded or a run error), or
+    /// `INVALID: <reason>` (the problem's input is invalid).
+    pub fn verdict(&self) -> String {
+        match &self.failure {
+            None => "pass".to_string(),
+            Some(f) if self.invalid => format!("INVALID: {f}"),
+            Some(f) => format!("FAIL: {f}"),
+        }
+    }
+
+    /// CSS class of the verdict cell: `pass`, `fail` or `invalid`.
+    fn verdict_class(&self) -> &'static str {
+        match (&self.failure, self.invalid) {
+            (None, _) => "pass",
+            (Some(_), true) => "invalid",
+            (Some(_), false) => "fail",
+        }
+    }
+}
+
+/// The summary line of `check` (stdout and the heading of `index.html`):
+/// `P of N problems passed`, with ` (K invalid)` when some are invalid.
+pub fn index_summary(rows: &[IndexRow]) -> String {
+    let passed = rows.iter().filter(|r| r.failure.is_none()).count();
+    let invalid = rows.iter().filter(|r| r.invalid).count();
+    let mut s = format!("{passed} of {} problems passed", rows.len());
+    if invalid > 0 {
+        s += &format!(" ({invalid} invalid)");
+    }
+    s
+}
+
 /// `index.html` of `check`: one row per problem, linked to its page.
 pub fn index_page(rows: &[IndexRow]) -> String {
-    let passed = rows.iter().filter(|r| r.failure.is_none()).count();
     let mut body = String::new();
     for r in rows {
         let name = if r.has_page {
@@ -1091,18 +1124,19 @@ pub fn index_page(rows: &[IndexRow]) -> String {
         } else {
             esc(&r.name)
         };
-        let verdict = match &r.failure {
-            None => "<td class=\"pass\">pass</td>".to_string(),
-            Some(f) => format!("<td class=\"fail\">FAIL: {}</td>", esc(f)),
-        };
+        let verdict = format!(
+            "<td class=\"{}\">{}</td>",
+            r.verdict_class(),
+            esc(&r.verdict())
+        );
         body += &format!(
             "<tr><td>{name}</td><td>{:.2}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td>{verdict}</tr>\n",
             r.motion_s, r.max_m, r.rms_m, r.residual_m
         );
     }
     format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>boomplan check</title>\n<style>\n{STYLE}\n</style></head>\n<body><h1>boomplan check: {passed} of {} problems passed</h1>\n<table class=\"summary index\"><tr><th>problem</th><th>motion [s]</th><th>max error [m]</th><th>RMS error [m]</th><th>residual [m]</th><th>verdict</th></tr>\n{body}</table>\n<p>Each name opens the problem's report (the boom animated, the limits over time).</p>\n</body></html>\n",
-        rows.len()
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>boomplan check</title>\n<style>\n{STYLE}\n</style></head>\n<body><h1>boomplan check: {}</h1>\n<table class=\"summary index\"><tr><th>problem</th><th>motion [s]</th><th>max error [m]</th><th>RMS error [m]</th><th>residual [m]</th><th>verdict</th></tr>\n{body}</table>\n<p>Each name opens the problem's report (the boom animated, the limits over time).</p>\n</body></html>\n",
+        esc(&index_summary(rows))
     )
 }
 
@@ -1121,6 +1155,48 @@ mod tests {
         assert!(yy.contains(&7.5) && yy.contains(&-3.25));
         assert!(tt.windows(2).all(|w| w[1] > w[0]), "time order kept");
         assert_eq!(tt[0], 0.0);
+    }
+
+    fn row(name: &str, failure: Option<&str>, invalid: bool) -> IndexRow {
+        IndexRow {
+            name: name.into(),
+            motion_s: 1.0,
+            max_m: 0.01,
+            rms_m: 0.005,
+            residual_m: 0.001,
+            failure: failure.map(String::from),
+            invalid,
+            has_page: false,
+        }
+    }
+
+    #[test]
+    fn index_says_invalid_like_the_summary_table() {
+        let rows = [
+            row("ok", None, false),
+            row("short", Some("max tip error 0.2 m > 0.15 m"), false),
+            row("bad", Some("error (exit 2): boom.toml: key x"), true),
+        ];
+        let html = index_page(&rows);
+        assert!(html.contains("<td class=\"pass\">pass</td>"), "{html}");
+        assert!(
+            html.contains("<td class=\"fail\">FAIL: max tip error 0.2 m &gt; 0.15 m</td>"),
+            "{html}"
+        );
+        assert!(
+            html.contains("<td class=\"invalid\">INVALID: error (exit 2): boom.toml: key x</td>"),
+            "{html}"
+        );
+        assert!(!html.contains("FAIL: error (exit 2)"), "{html}");
+        assert!(
+            html.contains("1 of 3 problems passed (1 invalid)"),
+            "{html}"
+        );
+        assert_eq!(
+            rows[2].verdict(),
+            "INVALID: error (exit 2): boom.toml: key x"
+        );
+        assert_eq!(index_summary(&rows[..2]), "1 of 2 problems passed");
     }
 
     #[test]
