@@ -126,6 +126,83 @@ fn near_duplicate_waypoints_cost_nothing() {
 }
 
 #[test]
+fn jogs_cost_little_and_rounded_corners_plan() {
+    // On pump-28m4's boom (its [planner] as given, `jog_blend` at its
+    // default): a jog in the straight line costs a small slow-down against
+    // the clean line, not a refusal.
+    let tmp = tempfile::TempDir::new().unwrap();
+    let text = std::fs::read_to_string(repo().join("problems/pump-28m4/boom.toml")).unwrap();
+    assert!(text.contains("\n[planner]\n") && !text.contains("blend"));
+    let with = |name: &str, keys: &str| {
+        let t = text.replacen("\n[planner]\n", &format!("\n[planner]\n{keys}\n"), 1);
+        std::fs::write(tmp.path().join(name), t).unwrap();
+    };
+    with("default.toml", "");
+    with("nojog.toml", "jog_blend = 0.0");
+    with("rounded.toml", "jog_blend = 0.0\ncorner_blend = 0.1");
+    let solve = |boom: &str, name: &str, rows: &str| {
+        std::fs::write(
+            tmp.path().join(format!("{name}.csv")),
+            format!("x,y\n{rows}"),
+        )
+        .unwrap();
+        let out = format!("{name}-{boom}");
+        let o = run_in(
+            tmp.path(),
+            &[
+                "solve",
+                &format!("{name}.csv"),
+                "--boom",
+                boom,
+                "--out",
+                &out,
+            ],
+            Duration::from_secs(300),
+        );
+        let code = o.status.code();
+        assert!(
+            matches!(code, Some(0 | 1)),
+            "{name} on {boom}: exit {code:?}: {}",
+            stderr(&o)
+        );
+        motion_and_error(&tmp.path().join(out))
+    };
+    let (t0, e0) = solve("default.toml", "clean", "22,7.5\n15,7.5\n");
+    for (name, rows) in [
+        ("jog01", "22,7.5\n18.5,7.5001\n15,7.5\n"),
+        ("jog2", "22,7.5\n18.5,7.502\n15,7.5\n"),
+        ("step01", "22,7.5\n18.5,7.5\n18.5,7.5001\n15,7.5001\n"),
+    ] {
+        let (t, e) = solve("default.toml", name, rows);
+        assert!(
+            (t - t0).abs() <= 0.05 * t0,
+            "{name}: motion {t} s vs {t0} s"
+        );
+        assert!(
+            (e - e0).abs() <= 0.10 * e0,
+            "{name}: tip error {e} m vs {e0} m"
+        );
+    }
+    // A 2 mm sideways step: sharp, the time law must crawl around two
+    // corners 2 mm apart; smoothed as one jog it costs a fraction of that
+    // (what is left is the planner's choice of poses for the changed path).
+    let step = "22,7.5\n18.5,7.5\n18.5,7.502\n15,7.502\n";
+    let (t_sharp, _) = solve("nojog.toml", "step2", step);
+    let (t, e) = solve("default.toml", "step2", step);
+    assert!(t < 0.5 * t_sharp, "jog smoothed {t} s vs sharp {t_sharp} s");
+    assert!(t < 1.6 * t0, "{t} s vs {t0} s for the clean line");
+    assert!(e < 1.5 * e0, "tip error {e} m vs {e0} m");
+    // Corners rounded one by one: a 20 mm step (each corner can take only
+    // half of the 20 mm between them) is planned, not refused.
+    let (t, e) = solve(
+        "rounded.toml",
+        "step20",
+        "22,7.5\n18.5,7.5\n18.5,7.52\n15,7.52\n",
+    );
+    assert!(t.is_finite() && e.is_finite() && t >= t0, "{t} s, {e} m");
+}
+
+#[test]
 fn fifo_inputs_are_refused_not_waited_on() {
     let tmp = tempfile::TempDir::new().unwrap();
     let d = tmp.path();

@@ -38,7 +38,7 @@
 use crate::model::Model;
 use crate::model::boom::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan};
-use crate::plan::path::{PathSpec, resample};
+use crate::plan::path::{PathSpec, resample_rounded};
 
 /// Holding ratio each cylinder is sized for in the straight horizontal pose.
 pub const SIZING_RATIO: f64 = 0.6;
@@ -611,7 +611,11 @@ impl Problem {
             warnings: Vec::new(),
             lines: (0..self.waypoints.len() as u64).map(|i| i + 3).collect(),
         };
-        let rs = resample(&ps, self.spec.planner.resample)?;
+        let rs = resample_rounded(
+            &ps,
+            self.spec.planner.resample,
+            self.spec.planner.rounding(),
+        )?;
         let pl = plan(
             &model,
             &rs.points,

@@ -314,6 +314,32 @@ pub struct PlannerSpec {
     /// this (the time law's dynamic share).
     #[serde(default = "default_load_headroom")]
     pub load_headroom: f64,
+    /// m, corners of the path are rounded over this length on each side of
+    /// the waypoint (at most half of each adjacent segment; corners turning
+    /// by more than 120 deg stay sharp); 0 keeps them sharp
+    /// ([`crate::plan::path::resample_rounded`]).
+    #[serde(default)]
+    pub corner_blend: f64,
+    /// m, a jog (corners joined by segments shorter than twice this, whose
+    /// directions before and after differ by at most 120 deg) is smoothed as
+    /// one curve reaching this far along the segments around it; 0 leaves
+    /// jogs to `corner_blend`.
+    #[serde(default = "default_jog_blend")]
+    pub jog_blend: f64,
+}
+
+impl PlannerSpec {
+    /// How the path's corners are rounded (`corner_blend`, `jog_blend`).
+    pub fn rounding(&self) -> crate::plan::path::Rounding {
+        crate::plan::path::Rounding {
+            corner_m: self.corner_blend,
+            jog_m: self.jog_blend,
+        }
+    }
+}
+
+fn default_jog_blend() -> f64 {
+    crate::plan::path::JOG_M
 }
 
 fn default_load_headroom() -> f64 {
@@ -331,6 +357,8 @@ impl Default for PlannerSpec {
             resample: default_resample(),
             alpha_start: None,
             load_headroom: default_load_headroom(),
+            corner_blend: 0.0,
+            jog_blend: default_jog_blend(),
         }
     }
 }
@@ -1090,6 +1118,8 @@ impl BoomSpec {
         c.non_negative("key planner.weights.load", p.weights.load)?;
         c.non_negative("key planner.load_headroom", p.load_headroom)?;
         c.positive("key planner.resample", p.resample)?;
+        c.non_negative("key planner.corner_blend", p.corner_blend)?;
+        c.non_negative("key planner.jog_blend", p.jog_blend)?;
         if let Some(a0) = &p.alpha_start {
             if a0.len() != n {
                 return Err(c.fail(

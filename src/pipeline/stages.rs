@@ -11,7 +11,7 @@ use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
-use crate::plan::path::{PathSpec, Resampled, read_path, resample};
+use crate::plan::path::{PathSpec, Resampled, read_path, resample_rounded};
 use crate::report::judge::{RunLimits, run_limits};
 use crate::report::metrics::{
     Energy, Residual, TipError, detrend, hydraulic_energy, residual, tip_error,
@@ -111,20 +111,22 @@ pub struct PathStage {
 }
 
 /// Stage 1: read the path file (warnings on stderr) and resample it at
-/// `planner.resample`.
+/// `planner.resample`, corners and jogs rounded as `[planner] corner_blend` and
+/// `jog_blend` say.
 pub fn read_and_resample(spec: &BoomSpec, path_file: &Path) -> crate::Result<PathStage> {
     let t0 = Instant::now();
     let path: PathSpec = read_path(path_file)?;
     for w in &path.warnings {
         eprintln!("warning: {w}");
     }
-    let mut rs = resample(&path, spec.planner.resample)?;
+    let blend = spec.planner.rounding();
+    let mut rs = resample_rounded(&path, spec.planner.resample, blend)?;
     if rs.points.len() < 3 {
         // A rest-to-rest time law needs two grid intervals at least (zero
         // speed at both ends, motion in between): a path shorter than one
         // resample step is split in two halves instead.
         let len = rs.s.last().copied().unwrap_or(0.0);
-        rs = resample(&path, 0.5 * len)?;
+        rs = resample_rounded(&path, 0.5 * len, blend)?;
     }
     Ok(PathStage {
         path,

@@ -29,9 +29,14 @@ pub const MERGE_M: f64 = 1e-3;
 /// dropped: a collinear run is resampled as one segment.
 pub const COLLINEAR_M: f64 = 1e-3;
 
-/// Corners are rounded over this length (m) on each side of the waypoint, at
-/// most half of each adjacent segment.
-pub const BLEND_M: f64 = 0.1;
+/// Default `[planner] jog_blend` (m): corners joined by segments shorter
+/// than twice this are a jog, smoothed as one curve reaching this far along
+/// the segments before and after it (see [`resample_rounded`]).
+pub const JOG_M: f64 = 0.05;
+
+/// Rounding length (m) of a lone corner in the tests.
+#[cfg(test)]
+const BLEND_M: f64 = 0.1;
 
 /// Corners turning by more than this (rad, 120 deg) are left sharp (the path
 /// nearly reverses there and the motion stops at the waypoint anyway).
@@ -288,8 +293,20 @@ pub struct Resampled {
     pub phi: Option<Vec<f64>>,
 }
 
+/// How corners are rounded by [`resample_rounded`] (m; 0: off).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Rounding {
+    /// `[planner] corner_blend`: a lone corner is rounded over this length
+    /// on each side.
+    pub corner_m: f64,
+    /// `[planner] jog_blend`: a jog (corners joined by segments shorter
+    /// than `2 jog_m`) is replaced by one curve reaching this far along the
+    /// segments before and after it.
+    pub jog_m: f64,
+}
+
 /// Resample the path with at most `spacing` (m) between samples, corners
-/// rounded over `blend_m` (m; 0: sharp, see [`resample`]).
+/// rounded as `rounding` says (both 0: sharp, see [`resample`]).
 ///
 /// Straight pieces: segment `i` from `P_i` to `P_{i+1}` (less the rounded
 /// ends, below), of length `L_i`, is split into
@@ -298,37 +315,111 @@ pub struct Resampled {
 /// with a relative slack of 1e-9, so the part length is at most
 /// `spacing (1 + 1e-9)`.)
 ///
-/// Corners: without `t` and `phi`, an interior waypoint `P` where the path
-/// turns by `0 < theta <= 120 deg` is rounded over `d = min(blend_m, L_in / 2,
-/// L_out / 2)` on each side: from `A = P - d u_in` to `C = P + d u_out` the
-/// path is the quintic Hermite curve
-/// `p(u) = h0 A + h5 C + 2d (h1 u_in + h4 u_out)`, `u in [0, 1]`, with
+/// Corners (only without `t` and `phi`): an interior waypoint where the path
+/// turns by `0 < theta <= 120 deg` is a corner. Corners joined by segments
+/// shorter than `2 jog_m` form a jog `P_i .. P_j` (a sideways step, a
+/// digitising wobble) if the path's direction before and after it differs
+/// by at most 120 deg; the jog is one curve from `A = P_i - d u_in` to
+/// `C = P_j + d u_out`, `d = min(jog_m, L_{i-1} / 2, L_j / 2)`, so its
+/// curvature scales with the jog's size over `d^2`, not with one over its
+/// own short segments. A lone corner `P` (or a corner of a jog when
+/// `jog_m = 0`) is rounded over `d = min(corner_m, L_in / 2, L_out / 2)`
+/// from `A = P - d u_in` to `C = P + d u_out` if `corner_m > 0`. The curve
+/// is the quintic Hermite
+/// `p(u) = h0 A + h5 C + m (h1 u_in + h4 u_out)`, `u in [0, 1]`, with `m`
+/// the polyline's length from `A` to `C` (`2d` for one corner),
 /// `h0 = 1 - 10u^3 + 15u^4 - 6u^5`, `h5 = 1 - h0`,
 /// `h1 = u - 6u^3 + 8u^4 - 3u^5`, `h4 = -4u^3 + 7u^4 - 3u^5`. It matches
 /// position, tangent and (zero) curvature of both lines at `A` and `C`, so
 /// the curvature is bounded and continuous along the whole path; it passes
-/// `0.265 d` inside a 90 deg corner (0.027 m at `d = 0.1 m`). The blend is
-/// split into at least 2 parts of equal arc length; the waypoint's sample is
-/// its middle one.
+/// `0.265 d` inside a 90 deg corner (0.027 m at `d = 0.1 m`) and a step of
+/// height `h` as `h (1 - h0(u))` across. The blend is split into at least 2
+/// parts of equal arc length; its middle sample is flagged as its first
+/// waypoint (the other waypoints of a jog have no sample).
 ///
 /// Every other waypoint is a sample. `t` and `phi`, if given, are
 /// interpolated linearly in `s` within each segment. At most [`MAX_SAMPLES`]
 /// samples, counted before anything is allocated.
-pub fn resample_rounded(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resampled> {
-    resample_with(path, spacing, blend_m)
+pub fn resample_rounded(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Resampled> {
+    resample_with(path, spacing, rounding)
 }
 
-/// [`resample_rounded`] without rounding the corners: the polyline itself,
-/// every waypoint a sample. This is what the pipeline plans: rounding the
-/// corners by [`BLEND_M`] moved the shaped time law of the problems by up to
-/// 35 % in motion time and their tip error both ways (knuckle-crane-3 max
-/// 0.0151 -> 0.0239 m at 0.1 m; pump-28m4 RMS 0.0116 -> 0.0196 m at
-/// 0.05 m), so it stays a choice until the time law follows it.
+/// [`resample_rounded`] without rounding: the polyline itself, every
+/// waypoint a sample.
 pub fn resample(path: &PathSpec, spacing: f64) -> Result<Resampled> {
-    resample_with(path, spacing, 0.0)
+    resample_with(path, spacing, Rounding::default())
 }
 
-fn resample_with(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resampled> {
+/// The rounded pieces of the path: for segment `k`, how much is cut off its
+/// start and end (m), whether it lies inside a jog (no samples of its own),
+/// and the blend that follows it.
+struct Corners {
+    trim_start: Vec<f64>,
+    trim_end: Vec<f64>,
+    inside: Vec<bool>,
+    after: Vec<Option<Blend>>,
+}
+
+fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
+    let n_seg = seg_len.len();
+    let mut c = Corners {
+        trim_start: vec![0.0; n_seg],
+        trim_end: vec![0.0; n_seg],
+        inside: vec![false; n_seg],
+        after: vec![None; n_seg],
+    };
+    let dir = |k: usize| unit(w[k], w[k + 1], seg_len[k]);
+    let turn = |a: [f64; 2], b: [f64; 2]| {
+        (a[0] * b[1] - a[1] * b[0])
+            .atan2(a[0] * b[0] + a[1] * b[1])
+            .abs()
+    };
+    // Corner at waypoint i (1 <= i <= n_seg - 1): between segments i-1, i.
+    let is_corner = |i: usize| {
+        let t = turn(dir(i - 1), dir(i));
+        t > 1e-9 && t <= BLEND_MAX_TURN
+    };
+    let place = |c: &mut Corners, i: usize, j: usize, d: f64| {
+        let (u_in, u_out) = (dir(i - 1), dir(j));
+        let m = 2.0 * d + seg_len[i..j].iter().sum::<f64>();
+        c.trim_end[i - 1] = d;
+        c.trim_start[j] = d;
+        for k in i..j {
+            c.inside[k] = true;
+        }
+        c.after[i - 1] = Some(Blend::new(
+            [w[i][0] - d * u_in[0], w[i][1] - d * u_in[1]],
+            [w[j][0] + d * u_out[0], w[j][1] + d * u_out[1]],
+            u_in,
+            u_out,
+            m,
+        ));
+    };
+    let mut i = 1;
+    while i < n_seg {
+        if !is_corner(i) {
+            i += 1;
+            continue;
+        }
+        let mut j = i;
+        while r.jog_m > 0.0 && j + 1 < n_seg && seg_len[j] < 2.0 * r.jog_m && is_corner(j + 1) {
+            j += 1;
+        }
+        if j > i && turn(dir(i - 1), dir(j)) <= BLEND_MAX_TURN {
+            let d = r.jog_m.min(0.5 * seg_len[i - 1]).min(0.5 * seg_len[j]);
+            place(&mut c, i, j, d);
+        } else if r.corner_m > 0.0 {
+            for k in i..=j {
+                let d = r.corner_m.min(0.5 * seg_len[k - 1]).min(0.5 * seg_len[k]);
+                place(&mut c, k, k, d);
+            }
+        }
+        i = j + 1;
+    }
+    c
+}
+
+fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Resampled> {
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(Error::Usage(format!(
             "the resample spacing must be a finite number > 0 m, got {}",
@@ -356,30 +447,22 @@ fn resample_with(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resample
         .windows(2)
         .map(|p| (p[1][0] - p[0][0]).hypot(p[1][1] - p[0][1]))
         .collect();
-    // Rounding length at each waypoint (0: sharp).
-    let blend_ok = blend_m > 0.0 && path.t.is_none() && path.phi.is_none();
-    let mut d = vec![0.0; n_w];
-    let mut blends: Vec<Option<Blend>> = vec![None; n_w];
-    if blend_ok {
-        for i in 1..n_w - 1 {
-            let u_in = unit(w[i - 1], w[i], seg_len[i - 1]);
-            let u_out = unit(w[i], w[i + 1], seg_len[i]);
-            let turn = (u_in[0] * u_out[1] - u_in[1] * u_out[0])
-                .atan2(u_in[0] * u_out[0] + u_in[1] * u_out[1])
-                .abs();
-            if turn > 1e-9 && turn <= BLEND_MAX_TURN {
-                d[i] = blend_m.min(0.5 * seg_len[i - 1]).min(0.5 * seg_len[i]);
-                blends[i] = Some(Blend::new(w[i], u_in, u_out, d[i]));
-            }
-        }
-    }
+    let n_seg = n_w - 1;
+    let given = path.t.is_some() || path.phi.is_some();
+    let c = corners(
+        w,
+        &seg_len,
+        if given { Rounding::default() } else { rounding },
+    );
+    let straight_len = |k: usize| (seg_len[k] - c.trim_start[k] - c.trim_end[k]).max(0.0);
     // Count first so the output is allocated once and bounded.
     let mut total: f64 = 1.0;
-    for i in 0..n_w - 1 {
-        let straight = (seg_len[i] - d[i] - d[i + 1]).max(0.0);
-        total += parts(straight, spacing);
-        if let Some(b) = &blends[i + 1] {
-            total += b.parts(spacing);
+    for k in 0..n_seg {
+        if !c.inside[k] {
+            total += parts(straight_len(k), spacing);
+        }
+        if let Some(b) = &c.after[k] {
+            total += b.parts(spacing) + 1.0;
         }
         if !total.is_finite() || total > MAX_SAMPLES as f64 {
             return Err(Error::Usage(format!(
@@ -397,17 +480,23 @@ fn resample_with(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resample
     let mut t = path.t.as_ref().map(|_| Vec::with_capacity(total));
     let mut phi = path.phi.as_ref().map(|_| Vec::with_capacity(total));
     let mut s_i = 0.0;
-    for i in 0..n_w - 1 {
+    for i in 0..n_seg {
+        if c.inside[i] {
+            continue;
+        }
         let len = seg_len[i];
         let u = unit(w[i], w[i + 1], len);
         // The straight piece from A (after the rounding at i) to B.
-        let a = [w[i][0] + d[i] * u[0], w[i][1] + d[i] * u[1]];
-        let straight = (len - d[i] - d[i + 1]).max(0.0);
+        let a = [
+            w[i][0] + c.trim_start[i] * u[0],
+            w[i][1] + c.trim_start[i] * u[1],
+        ];
+        let straight = straight_len(i);
         let n = parts(straight, spacing) as usize;
-        let skip_first = blends[i].is_some();
+        // A blend ends where this piece starts: its last sample is A.
+        let skip_first = i > 0 && c.after[i - 1].is_some() || i > 0 && c.inside[i - 1];
         for k in 0..n {
             if k == 0 && skip_first {
-                // A is the last sample of the blend before it.
                 continue;
             }
             let f = k as f64 / n as f64;
@@ -422,9 +511,13 @@ fn resample_with(path: &PathSpec, spacing: f64, blend_m: f64) -> Result<Resample
             }
         }
         s_i += straight;
-        if let Some(b) = &blends[i + 1] {
+        if let Some(b) = &c.after[i] {
             let m = b.parts(spacing) as usize;
-            for k in 0..=m {
+            // Two blends that share the whole segment between them (each
+            // took half of it): the first sample of this one is the last of
+            // the one before.
+            let joined = skip_first && straight <= 1e-12 * len;
+            for k in usize::from(joined)..=m {
                 let (p, sb) = b.at_arc(k as f64 / m as f64);
                 points.push(p);
                 s.push(s_i + sb);
@@ -470,7 +563,7 @@ const BLEND_TABLE: usize = 64;
 struct Blend {
     a: [f64; 2],
     c: [f64; 2],
-    /// Tangents at `A` and `C` scaled by `2d` (m).
+    /// Tangents at `A` and `C` scaled by `m` (m).
     v0: [f64; 2],
     v1: [f64; 2],
     /// Arc length at `u = j / BLEND_TABLE` (m).
@@ -480,12 +573,14 @@ struct Blend {
 }
 
 impl Blend {
-    fn new(p: [f64; 2], u_in: [f64; 2], u_out: [f64; 2], d: f64) -> Self {
+    /// From `a` (tangent `u_in`) to `c` (tangent `u_out`), tangents scaled
+    /// by `m` (m).
+    fn new(a: [f64; 2], c: [f64; 2], u_in: [f64; 2], u_out: [f64; 2], m: f64) -> Self {
         let mut b = Blend {
-            a: [p[0] - d * u_in[0], p[1] - d * u_in[1]],
-            c: [p[0] + d * u_out[0], p[1] + d * u_out[1]],
-            v0: [2.0 * d * u_in[0], 2.0 * d * u_in[1]],
-            v1: [2.0 * d * u_out[0], 2.0 * d * u_out[1]],
+            a,
+            c,
+            v0: [m * u_in[0], m * u_in[1]],
+            v1: [m * u_out[0], m * u_out[1]],
             table: Vec::with_capacity(BLEND_TABLE + 1),
             len: 0.0,
         };
@@ -737,11 +832,96 @@ mod tests {
         );
     }
 
+    fn corner(m: f64) -> Rounding {
+        Rounding {
+            corner_m: m,
+            jog_m: 0.0,
+        }
+    }
+
+    /// Largest discrete curvature (turning angle over step, 1/m) of `r`.
+    fn max_curvature(r: &Resampled) -> f64 {
+        (1..r.points.len() - 1)
+            .map(|k| {
+                let (a, b, c) = (r.points[k - 1], r.points[k], r.points[k + 1]);
+                let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+                let t2 = (c[1] - b[1]).atan2(c[0] - b[0]);
+                ((t2 - t1) / (0.5 * (r.s[k + 1] - r.s[k - 1]))).abs()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn step_jog_is_one_gentle_curve() {
+        // A 2 mm sideways step mid-line: two opposite 90 deg corners 2 mm
+        // apart.
+        let p = parse("x,y\n22,7.5\n18.5,7.5\n18.5,7.502\n15,7.502\n").unwrap();
+        assert_eq!(p.waypoints.len(), 4);
+        let check = |r: &Resampled| {
+            assert!(r.s.windows(2).all(|w| w[1] > w[0]), "s strictly increasing");
+            assert!(r.points.windows(2).all(|w| w[0] != w[1]), "no sample twice");
+            // Within the step's band, ends kept, about the polyline's length.
+            assert!(
+                r.points
+                    .iter()
+                    .all(|q| (7.5 - 1e-9..=7.502 + 1e-9).contains(&q[1]))
+            );
+            assert_eq!(r.points[0], [22.0, 7.5]);
+            assert_eq!(*r.points.last().unwrap(), [15.0, 7.502]);
+            let end = *r.s.last().unwrap();
+            assert!(end > 7.0 - 1e-9 && end < 7.002, "{end}");
+        };
+        // Fine samples (2 mm) so the discrete curvature resolves the curves.
+        // As a jog: one S-curve from 0.05 m before to 0.05 m after the step,
+        // curvature about h * 5.77 / (2d)^2 = 1.15 / m.
+        let jog = Rounding {
+            corner_m: 0.0,
+            jog_m: JOG_M,
+        };
+        let r = resample_rounded(&p, 0.002, jog).unwrap();
+        check(&r);
+        let flagged: Vec<usize> = r.waypoint_index.iter().flatten().copied().collect();
+        assert_eq!(flagged, vec![0, 1, 3]);
+        let k = max_curvature(&r);
+        assert!(k > 0.5 && k < 2.0, "jog curvature {k} 1/m");
+        // Corner by corner (no jog rounding): each corner can take only 1 mm,
+        // so the curvature is three orders of magnitude larger.
+        let r = resample_rounded(&p, 0.002, corner(BLEND_M)).unwrap();
+        check(&r);
+        let flagged: Vec<usize> = r.waypoint_index.iter().flatten().copied().collect();
+        assert_eq!(flagged, vec![0, 1, 2, 3]);
+        assert!(max_curvature(&r) > 500.0, "{}", max_curvature(&r));
+        // Sharp: the polyline.
+        let r = resample(&p, 0.1).unwrap();
+        assert!(r.points.contains(&[18.5, 7.5]) && r.points.contains(&[18.5, 7.502]));
+    }
+
+    #[test]
+    fn lone_corners_are_not_jogs() {
+        // Corners 1 m apart are no jog: with only jog rounding they stay
+        // sharp, every waypoint a sample.
+        let p = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [3.0, 1.0]]);
+        let jog = Rounding {
+            corner_m: 0.0,
+            jog_m: JOG_M,
+        };
+        assert_eq!(
+            resample_rounded(&p, 0.1, jog).unwrap(),
+            resample(&p, 0.1).unwrap()
+        );
+        // A U-turn within 2 jog_m (net turn 180 deg) is no jog either.
+        let p = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 0.05], [0.0, 0.05]]);
+        assert_eq!(
+            resample_rounded(&p, 0.1, jog).unwrap(),
+            resample(&p, 0.1).unwrap()
+        );
+    }
+
     #[test]
     fn rounded_corner_has_bounded_continuous_curvature() {
         let p = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]]);
         let h = 0.002;
-        let r = resample_rounded(&p, h, BLEND_M).unwrap();
+        let r = resample_rounded(&p, h, corner(BLEND_M)).unwrap();
         // Ends kept, corner waypoint flagged once, spacing bounded.
         assert_eq!(r.points[0], [0.0, 0.0]);
         assert_eq!(*r.points.last().unwrap(), [2.0, 2.0]);
