@@ -494,7 +494,7 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
         let straight = straight_len(i);
         let n = parts(straight, spacing) as usize;
         // A blend ends where this piece starts: its last sample is A.
-        let skip_first = i > 0 && c.after[i - 1].is_some() || i > 0 && c.inside[i - 1];
+        let skip_first = i > 0 && (c.after[i - 1].is_some() || c.inside[i - 1]);
         for k in 0..n {
             if k == 0 && skip_first {
                 continue;
