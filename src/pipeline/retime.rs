@@ -39,6 +39,12 @@ pub const FLEX_STEP_CAP: f64 = 0.99;
 /// the law crawling without removing the elastic part of the excess.
 pub const MIN_FORCE_SCALE: f64 = 0.05;
 
+/// A slower law is kept going only while it lowers the flexible force peak
+/// by at least this fraction: ringing that slowing does not reduce (elastic
+/// modes excited by the path's geometry, not by the law's accelerations)
+/// ends the loop with the law of the least peak.
+pub const MIN_PROGRESS: f64 = 0.01;
+
 /// The quasi-static force of one cylinder along the grid `s_k` (model.md
 /// 7b): `F_i = a_k s'' + b_k s'^2 + c_k` (N), with the available force
 /// `lo <= F <= hi` (N, retracting negative).
@@ -210,8 +216,10 @@ pub struct Retimed {
 /// rows) and against the flexible inverse dynamics' force peak. A sampled
 /// excess tightens every limit ([`RECHECK_TARGET`]); a flexible force
 /// excess shrinks the dynamic share of every force row ([`FLEX_STEP`]). When a slower law cannot
-/// be produced, the last law that met the sampled limits is kept (its force
-/// excess, if any, is then reported by the sampled plan's check).
+/// be produced, or slowing stops lowering the flexible peak
+/// ([`MIN_PROGRESS`]), the law of the least peak that met the sampled limits
+/// is kept (a force excess left is then reported by the sampled plan, and the
+/// simulated cylinder forces are judged against the margin).
 /// `optimal` is the law already solved on the unscaled constraints.
 #[allow(clippy::too_many_arguments)]
 pub fn retime(
@@ -234,7 +242,8 @@ pub fn retime(
     // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;
-    let mut last_ok: Option<Retimed> = None;
+    // the law of the least flexible peak so far, with that peak
+    let mut last_ok: Option<(f64, Retimed)> = None;
     for attempt in 0..ATTEMPTS {
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
@@ -298,6 +307,11 @@ pub fn retime(
             return Ok(done);
         }
         last_excess = Some((peak, done.samples[kp].t, jpk));
+        if let Some((best, _)) = &last_ok
+            && peak > *best * (1.0 - MIN_PROGRESS)
+        {
+            break;
+        }
         if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
             return Ok(done);
         }
@@ -310,10 +324,10 @@ pub fn retime(
         for row in &mut scale {
             row.fill(force_scale);
         }
-        last_ok = Some(done);
+        last_ok = Some((peak, done));
         cons = with_force_limits(base, rows, margin, Some(&scale))?;
     }
-    if let Some(ok) = last_ok {
+    if let Some((_, ok)) = last_ok {
         return Ok(ok);
     }
     Err(crate::Error::Infeasible(match last_excess {

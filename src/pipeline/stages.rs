@@ -394,6 +394,8 @@ pub struct SampledPlan {
     pub max_flow: f64,
     /// Largest stroke speed over its limit.
     pub max_stroke_ratio: f64,
+    /// What the plan's own checks flag without refusing it.
+    pub warnings: Vec<String>,
     /// s.
     pub wall_s: f64,
 }
@@ -566,6 +568,14 @@ pub fn sample_plan(
             )));
         }
     }
+    // The quasi-static force rows hold on every sample (the time law's
+    // re-check). A flexible peak above the margin that re-timing could not
+    // remove is elastic ringing of the inverse dynamics with the joints held
+    // exactly on the plan (model.md 7b): the oil columns of the simulated
+    // boom let the joints give, so the simulated cylinder forces, judged by
+    // `report::judge::run_limits` against the same margin, decide; the
+    // peak is reported as a warning.
+    let mut warnings = Vec::new();
     if max_force_ratio > spec.limits.force_margin * (1.0 + retime::FORCE_TOLERANCE) {
         let (k, i) = out
             .iter()
@@ -575,14 +585,15 @@ pub fn sample_plan(
             .map(|(k, i, _)| (k, i))
             .next()
             .unwrap_or((0, 0));
-        return Err(crate::Error::Infeasible(format!(
-            "cylinder {} ({}) needs {:.1} % of its available force at t = {:.2} s (limits.force_margin = {:.2})",
+        warnings.push(format!(
+            "the inverse dynamics with the joints held on the plan (plan.csv force_ratio) need {:.1} % of cylinder {} ({}) at t = {:.2} s, above limits.force_margin = {:.2}: \
+             elastic ringing the joints' oil columns let through; the simulated cylinder forces are judged against the margin",
+            100.0 * max_force_ratio,
             i + 1,
             model.links[i].name,
-            100.0 * max_force_ratio,
             samples[k].t,
             spec.limits.force_margin
-        )));
+        ));
     }
     Ok(SampledPlan {
         samples: out,
@@ -590,6 +601,7 @@ pub fn sample_plan(
         max_force_ratio,
         max_flow,
         max_stroke_ratio,
+        warnings,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -672,7 +684,7 @@ pub fn judge(
     tolerance("residual vibration", rv.amplitude_m, o.max_residual);
     let run = run_limits(model, spec, &sim.samples);
     failures.extend(run.failures.iter().cloned());
-    for w in &run.warnings {
+    for w in sp.warnings.iter().chain(&run.warnings) {
         eprintln!("warning: {w}");
     }
     let params: Vec<Option<HydraulicParams>> = spec
@@ -866,7 +878,13 @@ impl Stages<'_> {
             check: CheckInfo {
                 passed: self.judged.failures.is_empty(),
                 failures: self.judged.failures.clone(),
-                warnings: self.judged.run.warnings.clone(),
+                warnings: self
+                    .sampled
+                    .warnings
+                    .iter()
+                    .chain(&self.judged.run.warnings)
+                    .cloned()
+                    .collect(),
             },
             wall_time_s: WallTimes {
                 read: self.path.wall_s,

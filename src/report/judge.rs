@@ -1,11 +1,12 @@
 //! The simulated run judged against the boom's own limits, whatever
 //! tolerances the user gave (interface.md `check`): a run that left the
 //! boom's stroke ranges or joint ranges, or whose tip ran off the plan by
-//! more than a fraction of the boom's reach, is not a result. A chamber held
+//! more than a fraction of the boom's reach, or whose cylinders needed more
+//! than `limits.force_margin` of their available force, is not a result. A chamber held
 //! at the vapour floor for long is reported as a warning (see
 //! [`VAPOUR_WARN_S`]).
 
-use crate::hydraulics::actuator::{CAVITATION_BAND, P_VAPOUR};
+use crate::hydraulics::actuator::{CAVITATION_BAND, P_VAPOUR, available_force};
 use crate::model::Model;
 use crate::model::boom::BoomSpec;
 use crate::model::kinematics::joint_positions;
@@ -27,6 +28,12 @@ pub const VAPOUR_BAND: f64 = CAVITATION_BAND;
 /// `problems/` sit there 0.5-16 s and still track within centimetres); its
 /// effect on the run is judged through the tip error.
 pub const VAPOUR_WARN_S: f64 = 0.5;
+
+/// A simulated cylinder force above `limits.force_margin (1 +
+/// FORCE_TOLERANCE)` of the force available in its direction fails the run
+/// (the margin the plan was held to, model.md 7b, on the simulated
+/// pressures).
+pub const FORCE_TOLERANCE: f64 = 1e-3;
 
 /// How far one joint or stroke left its range.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -118,6 +125,31 @@ pub fn run_limits(model: &Model, spec: &BoomSpec, samples: &[SimSample]) -> RunL
                 e.range[0],
                 e.range[1]
             ));
+        }
+    }
+    if let Ok(cyl) = crate::hydraulics::cylinders(spec) {
+        let margin = spec.limits.force_margin;
+        for (i, c) in cyl.iter().enumerate() {
+            let Some(c) = c else { continue };
+            let (ext, ret) = available_force(&c.params);
+            let peak = samples
+                .iter()
+                .filter(|s| s.p_a[i].is_finite())
+                .map(|s| {
+                    let f = s.force[i];
+                    (s.t, if f >= 0.0 { f / ext } else { -f / ret })
+                })
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((t, r)) = peak
+                && r > margin * (1.0 + FORCE_TOLERANCE)
+            {
+                out.failures.push(format!(
+                    "cylinder {} ({}) reached {:.1} % of its available force at t = {t:.2} s in the simulation, above limits.force_margin = {margin:.2}",
+                    i + 1,
+                    spec.links[i].display_name(i),
+                    100.0 * r
+                ));
+            }
         }
     }
     let reach: f64 = model.links.iter().map(|l| l.length).sum();
@@ -259,6 +291,29 @@ mod tests {
             "{r:?}"
         );
         assert!(run(|s, _| s.tip[1] += 0.009 * reach).failures.is_empty());
+    }
+
+    /// A simulated cylinder force fails the run just above the margin of
+    /// the force available in its direction, not just below it.
+    #[test]
+    fn a_simulated_force_above_the_margin_fails() {
+        let spec = default_boom();
+        let cyl = crate::hydraulics::cylinders(&spec).unwrap();
+        let (ext, ret) = available_force(&cyl[1].as_ref().unwrap().params);
+        let m = spec.limits.force_margin;
+        for (f, fails) in [
+            (m * ext * 0.999, false),
+            (m * ext * 1.002, true),
+            (-m * ret * 0.999, false),
+            (-m * ret * 1.002, true),
+        ] {
+            let r = run(|s, _| s.force[1] = f);
+            let hit = r
+                .failures
+                .iter()
+                .any(|x| x.contains("cylinder 2") && x.contains("available force"));
+            assert_eq!(hit, fails, "force {f}: {:?}", r.failures);
+        }
     }
 
     #[test]
