@@ -17,7 +17,7 @@
 
 use super::free::state_name;
 use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
-use super::rosenbrock::Ros2;
+use super::rosenbrock::RosenbrockW;
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
 use crate::control::{Controller, seed};
 use crate::hydraulics::actuator::{
@@ -287,7 +287,7 @@ pub struct SimSettings {
     pub dt_output: f64,
     /// s, settle window after the motion (default 8).
     pub settle: f64,
-    /// Integrator settings (ROS2, [`super::rosenbrock::Ros2`]; defaults
+    /// Integrator settings (ROS2, [`super::rosenbrock::RosenbrockW::ros2`]; defaults
     /// [`IntegratorSettings::coupled`]).
     pub integrator: IntegratorSettings,
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
@@ -788,7 +788,7 @@ pub fn simulate_plan(
     let mut watch = super::RunWatch::new(t_end, s.max_wall_s);
     let stats = {
         let mut jsys = StructuredJacobian::new(&mut sys, &scale);
-        Ros2::new(s.integrator).integrate(
+        RosenbrockW::ros2(s.integrator).integrate(
             &mut jsys,
             Span {
                 t0: 0.0,

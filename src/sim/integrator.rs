@@ -267,7 +267,7 @@ pub trait Integrator {
 pub fn integrator(method: Method, settings: IntegratorSettings) -> Box<dyn Integrator> {
     match method {
         Method::Dop853 => Box::new(super::dop853::Dop853::new(settings)),
-        Method::Ros2 => Box::new(super::rosenbrock::Ros2::new(settings)),
-        Method::Ros34pw2 => Box::new(super::rosenbrock::Ros34pw2::new(settings)),
+        Method::Ros2 => Box::new(super::rosenbrock::RosenbrockW::ros2(settings)),
+        Method::Ros34pw2 => Box::new(super::rosenbrock::RosenbrockW::ros34pw2(settings)),
     }
 }

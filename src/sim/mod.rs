@@ -5,9 +5,12 @@
 //! data ([`tableau`]):
 //!
 //! - the coupled hydraulic run ([`coupled`]) on the Rosenbrock–W method
-//!   ROS2 ([`rosenbrock::Ros2`]): the oil columns and valve edges are stiff;
-//! - the free swing ([`free`]) on DOP853 ([`dop853`], `ode_solvers`' explicit
-//!   Runge–Kutta 8(5,3));
+//!   ROS2 ([`rosenbrock::RosenbrockW::ros2`]): the oil columns and valve
+//!   edges are stiff;
+//! - the free swing ([`free`]) on ROS34PW2
+//!   ([`rosenbrock::RosenbrockW::ros34pw2`]; the stiff high bending modes),
+//!   DOP853 ([`dop853`], `ode_solvers`' explicit Runge–Kutta 8(5,3)) as the
+//!   tight explicit reference;
 //! - the inverse dynamics along a plan ([`inverse`]) on ROS34PW2 with the
 //!   structural `W` of the elastic rows, and their quasi-static form for the
 //!   time law ([`quasi_static`]).
