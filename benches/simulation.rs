@@ -3,8 +3,9 @@
 //! * `free_swing/2x4_1.5s/<method>`: `simulate --free`'s integration of the
 //!   two-link chain of `problems/paper-2arm` with four modes a link (10
 //!   coordinates), from rest at `alpha = (1.48, -0.43)` for 1.5 s, output
-//!   every 0.01 s, at the default `rtol = 5e-4` (ROS34PW2, ROS2) and at the
-//!   reference tolerance `rtol = 1e-10` (DOP853);
+//!   every `[simulation] dt_output` (0.005 s), at the boom file's
+//!   `rtol = 1e-4` as `simulate --free` runs it (ROS34PW2, and ROS2 for
+//!   comparison) and at the reference tolerance `rtol = 1e-10` (DOP853);
 //! * `coupled/default_boom_10s_motion`: `simulate_plan` of the embedded
 //!   default boom (5 sections, 2 modes each, hydraulic actuator, dynamic
 //!   feed-forward) on a 10 s rest-to-rest quintic joint motion plus 2 s
@@ -22,12 +23,14 @@ use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
 use boomplan::sim::{IntegratorSettings, Method};
 use criterion::{Criterion, criterion_group, criterion_main};
 
-/// The free-swing boom: `problems/paper-2arm` with four modes a link.
-fn chain_2x4() -> Model {
+/// The free-swing boom: `problems/paper-2arm` with four modes a link, its
+/// `rtol` and output step.
+fn chain_2x4() -> (Model, f64, f64) {
     let text = include_str!("../problems/paper-2arm/boom.toml");
     let mut spec: BoomSpec = toml::from_str(text).expect("paper-2arm parses");
     spec.links.iter_mut().for_each(|l| l.modes = 4);
-    Model::new(&spec).expect("2x4 chain builds")
+    let model = Model::new(&spec).expect("2x4 chain builds");
+    (model, spec.simulation.rtol, spec.simulation.dt_output)
 }
 
 /// A 10 s quintic rest-to-rest joint motion of the default boom (each joint
@@ -59,12 +62,12 @@ fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
 }
 
 fn bench_free(c: &mut Criterion) {
-    let model = chain_2x4();
+    let (model, rtol_default, dt_out) = chain_2x4();
     let alpha = [1.48, -0.43];
     let mut g = c.benchmark_group("free_swing/2x4_1.5s");
     for (method, rtol) in [
-        (Method::Ros34pw2, 5e-4),
-        (Method::Ros2, 5e-4),
+        (Method::Ros34pw2, rtol_default),
+        (Method::Ros2, rtol_default),
         (Method::Dop853, 1e-10),
     ] {
         let s = IntegratorSettings {
@@ -73,7 +76,7 @@ fn bench_free(c: &mut Criterion) {
             ..IntegratorSettings::default()
         };
         let run = || {
-            free_swing_with(&model, &alpha, 1.5, 0.01, integrator(method, s).as_mut())
+            free_swing_with(&model, &alpha, 1.5, dt_out, integrator(method, s).as_mut())
                 .expect("free swing runs")
         };
         let r = run();
@@ -103,8 +106,9 @@ fn bench_coupled(c: &mut Criterion) {
     };
     let r = simulate_plan(&model, &tr, &s).expect("coupled run");
     eprintln!(
-        "coupled default boom 12 s: {} steps, {} evaluations, {} factorisations, {} rejected",
-        r.steps, r.evaluations, r.factorisations, r.rejected
+        "coupled default boom 12 s: {} steps, {} evaluations, {} Jacobians, {} factorisations, \
+         {} rejected",
+        r.steps, r.evaluations, r.jacobians, r.factorisations, r.rejected
     );
     let mut g = c.benchmark_group("coupled");
     g.sample_size(10);

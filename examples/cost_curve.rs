@@ -637,13 +637,13 @@ fn main() {
     let ros = SimSettings::default().integrator;
     let _ = writeln!(
         w,
-        "\nThe 40 s simulations that run take about the same number of steps (the step is \
-         capped at `h_max` = {} s, {:.0} steps for 40 s): their growth is the cost of one \
-         step (the ROS2 stages' right-hand sides, a Jacobian every {} steps and after two rejections in a row (forward differences in the mechanical states, the hydraulic columns from the per-cylinder structure), \
-         the LU factorisations of the `2 DOF + 3 n` state's iteration matrix).\n",
-        ros.h_max,
-        SPAN / ros.h_max,
-        ros.jacobian_every
+        "\nThe step of these 40 s simulations is set by ROS2's error estimate (`h_max` = {} s, \
+         the output times filled by its dense output): the steps column is what the motion \
+         and the settling need, and the cost of one step is the ROS2 stages' right-hand \
+         sides, a Jacobian every {} steps and after two rejections in a row (forward \
+         differences in the mechanical states, the hydraulic columns from the per-cylinder \
+         structure) and the LU factorisations of the `2 DOF + 3 n` state's iteration matrix.\n",
+        ros.h_max, ros.jacobian_every
     );
     let skipped: Vec<&ChainRow> = rows.iter().filter(|r| r.sim.is_err()).collect();
     if !skipped.is_empty() {
