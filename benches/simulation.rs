@@ -8,8 +8,11 @@
 //!   comparison) and at the reference tolerance `rtol = 1e-10` (DOP853);
 //! * `coupled/default_boom_10s_motion`: `simulate_plan` of the embedded
 //!   default boom (5 sections, 2 modes each, hydraulic actuator, dynamic
-//!   feed-forward) on a 10 s rest-to-rest quintic joint motion plus 2 s
-//!   settle, at the boom file's default tolerance.
+//!   feed-forward) on a 10 s quintic rest-to-rest joint motion plus 2 s
+//!   settle, at the boom file's default tolerance: standing steep (joint 1
+//!   at 1.45 rad, the others straight), joint 1 to 1.40 rad and the last
+//!   joint folding to -0.2 rad (the gentle motion of `examples/cost_curve.rs`
+//!   in 10 s).
 //!
 //! Each case's counts (steps, evaluations, Jacobians, factorisations) are
 //! printed once before it is timed.
@@ -33,9 +36,9 @@ fn chain_2x4() -> (Model, f64, f64) {
     (model, spec.simulation.rtol, spec.simulation.dt_output)
 }
 
-/// A 10 s quintic rest-to-rest joint motion of the default boom (each joint
-/// 0.2 rad), sampled every 0.1 s.
-fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
+/// A 10 s quintic rest-to-rest joint motion of the default boom from `a0`
+/// to `a1`, sampled every 0.1 s.
+fn motion(model: &Model, a0: &[f64], a1: &[f64]) -> JointTrajectory {
     const T: f64 = 10.0;
     let mut p = PlanSamples {
         t: Vec::new(),
@@ -43,6 +46,7 @@ fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
         alpha_dot: Some(Vec::new()),
         alpha_ddot: Some(Vec::new()),
     };
+    let d: Vec<f64> = a0.iter().zip(a1).map(|(x, y)| y - x).collect();
     for k in 0..=100 {
         let t = T * k as f64 / 100.0;
         let u = t / T;
@@ -50,12 +54,13 @@ fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
         let sd = 30.0 * u * u * (1.0 - u) * (1.0 - u) / T;
         let sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T);
         p.t.push(t);
-        p.alpha.push(alpha0.iter().map(|a| a + 0.2 * s).collect());
+        p.alpha
+            .push(a0.iter().zip(&d).map(|(a, d)| a + s * d).collect());
         if let Some(v) = p.alpha_dot.as_mut() {
-            v.push(vec![0.2 * sd; alpha0.len()]);
+            v.push(d.iter().map(|d| sd * d).collect());
         }
         if let Some(v) = p.alpha_ddot.as_mut() {
-            v.push(vec![0.2 * sdd; alpha0.len()]);
+            v.push(d.iter().map(|d| sdd * d).collect());
         }
     }
     build_trajectory(model, &p, Feedforward::Dynamic).expect("motion builds")
@@ -94,12 +99,12 @@ fn bench_free(c: &mut Criterion) {
 fn bench_coupled(c: &mut Criterion) {
     let spec = default_boom();
     let model = Model::new(&spec).expect("default boom builds");
-    let alpha0 = spec
-        .planner
-        .alpha_start
-        .clone()
-        .expect("the default boom has a start pose");
-    let tr = motion(&model, &alpha0);
+    let mut a0 = vec![0.0; model.n];
+    a0[0] = 1.45;
+    let mut a1 = a0.clone();
+    a1[0] = 1.40;
+    a1[model.n - 1] = -0.2;
+    let tr = motion(&model, &a0, &a1);
     let s = SimSettings {
         settle: 2.0,
         ..SimSettings::from_spec(&spec)
