@@ -3,12 +3,16 @@
 //! * `free_swing/2x4_1.5s/<method>`: `simulate --free`'s integration of the
 //!   two-link chain of `problems/paper-2arm` with four modes a link (10
 //!   coordinates), from rest at `alpha = (1.48, -0.43)` for 1.5 s, output
-//!   every 0.01 s, at the default `rtol = 5e-4` (ROS34PW2, ROS2) and at the
-//!   reference tolerance `rtol = 1e-10` (DOP853);
+//!   every `[simulation] dt_output` (0.005 s), at the boom file's
+//!   `rtol = 1e-4` as `simulate --free` runs it (ROS34PW2, and ROS2 for
+//!   comparison) and at the reference tolerance `rtol = 1e-10` (DOP853);
 //! * `coupled/default_boom_10s_motion`: `simulate_plan` of the embedded
 //!   default boom (5 sections, 2 modes each, hydraulic actuator, dynamic
-//!   feed-forward) on a 10 s rest-to-rest quintic joint motion plus 2 s
-//!   settle, at the boom file's default tolerance.
+//!   feed-forward) on a 10 s quintic rest-to-rest joint motion plus 2 s
+//!   settle, at the boom file's default tolerance: standing steep (joint 1
+//!   at 1.45 rad, the others straight), joint 1 to 1.40 rad and the last
+//!   joint folding to -0.2 rad (the gentle motion of `examples/cost_curve.rs`
+//!   in 10 s).
 //!
 //! Each case's counts (steps, evaluations, Jacobians, factorisations) are
 //! printed once before it is timed.
@@ -22,17 +26,19 @@ use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
 use boomplan::sim::{IntegratorSettings, Method};
 use criterion::{Criterion, criterion_group, criterion_main};
 
-/// The free-swing boom: `problems/paper-2arm` with four modes a link.
-fn chain_2x4() -> Model {
+/// The free-swing boom: `problems/paper-2arm` with four modes a link, its
+/// `rtol` and output step.
+fn chain_2x4() -> (Model, f64, f64) {
     let text = include_str!("../problems/paper-2arm/boom.toml");
     let mut spec: BoomSpec = toml::from_str(text).expect("paper-2arm parses");
     spec.links.iter_mut().for_each(|l| l.modes = 4);
-    Model::new(&spec).expect("2x4 chain builds")
+    let model = Model::new(&spec).expect("2x4 chain builds");
+    (model, spec.simulation.rtol, spec.simulation.dt_output)
 }
 
-/// A 10 s quintic rest-to-rest joint motion of the default boom (each joint
-/// 0.2 rad), sampled every 0.1 s.
-fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
+/// A 10 s quintic rest-to-rest joint motion of the default boom from `a0`
+/// to `a1`, sampled every 0.1 s.
+fn motion(model: &Model, a0: &[f64], a1: &[f64]) -> JointTrajectory {
     const T: f64 = 10.0;
     let mut p = PlanSamples {
         t: Vec::new(),
@@ -40,6 +46,7 @@ fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
         alpha_dot: Some(Vec::new()),
         alpha_ddot: Some(Vec::new()),
     };
+    let d: Vec<f64> = a0.iter().zip(a1).map(|(x, y)| y - x).collect();
     for k in 0..=100 {
         let t = T * k as f64 / 100.0;
         let u = t / T;
@@ -47,24 +54,25 @@ fn motion(model: &Model, alpha0: &[f64]) -> JointTrajectory {
         let sd = 30.0 * u * u * (1.0 - u) * (1.0 - u) / T;
         let sdd = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T);
         p.t.push(t);
-        p.alpha.push(alpha0.iter().map(|a| a + 0.2 * s).collect());
+        p.alpha
+            .push(a0.iter().zip(&d).map(|(a, d)| a + s * d).collect());
         if let Some(v) = p.alpha_dot.as_mut() {
-            v.push(vec![0.2 * sd; alpha0.len()]);
+            v.push(d.iter().map(|d| sd * d).collect());
         }
         if let Some(v) = p.alpha_ddot.as_mut() {
-            v.push(vec![0.2 * sdd; alpha0.len()]);
+            v.push(d.iter().map(|d| sdd * d).collect());
         }
     }
     build_trajectory(model, &p, Feedforward::Dynamic).expect("motion builds")
 }
 
 fn bench_free(c: &mut Criterion) {
-    let model = chain_2x4();
+    let (model, rtol_default, dt_out) = chain_2x4();
     let alpha = [1.48, -0.43];
     let mut g = c.benchmark_group("free_swing/2x4_1.5s");
     for (method, rtol) in [
-        (Method::Ros34pw2, 5e-4),
-        (Method::Ros2, 5e-4),
+        (Method::Ros34pw2, rtol_default),
+        (Method::Ros2, rtol_default),
         (Method::Dop853, 1e-10),
     ] {
         let s = IntegratorSettings {
@@ -73,7 +81,7 @@ fn bench_free(c: &mut Criterion) {
             ..IntegratorSettings::default()
         };
         let run = || {
-            free_swing_with(&model, &alpha, 1.5, 0.01, integrator(method, s).as_mut())
+            free_swing_with(&model, &alpha, 1.5, dt_out, integrator(method, s).as_mut())
                 .expect("free swing runs")
         };
         let r = run();
@@ -91,20 +99,21 @@ fn bench_free(c: &mut Criterion) {
 fn bench_coupled(c: &mut Criterion) {
     let spec = default_boom();
     let model = Model::new(&spec).expect("default boom builds");
-    let alpha0 = spec
-        .planner
-        .alpha_start
-        .clone()
-        .expect("the default boom has a start pose");
-    let tr = motion(&model, &alpha0);
+    let mut a0 = vec![0.0; model.n];
+    a0[0] = 1.45;
+    let mut a1 = a0.clone();
+    a1[0] = 1.40;
+    a1[model.n - 1] = -0.2;
+    let tr = motion(&model, &a0, &a1);
     let s = SimSettings {
         settle: 2.0,
         ..SimSettings::from_spec(&spec)
     };
     let r = simulate_plan(&model, &tr, &s).expect("coupled run");
     eprintln!(
-        "coupled default boom 12 s: {} steps, {} evaluations, {} factorisations, {} rejected",
-        r.steps, r.evaluations, r.factorisations, r.rejected
+        "coupled default boom 12 s: {} steps, {} evaluations, {} Jacobians, {} factorisations, \
+         {} rejected",
+        r.steps, r.evaluations, r.jacobians, r.factorisations, r.rejected
     );
     let mut g = c.benchmark_group("coupled");
     g.sample_size(10);
