@@ -13,6 +13,18 @@
 //! `rho` of the actual to the predicted decrease: `mu *= max(1/3, 1 -
 //! (2 rho - 1)^3)` on success, `mu *= nu, nu *= 2` on failure).
 //!
+//! Between finite-difference Jacobians `J` is carried by secant updates
+//! (Broyden's rank one, Madsen, Nielsen & Tingleff, "Methods for
+//! non-linear least squares problems", 2004, sec. 3.4): after every trial
+//! point `theta + s`, `J += (r(theta + s) - r(theta) - J s) s^T / (s^T s)`,
+//! so `J s` matches the residuals' change along `s`; and one column, in
+//! turn, is refreshed by a forward difference, evaluated in parallel with
+//! the iteration's first trial point. An iteration then costs one parallel
+//! pair of simulations instead of `p + 1`. The fit is declared converged
+//! only on a step computed from a fresh finite-difference `J` (a secant
+//! iteration that would stop, or finds no step lowering the cost, forms
+//! one for the next iteration instead).
+//!
 //! argmin's own `GaussNewtonLS` has neither bounds nor damping, and a
 //! rank-deficient `J^T J` (parameters the data cannot separate, which the
 //! fit must name, not fail on) breaks its normal equations; hence this
@@ -40,6 +52,12 @@ pub fn half_sq(r: &[f64]) -> f64 {
     if c.is_finite() { c } else { f64::INFINITY }
 }
 
+/// Initial damping `mu` (relative to `max diag(J^T J)`), and its ceiling
+/// when a fresh finite-difference Jacobian is formed (so that a step kept
+/// short by damping grown on a stale secant `J` does not pass for
+/// convergence).
+pub const MU0: f64 = 1e-3;
+
 /// The damped Gauss-Newton solver.
 #[derive(Debug, Clone)]
 pub struct LevenbergMarquardt {
@@ -52,23 +70,45 @@ pub struct LevenbergMarquardt {
     pub tol_cost: f64,
     /// ... or moves no parameter by more than this (in `theta`).
     pub tol_step: f64,
+    /// Carry `J` by secant updates between finite-difference Jacobians
+    /// (module doc; default on). Off: a finite-difference `J` every
+    /// iteration.
+    pub secant: bool,
     mu: f64,
     nu: f64,
     converged: Option<String>,
+    /// `J` at the current parameters when secant-updated.
+    jac: Option<DMatrix<f64>>,
+    /// Next column to refresh by a forward difference.
+    column: usize,
 }
 
 impl LevenbergMarquardt {
     /// A solver for these bounds with the default settings (`fd_step`
-    /// 1e-3, `tol_cost` 1e-6, `tol_step` 1e-4, initial `mu` 1e-3).
+    /// 1e-3, `tol_cost` 1e-6, `tol_step` 1e-4, initial `mu` 1e-3, secant
+    /// updates on).
     pub fn new(bounds: Vec<(f64, f64)>) -> Self {
         Self {
             bounds,
             fd_step: 1e-3,
             tol_cost: 1e-6,
             tol_step: 1e-4,
-            mu: 1e-3,
+            secant: true,
+            mu: MU0,
             nu: 2.0,
             converged: None,
+            jac: None,
+            column: 0,
+        }
+    }
+
+    /// Forward-difference step of parameter `k` at `th` (reversed at an
+    /// upper bound).
+    fn fd_h(&self, th: &[f64], k: usize) -> f64 {
+        if th[k] + self.fd_step > self.bounds[k].1 {
+            -self.fd_step
+        } else {
+            self.fd_step
         }
     }
 
@@ -77,6 +117,21 @@ impl LevenbergMarquardt {
             *v = v.clamp(*lo, *hi);
         }
     }
+}
+
+/// Broyden's rank-one update of `j` for the step `s` that changed the
+/// residuals from `r0` to `r1`: `j += (r1 - r0 - j s) s^T / (s^T s)`.
+pub fn broyden_update(j: &mut DMatrix<f64>, s: &DVector<f64>, r0: &[f64], r1: &[f64]) {
+    let ss = s.dot(s);
+    if ss <= 0.0 || ss.is_nan() || r1.iter().any(|v| !v.is_finite()) {
+        return;
+    }
+    let js = &*j * s;
+    let u = DVector::from_iterator(
+        r0.len(),
+        (0..r0.len()).map(|i| (r1[i] - r0[i] - js[i]) / ss),
+    );
+    *j += u * s.transpose();
 }
 
 /// Forward-difference Jacobian of `r` at `theta` (`r0 = r(theta)`), the
@@ -157,16 +212,33 @@ impl<O: Residuals> Solver<O, LmState> for LevenbergMarquardt {
             .take_residuals()
             .ok_or_else(|| ArgminError::msg("no residuals"))?;
         let c = state.get_cost();
-        let j = fd_jacobian(&th, &r, self.fd_step, &self.bounds, |pts| {
-            problem.bulk_apply(pts)
-        })?;
-        let rv = DVector::from_column_slice(&r);
-        let a = j.transpose() * &j;
-        let g = j.transpose() * &rv;
         let p = th.len();
-        let dmax = (0..p).map(|k| a[(k, k)]).fold(0.0f64, f64::max);
+        let (mut j, fresh) = match self.jac.take() {
+            Some(j) if self.secant => (j, false),
+            _ => (
+                fd_jacobian(&th, &r, self.fd_step, &self.bounds, |pts| {
+                    problem.bulk_apply(pts)
+                })?,
+                true,
+            ),
+        };
+        if fresh {
+            // the damping grown on a stale secant J says nothing of this one
+            self.mu = self.mu.min(MU0);
+            self.nu = 2.0;
+        }
+        // a secant J gets one column refreshed, beside the first trial point
+        let mut refresh = (!fresh).then(|| {
+            let k = self.column % p;
+            self.column += 1;
+            k
+        });
+        let rv = DVector::from_column_slice(&r);
         let mut best: Option<(Theta, Vec<f64>, f64, f64)> = None;
         for _ in 0..12 {
+            let a = j.transpose() * &j;
+            let g = j.transpose() * &rv;
+            let dmax = (0..p).map(|k| a[(k, k)]).fold(0.0f64, f64::max);
             let mut m = a.clone();
             for k in 0..p {
                 m[(k, k)] += self.mu * dmax.max(1e-300);
@@ -183,8 +255,30 @@ impl<O: Residuals> Solver<O, LmState> for LevenbergMarquardt {
             // predicted decrease of the Gauss-Newton model for the projected step
             let jr = &j * &step;
             let pred = -(g.dot(&step) + 0.5 * jr.dot(&jr));
-            let rt = problem.apply(&trial)?;
-            let ct = half_sq(&rt);
+            let rt = match refresh.take() {
+                Some(k) => {
+                    let h = self.fd_h(&th, k);
+                    let mut pt = th.clone();
+                    pt[k] += h;
+                    let mut out = problem.bulk_apply(&[trial.clone(), pt])?;
+                    let rc = out.pop().unwrap_or_default();
+                    if rc.len() == r.len() && rc.iter().all(|v| v.is_finite()) {
+                        for i in 0..r.len() {
+                            j[(i, k)] = (rc[i] - r[i]) / h;
+                        }
+                    }
+                    out.pop().unwrap_or_default()
+                }
+                None => problem.apply(&trial)?,
+            };
+            let ct = if rt.len() == r.len() {
+                half_sq(&rt)
+            } else {
+                f64::INFINITY
+            };
+            if self.secant && ct.is_finite() {
+                broyden_update(&mut j, &step, &r, &rt);
+            }
             let rho = if pred > 0.0 { (c - ct) / pred } else { -1.0 };
             if ct < c && rho > 0.0 {
                 self.mu *= (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
@@ -196,18 +290,27 @@ impl<O: Residuals> Solver<O, LmState> for LevenbergMarquardt {
             self.mu *= self.nu;
             self.nu *= 2.0;
         }
-        let state = state.jacobian(j);
+        let state = state.jacobian(j.clone());
         match best {
             Some((trial, rt, ct, smax)) => {
-                if (c - ct) <= self.tol_cost * c || smax <= self.tol_step {
+                let small = (c - ct) <= self.tol_cost * c || smax <= self.tol_step;
+                if small && fresh {
                     self.converged = Some("cost and step below tolerance".into());
+                } else if !small && self.secant {
+                    // carried to the new point by the secant update
+                    self.jac = Some(j);
                 }
+                // else: a finite-difference J at the new point next
                 Ok((state.param(trial).residuals(rt).cost(ct), None))
             }
             None => {
-                // no damping lowers the cost: at a minimum (to the accuracy
-                // of the finite differences)
-                self.converged = Some("no step lowers the cost".into());
+                if fresh {
+                    // no damping lowers the cost: at a minimum (to the
+                    // accuracy of the finite differences)
+                    self.converged = Some("no step lowers the cost".into());
+                } else {
+                    // the secant J may be stale: retry with a fresh one
+                }
                 Ok((state.param(th).residuals(r).cost(c), None))
             }
         }
@@ -287,5 +390,71 @@ mod tests {
             .unwrap();
         let p = res.state.get_best_param().unwrap();
         assert!(p[1] <= 0.5 && p[1] > 0.49, "{p:?}");
+    }
+
+    /// `y = a e^{-b t} + c cos(w t)` in four parameters, counting the
+    /// residual evaluations.
+    struct Counted {
+        t: Vec<f64>,
+        y: Vec<f64>,
+        calls: std::sync::atomic::AtomicUsize,
+    }
+    fn model(p: &[f64], t: f64) -> f64 {
+        p[0] * (-p[1] * t).exp() + p[2] * (p[3] * t).cos()
+    }
+    impl Operator for Counted {
+        type Param = Theta;
+        type Output = Vec<f64>;
+        fn apply(&self, p: &Theta) -> Result<Vec<f64>, ArgminError> {
+            self.calls
+                .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            Ok(self
+                .t
+                .iter()
+                .zip(&self.y)
+                .map(|(t, y)| model(p, *t) - y)
+                .collect())
+        }
+    }
+
+    #[test]
+    fn secant_updates_reach_the_same_minimum_with_fewer_evaluations() {
+        let truth = [2.5, 0.7, 0.8, 3.0];
+        let run = |secant: bool| {
+            let t: Vec<f64> = (0..80).map(|k| k as f64 * 0.05).collect();
+            let y = t.iter().map(|t| model(&truth, *t)).collect();
+            let op = Counted {
+                t,
+                y,
+                calls: std::sync::atomic::AtomicUsize::new(0),
+            };
+            let mut solver = LevenbergMarquardt::new(vec![(0.0, 10.0); 4]);
+            solver.secant = secant;
+            solver.fd_step = 1e-6;
+            let res = Executor::new(op, solver)
+                .configure(|s| s.param(vec![2.0, 1.0, 0.5, 2.8]).max_iters(200))
+                .run()
+                .unwrap();
+            assert_eq!(
+                res.state.get_termination_reason(),
+                Some(&TerminationReason::SolverConverged),
+                "secant {secant}"
+            );
+            let p = res.state.get_best_param().unwrap().clone();
+            for (v, w) in p.iter().zip(truth) {
+                assert!((v - w).abs() < 1e-4, "secant {secant}: {p:?}");
+            }
+            res.problem
+                .problem
+                .as_ref()
+                .unwrap()
+                .calls
+                .load(std::sync::atomic::Ordering::Relaxed)
+        };
+        let (with, without) = (run(true), run(false));
+        assert!(
+            with < without,
+            "{with} evaluations with secant updates, {without} without"
+        );
     }
 }
