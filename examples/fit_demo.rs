@@ -5,6 +5,13 @@
 //! recovers the parameters from the file's values.
 //!
 //!     cargo run --release --example fit_demo -- [BOOM.toml|default] [DURATION_S] [--write DIR]
+//!         [--rtol R | --step H] [--study]
+//!
+//! `--rtol R` fits with adaptive steps at `R` (default 1e-6), `--step H`
+//! with fixed steps of `H` s. `--study` prints, for
+//! the noise-free first run at the true parameters, the weighted norm of
+//! the integration error (against adaptive steps at 1e-8) and the time of
+//! one simulation per integration setting, and stops.
 //!
 //! With `default` the embedded default (5 sections, 42 m) is used; the
 //! target is a five-parameter fit of a 30 s run in under 30 s wall.
@@ -13,6 +20,7 @@
 
 use boomplan::fit::log::{Run, SignalKind, TimeRun};
 use boomplan::fit::params::{apply, parse_params};
+use boomplan::fit::replay::Stepping;
 use boomplan::fit::synth::{pulse_commands, synthesize};
 use boomplan::fit::{FitOptions, fit};
 use boomplan::model::boom::{BoomSpec, default_boom, load_boom};
@@ -40,14 +48,25 @@ fn noisy(mut run: TimeRun, seed: u64) -> TimeRun {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let write = args
-        .iter()
-        .position(|a| a == "--write")
-        .and_then(|k| args.get(k + 1).cloned());
+    let opt = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|k| args.get(k + 1).cloned())
+    };
+    let write = opt("--write");
+    let stepping = match (opt("--rtol"), opt("--step")) {
+        (Some(r), _) => Stepping::Adaptive(r.parse().expect("--rtol")),
+        (None, Some(h)) => Stepping::Fixed(h.parse().expect("--step")),
+        _ => FitOptions::default().stepping,
+    };
+    let study = args.iter().any(|a| a == "--study");
+    let with_value = ["--write", "--rtol", "--step"];
     let pos: Vec<&String> = args
         .iter()
         .enumerate()
-        .filter(|(k, a)| !a.starts_with("--") && (*k == 0 || args[k - 1] != "--write"))
+        .filter(|(k, a)| {
+            !a.starts_with("--") && (*k == 0 || !with_value.contains(&args[k - 1].as_str()))
+        })
         .map(|(_, a)| a)
         .collect();
     let spec: BoomSpec = match pos.first().filter(|p| p.as_str() != "default") {
@@ -94,15 +113,34 @@ fn main() {
             std::fs::write(std::path::Path::new(dir).join(&r.file), csv).expect("write");
         }
     }
+    if study {
+        integration_study(&truth, &has_cyl, &alpha0, duration, dt);
+        return;
+    }
     let runs = vec![Run::Time(run1)];
-    let o = fit(&spec, &params, &runs, &FitOptions::default()).expect("fit");
+    let cpu0 = cpu_seconds();
+    let o = fit(
+        &spec,
+        &params,
+        &runs,
+        &FitOptions {
+            stepping,
+            ..FitOptions::default()
+        },
+    )
+    .expect("fit");
     println!(
-        "{} parameters, {duration} s run, {}: {} iterations, {} simulations, {:.2} s wall",
+        "{} parameters, {duration} s run, {}: {} iterations, {} simulations, {:?} \
+         (finer integration would shift a parameter by {:?} std errors), {:.2} s wall, \
+         {:.2} s CPU",
         params.len(),
         o.status.name(),
         o.iterations,
         o.simulations,
-        o.wall_time_s
+        o.stepping,
+        o.step_shift,
+        o.wall_time_s,
+        cpu_seconds() - cpu0
     );
     println!("| parameter | file | true | fitted | std error | error | error / std error |");
     println!("|---|---|---|---|---|---|---|");
@@ -122,8 +160,9 @@ fn main() {
     }
     let cal = o.calibrated(&spec);
     let run2 = Run::Time(mk(-0.4, 1.0, 2, "run2.csv"));
-    let pred = boomplan::fit::simulate_runs(&cal, std::slice::from_ref(&run2), Some(1e-6))
-        .expect("predict");
+    let pred =
+        boomplan::fit::simulate_runs(&cal, std::slice::from_ref(&run2), Stepping::Adaptive(1e-6))
+            .expect("predict");
     if let (Run::Time(r2), boomplan::fit::RunOutput::Time(v)) = (&run2, &pred[0]) {
         for (s, v) in r2.signals.iter().zip(v) {
             let rms = (s
@@ -136,5 +175,57 @@ fn main() {
                 .sqrt();
             println!("second run {}: RMS {rms:.4e} {}", s.name, s.kind.unit());
         }
+    }
+}
+
+/// CPU seconds (user + system) of this process so far, from
+/// /proc/self/stat (0 where unavailable).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+/// The integration error of one noise-free run at the true parameters,
+/// weighted by the issue's noise levels, per integration setting.
+fn integration_study(truth: &BoomSpec, has_cyl: &[bool], alpha0: &[f64], duration: f64, dt: f64) {
+    let (t, u) = pulse_commands(has_cyl, duration, dt, 0.5, 0.0);
+    let reference = synthesize(truth, alpha0, t, u, Some(1e-8)).expect("reference");
+    let runs = vec![Run::Time(reference.clone())];
+    let sigma = |k: SignalKind| match k {
+        SignalKind::Alpha | SignalKind::Stroke => 5e-4,
+        SignalKind::PressureA | SignalKind::PressureB => 2.0,
+        SignalKind::TipX | SignalKind::TipY => 5e-3,
+    };
+    println!("| integration | one simulation, s wall | weighted error norm |");
+    println!("|---|---|---|");
+    let mut settings = vec![Stepping::Adaptive(1e-4), Stepping::Adaptive(1e-6)];
+    settings.extend((0..8).map(|k| Stepping::Fixed(0.01 / f64::from(1u32 << k))));
+    for s in settings {
+        let t0 = std::time::Instant::now();
+        let out = boomplan::fit::simulate_runs(truth, &runs, s);
+        let wall = t0.elapsed().as_secs_f64();
+        let norm = match out.as_deref() {
+            Ok([boomplan::fit::RunOutput::Time(v)]) => reference
+                .signals
+                .iter()
+                .zip(v)
+                .map(|(sg, x)| {
+                    sg.values
+                        .iter()
+                        .zip(x)
+                        .map(|(a, b)| ((a - b) / sigma(sg.kind)).powi(2))
+                        .sum::<f64>()
+                })
+                .sum::<f64>()
+                .sqrt(),
+            _ => f64::NAN,
+        };
+        println!("| {s:?} | {wall:.3} | {norm:.3e} |");
     }
 }

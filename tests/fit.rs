@@ -258,3 +258,101 @@ fn bad_fit_inputs_are_refused_with_exit_2() {
         assert!(!dir.path().join("out/fit.json").exists());
     }
 }
+
+/// A plan of the two-arm boom from its start pose: both joints move by a
+/// quintic smoothstep over `move_s` s and stop, sampled every 10 ms
+/// (`t, alpha_1, alpha_2`, as plan.csv).
+fn write_plan(path: &Path, alpha0: &[f64], delta: &[f64], move_s: f64) {
+    let mut csv = String::from("t,alpha_1,alpha_2\n");
+    let rows = (move_s / 0.01).round() as usize;
+    for k in 0..=rows {
+        let t = k as f64 * 0.01;
+        let s = t / move_s;
+        let w = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+        csv.push_str(&format!(
+            "{t},{},{}\n",
+            alpha0[0] + delta[0] * w,
+            alpha0[1] + delta[1] * w
+        ));
+    }
+    std::fs::write(path, csv).unwrap();
+}
+
+#[test]
+fn closed_loop_run_from_a_plan_is_fitted_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = load_boom(&boom_path()).unwrap();
+    let names = "ei.1,ei.2,damping,bulk_modulus";
+    let params = parse_params(names, &spec).unwrap();
+    // EI -15 % on both links, damping x2, bulk modulus -30 %
+    let truth_theta = [0.85f64.ln(), 0.85f64.ln(), 2f64.ln(), 0.7f64.ln()];
+    let truth = apply(&spec, &params, &truth_theta);
+    let alpha0 = truth.planner.alpha_start.clone().unwrap();
+    let plan = dir.path().join("plan.csv");
+    write_plan(&plan, &alpha0, &[0.25, -0.3], 2.0);
+    // the measured run: 5 s (the move and 3 s of ringing) under the
+    // controller, as `simulate --plan` runs it with the true boom, noisy
+    let samples = boomplan::sim::trajectory::read_plan(&plan, 2).unwrap();
+    let t: Vec<f64> = (0..=500).map(|k| k as f64 * 0.01).collect();
+    let mut run = boomplan::fit::synth::synthesize_plan(&truth, samples, t, Some(1e-7)).unwrap();
+    add_noise(&mut run, 7);
+    let has: Vec<bool> = truth.links.iter().map(|l| l.cylinder.is_some()).collect();
+    let csv = run.to_table(&has).to_csv().unwrap();
+    let text = String::from_utf8_lossy(&csv).to_string();
+    assert!(
+        !text.lines().next().unwrap().contains("u_1"),
+        "no spool column"
+    );
+    let log = dir.path().join("log.csv");
+    std::fs::write(&log, &csv).unwrap();
+    let fit = |extra: &[&str], out: &Path| {
+        Command::new(bin())
+            .arg("fit")
+            .arg("--boom")
+            .arg(boom_path())
+            .args(extra)
+            .arg(&log)
+            .args(["--params", names])
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    // without its plan the log cannot be replayed (no u_i)
+    let o = fit(&[], &dir.path().join("no_plan"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--plan"));
+    let out = dir.path().join("fit");
+    let plan_arg = plan.to_str().unwrap();
+    let o = fit(&["--plan", plan_arg], &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let said = String::from_utf8_lossy(&o.stdout).to_string();
+    let j = json(&out.join("fit.json"));
+    assert_eq!(j["status"], "converged", "{said}\n{j:#}");
+    assert!(j["cost_after"].as_f64().unwrap() < 0.1 * j["cost_before"].as_f64().unwrap());
+    for (k, p) in params.iter().enumerate() {
+        let e = &j["parameters"][&p.name];
+        let v = e["value"].as_f64().unwrap();
+        let se = e["std_error"].as_f64().unwrap();
+        let tr = p.value(&spec, truth_theta[k]);
+        let file = p.value(&spec, 0.0);
+        assert!(
+            (v - tr).abs() <= 2.0 * se,
+            "{}: fitted {v}, true {tr}, std error {se}\n{said}",
+            p.name
+        );
+        // the data moved it: the file's value is far outside its error
+        assert!(
+            (file - tr).abs() > 10.0 * se,
+            "{}: file {file}, true {tr}, std error {se}",
+            p.name
+        );
+    }
+    // a plan for each time log, no more
+    let o = fit(
+        &["--plan", plan_arg, "--plan", plan_arg],
+        &dir.path().join("two"),
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("one plan per time log"));
+}

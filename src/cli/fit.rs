@@ -1,12 +1,14 @@
 //! `boomplan fit --boom BOOM.toml RUN.csv [RUN.csv ...] --params P1,P2,..
-//! [--noise alpha=5e-4,p=2,..] [--out DIR]` (interface.md "fit").
+//! [--plan PLAN.csv ...] [--noise alpha=5e-4,p=2,..] [--step H | --rtol R]
+//! [--out DIR]` (interface.md "fit").
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use crate::fit::log::read_run;
+use crate::fit::log::{Run, read_run, read_run_with};
 use crate::fit::output::{calibrated_toml, fit_json, fit_svg};
 use crate::fit::params::parse_params;
+use crate::fit::replay::Stepping;
 use crate::fit::{FitOptions, fit, signal_rms};
 use crate::model::boom::load_boom;
 use crate::report::OutputDir;
@@ -29,12 +31,21 @@ pub struct FitArgs {
     /// f Hz), e.g. `alpha=5e-4,p=2`; the others are estimated from the logs.
     #[arg(long)]
     pub noise: Option<String>,
+    /// Plans (plan.csv) of closed-loop runs, one per time log in order:
+    /// each log is then simulated as `simulate --plan` drives its plan
+    /// (controller on, from the plan's first pose; no u_i columns needed).
+    #[arg(long)]
+    pub plan: Vec<PathBuf>,
     /// Most solver iterations.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 50)]
     pub max_iterations: u64,
-    /// Integrator tolerance of the replays.
-    #[arg(long, default_value_t = crate::fit::FIT_RTOL)]
+    /// Integrator tolerance of the simulations (adaptive steps).
+    #[arg(long, default_value_t = crate::fit::FIT_RTOL, conflicts_with = "step")]
     pub rtol: f64,
+    /// Fixed integration steps of at most this (s) instead of adaptive ones
+    /// (the same steps for every parameter value).
+    #[arg(long)]
+    pub step: Option<f64>,
     /// Output folder (default `results/fit/`).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -74,21 +85,52 @@ pub fn run(a: &FitArgs) -> Result<()> {
         Some(t) => parse_noise(t)?,
         None => BTreeMap::new(),
     };
-    if !(a.rtol > 0.0 && a.rtol < 1.0) {
-        return Err(Error::Usage(format!(
-            "--rtol must be in (0, 1) (got {})",
-            a.rtol
-        )));
-    }
+    let stepping = match a.step {
+        Some(h) if !(1e-6..=crate::fit::STEP_MAX).contains(&h) => {
+            return Err(Error::Usage(format!(
+                "--step must be in [1e-6, {}] s (got {h})",
+                crate::fit::STEP_MAX
+            )));
+        }
+        Some(h) => Stepping::Fixed(h),
+        None if !(a.rtol > 0.0 && a.rtol < 1.0) => {
+            return Err(Error::Usage(format!(
+                "--rtol must be in (0, 1) (got {})",
+                a.rtol
+            )));
+        }
+        None => Stepping::Adaptive(a.rtol),
+    };
     if a.max_iterations == 0 {
         return Err(Error::Usage("--max-iterations must be >= 1".into()));
     }
     let has_cyl: Vec<bool> = spec.links.iter().map(|l| l.cylinder.is_some()).collect();
-    let runs = a
+    let closed_loop = !a.plan.is_empty();
+    let mut runs = a
         .runs
         .iter()
-        .map(|p| read_run(p, spec.links.len(), &has_cyl))
+        .map(|p| read_run_with(p, spec.links.len(), &has_cyl, !closed_loop))
         .collect::<Result<Vec<_>>>()?;
+    if closed_loop {
+        let time_runs = runs.iter().filter(|r| matches!(r, Run::Time(_))).count();
+        if time_runs != a.plan.len() {
+            return Err(Error::Usage(format!(
+                "--plan: {} plan(s) given for {time_runs} time log(s); give one plan per time \
+                 log, in the logs' order",
+                a.plan.len()
+            )));
+        }
+        let mut plans = a.plan.iter();
+        for run in &mut runs {
+            if let Run::Time(r) = run
+                && let Some(p) = plans.next()
+            {
+                crate::io::atomic::protect_inputs(&[p]);
+                let plan = crate::sim::trajectory::read_plan(p, spec.links.len())?;
+                r.plan = Some(std::sync::Arc::new(plan));
+            }
+        }
+    }
     let out = a.out.clone().unwrap_or_else(|| super::default_out("fit"));
     let dir = OutputDir::create(&out)?;
     eprintln!(
@@ -102,7 +144,7 @@ pub fn run(a: &FitArgs) -> Result<()> {
         &runs,
         &FitOptions {
             max_iterations: a.max_iterations,
-            rtol: Some(a.rtol),
+            stepping,
             noise,
             ..Default::default()
         },
@@ -117,8 +159,14 @@ pub fn run(a: &FitArgs) -> Result<()> {
         ("fit.json", js.as_bytes()),
         ("fit.svg", svg.as_bytes()),
     ])?;
+    let integration = match o.stepping {
+        Stepping::Fixed(h) => format!("fixed step {h:.3e} s"),
+        Stepping::Adaptive(r) => format!("adaptive, rtol {r:e}"),
+        Stepping::File => "adaptive, the file's rtol".into(),
+    };
     let mut msg = format!(
-        "fit {}: {} iterations, {} simulations, {:.2} s wall; cost {:.4e} -> {:.4e}\n",
+        "fit {}: {} iterations, {} simulations ({integration}), {:.2} s wall; cost {:.4e} -> \
+         {:.4e}\n",
         o.status.name(),
         o.iterations,
         o.simulations,

@@ -77,7 +77,8 @@ pub struct Signal {
     pub values: Vec<f64>,
 }
 
-/// A measured run in time (replayed through the recorded spool commands).
+/// A measured run in time: replayed through the recorded spool commands,
+/// or, with a plan, the plan driven by the controller.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TimeRun {
     /// The file, for messages.
@@ -93,6 +94,9 @@ pub struct TimeRun {
     pub signals: Vec<Signal>,
     /// Rows averaged for `alpha0`.
     pub start_rows: usize,
+    /// The plan (plan.csv) of a closed-loop run: simulated under the
+    /// controller from its first pose, the spool commands `u` unused.
+    pub plan: Option<std::sync::Arc<crate::sim::trajectory::PlanSamples>>,
 }
 
 impl TimeRun {
@@ -156,12 +160,18 @@ impl Run {
 /// Read a log of a boom with `n` joints; `has_cylinder[i]` says which joints
 /// need a `u_i` column.
 pub fn read_run(path: &Path, n: usize, has_cylinder: &[bool]) -> Result<Run> {
+    read_run_with(path, n, has_cylinder, true)
+}
+
+/// [`read_run`]; `require_u` false reads a time log without spool commands
+/// (a closed-loop run, simulated from its plan; `u` then reads 0).
+pub fn read_run_with(path: &Path, n: usize, has_cylinder: &[bool], require_u: bool) -> Result<Run> {
     let file = path.display().to_string();
     if !path.is_file() {
         return Err(Error::io(path, "not a readable file"));
     }
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    parse_run(f, &file, n, has_cylinder)
+    parse_run_with(f, &file, n, has_cylinder, require_u)
 }
 
 /// [`read_run`] from any reader, `file` naming it in messages.
@@ -170,6 +180,17 @@ pub fn parse_run<R: std::io::Read>(
     file: &str,
     n: usize,
     has_cylinder: &[bool],
+) -> Result<Run> {
+    parse_run_with(reader, file, n, has_cylinder, true)
+}
+
+/// [`read_run_with`] from any reader.
+pub fn parse_run_with<R: std::io::Read>(
+    reader: R,
+    file: &str,
+    n: usize,
+    has_cylinder: &[bool],
+    require_u: bool,
 ) -> Result<Run> {
     let mut csv = NumericCsv::open(reader, file, MAX_ROWS)?;
     let hl = csv.header_line();
@@ -250,10 +271,11 @@ pub fn parse_run<R: std::io::Read>(
                 u_cols[i] = Some(spec.len());
                 spec.push((c, name));
             }
-            None if has_cylinder.get(i).copied().unwrap_or(false) => {
+            None if require_u && has_cylinder.get(i).copied().unwrap_or(false) => {
                 return Err(csv.err(format!(
                     "line {hl}: column `{name}` (the recorded spool command of joint {}) is \
-                     missing: a replayed run needs u_i for every joint with a cylinder",
+                     missing: a replayed run needs u_i for every joint with a cylinder (a \
+                     closed-loop run gives its plan instead: fit --plan plan.csv)",
                     i + 1
                 )));
             }
@@ -353,6 +375,7 @@ pub fn parse_run<R: std::io::Read>(
             alpha0: vec![0.0; n],
             signals,
             start_rows: 1,
+            plan: None,
         }
         .with_start_pose(),
     ))

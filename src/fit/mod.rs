@@ -40,6 +40,7 @@ use crate::model::boom::BoomSpec;
 use crate::{Error, Result};
 use log::{Run, SignalKind};
 use params::Param;
+use replay::Stepping;
 use solver::{LevenbergMarquardt, fd_jacobian, half_sq};
 
 /// Relative eigenvalue below which a direction of `J^T J` counts as
@@ -54,20 +55,27 @@ pub const NAME_THRESHOLD: f64 = 0.01;
 /// Noise level of a measured frequency when not given: 0.5 % of it.
 pub const FREQUENCY_NOISE_FRACTION: f64 = 0.005;
 
-/// Default integrator tolerance of the fit's replays: the file's default
-/// (1e-4) biases a fitted bulk modulus by ~2 % (12 standard errors on the
-/// two-arm boom's 6 s runs), while 1e-6 keeps the integration error and the
-/// finite-difference noise well below the measurement noise.
-pub const FIT_RTOL: f64 = 1e-6;
+/// Default integrator tolerance of the fit's simulations (adaptive ROS2).
+/// The integration error `d` of the weighted residuals shifts the fitted
+/// `theta` by `(J^T J)^-1 J^T d`, at most `||d||` standard errors, and with
+/// thousands of rows `||d||` is far from small: the file's default 1e-4
+/// leaves a fitted bulk modulus 12 standard errors off on the two-arm
+/// boom's 6 s runs; at 3e-6 the shift [`integration_shift`] reports at the
+/// optimum stays under 0.1 standard errors on the default boom's 30 s run
+/// (docs/decisions.md), at 60 % of the cost of 1e-6.
+pub const FIT_RTOL: f64 = 3e-6;
+
+/// Largest fixed step (s) of `--step`: the coupled run's `h_max`.
+pub const STEP_MAX: f64 = 0.01;
 
 /// Fit settings.
 #[derive(Debug, Clone)]
 pub struct FitOptions {
-    /// Most solver iterations (default 30).
+    /// Most solver iterations (default 50).
     pub max_iterations: u64,
-    /// Integrator tolerance of the replays (default [`FIT_RTOL`]; `None`:
-    /// the boom file's `[simulation] rtol`).
-    pub rtol: Option<f64>,
+    /// How the simulations are integrated (default adaptive at
+    /// [`FIT_RTOL`]).
+    pub stepping: Stepping,
     /// Given noise levels by group (`alpha` rad, `stroke` m, `p` bar,
     /// `tip` m, `f` Hz); the others are estimated.
     pub noise: BTreeMap<String, f64>,
@@ -78,8 +86,8 @@ pub struct FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 30,
-            rtol: Some(FIT_RTOL),
+            max_iterations: 50,
+            stepping: Stepping::Adaptive(FIT_RTOL),
             noise: BTreeMap::new(),
             fd_step: 1e-3,
         }
@@ -104,13 +112,13 @@ pub struct Noise {
     pub given: bool,
 }
 
-/// Simulate every run with the boom `spec`.
-pub fn simulate_runs(spec: &BoomSpec, runs: &[Run], rtol: Option<f64>) -> Result<Vec<RunOutput>> {
+/// Simulate every run with the boom `spec`, integrated as `stepping` says.
+pub fn simulate_runs(spec: &BoomSpec, runs: &[Run], stepping: Stepping) -> Result<Vec<RunOutput>> {
     let model = Model::new(spec)?;
     runs.iter()
         .map(|run| match run {
             Run::Time(r) => {
-                let sim = replay::replay(&model, r, rtol)?;
+                let sim = replay::simulate_run(&model, r, stepping)?;
                 Ok(RunOutput::Time(replay::simulated_signals(&model, r, &sim)))
             }
             Run::Freq(r) => r
@@ -209,8 +217,8 @@ pub struct FitProblem<'a> {
     pub runs: &'a [Run],
     /// Noise per run and signal.
     pub noise: &'a [Vec<Noise>],
-    /// Integrator tolerance override.
-    pub rtol: Option<f64>,
+    /// How the runs are integrated.
+    pub stepping: Stepping,
     /// Residual count (a failed simulation gives this many NaN).
     pub m: usize,
 }
@@ -221,7 +229,7 @@ impl FitProblem<'_> {
         simulate_runs(
             &params::apply(self.base, self.params, theta),
             self.runs,
-            self.rtol,
+            self.stepping,
         )
     }
 }
@@ -295,6 +303,12 @@ pub struct FitOutcome {
     pub iterations: u64,
     /// Simulations of the whole set of runs.
     pub simulations: u64,
+    /// How the runs were integrated.
+    pub stepping: Stepping,
+    /// [`integration_shift`]: the largest parameter shift, in standard
+    /// errors, from integrating more finely ([`Stepping::refined`]) at the
+    /// optimum.
+    pub step_shift: Option<f64>,
     /// s.
     pub wall_time_s: f64,
 }
@@ -333,7 +347,8 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
     let start = Instant::now();
     let noise = noise_levels(runs, &o.noise);
     let theta0 = vec![0.0; params.len()];
-    let before = simulate_runs(&params::apply(base, params, &theta0), runs, o.rtol)?;
+    let stepping = o.stepping;
+    let before = simulate_runs(&params::apply(base, params, &theta0), runs, stepping)?;
     let r0 = residuals(runs, &before, &noise);
     let m = r0.len();
     if m == 0 {
@@ -349,7 +364,7 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
         params,
         runs,
         noise: &noise,
-        rtol: o.rtol,
+        stepping,
         m,
     };
     let bounds: Vec<(f64, f64)> = params.iter().map(Param::bounds).collect();
@@ -380,23 +395,48 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
     let after = problem.simulate(&theta)?;
     let r = residuals(runs, &after, &noise);
     let cost_after = half_sq(&r);
-    // Gauss-Newton Hessian at the optimum
-    let j = fd_jacobian(&theta, &r, o.fd_step, &bounds, |pts| {
-        use rayon::prelude::*;
-        pts.par_iter()
-            .map(|p| problem.apply(p))
-            .collect::<std::result::Result<Vec<_>, _>>()
-    })
-    .map_err(argmin_err)?;
+    // at the optimum, in parallel: the Gauss-Newton Hessian's Jacobian, the
+    // start poses' columns, and the runs integrated more finely
+    let fine = FitProblem {
+        stepping: stepping.refined(base.simulation.rtol),
+        ..*problem
+    };
+    let (j, (ja, check)) = rayon::join(
+        || {
+            fd_jacobian(&theta, &r, o.fd_step, &bounds, |pts| {
+                use rayon::prelude::*;
+                pts.par_iter()
+                    .map(|p| problem.apply(p))
+                    .collect::<std::result::Result<Vec<_>, _>>()
+            })
+        },
+        || {
+            rayon::join(
+                || start_pose_columns(problem, &theta, &r),
+                || {
+                    fine.simulate(&theta).ok().map(|sim| {
+                        residuals(runs, &sim, &noise)
+                            .iter()
+                            .zip(&r)
+                            .map(|(a, b)| a - b)
+                            .collect::<Vec<f64>>()
+                    })
+                },
+            )
+        },
+    );
+    let j = j.map_err(argmin_err)?;
+    let start_cov = ja?.map(|(ja, var)| (j.transpose() * ja, var));
     let p = params.len();
     let s2 = if m > p {
         2.0 * cost_after / (m - p) as f64
     } else {
         1.0
     };
-    let start_cov = start_pose_covariance(problem, &theta, &r, &j)?;
     let (se_theta, correlations, undetermined) =
         covariance(&(j.transpose() * &j), s2, params, start_cov.as_ref());
+    let step_shift = check.and_then(|d| integration_shift(&j, &d, &se_theta));
+    let start_sims = start_cov.as_ref().map_or(0, |c| c.1.len() as u64);
     let status = if !undetermined.is_empty() {
         Status::IllConditioned
     } else if reason == Some(TerminationReason::SolverConverged) {
@@ -420,28 +460,50 @@ pub fn fit(base: &BoomSpec, params: &[Param], runs: &[Run], o: &FitOptions) -> R
         status,
         undetermined,
         iterations,
-        simulations: simulations + p as u64 + 1,
+        simulations: simulations + p as u64 + 2 + start_sims,
+        stepping,
+        step_shift,
         wall_time_s: start.elapsed().as_secs_f64(),
     })
 }
 
-/// The start poses' share of the parameters' covariance, as
-/// `(J^T J)^-1 J^T J_a`'s factor `(J^T J_a, Sigma_a)`: the start pose of
-/// each time run is measured (the mean of its leading rows at rest, with
-/// variance `sigma_alpha^2 / rows`), and an error in it shifts the whole
-/// open-loop replay; `J_a = dr/dalpha_0` by forward differences (1e-5 rad),
-/// one replay per joint and run, in parallel. `None` without time runs.
-fn start_pose_covariance(
+/// The largest shift of a fitted parameter, in its standard errors, that
+/// integrating more finely would make: `(J^T J)^+ J^T d`, `d = r_fine -
+/// r` the change of the weighted residuals at the optimum when the runs are
+/// simulated [`Stepping::refined`]. `None` when no parameter has a
+/// standard error.
+pub fn integration_shift(j: &DMatrix<f64>, d: &[f64], se: &[Option<f64>]) -> Option<f64> {
+    let jtj = j.transpose() * j;
+    let g = j.transpose() * nalgebra::DVector::from_column_slice(d);
+    let eps = 1e-12 * jtj.norm();
+    let inv = jtj.pseudo_inverse(eps).ok()?;
+    let shift = inv * g;
+    se.iter()
+        .zip(shift.iter())
+        .filter_map(|(s, v)| s.map(|s| (v / s).abs()))
+        .reduce(f64::max)
+}
+
+/// The start poses' share of the parameters' covariance, as `(J_a,
+/// Sigma_a)` (the factor `J^T J_a` is formed by the caller): the start pose
+/// of each replayed run is measured (the mean of its leading rows at rest,
+/// with variance `sigma_alpha^2 / rows`), and an error in it shifts the
+/// whole open-loop replay; `J_a = dr/dalpha_0` by forward differences (1e-5
+/// rad), one replay per joint and run, in parallel. `None` without
+/// replayed runs.
+fn start_pose_columns(
     problem: &FitProblem<'_>,
     theta: &[f64],
     r: &[f64],
-    j: &DMatrix<f64>,
 ) -> Result<Option<(DMatrix<f64>, Vec<f64>)>> {
     use rayon::prelude::*;
     const H: f64 = 1e-5;
     let mut shifts: Vec<(usize, usize, f64)> = Vec::new();
     for (k, run) in problem.runs.iter().enumerate() {
-        if let Run::Time(t) = run {
+        // a closed-loop run starts at its plan's first pose, not a measured one
+        if let Run::Time(t) = run
+            && t.plan.is_none()
+        {
             for i in 0..t.alpha0.len() {
                 let var = t
                     .signals
@@ -464,16 +526,13 @@ fn start_pose_covariance(
             if let Run::Time(t) = &mut runs[k] {
                 t.alpha0[i] += H;
             }
-            let sim = simulate_runs(&spec, &runs, problem.rtol)?;
+            let sim = simulate_runs(&spec, &runs, problem.stepping)?;
             let rk = residuals(&runs, &sim, problem.noise);
             Ok(rk.iter().zip(r).map(|(a, b)| (a - b) / H).collect())
         })
         .collect::<Result<_>>()?;
     let ja = DMatrix::from_fn(r.len(), shifts.len(), |row, c| cols[c][row]);
-    Ok(Some((
-        j.transpose() * ja,
-        shifts.iter().map(|s| s.2).collect(),
-    )))
+    Ok(Some((ja, shifts.iter().map(|s| s.2).collect())))
 }
 
 /// Standard errors, correlations and undetermined directions from the

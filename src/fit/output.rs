@@ -92,8 +92,29 @@ pub fn fit_json(base: &BoomSpec, boom_file: &str, runs: &[Run], o: &FitOutcome) 
         "undetermined": o.undetermined,
         "iterations": o.iterations,
         "simulations": o.simulations,
+        "integration": integration(o),
         "wall_time_s": o.wall_time_s,
     })
+}
+
+/// fit.json `integration`: how the runs were simulated, and
+/// `refined_shift_std_errors`, the largest parameter shift (in standard
+/// errors) that integrating more finely (a tenth of the tolerance, half
+/// the fixed step) would make at the optimum ([`super::integration_shift`]).
+fn integration(o: &FitOutcome) -> serde_json::Value {
+    use super::replay::Stepping;
+    let shift = o.step_shift.map(num);
+    match o.stepping {
+        Stepping::Fixed(h) => json!({
+            "kind": "fixed_step", "step_s": h, "refined_shift_std_errors": shift,
+        }),
+        Stepping::Adaptive(r) => json!({
+            "kind": "adaptive", "rtol": r, "refined_shift_std_errors": shift,
+        }),
+        Stepping::File => json!({
+            "kind": "adaptive", "rtol": "boom file", "refined_shift_std_errors": shift,
+        }),
+    }
 }
 
 fn sig(v: f64) -> String {

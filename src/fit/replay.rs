@@ -1,8 +1,11 @@
-//! Open-loop replay of a measured run (interface.md `simulate --replay`):
-//! the coupled model (model.md 4, 6) driven by the recorded spool commands
-//! `u_i(t)` through the valve lag, the controller off, from static
-//! equilibrium at the first row's angles (the pressures that hold it, spool
-//! centred).
+//! Simulation of a measured run. A replay (interface.md `simulate
+//! --replay`): the coupled model (model.md 4, 6) driven by the recorded
+//! spool commands `u_i(t)` through the valve lag, the controller off, from
+//! static equilibrium at the first row's angles (the pressures that hold it,
+//! spool centred). A closed-loop run (`fit --plan`): the plan driven by the
+//! controller as `simulate --plan --actuator hydraulic` does (the file's
+//! feed-forward and gains), from static equilibrium at the plan's first
+//! pose, the log's first row at the plan's `t = 0`.
 
 use std::sync::Arc;
 
@@ -12,6 +15,63 @@ use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::sim::coupled::{
     JointTrajectory, SimResult, SimSample, SimSettings, SpoolRecord, simulate_plan,
 };
+use crate::sim::trajectory::build_trajectory;
+
+/// How the simulations of a fit are integrated (ROS2, model.md 8).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Stepping {
+    /// Adaptive steps at the boom file's `[simulation] rtol`.
+    File,
+    /// Adaptive steps at this `rtol` (`atol = rtol / 100` on the scaled
+    /// state).
+    Adaptive(f64),
+    /// Fixed steps of at most `h` s, placed by the output times alone (each
+    /// output interval split into equal steps no longer than `h`), the same
+    /// for every parameter value: the simulated signals are then a smooth
+    /// function of the parameters (adaptive steps make them jump by about
+    /// the tolerance). Error control is off (every step accepted).
+    Fixed(f64),
+}
+
+impl Stepping {
+    /// The integrator settings replacing a run's `base` settings.
+    pub fn settings(self, base: crate::sim::IntegratorSettings) -> crate::sim::IntegratorSettings {
+        match self {
+            Stepping::File => base,
+            Stepping::Adaptive(r) => crate::sim::IntegratorSettings {
+                rtol: r,
+                atol: r * 1e-2,
+                ..base
+            },
+            // an error norm below 1 accepts the step: with tolerances this
+            // wide every step passes and grows back to `h_max` at once
+            Stepping::Fixed(h) => crate::sim::IntegratorSettings {
+                rtol: 0.5,
+                atol: 1e300,
+                h_max: h,
+                ..base
+            },
+        }
+    }
+}
+
+impl Stepping {
+    /// The same integration made finer: half the fixed step, a tenth of the
+    /// tolerance (`file_rtol`: the boom file's).
+    pub fn refined(self, file_rtol: f64) -> Self {
+        match self {
+            Stepping::File => Stepping::Adaptive(0.1 * file_rtol),
+            Stepping::Adaptive(r) => Stepping::Adaptive(0.1 * r),
+            Stepping::Fixed(h) => Stepping::Fixed(0.5 * h),
+        }
+    }
+}
+
+impl From<Option<f64>> for Stepping {
+    fn from(rtol: Option<f64>) -> Self {
+        rtol.map_or(Stepping::File, Stepping::Adaptive)
+    }
+}
 
 /// Output step of a replay: the log's median row spacing (s), so the
 /// simulated samples fall on the log's rows where it is uniform.
@@ -24,8 +84,29 @@ pub fn output_step(t: &[f64]) -> f64 {
 /// Replay `run` through `model`; `rtol` overrides the boom file's
 /// `[simulation] rtol`. Sample times start at 0 at the log's first row.
 pub fn replay(model: &Model, run: &TimeRun, rtol: Option<f64>) -> crate::Result<SimResult> {
+    simulate_run(model, run, rtol.into())
+}
+
+/// Simulate `run` through `model` integrated as `stepping` says: its plan
+/// under the controller with the hydraulic actuator when it has one (over
+/// the log's span, the rest after the plan's end settling), else a replay
+/// of its spool commands.
+/// Sample times start at 0 at the log's first row.
+pub fn simulate_run(model: &Model, run: &TimeRun, stepping: Stepping) -> crate::Result<SimResult> {
     let t0 = run.t[0];
     let duration = run.t[run.t.len() - 1] - t0;
+    if let Some(plan) = &run.plan {
+        let base = SimSettings::from_spec(&model.spec);
+        let traj = build_trajectory(model, plan, base.feedforward)?;
+        let s = SimSettings {
+            actuator: ActuatorKind::Hydraulic,
+            dt_output: output_step(&run.t),
+            settle: (duration - traj.duration()).max(0.0),
+            integrator: stepping.settings(base.integrator),
+            ..base
+        };
+        return simulate_plan(model, &traj, &s);
+    }
     let rec = SpoolRecord {
         t: run.t.iter().map(|t| t - t0).collect(),
         u: run.u.clone(),
@@ -39,10 +120,7 @@ pub fn replay(model: &Model, run: &TimeRun, rtol: Option<f64>) -> crate::Result<
         spool: Some(Arc::new(rec)),
         ..SimSettings::from_spec(&model.spec)
     };
-    if let Some(r) = rtol {
-        s.integrator.rtol = r;
-        s.integrator.atol = r * 1e-2;
-    }
+    s.integrator = stepping.settings(s.integrator);
     simulate_plan(model, &hold, &s)
 }
 

@@ -2,11 +2,14 @@
 //! `problems/`, the fit example): smooth spool pulses replayed open loop
 //! through a boom with known parameters, sampled as a log.csv would be.
 
+use std::sync::Arc;
+
 use super::log::{Signal, SignalKind, TimeRun};
-use super::replay::{replay, simulated_value};
+use super::replay::simulate_run;
 use crate::io::Table;
 use crate::model::Model;
 use crate::model::boom::BoomSpec;
+use crate::sim::trajectory::PlanSamples;
 
 /// Raised-cosine pulse on `s in [0, 1]`, 0 outside: `(1 - cos 2 pi s) / 2`.
 fn bump(s: f64) -> f64 {
@@ -64,8 +67,42 @@ pub fn synthesize(
     u: Vec<Vec<f64>>,
     rtol: Option<f64>,
 ) -> crate::Result<TimeRun> {
+    let run = template(spec, alpha0.to_vec(), t, u, None);
     let model = Model::new(spec)?;
-    let n = model.n;
+    let run = fill(&model, run, rtol)?;
+    // the first row's angles as simulated (static equilibrium at alpha0)
+    debug_assert!(
+        run.signals
+            .iter()
+            .filter(|s| s.kind == SignalKind::Alpha)
+            .all(|s| { (s.values[0] - alpha0[s.joint.unwrap_or(0)]).abs() < 1e-9 })
+    );
+    Ok(run)
+}
+
+/// The noise-free log of a closed-loop run: `plan` driven by the controller
+/// through `spec` (as `simulate --plan`), sampled at `t` (s, from the plan's
+/// start); the signals of [`synthesize`], no spool commands.
+pub fn synthesize_plan(
+    spec: &BoomSpec,
+    plan: PlanSamples,
+    t: Vec<f64>,
+    rtol: Option<f64>,
+) -> crate::Result<TimeRun> {
+    let alpha0 = plan.alpha[0].clone();
+    let u = vec![vec![0.0; alpha0.len()]; t.len()];
+    let run = template(spec, alpha0, t, u, Some(Arc::new(plan)));
+    fill(&Model::new(spec)?, run, rtol)
+}
+
+fn template(
+    spec: &BoomSpec,
+    alpha0: Vec<f64>,
+    t: Vec<f64>,
+    u: Vec<Vec<f64>>,
+    plan: Option<Arc<PlanSamples>>,
+) -> TimeRun {
+    let n = spec.links.len();
     let mut signals = Vec::new();
     for i in 0..n {
         signals.push((format!("alpha_{}", i + 1), SignalKind::Alpha, Some(i)));
@@ -82,12 +119,13 @@ pub fn synthesize(
     }
     signals.push(("tip_x".into(), SignalKind::TipX, None));
     signals.push(("tip_y".into(), SignalKind::TipY, None));
-    let mut run = TimeRun {
+    TimeRun {
         file: "synthetic".into(),
         t,
         u,
-        alpha0: alpha0.to_vec(),
+        alpha0,
         start_rows: 1,
+        plan,
         signals: signals
             .into_iter()
             .map(|(name, kind, joint)| Signal {
@@ -97,30 +135,27 @@ pub fn synthesize(
                 values: Vec::new(),
             })
             .collect(),
-    };
-    let r = replay(&model, &run, rtol)?;
-    let sim = super::replay::simulated_signals(&model, &run, &r);
+    }
+}
+
+fn fill(model: &Model, mut run: TimeRun, rtol: Option<f64>) -> crate::Result<TimeRun> {
+    let r = simulate_run(model, &run, rtol.into())?;
+    let sim = super::replay::simulated_signals(model, &run, &r);
     for (s, v) in run.signals.iter_mut().zip(sim) {
         s.values = v;
     }
-    // the first row's angles as simulated (static equilibrium at alpha0)
-    debug_assert!(r.samples.first().is_some_and(|s0| {
-        run.signals
-            .iter()
-            .filter(|s| s.kind == SignalKind::Alpha)
-            .all(|s| (simulated_value(&model, s, s0) - alpha0[s.joint.unwrap_or(0)]).abs() < 1e-9)
-    }));
     Ok(run)
 }
 
 impl TimeRun {
     /// The run as a log.csv table: `t`, the signals, `u_i` of every joint
-    /// with a cylinder (`has_cylinder`).
+    /// with a cylinder (`has_cylinder`) for a replayed run (none for a
+    /// closed-loop one).
     pub fn to_table(&self, has_cylinder: &[bool]) -> Table {
         let mut h = vec!["t".to_string()];
         h.extend(self.signals.iter().map(|s| s.name.clone()));
         let uj: Vec<usize> = (0..has_cylinder.len())
-            .filter(|&i| has_cylinder[i])
+            .filter(|&i| has_cylinder[i] && self.plan.is_none())
             .collect();
         h.extend(uj.iter().map(|i| format!("u_{}", i + 1)));
         let mut tab = Table::new(h);

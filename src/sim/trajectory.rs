@@ -17,7 +17,7 @@ pub const MAX_PLAN_ROWS: usize = 1_000_000;
 
 /// Joint samples of a plan: `alpha_dot` / `alpha_ddot` are `None` when the
 /// file has no derivative columns.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PlanSamples {
     /// s, strictly increasing.
     pub t: Vec<f64>,
