@@ -61,8 +61,8 @@ pub const FREQUENCY_NOISE_FRACTION: f64 = 0.005;
 /// thousands of rows `||d||` is far from small: the file's default 1e-4
 /// leaves a fitted bulk modulus 12 standard errors off on the two-arm
 /// boom's 6 s runs; at 3e-6 the shift [`integration_shift`] reports at the
-/// optimum stays under 0.1 standard errors on the default boom's 30 s run
-/// (docs/decisions.md), at 60 % of the cost of 1e-6.
+/// optimum stays under 0.1 standard errors on the default boom's 30 s run,
+/// at about 60 % of the cost of 1e-6.
 pub const FIT_RTOL: f64 = 3e-6;
 
 /// Largest fixed step (s) of `--step`: the coupled run's `h_max`.
