@@ -39,12 +39,6 @@ pub const FLEX_STEP_CAP: f64 = 0.99;
 /// the law crawling without removing the elastic part of the excess.
 pub const MIN_FORCE_SCALE: f64 = 0.05;
 
-/// A slower law is kept going only while it lowers the flexible force peak
-/// by at least this fraction: ringing that slowing does not reduce (elastic
-/// modes excited by the path's geometry, not by the law's accelerations)
-/// ends the loop with the law of the least peak.
-pub const MIN_PROGRESS: f64 = 0.01;
-
 /// The quasi-static force of one cylinder along the grid `s_k` (model.md
 /// 7b): `F_i = a_k s'' + b_k s'^2 + c_k` (N), with the available force
 /// `lo <= F <= hi` (N, retracting negative).
@@ -216,8 +210,7 @@ pub struct Retimed {
 /// rows) and against the flexible inverse dynamics' force peak. A sampled
 /// excess tightens every limit ([`RECHECK_TARGET`]); a flexible force
 /// excess shrinks the dynamic share of every force row ([`FLEX_STEP`]). When a slower law cannot
-/// be produced, or slowing stops lowering the flexible peak
-/// ([`MIN_PROGRESS`]), the law of the least peak that met the sampled limits
+/// be produced, or every attempt is used, the law of the least peak that met the sampled limits
 /// is kept (a force excess left is then reported by the sampled plan, and the
 /// simulated cylinder forces are judged against the margin).
 /// `optimal` is the law already solved on the unscaled constraints.
@@ -307,13 +300,11 @@ pub fn retime(
             return Ok(done);
         }
         last_excess = Some((peak, done.samples[kp].t, jpk));
-        if let Some((best, _)) = &last_ok
-            && peak > *best * (1.0 - MIN_PROGRESS)
-        {
-            break;
-        }
         if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
-            return Ok(done);
+            return Ok(match last_ok {
+                Some((best, ok)) if best < peak => ok,
+                _ => done,
+            });
         }
         // the flexible loads exceed the quasi-static ones: slow the law,
         // shrinking the dynamic share by the excess of the flexible peak
@@ -324,7 +315,11 @@ pub fn retime(
         for row in &mut scale {
             row.fill(force_scale);
         }
-        last_ok = Some((peak, done));
+        // keep the law of the least flexible peak (slowing does not always
+        // lower ringing excited by the path's geometry)
+        if last_ok.as_ref().is_none_or(|(best, _)| peak < *best) {
+            last_ok = Some((peak, done));
+        }
         cons = with_force_limits(base, rows, margin, Some(&scale))?;
     }
     if let Some((_, ok)) = last_ok {
