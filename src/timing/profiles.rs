@@ -7,7 +7,7 @@ use std::borrow::Cow;
 use super::check::{LimitUse, Violation, evaluate, validate_law};
 use super::constraints::Constraints;
 use super::law::TimeLaw;
-use super::shaper::Shaper;
+use super::shaper::{RESIDUAL_TARGET, Shaper, selection_order};
 use super::spline::{CubicSpline, EndCondition};
 use super::toppra::{self, Failure};
 use crate::Error;
@@ -72,7 +72,9 @@ pub enum FailureReason {
 pub struct ShapedOptions {
     /// Modal damping ratio the shaper is designed for (model.md 4, default 0.02).
     pub damping_ratio: f64,
-    /// Relative frequency error the shaper must tolerate (default 0.15).
+    /// Relative frequency error the shaper must tolerate (default 0.2: a
+    /// real boom's bending frequencies differ from the model's by that
+    /// much with the hose full or empty and the box sections' stiffness).
     pub robustness: f64,
     /// Allowed extra time over the optimal law (default 0.15 = 15 %).
     pub budget: f64,
@@ -82,7 +84,7 @@ impl Default for ShapedOptions {
     fn default() -> Self {
         Self {
             damping_ratio: 0.02,
-            robustness: 0.15,
+            robustness: 0.2,
             budget: 0.15,
         }
     }
@@ -438,28 +440,32 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 }
 
 /// A low-residual-vibration law: the optimal law convolved with a robust
-/// input shaper, `s(t) = sum_j A_j s_opt(t - t_j)` (ZV / ZVD shapers, Singer
-/// & Seering 1990, see [`Shaper`]).
+/// input shaper, `s(t) = sum_j A_j s_opt(t - t_j)` (ZV, ZVD, ZVDD and EI
+/// shapers, Singer & Seering 1990, Singhose et al. 1994, 1997, see
+/// [`Shaper`]).
 ///
 /// `first_hz(s)` is the boom's first natural frequency (Hz) at path
 /// parameter `s` (m), `second_hz` optionally the second. The residual
 /// vibration is what the final deceleration leaves at the end pose, so the
 /// shaper is judged on the end pose's modes: its score is the largest
 /// residual ratio [`Shaper::worst_residual`] over `f_k(s_end) (1 +- robustness)`
-/// for the first and (if given) second mode. Candidates: a ZVD or a ZV at
-/// the first end frequency, or ZVD stages covering the first frequency's
-/// whole range along the path (at most 3), each alone or cascaded with a ZV
-/// or a ZVD at the second end frequency. The lowest score among those whose
-/// added time fits `budget` wins (ties: the shorter). A ZVD at `f_1` alone
-/// leaves a second mode near `2 f_1` (typical of booms: 0.56 and 1.0 Hz at
-/// the default boom's slab end pose) entirely unshaped; a ZV at `f_1` with a
-/// ZVD at `f_2` costs about as much time and cuts both.
+/// for the first and (if given) second mode. Candidates
+/// (`shaper_candidates`): every kind at the first end frequency, alone or
+/// cascaded with every kind at the second; every kind alone at design
+/// frequencies between the two modes' bands (one two- or three-hump EI
+/// between close modes covers both for less time than a cascade); ZVD
+/// stages covering the first frequency's range along the path.
 ///
-/// If none fits, the shortest (a ZV at the first end frequency) is used and
-/// the status is [`Status::OverBudget`] with the ratio. The shaped law is
-/// re-checked against every constraint; if broken, the optimal law is
-/// recomputed with uniformly tightened limits and shaped again until it
-/// holds.
+/// Selection ([`selection_order`]): residual first, time second. If a
+/// candidate within `budget` reaches the residual target
+/// [`RESIDUAL_TARGET`], the best score within `budget`; else the shortest
+/// that reaches the target within twice the budget, reported
+/// [`Status::OverBudget`] with the ratio; else the best score within twice
+/// the budget (also over budget where it exceeds `budget`); if no span fits
+/// even that, the shortest. The shaped law is re-checked against every
+/// constraint; if broken, the optimal law is recomputed with tightened
+/// limits and shaped again until it holds, and a candidate whose law then
+/// exceeds its allowed time gives way to the next.
 pub fn shaped(
     c: &Constraints,
     first_hz: &dyn Fn(f64) -> f64,
@@ -491,22 +497,13 @@ pub fn shaped(
     let t_opt = opt.duration();
     let zeta = opts.damping_ratio;
     let rob = opts.robustness;
+    let (budget, target) = (opts.budget, RESIDUAL_TARGET);
     let s_end = c.grid()[c.grid().len() - 1];
     let f1e = first_hz(s_end);
-    let f2e = second_hz.map(|f| f(s_end));
-    let firsts = [
-        Shaper::zvd(f1e, zeta),
-        Shaper::zv(f1e, zeta),
-        Shaper::covering(f1lo, f1hi, rob, zeta, 3),
-    ];
-    let mut candidates: Vec<Shaper> = Vec::new();
-    for s1 in &firsts {
-        candidates.push(s1.clone());
-        if let Some(f2) = f2e.filter(|&f| f > 0.0 && f.is_finite()) {
-            candidates.push(s1.cascade(&Shaper::zv(f2, zeta)));
-            candidates.push(s1.cascade(&Shaper::zvd(f2, zeta)));
-        }
-    }
+    let f2e = second_hz
+        .map(|f| f(s_end))
+        .filter(|&f| f > 0.0 && f.is_finite());
+    let candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
     let score = |sh: &Shaper| -> f64 {
         let w1 = sh.worst_residual(f1e, rob, zeta);
         match f2e {
@@ -514,39 +511,29 @@ pub fn shaped(
             None => w1,
         }
     };
-    let limit = (1.0 + opts.budget) * t_opt;
     let scores: Vec<f64> = candidates.iter().map(score).collect();
-    // best first: every candidate whose own span fits the budget, by score
-    // (ties: the shorter); if none fits, the shortest alone
-    let mut order: Vec<usize> = (0..candidates.len())
-        .filter(|&k| t_opt + candidates[k].span() <= limit)
-        .collect();
-    order.sort_by(|&a, &b| {
-        scores[a]
-            .total_cmp(&scores[b])
-            .then(candidates[a].span().total_cmp(&candidates[b].span()))
-    });
-    if order.is_empty() {
-        order.push(
-            (0..candidates.len())
-                .min_by(|&a, &b| candidates[a].span().total_cmp(&candidates[b].span()))
-                .unwrap_or(0),
-        );
-    }
+    let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
+    let order = selection_order(&spans, &scores, t_opt, budget, target);
     let mut solves = solves0;
-    let mut best: Option<(usize, Shaped)> = None;
+    let mut best: Option<usize> = None;
     let mut tried = 0;
-    for &k in &order {
-        tried += 1;
-        let Some(r) = shape_within_limits(c, &opt, gamma0, &candidates[k], p, &mut solves) else {
+    let mut done: Vec<usize> = Vec::new();
+    let mut results: Vec<Option<Shaped>> = (0..candidates.len()).map(|_| None).collect();
+    for &(k, extra) in &order {
+        if !done.contains(&k) {
+            done.push(k);
+            tried += 1;
+            results[k] = shape_within_limits(c, &opt, gamma0, &candidates[k], p, &mut solves);
+        }
+        let Some(r) = results[k].as_ref() else {
             continue;
         };
-        let within = r.law.duration() <= limit * (1.0 + 1e-12);
+        let within = r.law.duration() <= (1.0 + extra) * t_opt * (1.0 + 1e-12);
         let shorter = best
-            .as_ref()
-            .is_none_or(|(_, b)| r.law.duration() < b.law.duration());
+            .and_then(|b| results[b].as_ref())
+            .is_none_or(|b| r.law.duration() < b.law.duration());
         if within || shorter {
-            best = Some((k, r));
+            best = Some(k);
         }
         if within {
             break;
@@ -556,13 +543,10 @@ pub fn shaped(
         let sh = &candidates[k];
         format!(
             "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
-             shaper designed at {:?} Hz, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
-             (candidate {} of {}, {tried} tried)",
+             shaper {}, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
+             (target {target}; candidate {} of {}, {tried} tried)",
             f2e.map_or(String::new(), |f| format!(", second {f:.3} Hz")),
-            sh.design_hz
-                .iter()
-                .map(|f| (f * 1000.0).round() / 1000.0)
-                .collect::<Vec<_>>(),
+            sh.label(),
             sh.span(),
             scores[k],
             100.0 * rob,
@@ -570,10 +554,10 @@ pub fn shaped(
             candidates.len()
         )
     };
-    if let Some((k, r)) = best {
+    if let Some((k, Some(r))) = best.map(|k| (k, results[k].take())) {
         let duration = r.law.duration();
         let ratio = duration / t_opt;
-        let status = if ratio > 1.0 + opts.budget + 1e-12 {
+        let status = if ratio > 1.0 + budget + 1e-12 {
             Status::OverBudget { ratio }
         } else {
             Status::Converged
@@ -602,7 +586,7 @@ pub fn shaped(
         });
     }
     let notes = vec![
-        describe(order[0]),
+        describe(order[0].0),
         "the shaped law could not be made to meet the limits; optimal law returned".into(),
     ];
     let duration = opt.duration();
@@ -621,6 +605,51 @@ pub fn shaped(
             notes,
         },
     })
+}
+
+/// Number of design frequencies of the single-stage candidates of
+/// [`shaper_candidates`].
+const DESIGN_FREQUENCIES: usize = 33;
+
+/// Candidate shapers of `shaped`: every kind of [`Shaper::family`] at the
+/// first end frequency `f1e` (Hz), alone and (with a second end frequency
+/// `f2e`) cascaded with every kind at `f2e`; every kind alone at
+/// [`DESIGN_FREQUENCIES`] frequencies spaced geometrically over
+/// `[f1e (1 - rob), f2e (1 + rob)]` (or `f1e (1 + rob)`), where one robust
+/// stage between two close modes may cover both; and ZVD stages covering
+/// the first frequency's range along the path `[f1lo, f1hi]`
+/// ([`Shaper::covering`], at most 3), alone and with a ZV or a ZVD at
+/// `f2e`.
+fn shaper_candidates(
+    f1e: f64,
+    f2e: Option<f64>,
+    f1lo: f64,
+    f1hi: f64,
+    rob: f64,
+    zeta: f64,
+) -> Vec<Shaper> {
+    let mut out: Vec<Shaper> = Vec::new();
+    for s1 in Shaper::family(f1e, zeta) {
+        if let Some(f2) = f2e {
+            for s2 in Shaper::family(f2, zeta) {
+                out.push(s1.cascade(&s2));
+            }
+        }
+        out.push(s1);
+    }
+    let lo = f1e * (1.0 - rob);
+    let hi = f2e.unwrap_or(f1e).max(f1e) * (1.0 + rob);
+    for j in 0..DESIGN_FREQUENCIES {
+        let f = lo * (hi / lo).powf(j as f64 / (DESIGN_FREQUENCIES - 1) as f64);
+        out.extend(Shaper::family(f, zeta));
+    }
+    let cover = Shaper::covering(f1lo, f1hi, rob, zeta, 3);
+    if let Some(f2) = f2e {
+        out.push(cover.cascade(&Shaper::zv(f2, zeta)));
+        out.push(cover.cascade(&Shaper::zvd(f2, zeta)));
+    }
+    out.push(cover);
+    out
 }
 
 /// A shaped law that meets its limits, from [`shape_within_limits`].
