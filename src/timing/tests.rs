@@ -1,6 +1,7 @@
 //! Tests of the whole time-law stage against closed forms and independent
 //! computations.
 
+use super::shaper::RESIDUAL_TARGET;
 use super::*;
 use crate::model::cylinder::CylinderGeometry;
 use proptest::prelude::*;
@@ -306,6 +307,50 @@ fn shaped_reports_over_budget_on_a_short_move() {
     assert_eq!(sh.diagnostics.shaper.as_ref().unwrap().design_hz.len(), 1);
     check(&c, &p, &sample(&sh.law, 0.01).unwrap()).unwrap();
     assert!(shaped(&c, &|_| -1.0, None, &ShapedOptions::default()).is_err());
+}
+
+#[test]
+fn shaped_spends_time_over_budget_to_reach_the_residual_target() {
+    // 9.3 m at 1 m/s, 0.4 m/s^2: t_opt 11.8 s. Modes 0.45 and 0.63 Hz:
+    // within 15 % (1.8 s) no candidate reaches a worst ratio of 0.1 over
+    // +-20 % of both; a two-hump EI between them does in about 2.5 s.
+    let (p, c) = unit_problem(9.3, 1.0, 0.4);
+    let opt = optimal(&c).unwrap();
+    let t_opt = opt.law.duration();
+    let (f1, f2) = (0.45, 0.63);
+    let o = ShapedOptions::default();
+    let sh = shaped(&c, &|_| f1, Some(&|_| f2), &o).unwrap();
+    let Status::OverBudget { ratio } = sh.diagnostics.status else {
+        panic!("expected over budget: {:?}", sh.diagnostics);
+    };
+    assert!(ratio > 1.15 && ratio <= 1.3 + 1e-9, "ratio {ratio}");
+    assert!((ratio - sh.law.duration() / t_opt).abs() < 1e-9);
+    check(&c, &p, &sample(&sh.law, 0.01).unwrap()).unwrap();
+    let shaper = sh.diagnostics.shaper.as_ref().unwrap();
+    let (z, rob) = (o.damping_ratio, o.robustness);
+    let score = shaper
+        .worst_residual(f1, rob, z)
+        .max(shaper.worst_residual(f2, rob, z));
+    assert!(score <= RESIDUAL_TARGET, "score {score}");
+    // on single modes 20 % off either way, at least fivefold below optimal
+    for f_true in [0.8 * f1, f1, 1.2 * f1, 0.8 * f2, 1.2 * f2] {
+        let r_opt = residual(&opt.law, f_true, z, 8.0);
+        let r_sh = residual(&sh.law, f_true, z, 8.0);
+        assert!(
+            r_sh * 5.0 <= r_opt,
+            "{f_true} Hz: shaped {r_sh} vs optimal {r_opt}"
+        );
+    }
+    // with the time granted, the same suppression within budget
+    let wide = ShapedOptions { budget: 0.3, ..o };
+    let sw = shaped(&c, &|_| f1, Some(&|_| f2), &wide).unwrap();
+    assert_eq!(sw.diagnostics.status, Status::Converged);
+    let sws = sw.diagnostics.shaper.as_ref().unwrap();
+    assert!(
+        sws.worst_residual(f1, rob, z)
+            .max(sws.worst_residual(f2, rob, z))
+            <= score + 1e-12
+    );
 }
 
 #[test]
