@@ -456,13 +456,12 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 /// between close modes covers both for less time than a cascade); ZVD
 /// stages covering the first frequency's range along the path.
 ///
-/// Selection ([`selection_order`]): residual first, time second. If a
-/// candidate within `budget` reaches the residual target
-/// [`RESIDUAL_TARGET`], the best score within `budget`; else the shortest
-/// that reaches the target within twice the budget, reported
-/// [`Status::OverBudget`] with the ratio; else the best score within twice
-/// the budget (also over budget where it exceeds `budget`); if no span fits
-/// even that, the shortest. The shaped law is re-checked against every
+/// Selection ([`selection_order`]): residual first, time second. The
+/// shortest candidate that reaches the residual target [`RESIDUAL_TARGET`]
+/// within twice the budget, reported [`Status::OverBudget`] with the ratio
+/// where it takes more than `budget`; if none does, the best score within
+/// twice the budget; if no span fits even that, the shortest. The shaped
+/// law is re-checked against every
 /// constraint; if broken, the optimal law is recomputed with tightened
 /// limits and shaped again until it holds, and a candidate whose law then
 /// exceeds its allowed time gives way to the next.

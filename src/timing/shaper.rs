@@ -250,15 +250,14 @@ pub const RESIDUAL_TARGET: f64 = 0.1;
 /// 15 %), `target` the residual ratio aimed for ([`RESIDUAL_TARGET`]).
 /// Residual suppression first, time second:
 ///
-/// 1. if a candidate within `budget` reaches `target`, the best score
-///    within `budget` (ties: the shorter; the granted time is spent on
-///    suppression), accepted within `budget`;
-/// 2. else the shortest candidate reaching `target` within the hard cap of
-///    `2 budget` (ties: the better score), accepted within the cap (the
-///    law is then reported over budget);
-/// 3. else (or where those fail the limits) the best score within the cap,
-///    accepted within the cap;
-/// 4. if no candidate's span fits the cap, the shortest alone.
+/// 1. the shortest candidate reaching `target` within the hard cap of
+///    `2 budget` (ties: the better score); the law is reported over budget
+///    where it takes more than `budget`;
+/// 2. else (or where those fail the limits) the best score within the cap
+///    (ties: the shorter);
+/// 3. if no candidate's span fits the cap, the shortest alone.
+///
+/// Every entry may take up to the cap.
 pub fn selection_order(
     spans: &[f64],
     scores: &[f64],
@@ -267,7 +266,7 @@ pub fn selection_order(
     target: f64,
 ) -> Vec<(usize, f64)> {
     let cap = 2.0 * budget;
-    let fits = |k: usize, extra: f64| t_opt + spans[k] <= (1.0 + extra) * t_opt;
+    let fits = |k: usize| t_opt + spans[k] <= (1.0 + cap) * t_opt;
     let by_score = |a: &usize, b: &usize| {
         scores[*a]
             .total_cmp(&scores[*b])
@@ -279,21 +278,18 @@ pub fn selection_order(
             .then(scores[*a].total_cmp(&scores[*b]))
     };
     let all = 0..spans.len().min(scores.len());
-    let mut out: Vec<(usize, f64)> = Vec::new();
-    let mut within_budget: Vec<usize> = all.clone().filter(|&k| fits(k, budget)).collect();
-    within_budget.sort_by(by_score);
-    if within_budget.first().is_some_and(|&k| scores[k] <= target) {
-        out.extend(within_budget.iter().map(|&k| (k, budget)));
-    }
     let mut reaching: Vec<usize> = all
         .clone()
-        .filter(|&k| fits(k, cap) && scores[k] <= target)
+        .filter(|&k| fits(k) && scores[k] <= target)
         .collect();
     reaching.sort_by(by_span);
-    out.extend(reaching.iter().map(|&k| (k, cap)));
-    let mut within_cap: Vec<usize> = all.clone().filter(|&k| fits(k, cap)).collect();
+    let mut within_cap: Vec<usize> = all.clone().filter(|&k| fits(k)).collect();
     within_cap.sort_by(by_score);
-    out.extend(within_cap.iter().map(|&k| (k, cap)));
+    let mut out: Vec<(usize, f64)> = reaching
+        .iter()
+        .chain(&within_cap)
+        .map(|&k| (k, cap))
+        .collect();
     if out.is_empty()
         && let Some(k) = all.min_by(by_span)
     {
@@ -438,18 +434,16 @@ mod tests {
         let t_opt = 10.0;
         // budget 15 % = 1.5 s, cap 30 % = 3 s
         let spans = [0.5, 1.0, 1.4, 2.0, 2.5, 4.0];
-        // a candidate within budget reaches 0.1: the best within budget
+        // the shortest reaching 0.1 first, though better ones fit
         let scores = [0.3, 0.09, 0.05, 0.01, 0.02, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
-        assert_eq!(o[0], (2, 0.15));
-        assert_eq!(o[1], (1, 0.15));
+        assert_eq!(&o[..4], &[(1, 0.3), (2, 0.3), (3, 0.3), (4, 0.3)]);
         assert!(o.iter().all(|&(k, _)| k != 5), "over the cap: {o:?}");
-        // none within budget does: the shortest that does, within the cap
+        // none within budget does: the shortest that does, within the cap,
+        // then the best score within the cap
         let scores = [0.3, 0.2, 0.15, 0.08, 0.05, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
-        assert_eq!(&o[..2], &[(3, 0.3), (4, 0.3)]);
-        // then the best score within the cap
-        assert_eq!(o[2], (4, 0.3));
+        assert_eq!(&o[..3], &[(3, 0.3), (4, 0.3), (4, 0.3)]);
         // none does: the best score within the cap
         let scores = [0.3, 0.2, 0.15, 0.18, 0.5, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
