@@ -99,41 +99,58 @@ fn solve(p: &Problem) -> (tempfile::TempDir, std::process::Output) {
     (dir, out)
 }
 
-// Open: of the first 8 certified problems of seed 1, 3 meet the RMS bar of
-// 0.1 % of the reach; e.g. problem 1 (a 53 m boom) exits 1 with RMS
-// 0.1208 m > 0.0533 m. Run with `--ignored`.
+/// The quick set of issue #14: the first 20 certified-feasible problems of
+/// [`SEED`] solve through the binary (exit 0) with every sampled force
+/// ratio of plan.csv within `limits.force_margin` and the simulated RMS tip
+/// error within 0.1 % of the reach. The static tip is checked on the same
+/// problems by [`certified_problems_plan_within_the_bar`].
 #[test]
-#[ignore = "generated booms miss the RMS bar of 0.1 % of the reach (3 of 8 meet it)"]
 fn certified_problems_solve_through_the_binary() {
-    // Short paths keep the simulation quick.
-    let short = |p: &Problem| {
-        feasible(p)
-            && p.waypoints
-                .windows(2)
-                .map(|w| (w[1][0] - w[0][0]).hypot(w[1][1] - w[0][1]))
-                .sum::<f64>()
-                < 8.0
-    };
-    for (i, p) in first(3, short) {
+    let mut failures = Vec::new();
+    for (i, p) in first(20, feasible) {
         let (dir, out) = solve(&p);
-        assert_eq!(
-            out.status.code(),
-            Some(0),
-            "problem {i} (seed {}): {}",
-            p.seed,
-            String::from_utf8_lossy(&out.stderr)
-        );
+        if out.status.code() != Some(0) {
+            failures.push(format!(
+                "problem {i} (seed {}): exit {:?}: {}",
+                p.seed,
+                out.status.code(),
+                String::from_utf8_lossy(&out.stderr).trim()
+            ));
+            continue;
+        }
         let rep: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
         )
         .unwrap();
         let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
-        assert!(
-            rms <= 1e-3 * p.reach(),
-            "problem {i}: RMS tip error {rms} m above 0.1 % of {} m",
-            p.reach()
-        );
+        if rms > 1e-3 * p.reach() {
+            failures.push(format!(
+                "problem {i} (seed {}): RMS tip error {rms:.4} m above 0.1 % of {:.3} m",
+                p.seed,
+                p.reach()
+            ));
+        }
+        let plan = std::fs::read_to_string(dir.path().join("out").join("plan.csv")).unwrap();
+        let mut lines = plan.lines().filter(|l| !l.starts_with('#'));
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let cols: Vec<usize> = (0..header.len())
+            .filter(|&k| header[k].starts_with("force_ratio_"))
+            .collect();
+        assert_eq!(cols.len(), p.spec.links.len(), "problem {i}: {header:?}");
+        let worst = lines
+            .flat_map(|l| {
+                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+                cols.iter().map(move |&k| v[k].abs()).collect::<Vec<_>>()
+            })
+            .fold(0.0f64, f64::max);
+        if worst > p.spec.limits.force_margin * (1.0 + 1e-3) {
+            failures.push(format!(
+                "problem {i} (seed {}): plan.csv force ratio {worst:.4} above the margin {}",
+                p.seed, p.spec.limits.force_margin
+            ));
+        }
     }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
 #[test]
