@@ -9,7 +9,7 @@
 //! * `scaling/<links>x<modes>`: `forward` for 1, 2, 3, 5, 8 and 12 links at
 //!   2 and 4 modes (cost against the number of coordinates).
 
-use boomplan::model::boom::default_boom;
+use boomplan::config::default_boom;
 use boomplan::model::dynamics::{Parts, evaluate, forward};
 use boomplan::model::{Model, Workspace};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};

@@ -3,8 +3,8 @@
 //! `problems/pump-42m5-slab` (tip at 4.5 m from 32 m out back to 18 m),
 //! flex and rigid planners.
 
+use boomplan::config::BoomSpec;
 use boomplan::model::Model;
-use boomplan::model::boom::BoomSpec;
 use boomplan::plan::ik::{PlannerKind, PlannerSettings, plan};
 use criterion::{Criterion, criterion_group, criterion_main};
 

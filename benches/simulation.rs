@@ -17,8 +17,8 @@
 //! Each case's counts (steps, evaluations, Jacobians, factorisations) are
 //! printed once before it is timed.
 
+use boomplan::config::{BoomSpec, Feedforward, default_boom};
 use boomplan::model::Model;
-use boomplan::model::boom::{BoomSpec, Feedforward, default_boom};
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 use boomplan::sim::free::free_swing_with;
 use boomplan::sim::integrator::integrator;

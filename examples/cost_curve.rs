@@ -29,8 +29,8 @@ mod slab;
 #[path = "../benches/shared/timing_problem.rs"]
 mod timing_problem;
 
+use boomplan::config::{ActuatorKind, Feedforward, default_boom};
 use boomplan::hydraulics::actuator::force_ratio;
-use boomplan::model::boom::{ActuatorKind, Feedforward, default_boom};
 use boomplan::model::dynamics::forward;
 use boomplan::model::{Model, Workspace};
 use boomplan::plan::ik::{PlannerKind, plan};
@@ -815,7 +815,7 @@ fn main() {
 /// `rtol = 1e-12`.
 fn free_swing_section(w: &mut String) {
     let text = include_str!("../problems/paper-2arm/boom.toml");
-    let mut spec: boomplan::model::boom::BoomSpec = toml::from_str(text).expect("paper-2arm");
+    let mut spec: boomplan::config::BoomSpec = toml::from_str(text).expect("paper-2arm");
     spec.links.iter_mut().for_each(|l| l.modes = 4);
     let alpha = [1.48, -0.43];
     let cases = [

@@ -18,12 +18,12 @@
 //! `--write DIR` writes the two runs as log.csv files (rounded to sensor
 //! resolution), e.g. the sample logs of problems/paper-2arm/fit/.
 
+use boomplan::config::{BoomSpec, default_boom, load_boom};
 use boomplan::fit::log::{Run, SignalKind, TimeRun};
 use boomplan::fit::params::{apply, parse_params};
 use boomplan::fit::replay::Stepping;
 use boomplan::fit::synth::{pulse_commands, synthesize};
 use boomplan::fit::{FitOptions, fit};
-use boomplan::model::boom::{BoomSpec, default_boom, load_boom};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 

@@ -2,7 +2,8 @@
 //! booms (concrete pumps, inspection and crane arms).
 //!
 //! The pipeline, one module per stage:
-//! [`model`] (boom, modes, kinematics, dynamics, statics, modal analysis) ->
+//! [`config`] (the boom file) -> [`model`] (modes, kinematics, dynamics,
+//! statics, modal analysis) ->
 //! [`hydraulics`] and [`control`] -> [`plan`] (inverse kinematics on the
 //! deflected tip) -> [`timing`] (time law) -> [`sim`] (coupled simulation) ->
 //! [`report`] (CSV, JSON, SVG). [`cli`] is the thin command-line layer;
@@ -16,6 +17,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod cli;
+pub mod config;
 pub mod control;
 pub mod error;
 pub mod fit;

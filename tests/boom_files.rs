@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use boomplan::Error;
-use boomplan::model::boom::{
+use boomplan::config::{
     DEFAULT_BOOM_TOML, MAX_LINKS, annotated_example, default_boom, load_boom, parse_boom,
 };
 

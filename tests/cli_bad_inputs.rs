@@ -189,7 +189,7 @@ fn rows_file(n: usize) -> Vec<u8> {
 
 /// A boom of `n` links: the embedded default boom's last link repeated.
 fn links_file(n: usize) -> Vec<u8> {
-    let text = boomplan::model::boom::DEFAULT_BOOM_TOML;
+    let text = boomplan::config::DEFAULT_BOOM_TOML;
     let start = text.rfind("[[links]]").expect("a [[links]] table");
     let end = text.find("[hydraulics]").expect("a [hydraulics] table");
     let mut big = String::from("name = \"long\"\n");

@@ -12,8 +12,8 @@
 //! the vapour floor; with the valve the draining chamber B only opens
 //! against the pilot pressure of A, which must therefore stay up.
 
+use boomplan::config::{BoomSpec, Feedforward};
 use boomplan::model::Model;
-use boomplan::model::boom::{BoomSpec, Feedforward};
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
 

@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use boomplan::config::{BoomSpec, load_boom};
 use boomplan::fit::log::{SignalKind, TimeRun};
 use boomplan::fit::params::{apply, parse_params};
 use boomplan::fit::synth::{pulse_commands, synthesize};
-use boomplan::model::boom::{BoomSpec, load_boom};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 

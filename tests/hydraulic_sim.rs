@@ -11,11 +11,11 @@ use common::trajectory_from_plan_table;
 
 use std::path::{Path, PathBuf};
 
+use boomplan::config::{ActuatorKind, BoomSpec, Feedforward, default_boom, load_boom};
 use boomplan::hydraulics::actuator::{
     CAVITATION_BAND, HydraulicParams, P_VAPOUR, chamber_volumes, friction_force, leakage_flow,
     power_flows, valve_flows,
 };
-use boomplan::model::boom::{ActuatorKind, BoomSpec, Feedforward, default_boom, load_boom};
 use boomplan::model::kinematics::tip;
 use boomplan::model::{Model, Workspace};
 use boomplan::pipeline::{SolveOptions, SolveOutcome, solve};

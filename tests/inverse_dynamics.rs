@@ -298,7 +298,7 @@ fn open_loop_round_trip_reproduces_the_plan() {
 fn holding_still_gives_the_static_torques() {
     for model in [
         flexible_boom(3),
-        Model::new(&boomplan::model::boom::default_boom()).unwrap(),
+        Model::new(&boomplan::config::default_boom()).unwrap(),
     ] {
         let n = model.n;
         let alpha: Vec<f64> = (0..n).map(|i| if i == 0 { 0.6 } else { -0.3 }).collect();
@@ -461,7 +461,7 @@ fn quasi_static_is_the_slow_limit_of_the_inverse_dynamics() {
 /// Cost on the default 5-section boom: a 500-sample plan over 10 s.
 #[test]
 fn default_boom_plan_cost() {
-    let model = Model::new(&boomplan::model::boom::default_boom()).unwrap();
+    let model = Model::new(&boomplan::config::default_boom()).unwrap();
     let a0 = [0.4, -0.6, -0.6, -0.6, -0.4];
     let a1 = [0.9, -1.0, -0.3, -0.9, -0.2];
     let plan = min_jerk(&a0, &a1, 9.98, 9.98, 0.02);

@@ -10,8 +10,8 @@ use common::trajectory_from_plan_table;
 
 use std::path::Path;
 
+use boomplan::config::{StartDeflection, load_boom};
 use boomplan::model::Model;
-use boomplan::model::boom::{StartDeflection, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 use boomplan::report::pose::analyse;
 use boomplan::sim::coupled::{SimSettings, simulate_plan};

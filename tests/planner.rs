@@ -214,7 +214,7 @@ fn two_link_rigid_equals_closed_form_ik() {
 /// non-descent steps stopped at 6.25 and 5.53).
 #[test]
 fn default_boom_slab_line_reaches_a_kkt_point() {
-    let spec = boomplan::model::boom::default_boom();
+    let spec = boomplan::config::default_boom();
     let m = Model::new(&spec).unwrap();
     let s = PlannerSettings::from_spec(&spec).unwrap();
     let n = 500;
@@ -453,7 +453,7 @@ fn random_reachable_paths_converge_within_limits() {
 
 /// The 42 m pump boom of `problems/` with its supply pressure at `supply`
 /// bar.
-fn pump42(supply: f64) -> boomplan::model::boom::BoomSpec {
+fn pump42(supply: f64) -> boomplan::config::BoomSpec {
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/problems/pump-42m5-slab/boom.toml"
@@ -467,11 +467,7 @@ fn pump42(supply: f64) -> boomplan::model::boom::BoomSpec {
 /// Largest holding ratio `|tau_s,i / r_i| / available_i` of the plan's
 /// samples, by the model's statics and the hydraulic parameters
 /// (independently of the planner's own rows).
-fn worst_holding_ratio(
-    spec: &boomplan::model::boom::BoomSpec,
-    m: &Model,
-    alpha: &[Vec<f64>],
-) -> f64 {
+fn worst_holding_ratio(spec: &boomplan::config::BoomSpec, m: &Model, alpha: &[Vec<f64>]) -> f64 {
     use boomplan::hydraulics::actuator::{HydraulicParams, force_ratio};
     let mut ws = Workspace::new(m);
     let mut worst: f64 = 0.0;

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use boomplan::model::boom::{BoomSpec, default_boom, load_boom};
+use boomplan::config::{BoomSpec, default_boom, load_boom};
 use boomplan::model::kinematics::tip;
 use boomplan::model::statics::equilibrium;
 use boomplan::model::{Model, Workspace};

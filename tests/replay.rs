@@ -4,8 +4,8 @@
 use std::path::Path;
 use std::process::Command;
 
+use boomplan::config::{ActuatorKind, Feedforward, load_boom};
 use boomplan::model::Model;
-use boomplan::model::boom::{ActuatorKind, Feedforward, load_boom};
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 
 fn column(csv: &str, name: &str) -> Vec<f64> {

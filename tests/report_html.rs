@@ -8,8 +8,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use boomplan::config::load_boom;
 use boomplan::model::Model;
-use boomplan::model::boom::load_boom;
 use boomplan::model::kinematics::joint_positions;
 use boomplan::report::html::{MAX_FRAMES, MAX_POINTS, PageData, SEGMENTS, extract, geometry};
 

@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use boomplan::model::boom::{Profile, load_boom};
+use boomplan::config::{Profile, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 
 #[test]

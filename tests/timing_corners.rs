@@ -4,7 +4,7 @@
 //! exceeded by 0.70 %"), and `plan.csv` keeps every joint inside its range
 //! and every force ratio within `limits.force_margin`.
 
-use boomplan::model::boom::parse_boom;
+use boomplan::config::parse_boom;
 use std::process::Command;
 
 const ZIGZAG: &str = "x,y\n16,8\n19,11\n22,8\n25,11\n28,8\n";

@@ -1,8 +1,8 @@
 //! Chains of the default boom's sections (shared by `benches/dynamics.rs`
 //! and `examples/cost_curve.rs`).
 
+use boomplan::config::{BoomSpec, PerJoint, default_boom};
 use boomplan::model::Model;
-use boomplan::model::boom::{BoomSpec, PerJoint, default_boom};
 
 /// `n` links cycling through the embedded default boom's sections (A, B, C,
 /// D, E, A, ..), `modes` modes each; the per-joint lists of `[limits]` and

@@ -1,8 +1,8 @@
 //! The slab line of `problems/pump-42m5-slab` on the default boom (shared by
 //! `benches/planner.rs` and `examples/cost_curve.rs`).
 
+use boomplan::config::default_boom;
 use boomplan::model::Model;
-use boomplan::model::boom::default_boom;
 use boomplan::plan::ik::PlannerSettings;
 
 /// The default boom and `n` samples on the slab line (4.5 m high, x from 32

@@ -6,7 +6,7 @@
 //! available cores (rayon); each problem's computation is serial and
 //! deterministic, so the results are those of a serial run.
 
-use crate::model::boom::load_boom;
+use crate::config::load_boom;
 use crate::pipeline::{SolveOptions, solve};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};

@@ -2,6 +2,6 @@
 
 /// Print the annotated default boom file to stdout.
 pub fn run() -> crate::Result<()> {
-    super::say(crate::model::boom::annotated_example());
+    super::say(crate::config::annotated_example());
     Ok(())
 }

@@ -5,12 +5,12 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use crate::config::load_boom;
 use crate::fit::log::{Run, read_run, read_run_with};
 use crate::fit::output::{calibrated_toml, fit_json, fit_svg};
 use crate::fit::params::parse_params;
 use crate::fit::replay::Stepping;
 use crate::fit::{FitOptions, fit, signal_rms};
-use crate::model::boom::load_boom;
 use crate::report::OutputDir;
 use crate::{Error, Result};
 

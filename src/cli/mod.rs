@@ -9,7 +9,7 @@ pub mod pose;
 pub mod simulate;
 pub mod solve;
 
-use crate::model::boom::{BoomSpec, default_boom, load_boom};
+use crate::config::{BoomSpec, default_boom, load_boom};
 use clap::{Parser, Subcommand};
 use std::path::{Path, PathBuf};
 

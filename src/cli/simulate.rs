@@ -1,7 +1,7 @@
 //! `boomplan simulate --boom BOOM.toml (--plan plan.csv | --free --alpha A1,.. --duration S)`.
 
+use crate::config::{ActuatorKind, Feedforward};
 use crate::model::Model;
-use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::report::OutputDir;
 use crate::report::metrics::{residual, tip_error};
 use crate::report::outputs::{free_table, sim_table};

@@ -1,7 +1,7 @@
 //! `boomplan solve PATH.csv [...]` (interface.md): the whole pipeline.
 
 use super::simulate::{ActuatorArg, FeedforwardArg};
-use crate::model::boom::{BoomSpec, Profile};
+use crate::config::{BoomSpec, Profile};
 use crate::pipeline::{SolveOptions, SolveOutcome, solve};
 use crate::plan::ik::PlannerKind;
 use std::path::{Path, PathBuf};

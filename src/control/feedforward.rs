@@ -226,8 +226,8 @@ pub fn load_feedforward(p: &HydraulicParams, f: f64, yd_dot: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::{CylinderSpec, HydraulicsSpec};
     use crate::hydraulics::actuator::{derivatives, force, valve_flows};
-    use crate::model::boom::{CylinderSpec, HydraulicsSpec};
 
     fn params() -> HydraulicParams {
         let cyl = CylinderSpec {

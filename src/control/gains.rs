@@ -28,8 +28,8 @@
 
 use super::JointGains;
 use super::spool::reference_arm;
+use crate::config::BoomSpec;
 use crate::hydraulics::{JointCylinder, first_frequencies};
-use crate::model::boom::BoomSpec;
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 
@@ -92,8 +92,8 @@ pub fn derived(spec: &BoomSpec, cylinders: &[Option<JointCylinder>], w1: f64) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::default_boom;
     use crate::hydraulics::cylinders;
-    use crate::model::boom::default_boom;
 
     /// The derived gains give every joint the same first-order loop
     /// `w_c = K_p v_N / r_ref` (module docs), and the law's linearised joint

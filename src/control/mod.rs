@@ -29,9 +29,9 @@ pub mod gains;
 pub mod seed;
 pub mod spool;
 
+use crate::config::{ActuatorKind, BoomSpec, LinkSpec};
 use crate::hydraulics::actuator::sat_spool;
 use crate::model::Model;
-use crate::model::boom::{ActuatorKind, BoomSpec, LinkSpec};
 use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
 

@@ -289,7 +289,7 @@ mod tests {
     /// stable; without gains it is not, and the check names a joint.
     #[test]
     fn gains_along_plan_meet_the_rule_and_stabilise() {
-        let spec = crate::model::boom::default_boom();
+        let spec = crate::config::default_boom();
         let model = Model::new(&spec).unwrap();
         let ranges: Vec<[f64; 2]> = spec
             .links

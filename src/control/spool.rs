@@ -26,9 +26,9 @@
 
 use super::Controller;
 use super::feedforward::{load_feedforward, velocity_feedforward};
+use crate::config::{BoomSpec, Feedforward};
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
-use crate::model::boom::{BoomSpec, Feedforward};
 use crate::model::cylinder::CylinderGeometry;
 
 /// Default load-pressure feedback gain `K_F` (`[simulation]

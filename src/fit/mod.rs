@@ -35,8 +35,8 @@ use std::time::Instant;
 use argmin::core::{Error as ArgminError, Executor, Operator, State, TerminationReason};
 use nalgebra::DMatrix;
 
+use crate::config::BoomSpec;
 use crate::model::Model;
-use crate::model::boom::BoomSpec;
 use crate::{Error, Result};
 use log::{Run, SignalKind};
 use params::Param;

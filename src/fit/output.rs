@@ -11,7 +11,7 @@ use toml_edit::{Array, DocumentMut, InlineTable, Item, Table, value};
 use super::log::Run;
 use super::params::ParamKind;
 use super::{FitOutcome, RunOutput, signal_rms};
-use crate::model::boom::BoomSpec;
+use crate::config::BoomSpec;
 use crate::{Error, Result};
 
 fn num(v: f64) -> Value {

@@ -8,7 +8,7 @@
 //! the last link's tip, kg, which may start at 0) as `m = theta m_ref` with
 //! `m_ref` the last link's own mass and `theta in [0, 5]`.
 
-use crate::model::boom::{BoomSpec, PointMass};
+use crate::config::{BoomSpec, PointMass};
 use crate::{Error, Result};
 
 /// Bounds of a log factor: the file's value divided or multiplied by 20.
@@ -285,7 +285,7 @@ pub fn apply(base: &BoomSpec, params: &[Param], theta: &[f64]) -> BoomSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::boom::default_boom;
+    use crate::config::default_boom;
 
     #[test]
     fn parses_and_applies() {

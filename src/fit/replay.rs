@@ -10,8 +10,8 @@
 use std::sync::Arc;
 
 use super::log::{Signal, SignalKind, TimeRun};
+use crate::config::{ActuatorKind, Feedforward};
 use crate::model::Model;
-use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::sim::coupled::{
     JointTrajectory, SimResult, SimSample, SimSettings, SpoolRecord, simulate_plan,
 };

@@ -6,9 +6,9 @@ use std::sync::Arc;
 
 use super::log::{Signal, SignalKind, TimeRun};
 use super::replay::simulate_run;
+use crate::config::BoomSpec;
 use crate::io::Table;
 use crate::model::Model;
-use crate::model::boom::BoomSpec;
 use crate::sim::trajectory::PlanSamples;
 
 /// Raised-cosine pulse on `s in [0, 1]`, 0 outside: `(1 - cos 2 pi s) / 2`.

@@ -2,7 +2,7 @@
 //! planner and the pipeline on many problems.
 //!
 //! A boom: 3 to 6 sections, 15 to 60 m in total, built by editing the
-//! embedded default boom (`src/model/default_boom.toml`) and validated as a
+//! embedded default boom (`src/config/default_boom.toml`) and validated as a
 //! boom file is. Scaling laws, with `L` the total length (m) and `L_0 =
 //! 39.6 m` the default's:
 //!
@@ -35,8 +35,8 @@
 //! [`CERT_STEP`] of the previous one. Problems that fail the certificate are
 //! [`Expect::Uncertified`]: neither feasible nor infeasible.
 
+use crate::config::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::model::Model;
-use crate::model::boom::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan};
 use crate::plan::path::{PathSpec, resample_rounded};
 
@@ -648,7 +648,7 @@ mod tests {
             assert!(b.links[n - 1].ei < b.links[0].ei);
             // The boom file round-trips through TOML and validates.
             let text = toml::to_string(&b).unwrap();
-            let back = crate::model::boom::parse_boom(&text, "gen").unwrap();
+            let back = crate::config::parse_boom(&text, "gen").unwrap();
             assert_eq!(back.links.len(), n);
         }
     }

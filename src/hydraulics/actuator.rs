@@ -32,7 +32,7 @@
 //! The paper's force element (eq. 9, 11, 12) is a control law: see
 //! [`crate::control::seed`].
 
-use crate::model::boom::{CylinderSpec, HydraulicsSpec};
+use crate::config::{CylinderSpec, HydraulicsSpec};
 use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
 use crate::{Error, Result};
 
@@ -196,7 +196,7 @@ impl HydraulicParams {
     /// Build from the boom file's `[links.cylinder]` and `[hydraulics]`
     /// tables, converting units (mm -> m, l -> m^3, L/min -> m^3/s,
     /// bar -> Pa). `link` names the link in error messages (e.g.
-    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)).
+    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::config::LinkSpec::display_name)).
     ///
     /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
     /// the full extending force pushes 1 mm into the stop (about 16 times the

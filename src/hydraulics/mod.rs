@@ -2,7 +2,7 @@
 //! and the per-joint cylinder data built once from the boom file.
 pub mod actuator;
 
-use crate::model::boom::BoomSpec;
+use crate::config::BoomSpec;
 use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::potential_gradient;
 use crate::model::modal::{JointCondition, frequencies};
@@ -26,7 +26,7 @@ pub struct JointCylinder {
 ///
 /// # Errors
 /// [`crate::Error::Input`] from [`HydraulicParams::from_spec`], naming the
-/// first link (as [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)
+/// first link (as [`LinkSpec::display_name`](crate::config::LinkSpec::display_name)
 /// does) whose cylinder is invalid.
 pub fn cylinders(spec: &BoomSpec) -> crate::Result<Vec<Option<JointCylinder>>> {
     spec.links

@@ -80,11 +80,11 @@
 // equations above.
 #![allow(clippy::needless_range_loop)]
 
-use super::boom::BeamKinematics;
 use super::kinematics::{local_position, rotate};
 use super::linalg::{cholesky_in_place, cholesky_solve};
 use super::shapes::MAX_MODES;
 use super::{LinkIntegrals, Model, Workspace};
+use crate::config::BeamKinematics;
 
 const W: usize = 3 + MAX_MODES;
 /// Row stride of the `m x m` blocks of [`LinkIntegrals`].
@@ -535,7 +535,7 @@ pub fn potential_gradient(model: &Model, ws: &mut Workspace, z: &[f64], out: &mu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::boom::BoomSpec;
+    use crate::config::BoomSpec;
 
     /// The straightforward per-point assembly (sums over every mass point of
     /// `L_P^T L_P`, `L_P^T a_P` and `L_P^T g_P` in the link frame, mapped

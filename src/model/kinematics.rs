@@ -12,9 +12,9 @@
 //! [`BeamKinematics::Linear`] `u_i = 0`; with [`BeamKinematics::Paper`] also
 //! `o_{i+1} = o_i + A(theta_i) [l_i, 0]` and `psi_k = 0` (paper eq. 1).
 
-use super::boom::BeamKinematics;
 use super::shapes::MAX_MODES;
 use super::{MassPoint, Model};
+use crate::config::BeamKinematics;
 
 /// Position data of one link frame.
 #[derive(Debug, Clone, Copy, Default)]

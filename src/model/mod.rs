@@ -1,7 +1,8 @@
 //! The boom model (model.md sections 1-5).
 //!
-//! A constant [`Model`] built once from a validated [`boom::BoomSpec`], and a
-//! reusable [`Workspace`]; the algorithms are plain functions of
+//! A constant [`Model`] built once from a validated [`crate::config::BoomSpec`]
+//! (the boom file), and a reusable [`Workspace`]; the algorithms are plain
+//! functions of
 //! `(model, workspace, state)` in [`kinematics`], [`dynamics`], [`statics`]
 //! and [`modal`].
 //!
@@ -11,7 +12,6 @@
 //! block starts at [`LinkModel::offset`]). Use [`Model::alpha_index`] and
 //! [`Model::q_index`] rather than computing indices by hand.
 
-pub mod boom;
 pub mod cylinder;
 pub mod dynamics;
 pub mod kinematics;
@@ -20,7 +20,7 @@ pub mod modal;
 pub mod shapes;
 pub mod statics;
 
-use boom::{BeamKinematics, BoomSpec};
+use crate::config::{BeamKinematics, BoomSpec};
 use shapes::{CantileverMode, MAX_MODES, gauss_legendre};
 
 /// A mass-carrying point of a link, with its mode-shape data precomputed:

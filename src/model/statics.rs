@@ -41,10 +41,10 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::boom::BeamKinematics;
 use super::linalg::{cholesky_in_place, cholesky_solve};
 use super::shapes::MAX_MODES;
 use super::{Model, Workspace};
+use crate::config::BeamKinematics;
 use nalgebra::{DMatrix, DVector};
 
 const MM: usize = MAX_MODES;
@@ -691,7 +691,7 @@ pub fn equilibrium_from(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::boom::BoomSpec;
+    use crate::config::BoomSpec;
     use crate::model::{Workspace, dynamics, kinematics, statics};
 
     fn model(kin: &str) -> Model {

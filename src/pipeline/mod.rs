@@ -9,8 +9,8 @@
 pub mod retime;
 pub mod stages;
 
+use crate::config::{ActuatorKind, BoomSpec, Feedforward, Profile};
 pub use crate::hydraulics::first_frequencies;
-use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::{Model, Workspace};
 use crate::plan::ik::PlannerKind;
 use crate::report::metrics::{Residual, TipError};

@@ -4,8 +4,8 @@
 //! samples and against the flexible inverse dynamics' forces; where either
 //! is exceeded the law is made slower and produced again.
 
+use crate::config::{BoomSpec, Profile};
 use crate::model::Model;
-use crate::model::boom::{BoomSpec, Profile};
 use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
 use crate::timing::{

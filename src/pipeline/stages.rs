@@ -5,9 +5,9 @@
 
 use super::SolveOptions;
 use super::retime::{self, ForceRow, LawMaker, Retimed};
+use crate::config::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
 use crate::hydraulics::first_frequencies;
-use crate::model::boom::{ActuatorKind, BoomSpec, Feedforward, Profile};
 use crate::model::dynamics::potential_gradient;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};

@@ -71,8 +71,8 @@ mod qp;
 mod search;
 mod sqp;
 
+use crate::config::{BoomSpec, PlannerWeights};
 use crate::model::Model;
-use crate::model::boom::{BoomSpec, PlannerWeights};
 use crate::model::cylinder::CylinderGeometry;
 use rayon::prelude::*;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};

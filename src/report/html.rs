@@ -14,9 +14,9 @@
 //! and its largest value, so no limit excursion disappears from a plot).
 
 use super::Table;
+use crate::config::{BeamKinematics, BoomSpec};
 use crate::hydraulics::first_frequencies;
 use crate::model::Model;
-use crate::model::boom::{BeamKinematics, BoomSpec};
 use crate::model::kinematics::rotate;
 use crate::model::shapes::{CantileverMode, MAX_MODES, gauss_legendre};
 use crate::timing::timing_limits;
@@ -1209,7 +1209,7 @@ mod tests {
 
     #[test]
     fn embedded_json_survives_script_closing_text() {
-        let spec = crate::model::boom::default_boom();
+        let spec = crate::config::default_boom();
         let model = Model::new(&spec).unwrap();
         let boom = boom_draw(&spec, &model);
         let data = PageData {

@@ -6,9 +6,9 @@
 //! at the vapour floor for long is reported as a warning (see
 //! [`VAPOUR_WARN_S`]).
 
+use crate::config::BoomSpec;
 use crate::hydraulics::actuator::{CAVITATION_BAND, P_VAPOUR, available_force};
 use crate::model::Model;
-use crate::model::boom::BoomSpec;
 use crate::model::kinematics::joint_positions;
 use crate::sim::coupled::SimSample;
 
@@ -201,7 +201,7 @@ pub fn run_limits(model: &Model, spec: &BoomSpec, samples: &[SimSample]) -> RunL
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::boom::default_boom;
+    use crate::config::default_boom;
 
     /// A run of the default boom resting at the middle of every joint range
     /// with the tip on the plan, 11 samples 0.1 s apart; `edit` changes

@@ -377,7 +377,7 @@ mod tests {
         // sqrt(p_S - p_A) (turbulent, dp >> 1 bar), pump_j = p_S Q_A T,
         // cylinders_j = p_A Q_A T; a second, retracting one: Q_P = -Q_B =
         // K_v |u| sqrt(p_S - p_B), p_in = p_B.
-        let b = crate::model::boom::default_boom();
+        let b = crate::config::default_boom();
         let p = HydraulicParams::from_spec(
             b.links[0].cylinder.as_ref().unwrap(),
             &b.hydraulics,

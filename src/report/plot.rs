@@ -52,7 +52,7 @@ impl BoomSnapshot {
     /// sampled at [`super::html::SEGMENTS`] segments, foreshortening
     /// included), over its rigid boom.
     pub fn deflected(
-        spec: &crate::model::boom::BoomSpec,
+        spec: &crate::config::BoomSpec,
         model: &crate::model::Model,
         t_s: f64,
         z: &[f64],

@@ -18,13 +18,13 @@
 use super::free::state_name;
 use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
 use super::rosenbrock::RosenbrockW;
+use crate::config::{ActuatorKind, Feedforward};
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
 use crate::control::{Controller, seed};
 use crate::hydraulics::actuator::{
     self, ActuatorState, HydraulicParams, derivatives, holding_state,
 };
 use crate::hydraulics::{JointCylinder, cylinders};
-use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
 use crate::model::kinematics::tip;
@@ -294,7 +294,7 @@ pub struct SimSettings {
     /// (spool per unit of available force; default [`DEFAULT_PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
     /// Initial deflection (default: static equilibrium).
-    pub start: crate::model::boom::StartDeflection,
+    pub start: crate::config::StartDeflection,
     /// s, wall-time limit of the run (default [`super::default_max_wall`]:
     /// `--max-wall`, else 3600 s); exceeding it is a numerical failure
     /// (exit 4) saying how far the run got.
@@ -341,7 +341,7 @@ impl Default for SimSettings {
             settle: 8.0,
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
-            start: crate::model::boom::StartDeflection::Static,
+            start: crate::config::StartDeflection::Static,
             max_wall_s: super::default_max_wall(),
             spool: None,
         }
@@ -352,7 +352,7 @@ impl SimSettings {
     /// The boom file's `[simulation]` table: actuator, feed-forward, output
     /// step, settle window, integrator `rtol` (with `atol = rtol / 100` on
     /// the scaled state) and the load-pressure feedback gain.
-    pub fn from_spec(spec: &crate::model::boom::BoomSpec) -> Self {
+    pub fn from_spec(spec: &crate::config::BoomSpec) -> Self {
         let sim = &spec.simulation;
         Self {
             actuator: sim.actuator,
@@ -452,7 +452,7 @@ pub struct CoupledSystem<'a> {
     drives: Vec<Drive>,
     ctrl: Controller,
     spool_law: SpoolLaw,
-    start: crate::model::boom::StartDeflection,
+    start: crate::config::StartDeflection,
     ws: Workspace,
     des: Desired,
     tau: Vec<f64>,
@@ -540,7 +540,7 @@ impl<'a> CoupledSystem<'a> {
         let model = self.model;
         let alpha0 = &self.plan.alpha[0];
         let mut st = equilibrium(model, &mut self.ws, alpha0)?;
-        if self.start == crate::model::boom::StartDeflection::Straight {
+        if self.start == crate::config::StartDeflection::Straight {
             // straight links at rest; the pressures hold the joint torques of
             // the straight boom
             st.z = model.pack(alpha0, &[]);

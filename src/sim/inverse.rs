@@ -72,10 +72,10 @@
 //! (about 5 per sample at the defaults; one takes 11-14 us for this boom on
 //! a busy 2-core machine, where the 500-sample plan took 13-27 ms).
 
+use crate::config::ActuatorKind;
 use crate::hydraulics::actuator::{
     HydraulicParams, force_ratio, friction_force, pressures_for_force,
 };
-use crate::model::boom::ActuatorKind;
 use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
@@ -777,7 +777,7 @@ impl Ros34 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::boom::BoomSpec;
+    use crate::config::BoomSpec;
 
     fn model(text: &str) -> Model {
         Model::new(&toml::from_str::<BoomSpec>(text).expect("test boom parses")).expect("model")

@@ -3,8 +3,8 @@
 //! planned tip and feed-forward forces.
 
 use super::coupled::{Drive, JointTrajectory, drives};
+use crate::config::{ActuatorKind, Feedforward};
 use crate::io::NumericCsv;
-use crate::model::boom::{ActuatorKind, Feedforward};
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
 use crate::model::statics::equilibrium_from;

@@ -1,7 +1,7 @@
 //! Time-law limits read from the boom file (the one place the time law
 //! meets the boom's cylinders: their geometry, rated flow and areas).
 
-use crate::model::boom::BoomSpec;
+use crate::config::BoomSpec;
 use crate::timing::{CylinderLimit, TimingLimits};
 
 /// Time-law limits from the boom file: stroke speeds from the rated valve

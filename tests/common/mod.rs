@@ -1,8 +1,8 @@
 //! Shared helpers for the integration tests.
 #![allow(dead_code)]
 
+use boomplan::config::BoomSpec;
 use boomplan::model::Model;
-use boomplan::model::boom::BoomSpec;
 use boomplan::report::Table;
 use boomplan::sim::coupled::JointTrajectory;
 

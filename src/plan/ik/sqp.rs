@@ -583,8 +583,8 @@ pub(crate) fn sqp(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::BoomSpec;
     use crate::model::Model;
-    use crate::model::boom::BoomSpec;
 
     const BOOM: &str = r#"
 gravity = 9.81
