@@ -1,95 +1,168 @@
 //! The default of every optional key of the boom file (interface.md
-//! "boom.toml"), as the functions serde's `#[serde(default = ..)]` names.
+//! "boom.toml"): one named constant each, the single definition that the
+//! serde default functions below, the `Default` impls of [`super::schema`]
+//! and the stages' settings (`SimSettings`, `ShapedOptions`) read.
+//!
+//! The functions exist because `#[serde(default = "..")]` names a function.
 
 use super::schema::PerJoint;
 
+/// l, `[links.cylinder] dead_volume_l`: `[V_A0, V_B0]`, hoses included.
+pub const DEAD_VOLUME_L: [f64; 2] = [1.0, 1.0];
+/// bar, `[links.cylinder] valve_dp_bar`: pressure drop per edge at which
+/// `valve_flow_lpm` is rated.
+pub const VALVE_DP_BAR: f64 = 10.0;
+/// s, `[links.cylinder] valve_time_constant`: spool lag `T_v` (model.md 6).
+pub const VALVE_TIME_CONSTANT: f64 = 0.05;
+/// N s/m, `[links.cylinder] friction_viscous`: `c_v` / `c`.
+pub const FRICTION_VISCOUS: f64 = 1.0e4;
+/// m/s, `[links.cylinder] friction_smoothing_speed`: `v_s` of
+/// `F_c tanh(y'/v_s)`.
+pub const FRICTION_SMOOTHING_SPEED: f64 = 0.005;
+/// `[[links]] modes`: cantilever modes per link (model.md 1).
+pub const MODES: usize = 2;
+/// `[[links]] damping_ratio`: modal damping ratio `zeta_i` (model.md 4),
+/// also the damping the `shaped` profile's shaper is designed for.
+pub const DAMPING_RATIO: f64 = 0.02;
+/// bar, `[hydraulics] supply_bar`: supply pressure `p_S`.
+pub const SUPPLY_BAR: f64 = 320.0;
+/// bar, `[hydraulics] tank_bar`: tank pressure `p_T`.
+pub const TANK_BAR: f64 = 3.0;
+/// bar, `[hydraulics] bulk_modulus_bar`: effective bulk modulus `beta`.
+pub const BULK_MODULUS_BAR: f64 = 12000.0;
+/// L/min, `[hydraulics] pump_flow_lpm`: pump flow shared by all cylinders.
+pub const PUMP_FLOW_LPM: f64 = 180.0;
+/// m/s, `[limits] tip_speed`.
+pub const TIP_SPEED: f64 = 1.0;
+/// rad/s^2, `[limits] joint_acceleration` (every joint).
+pub const JOINT_ACCELERATION: f64 = 0.3;
+/// `[limits] force_margin`: fraction of each cylinder's available force a
+/// plan may use.
+pub const FORCE_MARGIN: f64 = 0.85;
+/// `[planner] weights.motion`.
+pub const WEIGHT_MOTION: f64 = 1.0;
+/// `[planner] weights.flexure`.
+pub const WEIGHT_FLEXURE: f64 = 1.0;
+/// `[planner] weights.smooth`.
+pub const WEIGHT_SMOOTH: f64 = 0.1;
+/// `[planner] weights.load` (0: loads only as limits).
+pub const WEIGHT_LOAD: f64 = 0.0;
+/// `[planner] load_headroom`: share of the force margin left to the time
+/// law's dynamics.
+pub const LOAD_HEADROOM: f64 = 0.05;
+/// m, `[planner] corner_blend`: corners stay sharp.
+pub const CORNER_BLEND: f64 = 0.0;
+/// m, `[planner] jog_blend`: [`crate::plan::path::JOG_M`].
+pub const JOG_BLEND: f64 = crate::plan::path::JOG_M;
+/// m, `[planner] resample`: spacing of the planned points along the path.
+pub const RESAMPLE: f64 = 0.1;
+/// s, `[timing] duration` of the `fixed` law.
+pub const DURATION: f64 = 5.0;
+/// `[simulation] model_error.ei`: factor on every link's `EI`.
+pub const MODEL_ERROR_EI: f64 = 1.0;
+/// `[simulation] pressure_feedback`: load-pressure feedback gain `K_F` of
+/// the hydraulic controller (spool per unit of available force, model.md
+/// 7). A zero-lap valve without leakage has no flow-pressure coefficient at
+/// null, so nothing but friction damps the oil columns and decentralised PD
+/// tracking of a long boom grows into an oscillation; with `K_F = 1` (a load
+/// deviation of the whole available force opens the spool fully against
+/// it) the 42 m problems settle within a second and track to a few cm RMS
+/// (0 reproduces the bare PD law).
+pub const PRESSURE_FEEDBACK: f64 = 1.0;
+/// s, `[simulation] dt_output`: output sample step.
+pub const DT_OUTPUT: f64 = 0.01;
+/// s, `[simulation] settle`: window simulated after the motion.
+pub const SETTLE: f64 = 8.0;
+/// `[simulation] rtol`: relative tolerance of the integrator
+/// (`atol = rtol / 100`).
+pub const RTOL: f64 = 1e-4;
+/// m/s^2, `gravity`.
+pub const GRAVITY: f64 = 9.81;
+
 pub(super) fn dead_volume_l() -> [f64; 2] {
-    [1.0, 1.0]
+    DEAD_VOLUME_L
 }
 pub(super) fn valve_dp_bar() -> f64 {
-    10.0
+    VALVE_DP_BAR
 }
 pub(super) fn valve_time_constant() -> f64 {
-    0.05
+    VALVE_TIME_CONSTANT
 }
 pub(super) fn friction_viscous() -> f64 {
-    1.0e4
+    FRICTION_VISCOUS
 }
 pub(super) fn friction_smoothing_speed() -> f64 {
-    0.005
+    FRICTION_SMOOTHING_SPEED
 }
-
 pub(super) fn modes() -> usize {
-    2
+    MODES
 }
 pub(super) fn damping_ratio() -> f64 {
-    0.02
+    DAMPING_RATIO
 }
-
 pub(super) fn supply_bar() -> f64 {
-    320.0
+    SUPPLY_BAR
 }
 pub(super) fn tank_bar() -> f64 {
-    3.0
+    TANK_BAR
 }
 pub(super) fn bulk_modulus_bar() -> f64 {
-    12000.0
+    BULK_MODULUS_BAR
 }
 pub(super) fn pump_flow_lpm() -> f64 {
-    180.0
+    PUMP_FLOW_LPM
 }
-
 pub(super) fn tip_speed() -> f64 {
-    1.0
+    TIP_SPEED
 }
 pub(super) fn joint_acceleration() -> PerJoint {
-    PerJoint::Scalar(0.3)
+    PerJoint::Scalar(JOINT_ACCELERATION)
 }
 pub(super) fn force_margin() -> f64 {
-    0.85
+    FORCE_MARGIN
 }
-
-pub(super) fn one() -> f64 {
-    1.0
+pub(super) fn weight_motion() -> f64 {
+    WEIGHT_MOTION
 }
-pub(super) fn smooth() -> f64 {
-    0.1
+pub(super) fn weight_flexure() -> f64 {
+    WEIGHT_FLEXURE
 }
-
+pub(super) fn weight_smooth() -> f64 {
+    WEIGHT_SMOOTH
+}
+pub(super) fn weight_load() -> f64 {
+    WEIGHT_LOAD
+}
 pub(super) fn load_headroom() -> f64 {
-    0.05
+    LOAD_HEADROOM
 }
-
+pub(super) fn corner_blend() -> f64 {
+    CORNER_BLEND
+}
 pub(super) fn jog_blend() -> f64 {
-    crate::plan::path::JOG_M
+    JOG_BLEND
 }
-
 pub(super) fn resample() -> f64 {
-    0.1
+    RESAMPLE
 }
-
 pub(super) fn duration() -> f64 {
-    5.0
+    DURATION
 }
-
 pub(super) fn model_error_ei() -> f64 {
-    1.0
+    MODEL_ERROR_EI
 }
-
 pub(super) fn pressure_feedback() -> f64 {
-    1.0
+    PRESSURE_FEEDBACK
 }
-
 pub(super) fn dt_output() -> f64 {
-    0.01
+    DT_OUTPUT
 }
 pub(super) fn settle() -> f64 {
-    8.0
+    SETTLE
 }
 pub(super) fn rtol() -> f64 {
-    1e-4
+    RTOL
 }
-
 pub(super) fn gravity() -> f64 {
-    9.81
+    GRAVITY
 }

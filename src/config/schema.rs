@@ -223,26 +223,26 @@ impl Default for LimitsSpec {
 #[serde(deny_unknown_fields)]
 pub struct PlannerWeights {
     /// Weight of joint motion between samples.
-    #[serde(default = "defaults::one")]
+    #[serde(default = "defaults::weight_motion")]
     pub motion: f64,
     /// Weight of the static elastic energy.
-    #[serde(default = "defaults::one")]
+    #[serde(default = "defaults::weight_flexure")]
     pub flexure: f64,
     /// Weight of the second difference of the joint angles.
-    #[serde(default = "defaults::smooth")]
+    #[serde(default = "defaults::weight_smooth")]
     pub smooth: f64,
     /// Weight of the squared holding force ratios (0: loads only as limits).
-    #[serde(default)]
+    #[serde(default = "defaults::weight_load")]
     pub load: f64,
 }
 
 impl Default for PlannerWeights {
     fn default() -> Self {
         Self {
-            motion: 1.0,
-            flexure: 1.0,
-            smooth: 0.1,
-            load: 0.0,
+            motion: defaults::WEIGHT_MOTION,
+            flexure: defaults::WEIGHT_FLEXURE,
+            smooth: defaults::WEIGHT_SMOOTH,
+            load: defaults::WEIGHT_LOAD,
         }
     }
 }
@@ -268,7 +268,7 @@ pub struct PlannerSpec {
     /// the waypoint (at most half of each adjacent segment; corners turning
     /// by more than 120 deg stay sharp); 0 keeps them sharp
     /// ([`crate::plan::path::resample_rounded`]).
-    #[serde(default)]
+    #[serde(default = "defaults::corner_blend")]
     pub corner_blend: f64,
     /// m, a jog (corners joined by segments shorter than twice this, whose
     /// directions before and after differ by at most 120 deg) is smoothed as
@@ -295,7 +295,7 @@ impl Default for PlannerSpec {
             resample: defaults::resample(),
             alpha_start: None,
             load_headroom: defaults::load_headroom(),
-            corner_blend: 0.0,
+            corner_blend: defaults::corner_blend(),
             jog_blend: defaults::jog_blend(),
         }
     }

@@ -12,7 +12,8 @@
 //!   pose, where near a folded limit (small `r`) it would otherwise rise past
 //!   the oil-column resonance;
 //! - load-pressure feedback `K_F` (dimensionless, `[simulation]
-//!   pressure_feedback`): the pressure force `F_p = A_A p_A - A_B p_B` (N)
+//!   pressure_feedback`, default [`crate::config::defaults::PRESSURE_FEEDBACK`]
+//!   and why): the pressure force `F_p = A_A p_A - A_B p_B` (N)
 //!   against the plan's, `F_plan = F_ff + c_v y_d' + F_c tanh(y_d'/v_s)` (the
 //!   planned load plus the friction at the planned stroke rate, what the
 //!   feed-forward meters for), normalised by the extending force available
@@ -30,15 +31,6 @@ use crate::config::{BoomSpec, Feedforward};
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
 use crate::model::cylinder::CylinderGeometry;
-
-/// Default load-pressure feedback gain `K_F` (`[simulation]
-/// pressure_feedback`). A zero-lap valve without leakage has no
-/// flow-pressure coefficient at null, so nothing but friction damps the oil
-/// columns and decentralised PD tracking of a long boom grows into an
-/// oscillation; with `K_F = 1` (a load deviation of the whole available
-/// force opens the spool fully against it) the 42 m problems settle within
-/// a second and track to a few cm RMS (0 reproduces the bare PD law).
-pub const DEFAULT_PRESSURE_FEEDBACK: f64 = 1.0;
 
 /// Per-joint constants of the spool law.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -33,7 +33,7 @@ use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 use nalgebra::DMatrix;
 
-pub use crate::control::spool::DEFAULT_PRESSURE_FEEDBACK;
+use crate::config::defaults;
 
 /// A planned joint motion sampled in time (rest to rest), with the planned
 /// tip and the feed-forward cylinder forces.
@@ -283,15 +283,15 @@ pub struct SimSettings {
     pub actuator: ActuatorKind,
     /// Feed-forward (default dynamic).
     pub feedforward: Feedforward,
-    /// s, output step (default 0.01).
+    /// s, output step (default [`defaults::DT_OUTPUT`]).
     pub dt_output: f64,
-    /// s, settle window after the motion (default 8).
+    /// s, settle window after the motion (default [`defaults::SETTLE`]).
     pub settle: f64,
     /// Integrator settings (ROS2, [`super::rosenbrock::RosenbrockW::ros2`]; defaults
     /// [`IntegratorSettings::coupled`]).
     pub integrator: IntegratorSettings,
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
-    /// (spool per unit of available force; default [`DEFAULT_PRESSURE_FEEDBACK`]).
+    /// (spool per unit of available force; default [`defaults::PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
     /// Initial deflection (default: static equilibrium).
     pub start: crate::config::StartDeflection,
@@ -337,10 +337,10 @@ impl Default for SimSettings {
         Self {
             actuator: ActuatorKind::Hydraulic,
             feedforward: Feedforward::Dynamic,
-            dt_output: 0.01,
-            settle: 8.0,
+            dt_output: defaults::DT_OUTPUT,
+            settle: defaults::SETTLE,
             integrator: IntegratorSettings::coupled(),
-            pressure_feedback: DEFAULT_PRESSURE_FEEDBACK,
+            pressure_feedback: defaults::PRESSURE_FEEDBACK,
             start: crate::config::StartDeflection::Static,
             max_wall_s: super::default_max_wall(),
             spool: None,

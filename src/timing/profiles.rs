@@ -70,7 +70,8 @@ pub enum FailureReason {
 /// Options of the `shaped` profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapedOptions {
-    /// Modal damping ratio the shaper is designed for (model.md 4, default 0.02).
+    /// Modal damping ratio the shaper is designed for (model.md 4, default
+    /// [`crate::config::defaults::DAMPING_RATIO`], the boom file's).
     pub damping_ratio: f64,
     /// Relative frequency error the shaper must tolerate (default 0.15).
     pub robustness: f64,
@@ -81,7 +82,7 @@ pub struct ShapedOptions {
 impl Default for ShapedOptions {
     fn default() -> Self {
         Self {
-            damping_ratio: 0.02,
+            damping_ratio: crate::config::defaults::DAMPING_RATIO,
             robustness: 0.15,
             budget: 0.15,
         }
