@@ -7,10 +7,10 @@
 //! The physics built from a file lives in [`crate::model`].
 
 pub mod defaults;
-mod locate;
-mod parse;
+pub mod locate;
+pub mod parse;
 pub mod schema;
-mod validate;
+pub mod validate;
 
 pub use parse::{
     DEFAULT_BOOM_TOML, annotated_example, default_boom, load_boom, parse_boom,

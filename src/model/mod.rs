@@ -1,10 +1,9 @@
 //! The boom model (model.md sections 1-5).
 //!
-//! A constant [`Model`] built once from a validated [`crate::config::BoomSpec`]
-//! (the boom file), and a reusable [`Workspace`]; the algorithms are plain
-//! functions of
-//! `(model, workspace, state)` in [`kinematics`], [`dynamics`], [`statics`]
-//! and [`modal`].
+//! A constant [`Model`] built once from a validated boom file
+//! ([`crate::config::BoomSpec`]), and a reusable [`Workspace`]; the
+//! algorithms are plain functions of `(model, workspace, state)` in
+//! [`kinematics`], [`dynamics`], [`statics`] and [`modal`].
 //!
 //! ## Coordinates (model.md section 1)
 //! `z` holds, link by link, the relative joint angle `alpha_i` followed by the
