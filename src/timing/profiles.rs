@@ -89,6 +89,26 @@ impl Default for ShapedOptions {
     }
 }
 
+impl ShapedOptions {
+    /// Check the options: `damping_ratio` and `robustness` finite fractions
+    /// in `[0, 1)`, `budget` finite and `>= 0`.
+    ///
+    /// # Errors
+    /// [`crate::Error::Usage`] naming the options when one is out of range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
+        if ok_frac(self.damping_ratio)
+            && ok_frac(self.robustness)
+            && self.budget.is_finite()
+            && self.budget >= 0.0
+        {
+            Ok(())
+        } else {
+            Err(crate::Error::Usage(format!("bad shaping options {self:?}")))
+        }
+    }
+}
+
 /// What a profile did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Diagnostics {
@@ -468,16 +488,8 @@ pub fn shaped(
     opts: &ShapedOptions,
 ) -> TimingResult<Timed> {
     let p = ProfileKind::Shaped;
-    let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
-    if !(ok_frac(opts.damping_ratio)
-        && ok_frac(opts.robustness)
-        && opts.budget.is_finite()
-        && opts.budget >= 0.0)
-    {
-        return fail(
-            p,
-            FailureReason::Invalid(format!("bad shaping options {opts:?}")),
-        );
+    if let Err(e) = opts.validate() {
+        return fail(p, FailureReason::Invalid(e.to_string()));
     }
     let (f1lo, f1hi) = match freq_range(c, first_hz, "first") {
         Ok(r) => r,

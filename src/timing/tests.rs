@@ -463,3 +463,35 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn shaped_options_are_validated() {
+    assert!(ShapedOptions::default().validate().is_ok());
+    let d = ShapedOptions::default();
+    let bad = [
+        ShapedOptions {
+            damping_ratio: 1.0,
+            ..d
+        },
+        ShapedOptions {
+            damping_ratio: -0.01,
+            ..d
+        },
+        ShapedOptions {
+            robustness: f64::NAN,
+            ..d
+        },
+        ShapedOptions { budget: -0.1, ..d },
+        ShapedOptions {
+            budget: f64::INFINITY,
+            ..d
+        },
+    ];
+    let (_, c) = unit_problem(1.0, 1.0, 1.0);
+    for o in bad {
+        let e = o.validate().expect_err("out-of-range options accepted");
+        assert_eq!(e.exit_code(), 2, "{e}");
+        // shaped() refuses them before any solve
+        assert!(shaped(&c, &|_| 1.0, None, &o).is_err(), "{o:?}");
+    }
+}
