@@ -297,11 +297,11 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
         .replace("{kp}", "0.0")
         .replace("{kd}", "0.0")
         .replace("{cv}", "500.0");
-    let with = |spring: bool| -> Model {
+    let spec_of = |spring: bool| -> BoomSpec {
         let t = format!("{text}[simulation]\nactuator = \"seed\"\nseed_spring = {spring}\n");
-        let spec: BoomSpec = toml::from_str(&t).expect("fixture parses");
-        Model::new(&spec).expect("fixture model")
+        toml::from_str(&t).expect("fixture parses")
     };
+    let with = |spring: bool| -> Model { Model::new(&spec_of(spring)).expect("fixture model") };
     let alpha0 = [0.5];
     let model = with(true);
     let f_pose = analyse(&model, &alpha0).unwrap().frequencies_hz.hydraulic[0];
@@ -309,8 +309,9 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
     let mut settings = SimSettings {
         actuator: ActuatorKind::Seed,
         feedforward: Feedforward::Static,
-        ..SimSettings::default()
+        ..SimSettings::from_spec(&spec_of(true))
     };
+    assert!(settings.seed_spring);
     settings.integrator.rtol = 1e-8;
     settings.integrator.atol = 1e-10;
     let plan = JointTrajectory::hold(&model, &alpha0, 0.0).unwrap();
@@ -353,6 +354,11 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
     // linearised closed loop (gravity's stiffness, no PD spring) is unstable,
     // and the run is refused before simulating it, naming the link
     let free = with(false);
+    let settings = SimSettings {
+        seed_spring: SimSettings::from_spec(&spec_of(false)).seed_spring,
+        ..settings
+    };
+    assert!(!settings.seed_spring);
     let plan = JointTrajectory::hold(&free, &alpha0, 0.0).unwrap();
     let err = CoupledSystem::new(&free, &plan, &settings)
         .err()

@@ -40,8 +40,11 @@ pub struct MassPoint {
 /// One link (boom section) of the model.
 #[derive(Debug, Clone)]
 pub struct LinkModel {
-    /// Name from the boom file.
+    /// Name from the boom file (its 1-based number when it has none).
     pub name: String,
+    /// How messages name the link: `link 2 "B"`, or `link 2` without a name
+    /// ([`crate::config::LinkSpec::display_name`]).
+    pub display_name: String,
     /// m.
     pub length: f64,
     /// kg, distributed mass (point masses excluded).
@@ -288,6 +291,7 @@ impl Model {
                 } else {
                     l.name.clone()
                 },
+                display_name: l.display_name(i),
                 length: len,
                 mass: l.mass,
                 ei: l.ei,
@@ -316,6 +320,12 @@ impl Model {
         };
         model.reduced = statics::Reduced::new(&model);
         Ok(model)
+    }
+
+    /// How messages name link `i` (0-based): `link 2 "B"`
+    /// ([`LinkModel::display_name`]).
+    pub fn link_name(&self, i: usize) -> &str {
+        &self.links[i].display_name
     }
 
     /// Index of `alpha_i` (0-based joint `i`) in `z`.

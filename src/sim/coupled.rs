@@ -203,10 +203,13 @@ pub enum Drive {
         c: f64,
         /// kg, moving mass `m_v`.
         m_v: f64,
-        /// The cylinder's hydraulics when the seed law carries the paper's
-        /// cylinder spring `-k_oil(y_d) (y - y_d)` (`[simulation]
-        /// seed_spring`), else `None`.
-        spring: Option<HydraulicParams>,
+        /// The cylinder's hydraulics (its oil-column stiffness `k_oil`,
+        /// model.md 5c).
+        params: HydraulicParams,
+        /// Whether the seed law carries the paper's cylinder spring
+        /// `-k_oil(y_d) (y - y_d)` ([`SimSettings::seed_spring`]; [`drives`]
+        /// leaves it off, [`CoupledSystem::new`] sets it).
+        spring: bool,
     },
     /// No cylinder: PD torque.
     Torque,
@@ -232,7 +235,7 @@ impl Drive {
 }
 
 /// Drives of every joint for an actuator kind; hydraulic state offsets start
-/// at `2 ndof`.
+/// at `2 ndof`; the seed law's cylinder spring off.
 pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
     let mut off = 2 * model.ndof;
     let mut out = Vec::with_capacity(model.n);
@@ -266,7 +269,8 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
                         geo,
                         c: c.friction_viscous,
                         m_v: c.moving_mass,
-                        spring: model.spec.simulation.seed_spring.then_some(params),
+                        params,
+                        spring: false,
                     },
                 }
             }
@@ -295,6 +299,9 @@ pub struct SimSettings {
     pub pressure_feedback: f64,
     /// Initial deflection (default: static equilibrium).
     pub start: crate::config::StartDeflection,
+    /// Seed actuator only: add the paper's cylinder spring (`[simulation]
+    /// seed_spring`, model.md 7; default false).
+    pub seed_spring: bool,
     /// s, wall-time limit of the run (default [`super::default_max_wall`]:
     /// `--max-wall`, else 3600 s); exceeding it is a numerical failure
     /// (exit 4) saying how far the run got.
@@ -342,6 +349,7 @@ impl Default for SimSettings {
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: defaults::PRESSURE_FEEDBACK,
             start: crate::config::StartDeflection::Static,
+            seed_spring: false,
             max_wall_s: super::default_max_wall(),
             spool: None,
         }
@@ -351,7 +359,8 @@ impl Default for SimSettings {
 impl SimSettings {
     /// The boom file's `[simulation]` table: actuator, feed-forward, output
     /// step, settle window, integrator `rtol` (with `atol = rtol / 100` on
-    /// the scaled state) and the load-pressure feedback gain.
+    /// the scaled state), the load-pressure feedback gain, the start and the
+    /// seed spring.
     pub fn from_spec(spec: &crate::config::BoomSpec) -> Self {
         let sim = &spec.simulation;
         Self {
@@ -361,6 +370,7 @@ impl SimSettings {
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
             start: sim.start,
+            seed_spring: sim.seed_spring,
             max_wall_s: super::default_max_wall(),
             spool: None,
             integrator: IntegratorSettings {
@@ -471,7 +481,12 @@ impl<'a> CoupledSystem<'a> {
         plan: &'a JointTrajectory,
         s: &SimSettings,
     ) -> crate::Result<Self> {
-        let drives = drives(model, s.actuator)?;
+        let mut drives = drives(model, s.actuator)?;
+        for d in &mut drives {
+            if let Drive::Seed { spring, .. } = d {
+                *spring = s.seed_spring;
+            }
+        }
         let geometry: Vec<_> = drives.iter().map(|d| d.geometry().copied()).collect();
         let picks = seed::pose_indices(plan.alpha.len());
         let poses: Vec<&[f64]> = picks.iter().map(|&k| plan.alpha[k].as_slice()).collect();
@@ -482,7 +497,7 @@ impl<'a> CoupledSystem<'a> {
             let springs: Vec<Option<HydraulicParams>> = drives
                 .iter()
                 .map(|d| match d {
-                    Drive::Seed { spring, .. } => *spring,
+                    Drive::Seed { params, spring, .. } => spring.then_some(*params),
                     _ => None,
                 })
                 .collect();
@@ -496,7 +511,7 @@ impl<'a> CoupledSystem<'a> {
                      mostly at the joint of {}; raise its kp (N/rad) in [links.control]",
                     plan.t[k],
                     u.least,
-                    model.spec.links[u.joint].display_name(u.joint)
+                    model.link_name(u.joint)
                 )));
             }
         }
@@ -562,7 +577,7 @@ impl<'a> CoupledSystem<'a> {
                 let hs = holding_state(params, f, geo.length(alpha0[i])).map_err(|e| {
                     crate::Error::Infeasible(format!(
                         "{} at the first pose: {e}",
-                        model.spec.links[i].display_name(i)
+                        model.link_name(i)
                     ))
                 })?;
                 y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
@@ -628,7 +643,13 @@ impl<'a> CoupledSystem<'a> {
                     let f = actuator::force(params, &st, yl, ydot);
                     (f, r * f)
                 }
-                Drive::Seed { geo, c, spring, .. } => {
+                Drive::Seed {
+                    geo,
+                    c,
+                    params,
+                    spring,
+                    ..
+                } => {
                     let r = geo.moment_arm(a);
                     // model.md 7: the feed-forward torque (the planned force at
                     // the planned arm) turned into force at the actual arm
@@ -645,11 +666,11 @@ impl<'a> CoupledSystem<'a> {
                         },
                     };
                     let mut f = seed::force(self.ctrl.gains_of(i), *c, &inputs);
-                    if let Some(p) = spring {
+                    if *spring {
                         // paper eq. 12's `k y`: the oil column about the
                         // planned stroke
                         let yd = geo.length(self.des.alpha[i]);
-                        f -= actuator::oil_stiffness(p, yd) * (geo.length(a) - yd);
+                        f -= actuator::oil_stiffness(params, yd) * (geo.length(a) - yd);
                     }
                     (f, r * f)
                 }
