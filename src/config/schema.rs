@@ -538,10 +538,13 @@ impl CylinderSpec {
         std::f64::consts::FRAC_PI_4 * d * d
     }
 
-    /// m^2, annulus (rod side) area `A_B = pi/4 (D^2 - d^2)`, `d = rod_mm / 1000`.
+    /// m^2, annulus (rod side) area `A_B = pi/4 (D^2 - d^2)`, `D = bore_mm /
+    /// 1000`, `d = rod_mm / 1000`. The one area formula: the time law's flow
+    /// limits and [`crate::hydraulics::actuator::HydraulicParams`] read it.
     pub fn area_b(&self) -> f64 {
-        let d = crate::units::mm_to_m(self.rod_mm);
-        self.area_a() - std::f64::consts::FRAC_PI_4 * d * d
+        let bore = crate::units::mm_to_m(self.bore_mm);
+        let rod = crate::units::mm_to_m(self.rod_mm);
+        std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod)
     }
 
     /// rad, the joint range the stroke range implies without joint limits:

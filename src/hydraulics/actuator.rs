@@ -33,7 +33,7 @@
 //! [`crate::control::seed`].
 
 use crate::config::{CylinderSpec, HydraulicsSpec};
-use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
+use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s};
 use crate::{Error, Result};
 
 /// `[p_A, p_B, u]`: chamber pressures (Pa) and spool position (-).
@@ -284,10 +284,8 @@ impl HydraulicParams {
             return Err(hyd_err("bulk_modulus_bar", must_pos));
         }
 
-        let bore = mm_to_m(cyl.bore_mm);
-        let rod = mm_to_m(cyl.rod_mm);
-        let area_a = std::f64::consts::FRAC_PI_4 * bore * bore;
-        let area_b = std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod);
+        let area_a = cyl.area_a();
+        let area_b = cyl.area_b();
         let p_s = bar_to_pa(hyd.supply_bar);
         let p_t = bar_to_pa(hyd.tank_bar);
         let q_n = lpm_to_m3s(cyl.valve_flow_lpm);
