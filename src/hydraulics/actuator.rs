@@ -32,8 +32,8 @@
 //! The paper's force element (eq. 9, 11, 12) is a control law: see
 //! [`crate::control::seed`].
 
-use crate::model::boom::{CylinderSpec, HydraulicsSpec};
-use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s, mm_to_m};
+use crate::config::{CylinderSpec, HydraulicsSpec};
+use crate::units::{bar_to_pa, litre_to_m3, lpm_to_m3s};
 use crate::{Error, Result};
 
 /// `[p_A, p_B, u]`: chamber pressures (Pa) and spool position (-).
@@ -196,7 +196,7 @@ impl HydraulicParams {
     /// Build from the boom file's `[links.cylinder]` and `[hydraulics]`
     /// tables, converting units (mm -> m, l -> m^3, L/min -> m^3/s,
     /// bar -> Pa). `link` names the link in error messages (e.g.
-    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::model::boom::LinkSpec::display_name)).
+    /// `link 2 "B"`, [`LinkSpec::display_name`](crate::config::LinkSpec::display_name)).
     ///
     /// End stops: `k_stop = (p_S A_A - p_T A_B) / END_STOP_PENETRATION`, i.e.
     /// the full extending force pushes 1 mm into the stop (about 16 times the
@@ -284,10 +284,8 @@ impl HydraulicParams {
             return Err(hyd_err("bulk_modulus_bar", must_pos));
         }
 
-        let bore = mm_to_m(cyl.bore_mm);
-        let rod = mm_to_m(cyl.rod_mm);
-        let area_a = std::f64::consts::FRAC_PI_4 * bore * bore;
-        let area_b = std::f64::consts::FRAC_PI_4 * (bore * bore - rod * rod);
+        let area_a = cyl.area_a();
+        let area_b = cyl.area_b();
         let p_s = bar_to_pa(hyd.supply_bar);
         let p_t = bar_to_pa(hyd.tank_bar);
         let q_n = lpm_to_m3s(cyl.valve_flow_lpm);

@@ -1,9 +1,9 @@
 //! The boom model (model.md sections 1-5).
 //!
-//! A constant [`Model`] built once from a validated [`boom::BoomSpec`], and a
-//! reusable [`Workspace`]; the algorithms are plain functions of
-//! `(model, workspace, state)` in [`kinematics`], [`dynamics`], [`statics`]
-//! and [`modal`].
+//! A constant [`Model`] built once from a validated boom file
+//! ([`crate::config::BoomSpec`]), and a reusable [`Workspace`]; the
+//! algorithms are plain functions of `(model, workspace, state)` in
+//! [`kinematics`], [`dynamics`], [`statics`] and [`modal`].
 //!
 //! ## Coordinates (model.md section 1)
 //! `z` holds, link by link, the relative joint angle `alpha_i` followed by the
@@ -11,7 +11,6 @@
 //! block starts at [`LinkModel::offset`]). Use [`Model::alpha_index`] and
 //! [`Model::q_index`] rather than computing indices by hand.
 
-pub mod boom;
 pub mod cylinder;
 pub mod dynamics;
 pub mod kinematics;
@@ -20,7 +19,7 @@ pub mod modal;
 pub mod shapes;
 pub mod statics;
 
-use boom::{BeamKinematics, BoomSpec};
+use crate::config::{BeamKinematics, BoomSpec};
 use shapes::{CantileverMode, MAX_MODES, gauss_legendre};
 
 /// A mass-carrying point of a link, with its mode-shape data precomputed:
@@ -41,8 +40,11 @@ pub struct MassPoint {
 /// One link (boom section) of the model.
 #[derive(Debug, Clone)]
 pub struct LinkModel {
-    /// Name from the boom file.
+    /// Name from the boom file (its 1-based number when it has none).
     pub name: String,
+    /// How messages name the link: `link 2 "B"`, or `link 2` without a name
+    /// ([`crate::config::LinkSpec::display_name`]).
+    pub display_name: String,
     /// m.
     pub length: f64,
     /// kg, distributed mass (point masses excluded).
@@ -289,6 +291,7 @@ impl Model {
                 } else {
                     l.name.clone()
                 },
+                display_name: l.display_name(i),
                 length: len,
                 mass: l.mass,
                 ei: l.ei,
@@ -317,6 +320,12 @@ impl Model {
         };
         model.reduced = statics::Reduced::new(&model);
         Ok(model)
+    }
+
+    /// How messages name link `i` (0-based): `link 2 "B"`
+    /// ([`LinkModel::display_name`]).
+    pub fn link_name(&self, i: usize) -> &str {
+        &self.links[i].display_name
     }
 
     /// Index of `alpha_i` (0-based joint `i`) in `z`.

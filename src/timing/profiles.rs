@@ -70,7 +70,8 @@ pub enum FailureReason {
 /// Options of the `shaped` profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ShapedOptions {
-    /// Modal damping ratio the shaper is designed for (model.md 4, default 0.02).
+    /// Modal damping ratio the shaper is designed for (model.md 4, default
+    /// [`crate::config::defaults::DAMPING_RATIO`], the boom file's).
     pub damping_ratio: f64,
     /// Relative frequency error the shaper must tolerate (default 0.2: a
     /// real boom's bending frequencies differ from the model's by that
@@ -83,9 +84,29 @@ pub struct ShapedOptions {
 impl Default for ShapedOptions {
     fn default() -> Self {
         Self {
-            damping_ratio: 0.02,
+            damping_ratio: crate::config::defaults::DAMPING_RATIO,
             robustness: 0.2,
             budget: 0.15,
+        }
+    }
+}
+
+impl ShapedOptions {
+    /// Check the options: `damping_ratio` and `robustness` finite fractions
+    /// in `[0, 1)`, `budget` finite and `>= 0`.
+    ///
+    /// # Errors
+    /// [`crate::Error::Usage`] naming the options when one is out of range.
+    pub fn validate(&self) -> crate::Result<()> {
+        let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
+        if ok_frac(self.damping_ratio)
+            && ok_frac(self.robustness)
+            && self.budget.is_finite()
+            && self.budget >= 0.0
+        {
+            Ok(())
+        } else {
+            Err(crate::Error::Usage(format!("bad shaping options {self:?}")))
         }
     }
 }
@@ -472,16 +493,8 @@ pub fn shaped(
     opts: &ShapedOptions,
 ) -> TimingResult<Timed> {
     let p = ProfileKind::Shaped;
-    let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
-    if !(ok_frac(opts.damping_ratio)
-        && ok_frac(opts.robustness)
-        && opts.budget.is_finite()
-        && opts.budget >= 0.0)
-    {
-        return fail(
-            p,
-            FailureReason::Invalid(format!("bad shaping options {opts:?}")),
-        );
+    if let Err(e) = opts.validate() {
+        return fail(p, FailureReason::Invalid(e.to_string()));
     }
     let (f1lo, f1hi) = match freq_range(c, first_hz, "first") {
         Ok(r) => r,
