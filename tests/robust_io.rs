@@ -58,29 +58,31 @@ fn motion_and_error(dir: &Path) -> (f64, f64) {
     )
 }
 
+/// Write `rows` (under an `x,y` header) to `DIR/<name>.csv` and run
+/// `boomplan solve` on it with `boom` into `DIR/<out>`.
+fn solve_rows(dir: &Path, boom: &str, name: &str, rows: &str, out: &str) -> Output {
+    std::fs::write(dir.join(format!("{name}.csv")), format!("x,y\n{rows}")).unwrap();
+    run_in(
+        dir,
+        &[
+            "solve",
+            &format!("{name}.csv"),
+            "--boom",
+            boom,
+            "--out",
+            out,
+        ],
+        Duration::from_secs(300),
+    )
+}
+
 #[test]
 fn near_duplicate_waypoints_cost_nothing() {
     let tmp = tempfile::TempDir::new().unwrap();
     let boom = repo().join("problems/pump-28m4/boom.toml");
     let boom = boom.to_str().unwrap();
     let solve = |name: &str, rows: &str| {
-        std::fs::write(
-            tmp.path().join(format!("{name}.csv")),
-            format!("x,y\n{rows}"),
-        )
-        .unwrap();
-        let o = run_in(
-            tmp.path(),
-            &[
-                "solve",
-                &format!("{name}.csv"),
-                "--boom",
-                boom,
-                "--out",
-                name,
-            ],
-            Duration::from_secs(300),
-        );
+        let o = solve_rows(tmp.path(), boom, name, rows, name);
         (
             o.status.code(),
             stderr(&o),
@@ -141,24 +143,8 @@ fn jogs_cost_little_and_rounded_corners_plan() {
     with("nojog.toml", "jog_blend = 0.0");
     with("rounded.toml", "jog_blend = 0.0\ncorner_blend = 0.1");
     let solve = |boom: &str, name: &str, rows: &str| {
-        std::fs::write(
-            tmp.path().join(format!("{name}.csv")),
-            format!("x,y\n{rows}"),
-        )
-        .unwrap();
         let out = format!("{name}-{boom}");
-        let o = run_in(
-            tmp.path(),
-            &[
-                "solve",
-                &format!("{name}.csv"),
-                "--boom",
-                boom,
-                "--out",
-                &out,
-            ],
-            Duration::from_secs(300),
-        );
+        let o = solve_rows(tmp.path(), boom, name, rows, &out);
         let code = o.status.code();
         assert!(
             matches!(code, Some(0 | 1)),
