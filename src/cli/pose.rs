@@ -112,5 +112,19 @@ pub fn table(model: &Model, r: &PoseReport) -> String {
             list(&f.hydraulic[..f.hydraulic.len().min(k)], 3)
         );
     }
+    if let Some(e) = &r.closed_loop_error {
+        s += &format!("closed loop        not analysed: {e}\n");
+    }
+    if !r.closed_loop.is_empty() {
+        let modes: Vec<String> = r
+            .closed_loop
+            .iter()
+            .map(|m| format!("{:.3} Hz (zeta {:.3})", m.frequency_hz, m.damping_ratio))
+            .collect();
+        s += &format!("closed loop        {}\n", modes.join(", "));
+        if r.closed_loop.iter().any(|m| m.damping_ratio < 0.0) {
+            s += "  (a negative zeta grows: the closed loop is unstable at this pose)\n";
+        }
+    }
     s
 }

@@ -60,6 +60,14 @@ pub struct PoseReport {
     pub cylinders: Vec<CylinderAtPose>,
     /// Natural frequencies.
     pub frequencies_hz: Frequencies,
+    /// The first two modes of the linearised closed loop holding the pose
+    /// (the file's actuator, gains and pressure feedback;
+    /// [`crate::sim::linear`]); empty without cylinders.
+    pub closed_loop: Vec<crate::sim::linear::ClosedLoopMode>,
+    /// Why the closed loop could not be linearised at the pose (e.g. a
+    /// seed-actuated loop that is statically unstable there), if so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub closed_loop_error: Option<String>,
 }
 
 /// Analyse the pose `alpha` (rad, relative).
@@ -116,6 +124,15 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
         Some(k) => frequencies(model, &mut ws, &st, &JointCondition::Hydraulic(k)),
         None => vec![],
     };
+    let (closed_loop, closed_loop_error) = if hydraulic.is_empty() {
+        (vec![], None)
+    } else {
+        let settings = crate::sim::coupled::SimSettings::from_spec(&model.spec);
+        match crate::sim::linear::closed_loop_modes(model, alpha, &settings, 2) {
+            Ok(m) => (m, None),
+            Err(e) => (vec![], Some(e.to_string())),
+        }
+    };
     Ok(PoseReport {
         alpha: alpha.to_vec(),
         theta: fr[..model.n].iter().map(|f| f.theta).collect(),
@@ -131,5 +148,7 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
             free: frequencies(model, &mut ws, &st, &JointCondition::Free),
             hydraulic,
         },
+        closed_loop,
+        closed_loop_error,
     })
 }

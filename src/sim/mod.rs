@@ -20,6 +20,7 @@ pub mod dop853;
 pub mod free;
 pub mod integrator;
 pub mod inverse;
+pub mod linear;
 pub mod quasi_static;
 pub mod rosenbrock;
 pub mod tableau;
