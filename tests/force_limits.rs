@@ -4,6 +4,9 @@
 //! restored the same problem solves and every sampled force ratio of
 //! `plan.csv` stays within it.
 
+mod common;
+
+use common::peak_force_ratio;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -37,24 +40,6 @@ fn solve(dir: &Path, problem: &str, margin: f64) -> (std::process::Output, PathB
         .output()
         .unwrap();
     (out, out_dir)
-}
-
-/// Largest `|force_ratio_i|` over the rows of `plan.csv` (NaN, a joint
-/// without a cylinder, left out), checking that it has `n` such columns.
-fn peak_force_ratio(plan_csv: &Path, n: usize) -> f64 {
-    let plan = std::fs::read_to_string(plan_csv).unwrap();
-    let mut lines = plan.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let cols: Vec<usize> = (0..header.len())
-        .filter(|&k| header[k].starts_with("force_ratio_"))
-        .collect();
-    assert_eq!(cols.len(), n);
-    lines
-        .flat_map(|l| {
-            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
-            cols.iter().map(move |&c| v[c].abs()).collect::<Vec<_>>()
-        })
-        .fold(0.0, f64::max)
 }
 
 #[test]

@@ -3,6 +3,8 @@
 //! a few run `solve` through the binary, the infeasible kinds are refused
 //! with the certificate's numbers.
 
+mod common;
+
 use boomplan::generate::{Expect, Kind, Problem, problem};
 use boomplan::hydraulics::actuator::available_force;
 use boomplan::model::Model;
@@ -130,19 +132,8 @@ fn certified_problems_solve_through_the_binary() {
                 p.reach()
             ));
         }
-        let plan = std::fs::read_to_string(dir.path().join("out").join("plan.csv")).unwrap();
-        let mut lines = plan.lines().filter(|l| !l.starts_with('#'));
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let cols: Vec<usize> = (0..header.len())
-            .filter(|&k| header[k].starts_with("force_ratio_"))
-            .collect();
-        assert_eq!(cols.len(), p.spec.links.len(), "problem {i}: {header:?}");
-        let worst = lines
-            .flat_map(|l| {
-                let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-                cols.iter().map(move |&k| v[k].abs()).collect::<Vec<_>>()
-            })
-            .fold(0.0f64, f64::max);
+        let worst =
+            common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
         if worst > p.spec.limits.force_margin * (1.0 + 1e-3) {
             failures.push(format!(
                 "problem {i} (seed {}): plan.csv force ratio {worst:.4} above the margin {}",

@@ -72,3 +72,21 @@ pub fn trajectory_from_plan_table(t: &Table, n: usize) -> JointTrajectory {
         force_ff: t.rows.iter().map(|r| pick(r, &cf)).collect(),
     }
 }
+
+/// Largest `|force_ratio_i|` over every sample of a `plan.csv`, which must
+/// have `n` such columns.
+pub fn peak_force_ratio(plan_csv: &std::path::Path, n: usize) -> f64 {
+    let plan = std::fs::read_to_string(plan_csv).unwrap();
+    let mut lines = plan.lines().filter(|l| !l.starts_with('#'));
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = (0..header.len())
+        .filter(|&k| header[k].starts_with("force_ratio_"))
+        .collect();
+    assert_eq!(cols.len(), n, "{header:?}");
+    lines
+        .flat_map(|l| {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            cols.iter().map(move |&c| v[c].abs()).collect::<Vec<_>>()
+        })
+        .fold(0.0, f64::max)
+}
