@@ -57,16 +57,18 @@ pub fn closed_loop_matrix(
     alpha: &[f64],
     s: &SimSettings,
 ) -> crate::Result<(DMatrix<f64>, Vec<f64>)> {
-    jacobian(model, alpha, s, FD_STEP)
+    let (mut a, x0) = jacobians(model, alpha, s, &[FD_STEP])?;
+    Ok((a.remove(0), x0))
 }
 
-/// [`closed_loop_matrix`] with the relative difference step `step`.
-fn jacobian(
+/// [`closed_loop_matrix`] for each relative difference step of `steps`,
+/// from one linearised system.
+fn jacobians(
     model: &Model,
     alpha: &[f64],
     s: &SimSettings,
-    step: f64,
-) -> crate::Result<(DMatrix<f64>, Vec<f64>)> {
+    steps: &[f64],
+) -> crate::Result<(Vec<DMatrix<f64>>, Vec<f64>)> {
     let mut spec = model.spec.clone();
     for l in &mut spec.links {
         if let Some(c) = l.cylinder.as_mut() {
@@ -83,24 +85,28 @@ fn jacobian(
     let n = x0.len();
     let nd = lin.ndof;
     let t = 1.0;
-    let mut a = DMatrix::<f64>::zeros(n, n);
     let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
     let mut x = x0.clone();
-    for k in 0..n {
-        // floors: positions and velocities 1e-3 (rad, m, 1/s), pressures
-        // and spool 1 (Pa, -)
-        let floor = if k < 2 * nd { 1e-3 } else { 1.0 };
-        let h = step * x0[k].abs().max(floor);
-        x[k] = x0[k] + h;
-        sys.rhs(t, &x, &mut fp);
-        x[k] = x0[k] - h;
-        sys.rhs(t, &x, &mut fm);
-        x[k] = x0[k];
-        for r in 0..n {
-            a[(r, k)] = (fp[r] - fm[r]) / (2.0 * h);
+    let mut out = Vec::with_capacity(steps.len());
+    for &step in steps {
+        let mut a = DMatrix::<f64>::zeros(n, n);
+        for k in 0..n {
+            // floors: positions and velocities 1e-3 (rad, m, 1/s), pressures
+            // and spool 1 (Pa, -)
+            let floor = if k < 2 * nd { 1e-3 } else { 1.0 };
+            let h = step * x0[k].abs().max(floor);
+            x[k] = x0[k] + h;
+            sys.rhs(t, &x, &mut fp);
+            x[k] = x0[k] - h;
+            sys.rhs(t, &x, &mut fm);
+            x[k] = x0[k];
+            for r in 0..n {
+                a[(r, k)] = (fp[r] - fm[r]) / (2.0 * h);
+            }
         }
+        out.push(a);
     }
-    Ok((a, x0))
+    Ok((out, x0))
 }
 
 /// The lowest `count` oscillatory modes (by frequency) of the closed loop
@@ -115,13 +121,12 @@ pub fn closed_loop_modes(
     s: &SimSettings,
     count: usize,
 ) -> crate::Result<Vec<ClosedLoopMode>> {
-    let (a, _) = closed_loop_matrix(model, alpha, s)?;
-    let modes = modes_of(&a, count);
+    let (a, _) = jacobians(model, alpha, s, &[FD_STEP, 10.0 * FD_STEP])?;
+    let modes = modes_of(&a[0], count);
     // the same with a ten times coarser step: where a valve edge or a
     // chamber at its pressure floor sits at the held state, the right-hand
     // side has a kink there and the modes move with the step
-    let (b, _) = jacobian(model, alpha, s, 10.0 * FD_STEP)?;
-    let check = modes_of(&b, count);
+    let check = modes_of(&a[1], count);
     let agree = modes.len() == check.len()
         && modes.iter().zip(&check).all(|(m, c)| {
             (m.frequency_hz / c.frequency_hz - 1.0).abs() < STEP_AGREEMENT
