@@ -69,6 +69,9 @@ pub const MODEL_ERROR_EI: f64 = 1.0;
 /// it) the 42 m problems settle within a second and track to a few cm RMS
 /// (0 reproduces the bare PD law).
 pub const PRESSURE_FEEDBACK: f64 = 1.0;
+/// `[simulation] active_damping`: gain of the active damping term from the
+/// band-passed load pressure ([`crate::control::damping`]); off.
+pub const ACTIVE_DAMPING: f64 = 0.0;
 /// s, `[simulation] dt_output`: output sample step.
 pub const DT_OUTPUT: f64 = 0.01;
 /// s, `[simulation] settle`: window simulated after the motion.
@@ -153,6 +156,9 @@ pub(super) fn model_error_ei() -> f64 {
 }
 pub(super) fn pressure_feedback() -> f64 {
     PRESSURE_FEEDBACK
+}
+pub(super) fn active_damping() -> f64 {
+    ACTIVE_DAMPING
 }
 pub(super) fn dt_output() -> f64 {
     DT_OUTPUT

@@ -380,6 +380,11 @@ pub struct SimulationSpec {
     /// per unit of available force), model.md 7 extended; default 1.
     #[serde(default = "defaults::pressure_feedback")]
     pub pressure_feedback: f64,
+    /// Gain `g` of the active damping term from the band-passed load
+    /// pressure (dimensionless, [`crate::control::damping`]); 0 (the
+    /// default) is off.
+    #[serde(default = "defaults::active_damping")]
+    pub active_damping: f64,
     /// Initial deflection of the simulation: `static` (the static
     /// equilibrium at the first pose, the default) or `straight` (`q = 0`,
     /// the seed paper's example: it gives angles and zero velocities only).
@@ -453,6 +458,7 @@ impl Default for SimulationSpec {
             feedforward: Feedforward::default(),
             rtol: defaults::rtol(),
             pressure_feedback: defaults::pressure_feedback(),
+            active_damping: defaults::ACTIVE_DAMPING,
             start: StartDeflection::Static,
             seed_spring: false,
             model_error: None,

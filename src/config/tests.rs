@@ -218,6 +218,12 @@ fn validation_names_link_and_key() {
     assert!(err_of(&b).contains("key planner.alpha_start[4] (link 5 \"E\")"));
 
     let mut b = default_boom();
+    b.simulation.active_damping = 0.5;
+    assert!(b.validate("t").is_ok());
+    b.simulation.active_damping = -0.1;
+    assert!(err_of(&b).contains("key simulation.active_damping: expected a finite value >= 0"));
+
+    let mut b = default_boom();
     b.links.clear();
     assert!(err_of(&b).contains("at least one link"));
     let mut b = default_boom();

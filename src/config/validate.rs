@@ -204,6 +204,12 @@ impl BoomSpec {
                 format!("expected a finite value >= 0, got {}", s.pressure_feedback),
             ));
         }
+        if !(s.active_damping.is_finite() && s.active_damping >= 0.0) {
+            return Err(c.fail(
+                "key simulation.active_damping",
+                format!("expected a finite value >= 0, got {}", s.active_damping),
+            ));
+        }
 
         let k = &self.check;
         for (key, v) in [

@@ -21,9 +21,11 @@
 //!
 //! The whole law a simulation applies lives here: the gains
 //! ([`Controller::for_run`]), the spool law with its gain schedule, pressure
-//! feedback and feed-forward ([`spool`], [`feedforward`]) and the seed force
+//! feedback and feed-forward ([`spool`], [`feedforward`]), the active damping
+//! from the pressures ([`damping`]) and the seed force
 //! law with its gain derivation ([`seed`]).
 
+pub mod damping;
 pub mod feedforward;
 pub mod gains;
 pub mod seed;

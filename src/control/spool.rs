@@ -20,6 +20,9 @@
 //!   `F_ext = p_S A_A - p_T A_B`. It plays the part of the zero-lap valve's
 //!   missing flow-pressure coefficient at null (active damping of the oil
 //!   columns);
+//! - active damping `u_ad` ([`super::damping`], `[simulation]
+//!   active_damping`, off by default): the band-passed load pressure, added
+//!   inside the saturation beside the pressure feedback;
 //! - feed-forward `u_ff` ([`super::feedforward`]): `static`, the nominal-flow
 //!   ratio of the planned stroke rate; `dynamic`, the opening that meters the
 //!   planned flow at the planned load, taken one spool time constant `T_v`
@@ -82,6 +85,9 @@ pub struct SpoolInputs {
     /// m/s, planned stroke rate one spool time constant ahead (used by the
     /// `dynamic` feed-forward only).
     pub lead_stroke_rate: f64,
+    /// Spool `u_ad` of the active damping term ([`super::damping::spool`]; 0
+    /// when it is off).
+    pub damping: f64,
 }
 
 /// The spool law of every hydraulic joint of a run.
@@ -118,6 +124,12 @@ impl SpoolLaw {
         let sched = x.r.abs() / j.r_ref;
         let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);
         let u_pf = -self.pressure_feedback * (x.pressure_force - f_p_plan) / j.f_ext;
-        ctrl.spool(joint, x.e * sched, x.edot * sched, x.r, u_ff + u_pf)
+        ctrl.spool(
+            joint,
+            x.e * sched,
+            x.edot * sched,
+            x.r,
+            u_ff + u_pf + x.damping,
+        )
     }
 }

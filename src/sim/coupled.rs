@@ -2,7 +2,10 @@
 //! (model.md sections 4, 6, 7): flexible chain + per-joint actuator + PD
 //! tracking with feed-forward.
 //!
-//! State `y = (z, z', [p_A, p_B, u] per hydraulic cylinder)`; pressures in Pa.
+//! State `y = (z, z', [p_A, p_B, u] per hydraulic cylinder)`, then, with
+//! the active damping on (`[simulation] active_damping > 0`), one block of
+//! the band-pass filter states `[w, v]` per hydraulic cylinder
+//! ([`crate::control::damping`]); pressures in Pa.
 //! Joint `i`'s torque is `tau_i = r_i(alpha_i) F_i` (virtual work, model.md 6).
 //!
 //! - `hydraulic`: `F` from the chamber pressures, friction and end stops
@@ -19,6 +22,7 @@ use super::free::state_name;
 use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
 use super::rosenbrock::RosenbrockW;
 use crate::config::{ActuatorKind, Feedforward};
+use crate::control::damping::{self, Corners};
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
 use crate::control::{Controller, seed};
 use crate::hydraulics::actuator::{
@@ -297,6 +301,10 @@ pub struct SimSettings {
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
     /// (spool per unit of available force; default [`defaults::PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
+    /// Gain `g` of the active damping term (dimensionless,
+    /// [`crate::control::damping`]; default [`defaults::ACTIVE_DAMPING`], 0 =
+    /// off: no filter states).
+    pub active_damping: f64,
     /// Initial deflection (default: static equilibrium).
     pub start: crate::config::StartDeflection,
     /// Seed actuator only: add the paper's cylinder spring (`[simulation]
@@ -348,6 +356,7 @@ impl Default for SimSettings {
             settle: defaults::SETTLE,
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: defaults::PRESSURE_FEEDBACK,
+            active_damping: defaults::ACTIVE_DAMPING,
             start: crate::config::StartDeflection::Static,
             seed_spring: false,
             max_wall_s: super::default_max_wall(),
@@ -369,6 +378,7 @@ impl SimSettings {
             dt_output: sim.dt_output,
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
+            active_damping: sim.active_damping,
             start: sim.start,
             seed_spring: sim.seed_spring,
             max_wall_s: super::default_max_wall(),
@@ -393,6 +403,12 @@ impl SimSettings {
             return Err(crate::Error::Usage(format!(
                 "settle must be >= 0 (got {})",
                 self.settle
+            )));
+        }
+        if !(self.active_damping >= 0.0 && self.active_damping.is_finite()) {
+            return Err(crate::Error::Usage(format!(
+                "active_damping must be finite and >= 0 (got {})",
+                self.active_damping
             )));
         }
         if self.max_wall_s.is_nan() || self.max_wall_s <= 0.0 {
@@ -470,6 +486,8 @@ pub struct CoupledSystem<'a> {
     spool: Option<std::sync::Arc<SpoolRecord>>,
     /// Last spool command per joint (NaN where not hydraulic).
     u_cmd: Vec<f64>,
+    /// The active damping term, when on.
+    damping: Option<ActiveDamping>,
     /// State length.
     pub dim: usize,
 }
@@ -520,6 +538,18 @@ impl<'a> CoupledSystem<'a> {
             .filter(|d| matches!(d, Drive::Hydraulic { .. }))
             .count();
         let n = model.n;
+        let damping = if s.active_damping > 0.0 && n_h > 0 {
+            Some(ActiveDamping::new(
+                model,
+                plan,
+                &drives,
+                s.active_damping,
+                2 * model.ndof + 3 * n_h,
+            )?)
+        } else {
+            None
+        };
+        let filters = if damping.is_some() { 2 * n_h } else { 0 };
         Ok(Self {
             model,
             plan,
@@ -540,8 +570,20 @@ impl<'a> CoupledSystem<'a> {
             tau: vec![0.0; n],
             spool: s.spool.clone(),
             u_cmd: vec![f64::NAN; n],
-            dim: 2 * model.ndof + 3 * n_h,
+            damping,
+            dim: 2 * model.ndof + 3 * n_h + filters,
         })
+    }
+
+    /// The state indices of hydraulic joint `i` whose cylinder state starts
+    /// at `state_offset`: `p_A, p_B, u`, then its filter states `w, v` with
+    /// the active damping on; how many of the five are used.
+    fn joint_states(&self, i: usize, state_offset: usize) -> ([usize; 5], usize) {
+        let o = state_offset;
+        match &self.damping {
+            Some(d) => ([o, o + 1, o + 2, d.offset[i], d.offset[i] + 1], 5),
+            None => ([o, o + 1, o + 2, 0, 0], 3),
+        }
     }
 
     /// Drives of the joints.
@@ -581,6 +623,11 @@ impl<'a> CoupledSystem<'a> {
                     ))
                 })?;
                 y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
+                if let Some(dm) = &self.damping {
+                    let o = dm.offset[i];
+                    let p_l = actuator::pressure_force(params, &hs) / params.area_a;
+                    y[o..o + 2].copy_from_slice(&damping::rest_state(p_l));
+                }
             }
         }
         Ok(y)
@@ -624,14 +671,32 @@ impl<'a> CoupledSystem<'a> {
                     } else {
                         0.0
                     };
+                    let f_p = actuator::pressure_force(params, &st);
+                    let u_ad = match &self.damping {
+                        Some(dm) => {
+                            let o = dm.offset[i];
+                            let x = [y[o], y[o + 1]];
+                            if let Some(dy) = dy.as_deref_mut() {
+                                let rates = damping::filter_rates(
+                                    &x,
+                                    f_p / params.area_a,
+                                    dm.corners.at(t),
+                                );
+                                dy[o..o + 2].copy_from_slice(&rates);
+                            }
+                            damping::spool(dm.gain, r, law.r_ref, params.area_a, x[1], law.f_ext)
+                        }
+                        None => 0.0,
+                    };
                     let inputs = SpoolInputs {
                         e,
                         edot: ed,
                         r,
-                        pressure_force: actuator::pressure_force(params, &st),
+                        pressure_force: f_p,
                         planned_force: self.des.force[i],
                         planned_stroke_rate: rd * self.des.alpha_dot[i],
                         lead_stroke_rate,
+                        damping: u_ad,
                     };
                     let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
                     let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
@@ -732,6 +797,13 @@ impl<'a> CoupledSystem<'a> {
             {
                 return format!("{}_{}", ["p_a", "p_b", "u"][k - state_offset], i + 1);
             }
+            if let Some(dm) = &self.damping
+                && dm.offset[i] != usize::MAX
+                && k >= dm.offset[i]
+                && k < dm.offset[i] + 2
+            {
+                return format!("{}_{}", ["damping_w", "damping_v"][k - dm.offset[i]], i + 1);
+            }
         }
         format!("y[{k}]")
     }
@@ -792,10 +864,19 @@ pub fn simulate_plan(
     // 1e9 Pa, spool 100. With the default atol 1e-7 that is 0.1 urad, 10 um,
     // 10 um/s, 1 mbar: tight where the tip position is made, loose enough
     // that lightly damped high modes and oil columns ringing at micro
-    // amplitudes do not set the step.
+    // amplitudes do not set the step. The damping filter's states (Pa, after
+    // the hydraulic ones) are pressures.
+    let hyd_end = 2 * nd
+        + 3 * sys
+            .drives
+            .iter()
+            .filter(|d| matches!(d, Drive::Hydraulic { .. }))
+            .count();
     let scale: Vec<f64> = (0..sys.dim)
         .map(|k| {
-            if k < nd {
+            if k >= hyd_end {
+                1e9
+            } else if k < nd {
                 if model.is_joint(k) { 1.0 } else { 100.0 }
             } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
                 100.0
@@ -850,8 +931,8 @@ pub fn simulate_plan(
 }
 
 /// The coupled system with a Jacobian that uses its structure (model.md 8):
-/// the hydraulic states `(p_A, p_B, u)` of cylinder `i` drive only their own
-/// rates and, through the joint torque `tau_i`, the accelerations
+/// the hydraulic states `(p_A, p_B, u)` of cylinder `i` (and its damping
+/// filter's `w, v`) drive only their own rates and, through the joint torque `tau_i`, the accelerations
 /// `z'' = M^-1 (Q - h - D z' - K z - g)`. So
 ///
 /// ```text
@@ -918,13 +999,15 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
             col[l.offset] = 1.0;
             cholesky_solve(&self.sys.ws.chol, nd, col);
         }
-        // hydraulic columns, one state kind of every cylinder at a time
-        for g in 0..3 {
+        // hydraulic columns (and the damping filter's), one state kind of
+        // every cylinder at a time
+        let kinds = if self.sys.damping.is_some() { 5 } else { 3 };
+        for g in 0..kinds {
             self.ytmp.copy_from_slice(y);
             let mut any = false;
-            for d in &self.sys.drives {
+            for (i, d) in self.sys.drives.iter().enumerate() {
                 if let Drive::Hydraulic { state_offset, .. } = d {
-                    let c = state_offset + g;
+                    let c = self.sys.joint_states(i, *state_offset).0[g];
                     self.ytmp[c] += self.delta(y, c);
                     any = true;
                 }
@@ -938,9 +1021,10 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
             self.sys.actuate(t, &ytmp, Some(&mut f1), None);
             for (i, d) in self.sys.drives.iter().enumerate() {
                 if let Drive::Hydraulic { state_offset, .. } = d {
-                    let c = state_offset + g;
+                    let (own, m) = self.sys.joint_states(i, *state_offset);
+                    let c = own[g];
                     let dc = ytmp[c] - y[c];
-                    for r in *state_offset..state_offset + 3 {
+                    for &r in &own[..m] {
                         jac[(r, c)] = (f1[r] - f0[r]) / dc;
                     }
                     let dtau = (self.sys.tau[i] - self.tau0[i]) / dc;
@@ -968,5 +1052,71 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
         }
         evaluations += 2 * nd;
         Some(evaluations)
+    }
+}
+
+/// The active damping term of a run ([`crate::control::damping`]): its gain,
+/// the filter corners along the plan and where each hydraulic joint's filter
+/// states sit in the state.
+#[derive(Debug, Clone)]
+struct ActiveDamping {
+    /// Gain `g` (dimensionless).
+    gain: f64,
+    /// `w_h, w_l` along the plan.
+    corners: Corners,
+    /// Index of joint `i`'s `w` (`v` follows); `usize::MAX` without a
+    /// hydraulic cylinder.
+    offset: Vec<usize>,
+}
+
+impl ActiveDamping {
+    /// For `plan` on `model` with the `drives` of a run: the corners from
+    /// the first two frequencies (oil-column joints, model.md 5c) of
+    /// [`damping::SCHEDULE_POSES`] planned poses evenly in time, the filter
+    /// states from index `first` on.
+    fn new(
+        model: &Model,
+        plan: &JointTrajectory,
+        drives: &[Drive],
+        gain: f64,
+        first: usize,
+    ) -> crate::Result<Self> {
+        let n = plan.t.len();
+        let m = damping::SCHEDULE_POSES.min(n);
+        let mut ws = Workspace::new(model);
+        let mut freq = Vec::with_capacity(m);
+        for j in 0..m {
+            let k = if m == 1 { 0 } else { j * (n - 1) / (m - 1) };
+            let st = equilibrium(model, &mut ws, &plan.alpha[k])?;
+            let (f1, f2) = crate::hydraulics::first_frequencies(model, &mut ws, &st.z)?;
+            if !(f1.is_finite() && f1 > 0.0) {
+                return Err(crate::Error::Numerical(format!(
+                    "active damping: no first frequency at plan sample {k} ({f1} Hz)"
+                )));
+            }
+            // a boom with one mode: the low-pass above the first
+            let f2 = if f2.is_finite() && f2 > f1 {
+                f2
+            } else {
+                3.0 * f1
+            };
+            freq.push((plan.t[k], f1, f2));
+        }
+        let mut next = first;
+        let offset = drives
+            .iter()
+            .map(|d| match d {
+                Drive::Hydraulic { .. } => {
+                    next += 2;
+                    next - 2
+                }
+                _ => usize::MAX,
+            })
+            .collect();
+        Ok(Self {
+            gain,
+            corners: Corners::from_frequencies(&freq),
+            offset,
+        })
     }
 }
