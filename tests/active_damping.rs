@@ -1,0 +1,111 @@
+//! `[simulation] active_damping`: the band-passed load-pressure term of the
+//! spool law (control/damping.rs), through the binary.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn boom_with(g: Option<&str>) -> String {
+    let nominal = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
+    match g {
+        None => nominal,
+        Some(g) => nominal.replacen(
+            "[simulation]",
+            &format!("[simulation]\nactive_damping = {g}"),
+            1,
+        ),
+    }
+}
+
+fn run(dir: &Path, name: &str, boom: &str, args: &[&str]) -> Output {
+    let b = dir.join(format!("{name}.toml"));
+    std::fs::write(&b, boom).unwrap();
+    Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(args)
+        .arg("--boom")
+        .arg(&b)
+        .output()
+        .unwrap()
+}
+
+/// `pose`'s closed loop at the middle of the joint ranges: the term (gain
+/// 0.5) damps the first mode more (measured 0.33 without, 0.61 with).
+#[test]
+fn pose_shows_the_term_damping_the_first_mode() {
+    let d = tempfile::tempdir().unwrap();
+    let zeta = |g: Option<&str>| {
+        let o = run(
+            d.path(),
+            "b",
+            &boom_with(g),
+            &[
+                "pose",
+                "--alpha",
+                "0.725,-0.925,-0.925,-0.925,-0.925",
+                "--json",
+            ],
+        );
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        r["closed_loop"][0]["damping_ratio"].as_f64().unwrap()
+    };
+    let (off, on) = (zeta(None), zeta(Some("0.5")));
+    assert!(off > 0.1, "without the term {off}");
+    assert!(on > off + 0.1, "with the term {on}, without {off}");
+}
+
+/// The `optimal` slab pour with the term: the ringing after the stop
+/// drops, the creep grows (the yielding cylinders let the boom sag under
+/// the deceleration's load change): measured 0.053 / 0.049 m without, 0.035
+/// / 0.059 m with the gain 0.5 (docs/decisions.md).
+#[test]
+fn the_term_trades_ringing_for_creep_on_the_optimal_slab() {
+    let d = tempfile::tempdir().unwrap();
+    let residual = |name: &str, g: Option<&str>| {
+        let out = d.path().join(name);
+        let o = run(
+            d.path(),
+            name,
+            &boom_with(g),
+            &[
+                "solve",
+                "problems/pump-42m5-slab/path.csv",
+                "--profile",
+                "optimal",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+        );
+        // the optimal law misses the slab's tolerances (exit 1, results written)
+        assert!(
+            matches!(o.status.code(), Some(0 | 1)),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let r: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap())
+                .unwrap();
+        let v = &r["residual_vibration"];
+        (
+            v["ringing_m"].as_f64().unwrap(),
+            v["creep_m"].as_f64().unwrap(),
+        )
+    };
+    let (r0, c0) = residual("off", None);
+    let (r1, c1) = residual("on", Some("0.5"));
+    assert!(r1 < 0.85 * r0, "ringing {r1} with, {r0} without");
+    assert!(c1 > 1.1 * c0, "creep {c1} with, {c0} without");
+}
+
+#[test]
+fn a_negative_gain_is_refused_naming_the_key() {
+    let d = tempfile::tempdir().unwrap();
+    let o = run(
+        d.path(),
+        "bad",
+        &boom_with(Some("-1.0")),
+        &["pose", "--alpha", "0,0,0,0,0"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let msg = String::from_utf8_lossy(&o.stderr);
+    assert!(msg.contains("simulation.active_damping"), "{msg}");
+}
