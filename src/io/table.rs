@@ -1,8 +1,11 @@
 //! Numeric CSV tables (`plan.csv`, `sim.csv`, interface.md "Output files").
 //!
 //! Numbers are written in the shortest form that parses back to the same
-//! `f64` bit pattern (Rust's round-trip formatting), so values are exact and
-//! the bytes depend only on the values: identical runs give identical files.
+//! `f64` bit pattern (Ryu's shortest round-trip digits, those of Rust's
+//! formatting except where two shortest forms are equally near the value:
+//! Ryu takes the even last digit, Rust the one away from zero, and both read
+//! back to the same bits), so values are exact and the bytes depend only on
+//! the values: identical runs give identical files.
 //! Plain decimal notation is used for `1e-5 <= |v| < 1e16` (and 0), scientific
 //! (`1.5e-7`) otherwise. Non-finite values are written `NaN`, `inf`, `-inf`.
 
@@ -20,14 +23,20 @@ pub struct Table {
 }
 
 /// Append `v` to `out` in the shortest round-trip form (see module doc).
+///
+/// Ryu's shortest digits in Rust's layout (`{}` / `{:e}`): Ryu already
+/// switches to scientific notation outside `1e-5 <= |v| < 1e16`, so only its
+/// `.0` on integral values is dropped. Several times faster than
+/// `core::fmt` on the tables' values (a solve writes about 200 000 of them).
 pub fn write_f64(out: &mut Vec<u8>, v: f64) {
-    let a = v.abs();
-    // Writing into a Vec<u8> cannot fail.
-    let _ = if a == 0.0 || (1e-5..1e16).contains(&a) || !v.is_finite() {
-        write!(out, "{v}")
-    } else {
-        write!(out, "{v:e}")
-    };
+    if v == 0.0 || !v.is_finite() {
+        // Writing into a Vec<u8> cannot fail.
+        let _ = write!(out, "{v}");
+        return;
+    }
+    let mut buf = ryu::Buffer::new();
+    let s = buf.format_finite(v).as_bytes();
+    out.extend_from_slice(s.strip_suffix(b".0").unwrap_or(s));
 }
 
 impl Table {
@@ -50,25 +59,27 @@ impl Table {
             )));
         }
         // About 20 bytes per value. The `csv` crate quotes header names
-        // (RFC 4180) and joins the cells; values are formatted by
-        // [`write_f64`] so the bytes stay exact and deterministic.
-        let out = Vec::with_capacity(16 * ncol + 20 * ncol * self.rows.len());
+        // (RFC 4180); the numbers never need quoting and are joined here,
+        // formatted by [`write_f64`] so the bytes stay exact and
+        // deterministic.
         let mut w = csv::WriterBuilder::new()
             .terminator(csv::Terminator::Any(b'\n'))
-            .from_writer(out);
+            .from_writer(Vec::with_capacity(16 * ncol));
         let internal = |e: csv::Error| Error::Numerical(format!("internal: writing a table: {e}"));
         w.write_record(&self.headers).map_err(internal)?;
-        let mut cells: Vec<Vec<u8>> = vec![Vec::new(); ncol];
-        for row in &self.rows {
-            for (cell, &v) in cells.iter_mut().zip(row) {
-                cell.clear();
-                write_f64(cell, v);
-            }
-            w.write_record(&cells).map_err(internal)?;
-        }
-        let out = w
+        let mut out = w
             .into_inner()
             .map_err(|e| Error::Numerical(format!("internal: writing a table: {e}")))?;
+        out.reserve(20 * ncol * self.rows.len());
+        for row in &self.rows {
+            for (j, &v) in row.iter().enumerate() {
+                if j > 0 {
+                    out.push(b',');
+                }
+                write_f64(&mut out, v);
+            }
+            out.push(b'\n');
+        }
         Ok(out)
     }
 }
@@ -113,6 +124,84 @@ mod tests {
             let back: f64 = s.parse().unwrap();
             assert_eq!(back.to_bits(), v.to_bits(), "{v:e} -> {s}");
         }
+    }
+
+    /// The layout the module doc specifies, by `core::fmt`.
+    fn fmt_std(v: f64) -> String {
+        let a = v.abs();
+        if a == 0.0 || (1e-5..1e16).contains(&a) || !v.is_finite() {
+            format!("{v}")
+        } else {
+            format!("{v:e}")
+        }
+    }
+
+    #[test]
+    fn fast_formatting_is_rusts_up_to_ties() {
+        for v in [
+            1e-5,
+            9.999_999_999_999_999e-6,
+            1e16,
+            9_999_999_999_999_998.0,
+            1e15,
+            0.1 + 0.2,
+            -123456.0,
+            5e-324,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            2.5e-8,
+            -7.0e22,
+            1.0,
+            -1.0,
+        ] {
+            assert_eq!(fmt(v), fmt_std(v), "{v:e}");
+        }
+        // an exact tie: 165793407361858.125 between ..8.12 and ..8.13
+        assert_eq!(fmt(165_793_407_361_858.125), "165793407361858.12");
+        assert_eq!(fmt_std(165_793_407_361_858.125), "165793407361858.13");
+        // random bit patterns (every magnitude) and values of the tables'
+        // magnitudes (1e-7 .. 1e7, xorshift mantissas)
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        let mut ties = 0;
+        for k in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = if k % 2 == 0 {
+                f64::from_bits(x)
+            } else {
+                let m = (x >> 11) as f64 / (1u64 << 53) as f64;
+                (m - 0.5) * 10f64.powi((k % 15) as i32 - 7)
+            };
+            ties += usize::from(same_or_tie(v));
+        }
+        assert!(ties < 200, "{ties} ties in 200 000");
+    }
+
+    /// `fmt(v)` is Rust's text, or differs from it only in one digit of an
+    /// exact tie (see the module doc); either way it reads back to `v`.
+    fn same_or_tie(v: f64) -> bool {
+        let (a, b) = (fmt(v), fmt_std(v));
+        if !v.is_finite() {
+            assert_eq!(a, b);
+            return false;
+        }
+        let back: f64 = a.parse().unwrap();
+        assert_eq!(back.to_bits(), v.to_bits(), "{v:e} -> {a}");
+        if a == b {
+            return false;
+        }
+        assert_eq!(a.len(), b.len(), "{v:e}: {a} against {b}");
+        let diff: Vec<usize> = (0..a.len())
+            .filter(|&i| a.as_bytes()[i] != b.as_bytes()[i])
+            .collect();
+        assert_eq!(diff.len(), 1, "{v:e}: {a} against {b}");
+        let (x, y) = (a.as_bytes()[diff[0]], b.as_bytes()[diff[0]]);
+        assert!(
+            x.abs_diff(y) == 1 && (x - b'0') % 2 == 0,
+            "{v:e}: {a} against {b}"
+        );
+        true
     }
 
     #[test]
