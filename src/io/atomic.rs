@@ -336,18 +336,32 @@ impl OutputDir {
         if self.only_holds(files) && self.swap_in(files)? {
             return Ok(targets);
         }
-        let mut temps: Vec<PathBuf> = Vec::with_capacity(files.len());
-        for ((_, bytes), target) in files.iter().zip(&targets) {
-            match write_temp(target, |w| w.write_all(bytes)) {
-                Ok(t) => temps.push(t),
-                Err(e) => {
-                    for t in &temps {
-                        let _ = fs::remove_file(t);
-                    }
-                    return Err(e);
-                }
+        // The temporary files are written and fsynced concurrently (see
+        // `swap_in`); the renames start only when all of them are on disk.
+        let written: Vec<Result<PathBuf>> = std::thread::scope(|sc| {
+            let jobs: Vec<_> = files
+                .iter()
+                .zip(&targets)
+                .map(|((_, bytes), target)| {
+                    sc.spawn(move || write_temp(target, |w| w.write_all(bytes)))
+                })
+                .collect();
+            jobs.into_iter()
+                .zip(&targets)
+                .map(|(j, target)| {
+                    j.join()
+                        .unwrap_or_else(|_| Err(Error::io(target, "a writer panicked")))
+                })
+                .collect()
+        });
+        if let Some(k) = written.iter().position(Result::is_err) {
+            let mut written = written;
+            for t in written.iter().flatten() {
+                let _ = fs::remove_file(t);
             }
+            return Err(written.swap_remove(k).expect_err("an error at k"));
         }
+        let temps: Vec<PathBuf> = written.into_iter().flatten().collect();
         self.commit_by_file(&temps, &targets)?;
         Ok(targets)
     }
@@ -521,18 +535,40 @@ impl OutputDir {
             let lock = File::open(&tmp).map_err(|e| Error::io(&tmp, e))?;
             lock.try_lock()
                 .map_err(|e| Error::io(&tmp, format!("cannot lock a temporary folder: {e}")))?;
-            for (n, bytes) in files {
+            // The files are created in order, then written and fsynced
+            // concurrently beside the folder's own fsync: the device gets
+            // all the flushes at once instead of one after the other. The
+            // exchange below waits for every one of them.
+            let mut handles = Vec::with_capacity(files.len());
+            for (n, _) in files {
                 let p = tmp.join(n);
-                let mut f = OpenOptions::new()
+                let f = OpenOptions::new()
                     .write(true)
                     .create_new(true)
                     .open(&p)
                     .map_err(|e| Error::io(&p, e))?;
-                f.write_all(bytes)
-                    .and_then(|()| f.sync_all())
-                    .map_err(|e| Error::io(self.dir.join(n), e))?;
+                handles.push(f);
             }
-            sync_dir(&tmp);
+            std::thread::scope(|sc| {
+                let jobs: Vec<_> = handles
+                    .into_iter()
+                    .zip(files)
+                    .map(|(mut f, (n, bytes))| {
+                        sc.spawn(move || {
+                            f.write_all(bytes)
+                                .and_then(|()| f.sync_all())
+                                .map_err(|e| Error::io(self.dir.join(n), e))
+                        })
+                    })
+                    .collect();
+                sync_dir(&tmp);
+                jobs.into_iter()
+                    .map(|j| {
+                        j.join()
+                            .unwrap_or_else(|_| Err(Error::io(&tmp, "a writer panicked")))
+                    })
+                    .collect::<Result<Vec<()>>>()
+            })?;
             Ok(lock)
         })();
         let new_lock = match filled {
@@ -554,13 +590,16 @@ impl OutputDir {
             remove_set(&tmp);
             return Ok(false);
         }
-        sync_dir(parent);
-        // `tmp` now holds the old set, still locked by the old handle.
+        // `tmp` now holds the old set, still locked by the old handle; it
+        // is removed while the exchange is flushed.
         let old_lock = std::mem::replace(
             &mut *self.lock.lock().unwrap_or_else(|e| e.into_inner()),
             new_lock,
         );
-        remove_set(&tmp);
+        std::thread::scope(|sc| {
+            sc.spawn(|| remove_set(&tmp));
+            sync_dir(parent);
+        });
         drop(old_lock);
         Ok(true)
     }
