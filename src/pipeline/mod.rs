@@ -68,6 +68,10 @@ impl SolveOptions {
 pub struct SolveOutcome {
     /// `report.html`.
     pub page: String,
+    /// `plan.csv`'s bytes ([`Table::to_csv`] of `plan_table`).
+    pub plan_csv: Vec<u8>,
+    /// `sim.csv`'s bytes.
+    pub sim_csv: Vec<u8>,
     /// `plan.csv`.
     pub plan_table: Table,
     /// `sim.csv`.
@@ -134,16 +138,32 @@ pub fn solve(
         plan_table(&model, &sampled.samples),
         sim_table(&model, &sim),
     );
-    let page = crate::report::html::solve_page(
-        spec,
-        &model,
-        &plan_table,
-        &sim_table,
-        &report,
-        &path.path.waypoints,
-    )?;
+    // The page and the two tables' CSV bytes are rendered side by side.
+    let (page, plan_csv, sim_csv) = std::thread::scope(|sc| {
+        let page = sc.spawn(|| {
+            crate::report::html::solve_page(
+                spec,
+                &model,
+                &plan_table,
+                &sim_table,
+                &report,
+                &path.path.waypoints,
+            )
+        });
+        let plan_csv = plan_table.to_csv();
+        let sim_csv = sim_table.to_csv();
+        let page = page.join().unwrap_or_else(|_| {
+            Err(crate::Error::Numerical(
+                "internal: rendering report.html panicked".into(),
+            ))
+        });
+        (page, plan_csv, sim_csv)
+    });
+    let (page, plan_csv, sim_csv) = (page?, plan_csv?, sim_csv?);
     Ok(SolveOutcome {
         page,
+        plan_csv,
+        sim_csv,
         plan_table,
         sim_table,
         report,
@@ -163,15 +183,13 @@ impl SolveOutcome {
     /// `report.html` into `dir`: all rendered first, then written to temporary names and
     /// renamed together (a failure leaves a previous result untouched).
     pub fn write(&self, dir: &Path) -> crate::Result<PathBuf> {
-        let plan = self.plan_table.to_csv()?;
-        let sim = self.sim_table.to_csv()?;
         let rep = self.report.to_json()?;
         let tip = crate::report::plot::render_tip_svg(&self.tip_plot)?;
         let err = crate::report::plot::render_error_svg(&self.error_plot)?;
         let out = OutputDir::create(dir)?;
         out.write_all(&[
-            ("plan.csv", &plan),
-            ("sim.csv", &sim),
+            ("plan.csv", &self.plan_csv),
+            ("sim.csv", &self.sim_csv),
             ("report.json", rep.as_bytes()),
             ("tip.svg", tip.as_bytes()),
             ("error.svg", err.as_bytes()),
