@@ -485,11 +485,54 @@ fn series(t: &[f64], y: &[f64], label: String) -> Curve {
 
 /// `v` to `digits` significant digits (display series only: the page's
 /// size is mostly digits; the frames keep every bit).
+///
+/// The value of `format!("{v:.*e}", digits - 1)` read back, without the
+/// text for `digits <= 9` and `|v|` in `1e-300 .. 1e300` away from a tie:
+/// the mantissa `M = round(v 10^s)` (`10^(digits-1) <= M < 10^digits`)
+/// and then `M 10^-s` by one correctly rounded multiplication or division
+/// of exact values (the fast path of decimal parsing, `|s| <= 22`), which
+/// is what parsing the text gives. Where `v 10^s` lies within `1e-6` of a
+/// half-integer (the float product may then round the other way than the
+/// exact decimal) or the exponents leave the exact range, the text is used.
+/// A page's series take some 20 000 of these.
 pub fn round_sig(v: f64, digits: usize) -> f64 {
     if v == 0.0 || !v.is_finite() {
         return v;
     }
+    if let Some(r) = round_sig_fast(v, digits) {
+        return r;
+    }
     format!("{v:.*e}", digits - 1).parse().unwrap_or(v)
+}
+
+/// [`round_sig`] without formatting, `None` where it cannot be sure.
+fn round_sig_fast(v: f64, digits: usize) -> Option<f64> {
+    const POW10: [f64; 23] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
+        1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
+    ];
+    let a = v.abs();
+    // below 1e9 the product's rounding error (< 1.2e-7) stays inside the
+    // tie guard
+    if !((1..=9).contains(&digits) && (1e-300..1e300).contains(&a)) {
+        return None;
+    }
+    // decimal exponent e with 10^e <= a < 10^(e+1) (checked below)
+    let e = a.log10().floor() as i32;
+    let s = digits as i32 - 1 - e;
+    if s.unsigned_abs() as usize >= POW10.len() {
+        return None;
+    }
+    let p = POW10[s.unsigned_abs() as usize];
+    // exact when `s >= 0` and `a 10^s` < 2^53 is exact, else one rounding
+    let x = if s >= 0 { a * p } else { a / p };
+    let m = x.round();
+    let lo = POW10[digits - 1];
+    if (x - x.trunc() - 0.5).abs() < 1e-6 || !(lo..10.0 * lo).contains(&m) {
+        return None;
+    }
+    let r = if s >= 0 { m / p } else { m * p };
+    Some(r.copysign(v))
 }
 
 /// Messages for every curve value beyond a limit of the plot.
@@ -1197,6 +1240,49 @@ mod tests {
             "INVALID: error (exit 2): boom.toml: key x"
         );
         assert_eq!(index_summary(&rows[..2]), "1 of 2 problems passed");
+    }
+
+    #[test]
+    fn round_sig_is_the_formatted_value_read_back() {
+        let slow = |v: f64, d: usize| -> f64 { format!("{v:.*e}", d - 1).parse().unwrap() };
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for k in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let m = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let v = (m - 0.5) * 10f64.powi((k % 41) as i32 - 20);
+            for d in [5, 7] {
+                assert_eq!(round_sig(v, d).to_bits(), slow(v, d).to_bits(), "{v:e} {d}");
+            }
+        }
+        // ties, powers of ten and their neighbours
+        for v in [
+            0.5f64,
+            1.5,
+            2.5,
+            1.25,
+            1.000_000_5,
+            0.123_456_75,
+            1e7,
+            9_999_999.5,
+            1e-7,
+            0.1,
+            0.7,
+        ] {
+            for w in [
+                v,
+                -v,
+                f64::from_bits(v.to_bits() + 1),
+                f64::from_bits(v.to_bits() - 1),
+            ] {
+                for d in [1, 5, 7] {
+                    assert_eq!(round_sig(w, d).to_bits(), slow(w, d).to_bits(), "{w:e} {d}");
+                }
+            }
+        }
+        assert_eq!(round_sig(0.0, 7), 0.0);
+        assert!(round_sig(f64::NAN, 7).is_nan());
     }
 
     #[test]
