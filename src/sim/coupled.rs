@@ -984,6 +984,11 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
         self.sys.rhs(t, y, dy);
     }
 
+    /// `y = (z, z', actuator states)`, `dy[..nd] = z'` ([`CoupledSystem::rhs`]).
+    fn second_order(&self) -> Option<usize> {
+        Some(self.sys.model.ndof)
+    }
+
     fn jacobian(&mut self, t: f64, y: &[f64], f0: &[f64], jac: &mut DMatrix<f64>) -> Option<usize> {
         let model = self.sys.model;
         let nd = model.ndof;

@@ -2,7 +2,7 @@
 //! straight links (`q = 0`) at the given joint angles. State `y = (z, z')`.
 
 use super::dop853::Dop853;
-use super::integrator::{FnSystem, Integrator, IntegratorSettings};
+use super::integrator::{Integrator, IntegratorSettings, OdeSystem};
 use super::{Trajectory, integrate};
 use crate::model::dynamics::{energies, forward};
 use crate::model::{Model, Workspace};
@@ -16,6 +16,21 @@ pub struct FreeSwing {
     pub energy: Vec<f64>,
     /// Largest `|E(t) - E(0)|` divided by `m_total g l_total` (model.md 8).
     pub relative_drift: f64,
+}
+
+/// The free swing's right-hand side `f(t, y, dy)` with `y = (z, z')` of `nd`
+/// coordinates: `dy = (z', z'')`, a mechanical system for the integrators
+/// ([`OdeSystem::second_order`]).
+struct Mechanical<F>(F, usize);
+
+impl<F: FnMut(f64, &[f64], &mut [f64])> OdeSystem for Mechanical<F> {
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        (self.0)(t, y, dy)
+    }
+
+    fn second_order(&self) -> Option<usize> {
+        Some(self.1)
+    }
 }
 
 /// Names of the state components `(z, z')` for messages.
@@ -90,7 +105,7 @@ pub fn free_swing_with(
         .collect();
     let traj = integrate(
         integrator,
-        &mut FnSystem(rhs),
+        &mut Mechanical(rhs, nd),
         0.0,
         duration,
         dt_out,

@@ -216,6 +216,17 @@ pub trait OdeSystem {
     ) -> Option<usize> {
         None
     }
+
+    /// `Some(nd)` when the system is mechanical in first-order form:
+    /// `y = (z, z', x)` with `nd` coordinates `z`, the first `nd`
+    /// components of `f` equal to `z'` exactly, and `x` any further states
+    /// (`2 nd <= n`). The Rosenbrock–W methods then keep only the Jacobian
+    /// rows below the first `nd` and solve an `(n - nd)`-square iteration
+    /// matrix (the same method to round-off). `None` (the default): a
+    /// general system.
+    fn second_order(&self) -> Option<usize> {
+        None
+    }
 }
 
 /// An [`OdeSystem`] from a closure `f(t, y, dy)`.

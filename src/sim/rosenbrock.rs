@@ -89,6 +89,150 @@ fn bad(v: &[f64]) -> bool {
     v.iter().any(|x| !x.is_finite())
 }
 
+/// The iteration matrix `I - g h W` of one step size, factorised, in one
+/// of two layouts:
+///
+/// - full: `W` the `n x n` Jacobian, one `n x n` LU;
+/// - mechanical ([`OdeSystem::second_order`]): `y = (z, z', x)` with `nd`
+///   coordinates `z`, `f`'s first `nd` components `z'` exactly and `x`
+///   any further states (the actuators'), so `W`'s first `nd` rows are
+///   `[0 I 0]` and only the rows below, `[A B C]` (`(n - nd) x n`, `A` the
+///   `z` columns), are kept. With `k = (k_z, k_r)`, `k_r` the velocity and
+///   further components,
+///
+///   ```text
+///   (I - g h W) k = r   <=>   (I - g h [B C] - g^2 h^2 [A 0]) k_r = r_r + g h A r_z,
+///                             k_z = r_z + g h k_v
+///   ```
+///
+///   one `(n - nd)`-square LU (for the free swing, `n = 2 nd`, an eighth
+///   of the full one's work; for the coupled run of the default boom, 30
+///   of 45 states, about 30 %) and solves to match. The same method and
+///   `W` to round-off.
+struct IterMatrix {
+    /// `nd` in the mechanical layout, `None` for the full one.
+    nd: Option<usize>,
+    /// `W` (full) or its rows below the first `nd` (mechanical).
+    jac: DMatrix<f64>,
+    /// Scratch for the matrix to factorise.
+    w: DMatrix<f64>,
+    lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
+    /// Step size of `lu`.
+    h: f64,
+    /// Scratch of the mechanical solve.
+    tmp: DVector<f64>,
+}
+
+impl IterMatrix {
+    fn new(n: usize, nd: Option<usize>) -> Self {
+        let rows = n - nd.unwrap_or(0);
+        Self {
+            nd,
+            jac: DMatrix::zeros(rows, n),
+            w: DMatrix::zeros(rows, rows),
+            lu: None,
+            h: 0.0,
+            tmp: DVector::zeros(rows),
+        }
+    }
+
+    /// Refresh `W` at `(t, y)` (`f0 = f(t, y)`); returns the evaluations.
+    #[allow(clippy::too_many_arguments)]
+    fn refresh(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        t: f64,
+        y: &[f64],
+        f0: &[f64],
+        scale: &[f64],
+        ytmp: &mut [f64],
+        f1: &mut [f64],
+    ) -> usize {
+        self.lu = None;
+        let Some(nd) = self.nd else {
+            return jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.jac);
+        };
+        let n = y.len();
+        let mut full = DMatrix::<f64>::zeros(n, n);
+        if let Some(n_eval) = sys.jacobian(t, y, f0, &mut full) {
+            self.jac.copy_from(&full.rows(nd, n - nd));
+            return n_eval;
+        }
+        for c in 0..n {
+            let d = 1e-7 * scale[c].max(y[c].abs());
+            ytmp.copy_from_slice(y);
+            ytmp[c] += d;
+            sys.rhs(t, ytmp, f1);
+            for r in nd..n {
+                self.jac[(r - nd, c)] = (f1[r] - f0[r]) / d;
+            }
+        }
+        n
+    }
+
+    /// Factorise for step size `h` unless `lu` already is for it; returns
+    /// whether it factorised.
+    fn factor(&mut self, gamma: f64, h: f64) -> bool {
+        if self.lu.is_some() && (h - self.h).abs() <= 1e-12 * h {
+            return false;
+        }
+        let gh = gamma * h;
+        let nd = self.nd.unwrap_or(0);
+        let m = self.w.nrows();
+        for c in 0..m {
+            for r in 0..m {
+                self.w[(r, c)] = -gh * self.jac[(r, nd + c)];
+            }
+            if c < nd {
+                for r in 0..m {
+                    self.w[(r, c)] -= gh * gh * self.jac[(r, c)];
+                }
+            }
+            self.w[(c, c)] += 1.0;
+        }
+        self.lu = Some(self.w.clone().lu());
+        self.h = h;
+        true
+    }
+
+    /// `k <- (I - g h W)^-1 k` with the factorisation of [`Self::factor`];
+    /// `false` when it is singular.
+    fn solve(&mut self, gamma: f64, k: &mut DVector<f64>) -> bool {
+        let lu = self.lu.as_ref().expect("factorised before solving");
+        let Some(nd) = self.nd else {
+            return lu.solve_mut(k);
+        };
+        let gh = gamma * self.h;
+        let m = self.tmp.len();
+        for r in 0..m {
+            let mut v = 0.0;
+            for c in 0..nd {
+                v += self.jac[(r, c)] * k[c];
+            }
+            self.tmp[r] = k[nd + r] + gh * v;
+        }
+        if !lu.solve_mut(&mut self.tmp) {
+            return false;
+        }
+        for c in 0..nd {
+            k[c] += gh * self.tmp[c];
+        }
+        for r in 0..m {
+            k[nd + r] = self.tmp[r];
+        }
+        true
+    }
+
+    /// `(W x)_r`.
+    fn apply(&self, x: &[f64], r: usize) -> f64 {
+        match self.nd {
+            None => (0..x.len()).map(|c| self.jac[(r, c)] * x[c]).sum(),
+            Some(nd) if r < nd => x[nd + r],
+            Some(nd) => (0..x.len()).map(|c| self.jac[(r - nd, c)] * x[c]).sum(),
+        }
+    }
+}
+
 /// A Rosenbrock–W method of a [`WFreeTableau`] with its settings: ROS2
 /// ([`RosenbrockW::ros2`]) or ROS34PW2 ([`RosenbrockW::ros34pw2`]), one
 /// stage loop for both.
@@ -183,10 +327,8 @@ impl Integrator for RosenbrockW {
         let mut ynew = vec![0.0; n];
         let mut fnew = vec![0.0; n];
         let mut ftt = vec![0.0; n];
-        let mut jac = DMatrix::<f64>::zeros(n, n);
-        let mut w = DMatrix::<f64>::zeros(n, n);
-        let mut lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>> = None;
-        let mut lu_h = 0.0;
+        let nd = sys.second_order().filter(|&nd| nd > 0 && 2 * nd <= n);
+        let mut im = IterMatrix::new(n, nd);
         let mut since_jac = usize::MAX;
         let mut ft_known = false;
         let mut rejects_in_row = 0usize;
@@ -238,24 +380,13 @@ impl Integrator for RosenbrockW {
             let hn_prev = h;
             h = h_step;
             if since_jac >= s.jacobian_every {
-                st.evaluations += jacobian(sys, t, &y, &f0, scale, &mut ytmp, &mut f1, &mut jac);
+                st.evaluations += im.refresh(sys, t, &y, &f0, scale, &mut ytmp, &mut f1);
                 st.jacobians += 1;
                 since_jac = 0;
-                lu = None;
             }
-            if lu.is_none() || (h - lu_h).abs() > 1e-12 * h {
-                let gh = gamma * h;
-                for c in 0..n {
-                    for r in 0..n {
-                        w[(r, c)] = -gh * jac[(r, c)];
-                    }
-                    w[(c, c)] += 1.0;
-                }
-                lu = Some(w.clone().lu());
-                lu_h = h;
+            if im.factor(gamma, h) {
                 st.factorisations += 1;
             }
-            let luw = lu.as_ref().expect("factorised above");
             // time derivative f_t (non-autonomous form): a forward
             // difference when no estimate is at hand, else the secant from
             // the last step
@@ -293,7 +424,7 @@ impl Integrator for RosenbrockW {
                     }
                     ki[j] = v + tb.d[i] * h * ftt[j];
                 }
-                if !luw.solve_mut(ki) {
+                if !im.solve(gamma, ki) {
                     solved = false;
                     break;
                 }
@@ -361,11 +492,7 @@ impl Integrator for RosenbrockW {
                     ytmp[j] = ynew[j] - y[j];
                 }
                 for r in 0..n {
-                    let mut jd = 0.0;
-                    for c in 0..n {
-                        jd += jac[(r, c)] * ytmp[c];
-                    }
-                    ftt[r] = (fnew[r] - f0[r] - jd) / h;
+                    ftt[r] = (fnew[r] - f0[r] - im.apply(&ytmp, r)) / h;
                 }
                 ft_known = true;
                 t += h;
@@ -470,6 +597,73 @@ mod tests {
         }
         // an explicit method would need h < 3e-5 (150 000 steps) for stability
         assert!(st.steps < 5000, "steps {}", st.steps);
+    }
+
+    /// A stiff, damped double pendulum-like mechanical system: two
+    /// coordinates, a 300 rad/s coupling spring, nonlinear gravity.
+    struct TwoMass {
+        declared: bool,
+    }
+
+    impl OdeSystem for TwoMass {
+        fn rhs(&mut self, _t: f64, y: &[f64], dy: &mut [f64]) {
+            let (z, v) = (&y[..2], &y[2..]);
+            dy[0] = v[0];
+            dy[1] = v[1];
+            let spring = 9e4 * (z[1] - z[0]) + 2.0 * (v[1] - v[0]);
+            dy[2] = -9.81 * z[0].sin() + spring - 0.1 * v[0] * v[0].abs();
+            dy[3] = -9.81 * z[1].sin() - spring;
+        }
+
+        fn second_order(&self) -> Option<usize> {
+            self.declared.then_some(2)
+        }
+    }
+
+    /// The second-order layout is the full one to round-off: same steps,
+    /// Jacobians and factorisations, the same outputs to 1e-9.
+    #[test]
+    fn second_order_layout_matches_the_full_one() {
+        for rw in [RosenbrockW::ros34pw2, RosenbrockW::ros2] {
+            let run = |declared: bool| {
+                let mut outs: Vec<Vec<f64>> = vec![];
+                let st = rw(IntegratorSettings {
+                    rtol: 1e-6,
+                    atol: 1e-8,
+                    h_max: 0.01,
+                    jacobian_every: 20,
+                    ..Default::default()
+                })
+                .integrate(
+                    &mut TwoMass { declared },
+                    Span {
+                        t0: 0.0,
+                        t1: 2.0,
+                        dt_out: 0.05,
+                    },
+                    &[0.8, 0.79, 0.0, 0.0],
+                    &[],
+                    &mut |_, y| {
+                        outs.push(y.to_vec());
+                        true
+                    },
+                )
+                .unwrap();
+                (st, outs)
+            };
+            let (full, a) = run(false);
+            let (half, b) = run(true);
+            assert_eq!(a.len(), 41);
+            assert_eq!((full.steps, full.rejected), (half.steps, half.rejected));
+            assert_eq!(full.jacobians, half.jacobians);
+            assert_eq!(full.factorisations, half.factorisations);
+            assert!(full.steps > 100, "stiff enough to matter: {full:?}");
+            for (ya, yb) in a.iter().zip(&b) {
+                for (p, q) in ya.iter().zip(yb) {
+                    assert!((p - q).abs() <= 1e-9 * (1.0 + p.abs()), "{p} {q}");
+                }
+            }
+        }
     }
 
     #[test]
