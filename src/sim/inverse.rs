@@ -59,12 +59,18 @@
 //!
 //! | integrator | tolerance (rtol / atol) | evaluations | torque error | q error |
 //! |---|---|---|---|---|
-//! | ROS34PW2, structural `W` (this module) | 1e-4 / 1e-6 | 2 400 | 2.0e-4 | 2.0e-6 m |
+//! | ROS34PW2, structural `W` | 1e-4 / 1e-6 | 2 400 | 2.0e-4 | 2.0e-6 m |
 //! | ROS34PW2, structural `W` | 1e-6 / 1e-8 | 9 100 | 4.1e-6 | 4.1e-8 m |
 //! | ROS2, structural `W`, secant `f_t` | 1e-4 / 1e-6 | 8 300 | 1.3e-3 | 1.5e-5 m |
 //! | ROS2, structural `W`, `f_t = 0` | 1e-6 / 1e-8 | 341 000 | | |
 //! | ROS2, finite-difference Jacobian ([`super::rosenbrock`]) | 1e-4 / 1e-6 | 17 700 | | 1.6e-5 m |
 //! | DOP853 ([`super::dop853`]) | 1e-6 / 1e-8 | 227 000 | | 4.1e-7 m |
+//!
+//! The default is `rtol = 1e-4, atol = 1e-5`
+//! ([`IntegratorSettings::inverse`]): on the slab pour's 16.7 s plan (1 667
+//! samples) it needs 9 551 evaluations against 14 791 at `atol = 1e-6`,
+//! with the cylinder forces within 3.5e-4 of their peaks of a `1e-6 / 1e-8`
+//! reference (2.1e-4 at `atol = 1e-6`).
 //!
 //! DOP853's steps do not end on the samples, so it keeps meeting the kinks of
 //! the interpolated motion; ROS2 without `f_t` loses accuracy on the stiff
