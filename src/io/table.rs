@@ -157,8 +157,9 @@ mod tests {
             assert_eq!(fmt(v), fmt_std(v), "{v:e}");
         }
         // an exact tie: 165793407361858.125 between ..8.12 and ..8.13
-        assert_eq!(fmt(165_793_407_361_858.125), "165793407361858.12");
-        assert_eq!(fmt_std(165_793_407_361_858.125), "165793407361858.13");
+        let tie = 165_793_407_361_858.0 + 0.125;
+        assert_eq!(fmt(tie), "165793407361858.12");
+        assert_eq!(fmt_std(tie), "165793407361858.13");
         // random bit patterns (every magnitude) and values of the tables'
         // magnitudes (1e-7 .. 1e7, xorshift mantissas)
         let mut x: u64 = 0x2545_F491_4F6C_DD1D;
@@ -171,7 +172,7 @@ mod tests {
                 f64::from_bits(x)
             } else {
                 let m = (x >> 11) as f64 / (1u64 << 53) as f64;
-                (m - 0.5) * 10f64.powi((k % 15) as i32 - 7)
+                (m - 0.5) * 10f64.powi(k % 15 - 7)
             };
             ties += usize::from(same_or_tie(v));
         }
@@ -198,7 +199,7 @@ mod tests {
         assert_eq!(diff.len(), 1, "{v:e}: {a} against {b}");
         let (x, y) = (a.as_bytes()[diff[0]], b.as_bytes()[diff[0]]);
         assert!(
-            x.abs_diff(y) == 1 && (x - b'0') % 2 == 0,
+            x.abs_diff(y) == 1 && (x - b'0').is_multiple_of(2),
             "{v:e}: {a} against {b}"
         );
         true

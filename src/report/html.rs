@@ -1251,7 +1251,7 @@ mod tests {
             x ^= x >> 7;
             x ^= x << 17;
             let m = (x >> 11) as f64 / (1u64 << 53) as f64;
-            let v = (m - 0.5) * 10f64.powi((k % 41) as i32 - 20);
+            let v = (m - 0.5) * 10f64.powi(k % 41 - 20);
             for d in [5, 7] {
                 assert_eq!(round_sig(v, d).to_bits(), slow(v, d).to_bits(), "{v:e} {d}");
             }
