@@ -72,6 +72,12 @@ pub const PRESSURE_FEEDBACK: f64 = 1.0;
 /// `[simulation] active_damping`: gain of the active damping term from the
 /// band-passed load pressure ([`crate::control::damping`]); off.
 pub const ACTIVE_DAMPING: f64 = 0.0;
+/// `[simulation] compression_feedforward`: the feed-forward meters the flow
+/// that compresses the oil columns as the planned force changes (model.md
+/// 7, [`crate::control::spool`]); without it the stroke springs out of
+/// place where the planned force falls at the stop and creeps back at the
+/// position loop's crossover (docs/decisions.md).
+pub const COMPRESSION_FEEDFORWARD: bool = true;
 /// s, `[simulation] dt_output`: output sample step.
 pub const DT_OUTPUT: f64 = 0.01;
 /// s, `[simulation] settle`: window simulated after the motion.
@@ -159,6 +165,9 @@ pub(super) fn pressure_feedback() -> f64 {
 }
 pub(super) fn active_damping() -> f64 {
     ACTIVE_DAMPING
+}
+pub(super) fn compression_feedforward() -> bool {
+    COMPRESSION_FEEDFORWARD
 }
 pub(super) fn dt_output() -> f64 {
     DT_OUTPUT

@@ -385,6 +385,11 @@ pub struct SimulationSpec {
     /// default) is off.
     #[serde(default = "defaults::active_damping")]
     pub active_damping: f64,
+    /// Meter the oil columns' compression under the planned force's change
+    /// in the feed-forward (model.md 7, [`crate::control::spool`]); default
+    /// true.
+    #[serde(default = "defaults::compression_feedforward")]
+    pub compression_feedforward: bool,
     /// Initial deflection of the simulation: `static` (the static
     /// equilibrium at the first pose, the default) or `straight` (`q = 0`,
     /// the seed paper's example: it gives angles and zero velocities only).
@@ -459,6 +464,7 @@ impl Default for SimulationSpec {
             rtol: defaults::rtol(),
             pressure_feedback: defaults::pressure_feedback(),
             active_damping: defaults::ACTIVE_DAMPING,
+            compression_feedforward: defaults::compression_feedforward(),
             start: StartDeflection::Static,
             seed_spring: false,
             model_error: None,

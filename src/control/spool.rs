@@ -5,6 +5,10 @@
 //!           - K_F (F_p,i - F_plan,i) / F_ext,i)
 //! ```
 //!
+//! with the feed-forward `u_ff,i` metering the stroke rate
+//! `y_d,i' + y_c,i'`, `y_c' = <F_plan'> / k_oil(y_d)` (the oil column's
+//! compression, below).
+//!
 //! - gain schedule `|r| / r_ref`: the spool drives the stroke, `y' ~ u`, so
 //!   the joint loop gain is `K_p / |r|`; scaling the joint errors by
 //!   `|r| / r_ref` keeps the position-loop bandwidth of the file's gains
@@ -26,7 +30,21 @@
 //! - feed-forward `u_ff` ([`super::feedforward`]): `static`, the nominal-flow
 //!   ratio of the planned stroke rate; `dynamic`, the opening that meters the
 //!   planned flow at the planned load, taken one spool time constant `T_v`
-//!   ahead (the spool follows its command with that lag).
+//!   ahead (the spool follows its command with that lag);
+//! - compression feed-forward (`[simulation] compression_feedforward`,
+//!   default on): the oil column (stiffness `k_oil = beta (A_A^2 / V_A +
+//!   A_B^2 / V_B)`, model.md 5c) shortens by `dF / k_oil` when the load
+//!   grows by `dF`; a feed-forward that passes only `A y_d'` leaves the rod
+//!   behind by that much at every change of the planned load, and the
+//!   position loop gives it back only at its crossover `w_c` (seconds):
+//!   where the law stops decelerating, the planned force falls to the
+//!   holding force, the stroke springs out of place and the tip creeps
+//!   through the settle window. The feed-forward therefore meters `y_d' +
+//!   y_c'` with `y_c' = <F_plan'> / k_oil(y_d)`, `<F_plan'>` the planned
+//!   force's rate averaged over [`COMPRESSION_WINDOW`] of the least first
+//!   period along the plan (the elastic boom takes a load step up in about
+//!   that time, so the plan's quasi-static steps are not metered faster
+//!   than the boom's force can follow them).
 
 use super::Controller;
 use super::feedforward::{load_feedforward, velocity_feedforward};
@@ -88,7 +106,19 @@ pub struct SpoolInputs {
     /// Spool `u_ad` of the active damping term ([`super::damping::spool`]; 0
     /// when it is off).
     pub damping: f64,
+    /// m/s, the compression feed-forward's stroke rate `y_c' = <F_plan'> /
+    /// k_oil(y_d)` at the instant the feed-forward reads (one `T_v` ahead
+    /// for `dynamic`); 0 without it (module docs).
+    pub compression_rate: f64,
 }
+
+/// Window of the compression feed-forward's force-rate average as a
+/// fraction of the least first period along the plan (module docs): a
+/// quarter period, the rise time of the elastic boom's load after a step.
+/// Over the problem booms and generated ones, shaped law: creep 1.1-3.0 mm
+/// at 0.25, 1.2-3.1 mm at 0.5, 1.5-3.3 mm at 0.75, and 4.1-9.0 mm metering
+/// the plan's rate unaveraged (docs/decisions.md).
+pub const COMPRESSION_WINDOW: f64 = 0.25;
 
 /// The spool law of every hydraulic joint of a run.
 #[derive(Debug, Clone, PartialEq)]
@@ -118,8 +148,12 @@ impl SpoolLaw {
         x: &SpoolInputs,
     ) -> f64 {
         let u_ff = match self.feedforward {
-            Feedforward::Static => velocity_feedforward(p, x.planned_stroke_rate),
-            Feedforward::Dynamic => load_feedforward(p, x.planned_force, x.lead_stroke_rate),
+            Feedforward::Static => {
+                velocity_feedforward(p, x.planned_stroke_rate + x.compression_rate)
+            }
+            Feedforward::Dynamic => {
+                load_feedforward(p, x.planned_force, x.lead_stroke_rate + x.compression_rate)
+            }
         };
         let sched = x.r.abs() / j.r_ref;
         let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);

@@ -132,6 +132,15 @@ impl JointTrajectory {
         )
     }
 
+    /// Joint `i`'s planned force (N, or N m) at time `t` (s), linear between
+    /// samples as in [`JointTrajectory::eval`], held outside the span.
+    pub fn force_at(&self, t: f64, i: usize) -> f64 {
+        match self.locate(t) {
+            Ok((a, s)) => (1.0 - s) * self.force_ff[a][i] + s * self.force_ff[a + 1][i],
+            Err(k) => self.force_ff[k][i],
+        }
+    }
+
     /// Desired state at `t` (held at the last sample after the end): cubic
     /// Hermite in `alpha` with the sampled `alpha'`, linear in the rest.
     pub fn eval(&self, t: f64, out: &mut Desired) {
@@ -305,6 +314,10 @@ pub struct SimSettings {
     /// [`crate::control::damping`]; default [`defaults::ACTIVE_DAMPING`], 0 =
     /// off: no filter states).
     pub active_damping: f64,
+    /// Feed the oil columns' compression under the planned force's change
+    /// forward (`[simulation] compression_feedforward`, default
+    /// [`defaults::COMPRESSION_FEEDFORWARD`]; [`crate::control::spool`]).
+    pub compression_feedforward: bool,
     /// Initial deflection (default: static equilibrium).
     pub start: crate::config::StartDeflection,
     /// Seed actuator only: add the paper's cylinder spring (`[simulation]
@@ -357,6 +370,7 @@ impl Default for SimSettings {
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: defaults::PRESSURE_FEEDBACK,
             active_damping: defaults::ACTIVE_DAMPING,
+            compression_feedforward: defaults::COMPRESSION_FEEDFORWARD,
             start: crate::config::StartDeflection::Static,
             seed_spring: false,
             max_wall_s: super::default_max_wall(),
@@ -379,6 +393,7 @@ impl SimSettings {
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
             active_damping: sim.active_damping,
+            compression_feedforward: sim.compression_feedforward,
             start: sim.start,
             seed_spring: sim.seed_spring,
             max_wall_s: super::default_max_wall(),
@@ -488,6 +503,9 @@ pub struct CoupledSystem<'a> {
     u_cmd: Vec<f64>,
     /// The active damping term, when on.
     damping: Option<ActiveDamping>,
+    /// s, window of the compression feed-forward's force-rate average (0:
+    /// no compression feed-forward), [`crate::control::spool`].
+    compression_window: f64,
     /// State length.
     pub dim: usize,
 }
@@ -550,6 +568,12 @@ impl<'a> CoupledSystem<'a> {
             None
         };
         let filters = if damping.is_some() { 2 * n_h } else { 0 };
+        let compression_window = if s.compression_feedforward && n_h > 0 && s.spool.is_none() {
+            crate::control::spool::COMPRESSION_WINDOW * std::f64::consts::TAU
+                / crate::control::gains::least_first_frequency(model, &poses)?
+        } else {
+            0.0
+        };
         Ok(Self {
             model,
             plan,
@@ -571,6 +595,7 @@ impl<'a> CoupledSystem<'a> {
             spool: s.spool.clone(),
             u_cmd: vec![f64::NAN; n],
             damping,
+            compression_window,
             dim: 2 * model.ndof + 3 * n_h + filters,
         })
     }
@@ -688,6 +713,22 @@ impl<'a> CoupledSystem<'a> {
                         }
                         None => 0.0,
                     };
+                    // the oil column's compression under the planned force's
+                    // change, its rate averaged over the window
+                    let w = self.compression_window;
+                    let compression_rate = if w > 0.0 {
+                        let t_ff = if self.spool_law.needs_lead() {
+                            t + params.t_v
+                        } else {
+                            t
+                        };
+                        let df = self.plan.force_at(t_ff + 0.5 * w, i)
+                            - self.plan.force_at(t_ff - 0.5 * w, i);
+                        let (al, _) = self.plan.joint_at(t_ff, i);
+                        df / w / actuator::oil_stiffness(params, geo.length(al))
+                    } else {
+                        0.0
+                    };
                     let inputs = SpoolInputs {
                         e,
                         edot: ed,
@@ -697,6 +738,7 @@ impl<'a> CoupledSystem<'a> {
                         planned_stroke_rate: rd * self.des.alpha_dot[i],
                         lead_stroke_rate,
                         damping: u_ad,
+                        compression_rate,
                     };
                     let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
                     let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
