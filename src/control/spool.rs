@@ -167,3 +167,110 @@ impl SpoolLaw {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{CylinderSpec, HydraulicsSpec};
+    use crate::control::JointGains;
+    use crate::hydraulics::actuator::{
+        chamber_volumes, derivatives, holding_state, oil_stiffness, pressure_force,
+    };
+
+    fn params() -> HydraulicParams {
+        let cyl = CylinderSpec {
+            parent_point: [0.6, -1.2],
+            link_point: [2.6, -0.35],
+            length_range: [2.2, 4.1],
+            bore_mm: 220.0,
+            rod_mm: 140.0,
+            dead_volume_l: [1.5, 1.5],
+            valve_flow_lpm: 120.0,
+            valve_dp_bar: 10.0,
+            valve_time_constant: 0.06,
+            friction_viscous: 2.0e4,
+            friction_coulomb: 3.0e3,
+            friction_smoothing_speed: 0.005,
+            leakage: 0.0,
+            moving_mass: 180.0,
+            max_speed: None,
+            counterbalance: None,
+        };
+        HydraulicParams::from_spec(&cyl, &HydraulicsSpec::default(), "link 1").unwrap()
+    }
+
+    /// The rod held still while the planned force ramps up by 200 kN over
+    /// 0.5 s: the spool law without feedback (zero gains, `K_F = 0`) and
+    /// with the compression rate `y_c' = F_plan' / k_oil` passes the oil
+    /// that compresses both chambers by `dF / k_oil`. From a holding state
+    /// the rod side is at tank and gives no oil back, so the pressure force
+    /// grows by the piston chamber's share of `k_oil`, `k_A / (k_A + k_B)`
+    /// of the plan's change (in motion, the metering keeps both chambers
+    /// above tank); without the term the pressures stay where they were.
+    #[test]
+    fn compression_rate_builds_the_planned_force_at_a_still_rod() {
+        let p = params();
+        let ctrl = Controller {
+            actuator: crate::config::ActuatorKind::Hydraulic,
+            gains: vec![JointGains { kp: 0.0, kd: 0.0 }],
+            spool_limit: 1.0,
+        };
+        let j = SpoolJoint {
+            r_ref: 0.4,
+            f_ext: available_force(&p).0,
+        };
+        let y = 3.0;
+        let (f0, df, ramp): (f64, f64, f64) = (3.0e5, 2.0e5, 0.5);
+        let end_force = |compression: bool, feedforward: Feedforward| {
+            let law = SpoolLaw {
+                feedforward,
+                pressure_feedback: 0.0,
+            };
+            let mut st = holding_state(&p, f0, y).unwrap();
+            let dt = 1e-4;
+            let mut t: f64 = 0.0;
+            while t < ramp + 0.2 {
+                let f_plan = f0 + df * (t / ramp).min(1.0);
+                let rate = if t < ramp { df / ramp } else { 0.0 };
+                let x = SpoolInputs {
+                    e: 0.0,
+                    edot: 0.0,
+                    r: 0.4,
+                    pressure_force: pressure_force(&p, &st),
+                    planned_force: f_plan,
+                    planned_stroke_rate: 0.0,
+                    lead_stroke_rate: 0.0,
+                    compression_rate: if compression {
+                        rate / oil_stiffness(&p, y)
+                    } else {
+                        0.0
+                    },
+                };
+                let u = law.command(&ctrl, 0, &p, &j, &x);
+                // the spool at its command (no lag) and the rod still
+                st[2] = u;
+                let d = derivatives(&p, &st, y, 0.0, u);
+                st[0] += dt * d[0];
+                st[1] += dt * d[1];
+                t += dt;
+            }
+            pressure_force(&p, &st)
+        };
+        let (va, vb) = chamber_volumes(&p, y);
+        let (ka, kb) = (p.area_a * p.area_a / va, p.area_b * p.area_b / vb);
+        let want = df * ka / (ka + kb);
+        // `dynamic` meters at the two-edge steady state's inflow drop; with
+        // the rod side at tank the edge sees some 10 % more
+        let on = end_force(true, Feedforward::Dynamic);
+        assert!(
+            (on - f0 - want).abs() < 0.15 * want,
+            "grew {} N, the piston chamber's share {want} N",
+            on - f0
+        );
+        let off = end_force(false, Feedforward::Dynamic);
+        assert!((off - f0).abs() < 0.01 * df, "{off} N");
+        // `static` at the rated drop: the right direction, not the amount
+        let on = end_force(true, Feedforward::Static);
+        assert!(on - f0 > 0.5 * want, "{on} N");
+    }
+}

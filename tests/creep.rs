@@ -1,0 +1,51 @@
+//! The tip's creep after the stop (`residual_vibration.creep_m`, how far
+//! the slow trend of the tip moves in the settle window) with and without
+//! the compression feed-forward (model.md 7, `control::spool`): the flow
+//! that compresses the oil columns as the planned force changes. Without
+//! it the stroke is left behind at every change of the planned load and the
+//! position loop gives it back in the settle window.
+//!
+//! Run with `--nocapture` to see the measured values.
+
+use std::path::Path;
+
+use boomplan::config::{Profile, load_boom};
+use boomplan::pipeline::{SolveOptions, solve};
+
+fn creep_m(problem: &str, compression: bool) -> f64 {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("problems")
+        .join(problem);
+    let mut spec = load_boom(&dir.join("boom.toml")).unwrap();
+    spec.simulation.compression_feedforward = compression;
+    let mut o = SolveOptions::from_spec(&spec);
+    o.profile = Profile::Shaped;
+    let out = solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap();
+    eprintln!(
+        "{problem} shaped, compression feed-forward {compression}: creep {:.4} m, ringing {:.4} m, RMS error {:.4} m",
+        out.residual.creep_m, out.residual.ringing_m, out.tip_error.rms_m
+    );
+    out.residual.creep_m
+}
+
+/// On the four-section boom the creep is mostly the oil columns' lost
+/// stroke: several times smaller with the term (measured 6.8 mm without,
+/// 1.1 mm with).
+#[test]
+fn compression_feedforward_removes_the_creep_of_the_28m_boom() {
+    let off = creep_m("pump-28m4", false);
+    let on = creep_m("pump-28m4", true);
+    assert!(off > 0.005, "without the term the tip creeps ({off} m)");
+    assert!(on < 0.003, "with it the creep is gone ({on} m)");
+    assert!(3.0 * on < off, "{on} m vs {off} m");
+}
+
+/// The target of every five-section problem: creep at most 5 mm (measured
+/// 1.6-3.0 mm).
+#[test]
+fn five_section_problems_creep_at_most_5_mm() {
+    for p in ["pump-42m5-slab", "pump-42m5-column", "pump-42m5-wall"] {
+        let c = creep_m(p, true);
+        assert!(c <= 0.005, "{p}: creep {c} m");
+    }
+}
