@@ -114,10 +114,9 @@ pub struct SpoolInputs {
 
 /// Window of the compression feed-forward's force-rate average as a
 /// fraction of the least first period along the plan (module docs): a
-/// quarter period, the rise time of the elastic boom's load after a step.
-/// Over the problem booms and generated ones, shaped law: creep 1.1-3.0 mm
-/// at 0.25, 1.2-3.1 mm at 0.5, 1.5-3.3 mm at 0.75, and 4.1-9.0 mm metering
-/// the plan's rate unaveraged (docs/decisions.md).
+/// quarter period, about the time the elastic boom's load takes to follow
+/// a step; metered at the plan's own rate, the quasi-static force's steps
+/// are followed faster than the boom's force can (docs/decisions.md).
 pub const COMPRESSION_WINDOW: f64 = 0.25;
 
 /// The spool law of every hydraulic joint of a run.
