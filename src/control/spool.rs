@@ -239,6 +239,7 @@ mod tests {
                     planned_force: f_plan,
                     planned_stroke_rate: 0.0,
                     lead_stroke_rate: 0.0,
+                    damping: 0.0,
                     compression_rate: if compression {
                         rate / oil_stiffness(&p, y)
                     } else {
