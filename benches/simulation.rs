@@ -18,6 +18,7 @@
 //! printed once before it is timed.
 
 use boomplan::config::{BoomSpec, Feedforward, default_boom};
+use boomplan::control::Actuators;
 use boomplan::model::Model;
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 use boomplan::sim::free::free_swing_with;
@@ -38,7 +39,7 @@ fn chain_2x4() -> (Model, f64, f64) {
 
 /// A 10 s quintic rest-to-rest joint motion of the default boom from `a0`
 /// to `a1`, sampled every 0.1 s.
-fn motion(model: &Model, a0: &[f64], a1: &[f64]) -> JointTrajectory {
+fn motion(model: &Model, act: &Actuators, a0: &[f64], a1: &[f64]) -> JointTrajectory {
     const T: f64 = 10.0;
     let mut p = PlanSamples {
         t: Vec::new(),
@@ -63,7 +64,7 @@ fn motion(model: &Model, a0: &[f64], a1: &[f64]) -> JointTrajectory {
             v.push(d.iter().map(|d| sdd * d).collect());
         }
     }
-    build_trajectory(model, &p, Feedforward::Dynamic).expect("motion builds")
+    build_trajectory(model, act, &p, Feedforward::Dynamic).expect("motion builds")
 }
 
 fn bench_free(c: &mut Criterion) {
@@ -99,17 +100,18 @@ fn bench_free(c: &mut Criterion) {
 fn bench_coupled(c: &mut Criterion) {
     let spec = default_boom();
     let model = Model::new(&spec).expect("default boom builds");
+    let act = Actuators::from_spec(&spec).expect("default boom's actuators");
     let mut a0 = vec![0.0; model.n];
     a0[0] = 1.45;
     let mut a1 = a0.clone();
     a1[0] = 1.40;
     a1[model.n - 1] = -0.2;
-    let tr = motion(&model, &a0, &a1);
+    let tr = motion(&model, &act, &a0, &a1);
     let s = SimSettings {
         settle: 2.0,
         ..SimSettings::from_spec(&spec)
     };
-    let r = simulate_plan(&model, &tr, &s).expect("coupled run");
+    let r = simulate_plan(&model, &act, &tr, &s).expect("coupled run");
     eprintln!(
         "coupled default boom 12 s: {} steps, {} evaluations, {} Jacobians, {} factorisations, \
          {} rejected",
@@ -118,7 +120,7 @@ fn bench_coupled(c: &mut Criterion) {
     let mut g = c.benchmark_group("coupled");
     g.sample_size(10);
     g.bench_function("default_boom_10s_motion", |b| {
-        b.iter(|| simulate_plan(&model, &tr, &s).expect("coupled run"))
+        b.iter(|| simulate_plan(&model, &act, &tr, &s).expect("coupled run"))
     });
     g.finish();
 }

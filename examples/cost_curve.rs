@@ -30,6 +30,7 @@ mod slab;
 mod timing_problem;
 
 use boomplan::config::{ActuatorKind, Feedforward, default_boom};
+use boomplan::control::Actuators;
 use boomplan::hydraulics::actuator::force_ratio;
 use boomplan::model::dynamics::forward;
 use boomplan::model::{Model, Workspace};
@@ -140,7 +141,7 @@ fn poses(n: usize) -> (Vec<f64>, Vec<f64>) {
 
 /// The gentle motion: quintic rest-to-rest blend `s = 10 u^3 - 15 u^4 + 6
 /// u^5`, `u = t / MOTION`, sampled every 0.1 s, with dynamic feed-forward.
-fn gentle(model: &Model) -> boomplan::Result<JointTrajectory> {
+fn gentle(model: &Model, act: &Actuators) -> boomplan::Result<JointTrajectory> {
     let (a0, a1) = poses(model.n);
     let m = (MOTION / 0.1).round() as usize;
     let mut p = PlanSamples {
@@ -168,7 +169,7 @@ fn gentle(model: &Model) -> boomplan::Result<JointTrajectory> {
             .unwrap()
             .push(d.iter().map(|d| sdd * d).collect());
     }
-    build_trajectory(model, &p, Feedforward::Dynamic)
+    build_trajectory(model, act, &p, Feedforward::Dynamic)
 }
 
 /// `|F_ff| / F_available` of a trajectory's feed-forward forces.
@@ -180,8 +181,8 @@ struct Ratio {
     start: (f64, usize),
 }
 
-fn force_ratios(model: &Model, tr: &JointTrajectory) -> boomplan::Result<Ratio> {
-    let d = drives(model, ActuatorKind::Hydraulic)?;
+fn force_ratios(model: &Model, act: &Actuators, tr: &JointTrajectory) -> Ratio {
+    let d = drives(model, act, ActuatorKind::Hydraulic);
     let mut out = Ratio {
         peak: (0.0, 0, 0.0),
         start: (0.0, 0),
@@ -199,7 +200,7 @@ fn force_ratios(model: &Model, tr: &JointTrajectory) -> boomplan::Result<Ratio> 
             }
         }
     }
-    Ok(out)
+    out
 }
 
 /// Simulation repetitions (median).
@@ -238,6 +239,7 @@ fn chain_row(links: usize, modes: usize) -> ChainRow {
     spec.validate("chain")
         .unwrap_or_else(|e| panic!("{links}x{modes} chain does not validate: {e}"));
     let model = Model::new(&spec).expect("chain builds");
+    let act = Actuators::from_spec(&spec).expect("chain's actuators");
     let (a0, a1) = poses(links);
     for (i, l) in spec.links.iter().enumerate() {
         let r = l.joint_range().expect("every section has a joint range");
@@ -250,8 +252,8 @@ fn chain_row(links: usize, modes: usize) -> ChainRow {
         }
     }
     let t_fwd = forward_time(&model);
-    let tr = gentle(&model).expect("gentle motion builds");
-    let ratio = force_ratios(&model, &tr).expect("drives");
+    let tr = gentle(&model, &act).expect("gentle motion builds");
+    let ratio = force_ratios(&model, &act, &tr);
     let sim = if ratio.peak.0 > 1.0 {
         Err("not simulated".to_string())
     } else {
@@ -259,7 +261,7 @@ fn chain_row(links: usize, modes: usize) -> ChainRow {
             settle: SPAN - MOTION,
             ..Default::default()
         };
-        let (t, r) = repeat(SIM_RUNS, || simulate_plan(&model, &tr, &s));
+        let (t, r) = repeat(SIM_RUNS, || simulate_plan(&model, &act, &tr, &s));
         r.map(|r| (t, r.steps, r.evaluations, r.factorisations))
             .map_err(|e| format!("failed: {e}"))
     };
@@ -480,14 +482,15 @@ fn main() {
     };
     let hold = {
         let model = Model::new(&default_boom()).expect("default boom");
+        let act = Actuators::from_spec(&default_boom()).expect("default boom's actuators");
         let (a0, _) = poses(model.n);
-        let tr = JointTrajectory::hold(&model, &a0, 0.0).expect("hold");
+        let tr = JointTrajectory::hold(&model, &act, &a0, 0.0).expect("hold");
         let s = SimSettings {
             settle: SPAN,
             ..Default::default()
         };
         let (t, r) = repeat(SIM_RUNS, || {
-            simulate_plan(&model, &tr, &s).expect("hold simulates")
+            simulate_plan(&model, &act, &tr, &s).expect("hold simulates")
         });
         (t, r.steps)
     };

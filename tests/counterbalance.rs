@@ -12,8 +12,10 @@
 //! the vapour floor; with the valve the draining chamber B only opens
 //! against the pilot pressure of A, which must therefore stay up.
 
+mod common;
+use common::Boom;
+
 use boomplan::config::{BoomSpec, Feedforward};
-use boomplan::model::Model;
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
 
@@ -54,15 +56,15 @@ bulk_modulus_bar = 12000.0
 pump_flow_lpm = 120.0
 "#;
 
-fn model(valve: &str) -> Model {
+fn model(valve: &str) -> Boom {
     let spec: BoomSpec = toml::from_str(&HANGING_ARM.replace("{valve}", valve)).unwrap();
-    Model::new(&spec).unwrap()
+    Boom::new(&spec)
 }
 
 /// Rest at -0.3 rad for 0.5 s, a quintic lowering to -0.9 rad over 3 s,
 /// rest (samples every 10 ms); feed-forward forces from the inverse
 /// dynamics.
-fn lowering(model: &Model) -> JointTrajectory {
+fn lowering(model: &Boom) -> JointTrajectory {
     let (a0, step, t0, ramp, t_end, dt) = (-0.3, -0.6, 0.5, 3.0, 4.0, 0.01);
     let m = (t_end / dt) as usize;
     let (mut t, mut a, mut ad, mut add) = (vec![], vec![], vec![], vec![]);
@@ -84,7 +86,7 @@ fn lowering(model: &Model) -> JointTrajectory {
         alpha_dot: Some(ad),
         alpha_ddot: Some(add),
     };
-    build_trajectory(model, &p, Feedforward::Dynamic).unwrap()
+    build_trajectory(model, &model.act, &p, Feedforward::Dynamic).unwrap()
 }
 
 /// (least p_A in bar, time in s with p_A below 0.5 bar, max joint error in
@@ -96,7 +98,7 @@ fn run(valve: &str) -> (f64, f64, f64) {
         settle: 2.0,
         ..Default::default()
     };
-    let r = simulate_plan(&model, &plan, &s).unwrap();
+    let r = simulate_plan(&model, &model.act, &plan, &s).unwrap();
     let least = r
         .samples
         .iter()

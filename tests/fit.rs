@@ -189,7 +189,9 @@ fn one_frequency_cannot_separate_two_stiffnesses() {
     // one pose, one measured frequency (5 % above the file's model)
     let spec = load_boom(&boom_path()).unwrap();
     let model = boomplan::model::Model::new(&spec).unwrap();
-    let rep = boomplan::report::pose::analyse(&model, &[1.48, -0.43]).unwrap();
+    let act = boomplan::control::Actuators::from_spec(&spec).unwrap();
+    let sim = boomplan::sim::coupled::SimSettings::from_spec(&spec);
+    let rep = boomplan::report::pose::analyse(&model, &act, &sim, &[1.48, -0.43]).unwrap();
     let f1 = rep.frequencies_hz.hydraulic[0] * 1.05;
     std::fs::write(&f, format!("alpha_1,alpha_2,f1\n1.48,-0.43,{f1}\n")).unwrap();
     let out = dir.path().join("fit");

@@ -7,7 +7,7 @@
 //! Run with `cargo test --release -- --nocapture` to see the measured values.
 
 mod common;
-use common::trajectory_from_plan_table;
+use common::{Boom, trajectory_from_plan_table};
 
 use std::path::{Path, PathBuf};
 
@@ -73,13 +73,13 @@ bulk_modulus_bar = 12000.0
 pump_flow_lpm = 120.0
 "#;
 
-fn one_link(kp: f64, kd: f64, cv: f64) -> Model {
+fn one_link(kp: f64, kd: f64, cv: f64) -> Boom {
     one_link_flex(kp, kd, cv, 0, 1.0e9)
 }
 
 /// [`ONE_LINK`] with `modes` cantilever modes of bending stiffness `ei`
 /// (N m^2), damping ratio 0.02.
-fn one_link_flex(kp: f64, kd: f64, cv: f64, modes: usize, ei: f64) -> Model {
+fn one_link_flex(kp: f64, kd: f64, cv: f64, modes: usize, ei: f64) -> Boom {
     let text = ONE_LINK
         .replace("{modes}", &modes.to_string())
         .replace("{ei}", &format!("{ei:?}"))
@@ -87,7 +87,7 @@ fn one_link_flex(kp: f64, kd: f64, cv: f64, modes: usize, ei: f64) -> Model {
         .replace("{kd}", &format!("{kd:?}"))
         .replace("{cv}", &format!("{cv:?}"));
     let spec: BoomSpec = toml::from_str(&text).expect("fixture parses");
-    Model::new(&spec).expect("fixture model")
+    Boom::new(&spec)
 }
 
 fn problems_dir() -> PathBuf {
@@ -215,17 +215,23 @@ fn one_link_closed_form_hz(alpha: f64) -> (f64, f64) {
 fn oil_column_frequency_of_a_rigid_link() {
     let model = one_link(0.0, 0.0, 500.0);
     let alpha0 = [0.5];
-    let rep = analyse(&model, &alpha0).unwrap();
+    let rep = analyse(
+        &model,
+        &model.act,
+        &SimSettings::from_spec(&model.spec),
+        &alpha0,
+    )
+    .unwrap();
     let f_pose = rep.frequencies_hz.hydraulic[0];
     let (f_closed, f_closed_5c) = one_link_closed_form_hz(alpha0[0]);
-    let plan = JointTrajectory::hold(&model, &alpha0, 0.0).unwrap();
+    let plan = JointTrajectory::hold(&model, &model.act, &alpha0, 0.0).unwrap();
     let mut settings = SimSettings::default();
     settings.integrator.rtol = 1e-8;
     settings.integrator.atol = 1e-10;
     // the valve stays closed: no PD (gains 0 in the boom) and no load-pressure
     // feedback, as model.md 5c describes the oil column
     settings.pressure_feedback = 0.0;
-    let mut sys = CoupledSystem::new(&model, &plan, &settings).unwrap();
+    let mut sys = CoupledSystem::new(&model, &model.act, &plan, &settings).unwrap();
     let mut y0 = sys.initial_state().unwrap();
     let nd = model.ndof;
     let kick = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
@@ -301,10 +307,18 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
         let t = format!("{text}[simulation]\nactuator = \"seed\"\nseed_spring = {spring}\n");
         toml::from_str(&t).expect("fixture parses")
     };
-    let with = |spring: bool| -> Model { Model::new(&spec_of(spring)).expect("fixture model") };
+    let with = |spring: bool| -> Boom { Boom::new(&spec_of(spring)) };
     let alpha0 = [0.5];
     let model = with(true);
-    let f_pose = analyse(&model, &alpha0).unwrap().frequencies_hz.hydraulic[0];
+    let f_pose = analyse(
+        &model,
+        &model.act,
+        &SimSettings::from_spec(&model.spec),
+        &alpha0,
+    )
+    .unwrap()
+    .frequencies_hz
+    .hydraulic[0];
     let (f_closed, _) = one_link_closed_form_hz(alpha0[0]);
     let mut settings = SimSettings {
         actuator: ActuatorKind::Seed,
@@ -314,8 +328,8 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
     assert!(settings.seed_spring);
     settings.integrator.rtol = 1e-8;
     settings.integrator.atol = 1e-10;
-    let plan = JointTrajectory::hold(&model, &alpha0, 0.0).unwrap();
-    let mut sys = CoupledSystem::new(&model, &plan, &settings).unwrap();
+    let plan = JointTrajectory::hold(&model, &model.act, &alpha0, 0.0).unwrap();
+    let mut sys = CoupledSystem::new(&model, &model.act, &plan, &settings).unwrap();
     let mut y0 = sys.initial_state().unwrap();
     let nd = model.ndof;
     y0[nd] = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
@@ -359,8 +373,8 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
         ..settings
     };
     assert!(!settings.seed_spring);
-    let plan = JointTrajectory::hold(&free, &alpha0, 0.0).unwrap();
-    let err = CoupledSystem::new(&free, &plan, &settings)
+    let plan = JointTrajectory::hold(&free, &free.act, &alpha0, 0.0).unwrap();
+    let err = CoupledSystem::new(&free, &free.act, &plan, &settings)
         .err()
         .expect("without the spring the pose cannot be held");
     assert_eq!(err.exit_code(), 3, "{err}");
@@ -389,7 +403,7 @@ fn tip_deviation(track: &[(f64, [f64; 2])], tip0: [f64; 2], a: f64, b: f64) -> f
 /// force, `tau = r F`, `F = F_ff - k_p sgn(r) e - ..`), `k_p` directly for a
 /// joint without cylinder. The viscous terms only damp, so the held pose is
 /// stable if and only if `K` is positive definite.
-fn seed_hold_min_stiffness(model: &Model, alpha: &[f64]) -> f64 {
+fn seed_hold_min_stiffness(model: &Boom, alpha: &[f64]) -> f64 {
     use boomplan::control::Controller;
     use boomplan::model::statics::{equilibrium, potential_hessian};
     let mut ws = Workspace::new(model);
@@ -414,13 +428,13 @@ fn seed_hold_min_stiffness(model: &Model, alpha: &[f64]) -> f64 {
 /// Tip track `(t, tip)` of a held plan started from its equilibrium with
 /// every joint velocity set to `kick` (rad/s), for `duration` s.
 fn kicked_hold(
-    model: &Model,
+    model: &Boom,
     plan: &JointTrajectory,
     s: &SimSettings,
     kick: f64,
     duration: f64,
 ) -> (Vec<(f64, [f64; 2])>, String) {
-    let mut sys = CoupledSystem::new(model, plan, s).unwrap();
+    let mut sys = CoupledSystem::new(model, &model.act, plan, s).unwrap();
     let mut y0 = sys.initial_state().unwrap();
     for l in &model.links {
         y0[model.ndof + l.offset] = kick;
@@ -494,9 +508,9 @@ fn holding_still() {
     ));
     let mut failures = Vec::new();
     for (name, spec, path) in &cases {
-        let model = Model::new(spec).unwrap();
+        let model = Boom::new(spec);
         let alpha = first_pose(&model, spec, path);
-        let plan = JointTrajectory::hold(&model, &alpha, 0.0).unwrap();
+        let plan = JointTrajectory::hold(&model, &model.act, &alpha, 0.0).unwrap();
         let tip0 = plan.tip[0];
         for actuator in [ActuatorKind::Hydraulic, ActuatorKind::Seed] {
             let stable = match actuator {
@@ -510,7 +524,7 @@ fn holding_still() {
                 ..Default::default()
             };
             // (a) unperturbed
-            let still = match simulate_plan(&model, &plan, &s) {
+            let still = match simulate_plan(&model, &model.act, &plan, &s) {
                 Ok(r) => tip_deviation(
                     &r.samples.iter().map(|x| (x.t, x.tip)).collect::<Vec<_>>(),
                     tip0,
@@ -562,7 +576,7 @@ fn holding_still() {
 /// ends), held until `t_end`; sampled every `dt`, static holding forces as
 /// the feed-forward.
 fn ramp_plan(
-    model: &Model,
+    model: &Boom,
     alpha0: f64,
     step: f64,
     t0: f64,
@@ -599,7 +613,7 @@ fn ramp_plan(
         alpha_dot: Some(ad),
         alpha_ddot: Some(add),
     };
-    build_trajectory(model, &p, Feedforward::Static).unwrap()
+    build_trajectory(model, &model.act, &p, Feedforward::Static).unwrap()
 }
 
 /// Energy bookkeeping of a hydraulic run (model.md 4, 7), all in J, from the
@@ -638,8 +652,8 @@ struct EnergyBook {
     least_pressure: f64,
 }
 
-fn energy_book(model: &Model, r: &SimResult) -> EnergyBook {
-    let drives = boomplan::sim::coupled::drives(model, ActuatorKind::Hydraulic).unwrap();
+fn energy_book(model: &Boom, r: &SimResult) -> EnergyBook {
+    let drives = boomplan::sim::coupled::drives(model, &model.act, ActuatorKind::Hydraulic);
     let nd = model.ndof;
     let mut b = EnergyBook {
         least_pressure: f64::INFINITY,
@@ -728,7 +742,7 @@ fn energy_balance_of_the_hydraulic_model() {
         settle: 1.0,
         ..Default::default()
     };
-    let r = simulate_plan(&model, &plan, &s).unwrap();
+    let r = simulate_plan(&model, &model.act, &plan, &s).unwrap();
     let b = energy_book(&model, &r);
     let out = b.d_mech + b.throttle + b.leakage + b.friction + b.damping + b.compression;
     let res = (b.net_in - out) / b.net_in;
@@ -797,7 +811,13 @@ fn pd_step_of_a_rigid_joint() {
     let c = model.spec.links[0].cylinder.clone().unwrap();
     let p = HydraulicParams::from_spec(&c, &model.spec.hydraulics, "arm").unwrap();
     let g = c.geometry();
-    let rep = analyse(&model, &[alpha0 + step]).unwrap();
+    let rep = analyse(
+        &model,
+        &model.act,
+        &SimSettings::from_spec(&model.spec),
+        &[alpha0 + step],
+    )
+    .unwrap();
     let f = rep.cylinders[0].force_n;
     let cc = (p.p_s * p.area_a - p.p_t * p.area_b - f) / (p.area_a.powi(3) + p.area_b.powi(3));
     let gain = p.k_v * cc.sqrt() / g.moment_arm(alpha0 + step);
@@ -809,7 +829,7 @@ fn pd_step_of_a_rigid_joint() {
         settle: t_end - plan.duration(),
         ..Default::default()
     };
-    let r = simulate_plan(&model, &plan, &s).unwrap();
+    let r = simulate_plan(&model, &model.act, &plan, &s).unwrap();
     let target = alpha0 + step;
     let al: Vec<f64> = r.samples.iter().map(|x| x.y[0]).collect();
     let peak = al.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -862,7 +882,7 @@ fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
                 continue;
             }
         };
-        let model = Model::new(&spec).unwrap();
+        let model = Boom::new(&spec);
         let tr = trajectory_from_plan_table(&out.plan_table, model.n);
         // the same rebuilt plan at the boom file's tolerance and at half of it
         let mut s = SimSettings {
@@ -875,7 +895,7 @@ fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
         };
         s.integrator.rtol = spec.simulation.rtol;
         s.integrator.atol = spec.simulation.rtol * 1e-2;
-        let full = match simulate_plan(&model, &tr, &s) {
+        let full = match simulate_plan(&model, &model.act, &tr, &s) {
             Ok(x) => x,
             Err(e) => {
                 failures.push(format!("{name}: full tolerance: {e}"));
@@ -884,7 +904,7 @@ fn halving_the_tolerance_changes_the_tip_track_by_less_than_1_mm() {
         };
         s.integrator.rtol *= 0.5;
         s.integrator.atol *= 0.5;
-        let half = match simulate_plan(&model, &tr, &s) {
+        let half = match simulate_plan(&model, &model.act, &tr, &s) {
             Ok(x) => x,
             Err(e) => {
                 failures.push(format!("{name}: half tolerance: {e}"));
@@ -934,16 +954,17 @@ fn wall_time_of_40_s_of_the_default_boom() {
     let pspec = load_boom(&dir.join("boom.toml")).unwrap();
     let o = SolveOptions::from_spec(&pspec);
     let out = solve(&pspec, "boom.toml", &dir.join("path.csv"), &o).unwrap();
-    let model = Model::new(&spec).unwrap();
+    let model = Boom::new(&spec);
     let tr = trajectory_from_plan_table(&out.plan_table, model.n);
     let s = SimSettings {
         settle: 40.0 - tr.duration(),
         ..Default::default()
     };
-    let r = simulate_plan(&model, &tr, &s).unwrap();
-    let hold = JointTrajectory::hold(&model, &tr.alpha[0], 0.0).unwrap();
+    let r = simulate_plan(&model, &model.act, &tr, &s).unwrap();
+    let hold = JointTrajectory::hold(&model, &model.act, &tr.alpha[0], 0.0).unwrap();
     let rh = simulate_plan(
         &model,
+        &model.act,
         &hold,
         &SimSettings {
             settle: 40.0,

@@ -3,10 +3,11 @@
 //! through the forward dynamics, holding still, and the quasi-static form.
 
 mod common;
+use common::Boom;
 
+use boomplan::model::Workspace;
 use boomplan::model::dynamics::forward;
 use boomplan::model::statics::equilibrium;
-use boomplan::model::{Model, Workspace};
 use boomplan::sim::IntegratorSettings;
 use boomplan::sim::inverse::{JointMotion, inverse_dynamics, inverse_dynamics_with};
 use boomplan::sim::quasi_static::{QuasiStatic, quasi_static, quasi_static_coefficients};
@@ -97,7 +98,7 @@ const MASS: [f64; 2] = [40.0, 25.0];
 const PM: [(f64, f64); 2] = [(1.0, 7.0), (1.8, 4.0)];
 const G: f64 = 9.81;
 
-fn rigid_double_pendulum() -> Model {
+fn rigid_double_pendulum() -> Boom {
     let mut t = format!("gravity = {G}\nbase = [0.3, -0.2]\n");
     for i in 0..2 {
         t += &format!(
@@ -106,7 +107,7 @@ fn rigid_double_pendulum() -> Model {
             L[i], MASS[i], PM[i].0, PM[i].1
         );
     }
-    Model::new(&common::spec(&t)).unwrap()
+    Boom::new(&common::spec(&t))
 }
 
 /// `M(alpha) alpha'' + h(alpha, alpha') + g(alpha)` of the rigid double
@@ -151,7 +152,7 @@ fn rigid_boom_torques_match_the_double_pendulum() {
         s.ad.push(vec![rng.next(-2.0, 2.0), rng.next(-2.0, 2.0)]);
         s.add.push(vec![rng.next(-5.0, 5.0), rng.next(-5.0, 5.0)]);
     }
-    let id = inverse_dynamics(&model, s.motion()).unwrap();
+    let id = inverse_dynamics(&model, &model.act.cylinders, s.motion()).unwrap();
     assert_eq!(id.torque.len(), ns);
     let mut worst: f64 = 0.0;
     for k in 0..ns {
@@ -171,7 +172,7 @@ fn rigid_boom_torques_match_the_double_pendulum() {
 }
 
 /// A flexible boom of `n` links (two modes each, 2 % damping).
-fn flexible_boom(n: usize) -> Model {
+fn flexible_boom(n: usize) -> Boom {
     let mut t = String::from("gravity = 9.81\nbase = [0.0, 1.0]\n");
     for i in 0..n {
         let l = [4.0, 3.5, 3.0][i];
@@ -182,7 +183,7 @@ fn flexible_boom(n: usize) -> Model {
              point_masses = [{{ x = {l}, mass = 15.0 }}]\n"
         );
     }
-    Model::new(&common::spec(&t)).unwrap()
+    Boom::new(&common::spec(&t))
 }
 
 /// Torque at `t` from the samples: cubic Hermite with central-difference
@@ -216,7 +217,7 @@ fn open_loop_round_trip_reproduces_the_plan() {
         let a1: Vec<f64> = [0.9, -1.1, 0.2][..n].to_vec();
         let dt = 2e-3;
         let plan = min_jerk(&a0, &a1, 1.6, 2.0, dt);
-        let id = inverse_dynamics(&model, plan.motion()).unwrap();
+        let id = inverse_dynamics(&model, &model.act.cylinders, plan.motion()).unwrap();
         eprintln!(
             "{n} links: {} samples, {} steps, {} rejected, {} evaluations",
             plan.t.len(),
@@ -298,12 +299,12 @@ fn open_loop_round_trip_reproduces_the_plan() {
 fn holding_still_gives_the_static_torques() {
     for model in [
         flexible_boom(3),
-        Model::new(&boomplan::config::default_boom()).unwrap(),
+        Boom::new(&boomplan::config::default_boom()),
     ] {
         let n = model.n;
         let alpha: Vec<f64> = (0..n).map(|i| if i == 0 { 0.6 } else { -0.3 }).collect();
         let plan = min_jerk(&alpha, &alpha, 1.0, 3.0, 0.01);
-        let id = inverse_dynamics(&model, plan.motion()).unwrap();
+        let id = inverse_dynamics(&model, &model.act.cylinders, plan.motion()).unwrap();
         let mut ws = Workspace::new(&model);
         let st = equilibrium(&model, &mut ws, &alpha).unwrap();
         let qs: Vec<f64> = model.modal(&st.z).concat();
@@ -405,14 +406,14 @@ fn quasi_static_coefficients_match_the_torques() {
 /// Largest gaps along a slow plan of duration `dur`, relative to the holding
 /// torque: (quasi-static vs inverse-dynamics torque, the quasi-static
 /// torque's own dynamic part `tau - tau_s`, `|q - q_s|` in m).
-fn slow_gaps(model: &Model, dur: f64) -> (f64, f64, f64) {
+fn slow_gaps(model: &Boom, dur: f64) -> (f64, f64, f64) {
     let plan = min_jerk(&[0.2, -0.8], &[0.8, -0.2], dur, dur, 0.1);
     let tight = IntegratorSettings {
         rtol: 1e-8,
         atol: 1e-10,
         ..IntegratorSettings::inverse()
     };
-    let id = inverse_dynamics_with(model, plan.motion(), &tight).unwrap();
+    let id = inverse_dynamics_with(model, &model.act.cylinders, plan.motion(), &tight).unwrap();
     let mut qs = QuasiStatic::new(model);
     let (mut gap, mut dyn_part, mut dq): (f64, f64, f64) = (0.0, 0.0, 0.0);
     for k in 0..plan.t.len() {
@@ -461,13 +462,13 @@ fn quasi_static_is_the_slow_limit_of_the_inverse_dynamics() {
 /// Cost on the default 5-section boom: a 500-sample plan over 10 s.
 #[test]
 fn default_boom_plan_cost() {
-    let model = Model::new(&boomplan::config::default_boom()).unwrap();
+    let model = Boom::new(&boomplan::config::default_boom());
     let a0 = [0.4, -0.6, -0.6, -0.6, -0.4];
     let a1 = [0.9, -1.0, -0.3, -0.9, -0.2];
     let plan = min_jerk(&a0, &a1, 9.98, 9.98, 0.02);
     assert_eq!(plan.t.len(), 500);
     let t0 = std::time::Instant::now();
-    let id = inverse_dynamics(&model, plan.motion()).unwrap();
+    let id = inverse_dynamics(&model, &model.act.cylinders, plan.motion()).unwrap();
     let wall = t0.elapsed().as_secs_f64();
     eprintln!(
         "default boom, 500 samples: {:.2} ms, {} steps, {} rejected, {} evaluations, peak ratio \
@@ -483,6 +484,7 @@ fn default_boom_plan_cost() {
     // accuracy of the default settings
     let tight = inverse_dynamics_with(
         &model,
+        &model.act.cylinders,
         plan.motion(),
         &IntegratorSettings {
             rtol: 1e-8,

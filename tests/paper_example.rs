@@ -11,6 +11,7 @@ use common::trajectory_from_plan_table;
 use std::path::Path;
 
 use boomplan::config::{StartDeflection, load_boom};
+use boomplan::control::Actuators;
 use boomplan::model::Model;
 use boomplan::pipeline::{SolveOptions, solve};
 use boomplan::report::pose::analyse;
@@ -123,8 +124,9 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
     let o = SolveOptions::from_spec(&spec);
     let out = solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap();
     let model = Model::new(&spec).unwrap();
+    let act = Actuators::from_spec(&spec).unwrap();
     let tr = trajectory_from_plan_table(&out.plan_table, model.n);
-    let rep = analyse(&model, &tr.alpha[0]).unwrap();
+    let rep = analyse(&model, &act, &SimSettings::from_spec(&spec), &tr.alpha[0]).unwrap();
     let f_locked = rep.frequencies_hz.hydraulic[0];
     // PD-sprung modes: joint stiffness |r| k_p, for comparison only
     let pd_k: Vec<f64> = spec
@@ -150,7 +152,7 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
         start: StartDeflection::Straight,
         ..SimSettings::from_spec(&spec)
     };
-    let fr = simulate_plan(&model, &tr, &s).unwrap();
+    let fr = simulate_plan(&model, &act, &tr, &s).unwrap();
     let t: Vec<f64> = fr.samples.iter().map(|x| x.t).collect();
     let dev_flex: Vec<[f64; 2]> = fr
         .samples
@@ -163,7 +165,7 @@ fn flexible_tip_fluctuates_at_the_first_mode_rigid_does_not() {
         l.modes = 0;
     }
     let rigid = Model::new(&rspec).unwrap();
-    let rr = simulate_plan(&rigid, &tr, &s).unwrap();
+    let rr = simulate_plan(&rigid, &act, &tr, &s).unwrap();
     assert_eq!(rr.samples.len(), t.len());
     let dev_rigid: Vec<[f64; 2]> = rr
         .samples

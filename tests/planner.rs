@@ -64,8 +64,8 @@ point_masses = [{ x = 7.8, mass = 250.0 }]
 joint_limits = [-2.8, 2.8]
 "#;
 
-fn boom5() -> Model {
-    Model::new(&common::spec(BOOM5)).unwrap()
+fn boom5() -> common::Boom {
+    common::Boom::new(&common::spec(BOOM5))
 }
 
 /// Points every `h` m along the polyline `wp`, and the waypoint index of the
@@ -409,7 +409,7 @@ fn random_reachable_paths_converge_within_limits() {
                     i % 3,
                 );
             }
-            let m = Model::new(&common::spec(&t)).unwrap();
+            let m = common::Boom::new(&common::spec(&t));
             let s = PlannerSettings::from_spec(&m.spec).unwrap();
             let a0: Vec<f64> = (0..n).map(|_| -1.2 + 2.4 * rnd()).collect();
             let a1: Vec<f64> = a0.iter().map(|a| (a + 0.6 * (rnd() - 0.5)).clamp(-2.4, 2.4)).collect();

@@ -5,6 +5,7 @@ use std::path::Path;
 use std::process::Command;
 
 use boomplan::config::{ActuatorKind, Feedforward, load_boom};
+use boomplan::control::Actuators;
 use boomplan::model::Model;
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 
@@ -25,11 +26,12 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
     let boom = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm/boom.toml");
     let spec = load_boom(&boom).unwrap();
     let model = Model::new(&spec).unwrap();
+    let act = Actuators::from_spec(&spec).unwrap();
     // a smooth joint motion from the paper's start pose: +0.12 / -0.15 rad
     // in 3 s (quintic smoothstep), then 2 s of settling
     let a0 = spec.planner.alpha_start.clone().unwrap();
     let d = [0.12, -0.15];
-    let hold = JointTrajectory::hold(&model, &a0, 3.0).unwrap();
+    let hold = JointTrajectory::hold(&model, &act, &a0, 3.0).unwrap();
     let mut plan = hold.clone();
     let (mut t, mut al, mut ad, mut add) = (vec![], vec![], vec![], vec![]);
     for k in 0..=300 {
@@ -57,7 +59,7 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
         settle: 2.0,
         ..SimSettings::from_spec(&spec)
     };
-    let r = simulate_plan(&model, &plan, &s).unwrap();
+    let r = simulate_plan(&model, &act, &plan, &s).unwrap();
     let mut log = String::from("t,alpha_1,alpha_2,u_1,u_2\n");
     for x in &r.samples {
         log += &format!(

@@ -5,7 +5,7 @@
 #![no_main]
 
 use boomplan::model::Model;
-use boomplan::model::boom::parse_boom;
+use boomplan::config::parse_boom;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -18,6 +18,7 @@ fuzz_target!(|data: &[u8]| {
             // Keep each input cheap: the model of a long chain is still
             // built, the pose analysis only for short ones.
             if let Ok(model) = Model::new(&spec)
+                && let Ok(act) = boomplan::control::Actuators::from_spec(&spec)
                 && spec.links.len() <= 8
             {
                 let alpha: Vec<f64> = spec
@@ -25,7 +26,8 @@ fuzz_target!(|data: &[u8]| {
                     .iter()
                     .map(|l| l.joint_range().map(|r| 0.5 * (r[0] + r[1])).unwrap_or(0.0))
                     .collect();
-                let _ = boomplan::report::pose::analyse(&model, &alpha);
+                let sim = boomplan::sim::coupled::SimSettings::from_spec(&spec);
+                let _ = boomplan::report::pose::analyse(&model, &act, &sim, &alpha);
             }
         }
         Err(e) => assert_eq!(e.exit_code(), 2, "{e}"),

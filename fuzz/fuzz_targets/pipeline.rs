@@ -11,7 +11,7 @@
 use std::io::Write;
 use std::sync::OnceLock;
 
-use boomplan::model::boom::{ActuatorKind, BoomSpec, Profile, parse_boom};
+use boomplan::config::{ActuatorKind, BoomSpec, Profile, parse_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 use libfuzzer_sys::fuzz_target;
 

@@ -207,18 +207,14 @@ pub fn run(a: &FitArgs) -> Result<()> {
 /// simulated times) and `report.json` (RMS of simulated minus recorded per
 /// signal).
 pub fn replay(
+    spec: &crate::config::BoomSpec,
     model: &crate::model::Model,
     log: &std::path::Path,
     out: &std::path::Path,
 ) -> Result<()> {
     use crate::fit::log::Run;
     use crate::fit::replay::{interp, replay as run_replay, simulated_signals};
-    let has_cyl: Vec<bool> = model
-        .spec
-        .links
-        .iter()
-        .map(|l| l.cylinder.is_some())
-        .collect();
+    let has_cyl: Vec<bool> = spec.links.iter().map(|l| l.cylinder.is_some()).collect();
     let run = match read_run(log, model.n, &has_cyl)? {
         Run::Time(r) => r,
         Run::Freq(_) => {
@@ -228,7 +224,7 @@ pub fn replay(
             ));
         }
     };
-    let r = run_replay(model, &run, None)?;
+    let r = run_replay(spec, model, &run, None)?;
     let mut table = crate::report::outputs::sim_table(model, &r);
     let t0 = run.t[0];
     let rel: Vec<f64> = run.t.iter().map(|t| t - t0).collect();
@@ -267,7 +263,7 @@ pub fn replay(
         );
     }
     let report = serde_json::json!({
-        "boom": model.spec.name,
+        "boom": spec.name,
         "replay": log.display().to_string(),
         "simulation": {
             "kind": "replay",

@@ -1,7 +1,9 @@
 //! `boomplan pose --boom BOOM.toml --alpha A1,A2,.. [--json]`.
 
+use crate::control::Actuators;
 use crate::model::Model;
 use crate::report::pose::{PoseReport, analyse};
+use crate::sim::coupled::SimSettings;
 use std::path::PathBuf;
 
 /// Arguments of `pose`.
@@ -23,7 +25,8 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
     let (spec, src) = super::resolve_boom(a.boom.as_deref())?;
     let alpha = super::parse_list(&a.alpha, "--alpha")?;
     let model = Model::new(&spec)?;
-    let r = analyse(&model, &alpha)?;
+    let act = Actuators::from_spec(&spec)?;
+    let r = analyse(&model, &act, &SimSettings::from_spec(&spec), &alpha)?;
     let warnings = super::outside_limits(&spec, &alpha, 0.0);
     for w in &warnings {
         eprintln!("warning: {w}");
@@ -41,7 +44,7 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
         );
     } else {
         eprintln!("boom: {src}");
-        super::say(&table(&model, &r));
+        super::say(&table(&spec.name, &model, &r));
     }
     Ok(())
 }
@@ -53,13 +56,10 @@ fn list(v: &[f64], prec: usize) -> String {
         .join(", ")
 }
 
-/// Human-readable pose table.
-pub fn table(model: &Model, r: &PoseReport) -> String {
+/// Human-readable pose table of the boom named `boom`.
+pub fn table(boom: &str, model: &Model, r: &PoseReport) -> String {
     let mut s = String::new();
-    s += &format!(
-        "boom {} ({} links, {} DOF)\n",
-        model.spec.name, model.n, model.ndof
-    );
+    s += &format!("boom {} ({} links, {} DOF)\n", boom, model.n, model.ndof);
     s += &format!(
         "rigid tip          x = {:9.4} m   y = {:9.4} m\n",
         r.rigid_tip[0], r.rigid_tip[1]

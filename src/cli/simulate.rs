@@ -1,6 +1,7 @@
 //! `boomplan simulate --boom BOOM.toml (--plan plan.csv | --free --alpha A1,.. --duration S)`.
 
 use crate::config::{ActuatorKind, Feedforward};
+use crate::control::Actuators;
 use crate::model::Model;
 use crate::report::OutputDir;
 use crate::report::metrics::{residual, tip_error};
@@ -155,7 +156,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         .clone()
         .unwrap_or_else(|| super::default_out("simulate"));
     if let Some(log) = &a.replay {
-        return super::fit::replay(&model, log, &out);
+        return super::fit::replay(&spec, &model, log, &out);
     }
     if a.free {
         let alpha = super::parse_list(a.alpha.as_deref().unwrap_or(""), "--alpha")?;
@@ -271,7 +272,8 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         .feedforward
         .map(Into::into)
         .unwrap_or(spec.simulation.feedforward);
-    let traj = build_trajectory(&model, &samples, ff)?;
+    let act = Actuators::from_spec(&spec)?;
+    let traj = build_trajectory(&model, &act, &samples, ff)?;
     let s = SimSettings {
         actuator: a
             .actuator
@@ -290,7 +292,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         },
         ..s
     };
-    let r = simulate_plan(&model, &traj, &s)?;
+    let r = simulate_plan(&model, &act, &traj, &s)?;
     let t: Vec<f64> = r.samples.iter().map(|s| s.t).collect();
     let tips: Vec<[f64; 2]> = r.samples.iter().map(|s| s.tip).collect();
     let plan: Vec<[f64; 2]> = r.samples.iter().map(|s| s.plan_tip).collect();
@@ -299,7 +301,7 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
         &t,
         &tips,
         r.motion_end,
-        crate::pipeline::stages::rest_first_hz(&model, &r),
+        crate::pipeline::stages::rest_first_hz(&model, &act.cylinders, &r),
     );
     let report = json!({
         "boom": spec.name,
@@ -321,7 +323,14 @@ pub fn run(a: &SimulateArgs) -> crate::Result<()> {
     });
     let sim_tab = sim_table(&model, &r);
     let csv = sim_tab.to_csv()?;
-    let page = crate::report::html::simulate_page(&spec, &model, plan_path, &sim_tab, &report)?;
+    let page = crate::report::html::simulate_page(
+        &spec,
+        &model,
+        &act.cylinders,
+        plan_path,
+        &sim_tab,
+        &report,
+    )?;
     let dir = OutputDir::create(&out)?;
     dir.write_all(&[
         ("sim.csv", &csv),

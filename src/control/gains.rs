@@ -26,9 +26,8 @@
 //! so the position loop stays well below the first boom mode (which the
 //! decentralised loop must not excite) on any boom and valve size.
 
-use super::JointGains;
 use super::spool::reference_arm;
-use crate::config::BoomSpec;
+use super::{Actuators, JointGains};
 use crate::hydraulics::{JointCylinder, first_frequencies};
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
@@ -49,17 +48,22 @@ pub const DERIVATIVE_TIME: f64 = 0.1;
 /// frequency (a boom without bending modes): 2 Hz.
 const FALLBACK_W1: f64 = 2.0 * std::f64::consts::TAU;
 
-/// Least first natural frequency (rad/s) with the oil columns over the
-/// poses `poses` (rad), each at its static equilibrium.
+/// Least first natural frequency (rad/s) with the oil columns of
+/// `cylinders` ([`crate::hydraulics::cylinders`]) over the poses `poses`
+/// (rad), each at its static equilibrium.
 ///
 /// # Errors
-/// From the static equilibrium or the modal analysis.
-pub fn least_first_frequency(model: &Model, poses: &[&[f64]]) -> crate::Result<f64> {
+/// From the static equilibrium.
+pub fn least_first_frequency(
+    model: &Model,
+    cylinders: &[Option<JointCylinder>],
+    poses: &[&[f64]],
+) -> crate::Result<f64> {
     let mut ws = Workspace::new(model);
     let mut w1 = f64::INFINITY;
     for alpha in poses {
         let st = equilibrium(model, &mut ws, alpha)?;
-        let (f1, _) = first_frequencies(model, &mut ws, &st.z)?;
+        let (f1, _) = first_frequencies(model, cylinders, &mut ws, &st.z);
         if f1.is_finite() && f1 > 0.0 {
             w1 = w1.min(std::f64::consts::TAU * f1);
         }
@@ -68,17 +72,17 @@ pub fn least_first_frequency(model: &Model, poses: &[&[f64]]) -> crate::Result<f
 }
 
 /// Derived hydraulic gains of every joint (module docs) for the crossover
-/// `w_c = CROSSOVER_RATIO * w1` (`w1` rad/s); `cylinders[i]` is joint `i`'s
-/// cylinder (zero gains for a joint without one).
-pub fn derived(spec: &BoomSpec, cylinders: &[Option<JointCylinder>], w1: f64) -> Vec<JointGains> {
+/// `w_c = CROSSOVER_RATIO * w1` (`w1` rad/s) of the actuators `act`
+/// (zero gains for a joint without a cylinder).
+pub fn derived(act: &Actuators, w1: f64) -> Vec<JointGains> {
     let wc = CROSSOVER_RATIO * w1;
-    cylinders
+    act.cylinders
         .iter()
         .enumerate()
         .map(|(i, c)| match c {
             Some(c) if c.params.q_n > 0.0 && c.params.area_a > 0.0 => {
                 let v_n = c.params.q_n / c.params.area_a;
-                let kp = wc * reference_arm(spec, i, &c.geometry) / v_n;
+                let kp = wc * reference_arm(act.joint_ranges[i], &c.geometry) / v_n;
                 JointGains {
                     kp,
                     kd: DERIVATIVE_TIME * kp,
@@ -93,20 +97,18 @@ pub fn derived(spec: &BoomSpec, cylinders: &[Option<JointCylinder>], w1: f64) ->
 mod tests {
     use super::*;
     use crate::config::default_boom;
-    use crate::hydraulics::cylinders;
 
     /// The derived gains give every joint the same first-order loop
     /// `w_c = K_p v_N / r_ref` (module docs), and the law's linearised joint
     /// rate `alpha' = (Q_N / A_A) u / r` at the reference arm returns it.
     #[test]
     fn derived_gains_set_the_crossover() {
-        let spec = default_boom();
-        let cyl = cylinders(&spec).unwrap();
+        let act = Actuators::from_spec(&default_boom()).unwrap();
         let w1 = 3.0;
-        let g = derived(&spec, &cyl, w1);
-        for (i, c) in cyl.iter().enumerate() {
+        let g = derived(&act, w1);
+        for (i, c) in act.cylinders.iter().enumerate() {
             let c = c.as_ref().unwrap();
-            let r = reference_arm(&spec, i, &c.geometry);
+            let r = reference_arm(act.joint_ranges[i], &c.geometry);
             // spool for a 1 mrad error at the reference arm, and the joint
             // rate the nominal valve flow gives it
             let u = g[i].kp * 1e-3;
@@ -125,17 +127,17 @@ mod tests {
     fn least_first_frequency_is_the_minimum() {
         let spec = default_boom();
         let model = Model::new(&spec).unwrap();
-        let a: Vec<f64> = model
-            .spec
+        let cyl = Actuators::from_spec(&spec).unwrap().cylinders;
+        let a: Vec<f64> = spec
             .links
             .iter()
             .map(|l| l.joint_range().map(|r| 0.5 * (r[0] + r[1])).unwrap_or(0.0))
             .collect();
         let mut b = a.clone();
         b[0] += 0.3;
-        let wa = least_first_frequency(&model, &[&a]).unwrap();
-        let wb = least_first_frequency(&model, &[&b]).unwrap();
-        let both = least_first_frequency(&model, &[&a, &b]).unwrap();
+        let wa = least_first_frequency(&model, &cyl, &[&a]).unwrap();
+        let wb = least_first_frequency(&model, &cyl, &[&b]).unwrap();
+        let both = least_first_frequency(&model, &cyl, &[&a, &b]).unwrap();
         assert_eq!(both, wa.min(wb));
         assert!(wa > 0.5 && wa < 60.0, "{wa}");
     }

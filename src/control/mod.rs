@@ -32,6 +32,7 @@ pub mod seed;
 pub mod spool;
 
 use crate::config::{ActuatorKind, BoomSpec, LinkSpec};
+use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::sat_spool;
 use crate::model::Model;
 use crate::model::cylinder::CylinderGeometry;
@@ -63,6 +64,54 @@ pub(crate) fn sign(x: f64) -> f64 {
 #[inline]
 pub fn spool_command(kp: f64, kd: f64, e: f64, edot: f64, r: f64, u_ff: f64) -> f64 {
     sat_spool(u_ff - sign(r) * (kp * e + kd * edot))
+}
+
+/// Joint `l`'s gains from its `[links.control]` table, if it has one.
+fn file_gains(l: &LinkSpec) -> Option<JointGains> {
+    l.control.map(|c| JointGains { kp: c.kp, kd: c.kd })
+}
+
+/// The boom file's actuation, built once from it and handed to the
+/// simulation and the controller (model.md 6, 7): per joint, base to tip,
+/// its cylinder (pin geometry and hydraulic parameters), its joint range
+/// and the gains of its `[links.control]`, with the actuator those gains are
+/// tuned for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Actuators {
+    /// Each joint's cylinder ([`crate::hydraulics::cylinders`]; `None`
+    /// without one).
+    pub cylinders: Vec<Option<JointCylinder>>,
+    /// rad, each joint's range (`None` without one): the gain schedule's
+    /// reference arm is taken at its middle ([`spool::reference_arm`]).
+    pub joint_ranges: Vec<Option<[f64; 2]>>,
+    /// Each joint's `[links.control]` gains (`None` without the table).
+    pub gains: Vec<Option<JointGains>>,
+    /// The file's `[simulation] actuator`: what [`Self::gains`] are meant for.
+    pub tuned_for: ActuatorKind,
+}
+
+impl Actuators {
+    /// From a validated boom file.
+    ///
+    /// # Errors
+    /// [`Error::Input`] from [`crate::hydraulics::cylinders`] for an invalid
+    /// cylinder.
+    pub fn from_spec(spec: &BoomSpec) -> Result<Self> {
+        Ok(Self {
+            cylinders: crate::hydraulics::cylinders(spec)?,
+            joint_ranges: spec.links.iter().map(|l| l.joint_range()).collect(),
+            gains: spec.links.iter().map(file_gains).collect(),
+            tuned_for: spec.simulation.actuator,
+        })
+    }
+
+    /// Each joint's cylinder pin geometry (`None` without a cylinder).
+    pub fn geometry(&self) -> Vec<Option<CylinderGeometry>> {
+        self.cylinders
+            .iter()
+            .map(|c| c.as_ref().map(|c| c.geometry))
+            .collect()
+    }
 }
 
 /// PD gains of one joint. Units depend on the actuator: hydraulic `kp` in
@@ -110,35 +159,42 @@ impl Controller {
     /// # Errors
     /// [`Error::Input`] naming the link and key of a bad gain.
     pub fn from_spec(boom: &BoomSpec, actuator: ActuatorKind) -> Result<Self> {
+        let file: Vec<Option<JointGains>> = boom.links.iter().map(file_gains).collect();
+        Self::from_file_gains(&file, actuator, |i| match boom.links.get(i) {
+            Some(l) => l.display_name(i),
+            None => LinkSpec::placeholder().display_name(i),
+        })
+    }
+
+    /// [`Self::from_spec`] from the file's gains `file[i]` (joint `i`'s
+    /// `[links.control]`), naming joint `i` in messages as `name(i)`.
+    fn from_file_gains(
+        file: &[Option<JointGains>],
+        actuator: ActuatorKind,
+        name: impl Fn(usize) -> String,
+    ) -> Result<Self> {
         let default = match actuator {
             ActuatorKind::Hydraulic => Self::DEFAULT_HYDRAULIC,
             ActuatorKind::Seed => Self::DEFAULT_SEED,
         };
-        let gains = boom
-            .links
-            .iter()
-            .map(|l| {
-                l.control
-                    .map(|c| JointGains { kp: c.kp, kd: c.kd })
-                    .unwrap_or(default)
-            })
-            .collect();
+        let gains = file.iter().map(|g| g.unwrap_or(default)).collect();
         let c = Self {
             actuator,
             gains,
             spool_limit: Self::DEFAULT_SPOOL_LIMIT,
         };
-        c.validate_named(Some(boom))?;
+        c.validate_named(name)?;
         Ok(c)
     }
 
-    /// The controller a simulation with `actuator` applies to `model` along
-    /// the plan poses `poses` (rad, [`seed::pose_indices`] of the plan);
-    /// `geometry[i]` is joint `i`'s cylinder (`None` without one).
+    /// The controller a simulation with `actuator` applies to `model`, driven
+    /// by `act`, along the plan poses `poses` (rad, [`seed::pose_indices`] of
+    /// the plan); `geometry[i]` is joint `i`'s cylinder (`None` without one).
     ///
-    /// The boom file's gains ([`Self::from_spec`]) are meant for the file's
-    /// `[simulation] actuator`. Where they are missing or meant for the other
-    /// actuator they are derived from the boom along the plan:
+    /// The boom file's gains ([`Actuators::gains`]) are meant for the file's
+    /// `[simulation] actuator` ([`Actuators::tuned_for`]). Where they are
+    /// missing or meant for the other actuator they are derived from the
+    /// boom along the plan:
     /// - `hydraulic`: a joint without `[links.control]`, or every joint of a
     ///   file tuned for `seed` (seed force gains as spool gains would
     ///   saturate the valve), gets [`gains::derived`]: the position loop at
@@ -153,23 +209,28 @@ impl Controller {
     /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
     pub fn for_run(
         model: &Model,
+        act: &Actuators,
         actuator: ActuatorKind,
         poses: &[&[f64]],
         geometry: &[Option<CylinderGeometry>],
     ) -> Result<Self> {
-        let mut ctrl = Self::from_spec(&model.spec, actuator)?;
-        let tuned_for = model.spec.simulation.actuator;
+        let mut ctrl = Self::from_file_gains(&act.gains, actuator, |i| {
+            if i < model.n {
+                model.link_name(i).to_string()
+            } else {
+                LinkSpec::placeholder().display_name(i)
+            }
+        })?;
+        let tuned_for = act.tuned_for;
         if actuator == ActuatorKind::Hydraulic {
-            let derive: Vec<bool> = model
-                .spec
-                .links
+            let derive: Vec<bool> = act
+                .gains
                 .iter()
-                .map(|l| tuned_for == ActuatorKind::Seed || l.control.is_none())
+                .map(|g| tuned_for == ActuatorKind::Seed || g.is_none())
                 .collect();
             if derive.iter().any(|&d| d) && !poses.is_empty() {
-                let cyl = crate::hydraulics::cylinders(&model.spec)?;
-                let w1 = gains::least_first_frequency(model, poses)?;
-                let g = gains::derived(&model.spec, &cyl, w1);
+                let w1 = gains::least_first_frequency(model, &act.cylinders, poses)?;
+                let g = gains::derived(act, w1);
                 for (i, d) in derive.iter().enumerate() {
                     if *d {
                         ctrl.gains[i] = g[i];
@@ -197,14 +258,10 @@ impl Controller {
     /// # Errors
     /// [`Error::Input`] naming the joint and key.
     pub fn validate(&self) -> Result<()> {
-        self.validate_named(None)
+        self.validate_named(|i| LinkSpec::placeholder().display_name(i))
     }
 
-    fn validate_named(&self, boom: Option<&BoomSpec>) -> Result<()> {
-        let label = |i: usize| match boom.and_then(|b| b.links.get(i)) {
-            Some(l) => l.display_name(i),
-            None => LinkSpec::placeholder().display_name(i),
-        };
+    fn validate_named(&self, label: impl Fn(usize) -> String) -> Result<()> {
         for (i, g) in self.gains.iter().enumerate() {
             for (key, v) in [("kp", g.kp), ("kd", g.kd)] {
                 if !(v.is_finite() && v >= 0.0) {

@@ -48,7 +48,7 @@
 
 use super::Controller;
 use super::feedforward::{load_feedforward, velocity_feedforward};
-use crate::config::{BoomSpec, Feedforward};
+use crate::config::Feedforward;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
 use crate::model::cylinder::CylinderGeometry;
@@ -64,24 +64,21 @@ pub struct SpoolJoint {
 }
 
 impl SpoolJoint {
-    /// From the link's joint range (model.md 6: `r_ref = |r(mid range)|`, 0
-    /// when the link has no range) and its cylinder.
-    pub fn new(spec: &BoomSpec, joint: usize, cyl: &JointCylinder) -> Self {
+    /// From the link's joint range `joint_range` (model.md 6: `r_ref =
+    /// |r(mid range)|`, at 0 when the link has no range) and its cylinder.
+    pub fn new(joint_range: Option<[f64; 2]>, cyl: &JointCylinder) -> Self {
         Self {
-            r_ref: reference_arm(spec, joint, &cyl.geometry),
+            r_ref: reference_arm(joint_range, &cyl.geometry),
             f_ext: available_force(&cyl.params).0,
         }
     }
 }
 
-/// m, reference arm `r_ref` of joint `joint`'s gain schedule: `|r|` of its
-/// cylinder `geometry` at the middle of the link's joint range (at 0 when
-/// the link has no range), floored at 1 mm.
-pub fn reference_arm(spec: &BoomSpec, joint: usize, geometry: &CylinderGeometry) -> f64 {
-    let mid = spec.links[joint]
-        .joint_range()
-        .map(|r| 0.5 * (r[0] + r[1]))
-        .unwrap_or(0.0);
+/// m, reference arm `r_ref` of a joint's gain schedule: `|r|` of its
+/// cylinder `geometry` at the middle of the joint range `joint_range` (rad;
+/// at 0 when the link has no range), floored at 1 mm.
+pub fn reference_arm(joint_range: Option<[f64; 2]>, geometry: &CylinderGeometry) -> f64 {
+    let mid = joint_range.map(|r| 0.5 * (r[0] + r[1])).unwrap_or(0.0);
     geometry.moment_arm(mid).abs().max(1e-3)
 }
 

@@ -115,17 +115,19 @@ pub struct Noise {
 /// Simulate every run with the boom `spec`, integrated as `stepping` says.
 pub fn simulate_runs(spec: &BoomSpec, runs: &[Run], stepping: Stepping) -> Result<Vec<RunOutput>> {
     let model = Model::new(spec)?;
+    let act = crate::control::Actuators::from_spec(spec)?;
+    let settings = crate::sim::coupled::SimSettings::from_spec(spec);
     runs.iter()
         .map(|run| match run {
             Run::Time(r) => {
-                let sim = replay::simulate_run(&model, r, stepping)?;
+                let sim = replay::simulate_run(spec, &model, r, stepping)?;
                 Ok(RunOutput::Time(replay::simulated_signals(&model, r, &sim)))
             }
             Run::Freq(r) => r
                 .poses
                 .iter()
                 .map(|pose| {
-                    let rep = crate::report::pose::analyse(&model, pose)?;
+                    let rep = crate::report::pose::analyse(&model, &act, &settings, pose)?;
                     let f = if rep.frequencies_hz.hydraulic.is_empty() {
                         rep.frequencies_hz.locked
                     } else {

@@ -10,7 +10,8 @@
 use std::sync::Arc;
 
 use super::log::{Signal, SignalKind, TimeRun};
-use crate::config::{ActuatorKind, Feedforward};
+use crate::config::{ActuatorKind, BoomSpec, Feedforward};
+use crate::control::Actuators;
 use crate::model::Model;
 use crate::sim::coupled::{
     JointTrajectory, SimResult, SimSample, SimSettings, SpoolRecord, simulate_plan,
@@ -81,23 +82,36 @@ pub fn output_step(t: &[f64]) -> f64 {
     d[d.len() / 2]
 }
 
-/// Replay `run` through `model`; `rtol` overrides the boom file's
-/// `[simulation] rtol`. Sample times start at 0 at the log's first row.
-pub fn replay(model: &Model, run: &TimeRun, rtol: Option<f64>) -> crate::Result<SimResult> {
-    simulate_run(model, run, rtol.into())
+/// Replay `run` through `model`, built from the boom file `spec`; `rtol`
+/// overrides the file's `[simulation] rtol`. Sample times start at 0 at the
+/// log's first row.
+pub fn replay(
+    spec: &BoomSpec,
+    model: &Model,
+    run: &TimeRun,
+    rtol: Option<f64>,
+) -> crate::Result<SimResult> {
+    simulate_run(spec, model, run, rtol.into())
 }
 
-/// Simulate `run` through `model` integrated as `stepping` says: its plan
+/// Simulate `run` through `model`, built from the boom file `spec` (its
+/// actuators and `[simulation]` settings), integrated as `stepping` says: its plan
 /// under the controller with the hydraulic actuator when it has one (over
 /// the log's span, the rest after the plan's end settling), else a replay
 /// of its spool commands.
 /// Sample times start at 0 at the log's first row.
-pub fn simulate_run(model: &Model, run: &TimeRun, stepping: Stepping) -> crate::Result<SimResult> {
+pub fn simulate_run(
+    spec: &BoomSpec,
+    model: &Model,
+    run: &TimeRun,
+    stepping: Stepping,
+) -> crate::Result<SimResult> {
     let t0 = run.t[0];
     let duration = run.t[run.t.len() - 1] - t0;
+    let act = Actuators::from_spec(spec)?;
     if let Some(plan) = &run.plan {
-        let base = SimSettings::from_spec(&model.spec);
-        let traj = build_trajectory(model, plan, base.feedforward)?;
+        let base = SimSettings::from_spec(spec);
+        let traj = build_trajectory(model, &act, plan, base.feedforward)?;
         let s = SimSettings {
             actuator: ActuatorKind::Hydraulic,
             dt_output: output_step(&run.t),
@@ -105,23 +119,23 @@ pub fn simulate_run(model: &Model, run: &TimeRun, stepping: Stepping) -> crate::
             integrator: stepping.settings(base.integrator),
             ..base
         };
-        return simulate_plan(model, &traj, &s);
+        return simulate_plan(model, &act, &traj, &s);
     }
     let rec = SpoolRecord {
         t: run.t.iter().map(|t| t - t0).collect(),
         u: run.u.clone(),
     };
-    let hold = JointTrajectory::hold(model, &run.alpha0, duration)?;
+    let hold = JointTrajectory::hold(model, &act, &run.alpha0, duration)?;
     let mut s = SimSettings {
         actuator: ActuatorKind::Hydraulic,
         feedforward: Feedforward::Static,
         dt_output: output_step(&run.t),
         settle: 0.0,
         spool: Some(Arc::new(rec)),
-        ..SimSettings::from_spec(&model.spec)
+        ..SimSettings::from_spec(spec)
     };
     s.integrator = stepping.settings(s.integrator);
-    simulate_plan(model, &hold, &s)
+    simulate_plan(model, &act, &hold, &s)
 }
 
 /// The value of signal `sig` in a simulated sample, in the log's unit.

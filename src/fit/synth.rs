@@ -69,7 +69,7 @@ pub fn synthesize(
 ) -> crate::Result<TimeRun> {
     let run = template(spec, alpha0.to_vec(), t, u, None);
     let model = Model::new(spec)?;
-    let run = fill(&model, run, rtol)?;
+    let run = fill(spec, &model, run, rtol)?;
     // the first row's angles as simulated (static equilibrium at alpha0)
     debug_assert!(
         run.signals
@@ -92,7 +92,7 @@ pub fn synthesize_plan(
     let alpha0 = plan.alpha[0].clone();
     let u = vec![vec![0.0; alpha0.len()]; t.len()];
     let run = template(spec, alpha0, t, u, Some(Arc::new(plan)));
-    fill(&Model::new(spec)?, run, rtol)
+    fill(spec, &Model::new(spec)?, run, rtol)
 }
 
 fn template(
@@ -138,8 +138,13 @@ fn template(
     }
 }
 
-fn fill(model: &Model, mut run: TimeRun, rtol: Option<f64>) -> crate::Result<TimeRun> {
-    let r = simulate_run(model, &run, rtol.into())?;
+fn fill(
+    spec: &BoomSpec,
+    model: &Model,
+    mut run: TimeRun,
+    rtol: Option<f64>,
+) -> crate::Result<TimeRun> {
+    let r = simulate_run(spec, model, &run, rtol.into())?;
     let sim = super::replay::simulated_signals(model, &run, &r);
     for (s, v) in run.signals.iter_mut().zip(sim) {
         s.values = v;

@@ -52,11 +52,16 @@ pub fn cylinders(spec: &BoomSpec) -> crate::Result<Vec<Option<JointCylinder>>> {
 
 /// Oil-column joint stiffness `k_alpha_i = r_i^2 beta (A_A^2 / V_A + A_B^2 / V_B)`
 /// (N m/rad, model.md 5c) of every joint at joint angles `alpha`; 0 for a
-/// joint without a cylinder. `None` when no joint has a cylinder.
-pub fn oil_joint_stiffness(model: &Model, alpha: &[f64]) -> crate::Result<Option<Vec<f64>>> {
+/// joint without a cylinder (`cylinders[i]`, [`cylinders`]). `None` when no
+/// joint has a cylinder.
+pub fn oil_joint_stiffness(
+    model: &Model,
+    cylinders: &[Option<JointCylinder>],
+    alpha: &[f64],
+) -> Option<Vec<f64>> {
     let mut any = false;
     let mut k = vec![0.0; model.n];
-    for (i, c) in cylinders(&model.spec)?.iter().enumerate() {
+    for (i, c) in cylinders.iter().enumerate() {
         if let Some(JointCylinder {
             geometry: g,
             params: p,
@@ -66,17 +71,18 @@ pub fn oil_joint_stiffness(model: &Model, alpha: &[f64]) -> crate::Result<Option
             k[i] = actuator::joint_stiffness(p, g.length(alpha[i]), g.moment_arm(alpha[i]));
         }
     }
-    Ok(any.then_some(k))
+    any.then_some(k)
 }
 
 /// First (and second) natural frequency in Hz at the static pose `z`:
 /// with the oil-column joint stiffness where the boom has cylinders, joints
-/// locked otherwise.
+/// locked otherwise (`cylinders[i]`, [`cylinders`]).
 pub fn first_frequencies(
     model: &Model,
+    cylinders: &[Option<JointCylinder>],
     ws: &mut Workspace,
     z: &[f64],
-) -> crate::Result<(f64, f64)> {
+) -> (f64, f64) {
     let alpha = model.alphas(z);
     let mut grad = vec![0.0; model.ndof];
     potential_gradient(model, ws, z, &mut grad);
@@ -86,12 +92,12 @@ pub fn first_frequencies(
         iterations: 0,
         residual: 0.0,
     };
-    let f = match oil_joint_stiffness(model, &alpha)? {
+    let f = match oil_joint_stiffness(model, cylinders, &alpha) {
         Some(k) => frequencies(model, ws, &st, &JointCondition::Hydraulic(k)),
         None => frequencies(model, ws, &st, &JointCondition::Locked),
     };
-    Ok((
+    (
         f.first().copied().unwrap_or(f64::NAN),
         f.get(1).copied().unwrap_or(f64::NAN),
-    ))
+    )
 }

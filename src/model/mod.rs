@@ -171,8 +171,6 @@ impl LinkIntegrals {
 /// The constant model.
 #[derive(Debug, Clone)]
 pub struct Model {
-    /// The boom file it was built from.
-    pub spec: BoomSpec,
     /// Links base to tip.
     pub links: Vec<LinkModel>,
     /// Number of joints (= links).
@@ -309,7 +307,6 @@ impl Model {
             offset += 1 + m;
         }
         let mut model = Self {
-            spec: spec.clone(),
             n: links.len(),
             ndof: offset,
             links,

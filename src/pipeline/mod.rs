@@ -10,6 +10,7 @@ pub mod retime;
 pub mod stages;
 
 use crate::config::{ActuatorKind, BoomSpec, Feedforward, Profile};
+use crate::control::Actuators;
 pub use crate::hydraulics::first_frequencies;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::PlannerKind;
@@ -105,10 +106,11 @@ pub fn solve(
 ) -> crate::Result<SolveOutcome> {
     let t_all = Instant::now();
     let model = Model::new(spec)?;
+    let act = Actuators::from_spec(spec)?;
     let mut ws = Workspace::new(&model);
     let path = stages::read_and_resample(spec, path_file)?;
     let plan = stages::plan_joints(&model, spec, o, &path.rs)?;
-    let time = stages::time_law(&model, &mut ws, spec, o, &path.rs, &plan.plan)?;
+    let time = stages::time_law(&model, &act, &mut ws, spec, o, &path.rs, &plan.plan)?;
     crate::io::bound_output(
         time.law.timed.law.duration() + o.settle,
         "the motion's duration (the time law) plus the settle window",
@@ -116,9 +118,9 @@ pub fn solve(
         "the output step (--dt or [simulation] dt_output)",
         model.n,
     )?;
-    let sampled = stages::sample_plan(&model, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
-    let sim = stages::simulate(&model, spec, o, &sampled)?;
-    let judged = stages::judge(&model, spec, o, &path.path, &sampled, &sim)?;
+    let sampled = stages::sample_plan(&model, &act, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
+    let sim = stages::simulate(&model, &act, spec, o, &sampled)?;
+    let judged = stages::judge(&model, &act, spec, o, &path.path, &sampled, &sim)?;
     let all = stages::Stages {
         spec,
         boom_source,
@@ -144,6 +146,7 @@ pub fn solve(
             crate::report::html::solve_page(
                 spec,
                 &model,
+                &act.cylinders,
                 &plan_table,
                 &sim_table,
                 &report,

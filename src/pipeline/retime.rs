@@ -5,6 +5,7 @@
 //! is exceeded the law is made slower and produced again.
 
 use crate::config::{BoomSpec, Profile};
+use crate::hydraulics::JointCylinder;
 use crate::model::Model;
 use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
@@ -61,10 +62,10 @@ pub struct ForceRow {
 /// The quasi-static force rows of every cylinder joint at the grid points
 /// `s` (model.md 7b): the joint torque `tau = a s'' + b s'^2 + c` of
 /// [`QuasiStatic`] over the moment arm `r(alpha)`, and the available force
-/// in each direction.
+/// in each direction; `cylinders[i]` is joint `i`'s cylinder.
 pub fn force_rows(
     model: &Model,
-    spec: &BoomSpec,
+    cylinders: &[Option<JointCylinder>],
     jp: &JointPath,
     s: &[f64],
 ) -> crate::Result<Vec<ForceRow>> {
@@ -72,7 +73,7 @@ pub fn force_rows(
     let mut qs = QuasiStatic::new(model);
     let mut rows = Vec::new();
     let mut geos = Vec::new();
-    for (i, c) in crate::hydraulics::cylinders(spec)?.iter().enumerate() {
+    for (i, c) in cylinders.iter().enumerate() {
         if let Some(c) = c {
             let (ext, ret) = crate::hydraulics::actuator::available_force(&c.params);
             geos.push(c.geometry);
@@ -218,6 +219,7 @@ pub struct Retimed {
 pub fn retime(
     model: &Model,
     spec: &BoomSpec,
+    cylinders: &[Option<JointCylinder>],
     maker: &LawMaker<'_>,
     jp: &JointPath,
     base: &Constraints,
@@ -279,6 +281,7 @@ pub fn retime(
         let tt: Vec<f64> = samples.iter().map(|s| s.t).collect();
         let inverse = inverse_dynamics(
             model,
+            cylinders,
             JointMotion {
                 t: &tt,
                 alpha: &motion.alpha,

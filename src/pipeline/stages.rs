@@ -6,8 +6,9 @@
 use super::SolveOptions;
 use super::retime::{self, ForceRow, LawMaker, Retimed};
 use crate::config::{ActuatorKind, BoomSpec, Feedforward, Profile};
+use crate::control::Actuators;
 use crate::hydraulics::actuator::{HydraulicParams, force_ratio};
-use crate::hydraulics::first_frequencies;
+use crate::hydraulics::{JointCylinder, first_frequencies};
 use crate::model::dynamics::potential_gradient;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
@@ -32,12 +33,12 @@ use std::time::Instant;
 /// Hz, the first natural frequency at the simulated run's last state (the
 /// boom at rest; NaN when it cannot be computed): the residual metric's
 /// trend filter is set from it.
-pub fn rest_first_hz(model: &Model, sim: &SimResult) -> f64 {
+pub fn rest_first_hz(model: &Model, cylinders: &[Option<JointCylinder>], sim: &SimResult) -> f64 {
     let Some(last) = sim.samples.last() else {
         return f64::NAN;
     };
     let mut ws = Workspace::new(model);
-    first_frequencies(model, &mut ws, &last.y[..model.ndof]).map_or(f64::NAN, |f| f.0)
+    first_frequencies(model, cylinders, &mut ws, &last.y[..model.ndof]).0
 }
 
 /// Linear interpolation of `ys(xs)` at `x`, clamped to the ends.
@@ -210,6 +211,7 @@ impl Modes {
     /// static poses.
     pub fn along(
         model: &Model,
+        cylinders: &[Option<JointCylinder>],
         ws: &mut Workspace,
         rs: &Resampled,
         pl: &Plan,
@@ -226,7 +228,7 @@ impl Modes {
             } else {
                 j * (rs.s.len() - 1) / (nmodes - 1)
             };
-            let (a, b) = first_frequencies(model, ws, &pl.z_static[k])?;
+            let (a, b) = first_frequencies(model, cylinders, ws, &pl.z_static[k]);
             m.s.push(rs.s[k]);
             m.first.push(a);
             m.second.push(b);
@@ -302,6 +304,7 @@ pub struct TimeStage {
 /// ([`retime::retime`]).
 pub fn time_law(
     model: &Model,
+    act: &Actuators,
     ws: &mut Workspace,
     spec: &BoomSpec,
     o: &SolveOptions,
@@ -316,14 +319,14 @@ pub fn time_law(
     // quasi-static cylinder forces along the path (model.md 7b):
     // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
     let margin = spec.limits.force_margin;
-    let force_rows = retime::force_rows(model, spec, &jp, &rs.s)?;
+    let force_rows = retime::force_rows(model, &act.cylinders, &jp, &rs.s)?;
     check_holding(&force_rows, margin, rs, model)?;
     // the limits themselves (every sampled trajectory is checked against
     // these; the law's constraints may be tightened to meet them)
     let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
     let optimal: Timed = timing::optimal(&limits_cons)?;
     let optimal_duration = optimal.law.duration();
-    let modes = Modes::along(model, ws, rs, pl)?;
+    let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
     let shaped = ShapedOptions {
         damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
         ..Default::default()
@@ -338,6 +341,7 @@ pub fn time_law(
     let law = retime::retime(
         model,
         spec,
+        &act.cylinders,
         &maker,
         &jp,
         &base,
@@ -404,8 +408,10 @@ pub struct SampledPlan {
 /// flow, the flexible inverse dynamics' forces (model.md 7b), and the
 /// controller's feed-forward. A force past the margin on the samples stops
 /// the run (exit 3) naming the cylinder and the time.
+#[allow(clippy::too_many_arguments)]
 pub fn sample_plan(
     model: &Model,
+    act: &Actuators,
     ws: &mut Workspace,
     spec: &BoomSpec,
     o: &SolveOptions,
@@ -445,7 +451,7 @@ pub fn sample_plan(
         })
         .collect();
     let taupath = JointPath::new(&rs.s, &tau_s)?;
-    let cyls = crate::hydraulics::cylinders(spec)?;
+    let cyls = &act.cylinders;
     let hyd: Vec<Option<HydraulicParams>> = cyls.iter().map(|c| c.map(|c| c.params)).collect();
     let geos: Vec<_> = cyls.iter().map(|c| c.map(|c| c.geometry)).collect();
     let m = samples.len();
@@ -611,6 +617,7 @@ pub fn sample_plan(
 /// applied when the file names one.
 pub fn simulate(
     model: &Model,
+    act: &Actuators,
     spec: &BoomSpec,
     o: &SolveOptions,
     sp: &SampledPlan,
@@ -626,10 +633,16 @@ pub fn simulate(
         // The boom as built differs from the one planned for: only the
         // simulated plant changes; the plan, shaper and feed-forward stay.
         Some(me) => {
-            let plant = Model::new(&me.apply(spec))?;
-            simulate_plan(&plant, &sp.trajectory, &settings)
+            let built = me.apply(spec);
+            let plant = Model::new(&built)?;
+            simulate_plan(
+                &plant,
+                &Actuators::from_spec(&built)?,
+                &sp.trajectory,
+                &settings,
+            )
         }
-        None => simulate_plan(model, &sp.trajectory, &settings),
+        None => simulate_plan(model, act, &sp.trajectory, &settings),
     }
 }
 
@@ -657,6 +670,7 @@ pub struct Judged {
 /// ([`run_limits`]); the hydraulic energy over the motion; the plots.
 pub fn judge(
     model: &Model,
+    act: &Actuators,
     spec: &BoomSpec,
     o: &SolveOptions,
     path: &PathSpec,
@@ -667,7 +681,7 @@ pub fn judge(
     let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
     let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
     let te = tip_error(&ts, &tips, &ptips);
-    let f1_rest = rest_first_hz(model, sim);
+    let f1_rest = rest_first_hz(model, &act.cylinders, sim);
     let rv = residual(&ts, &tips, sim.motion_end, f1_rest);
     let d = detrend(&ts, &tips, sim.motion_end, f1_rest);
     let trend_rest = d.trend.last().copied().unwrap_or([0.0, 0.0]);

@@ -15,7 +15,7 @@
 
 use super::Table;
 use crate::config::{BeamKinematics, BoomSpec};
-use crate::hydraulics::first_frequencies;
+use crate::hydraulics::{JointCylinder, first_frequencies};
 use crate::model::Model;
 use crate::model::kinematics::rotate;
 use crate::model::shapes::{CantileverMode, MAX_MODES, gauss_legendre};
@@ -199,6 +199,8 @@ pub struct PageInput<'a> {
     pub spec: &'a BoomSpec,
     /// The model built from it.
     pub model: &'a Model,
+    /// Its cylinders ([`crate::hydraulics::cylinders`]).
+    pub cylinders: &'a [Option<JointCylinder>],
     /// `plan.csv`.
     pub plan: &'a Table,
     /// `sim.csv`.
@@ -933,11 +935,10 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
         let mut ws = crate::model::Workspace::new(model);
         let (mut t, mut f1, mut f2) = (Vec::new(), Vec::new(), Vec::new());
         for k in frame_rows(pt.len(), FREQUENCY_POSES) {
-            if let Ok((a, b)) = first_frequencies(model, &mut ws, &plan_z[k]) {
-                t.push(pt[k]);
-                f1.push(a);
-                f2.push(b);
-            }
+            let (a, b) = first_frequencies(model, inp.cylinders, &mut ws, &plan_z[k]);
+            t.push(pt[k]);
+            f1.push(a);
+            f2.push(b);
         }
         if !t.is_empty() {
             plots.push(plot(
@@ -1036,6 +1037,7 @@ pub fn extract(html: &str) -> Option<PageData> {
 pub fn solve_page(
     spec: &BoomSpec,
     model: &Model,
+    cylinders: &[Option<JointCylinder>],
     plan: &Table,
     sim: &Table,
     report: &impl Serialize,
@@ -1046,6 +1048,7 @@ pub fn solve_page(
     page(&PageInput {
         spec,
         model,
+        cylinders,
         plan,
         sim,
         report: &report,
@@ -1059,6 +1062,7 @@ pub fn solve_page(
 pub fn simulate_page(
     spec: &BoomSpec,
     model: &Model,
+    cylinders: &[Option<JointCylinder>],
     plan_file: &std::path::Path,
     sim: &Table,
     report: &Value,
@@ -1084,6 +1088,7 @@ pub fn simulate_page(
     page(&PageInput {
         spec,
         model,
+        cylinders,
         plan: &plan,
         sim,
         report,

@@ -3,12 +3,14 @@
 //! arms and forces, natural frequencies locked / free / hydraulic
 //! (model.md sections 5, 5c, 6).
 
+use crate::control::Actuators;
 use crate::hydraulics::actuator::force_ratio;
 use crate::hydraulics::{JointCylinder, oil_joint_stiffness};
 use crate::model::kinematics::{frames, tip};
 use crate::model::modal::{JointCondition, frequencies};
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
+use crate::sim::coupled::SimSettings;
 use serde::Serialize;
 
 /// One cylinder at the pose.
@@ -70,8 +72,14 @@ pub struct PoseReport {
     pub closed_loop_error: Option<String>,
 }
 
-/// Analyse the pose `alpha` (rad, relative).
-pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
+/// Analyse the pose `alpha` (rad, relative) of `model` driven by `act`; the
+/// closed loop with the simulation settings `sim`.
+pub fn analyse(
+    model: &Model,
+    act: &Actuators,
+    sim: &SimSettings,
+    alpha: &[f64],
+) -> crate::Result<PoseReport> {
     if alpha.len() != model.n {
         return Err(crate::Error::Usage(format!(
             "--alpha: {} angles given, the boom has {} joints",
@@ -86,10 +94,7 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
     let mut fr = vec![Default::default(); model.n + 1];
     frames(model, &st.z, &mut fr);
     let mut cylinders = Vec::new();
-    for (i, c) in crate::hydraulics::cylinders(&model.spec)?
-        .iter()
-        .enumerate()
-    {
+    for (i, c) in act.cylinders.iter().enumerate() {
         if let Some(JointCylinder {
             geometry: g,
             params: p,
@@ -120,15 +125,14 @@ pub fn analyse(model: &Model, alpha: &[f64]) -> crate::Result<PoseReport> {
              own weight (raise `ei`)"
         )));
     }
-    let hydraulic = match oil_joint_stiffness(model, alpha)? {
+    let hydraulic = match oil_joint_stiffness(model, &act.cylinders, alpha) {
         Some(k) => frequencies(model, &mut ws, &st, &JointCondition::Hydraulic(k)),
         None => vec![],
     };
     let (closed_loop, closed_loop_error) = if hydraulic.is_empty() {
         (vec![], None)
     } else {
-        let settings = crate::sim::coupled::SimSettings::from_spec(&model.spec);
-        match crate::sim::linear::closed_loop_modes(model, alpha, &settings, 2) {
+        match crate::sim::linear::closed_loop_modes(model, act, alpha, sim, 2) {
             Ok(m) => (m, None),
             Err(e) => (vec![], Some(e.to_string())),
         }

@@ -24,11 +24,11 @@ use super::rosenbrock::RosenbrockW;
 use crate::config::{ActuatorKind, Feedforward};
 use crate::control::damping::{self, Corners};
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
-use crate::control::{Controller, seed};
+use crate::control::{Actuators, Controller, seed};
+use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{
     self, ActuatorState, HydraulicParams, derivatives, holding_state,
 };
-use crate::hydraulics::{JointCylinder, cylinders};
 use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
 use crate::model::kinematics::tip;
@@ -170,11 +170,17 @@ impl JointTrajectory {
         ];
     }
 
-    /// A plan that holds `alpha` still for `duration` (tests, `simulate`).
-    pub fn hold(model: &Model, alpha: &[f64], duration: f64) -> crate::Result<Self> {
+    /// A plan that holds `alpha` still for `duration` (tests, `simulate`),
+    /// its forces those of the cylinders of `act`.
+    pub fn hold(
+        model: &Model,
+        act: &Actuators,
+        alpha: &[f64],
+        duration: f64,
+    ) -> crate::Result<Self> {
         let mut ws = Workspace::new(model);
         let st = equilibrium(model, &mut ws, alpha)?;
-        let drives = drives(model, ActuatorKind::Seed)?;
+        let drives = drives(model, act, ActuatorKind::Seed);
         let f: Vec<f64> = drives
             .iter()
             .enumerate()
@@ -247,41 +253,35 @@ impl Drive {
     }
 }
 
-/// Drives of every joint for an actuator kind; hydraulic state offsets start
-/// at `2 ndof`; the seed law's cylinder spring off.
-pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
+/// Drives of every joint of `model` by the actuators `act` for an actuator
+/// kind; hydraulic state offsets start at `2 ndof`; the seed law's cylinder
+/// spring off.
+pub fn drives(model: &Model, act: &Actuators, kind: ActuatorKind) -> Vec<Drive> {
     let mut off = 2 * model.ndof;
     let mut out = Vec::with_capacity(model.n);
-    for (i, (l, cyl)) in model
-        .spec
-        .links
-        .iter()
-        .zip(cylinders(&model.spec)?)
-        .enumerate()
-    {
-        let d = match cyl {
+    for (i, cyl) in act.cylinders.iter().enumerate() {
+        let d = match *cyl {
             None => Drive::Torque,
             Some(jc) => {
                 let JointCylinder {
                     geometry: geo,
                     params,
                 } = jc;
-                let c = l.cylinder.as_ref().expect("a joint cylinder has its spec");
                 match kind {
                     ActuatorKind::Hydraulic => {
                         let d = Drive::Hydraulic {
                             geo,
                             params,
                             state_offset: off,
-                            law: SpoolJoint::new(&model.spec, i, &jc),
+                            law: SpoolJoint::new(act.joint_ranges[i], &jc),
                         };
                         off += 3;
                         d
                     }
                     ActuatorKind::Seed => Drive::Seed {
                         geo,
-                        c: c.friction_viscous,
-                        m_v: c.moving_mass,
+                        c: params.c_v,
+                        m_v: params.moving_mass,
                         params,
                         spring: false,
                     },
@@ -290,7 +290,7 @@ pub fn drives(model: &Model, kind: ActuatorKind) -> crate::Result<Vec<Drive>> {
         };
         out.push(d);
     }
-    Ok(out)
+    out
 }
 
 /// Simulation settings (documented defaults; `validate`).
@@ -511,13 +511,14 @@ pub struct CoupledSystem<'a> {
 }
 
 impl<'a> CoupledSystem<'a> {
-    /// Build for a model, plan and settings.
+    /// Build for a model driven by the actuators `act`, a plan and settings.
     pub fn new(
         model: &'a Model,
+        act: &Actuators,
         plan: &'a JointTrajectory,
         s: &SimSettings,
     ) -> crate::Result<Self> {
-        let mut drives = drives(model, s.actuator)?;
+        let mut drives = drives(model, act, s.actuator);
         for d in &mut drives {
             if let Drive::Seed { spring, .. } = d {
                 *spring = s.seed_spring;
@@ -526,7 +527,7 @@ impl<'a> CoupledSystem<'a> {
         let geometry: Vec<_> = drives.iter().map(|d| d.geometry().copied()).collect();
         let picks = seed::pose_indices(plan.alpha.len());
         let poses: Vec<&[f64]> = picks.iter().map(|&k| plan.alpha[k].as_slice()).collect();
-        let ctrl = Controller::for_run(model, s.actuator, &poses, &geometry)?;
+        let ctrl = Controller::for_run(model, act, s.actuator, &poses, &geometry)?;
         if s.actuator == ActuatorKind::Seed {
             // the linearised closed loop must be stable along the whole plan
             // (control::seed::closed_loop_stiffness)
@@ -559,6 +560,7 @@ impl<'a> CoupledSystem<'a> {
         let damping = if s.active_damping > 0.0 && n_h > 0 {
             Some(ActiveDamping::new(
                 model,
+                &act.cylinders,
                 plan,
                 &drives,
                 s.active_damping,
@@ -570,7 +572,7 @@ impl<'a> CoupledSystem<'a> {
         let filters = if damping.is_some() { 2 * n_h } else { 0 };
         let compression_window = if s.compression_feedforward && n_h > 0 && s.spool.is_none() {
             crate::control::spool::COMPRESSION_WINDOW * std::f64::consts::TAU
-                / crate::control::gains::least_first_frequency(model, &poses)?
+                / crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?
         } else {
             0.0
         };
@@ -889,15 +891,17 @@ impl<'a> CoupledSystem<'a> {
     }
 }
 
-/// Simulate `plan` through the motion and `settle` seconds after it.
+/// Simulate `plan` through `model` driven by the actuators `act`, through
+/// the motion and `settle` seconds after it.
 pub fn simulate_plan(
     model: &Model,
+    act: &Actuators,
     plan: &JointTrajectory,
     s: &SimSettings,
 ) -> crate::Result<SimResult> {
     s.validate()?;
     let start = std::time::Instant::now();
-    let mut sys = CoupledSystem::new(model, plan, s)?;
+    let mut sys = CoupledSystem::new(model, act, plan, s)?;
     let y0 = sys.initial_state()?;
     let t_end = plan.duration() + s.settle;
     let nd = model.ndof;
@@ -1117,12 +1121,14 @@ struct ActiveDamping {
 }
 
 impl ActiveDamping {
-    /// For `plan` on `model` with the `drives` of a run: the corners from
-    /// the first two frequencies (oil-column joints, model.md 5c) of
+    /// For `plan` on `model` with the `drives` of a run and the cylinders
+    /// `cylinders` ([`Actuators::cylinders`]): the corners from the first
+    /// two frequencies (oil-column joints, model.md 5c) of
     /// [`damping::SCHEDULE_POSES`] planned poses evenly in time, the filter
     /// states from index `first` on.
     fn new(
         model: &Model,
+        cylinders: &[Option<JointCylinder>],
         plan: &JointTrajectory,
         drives: &[Drive],
         gain: f64,
@@ -1135,7 +1141,7 @@ impl ActiveDamping {
         for j in 0..m {
             let k = if m == 1 { 0 } else { j * (n - 1) / (m - 1) };
             let st = equilibrium(model, &mut ws, &plan.alpha[k])?;
-            let (f1, f2) = crate::hydraulics::first_frequencies(model, &mut ws, &st.z)?;
+            let (f1, f2) = crate::hydraulics::first_frequencies(model, cylinders, &mut ws, &st.z);
             if !(f1.is_finite() && f1 > 0.0) {
                 return Err(crate::Error::Numerical(format!(
                     "active damping: no first frequency at plan sample {k} ({f1} Hz)"

@@ -78,7 +78,7 @@
 //! (about 5 per sample at the defaults; one takes 11-14 us for this boom on
 //! a busy 2-core machine, where the 500-sample plan took 13-27 ms).
 
-use crate::config::ActuatorKind;
+use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{
     HydraulicParams, force_ratio, friction_force, pressures_for_force,
 };
@@ -87,7 +87,7 @@ use crate::model::dynamics::{Parts, evaluate};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
-use crate::sim::coupled::{Drive, JointTrajectory, drives};
+use crate::sim::coupled::JointTrajectory;
 use crate::sim::integrator::{IntegratorSettings, Stats};
 /// The quasi-static form moved to [`super::quasi_static`]; re-exported here
 /// for the time law's callers.
@@ -392,8 +392,12 @@ impl<'m> ElasticRows<'m> {
 /// Inverse dynamics along a plan with the default settings,
 /// [`IntegratorSettings::inverse`].
 /// See [`inverse_dynamics_with`].
-pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseDynamics> {
-    inverse_dynamics_with(model, plan, &IntegratorSettings::inverse())
+pub fn inverse_dynamics(
+    model: &Model,
+    cylinders: &[Option<JointCylinder>],
+    plan: JointMotion<'_>,
+) -> Result<InverseDynamics> {
+    inverse_dynamics_with(model, cylinders, plan, &IntegratorSettings::inverse())
 }
 
 /// Inverse dynamics along a plan (model.md 7b).
@@ -412,8 +416,9 @@ pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseD
 ///    otherwise. Joints without a cylinder report the torque as their force
 ///    and NaN pressures and ratio.
 ///
-/// The cylinder parameters are those of the hydraulic actuator
-/// (`[links.cylinder]`, `[hydraulics]`); the rod's moving mass of the seed
+/// The cylinder parameters are those of the hydraulic actuator,
+/// `cylinders[i]` joint `i`'s ([`crate::hydraulics::cylinders`] of
+/// `[links.cylinder]`, `[hydraulics]`); the rod's moving mass of the seed
 /// actuator is not part of the boom's equations and is not included.
 ///
 /// # Errors
@@ -423,6 +428,7 @@ pub fn inverse_dynamics(model: &Model, plan: JointMotion<'_>) -> Result<InverseD
 /// cylinder at a dead point (`|r_i| < 1e-9` m).
 pub fn inverse_dynamics_with(
     model: &Model,
+    cylinders: &[Option<JointCylinder>],
     plan: JointMotion<'_>,
     settings: &IntegratorSettings,
 ) -> Result<InverseDynamics> {
@@ -430,14 +436,10 @@ pub fn inverse_dynamics_with(
     plan.validate(model.n)?;
     let n = model.n;
     let ns = plan.t.len();
-    let cyl: Vec<Option<(CylinderGeometry, HydraulicParams)>> =
-        drives(model, ActuatorKind::Hydraulic)?
-            .into_iter()
-            .map(|d| match d {
-                Drive::Hydraulic { geo, params, .. } => Some((geo, params)),
-                _ => None,
-            })
-            .collect();
+    let cyl: Vec<Option<(CylinderGeometry, HydraulicParams)>> = cylinders
+        .iter()
+        .map(|c| c.map(|c| (c.geometry, c.params)))
+        .collect();
 
     let mut rows = ElasticRows::new(model);
     let m = rows.qidx.len();
@@ -785,8 +787,13 @@ mod tests {
     use super::*;
     use crate::config::BoomSpec;
 
-    fn model(text: &str) -> Model {
-        Model::new(&toml::from_str::<BoomSpec>(text).expect("test boom parses")).expect("model")
+    /// The model of a boom file and its cylinders.
+    fn model(text: &str) -> (Model, Vec<Option<JointCylinder>>) {
+        let spec = toml::from_str::<BoomSpec>(text).expect("test boom parses");
+        (
+            Model::new(&spec).expect("model"),
+            crate::hydraulics::cylinders(&spec).expect("cylinders"),
+        )
     }
 
     /// Per sample, per joint.
@@ -844,7 +851,7 @@ mod tests {
 
     #[test]
     fn malformed_plans_and_settings_are_rejected() {
-        let mdl = model(ONE_LINK);
+        let (mdl, cyl) = model(ONE_LINK);
         let t = vec![0.0, 0.1, 0.1];
         let a = vec![vec![0.0]; 3];
         let plan = JointMotion {
@@ -853,7 +860,7 @@ mod tests {
             alpha_dot: &a,
             alpha_ddot: &a,
         };
-        let e = inverse_dynamics(&mdl, plan).unwrap_err();
+        let e = inverse_dynamics(&mdl, &cyl, plan).unwrap_err();
         assert!(
             matches!(e, Error::Input { .. }) && e.to_string().contains("sample 2"),
             "{e}"
@@ -870,7 +877,7 @@ mod tests {
                 alpha_ddot: &short,
             };
             assert!(matches!(
-                inverse_dynamics(&mdl, plan),
+                inverse_dynamics(&mdl, &cyl, plan),
                 Err(Error::Input { .. })
             ));
         }
@@ -881,7 +888,7 @@ mod tests {
             alpha_ddot: &[],
         };
         assert!(matches!(
-            inverse_dynamics(&mdl, plan),
+            inverse_dynamics(&mdl, &cyl, plan),
             Err(Error::Input { .. })
         ));
         let plan = JointMotion {
@@ -905,7 +912,7 @@ mod tests {
             },
         ] {
             assert!(matches!(
-                inverse_dynamics_with(&mdl, plan, &bad),
+                inverse_dynamics_with(&mdl, &cyl, plan, &bad),
                 Err(Error::Usage(_))
             ));
         }
@@ -924,7 +931,7 @@ mod tests {
             alpha_dot: &short[..1],
             alpha_ddot: &short[..1],
         };
-        let id = inverse_dynamics(&mdl, one).unwrap();
+        let id = inverse_dynamics(&mdl, &cyl, one).unwrap();
         assert_eq!(id.torque.len(), 1);
     }
 
@@ -934,7 +941,7 @@ mod tests {
     /// structural `W` and the secant `f_t`.
     #[test]
     fn elastic_rows_converge_at_third_order() {
-        let mdl = model(ONE_LINK);
+        let (mdl, cyl) = model(ONE_LINK);
         let run = |dt: f64, s: &IntegratorSettings| {
             let ns = (1.0 / dt).round() as usize + 1;
             let t: Vec<f64> = (0..ns).map(|k| k as f64 * dt).collect();
@@ -954,7 +961,7 @@ mod tests {
                 alpha_dot: &ad,
                 alpha_ddot: &add,
             };
-            let id = inverse_dynamics_with(&mdl, plan, s).unwrap();
+            let id = inverse_dynamics_with(&mdl, &cyl, plan, s).unwrap();
             // q at t = 0, 0.02, .., 1
             let every = (0.02 / dt).round() as usize;
             let q: Vec<f64> = id.q.iter().step_by(every).map(|q| q[0]).collect();
@@ -995,7 +1002,7 @@ mod tests {
             "{ONE_LINK}  [links.cylinder]\n  parent_point = [1.0, 0.0]\n  link_point = [2.0, 0.0]\n  \
              length_range = [0.9, 2.5]\n  bore_mm = 100.0\n  rod_mm = 60.0\n  valve_flow_lpm = 60.0\n"
         );
-        let mdl = model(&text);
+        let (mdl, cyl) = model(&text);
         let t = [0.0, 0.1];
         let a = vec![vec![0.0]; 2];
         let plan = JointMotion {
@@ -1004,7 +1011,7 @@ mod tests {
             alpha_dot: &a,
             alpha_ddot: &a,
         };
-        let e = inverse_dynamics(&mdl, plan).unwrap_err();
+        let e = inverse_dynamics(&mdl, &cyl, plan).unwrap_err();
         assert!(
             matches!(e, Error::Infeasible(_)) && e.to_string().contains("joint 1"),
             "{e}"
@@ -1017,7 +1024,7 @@ mod tests {
             alpha_dot: &[vec![0.0], vec![0.0]],
             alpha_ddot: &[vec![0.0], vec![0.0]],
         };
-        let id = inverse_dynamics(&mdl, plan).unwrap();
+        let id = inverse_dynamics(&mdl, &cyl, plan).unwrap();
         let y = (5.0f64 - 4.0 * 0.5f64.cos()).sqrt();
         let r = 2.0 * 0.5f64.sin() / y;
         assert!((id.force[0][0] - id.torque[0][0] / r).abs() < 1e-9 * id.force[0][0].abs());

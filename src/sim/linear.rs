@@ -47,6 +47,7 @@
 //! balanced, both steps give 0.448 Hz, `zeta` 0.391, to four digits.
 
 use super::coupled::{CoupledSystem, JointTrajectory, SimSettings};
+use crate::control::Actuators;
 use crate::model::Model;
 use nalgebra::DMatrix;
 
@@ -76,8 +77,9 @@ const FD_STEP: f64 = 1e-6;
 /// held opening `|u_s|` (module docs: the valve at null).
 const SPOOL_NULL: f64 = 10.0;
 
-/// The closed loop holding `alpha` (rad) with the simulation settings `s`,
-/// linearised (module docs, Coulomb friction left out): the Jacobian `A`
+/// The closed loop of `model` driven by `act` holding `alpha` (rad) with
+/// the simulation settings `s`, linearised (module docs, Coulomb friction
+/// left out): the Jacobian `A`
 /// of the state rate and the held state `x_s` it is taken at (the state
 /// of [`CoupledSystem`]: `z, z'`, then `p_A, p_B, u` per hydraulic joint,
 /// then the active damping's filter states `w, v` per hydraulic joint when
@@ -87,10 +89,11 @@ const SPOOL_NULL: f64 = 10.0;
 /// From the static equilibrium or the controller's construction.
 pub fn closed_loop_matrix(
     model: &Model,
+    act: &Actuators,
     alpha: &[f64],
     s: &SimSettings,
 ) -> crate::Result<(DMatrix<f64>, Vec<f64>)> {
-    let (mut a, x0) = jacobians(model, alpha, s, &[FD_STEP])?;
+    let (mut a, x0) = jacobians(model, act, alpha, s, &[FD_STEP])?;
     Ok((a.remove(0), x0))
 }
 
@@ -98,25 +101,23 @@ pub fn closed_loop_matrix(
 /// from one linearised system.
 fn jacobians(
     model: &Model,
+    act: &Actuators,
     alpha: &[f64],
     s: &SimSettings,
     steps: &[f64],
 ) -> crate::Result<(Vec<DMatrix<f64>>, Vec<f64>)> {
-    let mut spec = model.spec.clone();
-    for l in &mut spec.links {
-        if let Some(c) = l.cylinder.as_mut() {
-            c.friction_coulomb = 0.0;
-        }
+    let mut lin = act.clone();
+    for c in lin.cylinders.iter_mut().flatten() {
+        c.params.f_c = 0.0;
     }
-    let lin = Model::new(&spec)?;
-    let plan = JointTrajectory::hold(&lin, alpha, 10.0)?;
+    let plan = JointTrajectory::hold(model, &lin, alpha, 10.0)?;
     let mut settings = s.clone();
     settings.start = crate::config::StartDeflection::Static;
     settings.spool = None;
-    let mut sys = CoupledSystem::new(&lin, &plan, &settings)?;
+    let mut sys = CoupledSystem::new(model, &lin, &plan, &settings)?;
     let x0 = sys.initial_state()?;
     let n = x0.len();
-    let nd = lin.ndof;
+    let nd = model.ndof;
     let t = 1.0;
     let spool: Vec<usize> = sys
         .drives()
@@ -154,18 +155,20 @@ fn jacobians(
 }
 
 /// The lowest `count` oscillatory modes (by frequency) of the closed loop
-/// holding `alpha` (rad) with the simulation settings `s`: the complex
+/// of `model` driven by `act` holding `alpha` (rad) with the simulation
+/// settings `s`: the complex
 /// pairs of [`closed_loop_matrix`]'s `A` (module docs).
 ///
 /// # Errors
 /// From [`closed_loop_matrix`].
 pub fn closed_loop_modes(
     model: &Model,
+    act: &Actuators,
     alpha: &[f64],
     s: &SimSettings,
     count: usize,
 ) -> crate::Result<Vec<ClosedLoopMode>> {
-    let (a, _) = jacobians(model, alpha, s, &[FD_STEP, 10.0 * FD_STEP])?;
+    let (a, _) = jacobians(model, act, alpha, s, &[FD_STEP, 10.0 * FD_STEP])?;
     let modes = modes_of(&a[0], count);
     // the same with a ten times coarser step: where a valve edge or a
     // chamber at its pressure floor sits at the held state, the right-hand
@@ -288,34 +291,35 @@ mod tests {
             }
         }
         let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
         let alpha: Vec<f64> = spec
             .links
             .iter()
             .map(|l| l.joint_range().map(|r| 0.5 * (r[0] + r[1])).unwrap())
             .collect();
         let s = SimSettings::from_spec(&spec);
-        let modes = closed_loop_modes(&model, &alpha, &s, 2).unwrap();
+        let modes = closed_loop_modes(&model, &act, &alpha, &s, 2).unwrap();
         assert_eq!(modes.len(), 2, "{modes:?}");
         assert!(modes.iter().all(|m| m.damping_ratio > 0.0), "{modes:?}");
         let mut ws = crate::model::Workspace::new(&model);
         let st = crate::model::statics::equilibrium(&model, &mut ws, &alpha).unwrap();
-        let (f1, _) = crate::hydraulics::first_frequencies(&model, &mut ws, &st.z).unwrap();
+        let (f1, _) = crate::hydraulics::first_frequencies(&model, &act.cylinders, &mut ws, &st.z);
         assert!(
             (modes[0].frequency_hz / f1 - 1.0).abs() < 0.3,
             "closed loop {modes:?} against hydraulic {f1} Hz"
         );
         // the release: simulated, and by the linear model from the same
         // initial state
-        let (a, xs) = closed_loop_matrix(&model, &alpha, &s).unwrap();
-        let plan = JointTrajectory::hold(&model, &alpha, 0.0).unwrap();
+        let (a, xs) = closed_loop_matrix(&model, &act, &alpha, &s).unwrap();
+        let plan = JointTrajectory::hold(&model, &act, &alpha, 0.0).unwrap();
         let mut sim = s.clone();
         sim.start = StartDeflection::Straight;
         sim.settle = 4.0;
-        let x0 = CoupledSystem::new(&model, &plan, &sim)
+        let x0 = CoupledSystem::new(&model, &act, &plan, &sim)
             .unwrap()
             .initial_state()
             .unwrap();
-        let run = simulate_plan(&model, &plan, &sim).unwrap();
+        let run = simulate_plan(&model, &act, &plan, &sim).unwrap();
         let dt = sim.dt_output;
         let step = (a * dt).exp();
         let mut dx =
@@ -355,9 +359,10 @@ mod tests {
         }
         spec.simulation.active_damping = g;
         let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
         let s = SimSettings::from_spec(&spec);
-        let first = closed_loop_modes(&model, alpha, &s, 1).unwrap()[0];
-        let (a, xs) = closed_loop_matrix(&model, alpha, &s).unwrap();
+        let first = closed_loop_modes(&model, &act, alpha, &s, 1).unwrap()[0];
+        let (a, xs) = closed_loop_matrix(&model, &act, alpha, &s).unwrap();
         let (b, d) = balance(&a);
         let w1 = first.frequency_hz * std::f64::consts::TAU;
         let lam = b
@@ -414,8 +419,8 @@ mod tests {
             .map(|(x, c)| x + eps * (c * rot).re)
             .collect();
         // simulate the release
-        let plan = JointTrajectory::hold(&model, alpha, 10.0).unwrap();
-        let mut sys = CoupledSystem::new(&model, &plan, &s).unwrap();
+        let plan = JointTrajectory::hold(&model, &act, alpha, 10.0).unwrap();
+        let mut sys = CoupledSystem::new(&model, &act, &plan, &s).unwrap();
         let scale: Vec<f64> = (0..x0.len())
             .map(|k| {
                 if k < nd {

@@ -4,6 +4,7 @@
 
 use super::coupled::{Drive, JointTrajectory, drives};
 use crate::config::{ActuatorKind, Feedforward};
+use crate::control::Actuators;
 use crate::io::NumericCsv;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
@@ -155,16 +156,17 @@ pub fn with_derivatives(mut p: PlanSamples) -> crate::Result<PlanSamples> {
 /// the quasi-static inverse dynamics of model.md 7b,
 /// `tau = M_aa(alpha, q_s) alpha'' + h_a(alpha, alpha') + tau_s(alpha)`, as
 /// `solve` uses it, with the holding torque at the last sample (the plan
-/// ends at rest, where `alpha''` drops to 0).
+/// ends at rest, where `alpha''` drops to 0); the cylinders those of `act`.
 pub fn build_trajectory(
     model: &Model,
+    act: &Actuators,
     p: &PlanSamples,
     ff: Feedforward,
 ) -> crate::Result<JointTrajectory> {
     let p = with_derivatives(p.clone())?;
     let alpha_dot = p.alpha_dot.as_ref().expect("filled");
     let alpha_ddot = p.alpha_ddot.as_ref().expect("filled");
-    let drv = drives(model, ActuatorKind::Seed)?;
+    let drv = drives(model, act, ActuatorKind::Seed);
     let mut ws = Workspace::new(model);
     let nd = model.ndof;
     let mut z = model.pack(&p.alpha[0], &[]);

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use boomplan::config::BoomSpec;
+use boomplan::control::Actuators;
 use boomplan::model::Model;
 use boomplan::report::Table;
 use boomplan::sim::coupled::JointTrajectory;
@@ -9,6 +10,35 @@ use boomplan::sim::coupled::JointTrajectory;
 /// A boom spec from TOML text (test fixture, panics on error).
 pub fn spec(text: &str) -> BoomSpec {
     toml::from_str(text).expect("test boom parses")
+}
+
+/// A boom file with the model and the actuators built from it (the model
+/// holds the physics only; the simulation takes the actuators beside it).
+pub struct Boom {
+    /// The boom file.
+    pub spec: BoomSpec,
+    /// The model built from it.
+    pub model: Model,
+    /// Its actuators.
+    pub act: Actuators,
+}
+
+impl Boom {
+    /// Build from a validated boom file (panics on error).
+    pub fn new(spec: &BoomSpec) -> Self {
+        Self {
+            spec: spec.clone(),
+            model: Model::new(spec).expect("test boom builds"),
+            act: Actuators::from_spec(spec).expect("test boom's actuators"),
+        }
+    }
+}
+
+impl std::ops::Deref for Boom {
+    type Target = Model;
+    fn deref(&self) -> &Model {
+        &self.model
+    }
 }
 
 /// One uniform link: length l, mass m, EI, modes, gravity, kinematics,
