@@ -16,9 +16,9 @@
 //! `boomplan solve` or `boomplan check`.
 
 use boomplan::generate::{Expect, problem};
+use boomplan::geometry::CylinderGeometry;
 use boomplan::hydraulics::actuator::available_force;
 use boomplan::model::Model;
-use boomplan::model::cylinder::CylinderGeometry;
 use boomplan::model::statics::equilibrium;
 use boomplan::pipeline::{SolveOptions, solve};
 use std::time::Instant;

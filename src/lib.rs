@@ -7,7 +7,9 @@
 //! [`hydraulics`] and [`control`] -> [`plan`] (inverse kinematics on the
 //! deflected tip) -> [`timing`] (time law) -> [`sim`] (coupled simulation) ->
 //! [`report`] (CSV, JSON, SVG). [`cli`] is the thin command-line layer;
-//! [`io`] (CSV reading, tables, whole-or-nothing output) sits below them all.
+//! [`io`] (CSV reading, tables, whole-or-nothing output), [`units`] and
+//! [`geometry`] (a cylinder's pin geometry, model.md 6, which the boom
+//! file's validation needs) sit below them all, beside [`config`].
 //!
 //! The physics is specified in `docs/model.md` (a copy of the project's model
 //! contract); section numbers in the doc comments refer to it.
@@ -22,6 +24,7 @@ pub mod control;
 pub mod error;
 pub mod fit;
 pub mod generate;
+pub mod geometry;
 pub mod hydraulics;
 pub mod io;
 pub mod model;

@@ -330,7 +330,7 @@ fn holding_still_gives_the_static_torques() {
             let (ps, pt) = (hyd.supply_bar * 1e5, hyd.tank_bar * 1e5);
             for (i, l) in model.spec.links.iter().enumerate() {
                 let c = l.cylinder.as_ref().unwrap();
-                let geo = boomplan::model::cylinder::CylinderGeometry {
+                let geo = boomplan::geometry::CylinderGeometry {
                     a: c.parent_point,
                     b: c.link_point,
                     y_min: c.length_range[0],

@@ -6,7 +6,7 @@
 mod common;
 
 use boomplan::Error;
-use boomplan::model::cylinder::CylinderGeometry;
+use boomplan::geometry::CylinderGeometry;
 use boomplan::model::{Model, Workspace, dynamics, kinematics, statics};
 use boomplan::plan::ik::{PlannerKind, PlannerSettings, SolveStatus, plan};
 use proptest::prelude::*;

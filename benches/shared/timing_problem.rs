@@ -4,7 +4,7 @@
 //! five extra force-like second-order constraints as the inverse dynamics
 //! adds them.
 
-use boomplan::model::cylinder::CylinderGeometry;
+use boomplan::geometry::CylinderGeometry;
 use boomplan::timing::{Constraints, CylinderLimit, JointPath, TimingLimits};
 
 /// The constraints (`forces`: with the five force rows).

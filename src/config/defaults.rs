@@ -52,8 +52,10 @@ pub const WEIGHT_LOAD: f64 = 0.0;
 pub const LOAD_HEADROOM: f64 = 0.05;
 /// m, `[planner] corner_blend`: corners stay sharp.
 pub const CORNER_BLEND: f64 = 0.0;
-/// m, `[planner] jog_blend`: [`crate::plan::path::JOG_M`].
-pub const JOG_BLEND: f64 = crate::plan::path::JOG_M;
+/// m, `[planner] jog_blend`: corners joined by segments shorter than twice
+/// this are a jog, smoothed as one curve reaching this far along the
+/// segments around it.
+pub const JOG_BLEND: f64 = 0.05;
 /// m, `[planner] resample`: spacing of the planned points along the path.
 pub const RESAMPLE: f64 = 0.1;
 /// s, `[timing] duration` of the `fixed` law.

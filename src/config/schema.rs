@@ -5,7 +5,7 @@
 //! Units are SI unless the key names another (`_mm`, `_l`, `_lpm`, `_bar`).
 
 use super::defaults;
-use crate::model::cylinder::CylinderGeometry;
+use crate::geometry::CylinderGeometry;
 use serde::{Deserialize, Serialize};
 
 /// Beam kinematics of model.md section 3.
@@ -276,16 +276,6 @@ pub struct PlannerSpec {
     /// jogs to `corner_blend`.
     #[serde(default = "defaults::jog_blend")]
     pub jog_blend: f64,
-}
-
-impl PlannerSpec {
-    /// How the path's corners are rounded (`corner_blend`, `jog_blend`).
-    pub fn rounding(&self) -> crate::plan::path::Rounding {
-        crate::plan::path::Rounding {
-            corner_m: self.corner_blend,
-            jog_m: self.jog_blend,
-        }
-    }
 }
 
 impl Default for PlannerSpec {

@@ -32,10 +32,10 @@ pub mod seed;
 pub mod spool;
 
 use crate::config::{ActuatorKind, BoomSpec, LinkSpec};
+use crate::geometry::CylinderGeometry;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::sat_spool;
 use crate::model::Model;
-use crate::model::cylinder::CylinderGeometry;
 use crate::{Error, Result};
 
 /// `+1`, `-1`, or `0` for `x = 0` or NaN.
@@ -307,7 +307,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::cylinder::CylinderGeometry;
+    use crate::geometry::CylinderGeometry;
 
     /// For either sign of the moment arm, a positive angle error gives a
     /// spool whose stroke motion reduces the error: the stroke rate it

@@ -21,8 +21,8 @@
 //! terms (it keeps the right-hand side explicit in the accelerations).
 
 use super::{JointGains, sign};
+use crate::geometry::CylinderGeometry;
 use crate::hydraulics::actuator::{HydraulicParams, oil_stiffness};
-use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::statics::{equilibrium, potential_hessian};
 use crate::model::{Model, Workspace};

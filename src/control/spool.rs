@@ -49,9 +49,9 @@
 use super::Controller;
 use super::feedforward::{load_feedforward, velocity_feedforward};
 use crate::config::Feedforward;
+use crate::geometry::CylinderGeometry;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{HydraulicParams, available_force, friction_force};
-use crate::model::cylinder::CylinderGeometry;
 
 /// Per-joint constants of the spool law.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -617,7 +617,7 @@ impl Problem {
         let rs = resample_rounded(
             &ps,
             self.spec.planner.resample,
-            self.spec.planner.rounding(),
+            crate::plan::path::Rounding::from_spec(&self.spec.planner),
         )?;
         let pl = plan(
             &model,

@@ -11,7 +11,7 @@
 //! the vapour pressure floor) and the spool position `u` in `[-1, 1]`
 //! (dimensionless, `u > 0` extends). The stroke `y` (pin-to-pin length, m)
 //! and its rate `y'` (m/s) come from the joint through
-//! [`CylinderGeometry`](crate::model::cylinder::CylinderGeometry) (model.md 6):
+//! [`CylinderGeometry`](crate::geometry::CylinderGeometry) (model.md 6):
 //! `y = y(alpha)`, `y' = r alpha'`.
 //!
 //! ```text

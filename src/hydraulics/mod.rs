@@ -3,7 +3,7 @@
 pub mod actuator;
 
 use crate::config::BoomSpec;
-use crate::model::cylinder::CylinderGeometry;
+use crate::geometry::CylinderGeometry;
 use crate::model::dynamics::potential_gradient;
 use crate::model::modal::{JointCondition, frequencies};
 use crate::model::statics::Statics;

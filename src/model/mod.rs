@@ -11,7 +11,6 @@
 //! block starts at [`LinkModel::offset`]). Use [`Model::alpha_index`] and
 //! [`Model::q_index`] rather than computing indices by hand.
 
-pub mod cylinder;
 pub mod dynamics;
 pub mod kinematics;
 pub mod linalg;

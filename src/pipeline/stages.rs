@@ -120,7 +120,7 @@ pub fn read_and_resample(spec: &BoomSpec, path_file: &Path) -> crate::Result<Pat
     for w in &path.warnings {
         eprintln!("warning: {w}");
     }
-    let blend = spec.planner.rounding();
+    let blend = crate::plan::path::Rounding::from_spec(&spec.planner);
     let mut rs = resample_rounded(&path, spec.planner.resample, blend)?;
     if rs.points.len() < 3 {
         // A rest-to-rest time law needs two grid intervals at least (zero

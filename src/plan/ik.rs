@@ -72,8 +72,8 @@ mod search;
 mod sqp;
 
 use crate::config::{BoomSpec, PlannerWeights};
+use crate::geometry::CylinderGeometry;
 use crate::model::Model;
-use crate::model::cylinder::CylinderGeometry;
 use rayon::prelude::*;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
@@ -209,7 +209,7 @@ impl PlannerSettings {
     /// on the branch containing the middle of `joint_limits`, else
     /// `alpha_start`, else 0).
     ///
-    /// [`CylinderGeometry::joint_range`]: crate::model::cylinder::CylinderGeometry::joint_range
+    /// [`CylinderGeometry::joint_range`]: crate::geometry::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
         use crate::hydraulics::actuator::available_force;
         let cyls = crate::hydraulics::cylinders(spec)?;

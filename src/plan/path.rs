@@ -29,10 +29,11 @@ pub const MERGE_M: f64 = 1e-3;
 /// dropped: a collinear run is resampled as one segment.
 pub const COLLINEAR_M: f64 = 1e-3;
 
-/// Default `[planner] jog_blend` (m): corners joined by segments shorter
-/// than twice this are a jog, smoothed as one curve reaching this far along
-/// the segments before and after it (see [`resample_rounded`]).
-pub const JOG_M: f64 = 0.05;
+/// Default `[planner] jog_blend` (m, [`crate::config::defaults::JOG_BLEND`]):
+/// corners joined by segments shorter than twice this are a jog, smoothed
+/// as one curve reaching this far along the segments before and after it
+/// (see [`resample_rounded`]).
+pub const JOG_M: f64 = crate::config::defaults::JOG_BLEND;
 
 /// Rounding length (m) of a lone corner in the tests.
 #[cfg(test)]
@@ -303,6 +304,16 @@ pub struct Rounding {
     /// than `2 jog_m`) is replaced by one curve reaching this far along the
     /// segments before and after it.
     pub jog_m: f64,
+}
+
+impl Rounding {
+    /// The boom file's `[planner] corner_blend` and `jog_blend`.
+    pub fn from_spec(planner: &crate::config::PlannerSpec) -> Self {
+        Self {
+            corner_m: planner.corner_blend,
+            jog_m: planner.jog_blend,
+        }
+    }
 }
 
 /// Resample the path with at most `spacing` (m) between samples, corners

@@ -25,11 +25,11 @@ use crate::config::{ActuatorKind, Feedforward};
 use crate::control::damping::{self, Corners};
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
 use crate::control::{Actuators, Controller, seed};
+use crate::geometry::CylinderGeometry;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{
     self, ActuatorState, HydraulicParams, derivatives, holding_state,
 };
-use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, energies, evaluate, solve_accelerations};
 use crate::model::kinematics::tip;
 use crate::model::linalg::cholesky_solve;

@@ -78,11 +78,11 @@
 //! (about 5 per sample at the defaults; one takes 11-14 us for this boom on
 //! a busy 2-core machine, where the 500-sample plan took 13-27 ms).
 
+use crate::geometry::CylinderGeometry;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{
     HydraulicParams, force_ratio, friction_force, pressures_for_force,
 };
-use crate::model::cylinder::CylinderGeometry;
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::equilibrium;

@@ -18,7 +18,7 @@
 //! [`ConstraintKind`], given by the caller, for the per-kind summaries of [`super::LimitUse`].
 
 use super::path::JointPath;
-use crate::model::cylinder::CylinderGeometry;
+use crate::geometry::CylinderGeometry;
 use crate::{Error, Result};
 
 /// What a constraint limits; used to summarise use ratios per kind.

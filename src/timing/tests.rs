@@ -3,7 +3,7 @@
 
 use super::shaper::RESIDUAL_TARGET;
 use super::*;
-use crate::model::cylinder::CylinderGeometry;
+use crate::geometry::CylinderGeometry;
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 

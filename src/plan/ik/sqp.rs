@@ -8,7 +8,7 @@
 
 use super::CylinderLoad;
 use super::qp::{self, QpFailure, STEP_CAP};
-use crate::model::cylinder::CylinderGeometry;
+use crate::geometry::CylinderGeometry;
 use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::{Eval, Reduced, Scratch};
 use rayon::prelude::*;

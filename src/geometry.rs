@@ -1,4 +1,7 @@
-//! Cylinder kinematics (model.md section 6).
+//! Cylinder kinematics (model.md section 6): the pin geometry of a
+//! cylinder across a joint, pure plane geometry. It sits at the bottom with
+//! [`crate::config`], which validates a boom file's cylinders with it, and
+//! [`crate::units`]; the model and everything above build on it.
 //!
 //! Cylinder `i` acts across joint `i` between `A` (fixed in the parent frame:
 //! origin at the joint, axes along the parent's tip tangent, inertial axes for
