@@ -17,6 +17,7 @@
 //! tableau ([`super::tableau`]) and reports in the same [`Stats`] /
 //! [`Failure`] shape.
 
+use crate::config::defaults;
 use nalgebra::DMatrix;
 
 /// Integrator settings (Clarabel-style: documented defaults and
@@ -57,16 +58,17 @@ impl Default for IntegratorSettings {
 }
 
 impl IntegratorSettings {
-    /// The coupled hydraulic run's defaults (ROS2): `rtol = 1e-4`,
-    /// `atol = 1e-6`, `h_max = 0.05` s. The step is set by the error
+    /// The coupled hydraulic run's defaults (ROS2): `rtol` the boom file's
+    /// default `[simulation] rtol` ([`defaults::RTOL`], 1e-4), `atol =
+    /// rtol / 100` as the file's, `h_max = 0.05` s. The step is set by the error
     /// estimate, not by `h_max` or the output step (ROS2's dense output
     /// fills the output times between steps): a cap at the 0.01 s output
     /// step took up to 2x the steps for a tip track within 0.25 mm of the
     /// uncapped one on the hydraulic problems (docs/decisions.md).
     pub fn coupled() -> Self {
         Self {
-            rtol: 1e-4,
-            atol: 1e-6,
+            rtol: defaults::RTOL,
+            atol: defaults::RTOL / 100.0,
             h_max: 0.05,
             ..Self::default()
         }
