@@ -696,22 +696,20 @@ pub fn judge(
     tolerance("max tip error", te.max_m, o.max_tip_error);
     tolerance("RMS tip error", te.rms_m, o.max_rms_error);
     tolerance("residual vibration", rv.amplitude_m, o.max_residual);
-    let run = run_limits(model, spec, &sim.samples);
+    let run = run_limits(model, spec, &act.cylinders, &sim.samples);
     failures.extend(run.failures.iter().cloned());
     for w in sp.warnings.iter().chain(&run.warnings) {
         eprintln!("warning: {w}");
     }
-    let params: Vec<Option<HydraulicParams>> = spec
-        .links
+    // the hydraulic energy needs the chamber states: hydraulic actuator only
+    let params: Vec<Option<HydraulicParams>> = act
+        .cylinders
         .iter()
-        .enumerate()
-        .map(|(i, l)| match (&l.cylinder, o.actuator) {
-            (Some(c), ActuatorKind::Hydraulic) => {
-                HydraulicParams::from_spec(c, &spec.hydraulics, &l.display_name(i)).map(Some)
-            }
-            _ => Ok(None),
+        .map(|c| match o.actuator {
+            ActuatorKind::Hydraulic => c.map(|c| c.params),
+            ActuatorKind::Seed => None,
         })
-        .collect::<crate::Result<_>>()?;
+        .collect();
     let states: Vec<Vec<[f64; 3]>> = sim
         .samples
         .iter()

@@ -7,6 +7,7 @@
 //! [`VAPOUR_WARN_S`]).
 
 use crate::config::BoomSpec;
+use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::{CAVITATION_BAND, P_VAPOUR, available_force};
 use crate::model::Model;
 use crate::model::kinematics::joint_positions;
@@ -89,8 +90,15 @@ fn worst(
 
 /// The simulated samples against the boom's stroke ranges, joint ranges,
 /// a tip error of [`TIP_ERROR_FRACTION`] of the reach, and the vapour
-/// floor; the least simulated clearance of the joints `o_2 .. o_n`.
-pub fn run_limits(model: &Model, spec: &BoomSpec, samples: &[SimSample]) -> RunLimits {
+/// floor; the simulated cylinder forces against the force margin of the
+/// cylinders `cylinders` ([`crate::hydraulics::cylinders`]); the least
+/// simulated clearance of the joints `o_2 .. o_n`.
+pub fn run_limits(
+    model: &Model,
+    spec: &BoomSpec,
+    cylinders: &[Option<JointCylinder>],
+    samples: &[SimSample],
+) -> RunLimits {
     let n = model.n;
     let mut out = RunLimits {
         min_clearance_m: f64::INFINITY,
@@ -127,29 +135,27 @@ pub fn run_limits(model: &Model, spec: &BoomSpec, samples: &[SimSample]) -> RunL
             ));
         }
     }
-    if let Ok(cyl) = crate::hydraulics::cylinders(spec) {
-        let margin = spec.limits.force_margin;
-        for (i, c) in cyl.iter().enumerate() {
-            let Some(c) = c else { continue };
-            let (ext, ret) = available_force(&c.params);
-            let peak = samples
-                .iter()
-                .filter(|s| s.p_a[i].is_finite())
-                .map(|s| {
-                    let f = s.force[i];
-                    (s.t, if f >= 0.0 { f / ext } else { -f / ret })
-                })
-                .max_by(|a, b| a.1.total_cmp(&b.1));
-            if let Some((t, r)) = peak
-                && r > margin * (1.0 + FORCE_TOLERANCE)
-            {
-                out.failures.push(format!(
-                    "cylinder {} ({}) reached {:.1} % of its available force at t = {t:.2} s in the simulation, above limits.force_margin = {margin:.2}",
-                    i + 1,
-                    spec.links[i].display_name(i),
-                    100.0 * r
-                ));
-            }
+    let margin = spec.limits.force_margin;
+    for (i, c) in cylinders.iter().enumerate() {
+        let Some(c) = c else { continue };
+        let (ext, ret) = available_force(&c.params);
+        let peak = samples
+            .iter()
+            .filter(|s| s.p_a[i].is_finite())
+            .map(|s| {
+                let f = s.force[i];
+                (s.t, if f >= 0.0 { f / ext } else { -f / ret })
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((t, r)) = peak
+            && r > margin * (1.0 + FORCE_TOLERANCE)
+        {
+            out.failures.push(format!(
+                "cylinder {} ({}) reached {:.1} % of its available force at t = {t:.2} s in the simulation, above limits.force_margin = {margin:.2}",
+                i + 1,
+                spec.links[i].display_name(i),
+                100.0 * r
+            ));
         }
     }
     let reach: f64 = model.links.iter().map(|l| l.length).sum();
@@ -252,7 +258,8 @@ mod tests {
                 s
             })
             .collect();
-        run_limits(&model, &spec, &samples)
+        let cyl = crate::hydraulics::cylinders(&spec).unwrap();
+        run_limits(&model, &spec, &cyl, &samples)
     }
 
     #[test]
