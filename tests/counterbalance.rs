@@ -13,51 +13,32 @@
 //! against the pilot pressure of A, which must therefore stay up.
 
 mod common;
-use common::Boom;
+use common::{Boom, CylinderArm};
 
 use boomplan::config::{BoomSpec, Feedforward};
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 use boomplan::sim::trajectory::{PlanSamples, build_trajectory};
 
-const HANGING_ARM: &str = r#"
-name = "hanging-arm"
-gravity = 9.81
-base = [0.0, 0.0]
-ground_y = -10.0
-[[links]]
-name = "arm"
-length = 6.0
-mass = 1500.0
-ei = 1.0e9
-modes = 0
-damping_ratio = 0.02
-point_masses = [{ x = 6.0, mass = 2000.0 }]
-  [links.cylinder]
-  parent_point = [1.0, 0.8]
-  link_point = [2.0, 0.0]
-  length_range = [1.4, 2.6]
-  bore_mm = 125.0
-  rod_mm = 80.0
-  dead_volume_l = [0.3, 0.3]
-  valve_flow_lpm = 60.0
-  valve_dp_bar = 10.0
-  valve_time_constant = 0.02
-  friction_viscous = 2.0e4
-  friction_coulomb = 0.0
-  leakage = 0.0
-  {valve}
-  [links.control]
-  kp = 8.0
-  kd = 0.5
-[hydraulics]
-supply_bar = 320.0
-tank_bar = 3.0
-bulk_modulus_bar = 12000.0
-pump_flow_lpm = 120.0
-"#;
+/// The hanging arm of the module docs ([`CylinderArm`], 2000 kg at the tip,
+/// viscous friction 2e4 N s/m, gains 8 /rad and 0.5 s/rad) with the
+/// `[links.cylinder]` line `valve` (a counterbalance valve or nothing).
+fn hanging_arm(valve: &str) -> String {
+    CylinderArm {
+        name: "hanging-arm",
+        ei: 1.0e9,
+        modes: 0,
+        tip_mass: 2000.0,
+        pin_a: [1.0, 0.8],
+        friction_viscous: 2.0e4,
+        cylinder_extra: valve,
+        kp: 8.0,
+        kd: 0.5,
+    }
+    .toml()
+}
 
 fn model(valve: &str) -> Boom {
-    let spec: BoomSpec = toml::from_str(&HANGING_ARM.replace("{valve}", valve)).unwrap();
+    let spec: BoomSpec = toml::from_str(&hanging_arm(valve)).unwrap();
     Boom::new(&spec)
 }
 
@@ -137,16 +118,13 @@ fn counterbalance_keeps_the_piston_chamber_off_the_vapour_floor() {
 /// The valve's keys are validated with the cylinder's and named.
 #[test]
 fn counterbalance_keys_are_checked() {
-    let text = HANGING_ARM.replace(
-        "{valve}",
-        "counterbalance = { setting_bar = -5.0, pilot_ratio = 3.0 }",
-    );
+    let text = hanging_arm("counterbalance = { setting_bar = -5.0, pilot_ratio = 3.0 }");
     let spec: Result<BoomSpec, _> = toml::from_str(&text);
     let err = match spec {
         Ok(s) => boomplan::hydraulics::cylinders(&s).unwrap_err().to_string(),
         Err(e) => e.to_string(),
     };
     assert!(err.contains("counterbalance.setting_bar"), "{err}");
-    let text = HANGING_ARM.replace("{valve}", "counterbalance = { setting_bar = 100.0 }");
+    let text = hanging_arm("counterbalance = { setting_bar = 100.0 }");
     assert!(toml::from_str::<BoomSpec>(&text).is_err());
 }

@@ -3,6 +3,9 @@
 //! parameters plus noise, fitted back from the file's values through the
 //! real binary.
 
+mod common;
+use common::{bin, json, replay};
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -13,12 +16,8 @@ use boomplan::fit::synth::{pulse_commands, synthesize};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
-fn bin() -> PathBuf {
-    PathBuf::from(env!("CARGO_BIN_EXE_boomplan"))
-}
-
 fn boom_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm/boom.toml")
+    common::problem_boom("paper-2arm")
 }
 
 /// Noise of the issue: 0.5 mrad angles, 2 bar pressures, 5 mm tip.
@@ -46,10 +45,6 @@ fn write_run(truth: &BoomSpec, dir: &Path, name: &str, dur: f64, amp: f64, shift
     let mut run = synthesize(truth, &alpha0, t, u, Some(1e-6)).unwrap();
     add_noise(&mut run, seed);
     std::fs::write(dir.join(name), run.to_table(&has).to_csv().unwrap()).unwrap();
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -137,15 +132,7 @@ fn recovers_perturbed_parameters_and_predicts_a_second_run() {
     assert!(cal.contains("[paper, l_1]"), "comments kept");
     assert!(cal.contains("fit `bulk_modulus`"), "{cal}");
     let rep = dir.path().join("replay");
-    let o = Command::new(bin())
-        .args(["simulate", "--boom"])
-        .arg(out.join("boom.toml"))
-        .arg("--replay")
-        .arg(dir.path().join("run3.csv"))
-        .arg("--out")
-        .arg(&rep)
-        .output()
-        .unwrap();
+    let o = replay(&out.join("boom.toml"), &dir.path().join("run3.csv"), &rep);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = json(&rep.join("report.json"));
     let rms = r["simulated_minus_recorded"].as_object().unwrap();
@@ -165,15 +152,11 @@ fn recovers_perturbed_parameters_and_predicts_a_second_run() {
         );
     }
     // and the file's values do not (the test can fail)
-    let o = Command::new(bin())
-        .args(["simulate", "--boom"])
-        .arg(boom_path())
-        .arg("--replay")
-        .arg(dir.path().join("run3.csv"))
-        .arg("--out")
-        .arg(dir.path().join("replay0"))
-        .output()
-        .unwrap();
+    let o = replay(
+        &boom_path(),
+        &dir.path().join("run3.csv"),
+        &dir.path().join("replay0"),
+    );
     assert!(o.status.success());
     let r0 = json(&dir.path().join("replay0/report.json"));
     let p0 = r0["simulated_minus_recorded"]["p_a_1"]["rms"]

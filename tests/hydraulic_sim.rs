@@ -7,7 +7,7 @@
 //! Run with `cargo test --release -- --nocapture` to see the measured values.
 
 mod common;
-use common::{Boom, trajectory_from_plan_table};
+use common::{Boom, CylinderArm, name_of, problems_dir, trajectory_from_plan_table};
 
 use std::path::{Path, PathBuf};
 
@@ -32,81 +32,42 @@ use boomplan::sim::rosenbrock::integrate_ros2;
 // ---------------------------------------------------------------------------
 
 /// One rigid 6 m link (1500 kg uniform, 500 kg at the tip) on one
-/// 125/80 mm cylinder; `{kp}`, `{kd}`, `{cv}`, `{modes}`, `{ei}` are filled in. No Coulomb
-/// friction, no leakage. Cylinder: `A = (1.0, -0.8)` m in the inertial frame,
-/// `B = (2.0, 0)` m on the link, so `y^2 = 5.64 - 4 cos(alpha) + 3.2
-/// sin(alpha)` (m^2), monotonic for `alpha` in `(-0.675, 2.467)` rad; the
-/// stroke range `[1.4, 2.6]` m maps to `alpha` in about `[0.091, 1.117]` rad.
-const ONE_LINK: &str = r#"
-name = "one-cylinder"
-gravity = 9.81
-base = [0.0, 0.0]
-ground_y = -10.0
-[[links]]
-name = "arm"
-length = 6.0
-mass = 1500.0
-ei = {ei}
-modes = {modes}
-damping_ratio = 0.02
-point_masses = [{ x = 6.0, mass = 500.0 }]
-  [links.cylinder]
-  parent_point = [1.0, -0.8]
-  link_point = [2.0, 0.0]
-  length_range = [1.4, 2.6]
-  bore_mm = 125.0
-  rod_mm = 80.0
-  dead_volume_l = [0.3, 0.3]
-  valve_flow_lpm = 60.0
-  valve_dp_bar = 10.0
-  valve_time_constant = 0.02
-  friction_viscous = {cv}
-  friction_coulomb = 0.0
-  leakage = 0.0
-  [links.control]
-  kp = {kp}
-  kd = {kd}
-[hydraulics]
-supply_bar = 320.0
-tank_bar = 3.0
-bulk_modulus_bar = 12000.0
-pump_flow_lpm = 120.0
-"#;
+/// 125/80 mm cylinder ([`CylinderArm`]) with the gains `kp`, `kd`, viscous
+/// friction `cv`, `modes` modes of stiffness `ei`. Cylinder: `A = (1.0, -0.8)`
+/// m in the inertial frame, `B = (2.0, 0)` m on the link, so `y^2 = 5.64 - 4
+/// cos(alpha) + 3.2 sin(alpha)` (m^2), monotonic for `alpha` in `(-0.675,
+/// 2.467)` rad; the stroke range `[1.4, 2.6]` m maps to `alpha` in about
+/// `[0.091, 1.117]` rad.
+fn one_link_toml(kp: f64, kd: f64, cv: f64, modes: usize, ei: f64) -> String {
+    CylinderArm {
+        name: "one-cylinder",
+        ei,
+        modes,
+        tip_mass: 500.0,
+        pin_a: [1.0, -0.8],
+        friction_viscous: cv,
+        cylinder_extra: "",
+        kp,
+        kd,
+    }
+    .toml()
+}
 
 fn one_link(kp: f64, kd: f64, cv: f64) -> Boom {
     one_link_flex(kp, kd, cv, 0, 1.0e9)
 }
 
-/// [`ONE_LINK`] with `modes` cantilever modes of bending stiffness `ei`
+/// [`one_link_toml`] with `modes` cantilever modes of bending stiffness `ei`
 /// (N m^2), damping ratio 0.02.
 fn one_link_flex(kp: f64, kd: f64, cv: f64, modes: usize, ei: f64) -> Boom {
-    let text = ONE_LINK
-        .replace("{modes}", &modes.to_string())
-        .replace("{ei}", &format!("{ei:?}"))
-        .replace("{kp}", &format!("{kp:?}"))
-        .replace("{kd}", &format!("{kd:?}"))
-        .replace("{cv}", &format!("{cv:?}"));
-    let spec: BoomSpec = toml::from_str(&text).expect("fixture parses");
+    let spec: BoomSpec =
+        toml::from_str(&one_link_toml(kp, kd, cv, modes, ei)).expect("fixture parses");
     Boom::new(&spec)
-}
-
-fn problems_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
 }
 
 /// Every folder under `problems/` holding `boom.toml` and `path.csv`, sorted.
 fn problem_folders() -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(problems_dir())
-        .expect("problems/ exists")
-        .map(|e| e.expect("readable entry").path())
-        .filter(|p| p.join("boom.toml").is_file() && p.join("path.csv").is_file())
-        .collect();
-    dirs.sort();
-    dirs
-}
-
-fn name_of(dir: &Path) -> String {
-    dir.file_name().unwrap().to_string_lossy().into_owned()
+    common::problem_folders(&["boom.toml", "path.csv"])
 }
 
 /// The flex planner's joint angles for the first point of `path_file` (a
@@ -162,7 +123,7 @@ fn upward_crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
 // 1. Oil-column frequency of a rigid link (model.md 5c)
 // ---------------------------------------------------------------------------
 
-/// Closed-form small-oscillation frequency (Hz) of the [`ONE_LINK`] fixture
+/// Closed-form small-oscillation frequency (Hz) of the [`one_link_toml`] fixture
 /// at `alpha` on its trapped oil columns, written out independently of the
 /// library: `J alpha'' = r(alpha) F - dU/dalpha`, `F` from the chamber
 /// pressures, linearised about the holding state:
@@ -297,12 +258,7 @@ fn oil_column_frequency_of_a_rigid_link() {
 /// holding it and falls.
 #[test]
 fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
-    let text = ONE_LINK
-        .replace("{modes}", "0")
-        .replace("{ei}", "1.0e9")
-        .replace("{kp}", "0.0")
-        .replace("{kd}", "0.0")
-        .replace("{cv}", "500.0");
+    let text = one_link_toml(0.0, 0.0, 500.0, 0, 1.0e9);
     let spec_of = |spring: bool| -> BoomSpec {
         let t = format!("{text}[simulation]\nactuator = \"seed\"\nseed_spring = {spring}\n");
         toml::from_str(&t).expect("fixture parses")
@@ -782,7 +738,7 @@ fn energy_balance_of_the_hydraulic_model() {
 // 4. PD step through the valve
 // ---------------------------------------------------------------------------
 
-/// One rigid joint ([`ONE_LINK`], `kp = 8 /rad`, `kd = 0.5 s/rad`), a
+/// One rigid joint ([`one_link_toml`], `kp = 8 /rad`, `kd = 0.5 s/rad`), a
 /// 0.01 rad step of the planned angle as a 0.2 s smooth ramp.
 ///
 /// Prediction: the valve is a velocity servo. At steady metering against the

@@ -3,6 +3,9 @@
 //! reads with at least two waypoints that lie within the boom's rigid reach
 //! and above the ground, and it has a `README.md`.
 
+mod common;
+use common::{name_of, problems_dir};
+
 use std::path::{Path, PathBuf};
 
 use boomplan::config::{BoomSpec, default_boom, load_boom};
@@ -30,23 +33,9 @@ const TIP_BELOW_JOINT_CLEARANCE: [&str; 1] = ["pump-42m5-wall"];
 /// hydraulics, limits and planner settings.
 const DEFAULT_BOOM_COPIES: [&str; 3] = ["pump-42m5-slab", "pump-42m5-wall", "pump-42m5-column"];
 
-fn problems_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
-}
-
 /// Every folder under `problems/` holding a `boom.toml`, sorted.
 fn problem_folders() -> Vec<PathBuf> {
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(problems_dir())
-        .expect("problems/ exists")
-        .map(|e| e.expect("readable entry").path())
-        .filter(|p| p.join("boom.toml").is_file())
-        .collect();
-    dirs.sort();
-    dirs
-}
-
-fn name_of(dir: &Path) -> String {
-    dir.file_name().unwrap().to_string_lossy().into_owned()
+    common::problem_folders(&["boom.toml"])
 }
 
 fn load(dir: &Path) -> BoomSpec {

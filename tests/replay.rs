@@ -1,29 +1,17 @@
 //! `simulate --replay`: replaying the spool commands of a closed-loop
 //! simulation reproduces its track.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
+use common::{csv_column as column, problem_boom, replay};
 
 use boomplan::config::{ActuatorKind, Feedforward, load_boom};
 use boomplan::control::Actuators;
 use boomplan::model::Model;
 use boomplan::sim::coupled::{JointTrajectory, SimSettings, simulate_plan};
 
-fn column(csv: &str, name: &str) -> Vec<f64> {
-    let mut lines = csv.lines();
-    let h: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let k = h
-        .iter()
-        .position(|c| *c == name)
-        .unwrap_or_else(|| panic!("{name}"));
-    lines
-        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
-        .collect()
-}
-
 #[test]
 fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
-    let boom = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm/boom.toml");
+    let boom = problem_boom("paper-2arm");
     let spec = load_boom(&boom).unwrap();
     let model = Model::new(&spec).unwrap();
     let act = Actuators::from_spec(&spec).unwrap();
@@ -69,15 +57,7 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
     }
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("log.csv"), log).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
-        .args(["simulate", "--boom"])
-        .arg(&boom)
-        .arg("--replay")
-        .arg(dir.path().join("log.csv"))
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
+    let o = replay(&boom, &dir.path().join("log.csv"), &dir.path().join("out"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(dir.path().join("out/sim.csv")).unwrap();
     let (x, y) = (column(&csv, "tip_x"), column(&csv, "tip_y"));
@@ -106,15 +86,11 @@ fn replay_of_recorded_commands_reproduces_the_closed_loop_track() {
     let mut stiff = std::fs::read_to_string(&boom).unwrap();
     stiff = stiff.replace("valve_flow_lpm = 40.0", "valve_flow_lpm = 48.0");
     std::fs::write(dir.path().join("b.toml"), stiff).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
-        .args(["simulate", "--boom"])
-        .arg(dir.path().join("b.toml"))
-        .arg("--replay")
-        .arg(dir.path().join("log.csv"))
-        .arg("--out")
-        .arg(dir.path().join("out2"))
-        .output()
-        .unwrap();
+    let o = replay(
+        &dir.path().join("b.toml"),
+        &dir.path().join("log.csv"),
+        &dir.path().join("out2"),
+    );
     assert!(o.status.success());
     let csv = std::fs::read_to_string(dir.path().join("out2/sim.csv")).unwrap();
     let x2 = column(&csv, "tip_x");

@@ -69,6 +69,157 @@ pub fn chain(n: usize, modes: usize, g: f64, kin: &str, ei: f64) -> Model {
     Model::new(&spec(&t)).unwrap()
 }
 
+/// One 6 m arm (1500 kg uniform, `tip_mass` kg at the tip, damping ratio
+/// 0.02) on one 125/80 mm cylinder (stroke range `[1.4, 2.6]` m, 0.3 L dead
+/// volumes, a 60 L/min valve at 10 bar, `T_v` 20 ms, no Coulomb friction, no
+/// leakage) from `A = pin_a` (m, inertial frame) to `B = (2.0, 0)` m on the
+/// link, on a 320 / 3 bar supply with a 12 000 bar bulk modulus: the
+/// hydraulic tests' one-cylinder boom.
+pub struct CylinderArm<'a> {
+    /// Boom name.
+    pub name: &'a str,
+    /// N m^2.
+    pub ei: f64,
+    /// Cantilever modes of the arm.
+    pub modes: usize,
+    /// kg.
+    pub tip_mass: f64,
+    /// m, the cylinder's pin `A`.
+    pub pin_a: [f64; 2],
+    /// N s/m.
+    pub friction_viscous: f64,
+    /// Extra `[links.cylinder]` lines (e.g. a counterbalance valve).
+    pub cylinder_extra: &'a str,
+    /// `[links.control]` `kp` (1/rad) and `kd` (s/rad).
+    pub kp: f64,
+    /// s/rad.
+    pub kd: f64,
+}
+
+impl CylinderArm<'_> {
+    /// The boom file.
+    pub fn toml(&self) -> String {
+        format!(
+            r#"
+name = "{name}"
+gravity = 9.81
+base = [0.0, 0.0]
+ground_y = -10.0
+[[links]]
+name = "arm"
+length = 6.0
+mass = 1500.0
+ei = {ei:?}
+modes = {modes}
+damping_ratio = 0.02
+point_masses = [{{ x = 6.0, mass = {tip:?} }}]
+  [links.cylinder]
+  parent_point = [{ax:?}, {ay:?}]
+  link_point = [2.0, 0.0]
+  length_range = [1.4, 2.6]
+  bore_mm = 125.0
+  rod_mm = 80.0
+  dead_volume_l = [0.3, 0.3]
+  valve_flow_lpm = 60.0
+  valve_dp_bar = 10.0
+  valve_time_constant = 0.02
+  friction_viscous = {cv:?}
+  friction_coulomb = 0.0
+  leakage = 0.0
+  {extra}
+  [links.control]
+  kp = {kp:?}
+  kd = {kd:?}
+[hydraulics]
+supply_bar = 320.0
+tank_bar = 3.0
+bulk_modulus_bar = 12000.0
+pump_flow_lpm = 120.0
+"#,
+            name = self.name,
+            ei = self.ei,
+            modes = self.modes,
+            tip = self.tip_mass,
+            ax = self.pin_a[0],
+            ay = self.pin_a[1],
+            cv = self.friction_viscous,
+            extra = self.cylinder_extra,
+            kp = self.kp,
+            kd = self.kd,
+        )
+    }
+}
+
+/// The `boomplan` binary under test.
+pub fn bin() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_BIN_EXE_boomplan"))
+}
+
+/// `problems/`.
+pub fn problems_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("problems")
+}
+
+/// Every folder under `problems/` holding each of `files`, sorted.
+pub fn problem_folders(files: &[&str]) -> Vec<std::path::PathBuf> {
+    let mut dirs: Vec<std::path::PathBuf> = std::fs::read_dir(problems_dir())
+        .expect("problems/ exists")
+        .map(|e| e.expect("readable entry").path())
+        .filter(|p| files.iter().all(|f| p.join(f).is_file()))
+        .collect();
+    dirs.sort();
+    dirs
+}
+
+/// A folder's last name.
+pub fn name_of(dir: &std::path::Path) -> String {
+    dir.file_name().unwrap().to_string_lossy().into_owned()
+}
+
+/// `problems/<name>/boom.toml`.
+pub fn problem_boom(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("problems")
+        .join(name)
+        .join("boom.toml")
+}
+
+/// `boomplan simulate --boom BOOM --replay LOG --out OUT` (panics when the
+/// binary cannot be started; the exit status is the caller's to check).
+pub fn replay(
+    boom: &std::path::Path,
+    log: &std::path::Path,
+    out: &std::path::Path,
+) -> std::process::Output {
+    std::process::Command::new(bin())
+        .args(["simulate", "--boom"])
+        .arg(boom)
+        .arg("--replay")
+        .arg(log)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// A JSON file (panics when unreadable).
+pub fn json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Column `name` of a plain CSV text (header line first, no comments).
+pub fn csv_column(csv: &str, name: &str) -> Vec<f64> {
+    let mut lines = csv.lines();
+    let h: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let k = h
+        .iter()
+        .position(|c| *c == name)
+        .unwrap_or_else(|| panic!("{name}"));
+    lines
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect()
+}
+
 /// Index of column `name` of a result table (panics when missing).
 pub fn column(t: &Table, name: &str) -> usize {
     t.headers
