@@ -29,6 +29,18 @@ fn sigma(kind: SignalKind) -> f64 {
     }
 }
 
+/// [`sigma`] of the signal named `name` (`alpha_i`, `p_a_i` / `p_b_i`,
+/// `tip_x` / `tip_y`).
+fn sigma_of(name: &str) -> f64 {
+    if name.starts_with("alpha") {
+        sigma(SignalKind::Alpha)
+    } else if name.starts_with('p') {
+        sigma(SignalKind::PressureA)
+    } else {
+        sigma(SignalKind::TipX)
+    }
+}
+
 fn add_noise(run: &mut TimeRun, seed: u64) {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     for s in &mut run.signals {
@@ -113,13 +125,7 @@ fn recovers_perturbed_parameters_and_predicts_a_second_run() {
     // the estimated noise levels are close to the true ones
     for s in j["signals"].as_array().unwrap() {
         let name = s["signal"].as_str().unwrap();
-        let want = if name.starts_with("alpha") {
-            5e-4
-        } else if name.starts_with('p') {
-            2.0
-        } else {
-            5e-3
-        };
+        let want = sigma_of(name);
         let got = s["noise"].as_f64().unwrap();
         assert!(
             (got / want - 1.0).abs() < 0.1,
@@ -138,13 +144,7 @@ fn recovers_perturbed_parameters_and_predicts_a_second_run() {
     let rms = r["simulated_minus_recorded"].as_object().unwrap();
     assert!(rms.len() >= 8);
     for (name, v) in rms {
-        let want = if name.starts_with("alpha") {
-            5e-4
-        } else if name.starts_with('p') {
-            2.0
-        } else {
-            5e-3
-        };
+        let want = sigma_of(name);
         let got = v["rms"].as_f64().unwrap();
         assert!(
             got < 1.1 * want,
