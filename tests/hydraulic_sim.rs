@@ -89,23 +89,6 @@ fn first_pose(model: &Model, spec: &BoomSpec, path_file: &Path) -> Vec<f64> {
     pl.alpha[0].clone()
 }
 
-/// Error scales of `simulate_plan` (see there): joint angles 1, modal
-/// coordinates 100, velocities 100, pressures 1e9, spool 100.
-fn state_scale(model: &Model, dim: usize) -> Vec<f64> {
-    let nd = model.ndof;
-    (0..dim)
-        .map(|k| {
-            if k < nd {
-                if model.is_joint(k) { 1.0 } else { 100.0 }
-            } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
-                100.0
-            } else {
-                1e9
-            }
-        })
-        .collect()
-}
-
 /// Times of the upward zero crossings of `x - mean` (linear interpolation).
 fn upward_crossings(t: &[f64], x: &[f64]) -> Vec<f64> {
     let mean = x.iter().sum::<f64>() / x.len() as f64;
@@ -199,7 +182,7 @@ fn oil_column_frequency_of_a_rigid_link() {
     y0[nd] = kick;
     let t_end = 20.0 / f_pose;
     let dt = 1.0 / (200.0 * f_pose);
-    let scale = state_scale(&model, sys.dim);
+    let scale = sys.error_scales();
     let mut ts = Vec::new();
     let mut al = Vec::new();
     let mut p_min = f64::INFINITY;
@@ -289,7 +272,7 @@ fn seed_spring_holds_the_link_at_the_oil_column_frequency() {
     let mut y0 = sys.initial_state().unwrap();
     let nd = model.ndof;
     y0[nd] = 1e-4 * 2.0 * std::f64::consts::PI * f_pose;
-    let scale = state_scale(&model, sys.dim);
+    let scale = sys.error_scales();
     let (mut ts, mut al) = (Vec::new(), Vec::new());
     integrate_ros2(
         |t, y, dy| sys.rhs(t, y, dy),
@@ -395,7 +378,7 @@ fn kicked_hold(
     for l in &model.links {
         y0[model.ndof + l.offset] = kick;
     }
-    let scale = state_scale(model, sys.dim);
+    let scale = sys.error_scales();
     let nd = model.ndof;
     let mut out = Vec::new();
     let z0: Vec<f64> = y0[..nd].to_vec();

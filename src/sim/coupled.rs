@@ -613,6 +613,36 @@ impl<'a> CoupledSystem<'a> {
         }
     }
 
+    /// Error scales of the state (the absolute tolerance is `atol *
+    /// scale`): joint angles 1 rad, modal coordinates 100 m, velocities 100
+    /// (rad/s, m/s), pressures 1e9 Pa, spool 100. With the default atol 1e-7
+    /// that is 0.1 urad, 10 um, 10 um/s, 1 mbar: tight where the tip position
+    /// is made, loose enough that lightly damped high modes and oil columns
+    /// ringing at micro amplitudes do not set the step. The damping filter's
+    /// states (Pa, after the hydraulic ones) are pressures.
+    pub fn error_scales(&self) -> Vec<f64> {
+        let nd = self.model.ndof;
+        let hyd_end = 2 * nd
+            + 3 * self
+                .drives
+                .iter()
+                .filter(|d| matches!(d, Drive::Hydraulic { .. }))
+                .count();
+        (0..self.dim)
+            .map(|k| {
+                if k >= hyd_end {
+                    1e9
+                } else if k < nd {
+                    if self.model.is_joint(k) { 1.0 } else { 100.0 }
+                } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
+                    100.0
+                } else {
+                    1e9
+                }
+            })
+            .collect()
+    }
+
     /// Drives of the joints.
     pub fn drives(&self) -> &[Drive] {
         &self.drives
@@ -904,33 +934,7 @@ pub fn simulate_plan(
     let mut sys = CoupledSystem::new(model, act, plan, s)?;
     let y0 = sys.initial_state()?;
     let t_end = plan.duration() + s.settle;
-    let nd = model.ndof;
-    // Error scales (the absolute tolerance is `atol * scale`): joint angles
-    // 1 rad, modal coordinates 100 m, velocities 100 (rad/s, m/s), pressures
-    // 1e9 Pa, spool 100. With the default atol 1e-7 that is 0.1 urad, 10 um,
-    // 10 um/s, 1 mbar: tight where the tip position is made, loose enough
-    // that lightly damped high modes and oil columns ringing at micro
-    // amplitudes do not set the step. The damping filter's states (Pa, after
-    // the hydraulic ones) are pressures.
-    let hyd_end = 2 * nd
-        + 3 * sys
-            .drives
-            .iter()
-            .filter(|d| matches!(d, Drive::Hydraulic { .. }))
-            .count();
-    let scale: Vec<f64> = (0..sys.dim)
-        .map(|k| {
-            if k >= hyd_end {
-                1e9
-            } else if k < nd {
-                if model.is_joint(k) { 1.0 } else { 100.0 }
-            } else if k < 2 * nd || (k - 2 * nd) % 3 == 2 {
-                100.0
-            } else {
-                1e9
-            }
-        })
-        .collect();
+    let scale = sys.error_scales();
     let mut out_t = Vec::new();
     let mut out_y = Vec::new();
     let mut watch = super::RunWatch::new(t_end, s.max_wall_s);
