@@ -20,6 +20,13 @@
 //!   of the ground at [`SIZING_RATIO`] of its available force (`p_S A_A - p_T A_B`
 //!   extending, `p_S A_B - p_T A_A` retracting, model.md 7b), rod 0.62 of the
 //!   bore; valve flow, friction and dead volumes scale with the piston area.
+//! * a counterbalance (load-holding) valve on every cylinder (interface.md
+//!   `counterbalance`): setting [`COUNTERBALANCE_FACTOR`] times the highest
+//!   holding pressure over the sizing poses (the load chamber's, the other
+//!   at tank: `(F + p_T A_B) / A_A` pushing, `(|F| + p_T A_A) / A_B`
+//!   pulling), pilot ratio 3 to 8 (drawn from
+//!   the boom's seed apart from the stream that draws the boom and path, so
+//!   the valves do not change the problems).
 //!
 //! A path: a line, a column, a diagonal, a polyline with corners, an arc
 //! about the base or a low path near the ground, inside the annulus
@@ -48,6 +55,9 @@ pub const SIZING_POSES: usize = 40;
 pub const CERT_POINTS: usize = 30;
 /// rad, largest joint change between consecutive certified poses.
 pub const CERT_STEP: f64 = 0.35;
+/// Counterbalance setting over the highest holding pressure (1.3 is the
+/// usual rule for load-holding valves).
+pub const COUNTERBALANCE_FACTOR: f64 = 1.3;
 /// Default boom's total section length (m).
 const L0: f64 = 39.6;
 
@@ -238,6 +248,8 @@ fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
     let k = 0.62;
     let ymin = spec.ground_y + spec.clearance;
     let mut need = vec![0.0f64; n];
+    // holding forces over the sizing poses (N, signed)
+    let mut loads: Vec<Vec<f64>> = vec![Vec::new(); n];
     let mut poses = vec![vec![0.0; n]];
     for _ in 0..SIZING_POSES {
         poses.push(
@@ -264,8 +276,10 @@ fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
                 ps * (1.0 - k * k) - pt
             };
             need[i] = need[i].max(f.abs() / (SIZING_RATIO * per_area));
+            loads[i].push(f);
         }
     }
+    let mut valves = Rng(rng.0 ^ 0xcb_0a1e);
     let mut max_flow: f64 = 0.0;
     for (i, l) in spec.links.iter_mut().enumerate() {
         let Some(c) = l.cylinder.as_mut() else {
@@ -280,6 +294,23 @@ fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
         c.friction_coulomb *= a_ratio;
         c.moving_mass *= a_ratio;
         c.dead_volume_l = [c.dead_volume_l[0] * a_ratio, c.dead_volume_l[1] * a_ratio];
+        // Load chamber's holding pressure (model.md 7b), the other at tank.
+        let aa = std::f64::consts::PI / 4.0 * bore * bore;
+        let ab = aa * (1.0 - k * k);
+        let p_hold = loads[i]
+            .iter()
+            .map(|&f| {
+                if f >= 0.0 {
+                    (f + pt * ab) / aa
+                } else {
+                    (-f + pt * aa) / ab
+                }
+            })
+            .fold(pt, f64::max);
+        c.counterbalance = Some(crate::config::CounterbalanceSpec {
+            setting_bar: COUNTERBALANCE_FACTOR * p_hold * 1e-5,
+            pilot_ratio: valves.uniform(3.0, 8.0),
+        });
         max_flow = max_flow.max(c.valve_flow_lpm);
     }
     spec.hydraulics.pump_flow_lpm = max_flow;
@@ -646,6 +677,31 @@ mod tests {
             let mpm: Vec<f64> = b.links.iter().map(|l| l.mass / l.length).collect();
             assert!(mpm[n - 1] < mpm[0]);
             assert!(b.links[n - 1].ei < b.links[0].ei);
+            // Every cylinder has a load-holding valve set above the load
+            // chamber's pressure holding the straight boom where that is a
+            // sizing pose (clear of the ground; model.md 5, 7b).
+            let model = Model::new(&b).unwrap();
+            let mut ws = crate::model::Workspace::new(&model);
+            let st = crate::model::statics::equilibrium(&model, &mut ws, &vec![0.0; n]).unwrap();
+            let sized = crate::model::kinematics::joint_positions(&model, &st.z)
+                .iter()
+                .skip(1)
+                .all(|p| p[1] >= b.ground_y + b.clearance);
+            for (i, l) in b.links.iter().enumerate() {
+                let c = l.cylinder.as_ref().unwrap();
+                let cb = c.counterbalance.expect("a counterbalance valve");
+                assert!((3.0..=8.0).contains(&cb.pilot_ratio), "{}", cb.pilot_ratio);
+                let f = st.torques[i] / c.geometry().moment_arm(0.0);
+                let aa = std::f64::consts::PI / 4.0 * (c.bore_mm * 1e-3).powi(2);
+                let ab = aa - std::f64::consts::PI / 4.0 * (c.rod_mm * 1e-3).powi(2);
+                let p_hold = if f >= 0.0 { f / aa } else { -f / ab } * 1e-5;
+                assert!(
+                    (!sized || cb.setting_bar >= 1.3 * p_hold)
+                        && cb.setting_bar < 1.3 * b.hydraulics.supply_bar,
+                    "seed {seed} cylinder {i}: setting {} bar, holding {p_hold} bar",
+                    cb.setting_bar
+                );
+            }
             // The boom file round-trips through TOML and validates.
             let text = toml::to_string(&b).unwrap();
             let back = crate::config::parse_boom(&text, "gen").unwrap();
