@@ -35,8 +35,10 @@
 //! unholdable (a heavy tip mass or a low supply pressure), below ground.
 //!
 //! Each feasible-looking problem is certified independently of the path-wide
-//! SQP: at [`CERT_POINTS`] points along the path the per-sample least-ratio
-//! search ([`crate::plan::ik::least_ratio_pose`]) finds a pose with the static
+//! SQP: at [`CERT_POINTS`] points along the path the previous point's pose
+//! projected onto the point ([`crate::plan::ik::nearest_pose`]) or, where
+//! that does not hold, the per-sample least-ratio search
+//! ([`crate::plan::ik::least_ratio_pose`]) finds a pose with the static
 //! tip on the point, inside every joint limit and the clearance, every
 //! holding ratio within `limits.force_margin`, and each pose within
 //! [`CERT_STEP`] of the previous one. Problems that fail the certificate are
@@ -44,7 +46,7 @@
 
 use crate::config::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::model::Model;
-use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan};
+use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, nearest_pose, plan};
 use crate::plan::path::{PathSpec, resample_rounded};
 
 /// Holding ratio each cylinder is sized for in the straight horizontal pose.
@@ -541,13 +543,28 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
         let pose = match poses.last() {
             None => least_ratio_pose(&model, &set, p, &[], 24, k as u64),
             Some(prev) => {
-                let near = least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 0, 0);
-                match near {
-                    Some(l) if l.ratio <= set.force_margin && step(prev, &l.alpha) <= CERT_STEP => {
-                        Some(l)
-                    }
+                // The previous pose projected onto the point (the planner's
+                // own continuation step) first, then the least-ratio search
+                // from it, then with seeded starts besides.
+                let fits = |l: &crate::plan::ik::LeastPose| {
+                    l.ratio <= set.force_margin && step(prev, &l.alpha) <= CERT_STEP
+                };
+                match nearest_pose(&model, &set, p, prev) {
+                    Some(l) if fits(&l) => Some(l),
                     _ => {
-                        least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 12, k as u64)
+                        let near =
+                            least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 0, 0);
+                        match near {
+                            Some(l) if fits(&l) => Some(l),
+                            _ => least_ratio_pose(
+                                &model,
+                                &set,
+                                p,
+                                std::slice::from_ref(prev),
+                                12,
+                                k as u64,
+                            ),
+                        }
                     }
                 }
             }
@@ -707,6 +724,22 @@ mod tests {
             let back = crate::config::parse_boom(&text, "gen").unwrap();
             assert_eq!(back.links.len(), n);
         }
+    }
+
+    #[test]
+    fn certificate_follows_the_path_from_the_previous_pose() {
+        // Seed 1, problem 26 (an arc): the least-ratio search from the
+        // previous pose jumps to another branch (0.53 rad at point 14),
+        // while the previous pose projected onto the point holds; the
+        // planner plans it within the bar (worst ratio 0.67, steps of at
+        // most 0.005 rad).
+        let p = problem(1, 26).unwrap();
+        let Expect::Feasible(poses) = &p.expect else {
+            panic!("problem 26: {:?}", p.expect);
+        };
+        assert_eq!(poses.len(), CERT_POINTS);
+        assert!(poses.windows(2).all(|w| step(&w[0], &w[1]) <= CERT_STEP));
+        assert!(p.plan().is_ok());
     }
 
     #[test]

@@ -1352,3 +1352,46 @@ pub fn least_ratio_pose(
         joint: l.cylinder.map(|c| settings.cylinders[c].joint),
     })
 }
+
+/// The pose nearest (in `W`) to `from` (rad) with the static tip on `p`
+/// (m), inside the joint limits and the clearance of `settings`: the
+/// warm start's projection (module doc, step 2), with its worst holding
+/// ratio. `None` when the projection does not reach the point.
+pub fn nearest_pose(
+    model: &Model,
+    settings: &PlannerSettings,
+    p: [f64; 2],
+    from: &[f64],
+) -> Option<LeastPose> {
+    let w = settings
+        .joint_weights
+        .clone()
+        .unwrap_or_else(|| joint_weights(model));
+    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
+    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
+    let ctx = Ctx {
+        red: &model.reduced,
+        flex: model.n_modal() > 0 && model.gravity > 0.0,
+        w: &w,
+        lo: &lo,
+        hi: &hi,
+        ymin: settings.ground_y + settings.clearance,
+        tol: 0.01 * settings.tol_position,
+        tol_phi: 0.01 * settings.tol_phi,
+        cyl: &settings.cylinders,
+        load_limit: settings.load_limit,
+        force_margin: settings.force_margin.max(settings.load_limit),
+    };
+    let a: Vec<f64> = (0..from.len())
+        .map(|i| from[i].clamp(lo[i], hi[i]))
+        .collect();
+    let mut s = Sample::new(ctx.red, &a);
+    sqp::project(&ctx, &mut s, &Target { p, phi: None }).ok()?;
+    let (ratio, c) = sqp::worst_ratio(&ctx, &s);
+    Some(LeastPose {
+        alpha: s.alpha.clone(),
+        points: s.ev.pts.clone(),
+        ratio,
+        joint: c.map(|c| settings.cylinders[c].joint),
+    })
+}
