@@ -224,12 +224,14 @@ pub fn load_feedforward(p: &HydraulicParams, f: f64, yd_dot: f64) -> f64 {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::config::{CylinderSpec, HydraulicsSpec};
     use crate::hydraulics::actuator::{derivatives, force, valve_flows};
 
-    fn params() -> HydraulicParams {
+    /// The cylinder of interface.md's example boom, link A (Coulomb
+    /// friction 3 kN); shared by the spool law's tests.
+    pub(crate) fn params() -> HydraulicParams {
         let cyl = CylinderSpec {
             parent_point: [0.6, -1.2],
             link_point: [2.6, -0.35],

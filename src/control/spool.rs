@@ -167,33 +167,11 @@ impl SpoolLaw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{CylinderSpec, HydraulicsSpec};
     use crate::control::JointGains;
+    use crate::control::feedforward::tests::params;
     use crate::hydraulics::actuator::{
         chamber_volumes, derivatives, holding_state, oil_stiffness, pressure_force,
     };
-
-    fn params() -> HydraulicParams {
-        let cyl = CylinderSpec {
-            parent_point: [0.6, -1.2],
-            link_point: [2.6, -0.35],
-            length_range: [2.2, 4.1],
-            bore_mm: 220.0,
-            rod_mm: 140.0,
-            dead_volume_l: [1.5, 1.5],
-            valve_flow_lpm: 120.0,
-            valve_dp_bar: 10.0,
-            valve_time_constant: 0.06,
-            friction_viscous: 2.0e4,
-            friction_coulomb: 3.0e3,
-            friction_smoothing_speed: 0.005,
-            leakage: 0.0,
-            moving_mass: 180.0,
-            max_speed: None,
-            counterbalance: None,
-        };
-        HydraulicParams::from_spec(&cyl, &HydraulicsSpec::default(), "link 1").unwrap()
-    }
 
     /// The rod held still while the planned force ramps up by 200 kN over
     /// 0.5 s: the spool law without feedback (zero gains, `K_F = 0`) and
