@@ -5,7 +5,9 @@
 //! is exceeded the law is made slower and produced again.
 
 use crate::config::{BoomSpec, Profile};
+use crate::control::feedforward::steady_metering;
 use crate::hydraulics::JointCylinder;
+use crate::hydraulics::actuator::HydraulicParams;
 use crate::model::Model;
 use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
@@ -100,6 +102,75 @@ pub fn force_rows(
         }
     }
     Ok(rows)
+}
+
+/// Share of the spool's travel the feed-forward may use to move a cylinder
+/// at its holding load; the rest is the feedback's authority (PD and
+/// pressure feedback, model.md 7).
+pub const LOADED_SPOOL_SHARE: f64 = 0.9;
+
+/// m/s, the largest stroke speed `|y'| <= cap` in direction `sign` (+1
+/// extending, -1 retracting) at which steady metering against the force `f`
+/// (N) opens the spool at most [`LOADED_SPOOL_SHARE`]; `cap` when that
+/// opening suffices for `cap` itself (bisection, 40 halvings).
+pub fn loaded_stroke_speed(p: &HydraulicParams, f: f64, cap: f64, sign: f64) -> f64 {
+    let opening_ok = |v: f64| {
+        let m = steady_metering(p, f, v);
+        m.feasible && m.u.abs() <= LOADED_SPOOL_SHARE
+    };
+    if !cap.is_finite() || cap <= 0.0 || opening_ok(sign * cap) {
+        return cap;
+    }
+    let (mut lo, mut hi) = (0.0, cap);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if opening_ok(sign * mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// Stroke-speed limits under load (model.md 6, 7): the rated speed `Q_N /
+/// A_in` assumes the rated pressure drop `dp_N` across the edge, but a
+/// cylinder near its force limit leaves the valve little of `p_S`: in steady
+/// metering (`control::feedforward::steady_metering`, both edges and the
+/// counterbalance valve) the spool that moves it at `y'` against the
+/// holding force `F = c_k` grows as `c = (p_S A_A - p_T A_B - F) / (A_A^3 +
+/// A_B^3)` falls. Each stroke-speed row of `cons` is tightened at grid
+/// point `k` to the largest `y'` (m/s, each direction, by bisection) whose
+/// opening is at most [`LOADED_SPOOL_SHARE`] of the spool's travel.
+pub fn limit_loaded_stroke_speeds(
+    cons: &mut Constraints,
+    cylinders: &[Option<JointCylinder>],
+    rows: &[ForceRow],
+) -> crate::Result<()> {
+    for row in rows {
+        let Some(Some(cyl)) = cylinders.get(row.joint) else {
+            continue;
+        };
+        let p = &cyl.params;
+        for (dir, sign) in [("extend", 1.0), ("retract", -1.0)] {
+            let name = format!("stroke speed joint {} ({dir})", row.joint + 1);
+            let Some(index) = cons.first_order().iter().position(|c| c.name == name) else {
+                continue;
+            };
+            let fo = &cons.first_order()[index];
+            let npts = fo.d.len();
+            let (mut lo, mut hi) = (vec![f64::NEG_INFINITY; npts], vec![f64::INFINITY; npts]);
+            for k in 0..npts {
+                if sign > 0.0 {
+                    hi[k] = loaded_stroke_speed(p, row.c[k], fo.hi[k], 1.0);
+                } else {
+                    lo[k] = -loaded_stroke_speed(p, row.c[k], -fo.lo[k], -1.0);
+                }
+            }
+            cons.tighten_first_order(index, &lo, &hi)?;
+        }
+    }
+    Ok(())
 }
 
 /// The time-law constraints plus one "force cylinder i" row per cylinder:
@@ -341,4 +412,31 @@ pub fn retime(
             "the time law could not keep the sampled plan within its limits after {ATTEMPTS} attempts"
         ),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::feedforward::tests::params;
+    use crate::hydraulics::actuator::available_force;
+
+    /// Light loads keep the rated speed; near the force limit the speed is
+    /// the one whose steady opening is the stated share of the travel, and
+    /// a little faster needs more.
+    #[test]
+    fn loaded_stroke_speed_meets_the_spool_share() {
+        let p = params();
+        let (ext, ret) = available_force(&p);
+        let rated_ext = p.q_n / p.area_a;
+        let rated_ret = p.q_n / p.area_b;
+        assert_eq!(loaded_stroke_speed(&p, 0.0, rated_ext, 1.0), rated_ext);
+        assert_eq!(loaded_stroke_speed(&p, 0.0, rated_ret, -1.0), rated_ret);
+        for (f, cap, sign) in [(0.97 * ext, rated_ext, 1.0), (-0.97 * ret, rated_ret, -1.0)] {
+            let v = loaded_stroke_speed(&p, f, cap, sign);
+            assert!(v > 0.0 && v < 0.9 * cap, "{f} N: {v} of {cap} m/s");
+            let u = steady_metering(&p, f, sign * v).u.abs();
+            assert!((u - LOADED_SPOOL_SHARE).abs() < 1e-6, "opening {u}");
+            assert!(steady_metering(&p, f, sign * v * 1.01).u.abs() > LOADED_SPOOL_SHARE);
+        }
+    }
 }

@@ -315,12 +315,14 @@ pub fn time_law(
     let ranges: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
     let jp = JointPath::within(&rs.s, &pl.alpha, &ranges)?;
     let limits = timing_limits(spec);
-    let base = Constraints::from_limits(&jp, None, &limits, None)?;
+    let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
     // quasi-static cylinder forces along the path (model.md 7b):
     // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
     let margin = spec.limits.force_margin;
     let force_rows = retime::force_rows(model, &act.cylinders, &jp, &rs.s)?;
     check_holding(&force_rows, margin, rs, model)?;
+    // stroke speeds the valve can meter at the holding loads
+    retime::limit_loaded_stroke_speeds(&mut base, &act.cylinders, &force_rows)?;
     // the limits themselves (every sampled trajectory is checked against
     // these; the law's constraints may be tightened to meet them)
     let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;

@@ -226,6 +226,37 @@ impl Constraints {
         Ok(self.first.len() - 1)
     }
 
+    /// Tightens first-order constraint `index` to `max(lo_k, lo_new_k) <= d_k
+    /// s_dot <= min(hi_k, hi_new_k)` (one value per grid point, `lo_new <=
+    /// 0 <= hi_new`, rest stays feasible).
+    pub fn tighten_first_order(
+        &mut self,
+        index: usize,
+        lo_new: &[f64],
+        hi_new: &[f64],
+    ) -> Result<()> {
+        let n = self.grid.len();
+        let row = self.first.get_mut(index).ok_or_else(|| {
+            Error::Numerical(format!("first-order constraint {index} does not exist"))
+        })?;
+        check_len(&row.name, "lo", lo_new, n)?;
+        check_len(&row.name, "hi", hi_new, n)?;
+        if let Some(k) = (0..n).find(|&k| lo_new[k] > 0.0 || hi_new[k] < 0.0) {
+            return Err(Error::input(
+                "time-law constraints",
+                format!(
+                    "{}: bounds [{}, {}] at grid point {k} exclude rest",
+                    row.name, lo_new[k], hi_new[k]
+                ),
+            ));
+        }
+        for k in 0..n {
+            row.lo[k] = row.lo[k].max(lo_new[k]);
+            row.hi[k] = row.hi[k].min(hi_new[k]);
+        }
+        Ok(())
+    }
+
     /// Adds `lo_k <= a_k s_ddot + b_k s_dot^2 + c_k <= hi_k` of the given
     /// kind (e.g. [`ConstraintKind::Force`], cylinder forces from the
     /// quasi-static inverse dynamics of model.md 7b: `F = a s_ddot + b
