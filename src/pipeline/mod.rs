@@ -110,7 +110,13 @@ pub fn solve(
     let mut ws = Workspace::new(&model);
     let path = stages::read_and_resample(spec, path_file)?;
     let plan = stages::plan_joints(&model, spec, o, &path.rs)?;
-    let time = stages::time_law(&model, &act, &mut ws, spec, o, &path.rs, &plan.plan)?;
+    let run = stages::Run {
+        model: &model,
+        act: &act,
+        spec,
+        o,
+    };
+    let time = stages::time_law(&run, &mut ws, &path.rs, &plan.plan)?;
     crate::io::bound_output(
         time.law.timed.law.duration() + o.settle,
         "the motion's duration (the time law) plus the settle window",
@@ -118,9 +124,9 @@ pub fn solve(
         "the output step (--dt or [simulation] dt_output)",
         model.n,
     )?;
-    let sampled = stages::sample_plan(&model, &act, &mut ws, spec, o, &path.rs, &plan.plan, &time)?;
-    let sim = stages::simulate(&model, &act, spec, o, &sampled)?;
-    let judged = stages::judge(&model, &act, spec, o, &path.path, &sampled, &sim)?;
+    let sampled = stages::sample_plan(&run, &mut ws, &path.rs, &plan.plan, &time)?;
+    let sim = stages::simulate(&run, &sampled)?;
+    let judged = stages::judge(&run, &path.path, &sampled, &sim)?;
     let all = stages::Stages {
         spec,
         boom_source,

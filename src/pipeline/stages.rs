@@ -300,17 +300,35 @@ pub struct TimeStage {
     pub wall_s: f64,
 }
 
+/// What every stage after the path reads: the boom's physics, its
+/// actuation (built once from the file), the file itself and the run's
+/// options.
+#[derive(Clone, Copy)]
+pub struct Run<'a> {
+    /// The boom's physics (model.md 2-5).
+    pub model: &'a Model,
+    /// Each joint's cylinder and controller data.
+    pub act: &'a Actuators,
+    /// The boom file.
+    pub spec: &'a BoomSpec,
+    /// The command line's options over the file's.
+    pub o: &'a SolveOptions,
+}
+
 /// Stage 3: the time law within every limit and the force margin
 /// ([`retime::retime`]).
 pub fn time_law(
-    model: &Model,
-    act: &Actuators,
+    run: &Run,
     ws: &mut Workspace,
-    spec: &BoomSpec,
-    o: &SolveOptions,
     rs: &Resampled,
     pl: &Plan,
 ) -> crate::Result<TimeStage> {
+    let Run {
+        model,
+        act,
+        spec,
+        o,
+    } = *run;
     let t0 = Instant::now();
     let ranges: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
     let jp = JointPath::within(&rs.s, &pl.alpha, &ranges)?;
@@ -410,17 +428,19 @@ pub struct SampledPlan {
 /// flow, the flexible inverse dynamics' forces (model.md 7b), and the
 /// controller's feed-forward. A force past the margin on the samples stops
 /// the run (exit 3) naming the cylinder and the time.
-#[allow(clippy::too_many_arguments)]
 pub fn sample_plan(
-    model: &Model,
-    act: &Actuators,
+    run: &Run,
     ws: &mut Workspace,
-    spec: &BoomSpec,
-    o: &SolveOptions,
     rs: &Resampled,
     pl: &Plan,
     ts: &TimeStage,
 ) -> crate::Result<SampledPlan> {
+    let Run {
+        model,
+        act,
+        spec,
+        o,
+    } = *run;
     let t0 = Instant::now();
     let n = model.n;
     let jp = &ts.jp;
@@ -617,13 +637,13 @@ pub fn sample_plan(
 /// Stage 5: simulate the plan with PD tracking through the motion and the
 /// settle window (model.md 7), on the boom with `[simulation] model_error`
 /// applied when the file names one.
-pub fn simulate(
-    model: &Model,
-    act: &Actuators,
-    spec: &BoomSpec,
-    o: &SolveOptions,
-    sp: &SampledPlan,
-) -> crate::Result<SimResult> {
+pub fn simulate(run: &Run, sp: &SampledPlan) -> crate::Result<SimResult> {
+    let Run {
+        model,
+        act,
+        spec,
+        o,
+    } = *run;
     let settings = SimSettings {
         actuator: o.actuator,
         feedforward: o.feedforward,
@@ -671,14 +691,17 @@ pub struct Judged {
 /// against the given tolerances and against the boom's own limits
 /// ([`run_limits`]); the hydraulic energy over the motion; the plots.
 pub fn judge(
-    model: &Model,
-    act: &Actuators,
-    spec: &BoomSpec,
-    o: &SolveOptions,
+    run: &Run,
     path: &PathSpec,
     sp: &SampledPlan,
     sim: &SimResult,
 ) -> crate::Result<Judged> {
+    let Run {
+        model,
+        act,
+        spec,
+        o,
+    } = *run;
     let ts: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
     let tips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.tip).collect();
     let ptips: Vec<[f64; 2]> = sim.samples.iter().map(|s| s.plan_tip).collect();
