@@ -3,7 +3,7 @@
 //! documented invariants (interface.md "path.csv").
 #![no_main]
 
-use boomplan::plan::path::{MIN_SEGMENT_M, parse_path};
+use boomplan::plan::path::{MERGE_M, parse_path};
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -17,7 +17,7 @@ fuzz_target!(|data: &[u8]| {
             }
             for s in p.waypoints.windows(2) {
                 let len = (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]);
-                assert!(len > MIN_SEGMENT_M, "zero-length segment accepted");
+                assert!(len >= 0.5 * MERGE_M, "segment of {len} m accepted (waypoints closer than MERGE_M merge)");
             }
             if let Some(t) = &p.t {
                 assert_eq!(t.len(), n);
