@@ -4,8 +4,8 @@
 //! without panicking (any error there is fine).
 #![no_main]
 
-use boomplan::model::Model;
 use boomplan::config::parse_boom;
+use boomplan::model::Model;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

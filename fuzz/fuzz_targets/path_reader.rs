@@ -17,7 +17,10 @@ fuzz_target!(|data: &[u8]| {
             }
             for s in p.waypoints.windows(2) {
                 let len = (s[1][0] - s[0][0]).hypot(s[1][1] - s[0][1]);
-                assert!(len >= 0.5 * MERGE_M, "segment of {len} m accepted (waypoints closer than MERGE_M merge)");
+                assert!(
+                    len >= 0.5 * MERGE_M,
+                    "segment of {len} m accepted (waypoints closer than MERGE_M merge)"
+                );
             }
             if let Some(t) = &p.t {
                 assert_eq!(t.len(), n);
