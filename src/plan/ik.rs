@@ -859,26 +859,9 @@ pub fn plan(
     }
     let flex = kind == PlannerKind::Flex && model.n_modal() > 0 && model.gravity > 0.0;
     let red = &model.reduced;
-    let w = settings
-        .joint_weights
-        .clone()
-        .unwrap_or_else(|| joint_weights(model));
-    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
-    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
-    let ymin = settings.ground_y + settings.clearance;
-    let ctx = Ctx {
-        red,
-        flex,
-        w: &w,
-        lo: &lo,
-        hi: &hi,
-        ymin,
-        tol: 0.01 * settings.tol_position,
-        tol_phi: 0.01 * settings.tol_phi,
-        cyl: &settings.cylinders,
-        load_limit: settings.load_limit,
-        force_margin: settings.force_margin.max(settings.load_limit),
-    };
+    let bx = SearchBox::new(model, settings);
+    let (w, lo, hi) = (&bx.w, &bx.lo, &bx.hi);
+    let ctx = bx.ctx(model, settings, flex);
     let targets: Vec<Target> = (0..np)
         .map(|k| Target {
             p: points[k],
@@ -1294,8 +1277,48 @@ pub fn plan(
         qp_time_s: stats.qp_s,
         clarabel_time_s: stats.clarabel_s,
         line_search_time_s: stats.line_search_s,
-        joint_weights: w,
+        joint_weights: w.clone(),
     })
+}
+
+/// The joint weights `W` (the file's or [`joint_weights`]) and the joint
+/// box `[lo, hi]` (rad) of `settings`: what a [`Ctx`] borrows.
+struct SearchBox {
+    w: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl SearchBox {
+    fn new(model: &Model, settings: &PlannerSettings) -> Self {
+        Self {
+            w: settings
+                .joint_weights
+                .clone()
+                .unwrap_or_else(|| joint_weights(model)),
+            lo: settings.joint_limits.iter().map(|l| l[0]).collect(),
+            hi: settings.joint_limits.iter().map(|l| l[1]).collect(),
+        }
+    }
+
+    /// The planner's context in this box: clearance `ground_y + clearance`,
+    /// projection tolerances a hundredth of the planner's, the cylinders'
+    /// load rows; `flex`: the static deflection on the tip.
+    fn ctx<'a>(&'a self, model: &'a Model, settings: &'a PlannerSettings, flex: bool) -> Ctx<'a> {
+        Ctx {
+            red: &model.reduced,
+            flex,
+            w: &self.w,
+            lo: &self.lo,
+            hi: &self.hi,
+            ymin: settings.ground_y + settings.clearance,
+            tol: 0.01 * settings.tol_position,
+            tol_phi: 0.01 * settings.tol_phi,
+            cyl: &settings.cylinders,
+            load_limit: settings.load_limit,
+            force_margin: settings.force_margin.max(settings.load_limit),
+        }
+    }
 }
 
 /// A pose found by the per-sample least-ratio search (`search.rs`).
@@ -1324,25 +1347,8 @@ pub fn least_ratio_pose(
     extra: usize,
     seed: u64,
 ) -> Option<LeastPose> {
-    let w = settings
-        .joint_weights
-        .clone()
-        .unwrap_or_else(|| joint_weights(model));
-    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
-    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
-    let ctx = Ctx {
-        red: &model.reduced,
-        flex: model.n_modal() > 0 && model.gravity > 0.0,
-        w: &w,
-        lo: &lo,
-        hi: &hi,
-        ymin: settings.ground_y + settings.clearance,
-        tol: 0.01 * settings.tol_position,
-        tol_phi: 0.01 * settings.tol_phi,
-        cyl: &settings.cylinders,
-        load_limit: settings.load_limit,
-        force_margin: settings.force_margin.max(settings.load_limit),
-    };
+    let bx = SearchBox::new(model, settings);
+    let ctx = bx.ctx(model, settings, model.n_modal() > 0 && model.gravity > 0.0);
     let all = search::starts(&ctx, seeds, extra, seed);
     let l = search::least_ratio(&ctx, &Target { p, phi: None }, &all).ok()?;
     Some(LeastPose {
@@ -1363,27 +1369,10 @@ pub fn nearest_pose(
     p: [f64; 2],
     from: &[f64],
 ) -> Option<LeastPose> {
-    let w = settings
-        .joint_weights
-        .clone()
-        .unwrap_or_else(|| joint_weights(model));
-    let lo: Vec<f64> = settings.joint_limits.iter().map(|l| l[0]).collect();
-    let hi: Vec<f64> = settings.joint_limits.iter().map(|l| l[1]).collect();
-    let ctx = Ctx {
-        red: &model.reduced,
-        flex: model.n_modal() > 0 && model.gravity > 0.0,
-        w: &w,
-        lo: &lo,
-        hi: &hi,
-        ymin: settings.ground_y + settings.clearance,
-        tol: 0.01 * settings.tol_position,
-        tol_phi: 0.01 * settings.tol_phi,
-        cyl: &settings.cylinders,
-        load_limit: settings.load_limit,
-        force_margin: settings.force_margin.max(settings.load_limit),
-    };
+    let bx = SearchBox::new(model, settings);
+    let ctx = bx.ctx(model, settings, model.n_modal() > 0 && model.gravity > 0.0);
     let a: Vec<f64> = (0..from.len())
-        .map(|i| from[i].clamp(lo[i], hi[i]))
+        .map(|i| from[i].clamp(bx.lo[i], bx.hi[i]))
         .collect();
     let mut s = Sample::new(ctx.red, &a);
     sqp::project(&ctx, &mut s, &Target { p, phi: None }).ok()?;
