@@ -121,6 +121,9 @@ struct IterMatrix {
     h: f64,
     /// Scratch of the mechanical solve.
     tmp: DVector<f64>,
+    /// Scratch: the whole `n x n` `W` of the mechanical layout (empty in
+    /// the full one).
+    full: DMatrix<f64>,
 }
 
 impl IterMatrix {
@@ -133,6 +136,11 @@ impl IterMatrix {
             lu: None,
             h: 0.0,
             tmp: DVector::zeros(rows),
+            full: if nd.is_some() {
+                DMatrix::zeros(n, n)
+            } else {
+                DMatrix::zeros(0, 0)
+            },
         }
     }
 
@@ -153,21 +161,11 @@ impl IterMatrix {
             return jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.jac);
         };
         let n = y.len();
-        let mut full = DMatrix::<f64>::zeros(n, n);
-        if let Some(n_eval) = sys.jacobian(t, y, f0, &mut full) {
-            self.jac.copy_from(&full.rows(nd, n - nd));
-            return n_eval;
-        }
-        for c in 0..n {
-            let d = 1e-7 * scale[c].max(y[c].abs());
-            ytmp.copy_from_slice(y);
-            ytmp[c] += d;
-            sys.rhs(t, ytmp, f1);
-            for r in nd..n {
-                self.jac[(r - nd, c)] = (f1[r] - f0[r]) / d;
-            }
-        }
-        n
+        // the system's Jacobian may fill only its nonzero blocks
+        self.full.fill(0.0);
+        let n_eval = jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.full);
+        self.jac.copy_from(&self.full.rows(nd, n - nd));
+        n_eval
     }
 
     /// Factorise for step size `h` unless `lu` already is for it; returns
