@@ -13,6 +13,7 @@ use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
 use crate::timing::{
     self, ConstraintKind, Constraints, JointPath, LimitUse, ShapedOptions, TimeSample, Timed,
+    stroke_speed_name,
 };
 
 /// Most laws produced (the first one and its slower re-timings) before the
@@ -152,8 +153,8 @@ pub fn limit_loaded_stroke_speeds(
             continue;
         };
         let p = &cyl.params;
-        for (dir, sign) in [("extend", 1.0), ("retract", -1.0)] {
-            let name = format!("stroke speed joint {} ({dir})", row.joint + 1);
+        for (extend, sign) in [(true, 1.0), (false, -1.0)] {
+            let name = stroke_speed_name(row.joint, extend);
             let Some(index) = cons.first_order().iter().position(|c| c.name == name) else {
                 continue;
             };

@@ -40,6 +40,14 @@ pub enum ConstraintKind {
     Other,
 }
 
+/// Name of joint `joint`'s (0-based) stroke-speed row of
+/// [`Constraints::from_limits`]: "stroke speed joint 3 (extend)" or
+/// "(retract)".
+pub fn stroke_speed_name(joint: usize, extend: bool) -> String {
+    let dir = if extend { "extend" } else { "retract" };
+    format!("stroke speed joint {} ({dir})", joint + 1)
+}
+
 /// `lo_k <= d_k s_dot <= hi_k` at every grid point `k`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FirstOrder {
@@ -414,14 +422,14 @@ impl Constraints {
                     .collect();
                 c.push_first_order(
                     ConstraintKind::StrokeSpeed,
-                    &format!("stroke speed joint {} (extend)", i + 1),
+                    &stroke_speed_name(i, true),
                     &stroke,
                     &ninf,
                     &vec![cyl.max_extend_speed; npts],
                 )?;
                 c.push_first_order(
                     ConstraintKind::StrokeSpeed,
-                    &format!("stroke speed joint {} (retract)", i + 1),
+                    &stroke_speed_name(i, false),
                     &stroke,
                     &vec![-cyl.max_retract_speed; npts],
                     &pinf,

@@ -38,6 +38,7 @@ pub mod toppra;
 pub use check::{ConstraintUse, LimitUse, VIOLATION_TOLERANCE, Violation, check};
 pub use constraints::{
     ConstraintKind, Constraints, CylinderLimit, FirstOrder, SecondOrder, TimingLimits,
+    stroke_speed_name,
 };
 pub use law::{TimeLaw, TimeSample, sample};
 pub use limits::timing_limits;
