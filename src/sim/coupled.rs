@@ -722,11 +722,14 @@ impl<'a> CoupledSystem<'a> {
                     let st: ActuatorState =
                         [y[*state_offset], y[state_offset + 1], y[state_offset + 2]];
                     let rd = geo.moment_arm(self.des.alpha[i]);
-                    let lead_stroke_rate = if self.spool_law.needs_lead() {
-                        let (al, adl) = self.plan.joint_at(t + params.t_v, i);
-                        geo.moment_arm(al) * adl
+                    // the feed-forward's time: one spool lag ahead with the
+                    // lead, and the planned angle there
+                    let (t_ff, a_ff, lead_stroke_rate) = if self.spool_law.needs_lead() {
+                        let t_ff = t + params.t_v;
+                        let (al, adl) = self.plan.joint_at(t_ff, i);
+                        (t_ff, al, geo.moment_arm(al) * adl)
                     } else {
-                        0.0
+                        (t, self.des.alpha[i], 0.0)
                     };
                     let f_p = actuator::pressure_force(params, &st);
                     let u_ad = match &self.damping {
@@ -749,15 +752,9 @@ impl<'a> CoupledSystem<'a> {
                     // change, its rate averaged over the window
                     let w = self.compression_window;
                     let compression_rate = if w > 0.0 {
-                        let t_ff = if self.spool_law.needs_lead() {
-                            t + params.t_v
-                        } else {
-                            t
-                        };
                         let df = self.plan.force_at(t_ff + 0.5 * w, i)
                             - self.plan.force_at(t_ff - 0.5 * w, i);
-                        let (al, _) = self.plan.joint_at(t_ff, i);
-                        df / w / actuator::oil_stiffness(params, geo.length(al))
+                        df / w / actuator::oil_stiffness(params, geo.length(a_ff))
                     } else {
                         0.0
                     };
