@@ -113,18 +113,24 @@ fn near_duplicate_waypoints_cost_nothing() {
     for (name, rows, warning) in variants {
         let (code, err, (t, e)) = solve(name, rows);
         assert_eq!(code, code0, "{name}: exit {code:?}: {err}");
-        assert!(
-            (t - t0).abs() <= 0.05 * t0,
-            "{name}: motion {t} s vs {t0} s"
-        );
-        assert!(
-            (e - e0).abs() <= 0.10 * e0,
-            "{name}: tip error {e} m vs {e0} m"
-        );
+        assert_near_clean(name, (t, e), (t0, e0));
         if let Some(w) = warning {
             assert!(err.contains(w), "{name}: stderr lacks `{w}`: {err}");
         }
     }
+}
+
+/// A variant of the clean line (motion `t` s, tip error `e` m) within 5 %
+/// of its motion time and 10 % of its tip error.
+fn assert_near_clean(name: &str, (t, e): (f64, f64), (t0, e0): (f64, f64)) {
+    assert!(
+        (t - t0).abs() <= 0.05 * t0,
+        "{name}: motion {t} s vs {t0} s"
+    );
+    assert!(
+        (e - e0).abs() <= 0.10 * e0,
+        "{name}: tip error {e} m vs {e0} m"
+    );
 }
 
 #[test]
@@ -160,14 +166,7 @@ fn jogs_cost_little_and_rounded_corners_plan() {
         ("step01", "22,7.5\n18.5,7.5\n18.5,7.5001\n15,7.5001\n"),
     ] {
         let (t, e) = solve("default.toml", name, rows);
-        assert!(
-            (t - t0).abs() <= 0.05 * t0,
-            "{name}: motion {t} s vs {t0} s"
-        );
-        assert!(
-            (e - e0).abs() <= 0.10 * e0,
-            "{name}: tip error {e} m vs {e0} m"
-        );
+        assert_near_clean(name, (t, e), (t0, e0));
     }
     // A 2 mm sideways step: sharp, the time law must crawl around two
     // corners 2 mm apart; smoothed as one jog it costs a fraction of that
