@@ -116,74 +116,130 @@ pub fn solve(
         spec,
         o,
     };
-    let time = stages::time_law(&run, &mut ws, &path.rs, &plan.plan)?;
-    crate::io::bound_output(
-        time.law.timed.law.duration() + o.settle,
-        "the motion's duration (the time law) plus the settle window",
-        o.dt,
-        "the output step (--dt or [simulation] dt_output)",
-        model.n,
-    )?;
-    let sampled = stages::sample_plan(&run, &mut ws, &path.rs, &plan.plan, &time)?;
-    let sim = stages::simulate(&run, &sampled)?;
-    let judged = stages::judge(&run, &path.path, &sampled, &sim)?;
-    let all = stages::Stages {
-        spec,
-        boom_source,
-        path_file,
-        o,
-        model: &model,
-        path: &path,
-        plan: &plan,
-        time: &time,
-        sampled: &sampled,
-        sim: &sim,
-        judged: &judged,
-    };
-    let report = all.report(t_all.elapsed().as_secs_f64());
-    let summary = all.summary();
-    let (plan_table, sim_table) = (
-        plan_table(&model, &sampled.samples),
-        sim_table(&model, &sim),
-    );
-    // The page and the two tables' CSV bytes are rendered side by side.
-    let (page, plan_csv, sim_csv) = std::thread::scope(|sc| {
-        let page = sc.spawn(|| {
-            crate::report::html::solve_page(
-                spec,
-                &model,
-                &act.cylinders,
-                &plan_table,
-                &sim_table,
-                &report,
-                &path.path.waypoints,
-            )
+    // The simulation of the first law that meets the sampled limits starts
+    // on its own thread beside that law's flexible inverse dynamics, and runs
+    // on while the plan is sampled and plan.csv rendered: the force re-timing
+    // keeps that law in every run that does not retime (its result is
+    // dropped when a slower law replaces it). It needs a reference the
+    // inverse dynamics do not change ([`stages::reference_needs_flexible`]).
+    std::thread::scope(|sc| {
+        let mut ws_ref = Workspace::new(&model);
+        let run = &run;
+        let (time, started) = stages::time_law(
+            run,
+            &mut ws,
+            &path.rs,
+            &plan.plan,
+            &mut |rows, samples, motion| {
+                let duration = samples.last().map_or(0.0, |s| s.t);
+                if stages::reference_needs_flexible(o, &model, rows)
+                    || crate::io::bound_output(duration + o.settle, "", o.dt, "", model.n).is_err()
+                {
+                    return None;
+                }
+                let tr = stages::reference(
+                    run,
+                    &mut ws_ref,
+                    &path.rs,
+                    &plan.plan,
+                    rows,
+                    samples,
+                    motion,
+                    None,
+                )
+                .ok()?;
+                let tr = std::sync::Arc::new(tr);
+                let tr_sim = std::sync::Arc::clone(&tr);
+                // a panic stays in the thread (a dropped, unjoined one
+                // would panic the scope)
+                let simulate = move || {
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        stages::simulate(run, &tr_sim)
+                    }))
+                    .unwrap_or_else(|_| {
+                        Err(crate::Error::Numerical(
+                            "internal: the simulation panicked".into(),
+                        ))
+                    })
+                };
+                Some((tr, sc.spawn(simulate)))
+            },
+        )?;
+        crate::io::bound_output(
+            time.law.timed.law.duration() + o.settle,
+            "the motion's duration (the time law) plus the settle window",
+            o.dt,
+            "the output step (--dt or [simulation] dt_output)",
+            model.n,
+        )?;
+        let (trajectory, simulation) = started.unzip();
+        let sampled = stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &time, trajectory)?;
+        let plan_table = plan_table(&model, &sampled.samples);
+        let plan_csv = simulation.as_ref().map(|_| plan_table.to_csv());
+        let sim = match simulation {
+            Some(h) => h.join().unwrap_or_else(|_| {
+                Err(crate::Error::Numerical(
+                    "internal: the simulation panicked".into(),
+                ))
+            })?,
+            None => stages::simulate(run, &sampled.trajectory)?,
+        };
+        let judged = stages::judge(run, &path.path, &sampled, &sim)?;
+        let all = stages::Stages {
+            spec,
+            boom_source,
+            path_file,
+            o,
+            model: &model,
+            path: &path,
+            plan: &plan,
+            time: &time,
+            sampled: &sampled,
+            sim: &sim,
+            judged: &judged,
+        };
+        let report = all.report(t_all.elapsed().as_secs_f64());
+        let summary = all.summary();
+        let sim_table = sim_table(&model, &sim);
+        // The page and the CSV bytes not rendered yet are rendered side by side.
+        let (page, plan_csv, sim_csv) = std::thread::scope(|sc| {
+            let page = sc.spawn(|| {
+                crate::report::html::solve_page(
+                    spec,
+                    &model,
+                    &act.cylinders,
+                    &plan_table,
+                    &sim_table,
+                    &report,
+                    &path.path.waypoints,
+                )
+            });
+            let plan_csv = plan_csv.unwrap_or_else(|| plan_table.to_csv());
+            let sim_csv = sim_table.to_csv();
+            let page = page.join().unwrap_or_else(|_| {
+                Err(crate::Error::Numerical(
+                    "internal: rendering report.html panicked".into(),
+                ))
+            });
+            (page, plan_csv, sim_csv)
         });
-        let plan_csv = plan_table.to_csv();
-        let sim_csv = sim_table.to_csv();
-        let page = page.join().unwrap_or_else(|_| {
-            Err(crate::Error::Numerical(
-                "internal: rendering report.html panicked".into(),
-            ))
-        });
-        (page, plan_csv, sim_csv)
-    });
-    let (page, plan_csv, sim_csv) = (page?, plan_csv?, sim_csv?);
-    Ok(SolveOutcome {
-        page,
-        plan_csv,
-        sim_csv,
-        plan_table,
-        sim_table,
-        report,
-        duration_s: time.law.timed.law.duration(),
-        optimal_duration_s: time.optimal_duration,
-        summary,
-        tip_error: judged.tip_error,
-        residual: judged.residual,
-        failures: judged.failures,
-        tip_plot: judged.tip_plot,
-        error_plot: judged.error_plot,
+        let (page, plan_csv, sim_csv) = (page?, plan_csv?, sim_csv?);
+        Ok(SolveOutcome {
+            page,
+            plan_csv,
+            sim_csv,
+            plan_table,
+            sim_table,
+            report,
+            duration_s: time.law.timed.law.duration(),
+            optimal_duration_s: time.optimal_duration,
+            summary,
+            tip_error: judged.tip_error,
+            residual: judged.residual,
+            failures: judged.failures,
+            tip_plot: judged.tip_plot,
+            error_plot: judged.error_plot,
+        })
     })
 }
 

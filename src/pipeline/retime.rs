@@ -4,6 +4,7 @@
 //! samples and against the flexible inverse dynamics' forces; where either
 //! is exceeded the law is made slower and produced again.
 
+use super::stages::JointSeries;
 use crate::config::{BoomSpec, Profile};
 use crate::control::feedforward::steady_metering;
 use crate::hydraulics::JointCylinder;
@@ -272,6 +273,8 @@ pub struct Retimed {
     pub samples: Vec<TimeSample>,
     /// Use of every limit on the samples.
     pub limit_use: LimitUse,
+    /// The joint motion on the samples.
+    pub motion: JointSeries,
     /// The flexible inverse dynamics on the samples (model.md 7b).
     pub inverse: InverseDynamics,
     /// Laws produced (1: the first one was kept).
@@ -287,8 +290,14 @@ pub struct Retimed {
 /// is kept (a force excess left is then reported by the sampled plan, and the
 /// simulated cylinder forces are judged against the margin).
 /// `optimal` is the law already solved on the unscaled constraints.
+///
+/// `speculate` is called with the samples and joint motion of the first
+/// law that meets the sampled limits, before its flexible inverse dynamics
+/// are computed; what it returns (the simulation of that law started on
+/// another thread, say) is handed back when that law is the one kept, and
+/// dropped otherwise.
 #[allow(clippy::too_many_arguments)]
-pub fn retime(
+pub fn retime<H>(
     model: &Model,
     spec: &BoomSpec,
     cylinders: &[Option<JointCylinder>],
@@ -299,7 +308,8 @@ pub fn retime(
     limits: &Constraints,
     optimal: &Timed,
     dt: f64,
-) -> crate::Result<Retimed> {
+    speculate: &mut dyn FnMut(&[TimeSample], &JointSeries) -> Option<H>,
+) -> crate::Result<(Retimed, Option<H>)> {
     let n = model.n;
     let grid = base.grid();
     let margin = spec.limits.force_margin;
@@ -311,6 +321,8 @@ pub fn retime(
     let mut last_excess: Option<(f64, f64, usize)> = None;
     // the law of the least flexible peak so far, with that peak
     let mut last_ok: Option<(f64, Retimed)> = None;
+    // what `speculate` returned, with the number of the law it was given
+    let mut speculative: Option<(usize, H)> = None;
     for attempt in 0..ATTEMPTS {
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
@@ -349,7 +361,12 @@ pub fn retime(
             }
         };
         // full flexible inverse dynamics on the sampled law (model.md 7b)
-        let motion = super::stages::JointSeries::sample(jp, n, &samples);
+        let motion = JointSeries::sample(jp, n, &samples);
+        if speculative.is_none()
+            && let Some(h) = speculate(&samples, &motion)
+        {
+            speculative = Some((attempt + 1, h));
+        }
         let tt: Vec<f64> = samples.iter().map(|s| s.t).collect();
         let inverse = inverse_dynamics(
             model,
@@ -368,18 +385,20 @@ pub fn retime(
             timed,
             samples,
             limit_use,
+            motion,
             inverse,
             laws: attempt + 1,
         };
         if !over {
-            return Ok(done);
+            return Ok(keep(&mut speculative, done.laws, done));
         }
         last_excess = Some((peak, done.samples[kp].t, jpk));
         if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
-            return Ok(match last_ok {
+            let kept = match last_ok {
                 Some((best, ok)) if best < peak => ok,
                 _ => done,
-            });
+            };
+            return Ok(keep(&mut speculative, kept.laws, kept));
         }
         // the flexible loads exceed the quasi-static ones: slow the law,
         // shrinking the dynamic share by the excess of the flexible peak
@@ -398,7 +417,7 @@ pub fn retime(
         cons = with_force_limits(base, rows, margin, Some(&scale))?;
     }
     if let Some((_, ok)) = last_ok {
-        return Ok(ok);
+        return Ok(keep(&mut speculative, ok.laws, ok));
     }
     Err(crate::Error::Infeasible(match last_excess {
         Some((ratio, t, i)) => format!(
@@ -413,6 +432,16 @@ pub fn retime(
             "the time law could not keep the sampled plan within its limits after {ATTEMPTS} attempts"
         ),
     }))
+}
+
+/// The kept law with what `speculate` returned for it (`None` when that
+/// was given another law), `laws` the kept law's number.
+fn keep<T, H>(speculative: &mut Option<(usize, H)>, laws: usize, r: T) -> (T, Option<H>) {
+    let h = speculative
+        .take()
+        .filter(|(given, _)| *given == laws)
+        .map(|(_, h)| h);
+    (r, h)
 }
 
 #[cfg(test)]
@@ -439,5 +468,15 @@ mod tests {
             assert!((u - LOADED_SPOOL_SHARE).abs() < 1e-6, "opening {u}");
             assert!(steady_metering(&p, f, sign * v * 1.01).u.abs() > LOADED_SPOOL_SHARE);
         }
+    }
+
+    /// What `speculate` returned comes back only with the law it was given.
+    #[test]
+    fn speculation_comes_back_with_its_own_law() {
+        let mut sp = Some((1, "first"));
+        assert_eq!(keep(&mut sp, 2, ()).1, None);
+        assert!(sp.is_none());
+        let mut sp = Some((2, "second"));
+        assert_eq!(keep(&mut sp, 2, ()).1, Some("second"));
     }
 }

@@ -28,6 +28,7 @@ use crate::timing::{
     self, Constraints, JointPath, LimitUse, ShapedOptions, Status, TimeSample, Timed, TimingLimits,
 };
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Hz, the first natural frequency at the simulated run's last state (the
@@ -315,14 +316,21 @@ pub struct Run<'a> {
     pub o: &'a SolveOptions,
 }
 
+/// What [`time_law`] hands the first law that meets the sampled limits
+/// to: the force rows, its samples and its joint motion.
+pub type Speculate<'a, H> = dyn FnMut(&[ForceRow], &[TimeSample], &JointSeries) -> Option<H> + 'a;
+
 /// Stage 3: the time law within every limit and the force margin
-/// ([`retime::retime`]).
-pub fn time_law(
+/// ([`retime::retime`]). `speculate` is handed the force rows with the
+/// samples and joint motion of the first law that meets the sampled limits
+/// (see [`retime::retime`]); its value comes back when that law is kept.
+pub fn time_law<H>(
     run: &Run,
     ws: &mut Workspace,
     rs: &Resampled,
     pl: &Plan,
-) -> crate::Result<TimeStage> {
+    speculate: &mut Speculate<'_, H>,
+) -> crate::Result<(TimeStage, Option<H>)> {
     let Run {
         model,
         act,
@@ -358,7 +366,7 @@ pub fn time_law(
         shaped: &shaped,
         modes: &modes,
     };
-    let law = retime::retime(
+    let (law, speculated) = retime::retime(
         model,
         spec,
         &act.cylinders,
@@ -369,6 +377,7 @@ pub fn time_law(
         &limits_cons,
         &optimal,
         o.dt,
+        &mut |samples, motion| speculate(&force_rows, samples, motion),
     )?;
     let duration = law.timed.law.duration();
     // re-timing after a sampled re-check shapes the law on tightened
@@ -389,17 +398,20 @@ pub fn time_law(
     } else {
         format!("{:?}", o.profile).to_lowercase()
     };
-    Ok(TimeStage {
-        jp,
-        limits,
-        force_rows,
-        law,
-        optimal_duration,
-        status,
-        profile_name,
-        modes,
-        wall_s: t0.elapsed().as_secs_f64(),
-    })
+    Ok((
+        TimeStage {
+            jp,
+            limits,
+            force_rows,
+            law,
+            optimal_duration,
+            status,
+            profile_name,
+            modes,
+            wall_s: t0.elapsed().as_secs_f64(),
+        },
+        speculated,
+    ))
 }
 
 /// rad, how far an output sample's joint angle may round past its range.
@@ -410,8 +422,8 @@ pub const JOINT_RANGE_SLACK: f64 = 1e-9;
 pub struct SampledPlan {
     /// One per output sample.
     pub samples: Vec<PlanSample>,
-    /// The reference and feed-forward of the simulation.
-    pub trajectory: JointTrajectory,
+    /// The reference and feed-forward of the simulation ([`reference`]).
+    pub trajectory: Arc<JointTrajectory>,
     /// Largest `|force ratio|`.
     pub max_force_ratio: f64,
     /// m^3/s, largest pump flow.
@@ -424,28 +436,134 @@ pub struct SampledPlan {
     pub wall_s: f64,
 }
 
+/// Whether [`reference`] needs the flexible inverse dynamics' forces: the
+/// dynamic feed-forward of a joint without a cylinder is its flexible
+/// torque; every other feed-forward comes from the quasi-static force rows
+/// or the holding torques (`force_rows` has one row per cylinder).
+pub fn reference_needs_flexible(o: &SolveOptions, model: &Model, force_rows: &[ForceRow]) -> bool {
+    o.feedforward == Feedforward::Dynamic && force_rows.len() < model.n
+}
+
+/// The trajectory the controller tracks (model.md 7): the joint motion on
+/// the law's samples, the planned tip, and the feed-forward cylinder forces,
+/// the quasi-static inverse dynamics of the force rows (dynamic
+/// feed-forward; smooth and ending exactly on the holding force: the
+/// flexible inverse dynamics' elastic ringing is not in phase with the real
+/// boom's and would be fed in as a disturbance) or the static holding force
+/// (static feed-forward, and at the last sample, where the law ends at rest
+/// with `s''` jumping to 0 and the controller holds the boom for the settle
+/// window). A joint without a cylinder gets its torque: the flexible one,
+/// `flexible[k][i]`, under the dynamic feed-forward
+/// ([`reference_needs_flexible`]; `None` is an internal error there).
+#[allow(clippy::too_many_arguments)]
+pub fn reference(
+    run: &Run,
+    ws: &mut Workspace,
+    rs: &Resampled,
+    pl: &Plan,
+    force_rows: &[ForceRow],
+    samples: &[TimeSample],
+    motion: &JointSeries,
+    flexible: Option<&[Vec<f64>]>,
+) -> crate::Result<JointTrajectory> {
+    let Run { model, act, o, .. } = *run;
+    let n = model.n;
+    if flexible.is_none() && reference_needs_flexible(o, model, force_rows) {
+        return Err(crate::Error::Numerical(
+            "internal: the dynamic feed-forward of a joint without a cylinder needs the flexible inverse dynamics".into(),
+        ));
+    }
+    // holding torques along the planner samples
+    let mut grad = vec![0.0; model.ndof];
+    let tau_s: Vec<Vec<f64>> = pl
+        .z_static
+        .iter()
+        .map(|z| {
+            potential_gradient(model, ws, z, &mut grad);
+            model.links.iter().map(|l| grad[l.offset]).collect()
+        })
+        .collect();
+    let taupath = JointPath::new(&rs.s, &tau_s)?;
+    let arm: Vec<Option<&crate::geometry::CylinderGeometry>> = act
+        .cylinders
+        .iter()
+        .map(|c| c.as_ref().map(|c| &c.geometry))
+        .collect();
+    let m = samples.len();
+    let mut force_ff = Vec::with_capacity(m);
+    let mut tip = Vec::with_capacity(m);
+    let (mut ta, mut td1, mut td2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for (kk, smp) in samples.iter().enumerate() {
+        let a = &motion.alpha[kk];
+        taupath.eval_into(smp.s, &mut ta, &mut td1, &mut td2);
+        tip.push(interp2(&rs.s, &rs.points, smp.s));
+        let last = kk + 1 == m;
+        let ff: Vec<f64> = match o.feedforward {
+            Feedforward::Dynamic if !last => {
+                let mut f = match flexible {
+                    Some(fl) => fl[kk].clone(),
+                    None => vec![0.0; n],
+                };
+                for r in force_rows {
+                    f[r.joint] = interp(&rs.s, &r.a, smp.s) * smp.sddot
+                        + interp(&rs.s, &r.b, smp.s) * smp.sdot * smp.sdot
+                        + interp(&rs.s, &r.c, smp.s);
+                }
+                f
+            }
+            _ => (0..n)
+                .map(|i| match arm[i] {
+                    Some(g) => ta[i] / g.moment_arm(a[i]),
+                    None => ta[i],
+                })
+                .collect(),
+        };
+        force_ff.push(ff);
+    }
+    Ok(JointTrajectory {
+        t: samples.iter().map(|s| s.t).collect(),
+        alpha: motion.alpha.clone(),
+        alpha_dot: motion.alpha_dot.clone(),
+        alpha_ddot: motion.alpha_ddot.clone(),
+        tip,
+        force_ff,
+    })
+}
+
 /// Stage 4: the sampled plan: joint motion, static deflection, strokes,
 /// flow, the flexible inverse dynamics' forces (model.md 7b), and the
-/// controller's feed-forward. A force past the margin on the samples stops
-/// the run (exit 3) naming the cylinder and the time.
+/// controller's trajectory ([`reference`]; `trajectory` when it was built
+/// already, for the simulation run beside the time law). A force past the
+/// margin on the samples is reported as a warning naming the cylinder and
+/// the time.
 pub fn sample_plan(
     run: &Run,
     ws: &mut Workspace,
     rs: &Resampled,
     pl: &Plan,
     ts: &TimeStage,
+    trajectory: Option<Arc<JointTrajectory>>,
 ) -> crate::Result<SampledPlan> {
     let Run {
-        model,
-        act,
-        spec,
-        o,
+        model, act, spec, ..
     } = *run;
     let t0 = Instant::now();
     let n = model.n;
-    let jp = &ts.jp;
     let samples = &ts.law.samples;
     let id = &ts.law.inverse;
+    let tr = match trajectory {
+        Some(tr) => tr,
+        None => Arc::new(reference(
+            run,
+            ws,
+            rs,
+            pl,
+            &ts.force_rows,
+            samples,
+            &ts.law.motion,
+            Some(&id.force),
+        )?),
+    };
     let qs: Vec<Vec<f64>> = pl
         .z_static
         .iter()
@@ -462,47 +580,20 @@ pub fn sample_plan(
     } else {
         None
     };
-    // holding torques along the planner samples
-    let mut grad = vec![0.0; model.ndof];
-    let tau_s: Vec<Vec<f64>> = pl
-        .z_static
-        .iter()
-        .map(|z| {
-            potential_gradient(model, ws, z, &mut grad);
-            model.links.iter().map(|l| grad[l.offset]).collect()
-        })
-        .collect();
-    let taupath = JointPath::new(&rs.s, &tau_s)?;
     let cyls = &act.cylinders;
     let hyd: Vec<Option<HydraulicParams>> = cyls.iter().map(|c| c.map(|c| c.params)).collect();
     let geos: Vec<_> = cyls.iter().map(|c| c.map(|c| c.geometry)).collect();
-    let m = samples.len();
-    let mut tr = JointTrajectory {
-        t: Vec::with_capacity(m),
-        alpha: Vec::with_capacity(m),
-        alpha_dot: Vec::with_capacity(m),
-        alpha_ddot: Vec::with_capacity(m),
-        tip: Vec::with_capacity(m),
-        force_ff: Vec::with_capacity(m),
-    };
-    let mut out = Vec::with_capacity(m);
-    let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut out = Vec::with_capacity(samples.len());
     let (mut q, mut qd1, mut qd2) = (vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]);
-    let (mut ta, mut td1, mut td2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     let mut max_force_ratio: f64 = 0.0;
     let mut max_flow: f64 = 0.0;
     let mut max_stroke_ratio: f64 = 0.0;
     for (kk, smp) in samples.iter().enumerate() {
-        jp.eval_into(smp.s, &mut a, &mut d1, &mut d2);
-        let ad: Vec<f64> = (0..n).map(|i| d1[i] * smp.sdot).collect();
-        let add: Vec<f64> = (0..n)
-            .map(|i| d1[i] * smp.sddot + d2[i] * smp.sdot * smp.sdot)
-            .collect();
+        let a = &tr.alpha[kk];
+        let ad = &tr.alpha_dot[kk];
         if let Some(qp) = &qpath {
             qp.eval_into(smp.s, &mut q, &mut qd1, &mut qd2);
         }
-        taupath.eval_into(smp.s, &mut ta, &mut td1, &mut td2);
-        let tip = interp2(&rs.s, &rs.points, smp.s);
         let mut strokes = vec![f64::NAN; n];
         let mut speeds = vec![f64::NAN; n];
         let mut flow = 0.0;
@@ -531,45 +622,13 @@ pub fn sample_plan(
             }
         }
         max_flow = max_flow.max(flow);
-        // feed-forward: inverse-dynamics force (dynamic) or static holding force
-        // The law ends at rest, s'' jumping to 0: the last sample carries the
-        // right-hand value, the static holding force, which the controller
-        // then holds for the settle window.
-        let last = kk + 1 == samples.len();
-        let ff: Vec<f64> = match o.feedforward {
-            Feedforward::Dynamic if !last => {
-                // quasi-static inverse dynamics (model.md 7b): smooth and
-                // ending exactly on the holding force; the flexible
-                // inverse dynamics' elastic ringing is not in phase with the
-                // real boom's and would be fed in as a disturbance
-                let mut f = forces.clone();
-                for r in &ts.force_rows {
-                    f[r.joint] = interp(&rs.s, &r.a, smp.s) * smp.sddot
-                        + interp(&rs.s, &r.b, smp.s) * smp.sdot * smp.sdot
-                        + interp(&rs.s, &r.c, smp.s);
-                }
-                f
-            }
-            _ => (0..n)
-                .map(|i| match &geos[i] {
-                    Some(g) if hyd[i].is_some() => ta[i] / g.moment_arm(a[i]),
-                    _ => ta[i],
-                })
-                .collect(),
-        };
-        tr.t.push(smp.t);
-        tr.alpha.push(a.clone());
-        tr.alpha_dot.push(ad.clone());
-        tr.alpha_ddot.push(add.clone());
-        tr.tip.push(tip);
-        tr.force_ff.push(ff);
         out.push(PlanSample {
             t: smp.t,
             s: smp.s,
-            tip,
+            tip: tr.tip[kk],
             alpha: a.clone(),
-            alpha_dot: ad,
-            alpha_ddot: add,
+            alpha_dot: ad.clone(),
+            alpha_ddot: tr.alpha_ddot[kk].clone(),
             stroke: strokes,
             stroke_speed: speeds,
             q: q.clone(),
@@ -637,7 +696,7 @@ pub fn sample_plan(
 /// Stage 5: simulate the plan with PD tracking through the motion and the
 /// settle window (model.md 7), on the boom with `[simulation] model_error`
 /// applied when the file names one.
-pub fn simulate(run: &Run, sp: &SampledPlan) -> crate::Result<SimResult> {
+pub fn simulate(run: &Run, trajectory: &JointTrajectory) -> crate::Result<SimResult> {
     let Run {
         model,
         act,
@@ -660,11 +719,11 @@ pub fn simulate(run: &Run, sp: &SampledPlan) -> crate::Result<SimResult> {
             simulate_plan(
                 &plant,
                 &Actuators::from_spec(&built)?,
-                &sp.trajectory,
+                trajectory,
                 &settings,
             )
         }
-        None => simulate_plan(model, act, &sp.trajectory, &settings),
+        None => simulate_plan(model, act, trajectory, &settings),
     }
 }
 
@@ -969,5 +1028,99 @@ impl Stages<'_> {
             100.0 * self.sampled.max_force_ratio,
             self.judged.run.min_clearance_m
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The simulation started beside the time law tracks the reference
+    /// built without the flexible inverse dynamics: with a cylinder on every
+    /// joint it is the one built with them, bit for bit, and without one the
+    /// dynamic feed-forward cannot be built without them.
+    #[test]
+    fn reference_without_the_flexible_forces_is_the_same() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm");
+        let spec = crate::config::load_boom(&dir.join("boom.toml")).unwrap();
+        let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
+        assert!(act.cylinders.iter().all(Option::is_some));
+        let mut o = SolveOptions::from_spec(&spec);
+        o.feedforward = Feedforward::Dynamic;
+        let run = Run {
+            model: &model,
+            act: &act,
+            spec: &spec,
+            o: &o,
+        };
+        let mut ws = Workspace::new(&model);
+        let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
+        let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
+        let mut ws_ref = Workspace::new(&model);
+        let mut calls = 0;
+        let (ts, early) = time_law(
+            &run,
+            &mut ws,
+            &path.rs,
+            &pl,
+            &mut |rows, samples, motion| {
+                calls += 1;
+                assert!(!reference_needs_flexible(&o, &model, rows));
+                Some(
+                    reference(
+                        &run,
+                        &mut ws_ref,
+                        &path.rs,
+                        &pl,
+                        rows,
+                        samples,
+                        motion,
+                        None,
+                    )
+                    .unwrap(),
+                )
+            },
+        )
+        .unwrap();
+        assert_eq!((calls, ts.law.laws), (1, 1));
+        let early = early.expect("the first law is kept and its reference handed back");
+        let id = &ts.law.inverse;
+        let full = reference(
+            &run,
+            &mut ws,
+            &path.rs,
+            &pl,
+            &ts.force_rows,
+            &ts.law.samples,
+            &ts.law.motion,
+            Some(&id.force),
+        )
+        .unwrap();
+        let bits =
+            |v: &[Vec<f64>]| -> Vec<u64> { v.iter().flatten().map(|x| x.to_bits()).collect() };
+        assert_eq!(bits(&early.force_ff), bits(&full.force_ff));
+        assert_eq!(bits(&early.alpha_ddot), bits(&full.alpha_ddot));
+        assert_eq!(early.t, full.t);
+        // the feed-forward differs from the flexible forces (they are not
+        // what either reference carries during the motion)
+        let k = ts.law.samples.len() / 2;
+        assert!((full.force_ff[k][0] - id.force[k][0]).abs() > 1e-9 * id.force[k][0].abs());
+        // a joint without a force row needs the flexible torque
+        let rows = &ts.force_rows[..1];
+        assert!(reference_needs_flexible(&o, &model, rows));
+        let e = reference(
+            &run,
+            &mut ws,
+            &path.rs,
+            &pl,
+            rows,
+            &ts.law.samples,
+            &ts.law.motion,
+            None,
+        );
+        assert!(matches!(e, Err(crate::Error::Numerical(_))));
+        o.feedforward = Feedforward::Static;
+        assert!(!reference_needs_flexible(&o, &model, rows));
     }
 }
