@@ -89,6 +89,8 @@ use crate::config::BeamKinematics;
 const W: usize = 3 + MAX_MODES;
 /// Row stride of the `m x m` blocks of [`LinkIntegrals`].
 const S: usize = MAX_MODES;
+/// Index pairs `a <= b` of `MAX_MODES` modes.
+const NP: usize = MAX_MODES * (MAX_MODES + 1) / 2;
 
 /// Which parts of the equations [`evaluate`] computes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -175,25 +177,57 @@ fn link_terms(
                 qk2qd += q[a] * k2 * qd[b];
             }
         }
+        // The t4 terms over index pairs a <= b (LinkIntegrals): with
+        // Q = q q^T and Qd = q' q'^T,
+        //   H = t4h Q = sum w (Gq)(Gq)^T,
+        //   J = t4g Q = sum w G (q^T G q),  Kd = t4g Qd = sum w G (q'^T G q'),
+        // and then H q = J q, q^T H2 q = q^T J q', H2 q' = Kd q
+        // (H2 = sum w (Gq)(Gq')^T).
+        let np = li.np;
+        let mut qq = [0.0; NP];
+        let mut qqd = [0.0; NP];
+        let mut p = 0;
         for a in 0..m {
-            for b in 0..m {
-                let (mut h, mut h2) = (0.0, 0.0);
-                for c in 0..m {
-                    let t = &li.t4[((a * m + b) * m + c) * m..((a * m + b) * m + c + 1) * m];
-                    let (mut s1, mut s2) = (0.0, 0.0);
-                    for dd in 0..m {
-                        s1 += t[dd] * q[dd];
-                        s2 += t[dd] * qd[dd];
-                    }
-                    h += q[c] * s1;
-                    h2 += q[c] * s2;
+            for b in a..m {
+                qq[p] = q[a] * q[b];
+                qqd[p] = qd[a] * qd[b];
+                p += 1;
+            }
+        }
+        let (qq, qqd) = (&qq[..np], &qqd[..np]);
+        let mut jm = [0.0; S * S];
+        let mut km = [0.0; S * S];
+        let mut p = 0;
+        for a in 0..m {
+            for b in a..m {
+                let rh = &li.t4h[p * np..(p + 1) * np];
+                let rg = &li.t4g[p * np..(p + 1) * np];
+                let (mut h, mut j, mut k) = (0.0, 0.0, 0.0);
+                for ((&th, &tg), (&x, &xd)) in rh.iter().zip(rg).zip(qq.iter().zip(qqd)) {
+                    h += th * x;
+                    j += tg * x;
+                    k += tg * xd;
                 }
                 hm[a * S + b] = h;
-                hq[a] += h * q[b];
-                qhq += q[a] * h * q[b];
-                h2qd[a] += h2 * qd[b];
-                qh2q += q[a] * h2 * q[b];
+                hm[b * S + a] = h;
+                jm[a * S + b] = j;
+                jm[b * S + a] = j;
+                km[a * S + b] = k;
+                km[b * S + a] = k;
+                p += 1;
             }
+        }
+        for a in 0..m {
+            let (mut jq, mut jqd, mut kq2) = (0.0, 0.0, 0.0);
+            for c in 0..m {
+                jq += jm[a * S + c] * q[c];
+                jqd += jm[a * S + c] * qd[c];
+                kq2 += km[a * S + c] * q[c];
+            }
+            hq[a] = jq;
+            h2qd[a] = kq2;
+            qhq += q[a] * jq;
+            qh2q += q[a] * jqd;
         }
     }
     let nw = 3 + m;

@@ -10,44 +10,53 @@
 /// row-major `a` (lower triangle overwritten by `L`). Returns `false` if `A`
 /// is not positive definite.
 pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
+    let a = &mut a[..n * n];
     for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
+        let (_, rest) = a.split_at_mut(j * n);
+        let (rj, below) = rest.split_at_mut(n);
+        let mut d = rj[j];
+        for &v in &rj[..j] {
+            d -= v * v;
         }
         if d <= 0.0 || !d.is_finite() {
             return false;
         }
         let d = d.sqrt();
-        a[j * n + j] = d;
+        rj[j] = d;
         let inv = 1.0 / d;
-        for i in (j + 1)..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
+        let lj = &rj[..j];
+        for ri in below.chunks_exact_mut(n) {
+            let mut s = ri[j];
+            for (&x, &y) in ri[..j].iter().zip(lj) {
+                s -= x * y;
             }
-            a[i * n + j] = s * inv;
+            ri[j] = s * inv;
         }
     }
     true
 }
 
 /// Solve `L L^T x = b` in place (`b` becomes `x`), `l` from
-/// [`cholesky_in_place`].
+/// [`cholesky_in_place`]: forward substitution by rows of `L`, back
+/// substitution by columns of `L^T` (the rows of `L` again, so both sweeps
+/// read `L` contiguously).
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i * n + k] * b[k];
+    let (l, b) = (&l[..n * n], &mut b[..n]);
+    for (i, row) in l.chunks_exact(n).enumerate() {
+        let (done, rest) = b.split_at_mut(i);
+        let mut s = rest[0];
+        for (&x, &y) in row[..i].iter().zip(done.iter()) {
+            s -= x * y;
         }
-        b[i] = s / l[i * n + i];
+        rest[0] = s / row[i];
     }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in (i + 1)..n {
-            s -= l[k * n + i] * b[k];
+    for (i, row) in l.chunks_exact(n).enumerate().rev() {
+        let (head, rest) = b.split_at_mut(i);
+        let x = rest[0] / row[i];
+        rest[0] = x;
+        for (h, &v) in head.iter_mut().zip(&row[..i]) {
+            *h -= v * x;
         }
-        b[i] = s / l[i * n + i];
     }
 }
 

@@ -92,7 +92,19 @@ pub struct LinkModel {
 /// sum of the equations of motion is a polynomial in `q` and `q'` with these
 /// coefficients, so evaluating it costs `O(m^4)` instead of
 /// `O(points * m^2)`. Matrices are row-major with stride `MAX_MODES`;
-/// `t3` (`m^3`) and `t4` (`m^4`) are compact with stride `m`.
+/// `t3` (`m^3`) is compact with stride `m`. `t4`, which is only ever
+/// contracted with the symmetric `q q^T` and `q' q'^T`, is kept over the
+/// `np = m (m + 1) / 2` index pairs `a <= b` (ordered `(0,0), (0,1), ..,
+/// (1,1), ..`) in the two forms the equations use:
+///
+/// ```text
+/// t4g[(a,c), (b,d)] = sum w G_ac G_bd           (x 2 for b != d)
+/// t4h[(a,b), (c,d)] = sum w (G_ac G_bd + G_ad G_bc)   (x 1/2 for c = d)
+/// ```
+///
+/// so that `sum_bd t4_abcd Q_bd = (t4g Q)_(a,c)` and `sum_cd t4_abcd Q_cd
+/// = (t4h Q)_(a,b)` for a symmetric `Q` given by its pairs: `np^2`
+/// multiply-adds each instead of `m^4`.
 #[derive(Debug, Clone)]
 pub struct LinkIntegrals {
     /// kg.
@@ -113,8 +125,12 @@ pub struct LinkIntegrals {
     pub sxg: [f64; MAX_MODES * MAX_MODES],
     /// kg/m, `t3[(a m + b) m + c]`.
     pub t3: Vec<f64>,
-    /// kg/m^2, `t4[((a m + b) m + c) m + d]`.
-    pub t4: Vec<f64>,
+    /// Number of index pairs `a <= b`, `m (m + 1) / 2`.
+    pub np: usize,
+    /// kg/m^2, `t4g[p np + p']` over index pairs (see above).
+    pub t4g: Vec<f64>,
+    /// kg/m^2, `t4h[p np + p']` over index pairs (see above).
+    pub t4h: Vec<f64>,
     /// `false` when every `G` is zero (linear and paper kinematics): the
     /// `sg, sxg, t3, t4` terms vanish and are skipped.
     pub foreshortening: bool,
@@ -134,9 +150,13 @@ impl LinkIntegrals {
             sg: [0.0; MAX_MODES * MAX_MODES],
             sxg: [0.0; MAX_MODES * MAX_MODES],
             t3: vec![0.0; m * m * m],
-            t4: vec![0.0; m * m * m * m],
+            np: m * (m + 1) / 2,
+            t4g: vec![0.0; (m * (m + 1) / 2).pow(2)],
+            t4h: vec![0.0; (m * (m + 1) / 2).pow(2)],
             foreshortening: false,
         };
+        let pairs: Vec<(usize, usize)> = (0..m).flat_map(|a| (a..m).map(move |b| (a, b))).collect();
+        let np = s.np;
         for p in points {
             let (w, x) = (p.mass, p.x);
             s.s0 += w;
@@ -155,11 +175,15 @@ impl LinkIntegrals {
                     }
                     for c in 0..m {
                         s.t3[(a * m + b) * m + c] += w * p.phi[a] * p.g[b * mm + c];
-                        for d in 0..m {
-                            s.t4[((a * m + b) * m + c) * m + d] +=
-                                w * p.g[a * mm + c] * p.g[b * mm + d];
-                        }
                     }
+                }
+            }
+            let g = |i: usize, j: usize| p.g[i * mm + j];
+            for (i, &(a, b)) in pairs.iter().enumerate() {
+                for (j, &(c, d)) in pairs.iter().enumerate() {
+                    let (twice, half) = if c == d { (1.0, 0.5) } else { (2.0, 1.0) };
+                    s.t4g[i * np + j] += w * g(a, b) * g(c, d) * twice;
+                    s.t4h[i * np + j] += w * (g(a, c) * g(b, d) + g(a, d) * g(b, c)) * half;
                 }
             }
         }
