@@ -46,6 +46,16 @@ impl CylinderGeometry {
         cross / self.length(alpha)
     }
 
+    /// [`Self::length`] and [`Self::moment_arm`] together, `(y, r)`, from one
+    /// sine and cosine (the same values as the two calls).
+    pub fn length_and_arm(&self, alpha: f64) -> (f64, f64) {
+        let (s, c) = alpha.sin_cos();
+        let rb = [c * self.b[0] - s * self.b[1], s * self.b[0] + c * self.b[1]];
+        let y = (rb[0] - self.a[0]).hypot(rb[1] - self.a[1]);
+        let cross = self.a[0] * rb[1] - self.a[1] * rb[0];
+        (y, cross / y)
+    }
+
     /// `dr/dalpha` by central difference of the closed-form arm (1/m * m^2);
     /// used for the stroke acceleration `y'' = r alpha'' + r' alpha'^2`.
     pub fn moment_arm_derivative(&self, alpha: f64) -> f64 {
@@ -145,6 +155,19 @@ mod tests {
             b: [2.6, -0.35],
             y_min: 2.2,
             y_max: 3.7,
+        }
+    }
+
+    /// The combined evaluation gives the separate calls' values exactly
+    /// (the simulation's outputs do not depend on which one it uses).
+    #[test]
+    fn length_and_arm_is_length_and_moment_arm() {
+        let g = geo();
+        for k in -40..=40 {
+            let alpha = 0.05 * f64::from(k) + 0.013;
+            let (y, r) = g.length_and_arm(alpha);
+            assert_eq!(y.to_bits(), g.length(alpha).to_bits(), "y at {alpha}");
+            assert_eq!(r.to_bits(), g.moment_arm(alpha).to_bits(), "r at {alpha}");
         }
     }
 

@@ -226,6 +226,12 @@ impl Model {
         let inext = spec.beam_kinematics == BeamKinematics::Inextensible;
         let mut links = Vec::with_capacity(spec.links.len());
         let mut offset = 0;
+        // Fine sub-quadrature for G(x) = (1/l) int_0^xi phi_p,xi phi_r,xi
+        // dxi and the rule of the stiffness and clamped-mass integrals, the
+        // same for every link; the mass points' rule per mode count.
+        let (sx, sw) = gauss_legendre(24);
+        let (kx, kw) = gauss_legendre(40);
+        let mut rules: Vec<(usize, (Vec<f64>, Vec<f64>))> = Vec::new();
         for (i, l) in spec.links.iter().enumerate() {
             let m = l.modes;
             if m > MAX_MODES {
@@ -236,8 +242,6 @@ impl Model {
             }
             let modes: Vec<CantileverMode> = (1..=m).map(CantileverMode::new).collect();
             let len = l.length;
-            // Fine sub-quadrature for G(x) = (1/l) int_0^xi phi_p,xi phi_r,xi dxi
-            let (sx, sw) = gauss_legendre(24);
             let make_point = |x: f64, mass: f64| -> MassPoint {
                 let xi = x / len;
                 let mut phi = [0.0; MAX_MODES];
@@ -262,10 +266,17 @@ impl Model {
                 MassPoint { x, mass, phi, g }
             };
             let nq = Self::quadrature_points(m);
-            let (gx, gw) = gauss_legendre(nq);
+            let rule = match rules.iter().position(|(n, _)| *n == nq) {
+                Some(k) => k,
+                None => {
+                    rules.push((nq, gauss_legendre(nq)));
+                    rules.len() - 1
+                }
+            };
+            let (gx, gw) = &rules[rule].1;
             let mut points: Vec<MassPoint> = gx
                 .iter()
-                .zip(&gw)
+                .zip(gw)
                 .map(|(&xi, &wi)| make_point(xi * len, wi * l.mass))
                 .collect();
             for pm in &l.point_masses {
@@ -277,7 +288,6 @@ impl Model {
                 tip_slope[p] = md.eval(1.0)[1] / len;
             }
             // Stiffness and clamped mass by quadrature of the shapes.
-            let (kx, kw) = gauss_legendre(40);
             let mut stiffness = [0.0; MAX_MODES];
             let mut clamped_mass = [0.0; MAX_MODES * MAX_MODES];
             for (xi, wi) in kx.iter().zip(&kw) {

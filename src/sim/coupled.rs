@@ -716,20 +716,20 @@ impl<'a> CoupledSystem<'a> {
                     state_offset,
                     law,
                 } => {
-                    let r = geo.moment_arm(a);
-                    let yl = geo.length(a);
+                    let (yl, r) = geo.length_and_arm(a);
                     let ydot = r * ad;
                     let st: ActuatorState =
                         [y[*state_offset], y[state_offset + 1], y[state_offset + 2]];
-                    let rd = geo.moment_arm(self.des.alpha[i]);
+                    let (y_des, rd) = geo.length_and_arm(self.des.alpha[i]);
                     // the feed-forward's time: one spool lag ahead with the
-                    // lead, and the planned angle there
-                    let (t_ff, a_ff, lead_stroke_rate) = if self.spool_law.needs_lead() {
+                    // lead, and the planned stroke there
+                    let (t_ff, y_ff, lead_stroke_rate) = if self.spool_law.needs_lead() {
                         let t_ff = t + params.t_v;
                         let (al, adl) = self.plan.joint_at(t_ff, i);
-                        (t_ff, al, geo.moment_arm(al) * adl)
+                        let (y_l, r_l) = geo.length_and_arm(al);
+                        (t_ff, y_l, r_l * adl)
                     } else {
-                        (t, self.des.alpha[i], 0.0)
+                        (t, y_des, 0.0)
                     };
                     let f_p = actuator::pressure_force(params, &st);
                     let u_ad = match &self.damping {
@@ -754,7 +754,7 @@ impl<'a> CoupledSystem<'a> {
                     let compression_rate = if w > 0.0 {
                         let df = self.plan.force_at(t_ff + 0.5 * w, i)
                             - self.plan.force_at(t_ff - 0.5 * w, i);
-                        df / w / actuator::oil_stiffness(params, geo.length(a_ff))
+                        df / w / actuator::oil_stiffness(params, y_ff)
                     } else {
                         0.0
                     };
@@ -786,10 +786,11 @@ impl<'a> CoupledSystem<'a> {
                     spring,
                     ..
                 } => {
-                    let r = geo.moment_arm(a);
+                    let (y_a, r) = geo.length_and_arm(a);
+                    let (yd, r_des) = geo.length_and_arm(self.des.alpha[i]);
                     // model.md 7: the feed-forward torque (the planned force at
                     // the planned arm) turned into force at the actual arm
-                    let tau_ff = self.des.force[i] * geo.moment_arm(self.des.alpha[i]);
+                    let tau_ff = self.des.force[i] * r_des;
                     let inputs = seed::SeedInputs {
                         e,
                         edot: ed,
@@ -805,8 +806,7 @@ impl<'a> CoupledSystem<'a> {
                     if *spring {
                         // paper eq. 12's `k y`: the oil column about the
                         // planned stroke
-                        let yd = geo.length(self.des.alpha[i]);
-                        f -= actuator::oil_stiffness(params, yd) * (geo.length(a) - yd);
+                        f -= actuator::oil_stiffness(params, yd) * (y_a - yd);
                     }
                     (f, r * f)
                 }
