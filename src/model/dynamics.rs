@@ -27,7 +27,7 @@
 //! `(3 + m)`-square link matrix `Ml = sum w L^T L` and the link force
 //! vectors, whose entries are polynomials in `q, q'` with the precomputed
 //! modal integrals of [`LinkIntegrals`] (`s0, sx, sxx, sphi, sxphi, spp, sg,
-//! sxg, t3, t4`). Writing `a = sg q`, `X = sxg q`, `K_ab = t3_abc q_c`
+//! sxg, t3` and `t4` in its pair forms `t4g, t4h`). Writing `a = sg q`, `X = sxg q`, `K_ab = t3_abc q_c`
 //! (`= sum w phi_a (G q)_b`), `H_ab = t4_abcd q_c q_d` (`= sum w (Gq)_a
 //! (Gq)_b`), and `K2, H2, a', X'` for the same with one `q` replaced by `q'`:
 //!

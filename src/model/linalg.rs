@@ -41,6 +41,10 @@ pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
 /// substitution by columns of `L^T` (the rows of `L` again, so both sweeps
 /// read `L` contiguously).
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    if n == 0 {
+        // nothing to solve (a rigid chain's elastic rows, say)
+        return;
+    }
     let (l, b) = (&l[..n * n], &mut b[..n]);
     for (i, row) in l.chunks_exact(n).enumerate() {
         let (done, rest) = b.split_at_mut(i);
@@ -90,5 +94,9 @@ mod tests {
         }
         let mut neg = vec![1.0, 2.0, 2.0, 1.0];
         assert!(!cholesky_in_place(&mut neg, 2));
+        // the empty system is solved (a rigid chain has no elastic rows)
+        let mut empty: Vec<f64> = vec![];
+        assert!(cholesky_in_place(&mut empty, 0));
+        cholesky_solve(&empty, 0, &mut []);
     }
 }
