@@ -191,6 +191,9 @@ impl LinkIntegrals {
     }
 }
 
+/// Gauss-Legendre nodes on `[0, 1]` and their weights.
+type QuadratureRule = (Vec<f64>, Vec<f64>);
+
 /// The constant model.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -231,7 +234,7 @@ impl Model {
         // same for every link; the mass points' rule per mode count.
         let (sx, sw) = gauss_legendre(24);
         let (kx, kw) = gauss_legendre(40);
-        let mut rules: Vec<(usize, (Vec<f64>, Vec<f64>))> = Vec::new();
+        let mut rules: Vec<(usize, QuadratureRule)> = Vec::new();
         for (i, l) in spec.links.iter().enumerate() {
             let m = l.modes;
             if m > MAX_MODES {
