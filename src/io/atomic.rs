@@ -590,16 +590,17 @@ impl OutputDir {
             remove_set(&tmp);
             return Ok(false);
         }
-        // `tmp` now holds the old set, still locked by the old handle; it
-        // is removed while the exchange is flushed.
+        // `tmp` now holds the old set, still locked by the old handle. It is
+        // removed only after the exchange is on disk: removed while the
+        // exchange was still being flushed, a crash could leave the output
+        // folder's name on the old, emptied set on a file system that does
+        // not keep the two in order.
         let old_lock = std::mem::replace(
             &mut *self.lock.lock().unwrap_or_else(|e| e.into_inner()),
             new_lock,
         );
-        std::thread::scope(|sc| {
-            sc.spawn(|| remove_set(&tmp));
-            sync_dir(parent);
-        });
+        sync_dir(parent);
+        remove_set(&tmp);
         drop(old_lock);
         Ok(true)
     }
