@@ -68,3 +68,45 @@ fn bad_model_error_is_refused_naming_the_key() {
         assert!(!d.path().join("bad").join("report.json").exists());
     }
 }
+
+/// The column descent with the simulated boom's first frequency about 20 %
+/// off the planned one (`EI` x 0.64 and x 1.44): `shaped` still rings at
+/// least five times less than `optimal` on the same boom, and at most
+/// 2 cm (measured 15x / 23x, 3.6 / 1.3 mm; scored on the joints-held
+/// modes the shaper left 3.7x / 4.8x).
+#[test]
+fn shaped_law_holds_with_the_first_frequency_twenty_percent_off() {
+    let d = tempfile::tempdir().unwrap();
+    let nominal = std::fs::read_to_string("problems/pump-42m5-column/boom.toml").unwrap();
+    let path = "problems/pump-42m5-column/path.csv";
+    let ringing = |boom: &str, profile: &str, out: &str| {
+        let b = d.path().join(format!("{out}.toml"));
+        std::fs::write(&b, boom).unwrap();
+        let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
+            .args(["solve", "--profile", profile, "--boom"])
+            .arg(&b)
+            .arg(path)
+            .arg("--out")
+            .arg(d.path().join(out))
+            .output()
+            .unwrap();
+        let r = std::fs::read_to_string(d.path().join(out).join("report.json"))
+            .unwrap_or_else(|_| panic!("{out}: {}", String::from_utf8_lossy(&o.stderr)));
+        let r: serde_json::Value = serde_json::from_str(&r).unwrap();
+        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
+    };
+    for ei in ["0.64", "1.44"] {
+        let boom = with_error(&nominal, &format!("{{ ei = {ei} }}"));
+        let opt = ringing(&boom, "optimal", &format!("opt{ei}"));
+        let sh = ringing(&boom, "shaped", &format!("sh{ei}"));
+        eprintln!(
+            "ei x {ei}: optimal {opt:.4} m, shaped {sh:.4} m, {:.1}x",
+            opt / sh
+        );
+        assert!(sh <= 0.02, "ei x {ei}: shaped rings {sh} m");
+        assert!(
+            5.0 * sh <= opt,
+            "ei x {ei}: shaped {sh} m vs optimal {opt} m"
+        );
+    }
+}

@@ -3,7 +3,9 @@
 //! boom's slab pour (problems/pump-42m5-slab) `shaped` leaves at least five
 //! times less residual vibration (`residual_vibration.amplitude_m`, half
 //! the peak-to-peak tip motion over the 8 s settle window) than `optimal`,
-//! for at most 15 % more motion time.
+//! for at most 20 % more motion time (17.7 % since the shaper is scored on
+//! the closed loop's modes with a gentle first impulse, for 52x less
+//! ringing; 13.7 % before, for 11x).
 //!
 //! Run with `--nocapture` to see the measured values.
 
@@ -39,10 +41,37 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
         "both report the same time-optimal duration"
     );
     assert!(
-        time_ratio <= 1.15 + 1e-9,
+        time_ratio <= 1.20 + 1e-9,
         "shaped takes {time_ratio} x optimal"
     );
     assert!(time_ratio > 1.0, "shaping adds time ({time_ratio})");
     assert!(r_opt > 0.02, "the optimal law rings ({r_opt} m)");
     assert!(5.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
+}
+
+/// The column descent (problems/pump-42m5-column): the shaper scored on
+/// the closed loop's modes at the end pose leaves at least ten times less
+/// ringing than `optimal` (measured 25x, 1.6 mm; scored on the joints-held
+/// modes it left 4.5x, 8.6 mm) within 25 % more time (measured 21.7 %).
+#[test]
+fn shaped_law_cuts_the_columns_ringing_tenfold() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/pump-42m5-column");
+    let spec = load_boom(&dir.join("boom.toml")).unwrap();
+    let run = |profile: Profile| {
+        let mut o = SolveOptions::from_spec(&spec);
+        o.profile = profile;
+        solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap()
+    };
+    let opt = run(Profile::Optimal);
+    let sh = run(Profile::Shaped);
+    let (r_opt, r_sh) = (opt.residual.ringing_m, sh.residual.ringing_m);
+    let time_ratio = sh.duration_s / opt.duration_s;
+    eprintln!(
+        "column: optimal ringing {r_opt:.4} m; shaped {r_sh:.4} m (+{:.1} %), ratio {:.1}",
+        100.0 * (time_ratio - 1.0),
+        r_opt / r_sh
+    );
+    assert!(time_ratio <= 1.25, "shaped takes {time_ratio} x optimal");
+    assert!(r_sh <= 0.005, "shaped rings {r_sh} m");
+    assert!(10.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
 }

@@ -320,6 +320,37 @@ pub struct Run<'a> {
 /// to: the force rows, its samples and its joint motion.
 pub type Speculate<'a, H> = dyn FnMut(&[ForceRow], &[TimeSample], &JointSeries) -> Option<H> + 'a;
 
+/// The closed-loop modes the `shaped` law is scored on
+/// ([`ShapedOptions::closed_loop`]): the two lowest of the linearised
+/// closed loop holding the end pose `alpha` (`pose`'s `closed_loop`) on the
+/// nominal boom and on the booms with every `EI` times `(1 - rob)^2` and
+/// `(1 + rob)^2` (first frequency `1 -+ rob` of the planned one, model.md
+/// 4). `None` (the joints-held modes are used) without hydraulics or where
+/// a linearisation is not well defined.
+fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::ClosedLoopPoles> {
+    let Run { spec, o, .. } = *run;
+    if o.actuator != ActuatorKind::Hydraulic {
+        return None;
+    }
+    let settings = SimSettings {
+        actuator: o.actuator,
+        feedforward: o.feedforward,
+        dt_output: o.dt,
+        settle: o.settle,
+        ..SimSettings::from_spec(spec)
+    };
+    let mut poles = Vec::new();
+    for ei in [1.0, (1.0 - rob).powi(2), (1.0 + rob).powi(2)] {
+        let built = crate::config::ModelError { ei, tip_mass: 0.0 }.apply(spec);
+        let model = Model::new(&built).ok()?;
+        let act = Actuators::from_spec(&built).ok()?;
+        let modes =
+            crate::sim::linear::closed_loop_modes(&model, &act, alpha, &settings, 2).ok()?;
+        poles.extend(modes.iter().map(|m| (m.frequency_hz, m.damping_ratio)));
+    }
+    timing::profiles::ClosedLoopPoles::new(&poles)
+}
+
 /// Stage 3: the time law within every limit and the force margin
 /// ([`retime::retime`]). `speculate` is handed the force rows with the
 /// samples and joint motion of the first law that meets the sampled limits
@@ -355,10 +386,15 @@ pub fn time_law<H>(
     let optimal: Timed = timing::optimal(&limits_cons)?;
     let optimal_duration = optimal.law.duration();
     let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
-    let shaped = ShapedOptions {
+    let mut shaped = ShapedOptions {
         damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
         ..Default::default()
     };
+    if o.profile == Profile::Shaped
+        && let Some(end) = pl.alpha.last()
+    {
+        shaped.closed_loop = shaper_poles(run, end, shaped.robustness);
+    }
     let maker = LawMaker {
         rs,
         profile: o.profile,

@@ -79,6 +79,53 @@ pub struct ShapedOptions {
     pub robustness: f64,
     /// Allowed extra time over the optimal law (default 0.15 = 15 %).
     pub budget: f64,
+    /// Modes of the linearised closed loop at the end pose (`pose`'s
+    /// `closed_loop`, [`crate::sim::linear`]) on the nominal boom and on
+    /// the booms of the stated uncertainty; when given, the shaper is scored
+    /// on these instead of the joints-held modes at `damping_ratio`
+    /// (see [`shaped`]).
+    pub closed_loop: Option<ClosedLoopPoles>,
+}
+
+/// Most closed-loop modes [`ClosedLoopPoles`] holds.
+pub const MAX_CLOSED_LOOP_POLES: usize = 8;
+
+/// Relative frequency band `+-` about each closed-loop mode over which a
+/// shaper is scored: what the linearisation about the end pose leaves out
+/// (the modes drift over the final deceleration, which ends in the
+/// shaper's span before the stop).
+pub const CLOSED_LOOP_BAND: f64 = 0.05;
+
+/// Closed-loop modes `(Hz, damping ratio)` a shaper is scored on.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosedLoopPoles {
+    count: usize,
+    poles: [(f64, f64); MAX_CLOSED_LOOP_POLES],
+}
+
+impl ClosedLoopPoles {
+    /// The first [`MAX_CLOSED_LOOP_POLES`] of `poles` (`(Hz, zeta)`);
+    /// `None` when there is none or one is not a decaying oscillation
+    /// (`f > 0`, `zeta` in `[0, 1)`, finite).
+    pub fn new(poles: &[(f64, f64)]) -> Option<Self> {
+        let ok = |&(f, z): &(f64, f64)| {
+            f.is_finite() && f > 0.0 && z.is_finite() && (0.0..1.0).contains(&z)
+        };
+        if poles.is_empty() || !poles.iter().all(ok) {
+            return None;
+        }
+        let mut out = Self {
+            count: poles.len().min(MAX_CLOSED_LOOP_POLES),
+            poles: [(0.0, 0.0); MAX_CLOSED_LOOP_POLES],
+        };
+        out.poles[..out.count].copy_from_slice(&poles[..out.count]);
+        Some(out)
+    }
+
+    /// The modes `(Hz, zeta)`.
+    pub fn poles(&self) -> &[(f64, f64)] {
+        &self.poles[..self.count]
+    }
 }
 
 impl Default for ShapedOptions {
@@ -87,6 +134,7 @@ impl Default for ShapedOptions {
             damping_ratio: crate::config::defaults::DAMPING_RATIO,
             robustness: 0.2,
             budget: 0.15,
+            closed_loop: None,
         }
     }
 }
@@ -99,8 +147,14 @@ impl ShapedOptions {
     /// [`crate::Error::Usage`] naming the options when one is out of range.
     pub fn validate(&self) -> crate::Result<()> {
         let ok_frac = |v: f64| v.is_finite() && (0.0..1.0).contains(&v);
+        let poles_ok = self.closed_loop.is_none_or(|p| {
+            p.poles()
+                .iter()
+                .all(|&(f, z)| f.is_finite() && f > 0.0 && ok_frac(z))
+        });
         if ok_frac(self.damping_ratio)
             && ok_frac(self.robustness)
+            && poles_ok
             && self.budget.is_finite()
             && self.budget >= 0.0
         {
@@ -470,16 +524,28 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 /// vibration is what the final deceleration leaves at the end pose, so the
 /// shaper is judged on the end pose's modes: its score is the largest
 /// residual ratio [`Shaper::worst_residual`] over `f_k(s_end) (1 +- robustness)`
-/// for the first and (if given) second mode. Candidates
+/// for the first and (if given) second mode, at `damping_ratio`.
+///
+/// With `closed_loop` poles given, the score is instead the largest
+/// residual ratio over `f (1 +- CLOSED_LOOP_BAND)` at each pole's own
+/// damping ratio: the tip follows its command through the tracking loop,
+/// whose modes (the bending modes on the oil columns with the valve's
+/// pressure feedback: on the default boom's column pose 0.43 Hz at
+/// `zeta` 0.65 and 0.96 Hz at 0.48, against 0.57 and 0.91 Hz at the
+/// structural 2 % with the valves shut) are what the command excites; the
+/// uncertainty is in the poles given (the caller's closed loops of the
+/// booms at the ends of the stated uncertainty). The candidates then also
+/// include [`closed_loop_candidates`]. Candidates
 /// (`shaper_candidates`): every kind at the first end frequency, alone or
 /// cascaded with every kind at the second; every kind alone at design
 /// frequencies between the two modes' bands (one two- or three-hump EI
 /// between close modes covers both for less time than a cascade); ZVD
 /// stages covering the first frequency's range along the path.
 ///
-/// Selection ([`selection_order`]): residual first, time second. The
-/// shortest candidate that reaches the residual target [`RESIDUAL_TARGET`]
-/// within twice the budget, reported [`Status::OverBudget`] with the ratio
+/// Selection ([`selection_order`]): residual first, time second. Among the
+/// candidates that reach the residual target [`RESIDUAL_TARGET`], the
+/// shortest whose law, re-checked, keeps within the budget; else the
+/// shortest that does within twice the budget, reported [`Status::OverBudget`] with the ratio
 /// where it takes more than `budget`; if none does, the best score within
 /// twice the budget; if no span fits even that, the shortest. The shaped
 /// law is re-checked against every
@@ -515,8 +581,18 @@ pub fn shaped(
     let f2e = second_hz
         .map(|f| f(s_end))
         .filter(|&f| f > 0.0 && f.is_finite());
-    let candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
+    let cl = opts.closed_loop.as_ref().map(ClosedLoopPoles::poles);
+    let mut candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
+    if let Some(p) = cl {
+        candidates.extend(closed_loop_candidates(p));
+    }
     let score = |sh: &Shaper| -> f64 {
+        if let Some(p) = cl {
+            return p
+                .iter()
+                .map(|&(f, z)| sh.worst_residual(f, CLOSED_LOOP_BAND, z))
+                .fold(0.0, f64::max);
+        }
         let w1 = sh.worst_residual(f1e, rob, zeta);
         match f2e {
             Some(f2) => w1.max(sh.worst_residual(f2, rob, zeta)),
@@ -555,13 +631,24 @@ pub fn shaped(
         let sh = &candidates[k];
         format!(
             "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
-             shaper {}, span {:.3} s, worst residual ratio {:.3} within +-{:.0} % \
+             shaper {} (zeta {:.2}), span {:.3} s, worst residual ratio {:.3} {} \
              (target {target}; candidate {} of {}, {tried} tried)",
             f2e.map_or(String::new(), |f| format!(", second {f:.3} Hz")),
             sh.label(),
+            sh.damping_ratio,
             sh.span(),
             scores[k],
-            100.0 * rob,
+            match cl {
+                Some(p) => format!(
+                    "over the closed-loop modes {} +-{:.0} %",
+                    p.iter()
+                        .map(|(f, z)| format!("{f:.3} Hz zeta {z:.2}"))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    100.0 * CLOSED_LOOP_BAND
+                ),
+                None => format!("within +-{:.0} %", 100.0 * rob),
+            },
             k + 1,
             candidates.len()
         )
@@ -664,6 +751,61 @@ fn shaper_candidates(
     out
 }
 
+/// Design damping ratios of [`closed_loop_candidates`] (the closed loops'
+/// modes damp at 0.1..0.75 on the problems' booms).
+const CLOSED_LOOP_ZETAS: [f64; 3] = [0.2, 0.4, 0.6];
+
+/// Frequencies per design damping ratio of [`closed_loop_candidates`].
+const CLOSED_LOOP_FREQUENCIES: usize = 12;
+
+/// Candidates of `shaped` for the closed-loop `poles` (`(Hz, zeta)`): at
+/// each of [`CLOSED_LOOP_ZETAS`] and [`CLOSED_LOOP_FREQUENCIES`] design
+/// frequencies spaced geometrically over `[0.7 f_min, 1.3 f_max]`, every
+/// kind of [`Shaper::family`], and every cascade of two ZVs of those
+/// (a ZV per mode: a well-damped mode needs little more, and two ZVs are
+/// the shortest pair); those whose largest impulse is at most
+/// [`MAX_IMPULSE`].
+fn closed_loop_candidates(poles: &[(f64, f64)]) -> Vec<Shaper> {
+    let fmin = poles.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let fmax = poles.iter().map(|p| p.0).fold(0.0, f64::max);
+    let (lo, hi) = (0.7 * fmin, 1.3 * fmax);
+    let mut out = Vec::new();
+    let mut zvs = Vec::new();
+    for &z in &CLOSED_LOOP_ZETAS {
+        for j in 0..CLOSED_LOOP_FREQUENCIES {
+            let f = lo * (hi / lo).powf(j as f64 / (CLOSED_LOOP_FREQUENCIES - 1) as f64);
+            zvs.push(Shaper::zv(f, z));
+            out.extend(Shaper::family(f, z));
+        }
+    }
+    for (a, s1) in zvs.iter().enumerate() {
+        for s2 in &zvs[a + 1..] {
+            out.push(s1.cascade(s2));
+        }
+    }
+    let largest = |s: &Shaper| s.impulses.iter().map(|p| p.1).fold(0.0, f64::max);
+    out.retain(|s| largest(s) <= MAX_IMPULSE);
+    out
+}
+
+/// Largest impulse of a [`closed_loop_candidates`] shaper. A well-damped
+/// mode's ZV puts most of the command in its first impulse (`1 / (1 + K)`,
+/// 0.80 at `zeta` 0.4), so the shaped law starts and stops nearly as
+/// abruptly as the optimal one and the tip lags as far behind during the
+/// motion: on the slab pour a cascade of two ZVs at `zeta` 0.4 (first
+/// impulse 0.63) left 0.130 m of tip error in the first second against
+/// 0.068 m for the joints-held EI2 (and 0.167 m unshaped).
+const MAX_IMPULSE: f64 = 0.5;
+
+/// Exponent of [`shape_within_limits`]'s first local step, doubling on
+/// every retry. A fourth of the excess first: the shaped law passes a
+/// corner of the path faster than the base law (it averages the base law's
+/// speed over the shaper's span), so a joint acceleration there can be
+/// twice its bound; the whole step at once slowed the pump-28m4 base law
+/// over the span before its corner to 0.54 of its acceleration limit
+/// (26 % over the optimal time, 15.4 % with this start).
+const FIRST_STEP_EXPONENT: f64 = 0.25;
+
 /// A shaped law that meets its limits, from [`shape_within_limits`].
 struct Shaped {
     law: TimeLaw,
@@ -681,8 +823,9 @@ struct Shaped {
 /// `t - t_j` over the impulses, so a constraint broken at `t` tightens the
 /// base law over the path it covers in `[t - span, t]` (one grid cell more
 /// either side), by that constraint's own excess, with the step's exponent
-/// doubling on every retry (a limit whose static share is most of its bound,
-/// a force row at a heavy pose, moves little per step). Elsewhere the base
+/// starting at [`FIRST_STEP_EXPONENT`] and doubling on every retry (a limit
+/// whose static share is most of its bound, a force row at a heavy pose,
+/// moves little per step). Elsewhere the base
 /// law stays time-optimal. `None` if it cannot be made to hold.
 fn shape_within_limits(
     c: &Constraints,
@@ -710,12 +853,12 @@ fn shape_within_limits(
                 retries: retry,
             });
         }
-        let power = 1 << retry.min(5);
+        let power = FIRST_STEP_EXPONENT * f64::from(1u32 << retry.min(5));
         if v.is_some() && valid {
             let mut factor = vec![1.0f64; grid.len()];
             for u in &limit_use.constraints {
                 if u.ratio > 1.0 + crate::timing::check::VIOLATION_TOLERANCE {
-                    let f = (TARGET_USE / u.ratio).powi(power);
+                    let f = (TARGET_USE / u.ratio).powf(power);
                     let a = base.state((u.t - span).max(0.0)).s;
                     let b = base.state(u.t.min(base.duration())).s;
                     let (lo, hi) = (a.min(b).min(u.s), a.max(b).max(u.s));
@@ -728,7 +871,7 @@ fn shape_within_limits(
             }
             local.iter_mut().zip(&factor).for_each(|(g, f)| *g *= f);
         } else {
-            let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powi(power);
+            let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powf(power);
             local.iter_mut().for_each(|g| *g *= step);
         }
         let cl = c.tightened_per_point(&local);
@@ -742,4 +885,80 @@ fn shape_within_limits(
         }
     }
     None
+}
+
+#[cfg(test)]
+mod closed_loop_tests {
+    use super::*;
+
+    /// The default boom's column end pose: closed-loop modes of the
+    /// nominal boom and of `EI` x 0.64 and x 1.44 (`pose`).
+    const COLUMN: [(f64, f64); 6] = [
+        (0.427, 0.649),
+        (0.958, 0.476),
+        (0.408, 0.475),
+        (0.809, 0.394),
+        (0.399, 0.729),
+        (1.090, 0.547),
+    ];
+
+    fn worst(sh: &Shaper, poles: &[(f64, f64)]) -> f64 {
+        poles
+            .iter()
+            .map(|&(f, z)| sh.worst_residual(f, CLOSED_LOOP_BAND, z))
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn poles_are_checked_and_capped() {
+        assert!(ClosedLoopPoles::new(&[]).is_none());
+        assert!(ClosedLoopPoles::new(&[(0.4, 0.5), (0.0, 0.5)]).is_none());
+        assert!(ClosedLoopPoles::new(&[(0.4, 1.0)]).is_none());
+        assert!(ClosedLoopPoles::new(&[(0.4, -0.1)]).is_none());
+        assert!(ClosedLoopPoles::new(&[(f64::NAN, 0.1)]).is_none());
+        let p = ClosedLoopPoles::new(&COLUMN).unwrap();
+        assert_eq!(p.poles(), &COLUMN[..]);
+        let many = vec![(0.5, 0.1); MAX_CLOSED_LOOP_POLES + 3];
+        assert_eq!(
+            ClosedLoopPoles::new(&many).unwrap().poles().len(),
+            MAX_CLOSED_LOOP_POLES
+        );
+        let o = ShapedOptions {
+            closed_loop: Some(p),
+            ..Default::default()
+        };
+        assert!(o.validate().is_ok());
+    }
+
+    #[test]
+    fn closed_loop_candidates_reach_the_target_in_less_time() {
+        // shortest span reaching the target on the closed-loop modes, from
+        // the joints-held candidates alone and with the closed-loop ones
+        let shortest = |c: &[Shaper]| {
+            c.iter()
+                .filter(|s| worst(s, &COLUMN) <= RESIDUAL_TARGET)
+                .map(Shaper::span)
+                .fold(f64::INFINITY, f64::min)
+        };
+        let held = shaper_candidates(0.570, Some(0.910), 0.500, 0.570, 0.2, 0.02);
+        let mut both = held.clone();
+        both.extend(closed_loop_candidates(&COLUMN));
+        let (a, b) = (shortest(&held), shortest(&both));
+        // 3.08 s (ZV 0.570 Hz * EI3 0.910 Hz) against 2.24 s (EI3 0.91 Hz
+        // at zeta 0.2)
+        assert!(
+            b < 2.3 && a > 2.5,
+            "joints-held {a} s, with closed-loop {b} s"
+        );
+        let cl = closed_loop_candidates(&COLUMN);
+        assert!(cl.len() > 100);
+        assert!(
+            cl.iter()
+                .all(|s| s.impulses.iter().all(|p| p.1 <= MAX_IMPULSE))
+        );
+        // the joints-held choice scored on the joints-held modes (EI3 at
+        // 0.927 Hz), scored on the closed loop, falls short of the target
+        let ei3 = Shaper::ei3(0.927, 0.02, super::super::shaper::EI_TOLERANCE);
+        assert!(worst(&ei3, &COLUMN) > 1.3 * RESIDUAL_TARGET);
+    }
 }

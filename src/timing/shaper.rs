@@ -242,6 +242,10 @@ impl Shaper {
 /// tracking lag, the tip error's creep to rest).
 pub const RESIDUAL_TARGET: f64 = 0.1;
 
+/// Candidates reaching the target within the budget that [`selection_order`]
+/// tries at the budget before it allows the cap.
+pub const BUDGET_TRIES: usize = 6;
+
 /// Order in which `shaped` tries candidate shapers, each with the largest
 /// relative extra time (over the optimal law) it may take once re-checked
 /// against the limits. `spans[k]` (s) and `scores[k]` (worst residual
@@ -250,14 +254,18 @@ pub const RESIDUAL_TARGET: f64 = 0.1;
 /// 15 %), `target` the residual ratio aimed for ([`RESIDUAL_TARGET`]).
 /// Residual suppression first, time second:
 ///
-/// 1. the shortest candidate reaching `target` within the hard cap of
+/// 1. the [`BUDGET_TRIES`] shortest candidates reaching `target` whose
+///    spans fit the budget, each allowed `budget` once re-checked (a
+///    re-check that slows the base law down may push one over it, and a
+///    longer one slowed less may not);
+/// 2. the shortest candidate reaching `target` within the hard cap of
 ///    `2 budget` (ties: the better score); the law is reported over budget
 ///    where it takes more than `budget`;
-/// 2. else (or where those fail the limits) the best score within the cap
+/// 3. else (or where those fail the limits) the best score within the cap
 ///    (ties: the shorter);
-/// 3. if no candidate's span fits the cap, the shortest alone.
+/// 4. if no candidate's span fits the cap, the shortest alone.
 ///
-/// Every entry may take up to the cap.
+/// Entries of 2 and 3 may take up to the cap.
 pub fn selection_order(
     spans: &[f64],
     scores: &[f64],
@@ -285,10 +293,13 @@ pub fn selection_order(
     reaching.sort_by(by_span);
     let mut within_cap: Vec<usize> = all.clone().filter(|&k| fits(k)).collect();
     within_cap.sort_by(by_score);
-    let mut out: Vec<(usize, f64)> = reaching
+    let in_budget = reaching
         .iter()
-        .chain(&within_cap)
-        .map(|&k| (k, cap))
+        .filter(|&&k| t_opt + spans[k] <= (1.0 + budget) * t_opt)
+        .take(BUDGET_TRIES)
+        .map(|&k| (k, budget));
+    let mut out: Vec<(usize, f64)> = in_budget
+        .chain(reaching.iter().chain(&within_cap).map(|&k| (k, cap)))
         .collect();
     if out.is_empty()
         && let Some(k) = all.min_by(by_span)
@@ -437,8 +448,15 @@ mod tests {
         // the shortest reaching 0.1 first, though better ones fit
         let scores = [0.3, 0.09, 0.05, 0.01, 0.02, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
-        assert_eq!(&o[..4], &[(1, 0.3), (2, 0.3), (3, 0.3), (4, 0.3)]);
+        // within the budget first (spans 1.0 and 1.4 fit 1.5 s), at the budget
+        assert_eq!(&o[..2], &[(1, 0.15), (2, 0.15)]);
+        assert_eq!(&o[2..6], &[(1, 0.3), (2, 0.3), (3, 0.3), (4, 0.3)]);
         assert!(o.iter().all(|&(k, _)| k != 5), "over the cap: {o:?}");
+        // at most BUDGET_TRIES of them
+        let many = vec![0.1; 20];
+        let low = vec![0.01; 20];
+        let o = selection_order(&many, &low, t_opt, 0.15, 0.1);
+        assert_eq!(o.iter().filter(|p| p.1 == 0.15).count(), BUDGET_TRIES);
         // none within budget does: the shortest that does, within the cap,
         // then the best score within the cap
         let scores = [0.3, 0.2, 0.15, 0.08, 0.05, 0.0];
