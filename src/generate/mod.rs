@@ -41,7 +41,12 @@
 //! ([`crate::plan::ik::least_ratio_pose`]) finds a pose with the static
 //! tip on the point, inside every joint limit and the clearance, every
 //! holding ratio within `limits.force_margin`, and each pose within
-//! [`CERT_STEP`] of the previous one. Problems that fail the certificate are
+//! [`CERT_STEP`] of the previous one. Where that walk dead-ends (the branch
+//! of the redundancy the first pose starts on runs into the joint box, a
+//! jump or a pose past the margin), it backs up: the walk is retried from
+//! [`BRANCH_STARTS`] other first poses on distinct branches (seeded starts
+//! each polished by the least-ratio search alone), then backwards from as
+//! many at the last point. Problems that fail the certificate are
 //! [`Expect::Uncertified`]: neither feasible nor infeasible.
 
 use crate::config::{BoomSpec, PerJoint, PointMass, default_boom};
@@ -538,10 +543,124 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
     let model = Model::new(spec)?;
     let set = PlannerSettings::from_spec(spec)?;
     let pts = along(waypoints, CERT_POINTS);
+    // Forward from the least-ratio pose at the first point (the search the
+    // planner's first pose uses).
+    let first = least_ratio_pose(&model, &set, pts[0], &[], 24, 0);
+    let dead = match walk(&model, &set, &pts, first) {
+        Ok(poses) => return Ok(finish(kind, poses)),
+        Err(d) => d,
+    };
+    if let Some(why) = &dead.unholdable {
+        if kind == Kind::Unholdable {
+            return Ok(Expect::Infeasible(why.clone()));
+        }
+    }
+    // The walk dead-ended on the branch it started on: back up to other
+    // branches of the redundancy, forwards from other first poses, then
+    // backwards from poses at the far end (the certificate is symmetric in
+    // the direction of travel).
+    let last = pts.len() - 1;
+    let mut rev = pts.clone();
+    rev.reverse();
+    for (from_end, p) in [(false, pts[0]), (true, pts[last])] {
+        for start in branch_starts(&model, &set, p, from_end as u64) {
+            let route = if from_end { &rev } else { &pts };
+            if let Ok(mut poses) = walk(&model, &set, route, Some(start)) {
+                if from_end {
+                    poses.reverse();
+                }
+                return Ok(finish(kind, poses));
+            }
+        }
+    }
+    Ok(Expect::Uncertified(format!(
+        "{} (and from {} other starts at either end)",
+        dead.why,
+        2 * BRANCH_STARTS
+    )))
+}
+
+/// Other starts of a certificate that dead-ended: seeded starts in the
+/// joint box at the back-up pass `pass`.
+const BRANCH_STARTS: usize = 8;
+
+/// Where a certificate's walk stopped.
+struct Dead {
+    why: String,
+    /// Set when the per-sample search finds no pose within the margin at
+    /// the point (a refusal's certificate).
+    unholdable: Option<String>,
+}
+
+/// Poses on `p` within the margin on distinct branches: each of
+/// [`BRANCH_STARTS`] seeded starts in the joint box polished by the
+/// least-ratio search from it alone (so each stays on its own branch),
+/// those within `limits.force_margin` kept unless within 0.05 rad of one
+/// kept before.
+fn branch_starts(
+    model: &Model,
+    set: &PlannerSettings,
+    p: [f64; 2],
+    pass: u64,
+) -> Vec<crate::plan::ik::LeastPose> {
+    let mut rng = Rng(0x5eed_0000 + pass);
+    let mut out: Vec<crate::plan::ik::LeastPose> = Vec::new();
+    for _ in 0..BRANCH_STARTS {
+        let a: Vec<f64> = set
+            .joint_limits
+            .iter()
+            .map(|l| {
+                let lo = if l[0].is_finite() {
+                    l[0]
+                } else {
+                    -std::f64::consts::PI
+                };
+                let hi = if l[1].is_finite() {
+                    l[1]
+                } else {
+                    std::f64::consts::PI
+                };
+                rng.uniform(lo, hi)
+            })
+            .collect();
+        if let Some(l) = least_ratio_pose(model, set, p, &[a], 0, 0)
+            && l.ratio <= set.force_margin
+            && out.iter().all(|o| step(&o.alpha, &l.alpha) > 0.05)
+        {
+            out.push(l);
+        }
+    }
+    out
+}
+
+/// The certificate's verdict on a complete pose sequence.
+fn finish(kind: Kind, poses: Vec<Vec<f64>>) -> Expect {
+    if kind == Kind::Unholdable {
+        return Expect::Uncertified(
+            "unholdable kind, but every point has a pose within the margin".into(),
+        );
+    }
+    Expect::Feasible(poses)
+}
+
+/// Walk the points `pts` from the pose `first` at `pts[0]`: at each next
+/// point the previous pose projected onto it, else the least-ratio search
+/// from the previous pose, else with seeded starts besides (module doc).
+fn walk(
+    model: &Model,
+    set: &PlannerSettings,
+    pts: &[[f64; 2]],
+    first: Option<crate::plan::ik::LeastPose>,
+) -> Result<Vec<Vec<f64>>, Dead> {
+    let dead = |why: String| Dead {
+        why,
+        unholdable: None,
+    };
     let mut poses: Vec<Vec<f64>> = Vec::with_capacity(pts.len());
+    let mut first = first;
     for (k, &p) in pts.iter().enumerate() {
         let pose = match poses.last() {
-            None => least_ratio_pose(&model, &set, p, &[], 24, k as u64),
+            None => first.take(),
             Some(prev) => {
                 // The previous pose projected onto the point (the planner's
                 // own continuation step) first, then the least-ratio search
@@ -549,16 +668,16 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
                 let fits = |l: &crate::plan::ik::LeastPose| {
                     l.ratio <= set.force_margin && step(prev, &l.alpha) <= CERT_STEP
                 };
-                match nearest_pose(&model, &set, p, prev) {
+                match nearest_pose(model, set, p, prev) {
                     Some(l) if fits(&l) => Some(l),
                     _ => {
                         let near =
-                            least_ratio_pose(&model, &set, p, std::slice::from_ref(prev), 0, 0);
+                            least_ratio_pose(model, set, p, std::slice::from_ref(prev), 0, 0);
                         match near {
                             Some(l) if fits(&l) => Some(l),
                             _ => least_ratio_pose(
-                                &model,
-                                &set,
+                                model,
+                                set,
                                 p,
                                 std::slice::from_ref(prev),
                                 12,
@@ -570,22 +689,17 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
             }
         };
         let Some(l) = pose else {
-            return Ok(Expect::Uncertified(format!(
-                "point {k}: no pose reaches it"
-            )));
+            return Err(dead(format!("point {k}: no pose reaches it")));
         };
         if l.ratio > set.force_margin {
-            if kind == Kind::Unholdable {
-                return Ok(Expect::Infeasible(format!(
+            return Err(Dead {
+                why: format!("point {k}: least ratio {:.3} above the margin", l.ratio),
+                unholdable: Some(format!(
                     "{:.1} % of cylinder {}",
                     100.0 * l.ratio,
                     l.joint.map_or(0, |j| j + 1)
-                )));
-            }
-            return Ok(Expect::Uncertified(format!(
-                "point {k}: least ratio {:.3} above the margin",
-                l.ratio
-            )));
+                )),
+            });
         }
         let inside = l
             .alpha
@@ -596,26 +710,19 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
                 .iter()
                 .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6);
         if !inside {
-            return Ok(Expect::Uncertified(format!(
-                "point {k}: pose outside the limits"
-            )));
+            return Err(dead(format!("point {k}: pose outside the limits")));
         }
         if let Some(prev) = poses.last()
             && step(prev, &l.alpha) > CERT_STEP
         {
-            return Ok(Expect::Uncertified(format!(
+            return Err(dead(format!(
                 "point {k}: the pose jumps {:.3} rad",
                 step(prev, &l.alpha)
             )));
         }
         poses.push(l.alpha);
     }
-    if kind == Kind::Unholdable {
-        return Ok(Expect::Uncertified(
-            "unholdable kind, but every point has a pose within the margin".into(),
-        ));
-    }
-    Ok(Expect::Feasible(poses))
+    Ok(poses)
 }
 
 fn step(a: &[f64], b: &[f64]) -> f64 {
@@ -740,6 +847,37 @@ mod tests {
         assert_eq!(poses.len(), CERT_POINTS);
         assert!(poses.windows(2).all(|w| step(&w[0], &w[1]) <= CERT_STEP));
         assert!(p.plan().is_ok());
+    }
+
+    #[test]
+    fn certificate_backs_up_from_a_dead_end() {
+        // The walk from the least-ratio first pose dead-ends on these; the
+        // back-up to other branches certifies them, every step within the
+        // bound and every pose inside the joint limits.
+        let mut found = Vec::new();
+        for i in 0..20 {
+            let p = problem(1, i).unwrap();
+            let Expect::Feasible(poses) = &p.expect else {
+                continue;
+            };
+            let model = Model::new(&p.spec).unwrap();
+            let set = PlannerSettings::from_spec(&p.spec).unwrap();
+            let pts = along(&p.waypoints, CERT_POINTS);
+            let first = least_ratio_pose(&model, &set, pts[0], &[], 24, 0);
+            if walk(&model, &set, &pts, first).is_ok() {
+                continue;
+            }
+            assert_eq!(poses.len(), CERT_POINTS);
+            assert!(poses.windows(2).all(|w| step(&w[0], &w[1]) <= CERT_STEP));
+            for a in poses {
+                for (x, l) in a.iter().zip(&set.joint_limits) {
+                    assert!(*x >= l[0] - 1e-9 && *x <= l[1] + 1e-9);
+                }
+            }
+            found.push(i);
+        }
+        // Seed 1: problem 18 (and 41, 47, 48, 52, 54 further on).
+        assert_eq!(found, [18]);
     }
 
     #[test]
