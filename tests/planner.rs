@@ -551,3 +551,47 @@ fn unholdable_point_is_refused_with_the_least_ratio() {
         "certificate {pct} % vs a plan's pose {w}"
     );
 }
+
+/// `boomplan solve` of `problems/<name>` with `weights.load = w` in a temp
+/// dir: `(energy.cylinders_j, tip_error.rms_m, limits.max_force_ratio)`.
+fn solve_with_load_weight(name: &str, w: f64) -> (f64, f64, f64) {
+    let d = tempfile::tempdir().unwrap();
+    let src = common::problems_dir().join(name);
+    let boom = std::fs::read_to_string(src.join("boom.toml")).unwrap();
+    let line = "weights = { motion = 1.0, flexure = 1.0, smooth = 0.1 }";
+    assert!(boom.contains(line), "{name}: planner weights line");
+    let boom = boom.replace(
+        line,
+        &format!("weights = {{ motion = 1.0, flexure = 1.0, smooth = 0.1, load = {w} }}"),
+    );
+    std::fs::write(d.path().join("boom.toml"), boom).unwrap();
+    std::fs::copy(src.join("path.csv"), d.path().join("path.csv")).unwrap();
+    let out = d.path().join("out");
+    let st = std::process::Command::new(common::bin())
+        .arg("solve")
+        .arg(d.path().join("path.csv"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{name} load {w}: {st:?}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    (
+        r["energy"]["cylinders_j"].as_f64().unwrap(),
+        r["tip_error"]["rms_m"].as_f64().unwrap(),
+        r["limits"]["max_force_ratio"].as_f64().unwrap(),
+    )
+}
+
+#[test]
+fn load_weight_saves_cylinder_energy_on_the_42m_slab() {
+    // The cylinders' positive work in the objective: measured 383 -> 285 kJ
+    // (-26 %) at weights.load = 10, RMS tip error 16.6 -> 16.4 mm, worst
+    // holding ratio 0.81 -> 0.73.
+    let (e0, rms0, r0) = solve_with_load_weight("pump-42m5-slab", 0.0);
+    let (e1, rms1, r1) = solve_with_load_weight("pump-42m5-slab", 10.0);
+    assert!(e1 < 0.85 * e0, "cylinders_j {e0} -> {e1} J");
+    assert!(rms1 < 1.1 * rms0, "RMS {rms0} -> {rms1} m");
+    assert!(r1 < r0, "worst ratio {r0} -> {r1}");
+}

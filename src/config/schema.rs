@@ -231,7 +231,8 @@ pub struct PlannerWeights {
     /// Weight of the second difference of the joint angles.
     #[serde(default = "defaults::weight_smooth")]
     pub smooth: f64,
-    /// Weight of the squared holding force ratios (0: loads only as limits).
+    /// Weight of the cylinders' positive work along the path, over `m_total g
+    /// l_total` (0: loads only as limits).
     #[serde(default = "defaults::weight_load")]
     pub load: f64,
 }

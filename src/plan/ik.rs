@@ -656,6 +656,11 @@ fn continuation(
     Ok(samples)
 }
 
+/// Smoothing width of the positive part of the cylinders' work per interval
+/// ([`sqp::work_term`]), as a share of `E_c h / L` (about the work of one
+/// joint's holding torque over one interval).
+const WORK_EPS: f64 = 1e-2;
+
 /// Intervals of the coarse level (see [`coarse_start`]).
 const COARSE_INTERVALS: usize = 50;
 
@@ -903,7 +908,8 @@ pub fn plan(
         cm: wts.motion * reach / h,
         cs: wts.smooth * reach.powi(3) / h.powi(3),
         cf: cf_path,
-        cl: wts.load * h / reach,
+        cl: wts.load / ec,
+        eps: WORK_EPS * ec * h / reach,
     };
     let mut stats = Stats::default();
 
@@ -946,11 +952,15 @@ pub fn plan(
             cm: settings.neutral_weight,
             cs: 0.0,
             cf: if flex { wts.flexure / ec } else { 0.0 },
-            // The first pose is the neutral one within the limits (the load
-            // rows hold); a load term here would outweigh the weak neutral
-            // attraction and move the whole plan (42 m slab, weights.load
-            // 0.03: RMS tip error 0.0191 -> 0.0249 m).
+            // One pose does no work. Freeing the first pose to the path's
+            // work (the plan solved once more backwards, the last pose held,
+            // then forwards again) lowered the planned work but raised the
+            // simulated `energy.cylinders_j` on the 42 m wall (1142 ->
+            // 1254 kJ at weights.load 1, 1047 -> 1394 kJ at 10): the start
+            // moves to where lowering the boom, which the counterbalance
+            // valves meter at pilot pressure, does the path.
             cl: 0.0,
+            eps: 1.0,
         };
         let mut best: Option<(f64, Sample)> = None;
         let mut last_bind = Binding::default();
@@ -1061,7 +1071,8 @@ pub fn plan(
                 cm: wts.motion * reach / hc,
                 cs: wts.smooth * reach.powi(3) / hc.powi(3),
                 cf: if flex { wts.flexure * hc / ec } else { 0.0 },
-                cl: wts.load * hc / reach,
+                cl: wts.load / ec,
+                eps: WORK_EPS * ec * hc / reach,
             };
             coarse_start(
                 &ctx,

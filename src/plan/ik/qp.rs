@@ -64,7 +64,7 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, holding_force, load_term, residual};
+use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, holding_force, residual, work_term};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -175,11 +175,17 @@ pub(crate) fn gradient(ctx: &Ctx, c: &Costs, samples: &[Sample]) -> Vec<f64> {
             }
         }
         if c.cl > 0.0 {
-            load_term(
+            let (before, at) = g.split_at_mut(var(k, 0));
+            let ga = (k >= 2).then(|| &mut before[var(k - 1, 0)..var(k - 1, 0) + n]);
+            work_term(
                 ctx,
+                c,
+                &samples[k - 1],
                 &samples[k],
                 c.cl,
-                Some(&mut g[var(k, 0)..var(k, 0) + n]),
+                ga,
+                Some(&mut at[..n]),
+                None,
                 None,
             );
         }
@@ -887,8 +893,9 @@ pub(crate) fn step(
     Err(QpFailure::Numerical)
 }
 
-/// Dense diagonal blocks of `H` in the full space, `cf X^T K X + cl 2
-/// sum_c drho_c drho_c^T + Z_t (C + shift I) Z_t^T` per sample.
+/// Dense diagonal blocks of `H` in the full space, `cf X^T K X` + the
+/// positive work's curvature of the two intervals at the sample
+/// ([`work_term`]) `+ Z_t (C + shift I) Z_t^T` per sample.
 fn dense_blocks(
     ctx: &Ctx,
     c: &Costs,
@@ -906,7 +913,31 @@ fn dense_blocks(
                 .map(|(e, h)| c.cf * h + e)
                 .collect();
             if c.cl > 0.0 {
-                load_term(ctx, &samples[k], c.cl, None, Some(&mut d));
+                // The interval ending at sample k and the one starting there.
+                work_term(
+                    ctx,
+                    c,
+                    &samples[k - 1],
+                    &samples[k],
+                    c.cl,
+                    None,
+                    None,
+                    None,
+                    Some(&mut d),
+                );
+                if k + 1 < samples.len() {
+                    work_term(
+                        ctx,
+                        c,
+                        &samples[k],
+                        &samples[k + 1],
+                        c.cl,
+                        None,
+                        None,
+                        Some(&mut d),
+                        None,
+                    );
+                }
             }
             let (z, r) = (&base[k - 1].z, base[k - 1].r);
             if shift > 0.0 && r > 0 {

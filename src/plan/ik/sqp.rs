@@ -324,41 +324,86 @@ pub(crate) fn project_to(
 /// Cost coefficients of a problem over samples `s_0` (fixed anchor) and
 /// `s_1 .. s_M` (variables):
 /// `f = cm sum_{k=1}^M |s_k - s_{k-1}|_W^2 + cs sum_{k=1}^{M-1} |s_{k+1} - 2 s_k + s_{k-1}|^2 + cf sum_{k=1}^M E_k
-///    + cl sum_{k=1}^M sum_c rho_kc^2` (`rho` the signed holding ratios).
+///    + cl sum_{k=1}^M sum_i p(x_ki)`, the last the cylinders' positive
+/// work over each interval (see [`work_term`]).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Costs {
     pub cm: f64,
     pub cs: f64,
     pub cf: f64,
     pub cl: f64,
+    /// J, smoothing width `eps` of the positive part in [`work_term`].
+    pub eps: f64,
 }
 
-/// `sum_c rho_c^2` at `s`, and (if `grad`) its gradient `2 sum_c rho_c
-/// drho_c` added times `scale` to `grad`, and (if `hess`) its Gauss-Newton
-/// Hessian `2 sum_c drho_c drho_c^T` times `scale` added to `hess` (`n x n`).
-pub(crate) fn load_term(
+/// Smoothed positive part `p(x) = (x + sqrt(x^2 + eps^2)) / 2` and its
+/// first two derivatives.
+fn positive_part(x: f64, eps: f64) -> (f64, f64, f64) {
+    let r = x.hypot(eps);
+    (
+        0.5 * (x + r),
+        0.5 * (1.0 + x / r),
+        0.5 * eps * eps / (r * r * r),
+    )
+}
+
+/// Positive work of the cylinders over the interval from `a = s_{k-1}` to
+/// `b = s_k` (J): `sum_i p(x_i)`, `x_i = (tau_s,i(a) + tau_s,i(b)) / 2
+/// (alpha_b,i - alpha_a,i)`, the trapezoidal work of joint `i`'s holding
+/// torque (`tau_s,i = dU/dalpha_i`, model.md 5: the work the cylinder
+/// does quasi-statically, `F_i dy_i = tau_s,i dalpha_i`). A hydraulic
+/// cylinder pays for the work it does (`p_in Q_in >= F v`) and recovers
+/// nothing of the work done on it (the counterbalance valve throttles the
+/// outflow), so this is what `energy.cylinders_j` measures at least.
+/// With `grad_a` / `grad_b` given, `scale dp/dalpha` of `a` / `b` is added to
+/// them (`dx_i/dalpha_b = (dtau_s,i/dalpha (a or b) (alpha_b,i - alpha_a,i) / 2 + tau-bar_i e_i)`,
+/// the exact sensitivities `dtau_s/dalpha` of the statics); with `hess_a`
+/// / `hess_b`, the curvature of the positive part `scale p''(x_i) dx_i dx_i^T`
+/// (`n x n`) of `a` / `b` (the coupling block between them is left out).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn work_term(
     ctx: &Ctx,
-    s: &Sample,
+    c: &Costs,
+    a: &Sample,
+    b: &Sample,
     scale: f64,
-    mut grad: Option<&mut [f64]>,
-    mut hess: Option<&mut [f64]>,
+    mut grad_a: Option<&mut [f64]>,
+    mut grad_b: Option<&mut [f64]>,
+    mut hess_a: Option<&mut [f64]>,
+    mut hess_b: Option<&mut [f64]>,
 ) -> f64 {
     let n = ctx.red.n;
-    let mut df = vec![0.0; n];
     let mut sum = 0.0;
-    for c in 0..ctx.cyl.len() {
-        let f = holding_force(ctx, s, c, &mut df);
-        let (rho, avail) = signed_ratio(&ctx.cyl[c], f);
-        sum += rho * rho;
-        if let Some(g) = grad.as_deref_mut() {
-            for j in 0..n {
-                g[j] += scale * 2.0 * rho * df[j] / avail;
+    let mut ga = vec![0.0; n];
+    let mut gb = vec![0.0; n];
+    for i in 0..n {
+        let d = b.alpha[i] - a.alpha[i];
+        let tbar = 0.5 * (a.ev.tau[i] + b.ev.tau[i]);
+        let x = tbar * d;
+        let (p, dp, ddp) = positive_part(x, c.eps);
+        sum += p;
+        if grad_a.is_none() && grad_b.is_none() && hess_a.is_none() && hess_b.is_none() {
+            continue;
+        }
+        for j in 0..n {
+            ga[j] = 0.5 * d * a.ev.jtau[i * n + j];
+            gb[j] = 0.5 * d * b.ev.jtau[i * n + j];
+        }
+        ga[i] -= tbar;
+        gb[i] += tbar;
+        for (g, dx) in [(grad_a.as_deref_mut(), &ga), (grad_b.as_deref_mut(), &gb)] {
+            if let Some(g) = g {
+                for j in 0..n {
+                    g[j] += scale * dp * dx[j];
+                }
             }
         }
-        if let Some(h) = hess.as_deref_mut() {
-            for a in 0..n {
-                for b in 0..n {
-                    h[a * n + b] += scale * 2.0 * df[a] * df[b] / (avail * avail);
+        for (h, dx) in [(hess_a.as_deref_mut(), &ga), (hess_b.as_deref_mut(), &gb)] {
+            if let Some(h) = h {
+                for p in 0..n {
+                    for q in 0..n {
+                        h[p * n + q] += scale * ddp * dx[p] * dx[q];
+                    }
                 }
             }
         }
@@ -384,7 +429,18 @@ pub(crate) fn objective(ctx: &Ctx, c: &Costs, samples: &[Sample]) -> f64 {
         }
         f += c.cf * samples[k].ev.energy;
         if c.cl > 0.0 {
-            f += c.cl * load_term(ctx, &samples[k], 1.0, None, None);
+            f += c.cl
+                * work_term(
+                    ctx,
+                    c,
+                    &samples[k - 1],
+                    &samples[k],
+                    1.0,
+                    None,
+                    None,
+                    None,
+                    None,
+                );
         }
     }
     f
@@ -671,6 +727,88 @@ tank_bar = 3.0
                     (fd - df[j]).abs() < 1e-6 * f.abs().max(1.0),
                     "cyl {c} alpha {j}: {fd} vs {}",
                     df[j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn work_term_gradient_matches_central_differences() {
+        let spec: BoomSpec = toml::from_str(BOOM).unwrap();
+        let model = Model::new(&spec).unwrap();
+        let red = &model.reduced;
+        let w = vec![1.0; 2];
+        let (lo, hi) = (vec![-3.0; 2], vec![3.0; 2]);
+        let ctx = Ctx {
+            red,
+            flex: true,
+            w: &w,
+            lo: &lo,
+            hi: &hi,
+            ymin: f64::NEG_INFINITY,
+            tol: 1e-9,
+            tol_phi: 1e-9,
+            cyl: &[],
+            load_limit: f64::INFINITY,
+            force_margin: f64::INFINITY,
+        };
+        let c = Costs {
+            cm: 0.0,
+            cs: 0.0,
+            cf: 0.0,
+            cl: 1.0,
+            eps: 50.0,
+        };
+        let eval = |a: &[f64]| {
+            let mut s = Sample::new(red, a);
+            evaluate(&ctx, &mut s).unwrap();
+            s
+        };
+        // Joint 1 lifts (positive work), joint 2 lowers (none).
+        let (a0, b0) = ([0.3, -0.5], [0.32, -0.52]);
+        let (sa, sb) = (eval(&a0), eval(&b0));
+        let mut ga = [0.0; 2];
+        let mut gb = [0.0; 2];
+        let e = work_term(
+            &ctx,
+            &c,
+            &sa,
+            &sb,
+            1.0,
+            Some(&mut ga),
+            Some(&mut gb),
+            None,
+            None,
+        );
+        // Trapezoidal work against the potential's change: the lifting
+        // joint's work is within 1 % of its share, the lowering joint adds
+        // only the smoothing.
+        let x0 = 0.5 * (sa.ev.tau[0] + sb.ev.tau[0]) * 0.02;
+        let x1 = 0.5 * (sa.ev.tau[1] + sb.ev.tau[1]) * -0.02;
+        assert!(x0 > 0.0 && x1 < 0.0, "{x0} {x1}");
+        assert!((e - x0).abs() < 0.01 * x0 + 50.0, "{e} vs {x0}");
+        for j in 0..2 {
+            let h = 1e-6;
+            for (which, g) in [(0, ga[j]), (1, gb[j])] {
+                let mut p = if which == 0 { a0 } else { b0 };
+                let mut m = p;
+                p[j] += h;
+                m[j] -= h;
+                let (fp, fm) = if which == 0 {
+                    (
+                        work_term(&ctx, &c, &eval(&p), &sb, 1.0, None, None, None, None),
+                        work_term(&ctx, &c, &eval(&m), &sb, 1.0, None, None, None, None),
+                    )
+                } else {
+                    (
+                        work_term(&ctx, &c, &sa, &eval(&p), 1.0, None, None, None, None),
+                        work_term(&ctx, &c, &sa, &eval(&m), 1.0, None, None, None, None),
+                    )
+                };
+                let fd = (fp - fm) / (2.0 * h);
+                assert!(
+                    (fd - g).abs() < 1e-5 * (1.0 + fd.abs()),
+                    "sample {which} joint {j}: {fd} vs {g}"
                 );
             }
         }
