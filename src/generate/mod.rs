@@ -550,10 +550,10 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
         Ok(poses) => return Ok(finish(kind, poses)),
         Err(d) => d,
     };
-    if let Some(why) = &dead.unholdable {
-        if kind == Kind::Unholdable {
-            return Ok(Expect::Infeasible(why.clone()));
-        }
+    if let Some(why) = &dead.unholdable
+        && kind == Kind::Unholdable
+    {
+        return Ok(Expect::Infeasible(why.clone()));
     }
     // The walk dead-ended on the branch it started on: back up to other
     // branches of the redundancy, forwards from other first poses, then
