@@ -25,6 +25,7 @@
 //! from the pressures ([`damping`]) and the seed force
 //! law with its gain derivation ([`seed`]).
 
+pub mod chamber;
 pub mod damping;
 pub mod feedforward;
 pub mod gains;

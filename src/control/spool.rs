@@ -107,6 +107,11 @@ pub struct SpoolInputs {
     /// k_oil(y_d)` at the instant the feed-forward reads (one `T_v` ahead
     /// for `dynamic`); 0 without it (module docs).
     pub compression_rate: f64,
+    /// The planned chamber state's opening one `T_v` ahead
+    /// ([`super::chamber`]), read by the `dynamic` feed-forward in place of
+    /// the steady metering of the lead and compression rates; `None`
+    /// without it.
+    pub metered: Option<f64>,
 }
 
 /// Window of the compression feed-forward's force-rate average as a
@@ -147,9 +152,9 @@ impl SpoolLaw {
             Feedforward::Static => {
                 velocity_feedforward(p, x.planned_stroke_rate + x.compression_rate)
             }
-            Feedforward::Dynamic => {
+            Feedforward::Dynamic => x.metered.unwrap_or_else(|| {
                 load_feedforward(p, x.planned_force, x.lead_stroke_rate + x.compression_rate)
-            }
+            }),
         };
         let sched = x.r.abs() / j.r_ref;
         let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);
@@ -215,6 +220,7 @@ mod tests {
                     planned_stroke_rate: 0.0,
                     lead_stroke_rate: 0.0,
                     damping: 0.0,
+                    metered: None,
                     compression_rate: if compression {
                         rate / oil_stiffness(&p, y)
                     } else {

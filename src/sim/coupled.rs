@@ -22,6 +22,7 @@ use super::free::state_name;
 use super::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Span};
 use super::rosenbrock::RosenbrockW;
 use crate::config::{ActuatorKind, Feedforward};
+use crate::control::chamber::{MeteredSpool, metered_spool};
 use crate::control::damping::{self, Corners};
 use crate::control::spool::{SpoolInputs, SpoolJoint, SpoolLaw};
 use crate::control::{Actuators, Controller, seed};
@@ -485,6 +486,43 @@ pub struct SimResult {
     pub wall_time_s: f64,
 }
 
+/// Each joint's planned chamber state ([`crate::control::chamber`]) along
+/// `plan`, the planned force's rate averaged over `window` s as the
+/// compression feed-forward's (`None` for a joint without a hydraulic
+/// cylinder).
+fn planned_chambers(
+    model: &Model,
+    plan: &JointTrajectory,
+    drives: &[Drive],
+    window: f64,
+) -> crate::Result<Vec<Option<MeteredSpool>>> {
+    let end = plan.duration() + 1.0;
+    drives
+        .iter()
+        .enumerate()
+        .map(|(i, d)| match d {
+            Drive::Hydraulic { geo, params, .. } => metered_spool(
+                params,
+                end,
+                |t| {
+                    let (a, ad) = plan.joint_at(t, i);
+                    (geo.length(a), geo.moment_arm(a) * ad)
+                },
+                |t| plan.force_at(t, i),
+                |t| {
+                    (plan.force_at(t + 0.5 * window, i) - plan.force_at(t - 0.5 * window, i))
+                        / window
+                },
+            )
+            .map(Some)
+            .map_err(|e| {
+                crate::Error::Infeasible(format!("{} at the first pose: {e}", model.link_name(i)))
+            }),
+            _ => Ok(None),
+        })
+        .collect()
+}
+
 /// The right-hand side of the coupled system, reusable (no allocation in
 /// [`CoupledSystem::rhs`]).
 pub struct CoupledSystem<'a> {
@@ -506,6 +544,11 @@ pub struct CoupledSystem<'a> {
     /// s, window of the compression feed-forward's force-rate average (0:
     /// no compression feed-forward), [`crate::control::spool`].
     compression_window: f64,
+    /// Per joint, the `dynamic` feed-forward's planned chamber state
+    /// ([`crate::control::chamber`]; `None` for a joint without a cylinder,
+    /// with the `static` feed-forward or without the compression
+    /// feed-forward).
+    metered: Vec<Option<MeteredSpool>>,
     /// State length.
     pub dim: usize,
 }
@@ -576,6 +619,11 @@ impl<'a> CoupledSystem<'a> {
         } else {
             0.0
         };
+        let metered = if compression_window > 0.0 && s.feedforward == Feedforward::Dynamic {
+            planned_chambers(model, plan, &drives, compression_window)?
+        } else {
+            vec![None; n]
+        };
         Ok(Self {
             model,
             plan,
@@ -598,6 +646,7 @@ impl<'a> CoupledSystem<'a> {
             u_cmd: vec![f64::NAN; n],
             damping,
             compression_window,
+            metered,
             dim: 2 * model.ndof + 3 * n_h + filters,
         })
     }
@@ -768,6 +817,7 @@ impl<'a> CoupledSystem<'a> {
                         lead_stroke_rate,
                         damping: u_ad,
                         compression_rate,
+                        metered: self.metered[i].as_ref().map(|m| m.at(t_ff)),
                     };
                     let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
                     let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
