@@ -98,6 +98,11 @@ fn solve_opening(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, want:
     // the force rate to 1e-7 of the full spool's span (the opening to
     // about 1e-7)
     let tol = 1e-7 * (hb - ha);
+    // closed edges when that already meets the rate (at rest under a
+    // constant load: the spool stays centred)
+    if h(0.0).abs() <= tol {
+        return 0.0;
+    }
     let mut side = 0;
     for _ in 0..60 {
         let c = (a * hb - b * ha) / (hb - ha);
@@ -211,7 +216,7 @@ mod tests {
     fn at_rest_the_spool_is_closed() {
         let p = params();
         let ms = metered_spool(&p, 2.0, |_| (3.0, 0.0), |_| 1.5e5, |_| 0.0).unwrap();
-        assert!(ms.u.iter().all(|u| u.abs() < 1e-6), "{:?}", &ms.u[..4]);
+        assert!(ms.u.iter().all(|&u| u == 0.0), "{:?}", &ms.u[..4]);
         assert_eq!(ms.at(5.0), 0.0);
     }
 }
