@@ -114,6 +114,10 @@ fn jacobians(
     let mut settings = s.clone();
     settings.start = crate::config::StartDeflection::Static;
     settings.spool = None;
+    // A held plan's planned force does not change: the compression term is
+    // zero and the planned chamber state stays at the holding state with
+    // the spool closed (control::chamber), so neither is built.
+    settings.compression_feedforward = false;
     let mut sys = CoupledSystem::new(model, &lin, &plan, &settings)?;
     let x0 = sys.initial_state()?;
     let n = x0.len();
