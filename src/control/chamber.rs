@@ -41,7 +41,7 @@ use crate::hydraulics::actuator::{
 
 /// s, step of the planned chamber state's integration (explicit Euler on
 /// the pressures, the force constraint solved at every step).
-pub const STEP: f64 = 5.0e-4;
+pub const STEP: f64 = 1.0e-3;
 
 /// s, time constant with which the planned chamber state's pressure force
 /// is pulled back onto the planned force (leakage and the Euler steps'
@@ -82,10 +82,25 @@ fn force_rate(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, u: f64) 
     p.area_a * d[0] - p.area_b * d[1]
 }
 
+/// s-independent half width of the bracket tried first around the previous
+/// step's opening: one step moves the opening far less (measured on the 42 m
+/// slab pour: the bracket holds the root at all but the first steps).
+const WARM_BRACKET: f64 = 0.02;
+
 /// The opening in `[-1, 1]` whose pressure-force rate is `want` (N/s), or
 /// the nearer end of the spool's travel (regula falsi, Illinois variant, on
-/// the increasing `force_rate(u) - want`).
-fn solve_opening(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, want: f64) -> f64 {
+/// the increasing `force_rate(u) - want`), started from a bracket of
+/// [`WARM_BRACKET`] around `guess` (the previous step's opening) where that
+/// holds the root.
+fn solve_opening(
+    p: &HydraulicParams,
+    pa: f64,
+    pb: f64,
+    y: f64,
+    ydot: f64,
+    want: f64,
+    guess: f64,
+) -> f64 {
     let h = |u: f64| force_rate(p, pa, pb, y, ydot, u) - want;
     let (mut a, mut b) = (-1.0, 1.0);
     let (mut ha, mut hb) = (h(a), h(b));
@@ -102,6 +117,30 @@ fn solve_opening(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, want:
     // constant load: the spool stays centred)
     if h(0.0).abs() <= tol {
         return 0.0;
+    }
+    let lo = (guess - WARM_BRACKET).max(-1.0);
+    let hi = (guess + WARM_BRACKET).min(1.0);
+    if lo > -1.0 {
+        let hl = h(lo);
+        if hl.abs() <= tol {
+            return lo;
+        }
+        if hl < 0.0 {
+            (a, ha) = (lo, hl);
+        } else {
+            (b, hb) = (lo, hl);
+        }
+    }
+    if hi < 1.0 && hi < b {
+        let hh = h(hi);
+        if hh.abs() <= tol {
+            return hi;
+        }
+        if hh > 0.0 {
+            (b, hb) = (hi, hh);
+        } else if hi > a {
+            (a, ha) = (hi, hh);
+        }
     }
     let mut side = 0;
     for _ in 0..60 {
@@ -158,7 +197,7 @@ pub fn metered_spool(
         let rate = force_rate_of(t);
         let target = f_ref + fric;
         let want = rate + (fric - fric_prev) / dt + (target - pressure_force(p, &st)) / RELAX_TIME;
-        let uk = solve_opening(p, st[0], st[1], y, ydot, want);
+        let uk = solve_opening(p, st[0], st[1], y, ydot, want, u.last().copied().unwrap_or(0.0));
         u.push(uk);
         let d = derivatives(p, &[st[0], st[1], uk], y, ydot, uk);
         st[0] = (st[0] + dt * d[0]).max(0.0);

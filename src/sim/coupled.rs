@@ -506,7 +506,8 @@ fn planned_chambers(
                 end,
                 |t| {
                     let (a, ad) = plan.joint_at(t, i);
-                    (geo.length(a), geo.moment_arm(a) * ad)
+                    let (y, r) = geo.length_and_arm(a);
+                    (y, r * ad)
                 },
                 |t| plan.force_at(t, i),
                 |t| {
