@@ -39,6 +39,26 @@ fn feasible(p: &Problem) -> bool {
 #[test]
 fn certified_problems_plan_within_the_bar() {
     for (i, p) in first(20, feasible) {
+        plans_within_the_bar(i, &p);
+    }
+}
+
+/// Seed 1 problem 158 (a diagonal): the continuation from the planner's
+/// first pose dead-ends with joints 3-5 on their lower limits at sample 35;
+/// the certificate walks it from another branch, and so must the planner
+/// (it refused it as "none joins the path's start without a jump").
+#[test]
+fn a_dead_end_from_the_first_pose_is_backed_up() {
+    let p = problem(SEED, 158).expect("generator");
+    assert!(feasible(&p), "problem 158 is certified");
+    plans_within_the_bar(158, &p);
+}
+
+/// Plan `p` and check every sample from recomputed statics: static tip
+/// within 2 mm of its point, joints, strokes, clearance and holding ratios
+/// within their limits.
+fn plans_within_the_bar(i: usize, p: &Problem) {
+    {
         let (pts, pl) = p
             .plan()
             .unwrap_or_else(|e| panic!("problem {i} (seed {}): {e}", p.seed));

@@ -656,6 +656,77 @@ fn continuation(
     Ok(samples)
 }
 
+/// First poses tried on other branches of the redundancy when the
+/// continuation from the chosen one dead-ends (and as many last poses for
+/// the backward walk).
+const BACKUP_STARTS: usize = 8;
+
+/// Two poses closer than this in every joint (rad) are the same branch.
+const SAME_BRANCH: f64 = 0.05;
+
+/// [`continuation`] from `first`; where that dead-ends (joints on their
+/// limits with no continuous way on), again from up to [`BACKUP_STARTS`]
+/// first poses on other branches of the redundancy (each the least-ratio
+/// pose of a seeded start, within the holding margin, [`SAME_BRANCH`]
+/// apart), then backwards from as many poses at the last point. The first
+/// walk's error is returned when none joins the whole path; with
+/// `first_fixed` (`planner.alpha_start` given) no other start is tried.
+fn backed_up_continuation(
+    ctx: &Ctx,
+    first: Sample,
+    targets: &[Target],
+    points: &[[f64; 2]],
+    wpt: &[Option<usize>],
+    first_fixed: bool,
+) -> crate::Result<Vec<Sample>> {
+    let first_alpha = first.alpha.clone();
+    let err = match continuation(ctx, first, targets, points, wpt) {
+        Ok(s) => return Ok(s),
+        Err(e) => e,
+    };
+    if first_fixed || targets.len() < 2 {
+        return Err(err);
+    }
+    let branches = |k: usize, avoid: &[Vec<f64>]| -> Vec<Sample> {
+        let mut out: Vec<Sample> = Vec::new();
+        for a in search::starts(ctx, &[], 4 * BACKUP_STARTS, 1000 + k as u64) {
+            if out.len() >= BACKUP_STARTS {
+                break;
+            }
+            let Ok(l) = search::least_ratio(ctx, &targets[k], &[a]) else {
+                continue;
+            };
+            let same = |b: &Vec<f64>| {
+                b.iter()
+                    .zip(&l.sample.alpha)
+                    .all(|(x, y)| (x - y).abs() < SAME_BRANCH)
+            };
+            if l.ratio <= ctx.force_margin
+                && !avoid.iter().any(same)
+                && !out.iter().any(|s| same(&s.alpha))
+            {
+                out.push(l.sample);
+            }
+        }
+        out
+    };
+    for s0 in branches(0, std::slice::from_ref(&first_alpha)) {
+        if let Ok(s) = continuation(ctx, s0, targets, points, wpt) {
+            return Ok(s);
+        }
+    }
+    let rt: Vec<Target> = targets.iter().rev().copied().collect();
+    let rp: Vec<[f64; 2]> = points.iter().rev().copied().collect();
+    let rw: Vec<Option<usize>> = wpt.iter().rev().copied().collect();
+    for sl in branches(targets.len() - 1, &[]) {
+        if let Ok(mut s) = continuation(ctx, sl, &rt, &rp, &rw) {
+            s.reverse();
+            return Ok(s);
+        }
+    }
+    Err(err)
+}
+
 /// Smoothing width of the positive part of the cylinders' work per interval
 /// ([`sqp::work_term`]), as a share of `E_c h / L` (about the work of one
 /// joint's holding torque over one interval).
@@ -926,6 +997,7 @@ pub fn plan(
             })
             .collect(),
     };
+    let first_fixed = settings.alpha_start.is_some();
     let first = if let Some(a0) = &settings.alpha_start {
         for i in 0..n {
             if a0[i] < lo[i] || a0[i] > hi[i] {
@@ -1091,7 +1163,14 @@ pub fn plan(
         Ok(Some(s)) => s,
         Ok(None) => {
             duals = Duals::new(np, n);
-            continuation(&ctx, first.clone(), &targets, points, waypoint_index)?
+            backed_up_continuation(
+                &ctx,
+                first.clone(),
+                &targets,
+                points,
+                waypoint_index,
+                first_fixed,
+            )?
         }
         Err((k, b)) => {
             return Err(crate::Error::Infeasible(format!(
@@ -1135,7 +1214,8 @@ pub fn plan(
         if least.ratio > ctx.force_margin {
             return Err(no_pose_holds(k, points, waypoint_index, &least, &ctx));
         }
-        samples = continuation(&ctx, first, &targets, points, waypoint_index)?;
+        samples =
+            backed_up_continuation(&ctx, first, &targets, points, waypoint_index, first_fixed)?;
         duals = Duals::new(np, n);
         outcome = sqp::sqp(
             &ctx,
