@@ -2,7 +2,8 @@
 //! one statistics record, one failure, and one trait, [`Integrator`], in the
 //! manner of diffsol's `OdeSolverMethod`: a method is built from its
 //! settings and integrates an [`OdeSystem`] over a span with output at fixed
-//! times.
+//! times ([`Integrator::integrate`]) or at given, unevenly spaced ones
+//! ([`Integrator::integrate_at`]).
 //!
 //! The methods:
 //!
@@ -12,10 +13,9 @@
 //! | `Ros2` | Rosenbrock–W, order 2, L-stable, Jacobian reused | [`super::rosenbrock`] |
 //! | `Ros34pw2` | Rosenbrock–W, order 3, L-stable, stiffly accurate | [`super::rosenbrock`] |
 //!
-//! The inverse dynamics ([`super::inverse`]) step ROS34PW2 with the
-//! structural `W` of the elastic rows in mass-matrix form; it reads the same
-//! tableau ([`super::tableau`]) and reports in the same [`Stats`] /
-//! [`Failure`] shape.
+//! The inverse dynamics ([`super::inverse`]) run ROS34PW2 on the elastic
+//! rows in first-order form with output at the plan's samples, the system
+//! supplying the structural Jacobian.
 
 use crate::config::defaults;
 use nalgebra::DMatrix;
@@ -283,6 +283,71 @@ pub trait Integrator {
         scale: &[f64],
         out: &mut Output<'_>,
     ) -> Result<Stats, Failure>;
+
+    /// Integrate `sys` from `times[0]` to its last entry with output at
+    /// every one of the (increasing, not necessarily evenly spaced)
+    /// `times`; otherwise as [`Self::integrate`]. The default runs
+    /// [`Self::integrate`] interval by interval (each output a restart);
+    /// [`super::rosenbrock::RosenbrockW`] steps through all of them in one
+    /// run, every output time a step end unless its dense output applies.
+    ///
+    /// # Errors
+    /// A [`Failure`] naming the kind, the time reached and the state there.
+    fn integrate_at(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        times: &[f64],
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure> {
+        let mut total = Stats::default();
+        let mut y = y0.to_vec();
+        if times.len() < 2 {
+            if let Some(&t) = times.first() {
+                if !out(t, &y) {
+                    return Err(Failure {
+                        kind: FailureKind::Stopped,
+                        t,
+                        y,
+                        stats: total,
+                    });
+                }
+            }
+            return Ok(total);
+        }
+        for (i, w) in times.windows(2).enumerate() {
+            let span = Span {
+                t0: w[0],
+                t1: w[1],
+                dt_out: w[1] - w[0],
+            };
+            let y_start = y.clone();
+            let mut piece = |t: f64, yo: &[f64]| {
+                y.copy_from_slice(yo);
+                // the start of every interval after the first was the end of the one before
+                (t == w[0] && i > 0) || out(t, yo)
+            };
+            let st = self
+                .integrate(sys, span, &y_start, scale, &mut piece)
+                .map_err(|mut f| {
+                    f.stats = add(total, f.stats);
+                    f
+                })?;
+            total = add(total, st);
+        }
+        Ok(total)
+    }
+}
+
+fn add(a: Stats, b: Stats) -> Stats {
+    Stats {
+        steps: a.steps + b.steps,
+        rejected: a.rejected + b.rejected,
+        evaluations: a.evaluations + b.evaluations,
+        jacobians: a.jacobians + b.jacobians,
+        factorisations: a.factorisations + b.factorisations,
+    }
 }
 
 /// The integrator for `method` with `settings`.

@@ -88,14 +88,16 @@ use crate::model::linalg::{cholesky_in_place, cholesky_solve};
 use crate::model::statics::equilibrium;
 use crate::model::{Model, Workspace};
 use crate::sim::coupled::JointTrajectory;
-use crate::sim::integrator::{IntegratorSettings, Stats};
+use crate::sim::integrator::{FailureKind, Integrator, IntegratorSettings, OdeSystem, Stats};
 /// The quasi-static form moved to [`super::quasi_static`]; re-exported here
 /// for the time law's callers.
 pub use crate::sim::quasi_static::{
     QuasiStatic, QuasiStaticCoefficients, quasi_static, quasi_static_coefficients,
 };
-use crate::sim::tableau::ROS34PW2;
+use crate::sim::rosenbrock::RosenbrockW;
 use crate::{Error, Result};
+use nalgebra::DMatrix;
+use std::cell::RefCell;
 
 /// A planned joint motion sampled in time: the input of
 /// [`inverse_dynamics`]. Per sample `k` and joint `i` (0-based, base to tip):
@@ -293,6 +295,12 @@ struct ElasticRows<'m> {
     /// `q'' = M_qq^-1 F_q`.
     acc: Vec<f64>,
     evaluations: usize,
+    /// The point `(t, (q, q'))` of the last evaluation and whether it
+    /// succeeded; the first time one failed.
+    at_t: f64,
+    at_y: Vec<f64>,
+    ok: bool,
+    bad_t: Option<f64>,
 }
 
 impl<'m> ElasticRows<'m> {
@@ -328,6 +336,10 @@ impl<'m> ElasticRows<'m> {
             force: vec![0.0; m],
             acc: vec![0.0; m],
             evaluations: 0,
+            at_t: f64::NAN,
+            at_y: vec![0.0; 2 * m],
+            ok: false,
+            bad_t: None,
         }
     }
 
@@ -445,7 +457,7 @@ pub fn inverse_dynamics_with(
     let m = rows.qidx.len();
     // initial state: static equilibrium at alpha(t_0), at rest
     let st = equilibrium(model, &mut rows.ws, &plan.alpha[0])?;
-    let mut q: Vec<f64> = rows.qidx.iter().map(|&k| st.z[k]).collect();
+    let q: Vec<f64> = rows.qidx.iter().map(|&k| st.z[k]).collect();
     let mut v = vec![0.0; m];
 
     let mut out = InverseDynamics {
@@ -467,77 +479,168 @@ pub fn inverse_dynamics_with(
         stats: Stats::default(),
     };
 
-    let mut stepper = Ros34::new(m);
-    let mut h = settings.h_max;
     let mut tau = vec![0.0; n];
-    for k in 0..ns {
-        // Evaluation at the sample (also the first stage of the next step).
-        // After an accepted step that ended on this sample, `rows` already
-        // holds it (the Hermite motion is the sample exactly at its ends).
-        if k == 0 || m == 0 {
+    if m == 0 {
+        // a rigid boom: the joint rows alone, sample by sample
+        for k in 0..ns {
             rows.a.copy_from_slice(&plan.alpha[k]);
             rows.ad.copy_from_slice(&plan.alpha_dot[k]);
             rows.add.copy_from_slice(&plan.alpha_ddot[k]);
             if !rows.eval(&q, &v) {
                 return Err(not_definite(model, plan.t[k], &rows));
             }
+            rows.torques(&mut tau);
+            record_sample(model, &plan, k, &q, &v, &rows.acc, &tau, &cyl, &mut out)?;
         }
-        rows.torques(&mut tau);
-        record_sample(model, &plan, k, &q, &v, &rows.acc, &tau, &cyl, &mut out)?;
-        if k + 1 == ns {
-            break;
-        }
-        if m == 0 {
-            continue;
-        }
-        // integrate the elastic rows over [t_k, t_k+1]
-        let (t0, t1) = (plan.t[k], plan.t[k + 1]);
-        let mut t = t0;
-        while t < t1 {
-            if out.stats.steps + out.stats.rejected >= settings.max_steps {
-                return Err(Error::Numerical(format!(
-                    "inverse dynamics: step budget of {} exhausted at t = {t:.4} s",
-                    settings.max_steps
-                )));
-            }
-            let rem = t1 - t;
-            let pieces = (rem / h.min(settings.h_max) * (1.0 - 1e-9)).ceil().max(1.0);
-            let hs = rem / pieces;
-            let t_end = if pieces <= 1.0 { t1 } else { t + hs };
-            let err = stepper.step(&mut rows, &plan, k, t, t_end, &q, &v, settings);
-            if err <= 1.0 {
-                q.copy_from_slice(&stepper.q_new);
-                v.copy_from_slice(&stepper.v_new);
-                t = t_end;
-                out.stats.steps += 1;
-                // the stepper left `rows` evaluated at (t_end, q, v); a
-                // short last piece does not shrink the nominal step unless
-                // its error asks for it
-                let fac = (0.9 * err.max(1e-10).powf(-1.0 / 3.0)).clamp(0.2, 2.0);
-                h = if fac >= 1.0 {
-                    h.max(hs * fac)
-                } else {
-                    hs * fac
-                };
-            } else {
-                out.stats.rejected += 1;
-                h = hs * (0.9 * err.max(1e-10).powf(-1.0 / 3.0)).clamp(0.1, 0.5);
-                if !err.is_finite() {
-                    h = hs * 0.1;
-                }
-                if h < settings.h_min {
-                    return Err(Error::Numerical(format!(
-                        "inverse dynamics: step size fell below {:e} s at t = {t:.4} s \
-                         (elastic coordinates {:?})",
-                        settings.h_min, q
-                    )));
-                }
-                stepper.restore(&mut rows);
-            }
-        }
+        out.stats.evaluations = rows.evaluations;
+        return Ok(out);
     }
-    out.stats.evaluations = rows.evaluations;
+
+    // the elastic rows in first-order form, ROS34PW2 with output at the samples
+    let rows = RefCell::new(rows);
+    let mut y0 = q;
+    y0.append(&mut v);
+    let mut sys = ElasticSystem {
+        rows: &rows,
+        plan: &plan,
+        k: 0,
+    };
+    let mut stop: Option<Error> = None;
+    let mut record = |t: f64, y: &[f64]| -> bool {
+        let mut guard = rows.borrow_mut();
+        let r = &mut *guard;
+        let k = out.q.len();
+        let (q, v) = y.split_at(m);
+        // the integrator's last evaluation is normally this point (the
+        // step's end, also the next step's first stage); else evaluate
+        let fresh = r.ok && r.at_y == y && (r.at_t - t).abs() <= 1e-12 * (1.0 + t.abs());
+        if !fresh {
+            r.a.copy_from_slice(&plan.alpha[k]);
+            r.ad.copy_from_slice(&plan.alpha_dot[k]);
+            r.add.copy_from_slice(&plan.alpha_ddot[k]);
+            if !r.eval(q, v) {
+                stop = Some(not_definite(model, plan.t[k], r));
+                return false;
+            }
+        }
+        r.torques(&mut tau);
+        match record_sample(model, &plan, k, q, v, &r.acc, &tau, &cyl, &mut out) {
+            Ok(()) => true,
+            Err(e) => {
+                stop = Some(e);
+                false
+            }
+        }
+    };
+    let run =
+        RosenbrockW::ros34pw2(*settings).integrate_at(&mut sys, plan.t, &y0, &[], &mut record);
+    let stats = match run {
+        Ok(st) => st,
+        Err(_) if stop.is_some() => return Err(stop.take().expect("checked")),
+        Err(f) => {
+            let r = rows.borrow();
+            if let Some(t) = r.bad_t.filter(|_| f.kind == FailureKind::NonFinite) {
+                return Err(not_definite(model, t, &r));
+            }
+            return Err(Error::Numerical(format!(
+                "inverse dynamics at t = {:.4} s: {} (elastic coordinates {:?}, {} steps, {} rejected)",
+                f.t,
+                f.kind.describe(),
+                &f.y[..m.min(f.y.len())],
+                f.stats.steps,
+                f.stats.rejected
+            )));
+        }
+    };
+    out.stats = Stats {
+        evaluations: rows.borrow().evaluations,
+        ..stats
+    };
     Ok(out)
+}
+
+/// The elastic rows as the first-order system `y = (q, q')`,
+/// `y' = (q', M_qq^-1 F_q)` under the prescribed joint motion (quintic
+/// Hermite on the sample interval that holds `t`). Mechanical
+/// ([`OdeSystem::second_order`]), with the structural Jacobian
+///
+/// ```text
+/// W = [[0, I], [-M_qq^-1 K, -M_qq^-1 D]]
+/// ```
+///
+/// at the refresh point: the stiff modes are exactly what `K` and `D`
+/// carry (the gravity, centrifugal and gyroscopic parts left out are slow),
+/// and a W-method keeps its order for any `W`.
+struct ElasticSystem<'a, 'm, 'p> {
+    rows: &'a RefCell<ElasticRows<'m>>,
+    plan: &'a JointMotion<'p>,
+    /// The sample interval of the last evaluation.
+    k: usize,
+}
+
+impl OdeSystem for ElasticSystem<'_, '_, '_> {
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) {
+        let plan = self.plan;
+        let last = plan.t.len().saturating_sub(2);
+        while self.k < last && t > plan.t[self.k + 1] {
+            self.k += 1;
+        }
+        while self.k > 0 && t < plan.t[self.k] {
+            self.k -= 1;
+        }
+        let mut guard = self.rows.borrow_mut();
+        let r = &mut *guard;
+        if plan.t.len() < 2 {
+            r.a.copy_from_slice(&plan.alpha[0]);
+            r.ad.copy_from_slice(&plan.alpha_dot[0]);
+            r.add.copy_from_slice(&plan.alpha_ddot[0]);
+        } else {
+            plan.eval_interval(self.k, t, &mut r.a, &mut r.ad, &mut r.add);
+        }
+        let m = r.qidx.len();
+        let (q, v) = y.split_at(m);
+        r.ok = r.eval(q, v);
+        r.at_t = t;
+        r.at_y.copy_from_slice(y);
+        if !r.ok {
+            r.bad_t.get_or_insert(t);
+            dy.fill(f64::NAN);
+            return;
+        }
+        dy[..m].copy_from_slice(v);
+        dy[m..].copy_from_slice(&r.acc);
+    }
+
+    fn jacobian(&mut self, t: f64, y: &[f64], f0: &[f64], jac: &mut DMatrix<f64>) -> Option<usize> {
+        let m = y.len() / 2;
+        let fresh = {
+            let r = self.rows.borrow();
+            r.ok && r.at_y == y && r.at_t == t
+        };
+        let mut n_eval = 0;
+        if !fresh {
+            let mut f = f0.to_vec();
+            self.rhs(t, y, &mut f);
+            n_eval = 1;
+        }
+        let r = self.rows.borrow();
+        let mut col = vec![0.0; m];
+        for c in 0..m {
+            jac[(c, m + c)] = 1.0;
+            col.fill(0.0);
+            col[c] = 1.0;
+            cholesky_solve(&r.chol, m, &mut col);
+            for (row, x) in col.iter().enumerate() {
+                jac[(m + row, c)] = -r.kq[c] * x;
+                jac[(m + row, m + c)] = -r.dq[c] * x;
+            }
+        }
+        Some(n_eval)
+    }
+
+    fn second_order(&self) -> Option<usize> {
+        Some(self.rows.borrow().qidx.len())
+    }
 }
 
 fn not_definite(model: &Model, t: f64, rows: &ElasticRows<'_>) -> Error {
@@ -608,178 +711,6 @@ fn record_sample(
     out.p_b.push(p_b);
     out.ratio.push(ratio);
     Ok(())
-}
-
-/// One ROS34PW2 step on the elastic rows with the structural `W` (module
-/// documentation), scratch included. Velocity-row right-hand sides are kept
-/// multiplied by `M_0 = M_qq(t, y)` (N), so that `W` products need no
-/// inverse: `M_0 (W x)_v = -(K x_q + D x_v)`.
-struct Ros34 {
-    /// Cholesky factor of `M_0 + g h D + g^2 h^2 K`.
-    w: Vec<f64>,
-    /// `M_0`, `F_q` and `q''` at the step start.
-    m0: Vec<f64>,
-    f0: Vec<f64>,
-    a0: Vec<f64>,
-    /// `M_0 f_t` (velocity rows; `q' = v` has no explicit time dependence),
-    /// the secant estimate from the previous step's second stage:
-    /// `f(t + c_2 h, y + c_2 h k_1) - f(t, y) = c_2 h (W k_1 + f_t) + O(h^2)`.
-    /// Any `f_t` keeps the W-method's order; a good one keeps the stiff
-    /// components (which follow `K^-1` times the slowly varying load)
-    /// accurate at large steps.
-    mft: Vec<f64>,
-    /// The estimate made during the current step, used from the next one.
-    mft_next: Vec<f64>,
-    /// Stage increments `k_i = (k_q, k_v)`.
-    kq: [Vec<f64>; 4],
-    kv: [Vec<f64>; 4],
-    /// Stage point.
-    yq: Vec<f64>,
-    yv: Vec<f64>,
-    /// Position-row right-hand side and the velocity-row solve buffer.
-    rq: Vec<f64>,
-    rhs: Vec<f64>,
-    /// Accepted solution.
-    q_new: Vec<f64>,
-    v_new: Vec<f64>,
-}
-
-impl Ros34 {
-    fn new(m: usize) -> Self {
-        let z = || vec![0.0; m];
-        Self {
-            w: vec![0.0; m * m],
-            m0: vec![0.0; m * m],
-            f0: z(),
-            a0: z(),
-            mft: z(),
-            mft_next: z(),
-            kq: [z(), z(), z(), z()],
-            kv: [z(), z(), z(), z()],
-            yq: z(),
-            yv: z(),
-            rq: z(),
-            rhs: z(),
-            q_new: z(),
-            v_new: z(),
-        }
-    }
-
-    /// Put the step-start evaluation back into `rows` after a rejected step
-    /// (the stage evaluations overwrote it).
-    fn restore(&self, rows: &mut ElasticRows<'_>) {
-        rows.mqq.copy_from_slice(&self.m0);
-        rows.force.copy_from_slice(&self.f0);
-        rows.acc.copy_from_slice(&self.a0);
-    }
-
-    /// Step from `(t, q, v)` to `t_end` inside sample interval `k`; `rows`
-    /// holds the evaluation at `(t, q, v)` on entry. Returns the scaled
-    /// error (accept when `<= 1`); on acceptance `rows` is left evaluated at
-    /// `(t_end, q_new, v_new)`.
-    #[allow(clippy::too_many_arguments)]
-    fn step(
-        &mut self,
-        rows: &mut ElasticRows<'_>,
-        plan: &JointMotion<'_>,
-        k: usize,
-        t: f64,
-        t_end: f64,
-        q: &[f64],
-        v: &[f64],
-        s: &IntegratorSettings,
-    ) -> f64 {
-        let tb = &ROS34PW2;
-        let m = q.len();
-        let h = t_end - t;
-        let gh = tb.gamma * h;
-        self.m0.copy_from_slice(&rows.mqq);
-        self.f0.copy_from_slice(&rows.force);
-        self.a0.copy_from_slice(&rows.acc);
-        self.w.copy_from_slice(&rows.mqq);
-        for j in 0..m {
-            self.w[j * m + j] += gh * rows.dq[j] + gh * gh * rows.kq[j];
-        }
-        if !cholesky_in_place(&mut self.w, m) {
-            return f64::INFINITY;
-        }
-        for i in 0..4 {
-            let ci = tb.c(i);
-            let gi = tb.g_sum(i);
-            if i == 0 {
-                self.yv.copy_from_slice(v);
-                self.rhs.copy_from_slice(&self.f0);
-            } else {
-                for j in 0..m {
-                    let (mut dq, mut dv) = (0.0, 0.0);
-                    for (l, a) in tb.a[i][..i].iter().enumerate() {
-                        dq += a * self.kq[l][j];
-                        dv += a * self.kv[l][j];
-                    }
-                    self.yq[j] = q[j] + h * dq;
-                    self.yv[j] = v[j] + h * dv;
-                }
-                let tt = if i == 3 { t_end } else { t + ci * h };
-                plan.eval_interval(k, tt, &mut rows.a, &mut rows.ad, &mut rows.add);
-                if !rows.eval(&self.yq, &self.yv) {
-                    return f64::INFINITY;
-                }
-                for r in 0..m {
-                    let row = &self.m0[r * m..(r + 1) * m];
-                    self.rhs[r] = row.iter().zip(&rows.acc).map(|(a, b)| a * b).sum();
-                }
-                if i == 1 {
-                    // secant estimate of M0 f_t (used from the next step on):
-                    // f(t + c2 h, y + h a21 k1) - f(t, y) = c2 h (J k1 + f_t) + O(h^2)
-                    for r in 0..m {
-                        self.mft_next[r] = (self.rhs[r] - self.f0[r]) / (ci * h)
-                            + rows.kq[r] * self.kq[0][r]
-                            + rows.dq[r] * self.kv[0][r];
-                    }
-                }
-            }
-            // r = f + h W (sum_j g_ij k_j) + g_i h f_t, in M0-scaled velocity rows
-            for j in 0..m {
-                let (mut wq, mut wv) = (0.0, 0.0);
-                for (l, g) in tb.g[i][..i].iter().enumerate() {
-                    wq += g * self.kq[l][j];
-                    wv += g * self.kv[l][j];
-                }
-                self.rq[j] = self.yv[j] + h * wv;
-                self.rhs[j] += -h * (rows.kq[j] * wq + rows.dq[j] * wv) + gi * h * self.mft[j];
-                self.rhs[j] -= gh * rows.kq[j] * self.rq[j];
-            }
-            cholesky_solve(&self.w, m, &mut self.rhs);
-            for j in 0..m {
-                self.kv[i][j] = self.rhs[j];
-                self.kq[i][j] = self.rq[j] + gh * self.rhs[j];
-            }
-        }
-        let mut err: f64 = 0.0;
-        for j in 0..m {
-            let (mut nq, mut nv, mut eq, mut ev) = (0.0, 0.0, 0.0, 0.0);
-            for i in 0..4 {
-                nq += tb.b[i] * self.kq[i][j];
-                nv += tb.b[i] * self.kv[i][j];
-                eq += (tb.b[i] - tb.bh[i]) * self.kq[i][j];
-                ev += (tb.b[i] - tb.bh[i]) * self.kv[i][j];
-            }
-            self.q_new[j] = q[j] + h * nq;
-            self.v_new[j] = v[j] + h * nv;
-            let sq = s.atol + s.rtol * q[j].abs().max(self.q_new[j].abs());
-            let sv = s.atol + s.rtol * v[j].abs().max(self.v_new[j].abs());
-            err = err.max((h * eq / sq).abs()).max((h * ev / sv).abs());
-        }
-        // the new f_t estimate (W must stay the same in all stages of a step)
-        std::mem::swap(&mut self.mft, &mut self.mft_next);
-        if !err.is_finite() {
-            return f64::INFINITY;
-        }
-        if err <= 1.0 && !rows.eval(&self.q_new, &self.v_new) {
-            return f64::INFINITY;
-        }
-        err
-    }
 }
 
 #[cfg(test)]

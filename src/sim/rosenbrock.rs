@@ -308,11 +308,80 @@ impl Integrator for RosenbrockW {
         scale: &[f64],
         out: &mut Output<'_>,
     ) -> Result<Stats, Failure> {
+        self.run(sys, Grid::Even(span), y0, scale, out)
+    }
+
+    fn integrate_at(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        times: &[f64],
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure> {
+        if times.is_empty() {
+            return Ok(Stats::default());
+        }
+        self.run(sys, Grid::At(times), y0, scale, out)
+    }
+}
+
+/// The output times of a run: evenly spaced over a [`Span`], or given.
+#[derive(Clone, Copy)]
+enum Grid<'a> {
+    Even(Span),
+    At(&'a [f64]),
+}
+
+impl Grid<'_> {
+    fn start(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.t0,
+            Grid::At(ts) => ts[0],
+        }
+    }
+
+    fn end(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.t1,
+            Grid::At(ts) => ts[ts.len() - 1],
+        }
+    }
+
+    /// Output time number `i` (the first is the start).
+    fn time(&self, i: usize) -> f64 {
+        match self {
+            Grid::Even(s) => (s.t0 + i as f64 * s.dt_out).min(s.t1),
+            Grid::At(ts) => ts[i.min(ts.len() - 1)],
+        }
+    }
+
+    /// The shortest output interval.
+    fn shortest(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.dt_out,
+            Grid::At(ts) => ts
+                .windows(2)
+                .map(|w| w[1] - w[0])
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+impl RosenbrockW {
+    fn run(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        grid: Grid<'_>,
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure> {
         let s = &self.settings;
         let tb = &self.tableau;
         let ns = tb.stages;
         let gamma = tb.gamma;
-        let Span { t0, t1, dt_out } = span;
+        let (t0, t1) = (grid.start(), grid.end());
         let n = y0.len();
         let scale = ones_if_empty(scale, n);
         let scale = &scale[..];
@@ -338,7 +407,7 @@ impl Integrator for RosenbrockW {
         // interpolant of (y, f) at both ends (third order; the stiff
         // components sit on their slow manifold after a transient, where it
         // is smooth). Otherwise steps land on the output times.
-        let dense = self.dense && dt_out < s.h_max;
+        let dense = self.dense && grid.shortest() < s.h_max;
         let mut yout = vec![0.0; if dense { n } else { 0 }];
         let mut finished = false;
         let fail = |kind, t, y: &[f64], st| Failure {
@@ -364,7 +433,7 @@ impl Integrator for RosenbrockW {
             // interval is split into equal steps no longer than the
             // controller's step, so a steady step size keeps the
             // factorisation.
-            let to = (t0 + n_out as f64 * dt_out).min(t1);
+            let to = grid.time(n_out);
             let h_nom = h.min(s.h_max);
             let (pieces, h_step) = if dense {
                 // the last step stretches up to 1.5 h to end on t1
@@ -452,7 +521,7 @@ impl Integrator for RosenbrockW {
                 if dense {
                     let t_new = t + h;
                     while !finished {
-                        let to = (t0 + n_out as f64 * dt_out).min(t1);
+                        let to = grid.time(n_out);
                         if to > t_new + 1e-12 * (1.0 + t_new.abs()) {
                             break;
                         }
