@@ -74,14 +74,17 @@ impl IntegratorSettings {
         }
     }
 
-    /// The inverse dynamics' defaults (structural ROS34PW2): `rtol = 1e-4`,
-    /// `atol = 1e-5` (m, m/s), `h_max = 0.05` s, a budget of 10 000 000
-    /// steps for the whole plan. On the slab pour (1 667 samples) `atol =
-    /// 1e-5` takes 2 350 steps and 9 551 evaluations where `1e-6` took 3 585
-    /// and 14 791, with every cylinder force within 3.5e-4 of its peak of a
-    /// `rtol = 1e-6, atol = 1e-8` reference (2.1e-4 at `1e-6`) and the peak
-    /// force ratio within 1.0e-4 (6e-5), a tenth of the re-timing's
-    /// force tolerance.
+    /// The inverse dynamics' defaults (ROS34PW2, structural `W`): `rtol =
+    /// 1e-4`, `atol = 1e-5` (m, m/s), `h_max = 0.05` s, a budget of
+    /// 10 000 000 steps for the whole plan. On the slab pour (1 667 samples)
+    /// `atol = 1e-5` took 2 350 steps and 9 551 evaluations where `1e-6`
+    /// took 3 585 and 14 791, with every cylinder force within 3.5e-4 of its
+    /// peak of a `rtol = 1e-6, atol = 1e-8` reference (2.1e-4 at `1e-6`)
+    /// and the peak force ratio within 1.0e-4 (6e-5), a tenth of the
+    /// re-timing's force tolerance (measured with the mass-matrix-form
+    /// stepper before [`super::rosenbrock::RosenbrockW`]; it now takes 2 290
+    /// steps and 9 357 evaluations, the forces within 1.1e-4 of their peaks
+    /// of the earlier ones).
     pub fn inverse() -> Self {
         Self {
             rtol: 1e-4,

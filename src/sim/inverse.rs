@@ -31,26 +31,24 @@
 //!
 //! The elastic rows are stiff-ish: the default boom's locked modes reach
 //! 56 Hz with two modes per link, and a short stiff link or more modes per
-//! link put them in the kHz. They are integrated with the Rosenbrock–W method
-//! ROS34PW2 (Rang & Angermann 2005; order 3 and L-stable for *any* Jacobian
-//! approximation `W`), with `W` the structural linear part of the elastic
-//! rows at the step start,
+//! link put them in the kHz. They are integrated in first-order form,
+//! `y = (q, q')`, `y' = (q', M_qq^-1 F_q)`, by the Rosenbrock–W method
+//! ROS34PW2 of [`super::rosenbrock::RosenbrockW`] (Rang & Angermann 2005;
+//! order 3 and L-stable for *any* Jacobian approximation `W`), with `W` the
+//! structural linear part of the elastic rows, supplied by the system
+//! ([`OdeSystem::jacobian`]) at each refresh,
 //!
 //! ```text
 //! W = [[0, I], [-M_qq^-1 K, -M_qq^-1 D]]
-//! (I - g h W) k = r   <=>   (M_qq + g h D + g^2 h^2 K) k_v = M_qq r_v - g h K r_q,   k_q = r_q + g h k_v
 //! ```
 //!
-//! (`g` the method's diagonal coefficient): one `m x m` Cholesky
-//! factorisation per step (`m` modal coordinates) and no Jacobian
-//! evaluations, since the stiff modes are exactly what `K` and `D` carry (the
-//! gravity, centrifugal and gyroscopic parts left out of `W` are slow). The
-//! time derivative of the load is estimated by a secant from the previous
-//! step. Steps end exactly on the sample times, where the Hermite motion has
-//! its only kinks (in the third derivative), so every step sees a smooth
-//! right-hand side. A step costs four evaluations of the equations of
-//! motion; the last one, at the new point, is the first stage of the next
-//! step and, at a sample, gives the torques.
+//! and no finite differences: the stiff modes are exactly what `K` and `D`
+//! carry (the gravity, centrifugal and gyroscopic parts left out of `W` are
+//! slow). Output is at the plan's samples ([`Integrator::integrate_at`]),
+//! every one a step end, where the Hermite motion has its only kinks (in
+//! the third derivative), so every step sees a smooth right-hand side. The
+//! evaluation at a step's end is the next step's first stage and, at a
+//! sample, gives the torques.
 //!
 //! Measured on the default 5-section boom (15 coordinates), a 10 s
 //! rest-to-rest plan of 500 samples, against a reference at `rtol = 1e-9`
@@ -66,11 +64,14 @@
 //! | ROS2, finite-difference Jacobian ([`super::rosenbrock`]) | 1e-4 / 1e-6 | 17 700 | | 1.6e-5 m |
 //! | DOP853 ([`super::dop853`]) | 1e-6 / 1e-8 | 227 000 | | 4.1e-7 m |
 //!
+//! (The ROS34PW2 rows were measured with a stepper of the mass-matrix form
+//! `M_qq`-scaled, `W` rebuilt every step; [`RosenbrockW`] reuses `W` and
+//! takes about the same steps: on the slab pour 2 290 against 2 350, the
+//! forces within 1.1e-4 of their peaks of it on the seven problems.)
+//!
 //! The default is `rtol = 1e-4, atol = 1e-5`
 //! ([`IntegratorSettings::inverse`]): on the slab pour's 16.7 s plan (1 667
-//! samples) it needs 9 551 evaluations against 14 791 at `atol = 1e-6`,
-//! with the cylinder forces within 3.5e-4 of their peaks of a `1e-6 / 1e-8`
-//! reference (2.1e-4 at `atol = 1e-6`).
+//! samples) it needs 9 357 evaluations (2 290 steps).
 //!
 //! DOP853's steps do not end on the samples, so it keeps meeting the kinks of
 //! the interpolated motion; ROS2 without `f_t` loses accuracy on the stiff
@@ -912,7 +913,10 @@ mod tests {
         let mut errs = vec![];
         for dt in [0.02, 0.01, 0.005, 0.0025] {
             let (q, st) = run(dt, &loose);
-            assert_eq!(st.steps, (1.0 / dt).round() as usize, "one step per sample");
+            // one step per sample after the start-up (the first step 1 ms,
+            // then growing by at most 2x a step)
+            let n = (1.0 / dt).round() as usize;
+            assert!(st.steps >= n && st.steps <= n + 8, "{st:?} for {n} samples");
             let e = q
                 .iter()
                 .zip(&q_ref)

@@ -10,7 +10,8 @@
 //! with `W` a reused approximation of the Jacobian: ROS2 for the stiff
 //! coupled hydraulics (Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci.
 //! Comput. 20, 1999; two stages, order 2) and ROS34PW2 for the free swing
-//! (Rang & Angermann 2005; four stages, order 3, stiffly accurate). Both are
+//! and the inverse dynamics' elastic rows (Rang & Angermann 2005; four
+//! stages, order 3, stiffly accurate). Both are
 //! L-stable and keep their order for *any* `W`, so a finite-difference
 //! Jacobian can be reused over many steps. For ROS2 the form reads
 //!
@@ -38,7 +39,9 @@
 //! the output times by cubic Hermite interpolation of `(y, f)` at the step
 //! ends; otherwise (and always for ROS34PW2) the steps land exactly on the
 //! output times (the rest of an output interval split into equal steps no
-//! longer than the controller's step).
+//! longer than the controller's step). The output times are evenly spaced
+//! ([`Integrator::integrate`]) or given ([`Integrator::integrate_at`]: the
+//! inverse dynamics' plan samples).
 
 use super::integrator::{
     Failure, FailureKind, FnSystem, Integrator, IntegratorSettings, Method, OdeSystem, Output,
@@ -868,5 +871,50 @@ mod tests {
             st.steps < 1500,
             "{st:?}: the steps are not tied to the outputs"
         );
+    }
+
+    /// Output at given, unevenly spaced times: every time reported once, in
+    /// order, on the oscillator's exact solution, by the Rosenbrock–W
+    /// methods (one run, the steps landing on the times) and by DOP853
+    /// (the trait's interval-by-interval default).
+    #[test]
+    fn output_at_uneven_times() {
+        let times = [0.0, 0.1, 0.15, 0.4, 0.41, 1.0, 1.7, 2.0, 3.5];
+        for method in [Method::Ros34pw2, Method::Ros2, Method::Dop853] {
+            let mut outs = vec![];
+            let st = crate::sim::integrator::integrator(
+                method,
+                IntegratorSettings {
+                    rtol: 1e-8,
+                    atol: 1e-10,
+                    h_max: 0.05,
+                    ..Default::default()
+                },
+            )
+            .integrate_at(
+                &mut FnSystem(|_: f64, y: &[f64], dy: &mut [f64]| {
+                    dy[0] = y[1];
+                    dy[1] = -y[0];
+                }),
+                &times,
+                &[1.0, 0.0],
+                &[],
+                &mut |t, y| {
+                    outs.push((t, y.to_vec()));
+                    true
+                },
+            )
+            .unwrap();
+            assert_eq!(outs.len(), times.len(), "{method:?}");
+            for ((t, y), &want) in outs.iter().zip(&times) {
+                assert!(
+                    (t - want).abs() <= 1e-12,
+                    "{method:?}: output at {t}, not {want}"
+                );
+                assert!((y[0] - t.cos()).abs() < 1e-5, "{method:?} t {t}: {}", y[0]);
+                assert!((y[1] + t.sin()).abs() < 1e-5, "{method:?} t {t}: {}", y[1]);
+            }
+            assert!(st.steps >= times.len() - 1, "{method:?}: {st:?}");
+        }
     }
 }
