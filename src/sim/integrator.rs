@@ -307,15 +307,15 @@ pub trait Integrator {
         let mut total = Stats::default();
         let mut y = y0.to_vec();
         if times.len() < 2 {
-            if let Some(&t) = times.first() {
-                if !out(t, &y) {
-                    return Err(Failure {
-                        kind: FailureKind::Stopped,
-                        t,
-                        y,
-                        stats: total,
-                    });
-                }
+            if let Some(&t) = times.first()
+                && !out(t, &y)
+            {
+                return Err(Failure {
+                    kind: FailureKind::Stopped,
+                    t,
+                    y,
+                    stats: total,
+                });
             }
             return Ok(total);
         }
