@@ -10,7 +10,8 @@
 //! with `W` a reused approximation of the Jacobian: ROS2 for the stiff
 //! coupled hydraulics (Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci.
 //! Comput. 20, 1999; two stages, order 2) and ROS34PW2 for the free swing
-//! (Rang & Angermann 2005; four stages, order 3, stiffly accurate). Both are
+//! and the inverse dynamics' elastic rows (Rang & Angermann 2005; four
+//! stages, order 3, stiffly accurate). Both are
 //! L-stable and keep their order for *any* `W`, so a finite-difference
 //! Jacobian can be reused over many steps. For ROS2 the form reads
 //!
@@ -38,7 +39,9 @@
 //! the output times by cubic Hermite interpolation of `(y, f)` at the step
 //! ends; otherwise (and always for ROS34PW2) the steps land exactly on the
 //! output times (the rest of an output interval split into equal steps no
-//! longer than the controller's step).
+//! longer than the controller's step). The output times are evenly spaced
+//! ([`Integrator::integrate`]) or given ([`Integrator::integrate_at`]: the
+//! inverse dynamics' plan samples).
 
 use super::integrator::{
     Failure, FailureKind, FnSystem, Integrator, IntegratorSettings, Method, OdeSystem, Output,
@@ -308,11 +311,80 @@ impl Integrator for RosenbrockW {
         scale: &[f64],
         out: &mut Output<'_>,
     ) -> Result<Stats, Failure> {
+        self.run(sys, Grid::Even(span), y0, scale, out)
+    }
+
+    fn integrate_at(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        times: &[f64],
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure> {
+        if times.is_empty() {
+            return Ok(Stats::default());
+        }
+        self.run(sys, Grid::At(times), y0, scale, out)
+    }
+}
+
+/// The output times of a run: evenly spaced over a [`Span`], or given.
+#[derive(Clone, Copy)]
+enum Grid<'a> {
+    Even(Span),
+    At(&'a [f64]),
+}
+
+impl Grid<'_> {
+    fn start(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.t0,
+            Grid::At(ts) => ts[0],
+        }
+    }
+
+    fn end(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.t1,
+            Grid::At(ts) => ts[ts.len() - 1],
+        }
+    }
+
+    /// Output time number `i` (the first is the start).
+    fn time(&self, i: usize) -> f64 {
+        match self {
+            Grid::Even(s) => (s.t0 + i as f64 * s.dt_out).min(s.t1),
+            Grid::At(ts) => ts[i.min(ts.len() - 1)],
+        }
+    }
+
+    /// The shortest output interval.
+    fn shortest(&self) -> f64 {
+        match self {
+            Grid::Even(s) => s.dt_out,
+            Grid::At(ts) => ts
+                .windows(2)
+                .map(|w| w[1] - w[0])
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+}
+
+impl RosenbrockW {
+    fn run(
+        &mut self,
+        sys: &mut dyn OdeSystem,
+        grid: Grid<'_>,
+        y0: &[f64],
+        scale: &[f64],
+        out: &mut Output<'_>,
+    ) -> Result<Stats, Failure> {
         let s = &self.settings;
         let tb = &self.tableau;
         let ns = tb.stages;
         let gamma = tb.gamma;
-        let Span { t0, t1, dt_out } = span;
+        let (t0, t1) = (grid.start(), grid.end());
         let n = y0.len();
         let scale = ones_if_empty(scale, n);
         let scale = &scale[..];
@@ -338,7 +410,7 @@ impl Integrator for RosenbrockW {
         // interpolant of (y, f) at both ends (third order; the stiff
         // components sit on their slow manifold after a transient, where it
         // is smooth). Otherwise steps land on the output times.
-        let dense = self.dense && dt_out < s.h_max;
+        let dense = self.dense && grid.shortest() < s.h_max;
         let mut yout = vec![0.0; if dense { n } else { 0 }];
         let mut finished = false;
         let fail = |kind, t, y: &[f64], st| Failure {
@@ -364,7 +436,7 @@ impl Integrator for RosenbrockW {
             // interval is split into equal steps no longer than the
             // controller's step, so a steady step size keeps the
             // factorisation.
-            let to = (t0 + n_out as f64 * dt_out).min(t1);
+            let to = grid.time(n_out);
             let h_nom = h.min(s.h_max);
             let (pieces, h_step) = if dense {
                 // the last step stretches up to 1.5 h to end on t1
@@ -452,7 +524,7 @@ impl Integrator for RosenbrockW {
                 if dense {
                     let t_new = t + h;
                     while !finished {
-                        let to = (t0 + n_out as f64 * dt_out).min(t1);
+                        let to = grid.time(n_out);
                         if to > t_new + 1e-12 * (1.0 + t_new.abs()) {
                             break;
                         }
@@ -799,5 +871,50 @@ mod tests {
             st.steps < 1500,
             "{st:?}: the steps are not tied to the outputs"
         );
+    }
+
+    /// Output at given, unevenly spaced times: every time reported once, in
+    /// order, on the oscillator's exact solution, by the Rosenbrock–W
+    /// methods (one run, the steps landing on the times) and by DOP853
+    /// (the trait's interval-by-interval default).
+    #[test]
+    fn output_at_uneven_times() {
+        let times = [0.0, 0.1, 0.15, 0.4, 0.41, 1.0, 1.7, 2.0, 3.5];
+        for method in [Method::Ros34pw2, Method::Ros2, Method::Dop853] {
+            let mut outs = vec![];
+            let st = crate::sim::integrator::integrator(
+                method,
+                IntegratorSettings {
+                    rtol: 1e-8,
+                    atol: 1e-10,
+                    h_max: 0.05,
+                    ..Default::default()
+                },
+            )
+            .integrate_at(
+                &mut FnSystem(|_: f64, y: &[f64], dy: &mut [f64]| {
+                    dy[0] = y[1];
+                    dy[1] = -y[0];
+                }),
+                &times,
+                &[1.0, 0.0],
+                &[],
+                &mut |t, y| {
+                    outs.push((t, y.to_vec()));
+                    true
+                },
+            )
+            .unwrap();
+            assert_eq!(outs.len(), times.len(), "{method:?}");
+            for ((t, y), &want) in outs.iter().zip(&times) {
+                assert!(
+                    (t - want).abs() <= 1e-12,
+                    "{method:?}: output at {t}, not {want}"
+                );
+                assert!((y[0] - t.cos()).abs() < 1e-5, "{method:?} t {t}: {}", y[0]);
+                assert!((y[1] + t.sin()).abs() < 1e-5, "{method:?} t {t}: {}", y[1]);
+            }
+            assert!(st.steps >= times.len() - 1, "{method:?}: {st:?}");
+        }
     }
 }
