@@ -82,7 +82,7 @@ fn force_rate(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, u: f64) 
     p.area_a * d[0] - p.area_b * d[1]
 }
 
-/// s-independent half width of the bracket tried first around the previous
+/// Half width (spool units) of the bracket tried first around the previous
 /// step's opening: one step moves the opening far less (measured on the 42 m
 /// slab pour: the bracket holds the root at all but the first steps).
 const WARM_BRACKET: f64 = 0.02;
@@ -197,7 +197,15 @@ pub fn metered_spool(
         let rate = force_rate_of(t);
         let target = f_ref + fric;
         let want = rate + (fric - fric_prev) / dt + (target - pressure_force(p, &st)) / RELAX_TIME;
-        let uk = solve_opening(p, st[0], st[1], y, ydot, want, u.last().copied().unwrap_or(0.0));
+        let uk = solve_opening(
+            p,
+            st[0],
+            st[1],
+            y,
+            ydot,
+            want,
+            u.last().copied().unwrap_or(0.0),
+        );
         u.push(uk);
         let d = derivatives(p, &[st[0], st[1], uk], y, ydot, uk);
         st[0] = (st[0] + dt * d[0]).max(0.0);
