@@ -83,8 +83,9 @@ fn force_rate(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, u: f64) 
 }
 
 /// Half width (spool units) of the bracket tried first around the previous
-/// step's opening: one step moves the opening far less (measured on the 42 m
-/// slab pour: the bracket holds the root at all but the first steps).
+/// step's opening: a planned motion moves the opening far less in one step;
+/// where the root lies outside, the search goes on in the rest of the
+/// travel.
 const WARM_BRACKET: f64 = 0.02;
 
 /// The opening in `[-1, 1]` whose pressure-force rate is `want` (N/s), or
