@@ -316,6 +316,20 @@ pub struct Run<'a> {
     pub o: &'a SolveOptions,
 }
 
+impl Run<'_> {
+    /// The simulation's settings: the file's `[simulation]` with the run's
+    /// actuator, feed-forward, output step and settle time.
+    fn sim_settings(&self) -> SimSettings {
+        SimSettings {
+            actuator: self.o.actuator,
+            feedforward: self.o.feedforward,
+            dt_output: self.o.dt,
+            settle: self.o.settle,
+            ..SimSettings::from_spec(self.spec)
+        }
+    }
+}
+
 /// What [`time_law`] hands the first law that meets the sampled limits
 /// to: the force rows, its samples and its joint motion.
 pub type Speculate<'a, H> = dyn FnMut(&[ForceRow], &[TimeSample], &JointSeries) -> Option<H> + 'a;
@@ -332,13 +346,7 @@ fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::
     if o.actuator != ActuatorKind::Hydraulic {
         return None;
     }
-    let settings = SimSettings {
-        actuator: o.actuator,
-        feedforward: o.feedforward,
-        dt_output: o.dt,
-        settle: o.settle,
-        ..SimSettings::from_spec(spec)
-    };
+    let settings = run.sim_settings();
     let mut poles = Vec::new();
     for ei in [1.0, (1.0 - rob).powi(2), (1.0 + rob).powi(2)] {
         let built = crate::config::ModelError { ei, tip_mass: 0.0 }.apply(spec);
@@ -734,18 +742,9 @@ pub fn sample_plan(
 /// applied when the file names one.
 pub fn simulate(run: &Run, trajectory: &JointTrajectory) -> crate::Result<SimResult> {
     let Run {
-        model,
-        act,
-        spec,
-        o,
+        model, act, spec, ..
     } = *run;
-    let settings = SimSettings {
-        actuator: o.actuator,
-        feedforward: o.feedforward,
-        dt_output: o.dt,
-        settle: o.settle,
-        ..SimSettings::from_spec(spec)
-    };
+    let settings = run.sim_settings();
     match &spec.simulation.model_error {
         // The boom as built differs from the one planned for: only the
         // simulated plant changes; the plan, shaper and feed-forward stay.
