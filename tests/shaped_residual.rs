@@ -12,19 +12,25 @@
 use std::path::Path;
 
 use boomplan::config::{Profile, load_boom};
-use boomplan::pipeline::{SolveOptions, solve};
+use boomplan::pipeline::{SolveOptions, SolveOutcome, solve};
 
-#[test]
-fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/pump-42m5-slab");
+/// `solve` of `problems/<name>` with the `optimal` and the `shaped` law.
+fn optimal_and_shaped(name: &str) -> (SolveOutcome, SolveOutcome) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("problems")
+        .join(name);
     let spec = load_boom(&dir.join("boom.toml")).unwrap();
     let run = |profile: Profile| {
         let mut o = SolveOptions::from_spec(&spec);
         o.profile = profile;
         solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap()
     };
-    let opt = run(Profile::Optimal);
-    let sh = run(Profile::Shaped);
+    (run(Profile::Optimal), run(Profile::Shaped))
+}
+
+#[test]
+fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
+    let (opt, sh) = optimal_and_shaped("pump-42m5-slab");
     let (r_opt, r_sh) = (opt.residual.amplitude_m, sh.residual.amplitude_m);
     let time_ratio = sh.duration_s / opt.duration_s;
     eprintln!(
@@ -55,15 +61,7 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
 /// modes it left 4.5x, 8.6 mm) within 25 % more time (measured 21.7 %).
 #[test]
 fn shaped_law_cuts_the_columns_ringing_tenfold() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/pump-42m5-column");
-    let spec = load_boom(&dir.join("boom.toml")).unwrap();
-    let run = |profile: Profile| {
-        let mut o = SolveOptions::from_spec(&spec);
-        o.profile = profile;
-        solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap()
-    };
-    let opt = run(Profile::Optimal);
-    let sh = run(Profile::Shaped);
+    let (opt, sh) = optimal_and_shaped("pump-42m5-column");
     let (r_opt, r_sh) = (opt.residual.ringing_m, sh.residual.ringing_m);
     let time_ratio = sh.duration_s / opt.duration_s;
     eprintln!(
