@@ -676,27 +676,39 @@ supply_bar = 300.0
 tank_bar = 3.0
 "#;
 
+    /// The planner's context for the two-joint test boom: unit joint
+    /// weights, joints within +-3 rad, no ground, tolerances 1e-9.
+    fn two_joint_ctx<'a>(
+        red: &'a Reduced,
+        cyl: &'a [CylinderLoad],
+        load_limit: f64,
+        force_margin: f64,
+    ) -> Ctx<'a> {
+        const W: [f64; 2] = [1.0; 2];
+        const LO: [f64; 2] = [-3.0; 2];
+        const HI: [f64; 2] = [3.0; 2];
+        Ctx {
+            red,
+            flex: true,
+            w: &W,
+            lo: &LO,
+            hi: &HI,
+            ymin: f64::NEG_INFINITY,
+            tol: 1e-9,
+            tol_phi: 1e-9,
+            cyl,
+            load_limit,
+            force_margin,
+        }
+    }
+
     #[test]
     fn holding_force_sensitivity_matches_central_differences() {
         let spec: BoomSpec = toml::from_str(BOOM).unwrap();
         let model = Model::new(&spec).unwrap();
         let set = super::super::PlannerSettings::from_spec(&spec).unwrap();
         let red = &model.reduced;
-        let w = vec![1.0; 2];
-        let (lo, hi) = (vec![-3.0; 2], vec![3.0; 2]);
-        let ctx = Ctx {
-            red,
-            flex: true,
-            w: &w,
-            lo: &lo,
-            hi: &hi,
-            ymin: f64::NEG_INFINITY,
-            tol: 1e-9,
-            tol_phi: 1e-9,
-            cyl: &set.cylinders,
-            load_limit: 0.8,
-            force_margin: 0.85,
-        };
+        let ctx = two_joint_ctx(red, &set.cylinders, 0.8, 0.85);
         let alpha = [0.5, -0.6];
         let mut s = Sample::new(red, &alpha);
         evaluate(&ctx, &mut s).unwrap();
@@ -737,21 +749,7 @@ tank_bar = 3.0
         let spec: BoomSpec = toml::from_str(BOOM).unwrap();
         let model = Model::new(&spec).unwrap();
         let red = &model.reduced;
-        let w = vec![1.0; 2];
-        let (lo, hi) = (vec![-3.0; 2], vec![3.0; 2]);
-        let ctx = Ctx {
-            red,
-            flex: true,
-            w: &w,
-            lo: &lo,
-            hi: &hi,
-            ymin: f64::NEG_INFINITY,
-            tol: 1e-9,
-            tol_phi: 1e-9,
-            cyl: &[],
-            load_limit: f64::INFINITY,
-            force_margin: f64::INFINITY,
-        };
+        let ctx = two_joint_ctx(red, &[], f64::INFINITY, f64::INFINITY);
         let c = Costs {
             cm: 0.0,
             cs: 0.0,
