@@ -53,12 +53,13 @@ fn pose_shows_the_term_damping_the_first_mode() {
     assert!(on > off + 0.1, "with the term {on}, without {off}");
 }
 
-/// The `optimal` slab pour with the term: the ringing after the stop
-/// drops, the creep grows (the yielding cylinders let the boom sag under
-/// the deceleration's load change): measured 0.053 / 0.049 m without, 0.035
-/// / 0.059 m with the gain 0.5 (docs/decisions.md).
+/// The `optimal` slab pour with the term: the ringing after the stop drops
+/// and the creep does not grow (the deviation from the planned load
+/// pressure is filtered, not the load pressure): measured 35.8 / 23.5 mm
+/// without, 19.2 / 21.6 mm with the gain 2 (filtering the load pressure
+/// itself it was 36.5 / 54.9 mm).
 #[test]
-fn the_term_trades_ringing_for_creep_on_the_optimal_slab() {
+fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
     let d = tempfile::tempdir().unwrap();
     let residual = |name: &str, g: Option<&str>| {
         let out = d.path().join(name);
@@ -91,9 +92,9 @@ fn the_term_trades_ringing_for_creep_on_the_optimal_slab() {
         )
     };
     let (r0, c0) = residual("off", None);
-    let (r1, c1) = residual("on", Some("0.5"));
-    assert!(r1 < 0.85 * r0, "ringing {r1} with, {r0} without");
-    assert!(c1 > 1.1 * c0, "creep {c1} with, {c0} without");
+    let (r1, c1) = residual("on", Some("2.0"));
+    assert!(r1 < 0.65 * r0, "ringing {r1} with, {r0} without");
+    assert!(c1 < 1.1 * c0, "creep {c1} with, {c0} without");
 }
 
 #[test]

@@ -1,14 +1,21 @@
 //! Active damping from the cylinder pressures (model.md 7, `[simulation]
-//! active_damping`): each hydraulic joint's dynamic load pressure, band-passed
-//! around the pose's first frequencies, fed into its spool command.
+//! active_damping`): each hydraulic joint's load-pressure deviation from the
+//! plan, band-passed around the pose's first frequencies, fed into its spool
+//! command.
 //!
 //! ```text
-//! p_L   = F_p / A_A                             load pressure (Pa), F_p = A_A p_A - A_B p_B
+//! p_L   = (F_p - F_plan) / A_A                  load-pressure deviation (Pa), F_p = A_A p_A - A_B p_B
 //! w'    = w_h (p_L - w)                         slow trend: static load and manoeuvre
 //! v'    = w_l ((p_L - w) - v)                   band-passed load pressure
 //! u_ad  = -g (|r| / r_ref)^2 A_A v / F_ext      spool added to the law of [`super::spool`]
 //! ```
 //!
+//! - `F_plan` (N): the planned cylinder force plus the friction at the
+//!   planned stroke rate (what the load-pressure feedback compares with,
+//!   [`super::spool`]). Filtering `F_p` itself let the planned manoeuvre's
+//!   load changes near `f_1` through the band-pass, and the term fought the
+//!   feed-forward (the `optimal` column's creep 50 -> 206 mm at `g = 2`;
+//!   with the deviation 70 mm);
 //! - `w`, `v` (Pa): two filter states per hydraulic joint, ODE states of the
 //!   coupled system (appended after the mechanical and hydraulic ones,
 //!   [`crate::sim::coupled`]); `v = H(s) p_L` with the band-pass
@@ -29,7 +36,7 @@
 //!   joint rate `alpha' = -(G / r^2) tau`; the square keeps that rotational
 //!   damper the same at every pose.
 //!
-//! Sign: a force above its trend retracts the cylinder (`F y' < 0` on
+//! Sign: a force above the planned one's trend retracts the cylinder (`F y' < 0` on
 //! average over a cycle of the mode): the cylinder yields to the boom's
 //! elastic swing and takes energy out of it, as a damper in series with the
 //! oil column and the structure. The band-pass has about zero phase at the

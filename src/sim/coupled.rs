@@ -732,7 +732,7 @@ impl<'a> CoupledSystem<'a> {
                 y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
                 if let Some(dm) = &self.damping {
                     let o = dm.offset[i];
-                    let p_l = actuator::pressure_force(params, &hs) / params.area_a;
+                    let p_l = (actuator::pressure_force(params, &hs) - f) / params.area_a;
                     y[o..o + 2].copy_from_slice(&damping::rest_state(p_l));
                 }
             }
@@ -787,9 +787,11 @@ impl<'a> CoupledSystem<'a> {
                             let o = dm.offset[i];
                             let x = [y[o], y[o + 1]];
                             if let Some(dy) = dy.as_deref_mut() {
+                                let f_plan = self.des.force[i]
+                                    + actuator::friction_force(params, rd * self.des.alpha_dot[i]);
                                 let rates = damping::filter_rates(
                                     &x,
-                                    f_p / params.area_a,
+                                    (f_p - f_plan) / params.area_a,
                                     dm.corners.at(t),
                                 );
                                 dy[o..o + 2].copy_from_slice(&rates);
