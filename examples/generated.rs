@@ -47,7 +47,7 @@ fn main() {
         (0, 0, 0, 0, 0, 0);
     let (mut worst_tip, mut worst_ratio) = (0.0f64, 0.0f64);
     let mut times = Vec::new();
-    let (mut solved, mut solve_ok) = (0, 0);
+    let (mut solved, mut solve_ok, mut failed) = (0, 0, 0);
     for i in 0..n {
         let p = match problem(seed, i) {
             Ok(p) => p,
@@ -111,6 +111,10 @@ fn main() {
                                 "solve problem {i} (seed {}): RMS {rms:.4} m (bar {bar:.4} m)",
                                 p.seed
                             );
+                            if !o.failures.is_empty() {
+                                failed += 1;
+                                println!("  failures: {}", o.failures.join("; "));
+                            }
                         }
                         Err(e) => println!("solve problem {i} (seed {}): {e}", p.seed),
                     }
@@ -154,7 +158,9 @@ fn main() {
         "worst static tip error {worst_tip:.2e} m, worst ratio {worst_ratio:.3}, planner mean {mean:.3} s, max {max:.3} s"
     );
     if run_solve {
-        println!("solve: {solve_ok} of {solved} within RMS 0.1 % of the reach");
+        println!(
+            "solve: {solve_ok} of {solved} within RMS 0.1 % of the reach, {failed} failing their tolerances or the run limits"
+        );
     }
 }
 
