@@ -339,7 +339,9 @@ pub type Speculate<'a, H> = dyn FnMut(&[ForceRow], &[TimeSample], &JointSeries) 
 /// closed loop holding the end pose `alpha` (`pose`'s `closed_loop`) on the
 /// nominal boom and on the booms with every `EI` times `(1 - rob)^2` and
 /// `(1 + rob)^2` (first frequency `1 -+ rob` of the planned one, model.md
-/// 4). `None` (the joints-held modes are used) without hydraulics or where
+/// 4), the latter as the off-nominal ones
+/// ([`timing::profiles::ClosedLoopPoles::with_off_nominal`]). `None` (the
+/// joints-held modes are used) without hydraulics or where
 /// a linearisation is not well defined.
 fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::ClosedLoopPoles> {
     let Run { spec, o, .. } = *run;
@@ -347,16 +349,17 @@ fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::
         return None;
     }
     let settings = run.sim_settings();
-    let mut poles = Vec::new();
+    let (mut nominal, mut off) = (Vec::new(), Vec::new());
     for ei in [1.0, (1.0 - rob).powi(2), (1.0 + rob).powi(2)] {
         let built = crate::config::ModelError { ei, tip_mass: 0.0 }.apply(spec);
         let model = Model::new(&built).ok()?;
         let act = Actuators::from_spec(&built).ok()?;
         let modes =
             crate::sim::linear::closed_loop_modes(&model, &act, alpha, &settings, 2).ok()?;
-        poles.extend(modes.iter().map(|m| (m.frequency_hz, m.damping_ratio)));
+        let to = if ei == 1.0 { &mut nominal } else { &mut off };
+        to.extend(modes.iter().map(|m| (m.frequency_hz, m.damping_ratio)));
     }
-    timing::profiles::ClosedLoopPoles::new(&poles)
+    timing::profiles::ClosedLoopPoles::with_off_nominal(&nominal, &off)
 }
 
 /// Stage 3: the time law within every limit and the force margin

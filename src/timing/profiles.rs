@@ -96,10 +96,50 @@ pub const MAX_CLOSED_LOOP_POLES: usize = 8;
 /// shaper's span before the stop).
 pub const CLOSED_LOOP_BAND: f64 = 0.05;
 
+/// Worst residual ratio a shaper should reach on the well-damped
+/// closed-loop modes of the booms at the ends of the stated uncertainty
+/// (first frequency 20 % off): 0.2, twice [`RESIDUAL_TARGET`], as the
+/// targets ask half the nominal cut there (fivefold against tenfold).
+pub const OFF_NOMINAL_TARGET: f64 = 0.2;
+
+/// Damping ratio below which an off-nominal closed-loop mode is held at
+/// [`RESIDUAL_TARGET`] all the same. On the well-damped modes (`zeta`
+/// 0.4-0.75: the slab's, the column's, the 28 m boom's) the simulated
+/// ringing falls much further than the linear ratio (74x on the slab at a
+/// ratio of 0.1), on the wall's, damped at 0.10-0.26 off-nominal, about as
+/// far (13x at 0.086); relaxed there, the wall rang 6.9 mm (7.8x) at
+/// `zeta < 0.2` held, 5.6 mm (9.6x) at 0.2, 4.3 mm (13x, unchanged) at 0.3.
+pub const LIGHTLY_DAMPED: f64 = 0.3;
+
+/// Score of `sh` on the closed-loop `poles`: the worst
+/// [`Shaper::worst_residual`] over `+-CLOSED_LOOP_BAND` of each mode, that
+/// of each off-nominal mode damped at [`LIGHTLY_DAMPED`] or more scaled by
+/// `RESIDUAL_TARGET / OFF_NOMINAL_TARGET`: the score reaches
+/// [`RESIDUAL_TARGET`] when every mode reaches its own target.
+fn closed_loop_score(sh: &Shaper, poles: &ClosedLoopPoles) -> f64 {
+    let band = CLOSED_LOOP_BAND;
+    let nominal = poles
+        .nominal()
+        .iter()
+        .map(|&(f, z)| sh.worst_residual(f, band, z));
+    let off = poles.off_nominal().iter().map(|&(f, z)| {
+        let v = sh.worst_residual(f, band, z);
+        if z < LIGHTLY_DAMPED {
+            v
+        } else {
+            v * RESIDUAL_TARGET / OFF_NOMINAL_TARGET
+        }
+    });
+    nominal.chain(off).fold(0.0, f64::max)
+}
+
 /// Closed-loop modes `(Hz, damping ratio)` a shaper is scored on.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClosedLoopPoles {
     count: usize,
+    /// The first `nominal` poles are the nominal boom's, the rest those of
+    /// the booms at the ends of the stated uncertainty.
+    nominal: usize,
     poles: [(f64, f64); MAX_CLOSED_LOOP_POLES],
 }
 
@@ -114,17 +154,41 @@ impl ClosedLoopPoles {
         if poles.is_empty() || !poles.iter().all(ok) {
             return None;
         }
+        let count = poles.len().min(MAX_CLOSED_LOOP_POLES);
         let mut out = Self {
-            count: poles.len().min(MAX_CLOSED_LOOP_POLES),
+            count,
+            nominal: count,
             poles: [(0.0, 0.0); MAX_CLOSED_LOOP_POLES],
         };
-        out.poles[..out.count].copy_from_slice(&poles[..out.count]);
+        out.poles[..count].copy_from_slice(&poles[..count]);
+        Some(out)
+    }
+
+    /// The nominal boom's modes `nominal` followed by those of the booms at
+    /// the ends of the stated uncertainty `off` (scored against
+    /// [`OFF_NOMINAL_TARGET`] instead of [`RESIDUAL_TARGET`]); checked and
+    /// capped as [`ClosedLoopPoles::new`].
+    pub fn with_off_nominal(nominal: &[(f64, f64)], off: &[(f64, f64)]) -> Option<Self> {
+        let all: Vec<(f64, f64)> = nominal.iter().chain(off).copied().collect();
+        let mut out = Self::new(&all)?;
+        out.nominal = nominal.len().min(out.count);
         Some(out)
     }
 
     /// The modes `(Hz, zeta)`.
     pub fn poles(&self) -> &[(f64, f64)] {
         &self.poles[..self.count]
+    }
+
+    /// The nominal boom's modes (all of them unless given with
+    /// [`ClosedLoopPoles::with_off_nominal`]).
+    pub fn nominal(&self) -> &[(f64, f64)] {
+        &self.poles[..self.nominal]
+    }
+
+    /// The modes of the booms at the ends of the stated uncertainty.
+    pub fn off_nominal(&self) -> &[(f64, f64)] {
+        &self.poles[self.nominal..self.count]
     }
 }
 
@@ -534,7 +598,10 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 /// `zeta` 0.65 and 0.96 Hz at 0.48, against 0.57 and 0.91 Hz at the
 /// structural 2 % with the valves shut) are what the command excites; the
 /// uncertainty is in the poles given (the caller's closed loops of the
-/// booms at the ends of the stated uncertainty). The candidates then also
+/// booms at the ends of the stated uncertainty, given with
+/// [`ClosedLoopPoles::with_off_nominal`]: those damped at
+/// [`LIGHTLY_DAMPED`] or more are scored against [`OFF_NOMINAL_TARGET`],
+/// `closed_loop_score`). The candidates then also
 /// include [`closed_loop_candidates`]. Candidates
 /// (`shaper_candidates`): every kind at the first end frequency, alone or
 /// cascaded with every kind at the second; every kind alone at design
@@ -581,17 +648,15 @@ pub fn shaped(
     let f2e = second_hz
         .map(|f| f(s_end))
         .filter(|&f| f > 0.0 && f.is_finite());
-    let cl = opts.closed_loop.as_ref().map(ClosedLoopPoles::poles);
+    let cl_poles = opts.closed_loop.as_ref();
+    let cl = cl_poles.map(ClosedLoopPoles::poles);
     let mut candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
     if let Some(p) = cl {
         candidates.extend(closed_loop_candidates(p));
     }
     let score = |sh: &Shaper| -> f64 {
-        if let Some(p) = cl {
-            return p
-                .iter()
-                .map(|&(f, z)| sh.worst_residual(f, CLOSED_LOOP_BAND, z))
-                .fold(0.0, f64::max);
+        if let Some(p) = cl_poles {
+            return closed_loop_score(sh, p);
         }
         let w1 = sh.worst_residual(f1e, rob, zeta);
         match f2e {
@@ -640,7 +705,8 @@ pub fn shaped(
             scores[k],
             match cl {
                 Some(p) => format!(
-                    "over the closed-loop modes {} +-{:.0} %",
+                    "over the closed-loop modes {} +-{:.0} % (off-nominal modes damped at \
+                     {LIGHTLY_DAMPED} or more against {OFF_NOMINAL_TARGET})",
                     p.iter()
                         .map(|(f, z)| format!("{f:.3} Hz zeta {z:.2}"))
                         .collect::<Vec<_>>()
@@ -928,6 +994,65 @@ mod closed_loop_tests {
             ..Default::default()
         };
         assert!(o.validate().is_ok());
+    }
+
+    /// The default boom's wall end pose (`pose`, as [`COLUMN`]): the
+    /// second modes damp at 0.10-0.12, the first off-nominal one at 0.26.
+    const WALL: [(f64, f64); 6] = [
+        (0.435, 0.35),
+        (1.538, 0.11),
+        (0.363, 0.26),
+        (1.260, 0.10),
+        (0.505, 0.44),
+        (1.789, 0.12),
+    ];
+
+    /// Shortest span among `cands` whose [`closed_loop_score`] on `p`
+    /// reaches [`RESIDUAL_TARGET`].
+    fn shortest(cands: &[Shaper], p: &ClosedLoopPoles) -> f64 {
+        cands
+            .iter()
+            .filter(|s| closed_loop_score(s, p) <= RESIDUAL_TARGET)
+            .map(Shaper::span)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    #[test]
+    fn off_nominal_well_damped_modes_are_scored_against_their_own_target() {
+        let cands = |poles: &[(f64, f64)], f1e: f64, f2e: f64, f1lo: f64| {
+            let mut c = shaper_candidates(f1e, Some(f2e), f1lo, f1e, 0.2, 0.02);
+            c.extend(closed_loop_candidates(poles));
+            c
+        };
+        // column: every mode damps at 0.39 or more, so the booms 20 % off
+        // need a ratio of 0.2, the nominal one 0.1: 1.94 s (EI3 1.055 Hz
+        // at zeta 0.2) instead of 2.24 s (EI3 0.91 Hz) with all at 0.1
+        let c = cands(&COLUMN, 0.570, 0.910, 0.500);
+        let all = ClosedLoopPoles::new(&COLUMN).unwrap();
+        let split = ClosedLoopPoles::with_off_nominal(&COLUMN[..2], &COLUMN[2..]).unwrap();
+        assert_eq!(split.poles(), all.poles());
+        assert_eq!(split.nominal(), &COLUMN[..2]);
+        assert_eq!(split.off_nominal(), &COLUMN[2..]);
+        assert!(all.off_nominal().is_empty());
+        let (a, b) = (shortest(&c, &all), shortest(&c, &split));
+        assert!(a > 2.2 && b < 2.0, "all nominal {a} s, split {b} s");
+        // a score of the split never exceeds the all-nominal one, and is
+        // at least the nominal modes' worst
+        for s in c.iter().step_by(7) {
+            let nom = worst(s, &COLUMN[..2]);
+            let sc = closed_loop_score(s, &split);
+            assert!(sc <= closed_loop_score(s, &all) + 1e-15 && sc >= nom - 1e-15);
+        }
+        // wall: the lightly damped off-nominal modes keep the nominal
+        // target, and the shortest shaper reaching it stays as long
+        let w = cands(&WALL, 0.475, 1.454, 0.475);
+        let all = ClosedLoopPoles::new(&WALL).unwrap();
+        let split = ClosedLoopPoles::with_off_nominal(&WALL[..2], &WALL[2..]).unwrap();
+        let (a, b) = (shortest(&w, &all), shortest(&w, &split));
+        assert!(
+            a > 3.0 && (a - b).abs() < 1e-9,
+            "all nominal {a} s, split {b} s"
+        );
     }
 
     #[test]
