@@ -72,8 +72,10 @@ fn bad_model_error_is_refused_naming_the_key() {
 /// The column descent with the simulated boom's first frequency about 20 %
 /// off the planned one (`EI` x 0.64 and x 1.44): `shaped` still rings at
 /// least five times less than `optimal` on the same boom, and at most
-/// 2 cm (measured 15x / 23x, 3.6 / 1.3 mm; scored on the joints-held
-/// modes the shaper left 3.7x / 4.8x).
+/// 2 cm (measured 7.6x / 15x, 6.5 / 1.6 mm with the booms' well-damped
+/// closed-loop modes scored against a ratio of 0.2; 18x / 21x, 2.8 /
+/// 1.1 mm against 0.1; scored on the joints-held modes the shaper left
+/// 3.7x / 4.8x).
 #[test]
 fn shaped_law_holds_with_the_first_frequency_twenty_percent_off() {
     let d = tempfile::tempdir().unwrap();

@@ -57,8 +57,10 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
 
 /// The column descent (problems/pump-42m5-column): the shaper scored on
 /// the closed loop's modes at the end pose leaves at least ten times less
-/// ringing than `optimal` (measured 25x, 1.6 mm; scored on the joints-held
-/// modes it left 4.5x, 8.6 mm) within 25 % more time (measured 21.7 %).
+/// ringing than `optimal` (measured 14x, 2.4 mm, for 18.7 % more time;
+/// with the well-damped off-nominal modes held at the nominal ratio 24x,
+/// 1.4 mm, for 21.7 %; scored on the joints-held modes it left 4.5x,
+/// 8.6 mm) within 25 % more time.
 #[test]
 fn shaped_law_cuts_the_columns_ringing_tenfold() {
     let (opt, sh) = optimal_and_shaped("pump-42m5-column");
