@@ -48,6 +48,10 @@ fn main() {
     let (mut worst_tip, mut worst_ratio) = (0.0f64, 0.0f64);
     let mut times = Vec::new();
     let (mut solved, mut solve_ok, mut failed) = (0, 0, 0);
+    // motion durations (s) and the farthest a simulated joint went past the
+    // range the planner keeps (rad, problem, joint)
+    let mut durations: Vec<f64> = Vec::new();
+    let mut worst_past = (f64::NEG_INFINITY, 0, 0);
     for i in 0..n {
         let p = match problem(seed, i) {
             Ok(p) => p,
@@ -111,6 +115,11 @@ fn main() {
                                 "solve problem {i} (seed {}): RMS {rms:.4} m (bar {bar:.4} m)",
                                 p.seed
                             );
+                            durations.push(o.duration_s);
+                            let (past, j) = past_kept_range(&p.spec, &o.sim_table);
+                            if past > worst_past.0 {
+                                worst_past = (past, i, j);
+                            }
                             if !o.failures.is_empty() {
                                 failed += 1;
                                 println!("  failures: {}", o.failures.join("; "));
@@ -161,6 +170,14 @@ fn main() {
         println!(
             "solve: {solve_ok} of {solved} within RMS 0.1 % of the reach, {failed} failing their tolerances or the run limits"
         );
+        println!(
+            "motion duration mean {:.2} s (sum {:.1} s); farthest a simulated joint went past the planner's kept range: {:.1} mrad (problem {}, joint {})",
+            durations.iter().sum::<f64>() / durations.len().max(1) as f64,
+            durations.iter().sum::<f64>(),
+            1e3 * worst_past.0,
+            worst_past.1,
+            worst_past.2 + 1
+        );
     }
 }
 
@@ -185,4 +202,29 @@ fn judge(p: &boomplan::generate::Problem, pts: &[[f64; 2]], alpha: &[Vec<f64>]) 
         }
     }
     (tip, ratio)
+}
+
+/// The farthest (rad) any simulated joint (`sim.csv` `alpha_i`) went past
+/// the range the planner keeps (the boom's, `planner.joint_margin` inside;
+/// negative: inside), with its 0-based joint.
+fn past_kept_range(spec: &boomplan::config::BoomSpec, sim: &boomplan::io::Table) -> (f64, usize) {
+    let m = spec.planner.joint_margin;
+    let mut out = (f64::NEG_INFINITY, 0);
+    for (i, l) in spec.links.iter().enumerate() {
+        let (Some([lo, hi]), Some(c)) = (
+            l.joint_range(),
+            sim.headers
+                .iter()
+                .position(|h| *h == format!("alpha_{}", i + 1)),
+        ) else {
+            continue;
+        };
+        for r in &sim.rows {
+            let past = (lo + m - r[c]).max(r[c] - hi + m);
+            if past > out.0 {
+                out = (past, i);
+            }
+        }
+    }
+    out
 }

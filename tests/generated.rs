@@ -187,3 +187,62 @@ fn infeasible_kinds_are_refused_with_the_certificate() {
         assert!(err.contains(&want), "problem {i} ({}): {err}", kind.name());
     }
 }
+
+/// Simulated joint angles of `sim.csv` (columns `alpha_1..n`) and the
+/// farthest any goes past the boom's range `ranges` (rad, negative:
+/// inside).
+fn farthest_past(sim: &std::path::Path, ranges: &[Option<[f64; 2]>]) -> f64 {
+    let text = std::fs::read_to_string(sim).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<(usize, [f64; 2])> = ranges
+        .iter()
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let r = (*r)?;
+            let c = head.iter().position(|h| *h == format!("alpha_{}", i + 1))?;
+            Some((c, r))
+        })
+        .collect();
+    assert_eq!(
+        cols.len(),
+        ranges.iter().flatten().count(),
+        "sim.csv columns"
+    );
+    let mut past = f64::NEG_INFINITY;
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+        for &(c, [lo, hi]) in &cols {
+            past = past.max(lo - v[c]).max(v[c] - hi);
+        }
+    }
+    past
+}
+
+/// Generated problems whose plan put a joint on its limit, so that the
+/// tracking carried the simulated joint past its range by more than the
+/// judge's 5 mrad (`joint_margin = 0`, the planner on the limits): seed 2
+/// problem 66 (joint 4 at -1.9568 rad at t = 1.33 s, 6.8 mrad past
+/// [-1.95, 0.10]) and seed 1 problem 185 (joint 1, 8.0 mrad past at
+/// t = 30.02 s). With the planner's `joint_margin` they solve (exit 0) with
+/// every simulated joint inside its range.
+#[test]
+fn joints_planned_inside_the_margin_stay_in_range_when_simulated() {
+    for (seed, i) in [(2, 66), (1, 185)] {
+        let p = problem(seed, i).expect("generator");
+        let (dir, out) = solve(&p);
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "problem {i} (seed {seed}): {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+        let ranges: Vec<Option<[f64; 2]>> = p.spec.links.iter().map(|l| l.joint_range()).collect();
+        let past = farthest_past(&dir.path().join("out").join("sim.csv"), &ranges);
+        assert!(
+            past <= 0.0,
+            "problem {i} (seed {seed}): a simulated joint {:.2} mrad past its range",
+            1e3 * past
+        );
+    }
+}

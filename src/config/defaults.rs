@@ -50,6 +50,9 @@ pub const WEIGHT_LOAD: f64 = 0.0;
 /// `[planner] load_headroom`: share of the force margin left to the time
 /// law's dynamics.
 pub const LOAD_HEADROOM: f64 = 0.05;
+/// rad, `[planner] joint_margin`: the planner keeps every joint this far
+/// inside its range (the tracking's overshoot past a planned pose).
+pub const JOINT_MARGIN: f64 = 0.01;
 /// m, `[planner] corner_blend`: corners stay sharp.
 pub const CORNER_BLEND: f64 = 0.0;
 /// m, `[planner] jog_blend`: corners joined by segments shorter than twice
@@ -146,6 +149,9 @@ pub(super) fn weight_load() -> f64 {
 }
 pub(super) fn load_headroom() -> f64 {
     LOAD_HEADROOM
+}
+pub(super) fn joint_margin() -> f64 {
+    JOINT_MARGIN
 }
 pub(super) fn corner_blend() -> f64 {
     CORNER_BLEND

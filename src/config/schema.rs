@@ -265,6 +265,11 @@ pub struct PlannerSpec {
     /// this (the time law's dynamic share).
     #[serde(default = "defaults::load_headroom")]
     pub load_headroom: f64,
+    /// rad, every planned joint angle is kept this far inside its range
+    /// (the joint limits intersected with the stroke's); 0 plans on the
+    /// limits.
+    #[serde(default = "defaults::joint_margin")]
+    pub joint_margin: f64,
     /// m, corners of the path are rounded over this length on each side of
     /// the waypoint (at most half of each adjacent segment; corners turning
     /// by more than 120 deg stay sharp); 0 keeps them sharp
@@ -286,6 +291,7 @@ impl Default for PlannerSpec {
             resample: defaults::resample(),
             alpha_start: None,
             load_headroom: defaults::load_headroom(),
+            joint_margin: defaults::joint_margin(),
             corner_blend: defaults::corner_blend(),
             jog_blend: defaults::jog_blend(),
         }

@@ -156,6 +156,7 @@ impl BoomSpec {
         c.non_negative("key planner.weights.smooth", p.weights.smooth)?;
         c.non_negative("key planner.weights.load", p.weights.load)?;
         c.non_negative("key planner.load_headroom", p.load_headroom)?;
+        c.non_negative("key planner.joint_margin", p.joint_margin)?;
         c.positive("key planner.resample", p.resample)?;
         c.non_negative("key planner.corner_blend", p.corner_blend)?;
         c.non_negative("key planner.jog_blend", p.jog_blend)?;

@@ -248,7 +248,13 @@ fn boom_from(rng: &mut Rng, seed: u64) -> crate::Result<BoomSpec> {
 fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
     let model = Model::new(spec)?;
     let mut ws = crate::model::Workspace::new(&model);
-    let set = PlannerSettings::from_spec(spec)?;
+    // the boom's own joint box (the bores do not depend on the planner's
+    // joint margin)
+    let mut set = PlannerSettings::from_spec(spec)?;
+    let m = set.joint_margin;
+    for l in &mut set.joint_limits {
+        *l = [l[0] - m, l[1] + m];
+    }
     let n = spec.links.len();
     let ps = spec.hydraulics.supply_bar * 1e5;
     let pt = spec.hydraulics.tank_bar * 1e5;

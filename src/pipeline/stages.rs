@@ -168,6 +168,9 @@ pub fn plan_joints(
         &settings,
         o.planner,
     )?;
+    for w in &pl.warnings {
+        eprintln!("warning: {w}");
+    }
     let what = || {
         format!(
             "the {} planner after {} iterations (largest tip residual {:.3e} m)",

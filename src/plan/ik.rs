@@ -128,8 +128,15 @@ pub struct PlannerSettings {
     /// Cost weights `w_m`, `w_f`, `w_s` (>= 0, `motion > 0`).
     pub weights: PlannerWeights,
     /// rad, `[lo, hi]` per joint (relative angles), already intersected with
-    /// the stroke-implied ranges; infinite bounds allowed.
+    /// the stroke-implied ranges and shrunk by `joint_margin`; infinite
+    /// bounds allowed. Every planned sample, the first-pose search and the
+    /// continuation keep within these.
     pub joint_limits: Vec<[f64; 2]>,
+    /// rad, how far `joint_limits` lie inside the boom's own ranges
+    /// (`[planner] joint_margin`): the room left to the tracking's
+    /// overshoot past a planned pose. An `alpha_start` in that band is
+    /// moved onto `joint_limits`.
+    pub joint_margin: f64,
     /// m, ground height.
     pub ground_y: f64,
     /// m, least height above `ground_y` of the joints `o_2 .. o_n`.
@@ -186,6 +193,7 @@ impl PlannerSettings {
         Self {
             weights: PlannerWeights::default(),
             joint_limits: vec![[f64::NEG_INFINITY, f64::INFINITY]; n],
+            joint_margin: 0.0,
             ground_y: f64::NEG_INFINITY,
             clearance: 0.0,
             tol_position: 1e-4,
@@ -207,7 +215,8 @@ impl PlannerSettings {
     /// `clearance`, and per joint the `joint_limits` key intersected with the
     /// range the cylinder's stroke allows ([`CylinderGeometry::joint_range`],
     /// on the branch containing the middle of `joint_limits`, else
-    /// `alpha_start`, else 0).
+    /// `alpha_start`, else 0), each finite bound moved `[planner]
+    /// joint_margin` inwards.
     ///
     /// [`CylinderGeometry::joint_range`]: crate::geometry::CylinderGeometry::joint_range
     pub fn from_spec(spec: &BoomSpec) -> crate::Result<Self> {
@@ -276,8 +285,36 @@ impl PlannerSettings {
                     ));
                 }
             }
+            let m = spec.planner.joint_margin;
+            if m > 0.0 {
+                let kept = [
+                    if lim[0].is_finite() {
+                        lim[0] + m
+                    } else {
+                        lim[0]
+                    },
+                    if lim[1].is_finite() {
+                        lim[1] - m
+                    } else {
+                        lim[1]
+                    },
+                ];
+                if kept[0] > kept[1] {
+                    return Err(crate::Error::input(
+                        "boom",
+                        format!(
+                            "{}: key planner.joint_margin = {m} rad leaves nothing of the joint's range [{:.4}, {:.4}] rad",
+                            l.display_name(i),
+                            lim[0],
+                            lim[1]
+                        ),
+                    ));
+                }
+                lim = kept;
+            }
             s.joint_limits[i] = lim;
         }
+        s.joint_margin = spec.planner.joint_margin;
         Ok(s)
     }
 
@@ -299,6 +336,12 @@ impl PlannerSettings {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(k, format!("{v} must be finite and >= 0"));
             }
+        }
+        if !(self.joint_margin.is_finite() && self.joint_margin >= 0.0) {
+            return bad(
+                "joint_margin",
+                format!("{} must be finite and >= 0", self.joint_margin),
+            );
         }
         if self.joint_limits.len() != n {
             return bad(
@@ -438,6 +481,8 @@ pub struct Plan {
     pub qp_time_s: f64,
     /// s, inside Clarabel (setup and interior-point iterations).
     pub clarabel_time_s: f64,
+    /// What the caller should be told (the joint margin given up, say).
+    pub warnings: Vec<String>,
     /// s, line searches (projections onto the path, objective).
     pub line_search_time_s: f64,
     /// Joint weights `W` used.
@@ -886,7 +931,44 @@ fn coarse_intervals(np: usize) -> Option<usize> {
 /// [`crate::Error::Infeasible`] naming the waypoint (index and coordinates)
 /// and what binds (reach, a joint limit, a joint's clearance),
 /// [`crate::Error::Numerical`] when the statics fail (buckling).
+///
+/// The plan keeps `settings.joint_limits` (the boom's ranges
+/// `joint_margin` inside). Where no plan within them exists the path is
+/// planned again on the boom's own ranges, and the plan carries a warning
+/// naming where the kept ranges failed ([`Plan::warnings`]); a refusal then
+/// is the one on the boom's own ranges.
 pub fn plan(
+    model: &Model,
+    points: &[[f64; 2]],
+    phi: Option<&[Option<f64>]>,
+    waypoint_index: &[Option<usize>],
+    settings: &PlannerSettings,
+    kind: PlannerKind,
+) -> crate::Result<Plan> {
+    let m = settings.joint_margin;
+    match plan_within(model, points, phi, waypoint_index, settings, kind) {
+        Err(crate::Error::Infeasible(why)) if m > 0.0 => {
+            let own = PlannerSettings {
+                joint_limits: settings
+                    .joint_limits
+                    .iter()
+                    .map(|l| [l[0] - m, l[1] + m])
+                    .collect(),
+                joint_margin: 0.0,
+                ..settings.clone()
+            };
+            let mut pl = plan_within(model, points, phi, waypoint_index, &own, kind)?;
+            pl.warnings.push(format!(
+                "the joints cannot keep planner.joint_margin = {m} rad inside their ranges ({why}); planned on the ranges themselves"
+            ));
+            Ok(pl)
+        }
+        r => r,
+    }
+}
+
+/// [`plan`] within `settings.joint_limits`.
+fn plan_within(
     model: &Model,
     points: &[[f64; 2]],
     phi: Option<&[Option<f64>]>,
@@ -999,18 +1081,21 @@ pub fn plan(
     };
     let first_fixed = settings.alpha_start.is_some();
     let first = if let Some(a0) = &settings.alpha_start {
+        // within the boom's own range it is moved onto the kept one
+        let m = settings.joint_margin;
         for i in 0..n {
-            if a0[i] < lo[i] || a0[i] > hi[i] {
+            if a0[i] < lo[i] - m || a0[i] > hi[i] + m {
                 return Err(crate::Error::Infeasible(format!(
                     "alpha_start: joint {} = {:.4} rad is outside its limits [{:.4}, {:.4}] rad",
                     i + 1,
                     a0[i],
-                    lo[i],
-                    hi[i]
+                    lo[i] - m,
+                    hi[i] + m
                 )));
             }
         }
-        let mut s = Sample::new(red, a0);
+        let a0: Vec<f64> = (0..n).map(|i| a0[i].clamp(lo[i], hi[i])).collect();
+        let mut s = Sample::new(red, &a0);
         sqp::project(&ctx, &mut s, &targets[0]).map_err(|b| {
             crate::Error::Infeasible(format!(
                 "{}: from alpha_start, {}",
@@ -1367,6 +1452,7 @@ pub fn plan(
         coarse_iterations: coarse_stats.iterations,
         qp_time_s: stats.qp_s,
         clarabel_time_s: stats.clarabel_s,
+        warnings: Vec::new(),
         line_search_time_s: stats.line_search_s,
         joint_weights: w.clone(),
     })
@@ -1474,4 +1560,53 @@ pub fn nearest_pose(
         ratio,
         joint: c.map(|c| settings.cylinders[c].joint),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Least distance (rad) of any planned joint angle inside the boom's own
+    /// ranges `lim` (negative: past one).
+    fn least_inside(pl: &Plan, lim: &[[f64; 2]]) -> f64 {
+        pl.alpha
+            .iter()
+            .flat_map(|a| a.iter().zip(lim))
+            .map(|(x, l)| (x - l[0]).min(l[1] - x))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// `planner.joint_margin` keeps every sample that far inside the boom's
+    /// ranges. Seed 1 problem 134 (a line whose far end folds joint 1 up
+    /// to its 1.5 rad limit): planned on the limits (margin 0) a sample
+    /// sits on one; with the margin none comes within it.
+    #[test]
+    fn joint_margin_keeps_every_sample_inside_the_limits() {
+        let mut p = crate::generate::problem(1, 134).unwrap();
+        p.spec.planner.joint_margin = 0.0;
+        let own = PlannerSettings::from_spec(&p.spec).unwrap().joint_limits;
+        let (_, on) = p.plan().unwrap();
+        let d0 = least_inside(&on, &own);
+        assert!(d0.abs() < 1e-6, "margin 0: least distance {d0} rad");
+        let m = 0.01;
+        p.spec.planner.joint_margin = m;
+        let kept = PlannerSettings::from_spec(&p.spec).unwrap();
+        assert_eq!(kept.joint_margin, m);
+        for (k, o) in kept.joint_limits.iter().zip(&own) {
+            assert!((k[0] - o[0] - m).abs() < 1e-12 && (o[1] - k[1] - m).abs() < 1e-12);
+        }
+        let (_, inside) = p.plan().unwrap();
+        let d = least_inside(&inside, &own);
+        assert!(d >= m - 1e-9, "margin {m}: least distance {d} rad");
+    }
+
+    /// A margin that leaves nothing of a joint's range is refused naming
+    /// the key.
+    #[test]
+    fn joint_margin_wider_than_a_range_is_refused() {
+        let mut spec = crate::config::default_boom();
+        spec.planner.joint_margin = 2.0;
+        let e = PlannerSettings::from_spec(&spec).unwrap_err().to_string();
+        assert!(e.contains("planner.joint_margin"), "{e}");
+    }
 }
