@@ -44,6 +44,88 @@ pub const FLEX_STEP_CAP: f64 = 0.99;
 /// the law crawling without removing the elastic part of the excess.
 pub const MIN_FORCE_SCALE: f64 = 0.05;
 
+/// A flexible force peak within this many periods of the first mode from
+/// the start is the onset's transient (the law's first acceleration steps
+/// ringing the boom's modes, model.md 7b): it is answered by slowing the
+/// onset alone ([`onset_slowdown`]).
+pub const ONSET_PERIODS: f64 = 1.0;
+
+/// Share of the onset slow-down's estimate kept as a margin: the onset's
+/// acceleration is capped at `ONSET_STEP (margin - h) / (p - h)` of what it
+/// was.
+pub const ONSET_STEP: f64 = 0.95;
+
+/// Name of the onset's acceleration row ([`onset_slowdown`]).
+pub const ONSET_ROW: &str = "onset acceleration";
+
+/// The local answer to a flexible force excess at the motion's onset: the
+/// peak ratio `peak` (`> margin`) of a cylinder whose holding ratio there
+/// is `holding` (in the peak's direction, model.md 7b) at `t_peak`, within
+/// [`ONSET_PERIODS`] of the first mode's `period` (s) from the start. The
+/// elastic ringing the joints' motion excites grows with the steps of the
+/// law's acceleration `s''` (the quasi-static force rows see only its rigid
+/// part, often a small share of the ringing), so `|s''|` is capped at
+/// `ONSET_STEP (margin - holding) / (peak - holding)` (at most
+/// [`FLEX_STEP_CAP`]) of the largest `|s''|` the law `samples` used up to
+/// a quarter period after the peak, at the grid points `grid` (m) the law
+/// reaches by then, and nowhere else (`cap`, m/s^2 per grid point, only
+/// lowered). Returns false (nothing changed) for a peak outside the onset.
+#[allow(clippy::too_many_arguments)]
+pub fn onset_slowdown(
+    grid: &[f64],
+    samples: &[TimeSample],
+    t_peak: f64,
+    period: f64,
+    peak: f64,
+    holding: f64,
+    margin: f64,
+    cap: &mut [f64],
+) -> bool {
+    if !(period.is_finite() && period > 0.0) || t_peak > ONSET_PERIODS * period || peak <= margin {
+        return false;
+    }
+    let gamma = (ONSET_STEP * (margin - holding) / (peak - holding)).min(FLEX_STEP_CAP);
+    let until = t_peak + 0.25 * period;
+    let within: Vec<&TimeSample> = samples.iter().take_while(|x| x.t <= until).collect();
+    let used = within.iter().map(|x| x.sddot.abs()).fold(0.0, f64::max);
+    let Some(last) = within.last() else {
+        return false;
+    };
+    if !(gamma > 0.0 && used > 0.0) {
+        return false;
+    }
+    for (c, _) in cap.iter_mut().zip(grid).filter(|(_, g)| **g <= last.s) {
+        *c = c.min(gamma * used);
+    }
+    true
+}
+
+/// The force rows of [`with_force_limits`] and, where `cap` is finite, the
+/// onset's acceleration row `|s''| <= cap_k` ([`onset_slowdown`]).
+pub fn with_onset_cap(
+    base: &Constraints,
+    rows: &[ForceRow],
+    margin: f64,
+    scale: Option<&[Vec<f64>]>,
+    cap: &[f64],
+) -> crate::Result<Constraints> {
+    let mut out = with_force_limits(base, rows, margin, scale)?;
+    if cap.iter().any(|c| c.is_finite()) {
+        let n = cap.len();
+        let lo: Vec<f64> = cap.iter().map(|c| -c).collect();
+        out.push_second_order(
+            ConstraintKind::Other,
+            ONSET_ROW,
+            &vec![1.0; n],
+            &vec![0.0; n],
+            &vec![0.0; n],
+            &lo,
+            cap,
+        )?;
+    }
+    Ok(out)
+}
+
 /// The quasi-static force of one cylinder along the grid `s_k` (model.md
 /// 7b): `F_i = a_k s'' + b_k s'^2 + c_k` (N), with the available force
 /// `lo <= F <= hi` (N, retracting negative).
@@ -316,6 +398,8 @@ pub fn retime<H>(
     let mut force_scale = 1.0;
     let mut scale: Vec<Vec<f64>> = vec![vec![1.0; grid.len()]; rows.len()];
     let mut cons = with_force_limits(base, rows, margin, None)?;
+    // m/s^2, the onset's acceleration cap per grid point (infinite: none)
+    let mut accel_cap = vec![f64::INFINITY; grid.len()];
     // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;
@@ -381,6 +465,7 @@ pub fn retime<H>(
         let peak = inverse.peak_ratio.ratio.abs();
         let over = peak > margin * (1.0 + FORCE_TOLERANCE);
         let (kp, jpk) = (inverse.peak_ratio.sample, inverse.peak_ratio.joint);
+        let signed = inverse.peak_ratio.ratio;
         let done = Retimed {
             timed,
             samples,
@@ -392,7 +477,38 @@ pub fn retime<H>(
         if !over {
             return Ok(keep(&mut speculative, done.laws, done));
         }
-        last_excess = Some((peak, done.samples[kp].t, jpk));
+        let t_peak = done.samples[kp].t;
+        last_excess = Some((peak, t_peak, jpk));
+        // an excess in the onset is answered there alone
+        let onset = maker.may_retime() && attempt + 1 < ATTEMPTS && {
+            let s_peak = done.samples[kp].s;
+            let f1 = super::stages::interp(&maker.modes.s, &maker.modes.first, s_peak);
+            let holding = rows.iter().find(|r| r.joint == jpk).map_or(0.0, |r| {
+                let k = grid.partition_point(|&g| g < s_peak).min(grid.len() - 1);
+                if signed >= 0.0 {
+                    r.c[k] / r.hi
+                } else {
+                    r.c[k] / r.lo
+                }
+            });
+            onset_slowdown(
+                grid,
+                &done.samples,
+                t_peak,
+                1.0 / f1,
+                peak,
+                holding,
+                margin,
+                &mut accel_cap,
+            )
+        };
+        if onset {
+            if last_ok.as_ref().is_none_or(|(best, _)| peak < *best) {
+                last_ok = Some((peak, done));
+            }
+            cons = with_onset_cap(base, rows, margin, Some(&scale), &accel_cap)?;
+            continue;
+        }
         if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
             let kept = match last_ok {
                 Some((best, ok)) if best < peak => ok,
@@ -414,7 +530,7 @@ pub fn retime<H>(
         if last_ok.as_ref().is_none_or(|(best, _)| peak < *best) {
             last_ok = Some((peak, done));
         }
-        cons = with_force_limits(base, rows, margin, Some(&scale))?;
+        cons = with_onset_cap(base, rows, margin, Some(&scale), &accel_cap)?;
     }
     if let Some((_, ok)) = last_ok {
         return Ok(keep(&mut speculative, ok.laws, ok));
@@ -468,6 +584,66 @@ mod tests {
             assert!((u - LOADED_SPOOL_SHARE).abs() < 1e-6, "opening {u}");
             assert!(steady_metering(&p, f, sign * v * 1.01).u.abs() > LOADED_SPOOL_SHARE);
         }
+    }
+
+    /// The onset's answer caps `|s''|` where the law runs up to a quarter
+    /// period after the peak, by the excess above the holding ratio, and
+    /// nowhere else; a peak after the onset changes nothing.
+    #[test]
+    fn onset_slowdown_caps_the_acceleration_of_the_onset_alone() {
+        // constant s'' = 0.2 m/s^2 from rest: s = 0.1 t^2
+        let samples: Vec<TimeSample> = (0..=300)
+            .map(|k| {
+                let t = 0.01 * k as f64;
+                TimeSample {
+                    t,
+                    s: 0.1 * t * t,
+                    sdot: 0.2 * t,
+                    sddot: 0.2,
+                }
+            })
+            .collect();
+        let grid: Vec<f64> = (0..=10).map(|k| 0.1 * k as f64).collect();
+        let mut cap = vec![f64::INFINITY; grid.len()];
+        // a peak of 0.90 at 0.6 s where the cylinder holds 0.70, period 2 s
+        assert!(onset_slowdown(
+            &grid, &samples, 0.6, 2.0, 0.90, 0.70, 0.85, &mut cap
+        ));
+        let want = ONSET_STEP * (0.85 - 0.70) / (0.90 - 0.70) * 0.2;
+        // reached by t = 0.6 + 0.5 s: s = 0.121 m, grid points 0 and 0.1
+        for (k, c) in cap.iter().enumerate() {
+            if k <= 1 {
+                assert!((c - want).abs() < 1e-12, "grid {k}: {c}");
+            } else {
+                assert!(c.is_infinite(), "grid {k}: {c}");
+            }
+        }
+        // a smaller excess on the same law never raises it
+        assert!(onset_slowdown(
+            &grid, &samples, 0.6, 2.0, 0.86, 0.70, 0.85, &mut cap
+        ));
+        assert!((cap[0] - want).abs() < 1e-12 && cap[2].is_infinite());
+        let before = cap.clone();
+        assert!(!onset_slowdown(
+            &grid, &samples, 2.5, 2.0, 0.90, 0.70, 0.85, &mut cap
+        ));
+        assert_eq!(cap, before);
+        // the row built from it
+        let mut cons = Constraints::new(grid.clone()).unwrap();
+        let base = cons.clone();
+        cons = with_onset_cap(&base, &[], 0.85, None, &cap).unwrap();
+        let row = cons
+            .second_order()
+            .iter()
+            .find(|r| r.name == ONSET_ROW)
+            .unwrap();
+        assert_eq!(row.hi, cap);
+        assert!(
+            with_onset_cap(&base, &[], 0.85, None, &vec![f64::INFINITY; 11])
+                .unwrap()
+                .second_order()
+                .is_empty()
+        );
     }
 
     /// What `speculate` returned comes back only with the law it was given.
