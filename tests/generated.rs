@@ -246,3 +246,34 @@ fn joints_planned_inside_the_margin_stay_in_range_when_simulated() {
         );
     }
 }
+
+/// Seed 2 problem 176 (a line whose first pose holds cylinder 4 at 80 % of
+/// its retracting force): the onset's acceleration steps rang the boom and
+/// the simulated cylinder 4 reached 85.5 % at t = 0.25 s, above the 0.85
+/// margin (exit 1, 6.05 s motion). The onset's acceleration capped where
+/// the flexible inverse dynamics exceed the margin, it solves (exit 0) with
+/// every plan.csv force ratio within the margin and the motion less than
+/// 10 % longer.
+#[test]
+fn an_onset_force_excess_is_answered_at_the_onset() {
+    let p = problem(2, 176).expect("generator");
+    let (dir, out) = solve(&p);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let worst =
+        common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
+    assert!(
+        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+        "plan.csv force ratio {worst}"
+    );
+    let rep: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
+    )
+    .unwrap();
+    let t = rep["timing"]["duration_s"].as_f64().unwrap();
+    assert!(t < 1.1 * 6.05, "motion {t} s");
+}
