@@ -639,7 +639,7 @@ mod tests {
             .unwrap();
         assert_eq!(row.hi, cap);
         assert!(
-            with_onset_cap(&base, &[], 0.85, None, &vec![f64::INFINITY; 11])
+            with_onset_cap(&base, &[], 0.85, None, &[f64::INFINITY; 11])
                 .unwrap()
                 .second_order()
                 .is_empty()
