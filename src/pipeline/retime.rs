@@ -367,7 +367,9 @@ pub struct Retimed {
 /// checked against `limits` (the untightened constraints with the force
 /// rows) and against the flexible inverse dynamics' force peak. A sampled
 /// excess tightens every limit ([`RECHECK_TARGET`]); a flexible force
-/// excess shrinks the dynamic share of every force row ([`FLEX_STEP`]). When a slower law cannot
+/// excess in the onset caps the onset's acceleration alone
+/// ([`onset_slowdown`]), one later on shrinks the dynamic share of every
+/// force row ([`FLEX_STEP`]). When a slower law cannot
 /// be produced, or every attempt is used, the law of the least peak that met the sampled limits
 /// is kept (a force excess left is then reported by the sampled plan, and the
 /// simulated cylinder forces are judged against the margin).
@@ -519,8 +521,9 @@ pub fn retime<H>(
         // the flexible loads exceed the quasi-static ones: slow the law,
         // shrinking the dynamic share by the excess of the flexible peak
         // (measured from zero: a step measured above the holding force, or
-        // a slow-down local to the peak, were tried on a zigzag path of the
-        // 42 m boom and left the laws slower or the ringing in place)
+        // a slow-down of the force rows local to the peak, were tried on a
+        // zigzag path of the 42 m boom and left the laws slower or the
+        // ringing in place; the onset's excess is answered above)
         force_scale *= FLEX_STEP * (margin / peak).min(FLEX_STEP_CAP);
         for row in &mut scale {
             row.fill(force_scale);
