@@ -82,17 +82,36 @@ fn force_rate(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, u: f64) 
     p.area_a * d[0] - p.area_b * d[1]
 }
 
-/// Half width (spool units) of the bracket tried first around the previous
-/// step's opening: a planned motion moves the opening far less in one step;
-/// where the root lies outside, the search goes on in the rest of the
-/// travel.
-const WARM_BRACKET: f64 = 0.02;
+/// What one step's opening solve hands the next: the opening found, the
+/// slope `d(force rate)/du` (N/s per spool unit) of the last secant there
+/// and the spread `force_rate(1) - force_rate(-1)` (N/s) that scales the
+/// tolerance. The chamber state moves little in one step, so the next root
+/// lies close by on a nearly unchanged slope.
+#[derive(Debug, Clone, Copy, Default)]
+struct Warm {
+    u: f64,
+    slope: f64,
+    span: f64,
+}
+
+/// Secant steps from the warm start before the bracketing search takes
+/// over.
+const SECANT_STEPS: usize = 6;
 
 /// The opening in `[-1, 1]` whose pressure-force rate is `want` (N/s), or
-/// the nearer end of the spool's travel (regula falsi, Illinois variant, on
-/// the increasing `force_rate(u) - want`), started from a bracket of
-/// [`WARM_BRACKET`] around `guess` (the previous step's opening) where that
-/// holds the root.
+/// the nearer end of the spool's travel, to a force rate within `1e-7` of
+/// the spool's span `force_rate(1) - force_rate(-1)`; closed edges (`0`)
+/// when those already meet the rate.
+///
+/// `force_rate(u) - want` increases with `u`. From a warm start (`warm`,
+/// the previous step's opening, slope and span) secant steps from the
+/// previous opening on the previous slope find the root in one or two
+/// evaluations; the span is the previous step's (the tolerance's scale,
+/// refreshed whenever the ends are evaluated), the ends are evaluated only
+/// when an iterate leaves the travel. Without a warm start, or when the
+/// secant does not settle, the ends are evaluated and regula falsi
+/// (Illinois variant) runs on the bracket found.
+#[allow(clippy::too_many_arguments)]
 fn solve_opening(
     p: &HydraulicParams,
     pa: f64,
@@ -100,55 +119,66 @@ fn solve_opening(
     y: f64,
     ydot: f64,
     want: f64,
-    guess: f64,
+    warm: &mut Warm,
 ) -> f64 {
     let h = |u: f64| force_rate(p, pa, pb, y, ydot, u) - want;
+    // the bracket known so far: h(a) < 0 < h(b)
     let (mut a, mut b) = (-1.0, 1.0);
-    let (mut ha, mut hb) = (h(a), h(b));
-    if hb <= 0.0 {
+    let (mut ha, mut hb) = (f64::NAN, f64::NAN);
+    if warm.span > 0.0 && warm.slope > 0.0 {
+        let tol = 1e-7 * warm.span;
+        let (mut u0, mut h0) = (warm.u, h(warm.u));
+        let mut s = warm.slope;
+        for _ in 0..SECANT_STEPS {
+            if h0.abs() <= tol {
+                return closed_or(u0, &h, tol, warm, s);
+            }
+            if h0 < 0.0 {
+                (a, ha) = (u0, h0);
+            } else {
+                (b, hb) = (u0, h0);
+            }
+            let u1 = u0 - h0 / s;
+            if !(u1 > a && u1 < b) {
+                break;
+            }
+            let h1 = h(u1);
+            let s1 = (h1 - h0) / (u1 - u0);
+            if s1 > 0.0 && s1.is_finite() {
+                s = s1;
+            }
+            (u0, h0) = (u1, h1);
+        }
+        warm.slope = s;
+    }
+    // the ends: saturation, and the tolerance's scale
+    let (h_lo, h_hi) = (h(-1.0), h(1.0));
+    warm.span = h_hi - h_lo;
+    if h_hi <= 0.0 {
+        warm.u = 1.0;
         return 1.0;
     }
-    if ha >= 0.0 {
+    if h_lo >= 0.0 {
+        warm.u = -1.0;
         return -1.0;
     }
-    // the force rate to 1e-7 of the full spool's span (the opening to
-    // about 1e-7)
-    let tol = 1e-7 * (hb - ha);
-    // closed edges when that already meets the rate (at rest under a
-    // constant load: the spool stays centred)
-    if h(0.0).abs() <= tol {
-        return 0.0;
+    if !ha.is_finite() {
+        (a, ha) = (-1.0, h_lo);
     }
-    let lo = (guess - WARM_BRACKET).max(-1.0);
-    let hi = (guess + WARM_BRACKET).min(1.0);
-    if lo > -1.0 {
-        let hl = h(lo);
-        if hl.abs() <= tol {
-            return lo;
-        }
-        if hl < 0.0 {
-            (a, ha) = (lo, hl);
-        } else {
-            (b, hb) = (lo, hl);
-        }
+    if !hb.is_finite() {
+        (b, hb) = (1.0, h_hi);
     }
-    if hi < 1.0 && hi < b {
-        let hh = h(hi);
-        if hh.abs() <= tol {
-            return hi;
-        }
-        if hh > 0.0 {
-            (b, hb) = (hi, hh);
-        } else if hi > a {
-            (a, ha) = (hi, hh);
-        }
+    let tol = 1e-7 * warm.span;
+    if warm.slope <= 0.0 || !warm.slope.is_finite() {
+        warm.slope = 0.5 * warm.span;
     }
     let mut side = 0;
     for _ in 0..60 {
         let c = (a * hb - b * ha) / (hb - ha);
         let hc = h(c);
         if hc.abs() <= tol || b - a < 1e-10 {
-            return c;
+            let s = warm.slope;
+            return closed_or(c, &h, tol, warm, s);
         }
         if hc < 0.0 {
             a = c;
@@ -166,7 +196,26 @@ fn solve_opening(
             side = 1;
         }
     }
-    0.5 * (a + b)
+    let c = 0.5 * (a + b);
+    let s = warm.slope;
+    closed_or(c, &h, tol, warm, s)
+}
+
+/// The root `c` found, or closed edges (`0`) when `c` lies near the centre
+/// and the rate at `0` is within `tol` (at rest under a constant load the
+/// spool stays exactly centred); records the warm start of the next step.
+fn closed_or(c: f64, h: &impl Fn(f64) -> f64, tol: f64, warm: &mut Warm, slope: f64) -> f64 {
+    // |h(0) - h(c)| <= 2 tol needs |c| <= 2 tol / slope; the margin covers
+    // a slope smaller near the centre than the secant's
+    let near = 20.0 * tol / slope.max(1e-300);
+    let u = if c != 0.0 && c.abs() <= near.max(1e-9) && h(0.0).abs() <= tol {
+        0.0
+    } else {
+        c
+    };
+    warm.u = u;
+    warm.slope = slope;
+    u
 }
 
 /// The planned chamber state's spool (module docs) of the cylinder `p`
@@ -191,6 +240,7 @@ pub fn metered_spool(
     let mut st: ActuatorState = holding_state(p, f_ref, y0)?;
     let mut fric_prev = friction_force(p, 0.0);
     let mut u = Vec::with_capacity(n);
+    let mut warm = Warm::default();
     for k in 0..n {
         let t = k as f64 * dt;
         let (y, ydot) = stroke(t);
@@ -198,15 +248,7 @@ pub fn metered_spool(
         let rate = force_rate_of(t);
         let target = f_ref + fric;
         let want = rate + (fric - fric_prev) / dt + (target - pressure_force(p, &st)) / RELAX_TIME;
-        let uk = solve_opening(
-            p,
-            st[0],
-            st[1],
-            y,
-            ydot,
-            want,
-            u.last().copied().unwrap_or(0.0),
-        );
+        let uk = solve_opening(p, st[0], st[1], y, ydot, want, &mut warm);
         u.push(uk);
         let d = derivatives(p, &[st[0], st[1], uk], y, ydot, uk);
         st[0] = (st[0] + dt * d[0]).max(0.0);
@@ -257,6 +299,66 @@ mod tests {
         // one at the end
         let (va, _) = chamber_volumes(&p, y0 + v * dur);
         assert!(va > 0.0 && ss.p_a > 10.0e5, "{}", ss.p_a);
+    }
+
+    /// The warm-started secant finds the same opening as a plain bisection
+    /// of the increasing force rate, to the solve's tolerance, from a cold
+    /// start and from the previous root of a nearby state, and the ends
+    /// of the travel where the rate asked for lies beyond them.
+    #[test]
+    fn warm_secant_finds_the_bisection_root() {
+        let p = params();
+        let bisect = |pa: f64, pb: f64, y: f64, yd: f64, want: f64| {
+            let h = |u: f64| force_rate(&p, pa, pb, y, yd, u) - want;
+            let (mut a, mut b) = (-1.0f64, 1.0f64);
+            if h(b) <= 0.0 {
+                return 1.0;
+            }
+            if h(a) >= 0.0 {
+                return -1.0;
+            }
+            for _ in 0..200 {
+                let c = 0.5 * (a + b);
+                if h(c) < 0.0 {
+                    a = c;
+                } else {
+                    b = c;
+                }
+            }
+            0.5 * (a + b)
+        };
+        let mut warm = Warm::default();
+        let mut checked = 0;
+        for k in 0..400 {
+            let x = f64::from(k) / 400.0;
+            // pressures, stroke and rate drifting along, the wanted rate
+            // sweeping through both edges' ranges and past the ends
+            let (pa, pb) = (40e5 + 120e5 * x, 150e5 - 100e5 * x);
+            let (y, yd) = (3.2 + 0.5 * x, 0.05 * (6.0 * x).sin());
+            let lo = force_rate(&p, pa, pb, y, yd, -1.0);
+            let span = force_rate(&p, pa, pb, y, yd, 1.0) - lo;
+            let want = lo + span * (0.5 + 0.6 * (9.0 * x).sin());
+            let reference = bisect(pa, pb, y, yd, want);
+            for start in [None, Some(warm)] {
+                let mut w = start.unwrap_or_default();
+                let u = solve_opening(&p, pa, pb, y, yd, want, &mut w);
+                let r = force_rate(&p, pa, pb, y, yd, u) - want;
+                if reference.abs() < 1.0 {
+                    assert!(
+                        r.abs() <= 2e-7 * span,
+                        "k {k}: rate off by {r} (span {span})"
+                    );
+                    assert!((u - reference).abs() < 1e-4, "k {k}: {u} vs {reference}");
+                    checked += 1;
+                } else {
+                    assert_eq!(u, reference, "k {k}: saturated");
+                }
+                if start.is_some() {
+                    warm = w;
+                }
+            }
+        }
+        assert!(checked > 200, "{checked} interior roots");
     }
 
     /// At rest with a constant planned force the spool stays closed.

@@ -83,8 +83,29 @@ impl JointTrajectory {
     /// fraction `s` in `[0, 1)`, or `Err(k)`, the sample held before the
     /// start (`k = 0`) or after the end (`k = n - 1`).
     fn locate(&self, t: f64) -> Result<(usize, f64), usize> {
+        self.located(t, self.t.partition_point(|&x| x <= t))
+    }
+
+    /// [`JointTrajectory::locate`] walking from `hint`'s last index (the
+    /// first sample after the previous `t`) instead of bisecting: a few
+    /// comparisons for times that move forward in small steps (the planned
+    /// chamber state's grid), the same answer.
+    fn locate_from(&self, t: f64, hint: &std::cell::Cell<usize>) -> Result<(usize, f64), usize> {
         let n = self.t.len();
-        let k = self.t.partition_point(|&x| x <= t);
+        let mut k = hint.get().min(n);
+        while k < n && self.t[k] <= t {
+            k += 1;
+        }
+        while k > 0 && self.t[k - 1] > t {
+            k -= 1;
+        }
+        hint.set(k);
+        self.located(t, k)
+    }
+
+    /// `locate`'s answer from `k`, the number of samples at or before `t`.
+    fn located(&self, t: f64, k: usize) -> Result<(usize, f64), usize> {
+        let n = self.t.len();
         if k == 0 || n == 1 {
             return Err(0);
         }
@@ -119,7 +140,17 @@ impl JointTrajectory {
     /// same cubic Hermite interpolation as [`JointTrajectory::eval`], at rest
     /// outside the plan's span.
     pub fn joint_at(&self, t: f64, i: usize) -> (f64, f64) {
-        let (a, s) = match self.locate(t) {
+        self.joint_located(self.locate(t), i)
+    }
+
+    /// [`JointTrajectory::joint_at`] with the search walking from `hint`
+    /// ([`JointTrajectory::locate_from`]).
+    fn joint_at_from(&self, t: f64, i: usize, hint: &std::cell::Cell<usize>) -> (f64, f64) {
+        self.joint_located(self.locate_from(t, hint), i)
+    }
+
+    fn joint_located(&self, at: Result<(usize, f64), usize>, i: usize) -> (f64, f64) {
+        let (a, s) = match at {
             Ok(x) => x,
             Err(k) => return (self.alpha[k][i], 0.0),
         };
@@ -136,7 +167,16 @@ impl JointTrajectory {
     /// Joint `i`'s planned force (N, or N m) at time `t` (s), linear between
     /// samples as in [`JointTrajectory::eval`], held outside the span.
     pub fn force_at(&self, t: f64, i: usize) -> f64 {
-        match self.locate(t) {
+        self.force_located(self.locate(t), i)
+    }
+
+    /// [`JointTrajectory::force_at`] with the search walking from `hint`.
+    fn force_at_from(&self, t: f64, i: usize, hint: &std::cell::Cell<usize>) -> f64 {
+        self.force_located(self.locate_from(t, hint), i)
+    }
+
+    fn force_located(&self, at: Result<(usize, f64), usize>, i: usize) -> f64 {
+        match at {
             Ok((a, s)) => (1.0 - s) * self.force_ff[a][i] + s * self.force_ff[a + 1][i],
             Err(k) => self.force_ff[k][i],
         }
@@ -501,20 +541,26 @@ fn planned_chambers(
         .iter()
         .enumerate()
         .map(|(i, d)| match d {
-            Drive::Hydraulic { geo, params, .. } => metered_spool(
-                params,
-                end,
-                |t| {
-                    let (a, ad) = plan.joint_at(t, i);
-                    let (y, r) = geo.length_and_arm(a);
-                    (y, r * ad)
-                },
-                |t| plan.force_at(t, i),
-                |t| {
-                    (plan.force_at(t + 0.5 * window, i) - plan.force_at(t - 0.5 * window, i))
-                        / window
-                },
-            )
+            Drive::Hydraulic { geo, params, .. } => {
+                // the table's times only move forward: the sample searches
+                // walk on from where the last one ended
+                let hints: [std::cell::Cell<usize>; 4] = Default::default();
+                metered_spool(
+                    params,
+                    end,
+                    |t| {
+                        let (a, ad) = plan.joint_at_from(t, i, &hints[0]);
+                        let (y, r) = geo.length_and_arm(a);
+                        (y, r * ad)
+                    },
+                    |t| plan.force_at_from(t, i, &hints[1]),
+                    |t| {
+                        (plan.force_at_from(t + 0.5 * window, i, &hints[2])
+                            - plan.force_at_from(t - 0.5 * window, i, &hints[3]))
+                            / window
+                    },
+                )
+            }
             .map(Some)
             .map_err(|e| {
                 crate::Error::Infeasible(format!("{} at the first pose: {e}", model.link_name(i)))
