@@ -3,9 +3,10 @@
 
 use super::dop853::Dop853;
 use super::integrator::{Integrator, IntegratorSettings, OdeSystem};
-use super::{Trajectory, integrate};
-use crate::model::dynamics::{energies, forward};
+use super::{Trajectory, integrate_observed};
+use crate::model::dynamics::{elastic_energy, energies, forward, gravity_energy};
 use crate::model::{Model, Workspace};
+use std::cell::RefCell;
 
 /// A free swing and its energy record.
 #[derive(Debug, Clone)]
@@ -48,6 +49,21 @@ pub fn state_name(model: &Model, k: usize) -> String {
     format!("y[{k}]")
 }
 
+/// `T = 1/2 z'^T M z'` (J) from the row-major mass matrix `mass`, summed as
+/// [`energies`] sums it.
+fn kinetic_energy(mass: &[f64], zd: &[f64]) -> f64 {
+    let nd = zd.len();
+    let mut t = 0.0;
+    for r in 0..nd {
+        let mut s = 0.0;
+        for k in 0..nd {
+            s += mass[r * nd + k] * zd[k];
+        }
+        t += 0.5 * zd[r] * s;
+    }
+    t
+}
+
 /// Unactuated, undamped-as-given motion from rest at `alpha0` with `q = 0`,
 /// on DOP853 with `settings` (see [`free_swing_with`]).
 pub fn free_swing(
@@ -75,18 +91,26 @@ pub fn free_swing_with(
     integrator: &mut dyn Integrator,
 ) -> crate::Result<FreeSwing> {
     let nd = model.ndof;
-    let mut ws = Workspace::new(model);
+    // The workspace of the last right-hand side and the state it was
+    // evaluated at: the integrators evaluate `f` at an output state just
+    // before handing it out (ROS34PW2 lands on every output time), so its
+    // mass matrix gives `T = 1/2 z'^T M z'` there without a second
+    // assembly.
+    let ws = RefCell::new(Workspace::new(model));
+    let last = RefCell::new(vec![f64::NAN; 2 * nd]);
     let tau = vec![0.0; model.n];
     let mut y0 = model.pack(alpha0, &[]);
     y0.extend(std::iter::repeat_n(0.0, nd));
     let rhs = |_t: f64, y: &[f64], dy: &mut [f64]| {
         let (z, zd) = y.split_at(nd);
+        let mut ws = ws.borrow_mut();
         if forward(model, &mut ws, z, zd, &tau) {
             dy[..nd].copy_from_slice(zd);
             dy[nd..].copy_from_slice(&ws.zdd);
         } else {
             dy.iter_mut().for_each(|v| *v = f64::NAN);
         }
+        last.borrow_mut().copy_from_slice(y);
     };
     let names = |k: usize| state_name(model, k);
     // Error scales as in the coupled run (`atol * scale` absolute): joint
@@ -103,7 +127,26 @@ pub fn free_swing_with(
             }
         })
         .collect();
-    let traj = integrate(
+    // total energy T + U_e + U_g at each output state
+    let mut energy = Vec::new();
+    let mut spare = Workspace::new(model);
+    let mut observe = |_t: f64, y: &[f64]| {
+        let (z, zd) = y.split_at(nd);
+        let same = last
+            .borrow()
+            .iter()
+            .zip(y)
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+        let e = if same {
+            let ws = ws.borrow();
+            kinetic_energy(&ws.mass, zd) + elastic_energy(model, z) + gravity_energy(model, z)
+        } else {
+            let (t, ue, ug) = energies(model, &mut spare, z, zd);
+            t + ue + ug
+        };
+        energy.push(e);
+    };
+    let traj = integrate_observed(
         integrator,
         &mut Mechanical(rhs, nd),
         0.0,
@@ -112,16 +155,8 @@ pub fn free_swing_with(
         &y0,
         &scale,
         &names,
+        &mut observe,
     )?;
-    let mut ws = Workspace::new(model);
-    let energy: Vec<f64> = traj
-        .y
-        .iter()
-        .map(|y| {
-            let (t, ue, ug) = energies(model, &mut ws, &y[..nd], &y[nd..]);
-            t + ue + ug
-        })
-        .collect();
     let e0 = energy[0];
     let relative_drift =
         energy.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max) / model.characteristic_energy();

@@ -62,6 +62,37 @@ pub fn integrate(
     scale: &[f64],
     names: &dyn Fn(usize) -> String,
 ) -> crate::Result<Trajectory> {
+    integrate_observed(
+        integrator,
+        sys,
+        t0,
+        t1,
+        dt_out,
+        y0,
+        scale,
+        names,
+        &mut |_, _| {},
+    )
+}
+
+/// [`integrate`], calling `observe(t, y)` at each output time as the
+/// integrator reaches it (before its next right-hand side): what a caller
+/// derives from the output state can use what the system computed there.
+///
+/// # Errors
+/// As [`integrate`].
+#[allow(clippy::too_many_arguments)]
+pub fn integrate_observed(
+    integrator: &mut dyn Integrator,
+    sys: &mut dyn integrator::OdeSystem,
+    t0: f64,
+    t1: f64,
+    dt_out: f64,
+    y0: &[f64],
+    scale: &[f64],
+    names: &dyn Fn(usize) -> String,
+    observe: &mut dyn FnMut(f64, &[f64]),
+) -> crate::Result<Trajectory> {
     integrator.settings().validate()?;
     let mut t = Vec::new();
     let mut y = Vec::new();
@@ -75,6 +106,7 @@ pub fn integrate(
             &mut |tk, yk| {
                 t.push(tk);
                 y.push(yk.to_vec());
+                observe(tk, yk);
                 watch.tick(tk)
             },
         )
