@@ -40,8 +40,12 @@ use crate::hydraulics::actuator::{
 };
 
 /// s, step of the planned chamber state's integration (explicit Euler on
-/// the pressures, the force constraint solved at every step).
-pub const STEP: f64 = 1.0e-3;
+/// the pressures, the force constraint solved at every step). The
+/// chambers' own time constant `V / (beta dQ/dp)` is tens of milliseconds
+/// over most of the stroke; the force constraint holds the differential
+/// mode, so the step only has to resolve the common mode's build-up and
+/// the opening's course, which the spool's lag smooths further.
+pub const STEP: f64 = 2.0e-3;
 
 /// s, time constant with which the planned chamber state's pressure force
 /// is pulled back onto the planned force (leakage and the Euler steps'
