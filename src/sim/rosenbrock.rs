@@ -117,6 +117,9 @@ struct IterMatrix {
     nd: Option<usize>,
     /// `W` (full) or its rows below the first `nd` (mechanical).
     jac: DMatrix<f64>,
+    /// `jac` row by row (row-major, `jac.ncols()` a row): the products
+    /// `W x` of every stage's solve and of the `f_t` secant read rows.
+    rows: Vec<f64>,
     /// Scratch for the matrix to factorise.
     w: DMatrix<f64>,
     lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
@@ -135,6 +138,7 @@ impl IterMatrix {
         Self {
             nd,
             jac: DMatrix::zeros(rows, n),
+            rows: vec![0.0; rows * n],
             w: DMatrix::zeros(rows, rows),
             lu: None,
             h: 0.0,
@@ -160,14 +164,23 @@ impl IterMatrix {
         f1: &mut [f64],
     ) -> usize {
         self.lu = None;
-        let Some(nd) = self.nd else {
-            return jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.jac);
+        let n_eval = match self.nd {
+            None => jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.jac),
+            Some(nd) => {
+                let n = y.len();
+                // the system's Jacobian may fill only its nonzero blocks
+                self.full.fill(0.0);
+                let n_eval = jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.full);
+                self.jac.copy_from(&self.full.rows(nd, n - nd));
+                n_eval
+            }
         };
-        let n = y.len();
-        // the system's Jacobian may fill only its nonzero blocks
-        self.full.fill(0.0);
-        let n_eval = jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.full);
-        self.jac.copy_from(&self.full.rows(nd, n - nd));
+        let n = self.jac.ncols();
+        for (r, row) in self.rows.chunks_exact_mut(n).enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = self.jac[(r, c)];
+            }
+        }
         n_eval
     }
 
@@ -204,11 +217,12 @@ impl IterMatrix {
             return lu.solve_mut(k);
         };
         let gh = gamma * self.h;
-        let m = self.tmp.len();
-        for r in 0..m {
+        let n = self.jac.ncols();
+        let kz = &k.as_slice()[..nd];
+        for (r, row) in self.rows.chunks_exact(n).enumerate() {
             let mut v = 0.0;
-            for c in 0..nd {
-                v += self.jac[(r, c)] * k[c];
+            for (a, b) in row[..nd].iter().zip(kz) {
+                v += a * b;
             }
             self.tmp[r] = k[nd + r] + gh * v;
         }
@@ -218,7 +232,7 @@ impl IterMatrix {
         for c in 0..nd {
             k[c] += gh * self.tmp[c];
         }
-        for r in 0..m {
+        for r in 0..self.tmp.len() {
             k[nd + r] = self.tmp[r];
         }
         true
@@ -226,10 +240,11 @@ impl IterMatrix {
 
     /// `(W x)_r`.
     fn apply(&self, x: &[f64], r: usize) -> f64 {
+        let row = |r: usize| &self.rows[r * x.len()..(r + 1) * x.len()];
         match self.nd {
-            None => (0..x.len()).map(|c| self.jac[(r, c)] * x[c]).sum(),
+            None => row(r).iter().zip(x).map(|(a, b)| a * b).sum(),
             Some(nd) if r < nd => x[nd + r],
-            Some(nd) => (0..x.len()).map(|c| self.jac[(r - nd, c)] * x[c]).sum(),
+            Some(nd) => row(r - nd).iter().zip(x).map(|(a, b)| a * b).sum(),
         }
     }
 }
