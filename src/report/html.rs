@@ -309,22 +309,7 @@ pub fn geometry(boom: &BoomDraw, z: &[f64], mag: f64) -> Geometry {
         let q: Vec<f64> = (0..l.modes).map(|p| mag * z[l.offset + 1 + p]).collect();
         let (c, s) = (theta.cos(), theta.sin());
         let pts: Vec<[f64; 2]> = (0..l.x.len())
-            .map(|k| {
-                let mut u = 0.0;
-                let mut v = 0.0;
-                for a in 0..l.modes {
-                    let sa: f64 = (0..l.modes).map(|b| l.g[k][a * l.modes + b] * q[b]).sum();
-                    u -= 0.5 * sa * q[a];
-                    v += l.phi[k][a] * q[a];
-                }
-                let r = if boom.paper && k + 1 == l.x.len() {
-                    [l.length, 0.0]
-                } else {
-                    [l.x[k] + u, v]
-                };
-                let d = rotate(c, s, r);
-                [o[0] + d[0], o[1] + d[1]]
-            })
+            .map(|k| link_point(l, k, &q, boom.paper, (c, s), o))
             .collect();
         for cy in boom.cylinders.iter().filter(|cy| cy.joint == g.theta.len()) {
             let pa = rotate((theta - alpha).cos(), (theta - alpha).sin(), cy.a);
@@ -341,6 +326,55 @@ pub fn geometry(boom: &BoomDraw, z: &[f64], mag: f64) -> Geometry {
         }
     }
     g
+}
+
+/// Point `k` of link `l`'s drawing table, the link's own frame at `o`
+/// rotated by `(cos, sin)` of its angle, with the modal coordinates `q`
+/// (already magnified).
+#[inline]
+fn link_point(
+    l: &LinkDraw,
+    k: usize,
+    q: &[f64],
+    paper: bool,
+    cs: (f64, f64),
+    o: [f64; 2],
+) -> [f64; 2] {
+    let mut u = 0.0;
+    let mut v = 0.0;
+    for a in 0..l.modes {
+        let sa: f64 = (0..l.modes).map(|b| l.g[k][a * l.modes + b] * q[b]).sum();
+        u -= 0.5 * sa * q[a];
+        v += l.phi[k][a] * q[a];
+    }
+    let r = if paper && k + 1 == l.x.len() {
+        [l.length, 0.0]
+    } else {
+        [l.x[k] + u, v]
+    };
+    let d = rotate(cs.0, cs.1, r);
+    [o[0] + d[0], o[1] + d[1]]
+}
+
+/// The joints of [`geometry`] (`Geometry::joints`: joint 1, the link ends
+/// and the tip) without the links' drawing points: each link's end point
+/// only, the same arithmetic.
+pub fn joint_points(boom: &BoomDraw, z: &[f64], mag: f64) -> Vec<[f64; 2]> {
+    let mut o = boom.base;
+    let mut theta = 0.0;
+    let mut joints = vec![o];
+    for l in &boom.links {
+        theta += z[l.offset];
+        let q: Vec<f64> = (0..l.modes).map(|p| mag * z[l.offset + 1 + p]).collect();
+        if let Some(k) = l.x.len().checked_sub(1) {
+            o = link_point(l, k, &q, boom.paper, (theta.cos(), theta.sin()), o);
+        }
+        joints.push(o);
+        if !boom.paper {
+            theta += l.tip_slope.iter().zip(&q).map(|(a, b)| a * b).sum::<f64>();
+        }
+    }
+    joints
 }
 
 /// The boom as the page and `tip.svg` draw it.
@@ -913,8 +947,7 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
         let cl: Vec<f64> = sim_z
             .iter()
             .map(|z| {
-                let g = geometry(&boom, z, 1.0);
-                g.joints[1..n]
+                joint_points(&boom, z, 1.0)[1..n]
                     .iter()
                     .map(|p| p[1] - spec.ground_y)
                     .fold(f64::INFINITY, f64::min)
@@ -1296,6 +1329,46 @@ mod tests {
         assert_eq!(r.len(), MAX_FRAMES);
         assert_eq!((r[0], *r.last().unwrap()), (0, 10_000));
         assert_eq!(frame_rows(5, MAX_FRAMES), vec![0, 1, 2, 3, 4]);
+    }
+
+    /// The clearance plot's joint points are the drawing's joints, bit for
+    /// bit, on both kinematics, with the links bent.
+    #[test]
+    fn joint_points_are_the_drawings_joints() {
+        let mut paper: crate::config::BoomSpec =
+            toml::from_str(include_str!("../../problems/paper-2arm/boom.toml")).unwrap();
+        paper.links.iter_mut().for_each(|l| l.modes = 3);
+        for spec in [crate::config::default_boom(), paper] {
+            let model = Model::new(&spec).unwrap();
+            let boom = boom_draw(&spec, &model);
+            let z: Vec<f64> = (0..model.ndof)
+                .map(|k| {
+                    if model.is_joint(k) {
+                        0.3 - 0.1 * k as f64
+                    } else {
+                        0.02 * (k as f64).sin()
+                    }
+                })
+                .collect();
+            for mag in [1.0, 25.0] {
+                let g = geometry(&boom, &z, mag);
+                let j = joint_points(&boom, &z, mag);
+                assert_eq!(j.len(), model.n + 1);
+                let bits = |v: &[[f64; 2]]| -> Vec<u64> {
+                    v.iter()
+                        .flat_map(|p| [p[0].to_bits(), p[1].to_bits()])
+                        .collect()
+                };
+                assert_eq!(bits(&j), bits(&g.joints), "{}", spec.name);
+                // bent: the tip is not where the straight links put it
+                let rigid: Vec<f64> = (0..model.ndof)
+                    .map(|k| if model.is_joint(k) { z[k] } else { 0.0 })
+                    .collect();
+                let r = joint_points(&boom, &rigid, mag);
+                let (a, b) = (j[model.n], r[model.n]);
+                assert!((a[0] - b[0]).hypot(a[1] - b[1]) > 1e-3, "{}", spec.name);
+            }
+        }
     }
 
     #[test]
