@@ -164,6 +164,40 @@ fn certified_problems_solve_through_the_binary() {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
+/// Seed 1 problem 70 (a certified-feasible problem whose simulated tip
+/// error is mostly the boom's bending under the motion's inertia): without
+/// the dynamic deflection compensation its RMS tip error was 0.0405 m
+/// against the bar of 0.0320 m (0.1 % of the reach); with it (the default)
+/// 0.0229 m. Both runs go through the binary, the one without by
+/// `[simulation] deflection_compensation = false` in the boom file.
+#[test]
+fn dynamic_deflection_compensation_brings_a_miss_within_the_bar() {
+    let p = problem(SEED, 70).expect("generator");
+    assert!(feasible(&p), "problem 70 is certified");
+    let bar = 1e-3 * p.reach();
+    let rms = |p: &Problem| {
+        let (dir, out) = solve(p);
+        let rep: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
+        )
+        .unwrap();
+        (
+            out.status.code(),
+            rep["tip_error"]["rms_m"].as_f64().unwrap(),
+        )
+    };
+    let (code, on) = rms(&p);
+    assert_eq!(code, Some(0), "solves within its tolerances");
+    assert!(on <= 0.85 * bar, "RMS {on:.4} m, bar {bar:.4} m");
+    let mut off = p.clone();
+    off.spec.simulation.deflection_compensation = false;
+    let (_, was) = rms(&off);
+    assert!(
+        was > bar,
+        "without the compensation RMS {was:.4} m, bar {bar:.4} m"
+    );
+}
+
 #[test]
 fn infeasible_kinds_are_refused_with_the_certificate() {
     for kind in [Kind::OutOfReach, Kind::BelowGround, Kind::Unholdable] {

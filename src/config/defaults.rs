@@ -83,6 +83,10 @@ pub const ACTIVE_DAMPING: f64 = 0.0;
 /// place where the planned force falls at the stop and creeps back at the
 /// position loop's crossover (docs/decisions.md).
 pub const COMPRESSION_FEEDFORWARD: bool = true;
+/// `[simulation] deflection_compensation`: the joint reference is corrected
+/// by the least joint change that cancels the planned motion's
+/// quasi-static inertial tip deflection ([`crate::control::deflection`]).
+pub const DEFLECTION_COMPENSATION: bool = true;
 /// s, `[simulation] dt_output`: output sample step.
 pub const DT_OUTPUT: f64 = 0.01;
 /// s, `[simulation] settle`: window simulated after the motion.
@@ -176,6 +180,9 @@ pub(super) fn active_damping() -> f64 {
 }
 pub(super) fn compression_feedforward() -> bool {
     COMPRESSION_FEEDFORWARD
+}
+pub(super) fn deflection_compensation() -> bool {
+    DEFLECTION_COMPENSATION
 }
 pub(super) fn dt_output() -> f64 {
     DT_OUTPUT

@@ -387,6 +387,11 @@ pub struct SimulationSpec {
     /// true.
     #[serde(default = "defaults::compression_feedforward")]
     pub compression_feedforward: bool,
+    /// Correct the joint reference the controller tracks by the least joint
+    /// change that cancels the planned motion's quasi-static inertial tip
+    /// deflection ([`crate::control::deflection`]); default true.
+    #[serde(default = "defaults::deflection_compensation")]
+    pub deflection_compensation: bool,
     /// Initial deflection of the simulation: `static` (the static
     /// equilibrium at the first pose, the default) or `straight` (`q = 0`,
     /// the seed paper's example: it gives angles and zero velocities only).
@@ -462,6 +467,7 @@ impl Default for SimulationSpec {
             pressure_feedback: defaults::pressure_feedback(),
             active_damping: defaults::ACTIVE_DAMPING,
             compression_feedforward: defaults::compression_feedforward(),
+            deflection_compensation: defaults::deflection_compensation(),
             start: StartDeflection::Static,
             seed_spring: false,
             model_error: None,

@@ -27,6 +27,7 @@
 
 pub mod chamber;
 pub mod damping;
+pub mod deflection;
 pub mod feedforward;
 pub mod gains;
 pub mod seed;

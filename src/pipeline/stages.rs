@@ -570,14 +570,100 @@ pub fn reference(
         };
         force_ff.push(ff);
     }
+    let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
+    let (mut alpha, mut alpha_dot, mut alpha_ddot) = (
+        motion.alpha.clone(),
+        motion.alpha_dot.clone(),
+        motion.alpha_ddot.clone(),
+    );
+    if let Some(c) = deflection_correction(run, ws, pl, &t, motion)? {
+        for k in 0..m {
+            for i in 0..n {
+                alpha[k][i] += c.d[k][i];
+                alpha_dot[k][i] += c.d_dot[k][i];
+                alpha_ddot[k][i] += c.d_ddot[k][i];
+            }
+        }
+    }
     Ok(JointTrajectory {
-        t: samples.iter().map(|s| s.t).collect(),
-        alpha: motion.alpha.clone(),
-        alpha_dot: motion.alpha_dot.clone(),
-        alpha_ddot: motion.alpha_ddot.clone(),
+        t,
+        alpha,
+        alpha_dot,
+        alpha_ddot,
         tip,
         force_ff,
     })
+}
+
+/// The dynamic deflection compensation of the reference
+/// ([`crate::control::deflection`], `[simulation] deflection_compensation`):
+/// the smoothed least-norm joint change cancelling the planned motion's
+/// quasi-static inertial tip deflection on the law's samples, scaled to the
+/// joint ranges and the joint and stroke speed limits. `None` when it is
+/// off, the boom is rigid, or the first frequency is not defined.
+fn deflection_correction(
+    run: &Run,
+    ws: &mut Workspace,
+    pl: &Plan,
+    t: &[f64],
+    motion: &JointSeries,
+) -> crate::Result<Option<crate::control::deflection::Smoothed>> {
+    use crate::control::deflection::{InertialDeflection, Limits, smooth};
+    let Run {
+        model, act, spec, ..
+    } = *run;
+    let m = t.len();
+    if !spec.simulation.deflection_compensation || model.n_modal() == 0 || m < 3 {
+        return Ok(None);
+    }
+    // the triangle's half-width: the longest first-mode period along the plan
+    let nz = pl.z_static.len();
+    let f1 = [0, nz / 2, nz.saturating_sub(1)]
+        .iter()
+        .filter_map(|&k| pl.z_static.get(k))
+        .map(|z| first_frequencies(model, &act.cylinders, ws, z).0)
+        .fold(f64::INFINITY, f64::min);
+    if !(f1.is_finite() && f1 > 0.0) {
+        return Ok(None);
+    }
+    let mut ev = InertialDeflection::new(model);
+    let mut raw = Vec::with_capacity(m);
+    for k in 0..m {
+        raw.push(if k + 1 == m {
+            vec![0.0; model.n]
+        } else {
+            ev.at(
+                &motion.alpha[k],
+                &motion.alpha_dot[k],
+                &motion.alpha_ddot[k],
+            )?
+            .correction()
+        });
+    }
+    let range: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
+    let tl = timing_limits(spec);
+    let stroke = (0..model.n)
+        .map(|i| {
+            tl.cylinders.get(i).copied().flatten().map(|c| {
+                let g = c.geometry;
+                let arm: Box<dyn Fn(f64) -> f64> = Box::new(move |a| g.moment_arm(a));
+                (arm, c.max_extend_speed, c.max_retract_speed)
+            })
+        })
+        .collect();
+    let limits = Limits {
+        range: &range,
+        joint_speed: &tl.joint_speed,
+        stroke,
+    };
+    Ok(Some(smooth(
+        t,
+        &raw,
+        1.0 / f1,
+        &motion.alpha,
+        &motion.alpha_dot,
+        &limits,
+    )))
 }
 
 /// Stage 4: the sampled plan: joint motion, static deflection, strokes,
