@@ -57,7 +57,9 @@ fn pose_shows_the_term_damping_the_first_mode() {
 /// and the creep does not grow (the deviation from the planned load
 /// pressure is filtered, not the load pressure): measured 35.8 / 23.5 mm
 /// without, 19.2 / 21.6 mm with the gain 2 (filtering the load pressure
-/// itself it was 36.5 / 54.9 mm).
+/// itself it was 36.5 / 54.9 mm). Measured without the dynamic deflection
+/// compensation, which cuts the ringing by itself (19.1 mm without the
+/// term, 13.1 mm with).
 #[test]
 fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
     let d = tempfile::tempdir().unwrap();
@@ -66,7 +68,11 @@ fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
         let o = run(
             d.path(),
             name,
-            &boom_with(g),
+            &boom_with(g).replacen(
+                "[simulation]",
+                "[simulation]\ndeflection_compensation = false",
+                1,
+            ),
             &[
                 "solve",
                 "problems/pump-42m5-slab/path.csv",

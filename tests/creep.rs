@@ -12,12 +12,13 @@ use std::path::Path;
 use boomplan::config::{Profile, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 
-fn creep_m(problem: &str, compression: bool) -> f64 {
+fn creep_m(problem: &str, compression: bool, deflection: bool) -> f64 {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("problems")
         .join(problem);
     let mut spec = load_boom(&dir.join("boom.toml")).unwrap();
     spec.simulation.compression_feedforward = compression;
+    spec.simulation.deflection_compensation = deflection;
     let mut o = SolveOptions::from_spec(&spec);
     o.profile = Profile::Shaped;
     let out = solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap();
@@ -32,11 +33,13 @@ fn creep_m(problem: &str, compression: bool) -> f64 {
 /// stroke: smaller with the term (measured 2.2 mm without, 1.2 mm with the
 /// planned chamber state's feed-forward, which the term switches on too;
 /// 0.26 mm with the steady-metering feed-forward alone, 6.8 / 1.1 mm with
-/// the joints-held three-hump EI, which stopped more abruptly).
+/// the joints-held three-hump EI, which stopped more abruptly). Measured
+/// without the dynamic deflection compensation, which takes most of the
+/// lost stroke away by itself (0.87 mm without the term, 0.2 mm with).
 #[test]
 fn compression_feedforward_removes_the_creep_of_the_28m_boom() {
-    let off = creep_m("pump-28m4", false);
-    let on = creep_m("pump-28m4", true);
+    let off = creep_m("pump-28m4", false, false);
+    let on = creep_m("pump-28m4", true, false);
     assert!(off > 0.0015, "without the term the tip creeps ({off} m)");
     assert!(on < 0.0015, "with it the creep is small ({on} m)");
     assert!(1.5 * on < off, "{on} m vs {off} m");
@@ -47,7 +50,7 @@ fn compression_feedforward_removes_the_creep_of_the_28m_boom() {
 #[test]
 fn five_section_problems_creep_at_most_5_mm() {
     for p in ["pump-42m5-slab", "pump-42m5-column", "pump-42m5-wall"] {
-        let c = creep_m(p, true);
+        let c = creep_m(p, true, true);
         assert!(c <= 0.005, "{p}: creep {c} m");
     }
 }
