@@ -197,7 +197,7 @@ impl Deflection {
         let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
         let (a, b, d) = (dot(jx, jx), dot(jx, jy), dot(jy, jy));
         let det = a * d - b * b;
-        if !(det > 1e-12 * (a * d).max(f64::MIN_POSITIVE)) {
+        if det.is_nan() || det <= 1e-12 * (a * d).max(f64::MIN_POSITIVE) {
             return vec![0.0; jx.len()];
         }
         // w = (J J^T)^-1 (-dp)
@@ -208,6 +208,10 @@ impl Deflection {
     }
 }
 
+/// A joint's moment arm `r(alpha)` (m/rad) and its extend and retract
+/// stroke speed limits (m/s).
+pub type StrokeLimit<'a> = (Box<dyn Fn(f64) -> f64 + 'a>, f64, f64);
+
 /// The limits the compensated reference keeps (per joint; `None` where
 /// there is none).
 pub struct Limits<'a> {
@@ -217,7 +221,7 @@ pub struct Limits<'a> {
     pub joint_speed: &'a [Option<f64>],
     /// Per joint: moment arm `r(alpha)` (m/rad) and the extend and retract
     /// stroke speed limits (m/s).
-    pub stroke: Vec<Option<(Box<dyn Fn(f64) -> f64 + 'a>, f64, f64)>>,
+    pub stroke: Vec<Option<StrokeLimit<'a>>>,
 }
 
 /// The smoothed correction on the samples: `d_alpha`, `d_alpha'`,
@@ -230,8 +234,12 @@ pub struct Smoothed {
     pub d_dot: Vec<Vec<f64>>,
     /// rad/s^2.
     pub d_ddot: Vec<Vec<f64>>,
-    /// The factor (0..=1) the correction was scaled by.
+    /// The factor (0..=1) the whole correction was scaled by after the
+    /// local scale.
     pub scale: f64,
+    /// The least per-sample room before the local scale (1: no limit was
+    /// in the way).
+    pub least_local: f64,
 }
 
 /// Quintic blend `b(u) = 10 u^3 - 15 u^4 + 6 u^5` on `[0, 1]` and its first
@@ -261,11 +269,106 @@ pub const SMOOTHING: f64 = 0.25;
 /// gives 0.0253 and 0.0426 m).
 pub const END_BLEND: f64 = 0.25;
 
+/// The triangle of half-width `tt` (s) applied to the piecewise linear
+/// series `x(t)` (zero outside `[t_0, t_end]`, or held at its end values
+/// with `hold`), with its first two time derivatives, at the samples `t`
+/// (module doc: second differences of the antiderivatives on a uniform
+/// grid).
+fn triangle(t: &[f64], xs: &[f64], tt: f64, hold: bool) -> [Vec<f64>; 3] {
+    let m = t.len();
+    let (t0, t1) = (t[0], t[m - 1]);
+    let dtmin = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    // uniform grid over [t0 - T - 2h, t1 + T + 2h]
+    let h = (0.25 * dtmin).max((t1 - t0 + 2.0 * tt) / 2e5).min(tt / 8.0);
+    let g0 = t0 - tt - 2.0 * h;
+    let ng = (((t1 + tt + 2.0 * h) - g0) / h).ceil() as usize + 1;
+    let at = |v: &[f64], x: f64| -> f64 {
+        let u = (x - g0) / h;
+        let k = (u.floor().max(0.0) as usize).min(ng - 2);
+        let w = (u - k as f64).clamp(0.0, 1.0);
+        v[k] + w * (v[k + 1] - v[k])
+    };
+    let mut x = vec![0.0; ng];
+    let mut k = 0;
+    for (j, xv) in x.iter_mut().enumerate() {
+        let tg = g0 + j as f64 * h;
+        if tg < t0 || tg > t1 {
+            if hold {
+                *xv = if tg < t0 { xs[0] } else { xs[m - 1] };
+            }
+            continue;
+        }
+        while k + 2 < m && t[k + 1] < tg {
+            k += 1;
+        }
+        let w = ((tg - t[k]) / (t[k + 1] - t[k])).clamp(0.0, 1.0);
+        *xv = xs[k] + w * (xs[k + 1] - xs[k]);
+    }
+    let mut ii = vec![0.0; ng];
+    let mut jj = vec![0.0; ng];
+    for j in 1..ng {
+        ii[j] = ii[j - 1] + 0.5 * h * (x[j - 1] + x[j]);
+        jj[j] = jj[j - 1] + 0.5 * h * (ii[j - 1] + ii[j]);
+    }
+    let sec = |v: &[f64], s: f64| (at(v, s + tt) - 2.0 * at(v, s) + at(v, s - tt)) / (tt * tt);
+    [
+        t.iter().map(|&s| sec(&jj, s)).collect(),
+        t.iter().map(|&s| sec(&ii, s)).collect(),
+        t.iter().map(|&s| sec(&x, s)).collect(),
+    ]
+}
+
+/// The largest factor (at most 1) on the correction `(d, d')` at sample
+/// `k` that keeps the joint ranges, joint speeds and stroke speeds where
+/// the plan itself is within them.
+fn room(
+    k: usize,
+    alpha: &[Vec<f64>],
+    alpha_dot: &[Vec<f64>],
+    out: &Smoothed,
+    limits: &Limits,
+) -> f64 {
+    let mut scale: f64 = 1.0;
+    let mut cap = |base: f64, add: f64, lo: f64, hi: f64| {
+        if base < lo || base > hi || add == 0.0 {
+            return;
+        }
+        let room = if add > 0.0 { hi - base } else { base - lo };
+        scale = scale.min((room / add.abs()).max(0.0));
+    };
+    for i in 0..alpha[k].len() {
+        if let Some([lo, hi]) = limits.range.get(i).copied().flatten() {
+            cap(alpha[k][i], out.d[k][i], lo, hi);
+        }
+        if let Some(v) = limits.joint_speed.get(i).copied().flatten() {
+            cap(alpha_dot[k][i], out.d_dot[k][i], -v, v);
+        }
+        if let Some(Some((arm, ve, vr))) = limits.stroke.get(i) {
+            let r = arm(alpha[k][i] + out.d[k][i]);
+            let r0 = arm(alpha[k][i]);
+            // stroke speed r (alpha' + s d'); linear in s to first order
+            cap(
+                r0 * alpha_dot[k][i],
+                r * (alpha_dot[k][i] + out.d_dot[k][i]) - r0 * alpha_dot[k][i],
+                -*vr,
+                *ve,
+            );
+        }
+    }
+    scale
+}
+
 /// Smooth the raw per-sample corrections `raw[k][i]` (rad, at the strictly
 /// increasing times `t`) by the triangle of half-width `T = SMOOTHING *
 /// period` (s, `period = 1 / f_1`), bring them to zero at both ends over
-/// `min(END_BLEND T, duration / 2)` and scale them to the limits (module
-/// doc).
+/// `min(END_BLEND T, duration / 2)` and scale them to the limits: by the
+/// factor `lambda(t)`, the least per-sample room ([`room`]) over `t -+ T`
+/// smoothed by the same triangle (so `lambda <= ` the room at every sample,
+/// and smooth: `d_lambda'' = lambda'' d + 2 lambda' d' + lambda d''`), then
+/// by one factor for what `lambda' d` adds to the speeds (module doc).
 pub fn smooth(
     t: &[f64],
     raw: &[Vec<f64>],
@@ -282,53 +385,21 @@ pub fn smooth(
         d_dot: zero(),
         d_ddot: zero(),
         scale: 0.0,
+        least_local: 0.0,
     };
-    if m < 2 || n == 0 || !(period > 0.0) {
+    if m < 2 || n == 0 || period.is_nan() || period <= 0.0 {
         return out;
     }
     let (t0, t1) = (t[0], t[m - 1]);
     let tt = SMOOTHING * period;
-    // uniform grid over [t0 - T - h, t1 + T + h]
-    let dtmin = t
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min);
-    let h = (0.25 * dtmin).max((t1 - t0 + 2.0 * tt) / 2e5).min(tt / 8.0);
-    let g0 = t0 - tt - 2.0 * h;
-    let ng = (((t1 + tt + 2.0 * h) - g0) / h).ceil() as usize + 1;
-    let at = |v: &[f64], x: f64| -> f64 {
-        let u = (x - g0) / h;
-        let k = (u.floor().max(0.0) as usize).min(ng - 2);
-        let w = (u - k as f64).clamp(0.0, 1.0);
-        v[k] + w * (v[k + 1] - v[k])
-    };
     let lb = (0.5 * (t1 - t0)).min(END_BLEND * tt);
     for i in 0..n {
-        // x on the grid: piecewise linear through the samples, 0 outside
-        let mut x = vec![0.0; ng];
-        let mut k = 0;
-        for (j, xv) in x.iter_mut().enumerate() {
-            let tg = g0 + j as f64 * h;
-            if tg < t0 || tg > t1 {
-                continue;
-            }
-            while k + 2 < m && t[k + 1] < tg {
-                k += 1;
-            }
-            let w = ((tg - t[k]) / (t[k + 1] - t[k])).clamp(0.0, 1.0);
-            *xv = raw[k][i] + w * (raw[k + 1][i] - raw[k][i]);
-        }
-        let mut ii = vec![0.0; ng];
-        let mut jj = vec![0.0; ng];
-        for j in 1..ng {
-            ii[j] = ii[j - 1] + 0.5 * h * (x[j - 1] + x[j]);
-            jj[j] = jj[j - 1] + 0.5 * h * (ii[j - 1] + ii[j]);
-        }
-        let sec = |v: &[f64], s: f64| (at(v, s + tt) - 2.0 * at(v, s) + at(v, s - tt)) / (tt * tt);
-        let (e0, e1) = (sec(&jj, t0), sec(&jj, t1));
-        let (e0d, e1d) = (sec(&ii, t0), sec(&ii, t1));
+        let col: Vec<f64> = raw.iter().map(|r| r[i]).collect();
+        let [v, vd, vdd] = triangle(t, &col, tt, false);
+        let (e0, e1) = (v[0], v[m - 1]);
+        let (e0d, e1d) = (vd[0], vd[m - 1]);
         for (kk, &s) in t.iter().enumerate() {
-            let (mut d, mut dd, mut ddd) = (sec(&jj, s), sec(&ii, s), sec(&x, s));
+            let (mut d, mut dd, mut ddd) = (v[kk], vd[kk], vdd[kk]);
             // subtract end value (and slope) blends so d and d' vanish at
             // both ends
             let b0 = blend((s - t0) / lb);
@@ -350,36 +421,32 @@ pub fn smooth(
             out.d_dot[kk][i] = 0.0;
         }
     }
-    // the largest scale (<= 1) within the limits where the plan is within them
-    let mut scale: f64 = 1.0;
-    let mut cap = |base: f64, add: f64, lo: f64, hi: f64| {
-        if base < lo || base > hi || add == 0.0 {
-            return;
-        }
-        let room = if add > 0.0 { hi - base } else { base - lo };
-        scale = scale.min((room / add.abs()).max(0.0));
-    };
-    for k in 0..m {
-        for i in 0..n {
-            if let Some([lo, hi]) = limits.range.get(i).copied().flatten() {
-                cap(alpha[k][i], out.d[k][i], lo, hi);
-            }
-            if let Some(v) = limits.joint_speed.get(i).copied().flatten() {
-                cap(alpha_dot[k][i], out.d_dot[k][i], -v, v);
-            }
-            if let Some(Some((arm, ve, vr))) = limits.stroke.get(i) {
-                let r = arm(alpha[k][i] + out.d[k][i]);
-                let r0 = arm(alpha[k][i]);
-                // stroke speed r (alpha' + s d'); linear in s to first order
-                cap(
-                    r0 * alpha_dot[k][i],
-                    r * (alpha_dot[k][i] + out.d_dot[k][i]) - r0 * alpha_dot[k][i],
-                    -*vr,
-                    *ve,
-                );
+    // local scale: the least room over t -+ T, smoothed
+    let rooms: Vec<f64> = (0..m)
+        .map(|k| room(k, alpha, alpha_dot, &out, limits))
+        .collect();
+    out.least_local = rooms.iter().copied().fold(1.0, f64::min);
+    if out.least_local < 1.0 {
+        let least: Vec<f64> = (0..m)
+            .map(|k| {
+                let a = t.partition_point(|&x| x < t[k] - tt);
+                let b = t.partition_point(|&x| x <= t[k] + tt);
+                rooms[a..b.max(a + 1)].iter().copied().fold(1.0, f64::min)
+            })
+            .collect();
+        let [l, ld, ldd] = triangle(t, &least, tt, true);
+        for k in 0..m {
+            for i in 0..n {
+                let (d, dd, ddd) = (out.d[k][i], out.d_dot[k][i], out.d_ddot[k][i]);
+                out.d[k][i] = l[k] * d;
+                out.d_dot[k][i] = ld[k] * d + l[k] * dd;
+                out.d_ddot[k][i] = ldd[k] * d + 2.0 * ld[k] * dd + l[k] * ddd;
             }
         }
     }
+    let scale = (0..m)
+        .map(|k| room(k, alpha, alpha_dot, &out, limits))
+        .fold(1.0, f64::min);
     for v in [&mut out.d, &mut out.d_dot, &mut out.d_ddot] {
         v.iter_mut().flatten().for_each(|x| *x *= scale);
     }
@@ -542,12 +609,20 @@ mod tests {
         // a joint speed limit the correction would break is met by scaling
         let lim = Limits {
             range: &[None, None],
-            joint_speed: &[Some(1e-4), Some(1.0)],
+            joint_speed: &[Some(2e-3), Some(1.0)],
             stroke: vec![None, None],
         };
         let s2 = smooth(&t, &raw, 0.5 / SMOOTHING, &zero, &zero, &lim);
-        assert!(s2.scale < 1.0 && s2.scale > 0.0, "{}", s2.scale);
+        assert!(s2.least_local < 1.0, "{}", s2.least_local);
         let top = s2.d_dot.iter().map(|v| v[0].abs()).fold(0.0, f64::max);
-        assert!(top <= 1e-4 * (1.0 + 1e-9), "{top}");
+        assert!(top <= 2e-3 * (1.0 + 1e-9), "{top}");
+        // scaled locally: the middle of the first plateau, where d' = 0,
+        // keeps more of the correction than the least room
+        assert!(
+            s2.d[4000][0] > 0.8 * s.d[4000][0],
+            "{} of {}",
+            s2.d[4000][0],
+            s.d[4000][0]
+        );
     }
 }
