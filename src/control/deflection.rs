@@ -53,7 +53,7 @@
 
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
-use crate::model::statics::{equilibrium, equilibrium_from, potential_hessian};
+use crate::model::statics::{equilibrium_warm, potential_hessian};
 use crate::model::{Model, Workspace};
 use crate::{Error, Result};
 use nalgebra::{DMatrix, DVector};
@@ -125,18 +125,8 @@ impl<'m> InertialDeflection<'m> {
     ) -> Result<Deflection> {
         let model = self.model;
         let (n, nd) = (model.n, model.ndof);
-        for (i, &a) in alpha.iter().enumerate() {
-            self.z[model.alpha_index(i)] = a;
-        }
-        let st = if self.warm {
-            equilibrium_from(model, &mut self.ws, &self.z)
-                .or_else(|_| equilibrium(model, &mut self.ws, alpha))?
-        } else {
-            equilibrium(model, &mut self.ws, alpha)?
-        };
-        self.z.copy_from_slice(&st.z);
-        self.warm = true;
-        let z = st.z;
+        equilibrium_warm(model, &mut self.ws, &mut self.z, &mut self.warm, alpha)?;
+        let z = self.z.clone();
         let mut zd = vec![0.0; nd];
         for (i, &r) in alpha_dot.iter().enumerate() {
             zd[model.alpha_index(i)] = r;

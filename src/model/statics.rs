@@ -659,6 +659,33 @@ pub fn equilibrium(model: &Model, ws: &mut Workspace, alpha: &[f64]) -> crate::R
     equilibrium_from(model, ws, &z0)
 }
 
+/// Static equilibrium at `alpha` Newton-started from the previous pose's
+/// `z = (alpha, q_s)` when `warm` (falling back to `q = 0` if that fails),
+/// from `q = 0` otherwise; `z` (model ordering) receives the equilibrium and
+/// `warm` is set. What a walk along a path of nearby poses uses.
+///
+/// # Errors
+/// [`crate::Error::Numerical`] when the statics fail from both starts.
+pub fn equilibrium_warm(
+    model: &Model,
+    ws: &mut Workspace,
+    z: &mut [f64],
+    warm: &mut bool,
+    alpha: &[f64],
+) -> crate::Result<()> {
+    for (i, &a) in alpha.iter().enumerate() {
+        z[model.alpha_index(i)] = a;
+    }
+    let st = if *warm {
+        equilibrium_from(model, ws, z).or_else(|_| equilibrium(model, ws, alpha))?
+    } else {
+        equilibrium(model, ws, alpha)?
+    };
+    z.copy_from_slice(&st.z);
+    *warm = true;
+    Ok(())
+}
+
 /// Static equilibrium at the joint angles of `z_start`, Newton
 /// ([`Newton::TIGHT`]) from its `q`. Errors with
 /// [`crate::Error::Numerical`] naming the [`StaticsFailure`] when Newton

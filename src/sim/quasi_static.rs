@@ -5,7 +5,7 @@
 //! (N m).
 
 use crate::model::dynamics::{Parts, evaluate};
-use crate::model::statics::{equilibrium, equilibrium_from};
+use crate::model::statics::equilibrium_warm;
 use crate::model::{Model, Workspace};
 use crate::{Error, Result};
 
@@ -87,17 +87,7 @@ impl<'m> QuasiStatic<'m> {
     pub fn statics(&mut self, alpha: &[f64]) -> Result<&[f64]> {
         self.check("alpha", alpha)?;
         let model = self.model;
-        for (i, &a) in alpha.iter().enumerate() {
-            self.z[model.alpha_index(i)] = a;
-        }
-        let st = if self.warm {
-            equilibrium_from(model, &mut self.ws, &self.z)
-                .or_else(|_| equilibrium(model, &mut self.ws, alpha))?
-        } else {
-            equilibrium(model, &mut self.ws, alpha)?
-        };
-        self.z.copy_from_slice(&st.z);
-        self.warm = true;
+        equilibrium_warm(model, &mut self.ws, &mut self.z, &mut self.warm, alpha)?;
         Ok(&self.z)
     }
 
