@@ -448,6 +448,7 @@ pub fn smooth(
 mod tests {
     use super::*;
     use crate::config::BoomSpec;
+    use crate::model::statics::equilibrium;
 
     fn model() -> Model {
         let spec: BoomSpec = crate::config::default_boom();
