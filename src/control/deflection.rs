@@ -46,10 +46,11 @@
 //! and brought to exactly zero at the motion's first and last sample (the
 //! boom starts and ends at rest on its static pose) by subtracting the end
 //! values (and slopes) times quintic blends over `min(END_BLEND T,
-//! duration / 2)`. The result is
-//! scaled down by one factor when it would take a joint past its range or a
-//! joint or stroke speed past its limit where the plan itself is within
-//! them ([`Limits`]).
+//! duration / 2)`. Where the result would take a joint past its range or a
+//! joint or stroke speed past its limit while the plan itself is within
+//! them ([`Limits`]), it is scaled down locally: by `lambda(t)`, the least
+//! per-sample room over `t -+ T` smoothed by the same triangle, then by one
+//! factor for what `lambda' d_alpha` adds to the speeds.
 
 use crate::model::dynamics::{Parts, evaluate};
 use crate::model::kinematics::tip;
