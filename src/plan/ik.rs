@@ -287,18 +287,8 @@ impl PlannerSettings {
             }
             let m = spec.planner.joint_margin;
             if m > 0.0 {
-                let kept = [
-                    if lim[0].is_finite() {
-                        lim[0] + m
-                    } else {
-                        lim[0]
-                    },
-                    if lim[1].is_finite() {
-                        lim[1] - m
-                    } else {
-                        lim[1]
-                    },
-                ];
+                // an infinite bound stays infinite
+                let kept = [lim[0] + m, lim[1] - m];
                 if kept[0] > kept[1] {
                     return Err(crate::Error::input(
                         "boom",
