@@ -339,12 +339,24 @@ impl Constraints {
     /// # Panics
     /// If `gamma` does not have one entry per grid point.
     pub fn tightened_per_point(&self, gamma: &[f64]) -> Self {
+        self.tightened_per_point_by_order(gamma, gamma)
+    }
+
+    /// [`Constraints::tightened_per_point`] with one factor per grid point
+    /// for the first-order rows (`first`) and another for the second-order
+    /// rows (`second`).
+    ///
+    /// # Panics
+    /// If `first` or `second` does not have one entry per grid point.
+    pub fn tightened_per_point_by_order(&self, first: &[f64], second: &[f64]) -> Self {
+        let gamma = second;
+        assert_eq!(first.len(), self.grid.len(), "one factor per grid point");
         assert_eq!(gamma.len(), self.grid.len(), "one factor per grid point");
         let mut out = self.clone();
         for f in &mut out.first {
             for k in 0..f.lo.len() {
-                f.lo[k] *= gamma[k];
-                f.hi[k] *= gamma[k];
+                f.lo[k] *= first[k];
+                f.hi[k] *= first[k];
             }
         }
         for s in &mut out.second {
@@ -358,6 +370,86 @@ impl Constraints {
                 s.lo[k] = m + gamma * (s.lo[k] - m);
                 s.hi[k] = m + gamma * (s.hi[k] - m);
             }
+        }
+        out
+    }
+
+    /// The same constraints with, per second-order row, two one-sided rows
+    /// "<name> (shaper window)" that make each grid point `k` meet the row
+    /// as it stands at the grid points `windows[k] = (j_lo, j_hi)`
+    /// (inclusive): a base law of a shaped one passes its state at `s_k`
+    /// on to the shaped positions whose impulse window contains it, and
+    /// the shaped `s_ddot` is a weighted mean of those base `s_ddot`, so a
+    /// base law meeting every row of every such position meets them shaped
+    /// (up to the spread of `s_dot^2` over the window). Of the window's
+    /// positions, the one whose row gives the least upper and the one
+    /// giving the greatest lower bound on `s_ddot` at `x[k]` (the base
+    /// law's `s_dot^2` there) are kept; where that is `k` itself, or a row
+    /// has no `s_ddot` term there, the added row is unbounded at `k`.
+    ///
+    /// # Panics
+    /// If `windows` or `x` do not have one entry per grid point.
+    pub fn with_window_rows(&self, windows: &[(usize, usize)], x: &[f64]) -> Self {
+        let n = self.grid.len();
+        assert_eq!(windows.len(), n, "one window per grid point");
+        assert_eq!(x.len(), n, "one speed per grid point");
+        let mut out = self.clone();
+        for r in &self.second {
+            // `s_ddot` bounds of row `r` at grid point `j` applied at `s_dot^2 = x`
+            let bounds = |j: usize, x: f64| -> Option<(f64, f64)> {
+                let a = r.a[j];
+                if a == 0.0 {
+                    return None;
+                }
+                let (l, h) = (
+                    (r.lo[j] - r.c[j] - r.b[j] * x) / a,
+                    (r.hi[j] - r.c[j] - r.b[j] * x) / a,
+                );
+                Some(if a > 0.0 { (l, h) } else { (h, l) })
+            };
+            let mut up = SecondOrder {
+                name: format!("{} (shaper window)", r.name),
+                kind: r.kind,
+                a: r.a.clone(),
+                b: r.b.clone(),
+                c: r.c.clone(),
+                lo: vec![f64::NEG_INFINITY; n],
+                hi: vec![f64::INFINITY; n],
+            };
+            let mut down = up.clone();
+            down.name = format!("{} (shaper window, lower)", r.name);
+            for k in 0..n {
+                let (jlo, jhi) = windows[k];
+                let (mut best_hi, mut best_lo) = (None::<(f64, usize)>, None::<(f64, usize)>);
+                for j in jlo.min(n - 1)..=jhi.min(n - 1) {
+                    let Some((l, h)) = bounds(j, x[k]) else {
+                        continue;
+                    };
+                    if h.is_finite() && best_hi.is_none_or(|(v, _)| h < v) {
+                        best_hi = Some((h, j));
+                    }
+                    if l.is_finite() && best_lo.is_none_or(|(v, _)| l > v) {
+                        best_lo = Some((l, j));
+                    }
+                }
+                for (row, best, upper) in [(&mut up, best_hi, true), (&mut down, best_lo, false)] {
+                    let Some((_, j)) = best.filter(|&(_, j)| j != k) else {
+                        continue;
+                    };
+                    row.a[k] = r.a[j];
+                    row.b[k] = r.b[j];
+                    row.c[k] = r.c[j];
+                    // the side of the row that bounds s_ddot from above
+                    // (a > 0: hi) or from below
+                    if (r.a[j] > 0.0) == upper {
+                        row.hi[k] = r.hi[j];
+                    } else {
+                        row.lo[k] = r.lo[j];
+                    }
+                }
+            }
+            out.second.push(up);
+            out.second.push(down);
         }
         out
     }

@@ -96,39 +96,47 @@ pub const MAX_CLOSED_LOOP_POLES: usize = 8;
 /// shaper's span before the stop).
 pub const CLOSED_LOOP_BAND: f64 = 0.05;
 
+/// Worst residual ratio a shaper should reach on the nominal boom's
+/// closed-loop modes and on the lightly damped ones of the booms at the
+/// ends of the stated uncertainty (`closed_loop_score`): 0.2. The
+/// simulated ringing falls much further than the linear ratio on these
+/// modes (the slab's EI3 at a ratio of 0.19 rings 21x below `optimal`,
+/// the column's 16x, the wall's 16x); held at 0.1 the shortest candidate
+/// took 17.7 / 18.7 % of the optimal time on the slab and the column,
+/// against the 15 % budget, for 36x / 51x.
+pub const NOMINAL_TARGET: f64 = 0.2;
+
 /// Worst residual ratio a shaper should reach on the well-damped
 /// closed-loop modes of the booms at the ends of the stated uncertainty
-/// (first frequency 20 % off): 0.2, twice [`RESIDUAL_TARGET`], as the
-/// targets ask half the nominal cut there (fivefold against tenfold).
-pub const OFF_NOMINAL_TARGET: f64 = 0.2;
+/// (first frequency 20 % off): 0.3, as the targets ask half the nominal
+/// cut there (fivefold against tenfold).
+pub const OFF_NOMINAL_TARGET: f64 = 0.3;
 
 /// Damping ratio below which an off-nominal closed-loop mode is held at
-/// [`RESIDUAL_TARGET`] all the same. On the well-damped modes (`zeta`
-/// 0.4-0.75: the slab's, the column's, the 28 m boom's) the simulated
-/// ringing falls much further than the linear ratio (74x on the slab at a
-/// ratio of 0.1), on the wall's, damped at 0.10-0.26 off-nominal, about as
-/// far (13x at 0.086); relaxed there, the wall rang 6.9 mm (7.8x) at
-/// `zeta < 0.2` held, 5.6 mm (9.6x) at 0.2, 4.3 mm (13x, unchanged) at 0.3.
-pub const LIGHTLY_DAMPED: f64 = 0.3;
+/// [`NOMINAL_TARGET`] all the same: the wall's off-nominal modes damp at
+/// 0.10-0.26 and there the simulated ringing falls about as far as the
+/// linear ratio; the slab's, the column's and the 28 m boom's at 0.4-0.75.
+pub const LIGHTLY_DAMPED: f64 = 0.2;
 
 /// Score of `sh` on the closed-loop `poles`: the worst
-/// [`Shaper::worst_residual`] over `+-CLOSED_LOOP_BAND` of each mode, that
-/// of each off-nominal mode damped at [`LIGHTLY_DAMPED`] or more scaled by
-/// `RESIDUAL_TARGET / OFF_NOMINAL_TARGET`: the score reaches
-/// [`RESIDUAL_TARGET`] when every mode reaches its own target.
+/// [`Shaper::worst_residual`] over `+-CLOSED_LOOP_BAND` of each mode, each
+/// scaled by `RESIDUAL_TARGET` over its own target ([`NOMINAL_TARGET`],
+/// or [`OFF_NOMINAL_TARGET`] for an off-nominal mode damped at
+/// [`LIGHTLY_DAMPED`] or more): the score reaches [`RESIDUAL_TARGET`] when
+/// every mode reaches its own target.
 fn closed_loop_score(sh: &Shaper, poles: &ClosedLoopPoles) -> f64 {
     let band = CLOSED_LOOP_BAND;
     let nominal = poles
         .nominal()
         .iter()
-        .map(|&(f, z)| sh.worst_residual(f, band, z));
+        .map(|&(f, z)| sh.worst_residual(f, band, z) * RESIDUAL_TARGET / NOMINAL_TARGET);
     let off = poles.off_nominal().iter().map(|&(f, z)| {
-        let v = sh.worst_residual(f, band, z);
-        if z < LIGHTLY_DAMPED {
-            v
+        let own = if z < LIGHTLY_DAMPED {
+            NOMINAL_TARGET
         } else {
-            v * RESIDUAL_TARGET / OFF_NOMINAL_TARGET
-        }
+            OFF_NOMINAL_TARGET
+        };
+        sh.worst_residual(f, band, z) * RESIDUAL_TARGET / own
     });
     nominal.chain(off).fold(0.0, f64::max)
 }
@@ -664,6 +672,9 @@ pub fn shaped(
             None => w1,
         }
     };
+    if cl.is_some() {
+        candidates.retain(closed_loop_kind);
+    }
     let scores: Vec<f64> = candidates.iter().map(score).collect();
     let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
     let order = selection_order(&spans, &scores, t_opt, budget, target);
@@ -676,7 +687,8 @@ pub fn shaped(
         if !done.contains(&k) {
             done.push(k);
             tried += 1;
-            results[k] = shape_within_limits(c, &opt, gamma0, &candidates[k], p, &mut solves);
+            results[k] =
+                shape_within_limits(c, &opt, gamma0, &candidates[k], p, &mut solves, WINDOW_ROWS);
         }
         let Some(r) = results[k].as_ref() else {
             continue;
@@ -864,13 +876,53 @@ fn closed_loop_candidates(poles: &[(f64, f64)]) -> Vec<Shaper> {
 const MAX_IMPULSE: f64 = 0.5;
 
 /// Exponent of [`shape_within_limits`]'s first local step, doubling on
-/// every retry. A fourth of the excess first: the shaped law passes a
+/// every retry. An eighth of the excess first: the shaped law passes a
 /// corner of the path faster than the base law (it averages the base law's
 /// speed over the shaper's span), so a joint acceleration there can be
 /// twice its bound; the whole step at once slowed the pump-28m4 base law
 /// over the span before its corner to 0.54 of its acceleration limit
-/// (26 % over the optimal time, 15.4 % with this start).
-const FIRST_STEP_EXPONENT: f64 = 0.25;
+/// (26 % over the optimal time, 15.4 % with a fourth). With the local
+/// step on the second-order rows alone ([`LOCAL_BY_ORDER`]) an eighth
+/// against a fourth: wall 14.6 against 14.8 %, 28 m boom 14.9 against
+/// 15.2 % (its EI 0.564 Hz; ZVD 0.564 Hz 14.9 against 15.1 %).
+const FIRST_STEP_EXPONENT: f64 = 0.125;
+
+/// Whether a broken row tightens the base law locally only on the rows of
+/// its own order (an acceleration or a force: the second-order rows; a
+/// speed or a flow: the first-order ones) rather than on every row. At a
+/// corner the shaped law breaks joint accelerations and cylinder forces
+/// (the mean of the base law's braking and accelerating `s_ddot` meets
+/// the corner's `alpha'`); slowing the speeds there too cost the wall
+/// (EI3 1.040 Hz, span 1.963 s = 11.3 %) 17.8 % of the optimal time
+/// against 14.6 %, the 28 m boom 17.1 against 14.9 %.
+const LOCAL_BY_ORDER: bool = true;
+
+/// Whether [`shape_within_limits`] first solves the base law on
+/// [`shaper_window_rows`] (every shaped position's acceleration and force
+/// rows carried to the base states its impulses take, so that the
+/// convolution meets them without a re-check). Measured (plain local
+/// slow-down otherwise): it took no retry, but the mean over the window
+/// cancels the base law's braking against its accelerating at a corner
+/// and the rows do not see that: wall 22.48 against 22.31 s, 28 m boom
+/// 21.77 against 20.79 s (the shapers of before), wall 18.9 against
+/// 17.5 %, 28 m 24.1 against 17.4 % (EI3 / EI), slab and column within
+/// 0.1 %. Off.
+const WINDOW_ROWS: bool = false;
+
+/// Kinds of shaper `shaped` chooses from when it scores on closed-loop
+/// modes: single stages of every kind but the ZV. Cascades of two ZVs (and
+/// of joint-held stages) scored within the targets rang several times more
+/// in simulation than a single robust stage of the same span: at a ratio
+/// of 0.2 nominal / 0.3 off-nominal the column's ZV 0.680 Hz * ZV 0.788
+/// Hz (1.40 s) 3.5 mm, its EI3 1.421 Hz (1.44 s) 1.6 mm; the wall's ZV
+/// 0.465 * ZV 1.901 Hz 3.1 mm and 11.9 mm at `EI` x 0.64, its EI3
+/// 1.040 Hz 1.4 / 8.4 mm.
+const CLOSED_LOOP_KINDS: [&str; 5] = ["ZVD", "EI", "ZVDD", "EI2", "EI3"];
+
+/// Whether `sh` is a single stage of one of [`CLOSED_LOOP_KINDS`].
+fn closed_loop_kind(sh: &Shaper) -> bool {
+    sh.kinds.len() == 1 && CLOSED_LOOP_KINDS.contains(&sh.kinds[0])
+}
 
 /// A shaped law that meets its limits, from [`shape_within_limits`].
 struct Shaped {
@@ -882,6 +934,30 @@ struct Shaped {
     retries: usize,
 }
 
+/// `c` with [`Constraints::with_window_rows`] over the windows of the law
+/// `base` shaped by `shaper`: the base state at `s_k`, reached at
+/// `t_k`, enters the shaped law at `t_k + t_j` for every impulse `j`, at
+/// the shaped positions `s(t_k) .. s(t_k + span)` (the shaped law is
+/// monotone), one grid cell more either side.
+fn shaper_window_rows(c: &Constraints, base: &TimeLaw, shaper: &Shaper) -> Constraints {
+    let grid = c.grid();
+    let n = grid.len();
+    let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
+    let span = shaper.span();
+    let windows: Vec<(usize, usize)> = grid
+        .iter()
+        .map(|&g| {
+            let t = base.time_at(g);
+            let (a, b) = (law.s(t), law.s(t + span));
+            let lo = grid.partition_point(|&x| x < a).saturating_sub(1);
+            let hi = grid.partition_point(|&x| x <= b).min(n - 1);
+            (lo, hi)
+        })
+        .collect();
+    let x: Vec<f64> = base.grid_sdot().iter().map(|v| v * v).collect();
+    c.with_window_rows(&windows, &x)
+}
+
 /// `opt` convolved with `shaper`, re-checked against every constraint of
 /// `c`; where the shaped law breaks one, the base law is re-solved with
 /// limits tightened per grid point and shaped again (at most `2 MAX_SOLVES`
@@ -891,8 +967,13 @@ struct Shaped {
 /// either side), by that constraint's own excess, with the step's exponent
 /// starting at [`FIRST_STEP_EXPONENT`] and doubling on every retry (a limit
 /// whose static share is most of its bound, a force row at a heavy pose,
-/// moves little per step). Elsewhere the base
-/// law stays time-optimal. `None` if it cannot be made to hold.
+/// moves little per step). A broken second-order row (an acceleration, a
+/// force) tightens the second-order rows alone there, a broken speed row
+/// the first-order ones ([`LOCAL_BY_ORDER`]). Elsewhere the base law stays
+/// time-optimal. With `window_rows` the base law is first solved on
+/// [`shaper_window_rows`] (the rows of every shaped position carried to
+/// the base states its impulses take). `None` if it cannot be made to
+/// hold.
 fn shape_within_limits(
     c: &Constraints,
     opt: &TimeLaw,
@@ -900,28 +981,46 @@ fn shape_within_limits(
     shaper: &Shaper,
     p: ProfileKind,
     solves: &mut usize,
+    window_rows: bool,
 ) -> Option<Shaped> {
     let grid = c.grid();
+    let n = grid.len();
     let mut base = opt.clone();
     let mut gamma = gamma0;
-    let mut local = vec![1.0; grid.len()];
+    // local factors of the first-order and of the second-order rows
+    let (mut local1, mut local2) = (vec![1.0; n], vec![1.0; n]);
     let span = shaper.span();
+    let cb = if window_rows {
+        let cw = shaper_window_rows(c, opt, shaper);
+        match solve_checked(&cw, gamma0, p) {
+            Ok((l, g, k, _)) => {
+                base = l;
+                gamma = g;
+                *solves += k;
+                Cow::Owned(cw)
+            }
+            Err(_) => Cow::Borrowed(c),
+        }
+    } else {
+        Cow::Borrowed(c)
+    };
+    let least = |v: &[f64]| v.iter().copied().fold(1.0, f64::min);
     for retry in 0..2 * MAX_SOLVES {
         let law = TimeLaw::shaped(base.clone(), shaper.impulses.clone());
         let samples = law.check_samples();
         let (limit_use, v) = evaluate(c, &samples);
-        let valid = validate_law(&samples, grid[0], grid[grid.len() - 1]).is_ok();
+        let valid = validate_law(&samples, grid[0], grid[n - 1]).is_ok();
         if v.is_none() && valid {
             return Some(Shaped {
                 law,
                 limit_use,
-                tightening: gamma * local.iter().copied().fold(1.0, f64::min),
+                tightening: gamma * least(&local1).min(least(&local2)),
                 retries: retry,
             });
         }
         let power = FIRST_STEP_EXPONENT * f64::from(1u32 << retry.min(5));
         if v.is_some() && valid {
-            let mut factor = vec![1.0f64; grid.len()];
+            let (mut f1, mut f2) = (vec![1.0f64; n], vec![1.0f64; n]);
             for u in &limit_use.constraints {
                 if u.ratio > 1.0 + crate::timing::check::VIOLATION_TOLERANCE {
                     let f = (TARGET_USE / u.ratio).powf(power);
@@ -929,18 +1028,32 @@ fn shape_within_limits(
                     let b = base.state(u.t.min(base.duration())).s;
                     let (lo, hi) = (a.min(b).min(u.s), a.max(b).max(u.s));
                     let klo = grid.partition_point(|&g| g < lo).saturating_sub(1);
-                    let khi = grid.partition_point(|&g| g <= hi).min(grid.len() - 1);
-                    for fk in &mut factor[klo..=khi] {
-                        *fk = fk.min(f);
+                    let khi = grid.partition_point(|&g| g <= hi).min(n - 1);
+                    let first = c.first_order().iter().any(|r| r.name == u.name);
+                    let second = c.second_order().iter().any(|r| r.name == u.name);
+                    let (t1, t2) = if LOCAL_BY_ORDER && first != second {
+                        (first, second)
+                    } else {
+                        (true, true)
+                    };
+                    for k in klo..=khi {
+                        if t1 {
+                            f1[k] = f1[k].min(f);
+                        }
+                        if t2 {
+                            f2[k] = f2[k].min(f);
+                        }
                     }
                 }
             }
-            local.iter_mut().zip(&factor).for_each(|(g, f)| *g *= f);
+            local1.iter_mut().zip(&f1).for_each(|(g, f)| *g *= f);
+            local2.iter_mut().zip(&f2).for_each(|(g, f)| *g *= f);
         } else {
             let step = (TARGET_USE / limit_use.max().max(1.0 + 1e-3)).powf(power);
-            local.iter_mut().for_each(|g| *g *= step);
+            local1.iter_mut().for_each(|g| *g *= step);
+            local2.iter_mut().for_each(|g| *g *= step);
         }
-        let cl = c.tightened_per_point(&local);
+        let cl = cb.tightened_per_point_by_order(&local1, &local2);
         match solve_checked(&cl, gamma, p) {
             Ok((l, g, k, _)) => {
                 base = l;
@@ -1025,9 +1138,10 @@ mod closed_loop_tests {
             c
         };
         // column: every mode damps at 0.39 or more, so the booms 20 % off
-        // need a ratio of 0.2, the nominal one 0.1: 1.94 s (EI3 1.055 Hz
-        // at zeta 0.2) instead of 2.24 s (EI3 0.91 Hz) with all at 0.1
-        let c = cands(&COLUMN, 0.570, 0.910, 0.500);
+        // need a ratio of 0.3, the nominal one 0.2 (`shaped`'s kinds):
+        // 1.44 s instead of 1.51 s with all at 0.2
+        let mut c = cands(&COLUMN, 0.570, 0.910, 0.500);
+        c.retain(closed_loop_kind);
         let all = ClosedLoopPoles::new(&COLUMN).unwrap();
         let split = ClosedLoopPoles::with_off_nominal(&COLUMN[..2], &COLUMN[2..]).unwrap();
         assert_eq!(split.poles(), all.poles());
@@ -1035,24 +1149,28 @@ mod closed_loop_tests {
         assert_eq!(split.off_nominal(), &COLUMN[2..]);
         assert!(all.off_nominal().is_empty());
         let (a, b) = (shortest(&c, &all), shortest(&c, &split));
-        assert!(a > 2.2 && b < 2.0, "all nominal {a} s, split {b} s");
+        assert!(b < 1.45 && a > b + 0.05, "all nominal {a} s, split {b} s");
         // a score of the split never exceeds the all-nominal one, and is
         // at least the nominal modes' worst
+        let to_nominal = RESIDUAL_TARGET / NOMINAL_TARGET;
         for s in c.iter().step_by(7) {
-            let nom = worst(s, &COLUMN[..2]);
+            let nom = to_nominal * worst(s, &COLUMN[..2]);
             let sc = closed_loop_score(s, &split);
             assert!(sc <= closed_loop_score(s, &all) + 1e-15 && sc >= nom - 1e-15);
         }
-        // wall: the lightly damped off-nominal modes keep the nominal
-        // target, and the shortest shaper reaching it stays as long
+        // wall: the lightly damped off-nominal modes (the second ones, at
+        // 0.10 and 0.12) keep the nominal target, the first ones (0.26,
+        // 0.44) are scored against the off-nominal one
         let w = cands(&WALL, 0.475, 1.454, 0.475);
-        let all = ClosedLoopPoles::new(&WALL).unwrap();
         let split = ClosedLoopPoles::with_off_nominal(&WALL[..2], &WALL[2..]).unwrap();
-        let (a, b) = (shortest(&w, &all), shortest(&w, &split));
-        assert!(
-            a > 3.0 && (a - b).abs() < 1e-9,
-            "all nominal {a} s, split {b} s"
-        );
+        let light = [WALL[0], WALL[1], WALL[3], WALL[5]];
+        let damped = [WALL[2], WALL[4]];
+        for s in w.iter().step_by(5) {
+            let want = (to_nominal * worst(s, &light))
+                .max(RESIDUAL_TARGET / OFF_NOMINAL_TARGET * worst(s, &damped));
+            let sc = closed_loop_score(s, &split);
+            assert!((sc - want).abs() <= 1e-12 * want, "{sc} vs {want}");
+        }
     }
 
     #[test]
@@ -1085,5 +1203,96 @@ mod closed_loop_tests {
         // 0.927 Hz), scored on the closed loop, falls short of the target
         let ei3 = Shaper::ei3(0.927, 0.02, super::super::shaper::EI_TOLERANCE);
         assert!(worst(&ei3, &COLUMN) > 1.3 * RESIDUAL_TARGET);
+    }
+}
+
+#[cfg(test)]
+mod window_rows_tests {
+    use super::*;
+    use crate::timing::ConstraintKind;
+
+    /// 4 m at speed 1 and acceleration 0.5, the acceleration bound dipping
+    /// to `dip` over `s` in [0.5, 0.7] m, where the law still accelerates.
+    fn dipping(dip: f64) -> Constraints {
+        let n = 201;
+        let grid: Vec<f64> = (0..n).map(|k| 4.0 * k as f64 / (n - 1) as f64).collect();
+        let acc: Vec<f64> = grid
+            .iter()
+            .map(|&s| if (0.5..=0.7).contains(&s) { dip } else { 0.5 })
+            .collect();
+        let mut c = Constraints::new(grid).unwrap();
+        c.push_first_order(
+            ConstraintKind::JointSpeed,
+            "joint speed 1",
+            &vec![1.0; n],
+            &vec![-1.0; n],
+            &vec![1.0; n],
+        )
+        .unwrap();
+        let neg: Vec<f64> = acc.iter().map(|a| -a).collect();
+        c.push_second_order(
+            ConstraintKind::Acceleration,
+            "joint acceleration 1",
+            &vec![1.0; n],
+            &vec![0.0; n],
+            &vec![0.0; n],
+            &neg,
+            &acc,
+        )
+        .unwrap();
+        c
+    }
+
+    #[test]
+    fn window_rows_meet_a_dipping_acceleration_bound_without_a_retry() {
+        let c = dipping(0.1);
+        let (opt, gamma, _, _) = solve_checked(&c, 1.0, ProfileKind::Shaped).unwrap();
+        let sh = Shaper::zvd(1.0, 0.02);
+        // shaped as it is, the law breaks the dip: the mean of the base
+        // law's s_ddot over the span takes in its 0.5 either side
+        let naive = TimeLaw::shaped(opt.clone(), sh.impulses.clone());
+        let (u, v) = evaluate(&c, &naive.check_samples());
+        let v = v.expect("the naive shaped law breaks the dip");
+        assert_eq!(v.constraint, "joint acceleration 1");
+        assert!(u.max() > 2.0, "{}", u.max());
+        let mut solves = 0;
+        let plain = shape_within_limits(
+            &c,
+            &opt,
+            gamma,
+            &sh,
+            ProfileKind::Shaped,
+            &mut solves,
+            false,
+        )
+        .expect("the local slow-down holds");
+        assert!(plain.retries >= 1, "{}", plain.retries);
+        let mut solves_w = 0;
+        let windowed = shape_within_limits(
+            &c,
+            &opt,
+            gamma,
+            &sh,
+            ProfileKind::Shaped,
+            &mut solves_w,
+            true,
+        )
+        .expect("the window rows hold");
+        assert_eq!(windowed.retries, 0);
+        assert!(windowed.limit_use.max() <= 1.0 + crate::timing::check::VIOLATION_TOLERANCE);
+        // the window rows hold the base law to the dip's bound over the
+        // span around it, so the law is no faster than the plain one's
+        // first try and at most the whole span's worth of the dip slower
+        let t_opt = opt.duration() + sh.span();
+        assert!(
+            windowed.law.duration() > t_opt,
+            "{}",
+            windowed.law.duration()
+        );
+        assert!(
+            windowed.law.duration() < t_opt + 4.0,
+            "{}",
+            windowed.law.duration()
+        );
     }
 }
