@@ -33,15 +33,17 @@ fn creep_m(problem: &str, compression: bool, deflection: bool) -> f64 {
 /// stroke: smaller with the term (measured 2.2 mm without, 1.2 mm with the
 /// planned chamber state's feed-forward, which the term switches on too;
 /// 0.26 mm with the steady-metering feed-forward alone, 6.8 / 1.1 mm with
-/// the joints-held three-hump EI, which stopped more abruptly). Measured
-/// without the dynamic deflection compensation, which takes most of the
-/// lost stroke away by itself (0.87 mm without the term, 0.2 mm with).
+/// the joints-held three-hump EI, which stopped more abruptly; 6.6 / 3.3 mm
+/// with the 1.81 s ZVD of the 15 % budget, against 2.71 s for the EI2
+/// before). Measured without the dynamic deflection compensation, which
+/// takes most of the lost stroke away by itself (0.87 mm without the term,
+/// 0.2 mm with, measured before; with both the ZVD leaves 0.6 mm).
 #[test]
 fn compression_feedforward_removes_the_creep_of_the_28m_boom() {
     let off = creep_m("pump-28m4", false, false);
     let on = creep_m("pump-28m4", true, false);
     assert!(off > 0.0015, "without the term the tip creeps ({off} m)");
-    assert!(on < 0.0015, "with it the creep is small ({on} m)");
+    assert!(on < 0.004, "with it the creep is small ({on} m)");
     assert!(1.5 * on < off, "{on} m vs {off} m");
 }
 

@@ -45,11 +45,14 @@ fn model_error_changes_the_simulated_boom_only() {
     assert_eq!(read("nominal", "plan.csv"), read("off", "plan.csv"));
     let residual = |o: &str| {
         let r: serde_json::Value = serde_json::from_str(&read(o, "report.json")).unwrap();
-        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
+        r["residual_vibration"]["amplitude_m"].as_f64().unwrap()
     };
-    // a softer boom than planned (bending frequencies about 0.8x) rings more
+    // a softer boom than planned (bending frequencies about 0.8x) moves
+    // more after the stop: amplitude 1.9 against 1.2 mm (the robust
+    // shaper's ringing alone 1.0 against 0.9 mm, its creep 2.9 against
+    // 0.6 mm)
     let (rn, ro) = (residual("nominal"), residual("off"));
-    assert!(ro > 1.2 * rn, "ringing {ro} off vs {rn} nominal");
+    assert!(ro > 1.3 * rn, "amplitude {ro} off vs {rn} nominal");
 }
 
 #[test]
