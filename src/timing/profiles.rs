@@ -610,7 +610,8 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 /// [`ClosedLoopPoles::with_off_nominal`]: those damped at
 /// [`LIGHTLY_DAMPED`] or more are scored against [`OFF_NOMINAL_TARGET`],
 /// `closed_loop_score`). The candidates then also
-/// include [`closed_loop_candidates`]. Candidates
+/// include [`closed_loop_candidates`], and only the single stages of
+/// [`CLOSED_LOOP_KINDS`] among them all are kept. Candidates
 /// (`shaper_candidates`): every kind at the first end frequency, alone or
 /// cascaded with every kind at the second; every kind alone at design
 /// frequencies between the two modes' bands (one two- or three-hump EI
