@@ -83,7 +83,7 @@
 use super::kinematics::{local_position, rotate};
 use super::linalg::{cholesky_in_place, cholesky_solve};
 use super::shapes::MAX_MODES;
-use super::{LinkIntegrals, Model, Workspace};
+use super::{LinkIntegrals, LinkModel, Model, Workspace};
 use crate::config::BeamKinematics;
 
 const W: usize = 3 + MAX_MODES;
@@ -105,15 +105,16 @@ pub enum Parts {
 /// and columns used) and the velocity part of the link force,
 /// `d = -theta'^2 sum w L^T r + sum w L^T w_P` (module doc).
 #[inline]
-fn link_terms(
+fn link_terms<const M: usize>(
     li: &LinkIntegrals,
-    m: usize,
     q: &[f64],
     qd: &[f64],
     thd: f64,
     ml: &mut [f64; W * W],
     d: &mut [f64; W],
 ) {
+    let m = M;
+    let (q, qd) = (&q[..M], &qd[..M]);
     let mut phiq = 0.0;
     let mut phiqd = 0.0;
     let mut pq = [0.0; S];
@@ -162,9 +163,10 @@ fn link_terms(
             qx += q[a] * s3;
             qxd += q[a] * s4;
         }
+        let t3 = &li.t3[..m * m * m];
         for a in 0..m {
             for b in 0..m {
-                let t = &li.t3[(a * m + b) * m..(a * m + b + 1) * m];
+                let t = &t3[(a * m + b) * m..(a * m + b + 1) * m];
                 let (mut k, mut k2) = (0.0, 0.0);
                 for c in 0..m {
                     k += t[c] * q[c];
@@ -183,7 +185,8 @@ fn link_terms(
         //   J = t4g Q = sum w G (q^T G q),  Kd = t4g Qd = sum w G (q'^T G q'),
         // and then H q = J q, q^T H2 q = q^T J q', H2 q' = Kd q
         // (H2 = sum w (Gq)(Gq')^T).
-        let np = li.np;
+        let np = M * (M + 1) / 2;
+        let (t4h, t4g) = (&li.t4h[..np * np], &li.t4g[..np * np]);
         let mut qq = [0.0; NP];
         let mut qqd = [0.0; NP];
         let mut p = 0;
@@ -200,8 +203,8 @@ fn link_terms(
         let mut p = 0;
         for a in 0..m {
             for b in a..m {
-                let rh = &li.t4h[p * np..(p + 1) * np];
-                let rg = &li.t4g[p * np..(p + 1) * np];
+                let rh = &t4h[p * np..(p + 1) * np];
+                let rg = &t4g[p * np..(p + 1) * np];
                 let (mut h, mut j, mut k) = (0.0, 0.0, 0.0);
                 for ((&th, &tg), (&x, &xd)) in rh.iter().zip(rg).zip(qq.iter().zip(qqd)) {
                     h += th * x;
@@ -263,6 +266,184 @@ fn link_terms(
 
 /// Fill `ws.mass` (`M(z)`), `ws.h` (`h(z, z')`) and `ws.grav` (`dU_g/dz`);
 /// with [`Parts::Gravity`] only `ws.grav` (and `zd` is not read).
+/// The running state of [`assemble`]'s chain recursion (module doc): the
+/// frame Jacobian rows `J_o` (`jx, jy`) and `J_theta` (`jth`), scratch rows
+/// `t0..t2`, the outputs, and the frame's absolute angle `theta`, its rate
+/// and the origin's convective acceleration `c_o`.
+struct Chain<'a> {
+    nd: usize,
+    jx: &'a mut [f64],
+    jy: &'a mut [f64],
+    jth: &'a mut [f64],
+    t0: &'a mut [f64],
+    t1: &'a mut [f64],
+    t2: &'a mut [f64],
+    mass: &'a mut [f64],
+    h: &'a mut [f64],
+    grav: &'a mut [f64],
+    theta: f64,
+    thd: f64,
+    c_o: [f64; 2],
+}
+
+/// One link of [`assemble`], `M = l.modes`: its terms added to the outputs
+/// and the recursion carried to the next joint.
+#[inline]
+fn link_step<const M: usize>(
+    ch: &mut Chain<'_>,
+    l: &LinkModel,
+    g: f64,
+    paper: bool,
+    z: &[f64],
+    zd: Option<&[f64]>,
+) {
+    let nd = ch.nd;
+    let (jx, jy, jth) = (&mut *ch.jx, &mut *ch.jy, &mut *ch.jth);
+    let (t0, t1, t2) = (&mut *ch.t0, &mut *ch.t1, &mut *ch.t2);
+    let (mass, hv, grav) = (&mut *ch.mass, &mut *ch.h, &mut *ch.grav);
+    let (mut theta, mut thd, mut c_o) = (ch.theta, ch.thd, ch.c_o);
+    let mut ml = [0.0f64; W * W];
+    let mut dv = [0.0f64; W];
+    let m = M;
+    let off = l.offset;
+    // Frame Jacobian columns 0..c3 (J_o: 0..off), own q: c3..ci.
+    let c3 = off + 1;
+    let ci = c3 + m;
+    theta += z[off];
+    jth[off] = 1.0;
+    let (s, c) = theta.sin_cos();
+    let q = &z[c3..ci];
+    let li = &l.integrals;
+    // b = A [Ml_02, Ml_12] and e_a = A [Ml_0a, Ml_1a]: Ml's first two
+    // rows in the world frame.
+    let b;
+    let mut e = [[0.0f64; 2]; MAX_MODES];
+    if let Some(zd) = zd {
+        let qd = &zd[c3..ci];
+        thd += zd[off];
+        link_terms::<M>(li, q, qd, thd, &mut ml, &mut dv);
+        b = rotate(c, s, [ml[2], ml[W + 2]]);
+        for (a, ea) in e.iter_mut().enumerate().take(m) {
+            *ea = rotate(c, s, [ml[3 + a], ml[W + 3 + a]]);
+        }
+        // velocity terms: h += Jl^T (Ml_{01}^T A^T c_o + d)
+        let dw = rotate(c, s, [dv[0], dv[1]]);
+        let hw = [li.s0 * c_o[0] + dw[0], li.s0 * c_o[1] + dw[1]];
+        let h2 = c_o[0] * b[0] + c_o[1] * b[1] + dv[2];
+        for k in 0..c3 {
+            hv[k] += hw[0] * jx[k] + hw[1] * jy[k] + h2 * jth[k];
+        }
+        for a in 0..m {
+            hv[c3 + a] += c_o[0] * e[a][0] + c_o[1] * e[a][1] + dv[3 + a];
+        }
+        // M[0..c3, 0..c3] += J3^T Mw33 J3 (upper triangle), with
+        // Mw33 = [[s0, 0, b0], [0, s0, b1], [b0, b1, Ml_22]].
+        let m22 = ml[2 * W + 2];
+        for k in 0..c3 {
+            t0[k] = li.s0 * jx[k] + b[0] * jth[k];
+            t1[k] = li.s0 * jy[k] + b[1] * jth[k];
+            t2[k] = b[0] * jx[k] + b[1] * jy[k] + m22 * jth[k];
+        }
+        for r in 0..c3 {
+            let (j0, j1, j2) = (jx[r], jy[r], jth[r]);
+            if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
+                continue;
+            }
+            let mrow = &mut mass[r * nd..(r + 1) * nd];
+            for k in r..c3 {
+                mrow[k] += j0 * t0[k] + j1 * t1[k] + j2 * t2[k];
+            }
+            for a in 0..m {
+                mrow[c3 + a] += j0 * e[a][0] + j1 * e[a][1] + j2 * ml[2 * W + 3 + a];
+            }
+        }
+        for a in 0..m {
+            let r = c3 + a;
+            let mrow = &mut mass[r * nd..(r + 1) * nd];
+            for bb in a..m {
+                mrow[c3 + bb] += ml[(3 + a) * W + 3 + bb];
+            }
+        }
+    } else {
+        let mut qa = 0.0;
+        let mut phiq = 0.0;
+        for a in 0..m {
+            let mut av = 0.0;
+            if li.foreshortening {
+                for bb in 0..m {
+                    av += li.sg[a * S + bb] * q[bb];
+                }
+            }
+            qa += q[a] * av;
+            phiq += li.sphi[a] * q[a];
+            e[a] = rotate(c, s, [-av, li.sphi[a]]);
+        }
+        b = rotate(c, s, [-phiq, li.sx - 0.5 * qa]);
+    }
+    // gravity: grav += g Jl^T Ml_{01}^T A^T e_Y
+    let (gs0, gb) = (g * li.s0, g * b[1]);
+    for k in 0..c3 {
+        grav[k] += gs0 * jy[k] + gb * jth[k];
+    }
+    for a in 0..m {
+        grav[c3 + a] += g * e[a][1];
+    }
+    // Propagate to the next joint.
+    let (rt, gqt) = if paper {
+        ([l.length, 0.0], [0.0; MAX_MODES])
+    } else {
+        local_position(&l.tip, q, M)
+    };
+    if let Some(zd) = zd {
+        let qd = &zd[c3..ci];
+        let mut rd = [0.0f64; 2];
+        let mut qgq = 0.0;
+        if !paper {
+            for a in 0..m {
+                rd[0] -= gqt[a] * qd[a];
+                rd[1] += l.tip.phi[a] * qd[a];
+                if li.foreshortening {
+                    let mut t = 0.0;
+                    for bb in 0..m {
+                        t += l.tip.g[a * MAX_MODES + bb] * qd[bb];
+                    }
+                    qgq += t * qd[a];
+                }
+            }
+        }
+        let acl = [
+            -rt[0] * thd * thd - 2.0 * rd[1] * thd - qgq,
+            -rt[1] * thd * thd + 2.0 * rd[0] * thd,
+        ];
+        let acw = rotate(c, s, acl);
+        c_o = [c_o[0] + acw[0], c_o[1] + acw[1]];
+        if !paper {
+            for a in 0..m {
+                thd += l.tip_slope[a] * qd[a];
+            }
+        }
+    }
+    // Jo += A (B rt Jth + dr/dq(l) E_q)
+    let brw = rotate(c, s, [-rt[1], rt[0]]);
+    for k in 0..c3 {
+        let jt = jth[k];
+        jx[k] += brw[0] * jt;
+        jy[k] += brw[1] * jt;
+    }
+    if !paper {
+        for a in 0..m {
+            let col = rotate(c, s, [-gqt[a], l.tip.phi[a]]);
+            jx[c3 + a] += col[0];
+            jy[c3 + a] += col[1];
+            jth[c3 + a] += l.tip_slope[a];
+            theta += l.tip_slope[a] * q[a];
+        }
+    }
+    ch.theta = theta;
+    ch.thd = thd;
+    ch.c_o = c_o;
+}
+
 /// Elastic and damping forces are added by [`elastic_damping_force`].
 pub fn evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts: Parts) {
     assemble(model, ws, z, (parts == Parts::All).then_some(zd));
@@ -287,146 +468,34 @@ fn assemble(model: &Model, ws: &mut Workspace, z: &[f64], zd: Option<&[f64]>) {
     let (t0, rest) = ws.tmp.split_at_mut(nd);
     let (t1, rest) = rest.split_at_mut(nd);
     let t2 = &mut rest[..nd];
-    let mut theta = 0.0;
-    let mut thd = 0.0;
-    let mut c_o = [0.0f64; 2];
-    let mut ml = [0.0f64; W * W];
-    let mut dv = [0.0f64; W];
+    let mut ch = Chain {
+        nd,
+        jx,
+        jy,
+        jth,
+        t0,
+        t1,
+        t2,
+        mass: &mut ws.mass,
+        h: &mut ws.h,
+        grav: &mut ws.grav,
+        theta: 0.0,
+        thd: 0.0,
+        c_o: [0.0; 2],
+    };
     for l in &model.links {
-        let m = l.modes;
-        let off = l.offset;
-        // Frame Jacobian columns 0..c3 (J_o: 0..off), own q: c3..ci.
-        let c3 = off + 1;
-        let ci = c3 + m;
-        theta += z[off];
-        jth[off] = 1.0;
-        let (s, c) = theta.sin_cos();
-        let q = &z[c3..ci];
-        let li = &l.integrals;
-        // b = A [Ml_02, Ml_12] and e_a = A [Ml_0a, Ml_1a]: Ml's first two
-        // rows in the world frame.
-        let b;
-        let mut e = [[0.0f64; 2]; MAX_MODES];
-        if let Some(zd) = zd {
-            let qd = &zd[c3..ci];
-            thd += zd[off];
-            link_terms(li, m, q, qd, thd, &mut ml, &mut dv);
-            b = rotate(c, s, [ml[2], ml[W + 2]]);
-            for (a, ea) in e.iter_mut().enumerate().take(m) {
-                *ea = rotate(c, s, [ml[3 + a], ml[W + 3 + a]]);
-            }
-            // velocity terms: h += Jl^T (Ml_{01}^T A^T c_o + d)
-            let dw = rotate(c, s, [dv[0], dv[1]]);
-            let hw = [li.s0 * c_o[0] + dw[0], li.s0 * c_o[1] + dw[1]];
-            let h2 = c_o[0] * b[0] + c_o[1] * b[1] + dv[2];
-            for k in 0..c3 {
-                ws.h[k] += hw[0] * jx[k] + hw[1] * jy[k] + h2 * jth[k];
-            }
-            for a in 0..m {
-                ws.h[c3 + a] += c_o[0] * e[a][0] + c_o[1] * e[a][1] + dv[3 + a];
-            }
-            // M[0..c3, 0..c3] += J3^T Mw33 J3 (upper triangle), with
-            // Mw33 = [[s0, 0, b0], [0, s0, b1], [b0, b1, Ml_22]].
-            let m22 = ml[2 * W + 2];
-            for k in 0..c3 {
-                t0[k] = li.s0 * jx[k] + b[0] * jth[k];
-                t1[k] = li.s0 * jy[k] + b[1] * jth[k];
-                t2[k] = b[0] * jx[k] + b[1] * jy[k] + m22 * jth[k];
-            }
-            for r in 0..c3 {
-                let (j0, j1, j2) = (jx[r], jy[r], jth[r]);
-                if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
-                    continue;
-                }
-                let mrow = &mut ws.mass[r * nd..(r + 1) * nd];
-                for k in r..c3 {
-                    mrow[k] += j0 * t0[k] + j1 * t1[k] + j2 * t2[k];
-                }
-                for a in 0..m {
-                    mrow[c3 + a] += j0 * e[a][0] + j1 * e[a][1] + j2 * ml[2 * W + 3 + a];
-                }
-            }
-            for a in 0..m {
-                let r = c3 + a;
-                let mrow = &mut ws.mass[r * nd..(r + 1) * nd];
-                for bb in a..m {
-                    mrow[c3 + bb] += ml[(3 + a) * W + 3 + bb];
-                }
-            }
-        } else {
-            let mut qa = 0.0;
-            let mut phiq = 0.0;
-            for a in 0..m {
-                let mut av = 0.0;
-                if li.foreshortening {
-                    for bb in 0..m {
-                        av += li.sg[a * S + bb] * q[bb];
-                    }
-                }
-                qa += q[a] * av;
-                phiq += li.sphi[a] * q[a];
-                e[a] = rotate(c, s, [-av, li.sphi[a]]);
-            }
-            b = rotate(c, s, [-phiq, li.sx - 0.5 * qa]);
-        }
-        // gravity: grav += g Jl^T Ml_{01}^T A^T e_Y
-        let (gs0, gb) = (g * li.s0, g * b[1]);
-        for k in 0..c3 {
-            ws.grav[k] += gs0 * jy[k] + gb * jth[k];
-        }
-        for a in 0..m {
-            ws.grav[c3 + a] += g * e[a][1];
-        }
-        // Propagate to the next joint.
-        let (rt, gqt) = if paper {
-            ([l.length, 0.0], [0.0; MAX_MODES])
-        } else {
-            local_position(&l.tip, q, m)
-        };
-        if let Some(zd) = zd {
-            let qd = &zd[c3..ci];
-            let mut rd = [0.0f64; 2];
-            let mut qgq = 0.0;
-            if !paper {
-                for a in 0..m {
-                    rd[0] -= gqt[a] * qd[a];
-                    rd[1] += l.tip.phi[a] * qd[a];
-                    if li.foreshortening {
-                        let mut t = 0.0;
-                        for bb in 0..m {
-                            t += l.tip.g[a * MAX_MODES + bb] * qd[bb];
-                        }
-                        qgq += t * qd[a];
-                    }
-                }
-            }
-            let acl = [
-                -rt[0] * thd * thd - 2.0 * rd[1] * thd - qgq,
-                -rt[1] * thd * thd + 2.0 * rd[0] * thd,
-            ];
-            let acw = rotate(c, s, acl);
-            c_o = [c_o[0] + acw[0], c_o[1] + acw[1]];
-            if !paper {
-                for a in 0..m {
-                    thd += l.tip_slope[a] * qd[a];
-                }
-            }
-        }
-        // Jo += A (B rt Jth + dr/dq(l) E_q)
-        let brw = rotate(c, s, [-rt[1], rt[0]]);
-        for k in 0..c3 {
-            let jt = jth[k];
-            jx[k] += brw[0] * jt;
-            jy[k] += brw[1] * jt;
-        }
-        if !paper {
-            for a in 0..m {
-                let col = rotate(c, s, [-gqt[a], l.tip.phi[a]]);
-                jx[c3 + a] += col[0];
-                jy[c3 + a] += col[1];
-                jth[c3 + a] += l.tip_slope[a];
-                theta += l.tip_slope[a] * q[a];
-            }
+        // One copy of the link step per mode count: its mode loops have
+        // constant trip counts (unrolled, no bounds checks), the arithmetic
+        // and its order the same in every copy.
+        match l.modes {
+            0 => link_step::<0>(&mut ch, l, g, paper, z, zd),
+            1 => link_step::<1>(&mut ch, l, g, paper, z, zd),
+            2 => link_step::<2>(&mut ch, l, g, paper, z, zd),
+            3 => link_step::<3>(&mut ch, l, g, paper, z, zd),
+            4 => link_step::<4>(&mut ch, l, g, paper, z, zd),
+            5 => link_step::<5>(&mut ch, l, g, paper, z, zd),
+            6 => link_step::<6>(&mut ch, l, g, paper, z, zd),
+            m => unreachable!("{m} modes: at most MAX_MODES (model validation)"),
         }
     }
     if all {
