@@ -218,23 +218,24 @@ impl IterMatrix {
         };
         let gh = gamma * self.h;
         let n = self.jac.ncols();
-        let kz = &k.as_slice()[..nd];
-        for (r, row) in self.rows.chunks_exact(n).enumerate() {
+        // plain slices: nalgebra's vector indexing checks its shape per access
+        let (kz, kr) = k.as_mut_slice().split_at_mut(nd);
+        let tmp = self.tmp.as_mut_slice();
+        for ((row, t), kv) in self.rows.chunks_exact(n).zip(tmp.iter_mut()).zip(kr.iter()) {
             let mut v = 0.0;
-            for (a, b) in row[..nd].iter().zip(kz) {
+            for (a, b) in row[..nd].iter().zip(kz.iter()) {
                 v += a * b;
             }
-            self.tmp[r] = k[nd + r] + gh * v;
+            *t = kv + gh * v;
         }
         if !lu.solve_mut(&mut self.tmp) {
             return false;
         }
-        for c in 0..nd {
-            k[c] += gh * self.tmp[c];
+        let tmp = self.tmp.as_slice();
+        for (kc, t) in kz.iter_mut().zip(tmp) {
+            *kc += gh * t;
         }
-        for r in 0..self.tmp.len() {
-            k[nd + r] = self.tmp[r];
-        }
+        kr.copy_from_slice(tmp);
         true
     }
 
@@ -492,7 +493,7 @@ impl RosenbrockW {
                     for j in 0..n {
                         let mut v = y[j];
                         for (l, a) in tb.a[i][..i].iter().enumerate() {
-                            v += a * h * k[l][j];
+                            v += a * h * k[l].as_slice()[j];
                         }
                         ytmp[j] = v;
                     }
@@ -502,12 +503,13 @@ impl RosenbrockW {
                 // + sum c_ij k_j + d_i h f_t
                 let (done, rest) = k.split_at_mut(i);
                 let ki = &mut rest[0];
+                let kis = ki.as_mut_slice();
                 for j in 0..n {
                     let mut v = f1[j];
                     for (l, c) in tb.c[i][..i].iter().enumerate() {
-                        v += c * done[l][j];
+                        v += c * done[l].as_slice()[j];
                     }
-                    ki[j] = v + tb.d[i] * h * ftt[j];
+                    kis[j] = v + tb.d[i] * h * ftt[j];
                 }
                 if !im.solve(gamma, ki) {
                     solved = false;
@@ -519,8 +521,9 @@ impl RosenbrockW {
                 for j in 0..n {
                     let (mut v, mut e) = (y[j], 0.0);
                     for i in 0..ns {
-                        v += tb.m[i] * h * k[i][j];
-                        e += tb.e[i] * k[i][j];
+                        let kij = k[i].as_slice()[j];
+                        v += tb.m[i] * h * kij;
+                        e += tb.e[i] * kij;
                     }
                     ynew[j] = v;
                     let sc = s.atol * scale[j] + s.rtol * y[j].abs().max(v.abs());
