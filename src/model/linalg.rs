@@ -41,10 +41,29 @@ pub fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
 /// substitution by columns of `L^T` (the rows of `L` again, so both sweeps
 /// read `L` contiguously).
 pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
-    if n == 0 {
-        // nothing to solve (a rigid chain's elastic rows, say)
-        return;
+    // The sizes of the free swing and of short chains get a copy with the
+    // loop bounds known (unrolled, no bounds checks); same operations in
+    // the same order as the general one. (The factorisation itself measured
+    // no faster that way.)
+    macro_rules! fixed {
+        ($($k:literal)*) => {
+            match n {
+                // nothing to solve (a rigid chain's elastic rows, say)
+                0 => {}
+                $($k => substitute::<$k>(l, b),)*
+                _ => substitute_n(l, n, b),
+            }
+        };
     }
+    fixed!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+}
+
+fn substitute<const N: usize>(l: &[f64], b: &mut [f64]) {
+    substitute_n(l, N, b);
+}
+
+#[inline(always)]
+fn substitute_n(l: &[f64], n: usize, b: &mut [f64]) {
     let (l, b) = (&l[..n * n], &mut b[..n]);
     for (i, row) in l.chunks_exact(n).enumerate() {
         let (done, rest) = b.split_at_mut(i);
