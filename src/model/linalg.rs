@@ -118,4 +118,47 @@ mod tests {
         assert!(cholesky_in_place(&mut empty, 0));
         cholesky_solve(&empty, 0, &mut []);
     }
+
+    /// The size-specific copies of the substitution against the general
+    /// loop, bit for bit, and the solution against the system, over sizes
+    /// on both sides of the largest copy (16).
+    #[test]
+    fn fixed_size_solves_match_the_general_one() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for n in 1..=20 {
+            let b: Vec<f64> = (0..n * n).map(|_| next()).collect();
+            let mut a = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    a[i * n + j] = (0..n).map(|k| b[i * n + k] * b[j * n + k]).sum::<f64>()
+                        + if i == j { 0.5 } else { 0.0 };
+                }
+            }
+            let x: Vec<f64> = (0..n).map(|_| next()).collect();
+            let rhs: Vec<f64> = (0..n)
+                .map(|i| (0..n).map(|j| a[i * n + j] * x[j]).sum())
+                .collect();
+            let mut l = a.clone();
+            assert!(cholesky_in_place(&mut l, n), "n = {n}");
+            let mut got = rhs.clone();
+            cholesky_solve(&l, n, &mut got);
+            let mut general = rhs.clone();
+            substitute_n(&l, n, &mut general);
+            for i in 0..n {
+                assert_eq!(got[i].to_bits(), general[i].to_bits(), "n = {n}, x[{i}]");
+                assert!(
+                    (got[i] - x[i]).abs() < 1e-9,
+                    "n = {n}: x[{i}] {} vs {}",
+                    got[i],
+                    x[i]
+                );
+            }
+        }
+    }
 }
