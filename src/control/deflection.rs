@@ -53,7 +53,7 @@
 //! factor for what `lambda' d_alpha` adds to the speeds.
 
 use crate::model::dynamics::{Parts, evaluate};
-use crate::model::kinematics::tip;
+use crate::model::kinematics::{chain_states, tip_from};
 use crate::model::statics::{equilibrium_warm, potential_hessian};
 use crate::model::{Model, Workspace};
 use crate::{Error, Result};
@@ -96,19 +96,25 @@ impl<'m> InertialDeflection<'m> {
     }
 
     /// `d tip / dz` (m per coordinate unit) by central differences of the
-    /// kinematics (2 x ndof, row-major).
+    /// kinematics (2 x ndof, row-major). A coordinate of link `i` moves
+    /// links `i..n` only: each difference runs the chain from link `i`'s
+    /// start ([`tip_from`], the same values as the whole chain's).
     fn tip_jacobian(&self, z: &[f64]) -> Vec<f64> {
-        let nd = self.model.ndof;
+        let model = self.model;
+        let nd = model.ndof;
         let mut j = vec![0.0; 2 * nd];
         let mut zz = z.to_vec();
-        for k in 0..nd {
-            zz[k] = z[k] + FD_STEP;
-            let p = tip(self.model, &zz);
-            zz[k] = z[k] - FD_STEP;
-            let m = tip(self.model, &zz);
-            zz[k] = z[k];
-            j[k] = (p[0] - m[0]) / (2.0 * FD_STEP);
-            j[nd + k] = (p[1] - m[1]) / (2.0 * FD_STEP);
+        let states = chain_states(model, z);
+        for (i, l) in model.links.iter().enumerate() {
+            for k in l.offset..l.offset + 1 + l.modes {
+                zz[k] = z[k] + FD_STEP;
+                let p = tip_from(model, &zz, i, states[i]);
+                zz[k] = z[k] - FD_STEP;
+                let m = tip_from(model, &zz, i, states[i]);
+                zz[k] = z[k];
+                j[k] = (p[0] - m[0]) / (2.0 * FD_STEP);
+                j[nd + k] = (p[1] - m[1]) / (2.0 * FD_STEP);
+            }
         }
         j
     }
@@ -449,6 +455,7 @@ pub fn smooth(
 mod tests {
     use super::*;
     use crate::config::BoomSpec;
+    use crate::model::kinematics::tip;
     use crate::model::statics::equilibrium;
 
     fn model() -> Model {
