@@ -69,6 +69,7 @@ fn interp2(xs: &[f64], ps: &[[f64; 2]], x: f64) -> [f64; 2] {
 
 /// Joint motion `alpha(s(t))`, `alpha_dot = alpha' s_dot`, `alpha_ddot =
 /// alpha' s_ddot + alpha'' s_dot^2` on time samples, per sample and joint.
+#[derive(Clone)]
 pub struct JointSeries {
     /// rad.
     pub alpha: Vec<Vec<f64>>,
@@ -347,18 +348,29 @@ pub type Speculate<'a, H> = dyn FnMut(&[ForceRow], &[TimeSample], &JointSeries) 
 /// joints-held modes are used) without hydraulics or where
 /// a linearisation is not well defined.
 fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::ClosedLoopPoles> {
-    let Run { spec, o, .. } = *run;
+    let Run {
+        model,
+        act,
+        spec,
+        o,
+    } = *run;
     if o.actuator != ActuatorKind::Hydraulic {
         return None;
     }
     let settings = run.sim_settings();
     let (mut nominal, mut off) = (Vec::new(), Vec::new());
+    // the nominal boom is the run's; the actuation (cylinders, joint ranges,
+    // file gains) does not depend on `EI` and is the run's for all three
     for ei in [1.0, (1.0 - rob).powi(2), (1.0 + rob).powi(2)] {
-        let built = crate::config::ModelError { ei, tip_mass: 0.0 }.apply(spec);
-        let model = Model::new(&built).ok()?;
-        let act = Actuators::from_spec(&built).ok()?;
-        let modes =
-            crate::sim::linear::closed_loop_modes(&model, &act, alpha, &settings, 2).ok()?;
+        let built;
+        let model = if ei == 1.0 {
+            model
+        } else {
+            built =
+                Model::new(&crate::config::ModelError { ei, tip_mass: 0.0 }.apply(spec)).ok()?;
+            &built
+        };
+        let modes = crate::sim::linear::closed_loop_modes(model, act, alpha, &settings, 2).ok()?;
         let to = if ei == 1.0 { &mut nominal } else { &mut off };
         to.extend(modes.iter().map(|m| (m.frequency_hz, m.damping_ratio)));
     }
@@ -383,8 +395,7 @@ pub fn time_law<H>(
         o,
     } = *run;
     let t0 = Instant::now();
-    let ranges: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
-    let jp = JointPath::within(&rs.s, &pl.alpha, &ranges)?;
+    let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
     let limits = timing_limits(spec);
     let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
     // quasi-static cylinder forces along the path (model.md 7b):
@@ -640,7 +651,7 @@ fn deflection_correction(
             .correction()
         });
     }
-    let range: Vec<Option<[f64; 2]>> = spec.links.iter().map(|l| l.joint_range()).collect();
+    let range = &act.joint_ranges;
     let tl = timing_limits(spec);
     let stroke = (0..model.n)
         .map(|i| {
@@ -652,7 +663,7 @@ fn deflection_correction(
         })
         .collect();
     let limits = Limits {
-        range: &range,
+        range,
         joint_speed: &tl.joint_speed,
         stroke,
     };
@@ -776,7 +787,7 @@ pub fn sample_plan(
     // the joint ranges hold on every output sample, not only on the
     // planner's grid (the joint path's spline could leave them in between)
     for (i, l) in spec.links.iter().enumerate() {
-        let Some([lo, hi]) = l.joint_range() else {
+        let Some([lo, hi]) = act.joint_ranges[i] else {
             continue;
         };
         if let Some(p) = out
