@@ -116,15 +116,18 @@ pub fn solve(
         spec,
         o,
     };
-    // The simulation of the first law that meets the sampled limits starts
-    // on its own thread beside that law's flexible inverse dynamics, and runs
-    // on while the plan is sampled and plan.csv rendered: the force re-timing
-    // keeps that law in every run that does not retime (its result is
-    // dropped when a slower law replaces it). It needs a reference the
-    // inverse dynamics do not change ([`stages::reference_needs_flexible`]).
+    // The first law that meets the sampled limits gets its controller
+    // reference and simulation on a thread of their own, started before
+    // that law's flexible inverse dynamics: the reference is built there
+    // (handed back through a channel for the sampled plan) and the
+    // simulation runs on while the inverse dynamics, the sampled plan and
+    // plan.csv are computed here. The force re-timing keeps that law in
+    // every run that does not retime (the thread's result is dropped when a
+    // slower law replaces it). It needs a reference the inverse dynamics do
+    // not change ([`stages::reference_needs_flexible`]).
     std::thread::scope(|sc| {
-        let mut ws_ref = Workspace::new(&model);
         let run = &run;
+        let (model_r, rs, pl) = (&model, &path.rs, &plan.plan);
         let (time, started) = stages::time_law(
             run,
             &mut ws,
@@ -137,32 +140,36 @@ pub fn solve(
                 {
                     return None;
                 }
-                let tr = stages::reference(
-                    run,
-                    &mut ws_ref,
-                    &path.rs,
-                    &plan.plan,
-                    rows,
-                    samples,
-                    motion,
-                    None,
-                )
-                .ok()?;
-                let tr = std::sync::Arc::new(tr);
-                let tr_sim = std::sync::Arc::clone(&tr);
+                let (rows, samples, motion) = (rows.to_vec(), samples.to_vec(), motion.clone());
+                let (tx, rx) = std::sync::mpsc::sync_channel(1);
                 // a panic stays in the thread (a dropped, unjoined one
-                // would panic the scope)
-                let simulate = move || {
+                // would panic the scope); a reference that fails is built
+                // again, with its error, by the sampled plan
+                let job = move || {
                     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        stages::simulate(run, &tr_sim)
+                        let mut ws_ref = Workspace::new(model_r);
+                        let tr = stages::reference(
+                            run,
+                            &mut ws_ref,
+                            rs,
+                            pl,
+                            &rows,
+                            &samples,
+                            &motion,
+                            None,
+                        )
+                        .ok()
+                        .map(std::sync::Arc::new);
+                        let _ = tx.send(tr.clone());
+                        tr.map(|tr| stages::simulate(run, &tr))
                     }))
                     .unwrap_or_else(|_| {
-                        Err(crate::Error::Numerical(
+                        Some(Err(crate::Error::Numerical(
                             "internal: the simulation panicked".into(),
-                        ))
+                        )))
                     })
                 };
-                Some((tr, sc.spawn(simulate)))
+                Some((rx, sc.spawn(job)))
             },
         )?;
         crate::io::bound_output(
@@ -172,39 +179,52 @@ pub fn solve(
             "the output step (--dt or [simulation] dt_output)",
             model.n,
         )?;
-        let (trajectory, simulation) = started.unzip();
+        // the thread's reference, or none (then the sampled plan builds it
+        // and the simulation runs here)
+        let (trajectory, simulation) = match started {
+            Some((rx, h)) => match rx.recv().ok().flatten() {
+                Some(tr) => (Some(tr), Some(h)),
+                None => (None, None),
+            },
+            None => (None, None),
+        };
         let sampled = stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &time, trajectory)?;
         let plan_table = plan_table(&model, &sampled.samples);
         let plan_csv = simulation.as_ref().map(|_| plan_table.to_csv());
         let sim = match simulation {
-            Some(h) => h.join().unwrap_or_else(|_| {
+            Some(h) => h.join().ok().flatten().unwrap_or_else(|| {
                 Err(crate::Error::Numerical(
                     "internal: the simulation panicked".into(),
                 ))
             })?,
             None => stages::simulate(run, &sampled.trajectory)?,
         };
-        let judged = stages::judge(run, &path.path, &sampled, &sim)?;
-        let all = stages::Stages {
-            spec,
-            boom_source,
-            path_file,
-            o,
-            model: &model,
-            path: &path,
-            plan: &plan,
-            time: &time,
-            sampled: &sampled,
-            sim: &sim,
-            judged: &judged,
-        };
-        let report = all.report(t_all.elapsed().as_secs_f64());
-        let summary = all.summary();
         let sim_table = sim_table(&model, &sim);
-        // The page and the CSV bytes not rendered yet are rendered side by side.
-        let (page, plan_csv, sim_csv) = std::thread::scope(|sc| {
-            let page = sc.spawn(|| {
-                crate::report::html::solve_page(
+        // The CSV bytes not rendered yet are rendered on a thread of their
+        // own while the run is judged and report.html rendered.
+        let (judged, report, summary, page, plan_csv, sim_csv) = std::thread::scope(|sc| {
+            let csv = sc.spawn(|| {
+                let plan_csv = plan_csv.unwrap_or_else(|| plan_table.to_csv());
+                (plan_csv, sim_table.to_csv())
+            });
+            let judged = stages::judge(run, &path.path, &sampled, &sim);
+            let judged = judged.map(|judged| {
+                let all = stages::Stages {
+                    spec,
+                    boom_source,
+                    path_file,
+                    o,
+                    model: &model,
+                    path: &path,
+                    plan: &plan,
+                    time: &time,
+                    sampled: &sampled,
+                    sim: &sim,
+                    judged: &judged,
+                };
+                let report = all.report(t_all.elapsed().as_secs_f64());
+                let summary = all.summary();
+                let page = crate::report::html::solve_page(
                     spec,
                     &model,
                     &act.cylinders,
@@ -212,17 +232,20 @@ pub fn solve(
                     &sim_table,
                     &report,
                     &path.path.waypoints,
-                )
+                );
+                (judged, report, summary, page)
             });
-            let plan_csv = plan_csv.unwrap_or_else(|| plan_table.to_csv());
-            let sim_csv = sim_table.to_csv();
-            let page = page.join().unwrap_or_else(|_| {
-                Err(crate::Error::Numerical(
-                    "internal: rendering report.html panicked".into(),
-                ))
+            let (plan_csv, sim_csv) = csv.join().unwrap_or_else(|_| {
+                let e = || {
+                    Err(crate::Error::Numerical(
+                        "internal: rendering the CSV tables panicked".into(),
+                    ))
+                };
+                (e(), e())
             });
-            (page, plan_csv, sim_csv)
-        });
+            let (judged, report, summary, page) = judged?;
+            Ok::<_, crate::Error>((judged, report, summary, page, plan_csv, sim_csv))
+        })?;
         let (page, plan_csv, sim_csv) = (page?, plan_csv?, sim_csv?);
         Ok(SolveOutcome {
             page,
