@@ -97,6 +97,18 @@ pub struct SolveOutcome {
     pub summary: String,
 }
 
+/// Sets its flag when dropped: the simulation started for a law the force
+/// re-timing replaced ([`retime::retime`] drops what it was handed for
+/// that law) stops instead of running to its end.
+#[derive(Default)]
+struct CancelOnDrop(std::sync::Arc<std::sync::atomic::AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
 /// Solve a path file with a boom: the whole pipeline, no file output.
 pub fn solve(
     spec: &BoomSpec,
@@ -142,6 +154,8 @@ pub fn solve(
                 }
                 let (rows, samples, motion) = (rows.to_vec(), samples.to_vec(), motion.clone());
                 let (tx, rx) = std::sync::mpsc::sync_channel(1);
+                let cancel = CancelOnDrop::default();
+                let flag = std::sync::Arc::clone(&cancel.0);
                 // a panic stays in the thread (a dropped, unjoined one
                 // would panic the scope); a reference that fails is built
                 // again, with its error, by the sampled plan
@@ -161,7 +175,7 @@ pub fn solve(
                         .ok()
                         .map(std::sync::Arc::new);
                         let _ = tx.send(tr.clone());
-                        tr.map(|tr| stages::simulate(run, &tr))
+                        tr.map(|tr| stages::simulate_unless(run, &tr, Some(&flag)))
                     }))
                     .unwrap_or_else(|_| {
                         Some(Err(crate::Error::Numerical(
@@ -169,7 +183,7 @@ pub fn solve(
                         )))
                     })
                 };
-                Some((rx, sc.spawn(job)))
+                Some((rx, sc.spawn(job), cancel))
             },
         )?;
         crate::io::bound_output(
@@ -180,13 +194,13 @@ pub fn solve(
             model.n,
         )?;
         // the thread's reference, or none (then the sampled plan builds it
-        // and the simulation runs here)
-        let (trajectory, simulation) = match started {
-            Some((rx, h)) => match rx.recv().ok().flatten() {
-                Some(tr) => (Some(tr), Some(h)),
-                None => (None, None),
+        // and the simulation runs here); `_cancel` lives until the join
+        let (trajectory, simulation, _cancel) = match started {
+            Some((rx, h, c)) => match rx.recv().ok().flatten() {
+                Some(tr) => (Some(tr), Some(h), Some(c)),
+                None => (None, None, Some(c)),
             },
-            None => (None, None),
+            None => (None, None, None),
         };
         let sampled = stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &time, trajectory)?;
         let plan_table = plan_table(&model, &sampled.samples);

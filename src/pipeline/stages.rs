@@ -22,7 +22,7 @@ use crate::report::outputs::{
     SolveReport, TimingInfo, WallTimes,
 };
 use crate::report::{BoomSnapshot, ErrorPlot, TipPlot};
-use crate::sim::coupled::{JointTrajectory, SimResult, SimSettings, simulate_plan};
+use crate::sim::coupled::{JointTrajectory, SimResult, SimSettings, simulate_plan_unless};
 use crate::timing::timing_limits;
 use crate::timing::{
     self, Constraints, JointPath, LimitUse, ShapedOptions, Status, TimeSample, Timed, TimingLimits,
@@ -844,6 +844,16 @@ pub fn sample_plan(
 /// settle window (model.md 7), on the boom with `[simulation] model_error`
 /// applied when the file names one.
 pub fn simulate(run: &Run, trajectory: &JointTrajectory) -> crate::Result<SimResult> {
+    simulate_unless(run, trajectory, None)
+}
+
+/// [`simulate`], given up once `cancel` is set
+/// ([`crate::sim::coupled::simulate_plan_unless`]).
+pub fn simulate_unless(
+    run: &Run,
+    trajectory: &JointTrajectory,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+) -> crate::Result<SimResult> {
     let Run {
         model, act, spec, ..
     } = *run;
@@ -854,14 +864,15 @@ pub fn simulate(run: &Run, trajectory: &JointTrajectory) -> crate::Result<SimRes
         Some(me) => {
             let built = me.apply(spec);
             let plant = Model::new(&built)?;
-            simulate_plan(
+            simulate_plan_unless(
                 &plant,
                 &Actuators::from_spec(&built)?,
                 trajectory,
                 &settings,
+                cancel,
             )
         }
-        None => simulate_plan(model, act, trajectory, &settings),
+        None => simulate_plan_unless(model, act, trajectory, &settings, cancel),
     }
 }
 

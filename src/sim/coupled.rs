@@ -1025,6 +1025,21 @@ pub fn simulate_plan(
     plan: &JointTrajectory,
     s: &SimSettings,
 ) -> crate::Result<SimResult> {
+    simulate_plan_unless(model, act, plan, s, None)
+}
+
+/// [`simulate_plan`], given up (an error) once `cancel` is set: checked at
+/// every output time and before the output samples are computed (a
+/// simulation whose result is no longer wanted stops taking a core).
+pub fn simulate_plan_unless(
+    model: &Model,
+    act: &Actuators,
+    plan: &JointTrajectory,
+    s: &SimSettings,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+) -> crate::Result<SimResult> {
+    let cancelled = || cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    let stopped = || crate::Error::Numerical("the simulation was cancelled".into());
     s.validate()?;
     let start = std::time::Instant::now();
     let mut sys = CoupledSystem::new(model, act, plan, s)?;
@@ -1048,16 +1063,20 @@ pub fn simulate_plan(
             &mut |t, y| {
                 out_t.push(t);
                 out_y.push(y.to_vec());
-                watch.tick(t)
+                watch.tick(t) && !cancelled()
             },
         )
     };
     let stats = match stats {
         Ok(st) => st,
+        Err(f) if f.kind == FailureKind::Stopped && cancelled() => return Err(stopped()),
         Err(f) if f.kind == FailureKind::Stopped => return Err(watch.wall_error()),
         Err(f) => return Err(f.to_error(&|k| sys.state_name(k))),
     };
     drop(watch);
+    if cancelled() {
+        return Err(stopped());
+    }
     let wall = start.elapsed().as_secs_f64();
     let samples = out_t
         .iter()
