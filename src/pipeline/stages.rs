@@ -12,7 +12,7 @@ use crate::hydraulics::{JointCylinder, first_frequencies};
 use crate::model::dynamics::potential_gradient;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
-use crate::plan::path::{PathSpec, Resampled, read_path, resample_rounded};
+use crate::plan::path::{BLEND_MAX_TURN, PathSpec, Resampled, read_path, resample_rounded};
 use crate::report::judge::{RunLimits, run_limits};
 use crate::report::metrics::{
     Energy, Residual, TipError, detrend, hydraulic_energy, residual, tip_error,
@@ -377,6 +377,88 @@ fn shaper_poles(run: &Run, alpha: &[f64], rob: f64) -> Option<timing::profiles::
     timing::profiles::ClosedLoopPoles::with_off_nominal(&nominal, &off)
 }
 
+/// Periods of the second natural frequency the law takes at least to cross
+/// the bend of a sharp corner ([`sharp_corner_speed_cap`]).
+pub const CORNER_CROSSING_PERIODS: f64 = 3.0;
+
+/// Half-width of a sharp corner's slow zone, in sample spacings on each
+/// side of the corner: the joint path `alpha(s)`, a spline through the
+/// planned samples, bends over about one spacing each side of the corner
+/// (its `alpha''` pulse), the zone covers twice that
+/// ([`sharp_corner_speed_cap`]), plus [`CORNER_HOLD_PERIODS`].
+pub const CORNER_ZONE_SPACINGS: f64 = 2.0;
+
+/// Periods of the first natural frequency the slow zone extends on each
+/// side of a sharp corner beyond [`CORNER_ZONE_SPACINGS`]: the `shaped` law
+/// is the base law convolved with a shaper one to two first periods long,
+/// and passes the corner at the base law's speeds averaged over that span,
+/// so the base law must dwell at the cap over about half of it each side.
+pub const CORNER_HOLD_PERIODS: f64 = 1.5;
+
+/// The speed cap (m/s, [`Constraints::cap_speed`]) per path sample around
+/// the sharp corners (infinite elsewhere), or `None` where the path has
+/// none or the cap would not bind below `tip_speed`.
+///
+/// A corner turning by more than [`BLEND_MAX_TURN`] is not rounded
+/// ([`resample_rounded`]): the path nearly reverses there, the joint path
+/// bends within about one sample spacing `h` each side, and a law crossing
+/// it at speed `v` reverses the joints' rates through a pulse of
+/// `alpha_ss s'^2` some `2 h / v` long. At the speeds the other limits
+/// allow that is close to the period of the boom's second mode (seed 1
+/// problem 134: 0.34 m/s through a 125 deg corner at 0.1 m spacing, a
+/// 0.4 s pulse that rang the 1.1-2 Hz modes until cylinder 6 reached 111 %
+/// of its force). The law is therefore built with its speed held to `v_c =
+/// 2 h f_2 / CORNER_CROSSING_PERIODS` within `CORNER_ZONE_SPACINGS h +
+/// CORNER_HOLD_PERIODS v_c / f_1` of the corner (`f_1`, `f_2` the least
+/// first and second natural frequencies along the path, Hz; `s` is the
+/// tip's arc length, so `s'` is the tip speed): the bend then takes three
+/// periods of the second mode and its joint accelerations shrink with
+/// `v_c^2`, and a shaped law's averaging over its shaper's span stays
+/// near the cap.
+pub fn sharp_corner_speed_cap(
+    rs: &Resampled,
+    tip_speed: f64,
+    first_hz: f64,
+    second_hz: f64,
+) -> Option<Vec<f64>> {
+    let n = rs.points.len();
+    let ok = |f: f64| f.is_finite() && f > 0.0;
+    if n < 3 || !(ok(first_hz) && ok(second_hz)) {
+        return None;
+    }
+    let mut cap: Vec<f64> = vec![f64::INFINITY; n];
+    let mut any = false;
+    for k in 1..n - 1 {
+        if rs.waypoint_index[k].is_none() {
+            continue;
+        }
+        let (a, b, c) = (rs.points[k - 1], rs.points[k], rs.points[k + 1]);
+        let u = [b[0] - a[0], b[1] - a[1]];
+        let w = [c[0] - b[0], c[1] - b[1]];
+        let (lu, lw) = (u[0].hypot(u[1]), w[0].hypot(w[1]));
+        if lu <= 0.0 || lw <= 0.0 {
+            continue;
+        }
+        let cos = ((u[0] * w[0] + u[1] * w[1]) / (lu * lw)).clamp(-1.0, 1.0);
+        if cos.acos() <= BLEND_MAX_TURN {
+            continue;
+        }
+        let h = 0.5 * (lu + lw);
+        let v_c = 2.0 * h * second_hz / CORNER_CROSSING_PERIODS;
+        if v_c >= tip_speed {
+            continue;
+        }
+        let zone = (CORNER_ZONE_SPACINGS * h + v_c * CORNER_HOLD_PERIODS / first_hz) * (1.0 + 1e-9);
+        for (c, &s) in cap.iter_mut().zip(&rs.s) {
+            if (s - rs.s[k]).abs() <= zone {
+                *c = c.min(v_c);
+                any = true;
+            }
+        }
+    }
+    any.then_some(cap)
+}
+
 /// Stage 3: the time law within every limit and the force margin
 /// ([`retime::retime`]). `speculate` is handed the force rows with the
 /// samples and joint motion of the first law that meets the sampled limits
@@ -397,7 +479,16 @@ pub fn time_law<H>(
     let t0 = Instant::now();
     let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
     let limits = timing_limits(spec);
+    let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
+    let least = |f: &[f64]| f.iter().copied().fold(f64::INFINITY, f64::min);
+    let (first_hz, second_hz) = (least(&modes.first), least(&modes.second));
     let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
+    if let Some(cap) = limits
+        .tip_speed
+        .and_then(|v| sharp_corner_speed_cap(rs, v, first_hz, second_hz))
+    {
+        base.cap_speed(&cap)?;
+    }
     // quasi-static cylinder forces along the path (model.md 7b):
     // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
     let margin = spec.limits.force_margin;
@@ -410,7 +501,6 @@ pub fn time_law<H>(
     let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
     let optimal: Timed = timing::optimal(&limits_cons)?;
     let optimal_duration = optimal.law.duration();
-    let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
     let mut shaped = ShapedOptions {
         damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
         ..Default::default()
@@ -1183,6 +1273,47 @@ impl Stages<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The speed cap around sharp corners: on a polyline resampled at 0.1 m
+    /// with a 125 deg corner, the samples within two spacings and 1.5 first
+    /// periods at `v_c` of it get `v_c = 2 h f_2 / 3`, every other sample
+    /// none (infinite); a path whose only
+    /// corner turns by 90 deg, or a tip speed limit already below `v_c`,
+    /// gets `None`.
+    #[test]
+    fn sharp_corners_hold_the_tip_to_a_crawl() {
+        let turn = 125f64.to_radians();
+        let (a, b) = ([0.0, 0.0], [1.0, 0.0]);
+        let c = [b[0] + turn.cos(), b[1] + turn.sin()];
+        let d = [c[0] + turn.sin(), c[1] - turn.cos()];
+        let text = format!(
+            "x,y\n{},{}\n{},{}\n{},{}\n{},{}\n",
+            a[0], a[1], b[0], b[1], c[0], c[1], d[0], d[1]
+        );
+        let p = crate::plan::path::parse_path(text.as_bytes(), "path.csv").unwrap();
+        let rs = crate::plan::path::resample(&p, 0.1).unwrap();
+        let (v, f1, f2) = (1.0, 0.5, 1.2);
+        let cap = sharp_corner_speed_cap(&rs, v, f1, f2).expect("a sharp corner");
+        let v_c = 2.0 * 0.1 * f2 / CORNER_CROSSING_PERIODS;
+        let zone = 0.2 + CORNER_HOLD_PERIODS * v_c / f1;
+        let k = rs.waypoint_index.iter().position(|w| *w == Some(1)).unwrap();
+        let mut slow = 0;
+        for (j, (&x, &s)) in cap.iter().zip(&rs.s).enumerate() {
+            if (s - rs.s[k]).abs() < zone + 1e-6 {
+                assert!((x - v_c).abs() < 1e-9 * v_c, "sample {j}: {x}");
+                slow += 1;
+            } else {
+                assert_eq!(x, f64::INFINITY, "sample {j} at s = {s}");
+            }
+        }
+        assert_eq!(slow, 9, "the corner and four samples each side");
+        // the 90 deg corner alone (a square's side), and a law already
+        // slower than v_c: nothing to hold
+        let sq = crate::plan::path::parse_path("x,y\n0,0\n1,0\n1,1\n".as_bytes(), "p").unwrap();
+        let rs_sq = crate::plan::path::resample(&sq, 0.1).unwrap();
+        assert!(sharp_corner_speed_cap(&rs_sq, v, f1, f2).is_none());
+        assert!(sharp_corner_speed_cap(&rs, 0.5 * v_c, f1, f2).is_none());
+    }
 
     /// The simulation started beside the time law tracks the reference
     /// built without the flexible inverse dynamics: with a cylinder on every

@@ -138,6 +138,9 @@ pub struct Constraints {
     grid: Vec<f64>,
     first: Vec<FirstOrder>,
     second: Vec<SecondOrder>,
+    /// Bound on `x = s_dot^2` per grid point that the solver keeps and the
+    /// re-check does not ([`Constraints::cap_speed`]; empty: none).
+    x_cap: Vec<f64>,
 }
 
 fn check_len(name: &str, what: &str, v: &[f64], n: usize) -> Result<()> {
@@ -172,6 +175,7 @@ impl Constraints {
             grid,
             first: Vec::new(),
             second: Vec::new(),
+            x_cap: Vec::new(),
         })
     }
 
@@ -318,7 +322,35 @@ impl Constraints {
             .enumerate()
             .filter(|(j, _)| Some(*j) != skip)
             .map(|(_, f)| f.x_max(k))
-            .fold(f64::INFINITY, f64::min)
+            .fold(self.x_cap.get(k).copied().unwrap_or(f64::INFINITY), f64::min)
+    }
+
+    /// Caps the law's speed at the grid points, `s_dot(s_k) <= sdot_max[k]`
+    /// (m/s, infinite: no cap), for the solver only: the law is built with
+    /// it at every grid point, but it is a design choice, not a limit, so
+    /// the re-check of the continuous law (between grid points, and a shaped
+    /// law's convolution) does not test it and a law passing the grid point
+    /// a little faster is not slowed down elsewhere. Caps given twice keep
+    /// the lower one; tightened copies keep the caps.
+    ///
+    /// # Errors
+    /// [`Error::Input`] if `sdot_max` does not have one value per grid point
+    /// or has a negative or NaN value.
+    pub fn cap_speed(&mut self, sdot_max: &[f64]) -> Result<()> {
+        check_len("speed cap", "sdot_max", sdot_max, self.grid.len())?;
+        if sdot_max.iter().any(|v| *v < 0.0) {
+            return Err(Error::input(
+                "time-law constraints",
+                "speed cap: sdot_max must be >= 0",
+            ));
+        }
+        if self.x_cap.is_empty() {
+            self.x_cap = vec![f64::INFINITY; self.grid.len()];
+        }
+        for (x, v) in self.x_cap.iter_mut().zip(sdot_max) {
+            *x = x.min(v * v);
+        }
+        Ok(())
     }
 
     /// The same constraints with every bound pulled towards a reference `m`
