@@ -311,3 +311,55 @@ fn an_onset_force_excess_is_answered_at_the_onset() {
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.1 * 6.05, "motion {t} s");
 }
+
+/// Seed 1 problem 134 (a polyline with a 125 deg corner at (5.848, 29.742)
+/// m, which the resampler leaves sharp): the law crossed it at 0.34 m/s,
+/// the joint path's bend became a 0.4 s pulse of joint accelerations near
+/// the second mode's period, the boom rang at 1.1-2 Hz and the simulated
+/// cylinder 6 reached 111.2 % of its available force at t = 26.87 s (exit
+/// 1; plan.csv 60 % there). With the sharp corners crossed at a crawl it
+/// solves (exit 0) with the RMS tip error within 0.1 % of the reach, and
+/// the planned tip passes the corner below 0.15 m/s (`s'` from plan.csv's
+/// `s` column, within 0.05 m of the corner).
+#[test]
+fn a_sharp_corner_is_crossed_at_a_crawl() {
+    let p = problem(1, 134).expect("generator");
+    assert!(feasible(&p), "problem 134 is certified");
+    let (dir, out) = solve(&p);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let rep: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
+    )
+    .unwrap();
+    let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
+    assert!(rms <= 1e-3 * p.reach(), "RMS {rms} m");
+    let text = std::fs::read_to_string(dir.path().join("out").join("plan.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let (ct, cs, cx, cy) = (col("t"), col("s"), col("tip_x"), col("tip_y"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .collect();
+    let corner = p.waypoints[1];
+    assert!(
+        (corner[0] - 5.848).abs() < 1e-3 && (corner[1] - 29.742).abs() < 1e-3,
+        "the problem is the one described: corner at {corner:?}"
+    );
+    let mut near = 0;
+    let mut fastest: f64 = 0.0;
+    for w in rows.windows(2) {
+        let d = (w[0][cx] - corner[0]).hypot(w[0][cy] - corner[1]);
+        if d < 0.05 {
+            near += 1;
+            fastest = fastest.max((w[1][cs] - w[0][cs]) / (w[1][ct] - w[0][ct]));
+        }
+    }
+    assert!(near > 10, "{near} samples near the corner");
+    assert!(fastest < 0.15, "the tip passes the corner at {fastest} m/s");
+}

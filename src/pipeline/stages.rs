@@ -1296,7 +1296,11 @@ mod tests {
         let cap = sharp_corner_speed_cap(&rs, v, f1, f2).expect("a sharp corner");
         let v_c = 2.0 * 0.1 * f2 / CORNER_CROSSING_PERIODS;
         let zone = 0.2 + CORNER_HOLD_PERIODS * v_c / f1;
-        let k = rs.waypoint_index.iter().position(|w| *w == Some(1)).unwrap();
+        let k = rs
+            .waypoint_index
+            .iter()
+            .position(|w| *w == Some(1))
+            .unwrap();
         let mut slow = 0;
         for (j, (&x, &s)) in cap.iter().zip(&rs.s).enumerate() {
             if (s - rs.s[k]).abs() < zone + 1e-6 {

@@ -322,7 +322,10 @@ impl Constraints {
             .enumerate()
             .filter(|(j, _)| Some(*j) != skip)
             .map(|(_, f)| f.x_max(k))
-            .fold(self.x_cap.get(k).copied().unwrap_or(f64::INFINITY), f64::min)
+            .fold(
+                self.x_cap.get(k).copied().unwrap_or(f64::INFINITY),
+                f64::min,
+            )
     }
 
     /// Caps the law's speed at the grid points, `s_dot(s_k) <= sdot_max[k]`
@@ -710,6 +713,37 @@ mod tests {
         assert_eq!(use_ratio(4.5, 2.0, 4.0), 1.5);
         assert_eq!(use_ratio(2.0, 2.0, 4.0), 1.0);
         assert_eq!(use_ratio(1.0, 2.0, f64::INFINITY), 1.5);
+    }
+
+    /// A speed cap bounds `x` at its grid points for the solver (the lower
+    /// of two caps, kept by a tightened copy), is not a row the re-check
+    /// evaluates, and is validated.
+    #[test]
+    fn speed_cap_bounds_x_for_the_solver_only() {
+        let mut c = Constraints::new(vec![0.0, 1.0, 2.0]).unwrap();
+        c.push_first_order(
+            ConstraintKind::TipSpeed,
+            "tip speed",
+            &[1.0; 3],
+            &[f64::NEG_INFINITY; 3],
+            &[2.0; 3],
+        )
+        .unwrap();
+        c.cap_speed(&[f64::INFINITY, 0.5, 3.0]).unwrap();
+        c.cap_speed(&[f64::INFINITY, 0.7, 1.0]).unwrap();
+        assert_eq!(c.x_max(0, None), 4.0);
+        assert_eq!(c.x_max(1, None), 0.25);
+        assert_eq!(c.x_max(2, None), 1.0);
+        // leaving the row out leaves the cap
+        assert_eq!(c.x_max(1, Some(0)), 0.25);
+        assert_eq!(c.x_max(0, Some(0)), f64::INFINITY);
+        let t = c.tightened(0.5);
+        assert_eq!(t.x_max(1, None), 0.25);
+        assert_eq!(t.x_max(0, None), 1.0);
+        assert_eq!(c.first_order().len(), 1, "no row added");
+        assert!(c.cap_speed(&[1.0; 2]).is_err());
+        assert!(c.cap_speed(&[1.0, -0.1, 1.0]).is_err());
+        assert!(c.cap_speed(&[1.0, f64::NAN, 1.0]).is_err());
     }
 
     #[test]
