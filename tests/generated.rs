@@ -363,3 +363,35 @@ fn a_sharp_corner_is_crossed_at_a_crawl() {
     assert!(near > 10, "{near} samples near the corner");
     assert!(fastest < 0.15, "the tip passes the corner at {fastest} m/s");
 }
+
+/// Seed 1 problem 172 (a six-section 51 m boom): the shaped law's steps of
+/// `s''` in the final stop rang the joints-held mode near 1.5 Hz, and the
+/// inverse dynamics needed 93.2 % of cylinder 6 at t = 17.47 s (the
+/// simulated run 88.5 %, exit 1, 20.39 s motion) against the 0.85 margin;
+/// the slow-downs of every force row did not remove it. Smoothed over one
+/// period of that mode it solves (exit 0) with every plan.csv force ratio
+/// within the margin and the motion less than 5 % longer.
+#[test]
+fn ringing_after_the_onset_is_smoothed_away() {
+    let p = problem(SEED, 172).expect("generator");
+    assert!(feasible(&p), "problem 172 is certified");
+    let (dir, out) = solve(&p);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let worst =
+        common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
+    assert!(
+        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+        "plan.csv force ratio {worst}"
+    );
+    let rep: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
+    )
+    .unwrap();
+    let t = rep["timing"]["duration_s"].as_f64().unwrap();
+    assert!(t < 1.05 * 20.39, "motion {t} s");
+}

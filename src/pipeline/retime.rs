@@ -10,11 +10,14 @@ use crate::control::feedforward::steady_metering;
 use crate::hydraulics::JointCylinder;
 use crate::hydraulics::actuator::HydraulicParams;
 use crate::model::Model;
+use crate::model::Workspace;
+use crate::model::modal::{JointCondition, frequencies};
+use crate::model::statics::equilibrium;
 use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
 use crate::timing::{
-    self, ConstraintKind, Constraints, JointPath, LimitUse, ShapedOptions, TimeSample, Timed,
-    stroke_speed_name,
+    self, ConstraintKind, Constraints, JointPath, LimitUse, ShapedOptions, Shaper, Status, TimeLaw,
+    TimeSample, Timed, stroke_speed_name,
 };
 
 /// Most laws produced (the first one and its slower re-timings) before the
@@ -98,6 +101,115 @@ pub fn onset_slowdown(
         *c = c.min(gamma * used);
     }
     true
+}
+
+/// Most modes a law is smoothed for ([`smoother`], one cascaded stage
+/// each) before a flexible force excess is answered by slowing the force
+/// rows.
+pub const SMOOTHED_MODES: usize = 2;
+
+/// Impulses of the [`smoother`]: the law's `s''` changes in this many equal
+/// steps spread over one period of the mode, each `1 / SMOOTHER_IMPULSES`
+/// of the unsmoothed law's step.
+pub const SMOOTHER_IMPULSES: usize = 16;
+
+/// The smoother answering a flexible force excess after the onset (model.md
+/// 7b): [`SMOOTHER_IMPULSES`] equal impulses `1 / N` at `t_j = j T_1 / N`,
+/// `T_1 = 1 / f_hz` the period of the joints-held mode that rings at the
+/// excess. Convolved with a law, it averages the law's states over the
+/// window `[t - T_1 (N - 1) / N, t]`: each step of `s''` becomes a
+/// staircase of `N` steps over one period (the moving average of `s''`,
+/// continuous in the limit of many impulses, its jerk bounded by the step
+/// over `T_1`), which leaves no vibration of that mode behind (the impulses'
+/// sum `sum_j e^{-i w t_j} / N` vanishes at `w = 2 pi / T_1`, and falls as
+/// `1 / (pi f T_1)` above it), where the slow-downs of the force rows
+/// keep their own steps of `s''` and ring the mode anew at their edges.
+/// It adds `T_1 (N - 1) / N` to the motion.
+pub fn smoother(f_hz: f64) -> Shaper {
+    let n = SMOOTHER_IMPULSES;
+    let step = 1.0 / (f_hz * n as f64);
+    Shaper {
+        impulses: (0..n).map(|j| (j as f64 * step, 1.0 / n as f64)).collect(),
+        design_hz: vec![f_hz],
+        kinds: vec!["moving average"],
+        damping_ratio: 0.0,
+    }
+}
+
+/// `timed` convolved with the smoother `sm` ([`smoother`]): the law, its
+/// duration, its ratio to the time-optimal one and its shaper (the law's
+/// own cascaded with `sm`) updated, and a note.
+pub fn smoothed(timed: Timed, sm: &Shaper) -> Timed {
+    let Timed {
+        law,
+        mut diagnostics,
+    } = timed;
+    let law = TimeLaw::shaped(law, sm.impulses.clone());
+    let d = &mut diagnostics;
+    d.duration = law.duration();
+    if let Some(t_opt) = d.optimal_duration {
+        let ratio = d.duration / t_opt;
+        d.ratio_to_optimal = Some(ratio);
+        if let Status::OverBudget { .. } = d.status {
+            d.status = Status::OverBudget { ratio };
+        }
+    }
+    d.shaper = Some(match d.shaper.take() {
+        Some(sh) => sh.cascade(sm),
+        None => sm.clone(),
+    });
+    d.notes.push(smoothing_note(sm));
+    Timed { law, diagnostics }
+}
+
+/// The diagnostics' note on the smoother `sm`.
+fn smoothing_note(sm: &Shaper) -> String {
+    let stages: Vec<String> = sm
+        .design_hz
+        .iter()
+        .map(|f| format!("{:.3} s ({f:.3} Hz)", 1.0 / f))
+        .collect();
+    format!(
+        "law smoothed over one period of each joints-held mode ringing at a flexible force \
+         excess: {}",
+        stages.join(", ")
+    )
+}
+
+/// s, the period of the ringing at the force peak `k` of the force ratio
+/// series `r` (samples at times `t`): the time between the troughs of `|r|`
+/// either side of the peak (the nearest samples where `|r|` stops falling
+/// away from it); `None` when either side runs to the end of the series.
+pub fn ringing_period(t: &[f64], r: &[f64], k: usize) -> Option<f64> {
+    let m = |j: usize| r[j].abs();
+    let mut a = k;
+    while a > 0 && m(a - 1) <= m(a) {
+        a -= 1;
+    }
+    let mut b = k;
+    while b + 1 < r.len() && m(b + 1) <= m(b) {
+        b += 1;
+    }
+    (a > 0 && b + 1 < r.len() && b > a).then(|| t[b] - t[a])
+}
+
+/// Hz, the natural frequency with the joints held (the modes the flexible
+/// inverse dynamics ring at, model.md 7b) at the pose `alpha` nearest (in
+/// ratio) to `hz`, the frequency the ringing shows; `hz` itself when no
+/// mode is within a factor 1.5 of it or the statics or the eigenproblem
+/// fail.
+fn held_mode_near(model: &Model, alpha: &[f64], hz: f64) -> f64 {
+    let mut ws = Workspace::new(model);
+    let Ok(st) = equilibrium(model, &mut ws, alpha) else {
+        return hz;
+    };
+    frequencies(model, &mut ws, &st, &JointCondition::Locked)
+        .into_iter()
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .map(|f| (f, (f / hz).ln().abs()))
+        .filter(|(_, d)| *d < 1.5f64.ln())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map_or(hz, |(f, _)| f)
 }
 
 /// The force rows of [`with_force_limits`] and, where `cap` is finite, the
@@ -317,7 +429,33 @@ impl LawMaker<'_> {
         self.rs.t.is_none() && self.profile != Profile::Fixed
     }
 
-    fn make(&self, cons: &Constraints, optimal: Option<&Timed>) -> crate::Result<Timed> {
+    /// The law on `cons` (`optimal`: the optimal law already solved on
+    /// them), smoothed by `smooth` when given: the shaped profile cascades
+    /// it into its shaper (its local slow-downs then keep the smoothed law
+    /// within the limits), the optimal profile's law is convolved with it.
+    fn make(
+        &self,
+        cons: &Constraints,
+        optimal: Option<&Timed>,
+        smooth: Option<&Shaper>,
+    ) -> crate::Result<Timed> {
+        let mut timed = self.make_unsmoothed(cons, optimal, smooth)?;
+        if let Some(sm) = smooth {
+            if self.profile == Profile::Shaped && self.rs.t.is_none() {
+                timed.diagnostics.notes.push(smoothing_note(sm));
+            } else {
+                timed = smoothed(timed, sm);
+            }
+        }
+        Ok(timed)
+    }
+
+    fn make_unsmoothed(
+        &self,
+        cons: &Constraints,
+        optimal: Option<&Timed>,
+        smooth: Option<&Shaper>,
+    ) -> crate::Result<Timed> {
         if let Some(tg) = &self.rs.t {
             // path.csv `t` column: times at the waypoints replace the time law
             let (ss, tt): (Vec<f64>, Vec<f64>) = self
@@ -340,7 +478,7 @@ impl LawMaker<'_> {
                 let m = self.modes;
                 let fa = |s: f64| super::stages::interp(&m.s, &m.first, s);
                 let fb = |s: f64| super::stages::interp(&m.s, &m.second, s);
-                timing::shaped(cons, &fa, Some(&fb), self.shaped)?
+                timing::shaped_with(cons, &fa, Some(&fb), self.shaped, smooth)?
             }
         })
     }
@@ -409,10 +547,25 @@ pub fn retime<H>(
     let mut last_ok: Option<(f64, Retimed)> = None;
     // what `speculate` returned, with the number of the law it was given
     let mut speculative: Option<(usize, H)> = None;
-    for attempt in 0..ATTEMPTS {
+    // the smoother of a flexible force excess after the onset, once one
+    // was found ([`smoother`]), and the last law made before smoothing
+    // (taken again when only the smoother changed)
+    let mut smooth: Option<Shaper> = None;
+    // the shortest smoothed law that met the margin, and the peak of the
+    // unsmoothed excess smoothing answered (from which the force rows'
+    // slow-down is then tried as well, the shorter law kept)
+    let mut smoothed_ok: Option<Retimed> = None;
+    let mut smoothed_from: Option<f64> = None;
+    // laws allowed: ATTEMPTS, and as many again for the force rows'
+    // slow-down after a smoothed law met the margin
+    let mut budget = ATTEMPTS;
+    for attempt in 0.. {
+        if attempt >= budget {
+            break;
+        }
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
-        let timed = match maker.make(&cons, (attempt == 0).then_some(optimal)) {
+        let timed = match maker.make(&cons, (attempt == 0).then_some(optimal), smooth.as_ref()) {
             Ok(t) => t,
             Err(_) if attempt > 0 && last_ok.is_some() => break,
             Err(e) => return Err(e),
@@ -432,7 +585,7 @@ pub fn retime<H>(
         // limits and re-times (a given or fixed timing is reported instead)
         let limit_use = match timing::check(limits, jp, &samples) {
             Ok(u) => u,
-            Err(v) if maker.may_retime() && attempt + 1 < ATTEMPTS => {
+            Err(v) if maker.may_retime() && attempt + 1 < budget => {
                 cons = cons.tightened((RECHECK_TARGET / v.ratio.max(1.0)).min(RECHECK_TARGET));
                 continue;
             }
@@ -476,13 +629,29 @@ pub fn retime<H>(
             inverse,
             laws: attempt + 1,
         };
+        if !over && smooth.is_some() && maker.may_retime() {
+            // the smoothed law meets the margin: the force rows' slow-down
+            // is tried from the unsmoothed excess too, the shorter law kept
+            // (smoothing adds a mode's period; a slow-down may cost less)
+            smooth = None;
+            let from = smoothed_from.take().unwrap_or(peak);
+            smoothed_ok = Some(done);
+            budget = attempt + ATTEMPTS;
+            force_scale *= FLEX_STEP * (margin / from).min(FLEX_STEP_CAP);
+            for row in &mut scale {
+                row.fill(force_scale);
+            }
+            cons = with_onset_cap(base, rows, margin, Some(&scale), &accel_cap)?;
+            continue;
+        }
         if !over {
-            return Ok(keep(&mut speculative, done.laws, done));
+            let kept = shorter(done, smoothed_ok);
+            return Ok(keep(&mut speculative, kept.laws, kept));
         }
         let t_peak = done.samples[kp].t;
         last_excess = Some((peak, t_peak, jpk));
         // an excess in the onset is answered there alone
-        let onset = maker.may_retime() && attempt + 1 < ATTEMPTS && {
+        let onset = maker.may_retime() && attempt + 1 < budget && {
             let s_peak = done.samples[kp].s;
             let f1 = super::stages::interp(&maker.modes.s, &maker.modes.first, s_peak);
             let holding = rows.iter().find(|r| r.joint == jpk).map_or(0.0, |r| {
@@ -511,9 +680,46 @@ pub fn retime<H>(
             cons = with_onset_cap(base, rows, margin, Some(&scale), &accel_cap)?;
             continue;
         }
-        if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < ATTEMPTS) {
-            let kept = match last_ok {
-                Some((best, ok)) if best < peak => ok,
+        // an excess after the onset is the ringing of the joints-held first
+        // mode the law's steps of s'' excite: the law is smoothed over one
+        // period of that mode ([`smoother`]) before any slow-down
+        // (a mode not yet smoothed; at most SMOOTHED_MODES of them)
+        let ringing = ringing_period(
+            &done.inverse.t,
+            &done
+                .inverse
+                .ratio
+                .iter()
+                .map(|r| r[jpk])
+                .collect::<Vec<_>>(),
+            kp,
+        )
+        .map(|period| held_mode_near(model, &done.motion.alpha[kp], 1.0 / period).min(1.0 / period))
+        .filter(|f| {
+            smooth.as_ref().is_none_or(|sm| {
+                sm.design_hz.len() < SMOOTHED_MODES
+                    && sm.design_hz.iter().all(|g| (f / g).ln().abs() > 0.1)
+            })
+        });
+        if let Some(f) = ringing
+            && maker.may_retime()
+            && smoothed_ok.is_none()
+            && attempt + 1 < budget
+        {
+            if last_ok.as_ref().is_none_or(|(best, _)| peak < *best) {
+                last_ok = Some((peak, done));
+            }
+            smoothed_from.get_or_insert(peak);
+            smooth = Some(match smooth.take() {
+                Some(sm) => sm.cascade(&smoother(f)),
+                None => smoother(f),
+            });
+            continue;
+        }
+        if !(maker.may_retime() && force_scale > MIN_FORCE_SCALE && attempt + 1 < budget) {
+            let kept = match (smoothed_ok, last_ok) {
+                (Some(ok), _) => ok,
+                (None, Some((best, ok))) if best < peak => ok,
                 _ => done,
             };
             return Ok(keep(&mut speculative, kept.laws, kept));
@@ -535,7 +741,7 @@ pub fn retime<H>(
         }
         cons = with_onset_cap(base, rows, margin, Some(&scale), &accel_cap)?;
     }
-    if let Some((_, ok)) = last_ok {
+    if let Some(ok) = smoothed_ok.or(last_ok.map(|(_, ok)| ok)) {
         return Ok(keep(&mut speculative, ok.laws, ok));
     }
     Err(crate::Error::Infeasible(match last_excess {
@@ -551,6 +757,15 @@ pub fn retime<H>(
             "the time law could not keep the sampled plan within its limits after {ATTEMPTS} attempts"
         ),
     }))
+}
+
+/// The shorter of a law that met the margin and a smoothed one that did
+/// (the first on a tie).
+fn shorter(done: Retimed, smoothed: Option<Retimed>) -> Retimed {
+    match smoothed {
+        Some(sm) if sm.timed.law.duration() < done.timed.law.duration() => sm,
+        _ => done,
+    }
 }
 
 /// The kept law with what `speculate` returned for it (`None` when that
@@ -647,6 +862,92 @@ mod tests {
                 .second_order()
                 .is_empty()
         );
+    }
+
+    /// Residual amplitude of a mode of `f_hz` (damping 2 %) after the law
+    /// `law` has ended, driven by its `s''` (`x'' + 2 zeta w x' + w^2 x =
+    /// -s''`, semi-implicit Euler at 0.1 ms, 2 s after the end).
+    fn residual_after(law: &TimeLaw, f_hz: f64) -> f64 {
+        let w = 2.0 * std::f64::consts::PI * f_hz;
+        let (h, zeta) = (1e-4, 0.02);
+        let (mut x, mut v) = (0.0f64, 0.0f64);
+        let end = law.duration() + 2.0;
+        let mut t = 0.0;
+        while t < end {
+            v += h * (-law.sddot(t) - 2.0 * zeta * w * v - w * w * x);
+            x += h * v;
+            t += h;
+        }
+        (x * x + (v / w) * (v / w)).sqrt()
+    }
+
+    /// A bang-bang law (`s'' = +1`, then `-1` m/s^2, 1 s each) smoothed over
+    /// one period of a 1.5 Hz mode: its `s''` moves in steps of at most
+    /// `1 / SMOOTHER_IMPULSES` of the law's largest step (2 m/s^2) and by at
+    /// most that step over one period (the jerk bounded by `2 / T_1`),
+    /// the motion is longer by `T_1 (N - 1) / N`, and the mode, rung to
+    /// `4 m/s^2 / w^2` by the unsmoothed law, is left with under 5 %
+    /// of that.
+    #[test]
+    fn a_smoothed_law_changes_its_acceleration_gradually_and_leaves_the_mode_still() {
+        let law = TimeLaw::from_grid(&[0.0, 0.5, 1.0], &[0.0, 1.0, 0.0]).unwrap();
+        assert!((law.duration() - 2.0).abs() < 1e-12);
+        let f = 1.5;
+        let sm = smoother(f);
+        let period = 1.0 / f;
+        let n = SMOOTHER_IMPULSES as f64;
+        assert!((sm.span() - period * (n - 1.0) / n).abs() < 1e-12);
+        assert!((sm.impulses.iter().map(|p| p.1).sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(sm.residual(f, 0.0) < 1e-9, "{}", sm.residual(f, 0.0));
+        let smooth = TimeLaw::shaped(law.clone(), sm.impulses.clone());
+        assert!((smooth.duration() - law.duration() - sm.span()).abs() < 1e-12);
+        assert_eq!(smooth.s_range(), law.s_range());
+        let h = 1e-3;
+        let acc: Vec<f64> = (0..=(smooth.duration() / h) as usize)
+            .map(|k| smooth.sddot(k as f64 * h))
+            .collect();
+        let step = acc
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(0.0, f64::max);
+        assert!(step <= 2.0 / n + 1e-9, "largest step of s'' {step}");
+        let raw_step = (0..2000)
+            .map(|k| (law.sddot(k as f64 * h + h) - law.sddot(k as f64 * h)).abs())
+            .fold(0.0, f64::max);
+        assert!(raw_step > 1.9, "the unsmoothed law jumps by {raw_step}");
+        let lag = (period / h).round() as usize;
+        let over_period = acc
+            .iter()
+            .zip(acc.iter().skip(lag))
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            over_period <= 2.0 + 1e-9,
+            "s'' moves {over_period} in a period"
+        );
+        let (raw, left) = (residual_after(&law, f), residual_after(&smooth, f));
+        let w2 = (2.0 * std::f64::consts::PI * f).powi(2);
+        assert!(raw > 0.5 / w2, "unsmoothed residual {raw}");
+        assert!(left < 0.05 * raw, "smoothed {left} against {raw}");
+    }
+
+    /// The ringing's period is read trough to trough around the peak; a
+    /// peak with no trough on one side gives none.
+    #[test]
+    fn ringing_period_is_read_between_the_troughs_around_the_peak() {
+        let f = 1.6;
+        let t: Vec<f64> = (0..400).map(|k| 0.01 * k as f64).collect();
+        let r: Vec<f64> = t
+            .iter()
+            .map(|t| -(0.7 + 0.1 * (2.0 * std::f64::consts::PI * f * t).sin()))
+            .collect();
+        // the peak of |r| near t = 1 / (4 f) + 2 / f
+        let k = (0.01f64.recip() * (0.25 + 2.0) / f).round() as usize;
+        let p = ringing_period(&t, &r, k).unwrap();
+        assert!((p - 1.0 / f).abs() <= 0.02, "period {p}");
+        // the first crest: |r| only falls towards t = 0
+        let k0 = (0.01f64.recip() * 0.25 / f).round() as usize;
+        assert!(ringing_period(&t, &r, k0).is_none());
     }
 
     /// What `speculate` returned comes back only with the law it was given.

@@ -45,7 +45,7 @@ pub use limits::timing_limits;
 pub use path::JointPath;
 pub use profiles::{
     Diagnostics, FailureReason, ProfileKind, ShapedOptions, Status, Timed, TimingFailure,
-    TimingResult, fixed, given, optimal, shaped,
+    TimingResult, fixed, given, optimal, shaped, shaped_with,
 };
 pub use shaper::Shaper;
 

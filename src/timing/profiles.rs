@@ -634,6 +634,21 @@ pub fn shaped(
     second_hz: Option<&dyn Fn(f64) -> f64>,
     opts: &ShapedOptions,
 ) -> TimingResult<Timed> {
+    shaped_with(c, first_hz, second_hz, opts, None)
+}
+
+/// [`shaped`] with every candidate cascaded with `extra` (a smoother of
+/// the caller's, e.g. against a mode the flexible loads ring at): the
+/// cascade's residual on any mode is at most the candidate's, its span the
+/// candidate's plus `extra`'s, and the local slow-downs of the base law
+/// keep the cascade within the limits as they do the candidate alone.
+pub fn shaped_with(
+    c: &Constraints,
+    first_hz: &dyn Fn(f64) -> f64,
+    second_hz: Option<&dyn Fn(f64) -> f64>,
+    opts: &ShapedOptions,
+    extra: Option<&Shaper>,
+) -> TimingResult<Timed> {
     let p = ProfileKind::Shaped;
     if let Err(e) = opts.validate() {
         return fail(p, FailureReason::Invalid(e.to_string()));
@@ -662,6 +677,9 @@ pub fn shaped(
     let mut candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
     if let Some(p) = cl {
         candidates.extend(closed_loop_candidates(p));
+    }
+    if let Some(x) = extra {
+        candidates = candidates.iter().map(|sh| sh.cascade(x)).collect();
     }
     let score = |sh: &Shaper| -> f64 {
         if let Some(p) = cl_poles {
