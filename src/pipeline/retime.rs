@@ -106,7 +106,7 @@ pub fn onset_slowdown(
 /// Most modes a law is smoothed for ([`smoother`], one cascaded stage
 /// each) before a flexible force excess is answered by slowing the force
 /// rows.
-pub const SMOOTHED_MODES: usize = 2;
+pub const SMOOTHED_MODES: usize = 1;
 
 /// Impulses of the [`smoother`]: the law's `s''` changes in this many equal
 /// steps spread over one period of the mode, each `1 / SMOOTHER_IMPULSES`

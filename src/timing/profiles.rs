@@ -638,7 +638,8 @@ pub fn shaped(
 }
 
 /// [`shaped`] with every candidate cascaded with `extra` (a smoother of
-/// the caller's, e.g. against a mode the flexible loads ring at): the
+/// the caller's, e.g. against a mode the flexible loads ring at), the first
+/// [`MAX_TRIED_WITH_EXTRA`] of the selection order tried: the
 /// cascade's residual on any mode is at most the candidate's, its span the
 /// candidate's plus `extra`'s, and the local slow-downs of the base law
 /// keep the cascade within the limits as they do the candidate alone.
@@ -696,7 +697,12 @@ pub fn shaped_with(
     }
     let scores: Vec<f64> = candidates.iter().map(score).collect();
     let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
-    let order = selection_order(&spans, &scores, t_opt, budget, target);
+    let mut order = selection_order(&spans, &scores, t_opt, budget, target);
+    if extra.is_some() {
+        // each cascade is re-checked on many more impulses: the first few
+        // in the selection order only
+        order.truncate(MAX_TRIED_WITH_EXTRA);
+    }
     let mut solves = solves0;
     let mut best: Option<usize> = None;
     let mut tried = 0;
@@ -802,6 +808,9 @@ pub fn shaped_with(
         },
     })
 }
+
+/// Most candidates [`shaped_with`] re-checks with its extra stage.
+const MAX_TRIED_WITH_EXTRA: usize = 4;
 
 /// Number of design frequencies of the single-stage candidates of
 /// [`shaper_candidates`].
