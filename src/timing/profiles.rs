@@ -679,9 +679,6 @@ pub fn shaped_with(
     if let Some(p) = cl {
         candidates.extend(closed_loop_candidates(p));
     }
-    if let Some(x) = extra {
-        candidates = candidates.iter().map(|sh| sh.cascade(x)).collect();
-    }
     let score = |sh: &Shaper| -> f64 {
         if let Some(p) = cl_poles {
             return closed_loop_score(sh, p);
@@ -694,6 +691,10 @@ pub fn shaped_with(
     };
     if cl.is_some() {
         candidates.retain(closed_loop_kind);
+    }
+    // the extra stage after the kinds are chosen (a cascade is not one kind)
+    if let Some(x) = extra {
+        candidates = candidates.iter().map(|sh| sh.cascade(x)).collect();
     }
     let scores: Vec<f64> = candidates.iter().map(score).collect();
     let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
