@@ -397,7 +397,8 @@ pub const CORNER_HOLD_PERIODS: f64 = 1.5;
 
 /// The speed cap (m/s, [`Constraints::cap_speed`]) per path sample around
 /// the sharp corners (infinite elsewhere), or `None` where the path has
-/// none or the cap would not bind below `tip_speed`.
+/// none or the cap would not bind below `tip_speed` (m/s; infinite where
+/// the boom file sets no tip speed limit).
 ///
 /// A corner turning by more than [`BLEND_MAX_TURN`] is not rounded
 /// ([`resample_rounded`]): the path nearly reverses there, the joint path
@@ -483,10 +484,9 @@ pub fn time_law<H>(
     let least = |f: &[f64]| f.iter().copied().fold(f64::INFINITY, f64::min);
     let (first_hz, second_hz) = (least(&modes.first), least(&modes.second));
     let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
-    if let Some(cap) = limits
-        .tip_speed
-        .and_then(|v| sharp_corner_speed_cap(rs, v, first_hz, second_hz))
-    {
+    // without a tip speed limit the cap binds wherever it is finite
+    let top = limits.tip_speed.unwrap_or(f64::INFINITY);
+    if let Some(cap) = sharp_corner_speed_cap(rs, top, first_hz, second_hz) {
         base.cap_speed(&cap)?;
     }
     // quasi-static cylinder forces along the path (model.md 7b):
@@ -1317,6 +1317,10 @@ mod tests {
         let rs_sq = crate::plan::path::resample(&sq, 0.1).unwrap();
         assert!(sharp_corner_speed_cap(&rs_sq, v, f1, f2).is_none());
         assert!(sharp_corner_speed_cap(&rs, 0.5 * v_c, f1, f2).is_none());
+        // a boom without a tip speed limit (time_law passes infinity) is
+        // held the same
+        let free = sharp_corner_speed_cap(&rs, f64::INFINITY, f1, f2).expect("no tip limit");
+        assert_eq!(free, cap);
     }
 
     /// The simulation started beside the time law tracks the reference
