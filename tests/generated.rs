@@ -121,6 +121,33 @@ fn solve(p: &Problem) -> (tempfile::TempDir, std::process::Output) {
     (dir, out)
 }
 
+/// report.json of a [`solve`] run in `dir`.
+fn report(dir: &tempfile::TempDir) -> serde_json::Value {
+    serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
+    )
+    .unwrap()
+}
+
+/// The peak sampled force ratio of plan.csv of a [`solve`] run in `dir`.
+fn plan_force_ratio(dir: &tempfile::TempDir, p: &Problem) -> f64 {
+    common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len())
+}
+
+/// [`solve`], asserting exit 0 (the stderr in the message), with the
+/// report.
+fn solve_ok(p: &Problem) -> (tempfile::TempDir, serde_json::Value) {
+    let (dir, out) = solve(p);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+    let rep = report(&dir);
+    (dir, rep)
+}
+
 /// The quick set of issue #14: the first 20 certified-feasible problems of
 /// [`SEED`] solve through the binary (exit 0) with every sampled force
 /// ratio of plan.csv within `limits.force_margin` and the simulated RMS tip
@@ -140,10 +167,7 @@ fn certified_problems_solve_through_the_binary() {
             ));
             continue;
         }
-        let rep: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
-        )
-        .unwrap();
+        let rep = report(&dir);
         let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
         if rms > 1e-3 * p.reach() {
             failures.push(format!(
@@ -152,8 +176,7 @@ fn certified_problems_solve_through_the_binary() {
                 p.reach()
             ));
         }
-        let worst =
-            common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
+        let worst = plan_force_ratio(&dir, &p);
         if worst > p.spec.limits.force_margin * (1.0 + 1e-3) {
             failures.push(format!(
                 "problem {i} (seed {}): plan.csv force ratio {worst:.4} above the margin {}",
@@ -177,10 +200,7 @@ fn dynamic_deflection_compensation_brings_a_miss_within_the_bar() {
     let bar = 1e-3 * p.reach();
     let rms = |p: &Problem| {
         let (dir, out) = solve(p);
-        let rep: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
-        )
-        .unwrap();
+        let rep = report(&dir);
         (
             out.status.code(),
             rep["tip_error"]["rms_m"].as_f64().unwrap(),
@@ -291,23 +311,12 @@ fn joints_planned_inside_the_margin_stay_in_range_when_simulated() {
 #[test]
 fn an_onset_force_excess_is_answered_at_the_onset() {
     let p = problem(2, 176).expect("generator");
-    let (dir, out) = solve(&p);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr).trim()
-    );
-    let worst =
-        common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
+    let (dir, rep) = solve_ok(&p);
+    let worst = plan_force_ratio(&dir, &p);
     assert!(
         worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
         "plan.csv force ratio {worst}"
     );
-    let rep: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
-    )
-    .unwrap();
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.1 * 6.05, "motion {t} s");
 }
@@ -325,17 +334,7 @@ fn an_onset_force_excess_is_answered_at_the_onset() {
 fn a_sharp_corner_is_crossed_at_a_crawl() {
     let p = problem(1, 134).expect("generator");
     assert!(feasible(&p), "problem 134 is certified");
-    let (dir, out) = solve(&p);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr).trim()
-    );
-    let rep: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
-    )
-    .unwrap();
+    let (dir, rep) = solve_ok(&p);
     let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
     assert!(rms <= 1e-3 * p.reach(), "RMS {rms} m");
     let text = std::fs::read_to_string(dir.path().join("out").join("plan.csv")).unwrap();
@@ -375,23 +374,12 @@ fn a_sharp_corner_is_crossed_at_a_crawl() {
 fn ringing_after_the_onset_is_smoothed_away() {
     let p = problem(SEED, 172).expect("generator");
     assert!(feasible(&p), "problem 172 is certified");
-    let (dir, out) = solve(&p);
-    assert_eq!(
-        out.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&out.stderr).trim()
-    );
-    let worst =
-        common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len());
+    let (dir, rep) = solve_ok(&p);
+    let worst = plan_force_ratio(&dir, &p);
     assert!(
         worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
         "plan.csv force ratio {worst}"
     );
-    let rep: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(dir.path().join("out").join("report.json")).unwrap(),
-    )
-    .unwrap();
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.05 * 20.39, "motion {t} s");
 }
