@@ -56,10 +56,10 @@ fn pose_shows_the_term_damping_the_first_mode() {
 /// The `optimal` slab pour with the term: the ringing after the stop drops
 /// and the creep does not grow (the deviation from the planned load
 /// pressure is filtered, not the load pressure): measured 35.8 / 23.5 mm
-/// without, 19.2 / 21.6 mm with the gain 2 (filtering the load pressure
-/// itself it was 36.5 / 54.9 mm). Measured without the dynamic deflection
-/// compensation, which cuts the ringing by itself (19.1 mm without the
-/// term, 13.1 mm with).
+/// without, 13.8 / 18.2 mm with the gain 2 (19.2 / 21.6 mm without the
+/// lead; filtering the load pressure itself it was 36.5 / 54.9 mm).
+/// Measured without the dynamic deflection compensation, which cuts the
+/// ringing by itself (19.1 mm without the term, 7.3 mm with).
 #[test]
 fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
     let d = tempfile::tempdir().unwrap();
@@ -99,8 +99,69 @@ fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
     };
     let (r0, c0) = residual("off", None);
     let (r1, c1) = residual("on", Some("2.0"));
-    assert!(r1 < 0.65 * r0, "ringing {r1} with, {r0} without");
+    assert!(r1 < 0.5 * r0, "ringing {r1} with, {r0} without");
     assert!(c1 < 1.1 * c0, "creep {c1} with, {c0} without");
+}
+
+/// Over the default boom's workspace (40 seeded poses inside the joint
+/// ranges, those the cylinders can hold), `pose`'s closed-loop first mode
+/// keeps a damping ratio of at least 0.1 with the term at the gains 1 and 2
+/// (the slow pair of the position loop and the yielding cylinders loses
+/// damping as the gain grows; measured at 255 poses: at least 0.161 / 0.151,
+/// 0.168 without the term).
+#[test]
+fn the_first_mode_stays_damped_over_the_workspace() {
+    let d = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .arg("example-boom")
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let nominal = String::from_utf8(o.stdout).unwrap();
+    let limits = [
+        (-0.05, 1.5),
+        (-1.95, 0.1),
+        (-1.95, 0.1),
+        (-1.95, 0.1),
+        (-1.95, 0.1),
+    ];
+    let mut seed: u64 = 16;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let poses: Vec<String> = (0..40)
+        .map(|_| {
+            limits
+                .iter()
+                .map(|&(a, b)| format!("{:.4}", a + (b - a) * uniform()))
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect();
+    for g in ["1", "2"] {
+        let boom = nominal.replacen(
+            "[simulation]",
+            &format!("[simulation]\nactive_damping = {g}"),
+            1,
+        );
+        let mut held = 0;
+        for alpha in &poses {
+            let o = run(d.path(), "b", &boom, &["pose", "--alpha", alpha, "--json"]);
+            if !o.status.success() {
+                continue;
+            }
+            let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+            let Some(z) = r["closed_loop"][0]["damping_ratio"].as_f64() else {
+                continue;
+            };
+            held += 1;
+            assert!(z >= 0.1, "gain {g} at {alpha}: first mode zeta {z}");
+        }
+        assert!(held >= 25, "gain {g}: only {held} of 40 poses held");
+    }
 }
 
 #[test]

@@ -7,7 +7,8 @@
 //! p_L   = (F_p - F_plan) / A_A                  load-pressure deviation (Pa), F_p = A_A p_A - A_B p_B
 //! w'    = w_h (p_L - w)                         slow trend: static load and manoeuvre
 //! v'    = w_l ((p_L - w) - v)                   band-passed load pressure
-//! u_ad  = -g (|r| / r_ref)^2 A_A v / F_ext      spool added to the law of [`super::spool`]
+//! s     = v + (LEAD / w_1) v'                  band-passed load pressure with phase lead at w_1
+//! u_ad  = -g (|r| / r_ref)^2 A_A s / F_ext      spool added to the law of [`super::spool`]
 //! ```
 //!
 //! - `F_plan` (N): the planned cylinder force plus the friction at the
@@ -28,6 +29,13 @@
 //!   the planned pose with the oil-column joint stiffness (model.md 5c),
 //!   taken at [`SCHEDULE_POSES`] poses along the plan and interpolated in
 //!   time;
+//! - lead: `s = (1 + s LEAD / w_1) v`, `w_1 = 2 pi f_1 = HIGH_PASS_RATIO
+//!   w_h`, with `v'` the low-pass state's own rate (no further state): `atan
+//!   LEAD` (27 deg) ahead of the band-pass at the first mode, flat at
+//!   `LEAD w_l / w_1` (about 2.6 with `f_2 ~ 3.5 f_1`) above `w_l`. The
+//!   spool, the oil column and the position loop lag the term at the first
+//!   mode; the lead puts the cylinder's yielding back on the mode's
+//!   velocity;
 //! - `g` (dimensionless, `[simulation] active_damping`, 0 = off): scaled by
 //!   the extending force available `F_ext = p_S A_A - p_T A_B` like the
 //!   load-pressure feedback `K_F`, and by `(|r| / r_ref)^2` with the pose
@@ -41,15 +49,26 @@
 //! elastic swing and takes energy out of it, as a damper in series with the
 //! oil column and the structure. The band-pass has about zero phase at the
 //! first mode (+18 deg from the high-pass, -14 deg from the low-pass with the
-//! default ratios and `f_2 ~ 3.5 f_1`), so the term acts on the mode's
-//! velocity and not on its stiffness; the closed loop's damping ratio with
-//! and without it is `pose`'s `closed_loop` ([`crate::sim::linear`]).
+//! default ratios and `f_2 ~ 3.5 f_1`), the lead adds 27 deg; the closed
+//! loop's damping ratio with and without it is `pose`'s `closed_loop`
+//! ([`crate::sim::linear`]).
+//!
+//! What limits the gain: a cylinder that yields to its load also yields to
+//! the rigid boom's inertia under the position loop's own corrections, `y' =
+//! -K y - G m y''` below the first mode, a pair at `sqrt(K / (G m))` with
+//! damping `1 / (2 sqrt(K G m))`: the closed loop's first mode moves down
+//! from the first frequency towards the high-pass corner and loses damping
+//! as `g` grows (docs/decisions.md), and that slow pair, not the oil column
+//! or the valve, is the one that runs off at large gains.
 
 /// `w_h = 2 pi f_1 / HIGH_PASS_RATIO`.
 pub const HIGH_PASS_RATIO: f64 = 3.0;
 
 /// `w_l = LOW_PASS_RATIO 2 pi f_2`.
 pub const LOW_PASS_RATIO: f64 = 1.5;
+
+/// Lead of the term at the first mode: `s = v + (LEAD / w_1) v'`.
+pub const LEAD: f64 = 0.5;
 
 /// Poses along the plan (evenly in time) where `f_1, f_2` are taken.
 pub const SCHEDULE_POSES: usize = 12;
@@ -106,15 +125,24 @@ pub fn filter_rates(x: &FilterState, p_l: f64, corners: (f64, f64)) -> FilterSta
     [wh * hp, wl * (hp - x[1])]
 }
 
+/// The term's signal `s = v + (LEAD / w_1) v'` (Pa) from the filter states
+/// `x`, their rates `rates` ([`filter_rates`]) and the corners `(w_h, w_l)`
+/// (rad/s): the band-passed load pressure with the lead at `w_1 =
+/// HIGH_PASS_RATIO w_h`.
+#[inline]
+pub fn signal(x: &FilterState, rates: &FilterState, corners: (f64, f64)) -> f64 {
+    x[1] + LEAD / (HIGH_PASS_RATIO * corners.0) * rates[1]
+}
+
 /// Filter states at rest under a steady load pressure `p_l` (Pa): the trend
 /// at `p_l`, nothing band-passed.
 pub fn rest_state(p_l: f64) -> FilterState {
     [p_l, 0.0]
 }
 
-/// Spool `u_ad` added by the term: `-g (|r| / r_ref)^2 A_A v / F_ext` with
+/// Spool `u_ad` added by the term: `-g (|r| / r_ref)^2 A_A s / F_ext` with
 /// the gain `gain` (`g`), the moment arm `r` and reference arm `r_ref` (m),
-/// the piston area `area_a` (m^2), the band-passed load pressure `v` (Pa)
+/// the piston area `area_a` (m^2), the term's signal `v` (Pa, [`signal`])
 /// and the available force `f_ext` (N).
 #[inline]
 pub fn spool(gain: f64, r: f64, r_ref: f64, area_a: f64, v: f64, f_ext: f64) -> f64 {
@@ -129,6 +157,14 @@ mod tests {
     /// Integrates the filter over `t_end` s (classic RK4, step `dt`) on the
     /// load pressure `p(t)` from rest at `p(0)`: the band-passed output.
     fn run(p: impl Fn(f64) -> f64, corners: (f64, f64), t_end: f64) -> Vec<(f64, f64)> {
+        run_both(p, corners, t_end)
+            .into_iter()
+            .map(|(t, v, _)| (t, v))
+            .collect()
+    }
+
+    /// [`run`] with the term's signal: `(t, v, s)`.
+    fn run_both(p: impl Fn(f64) -> f64, corners: (f64, f64), t_end: f64) -> Vec<(f64, f64, f64)> {
         let dt = 1e-3;
         let mut x = rest_state(p(0.0));
         let mut out = vec![];
@@ -145,7 +181,7 @@ mod tests {
                 x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
             }
             t += dt;
-            out.push((t, x[1]));
+            out.push((t, x[1], signal(&x, &f(t, &x), corners)));
         }
         out
     }
@@ -203,6 +239,41 @@ mod tests {
         );
         let after = worst(20.0, 25.0);
         assert!(after < 0.01 * 20e5, "the static load leaves {after} Pa");
+    }
+
+    /// The lead: at the first mode the signal is `atan LEAD` (27 deg) ahead
+    /// of the band-passed load pressure and `sqrt(1 + LEAD^2)` larger (within
+    /// 3 deg and 5 %); at the oil column (12 Hz) it stays below
+    /// `LEAD w_l / w_1` (flat above the low-pass corner, not rising).
+    #[test]
+    fn the_lead_advances_the_first_mode_and_stays_flat_at_the_oil_column() {
+        let (f1, f2) = (0.45, 1.6);
+        let c = Corners::from_frequencies(&[(0.0, f1, f2)]).at(3.0);
+        let tone = |w: f64| {
+            let y = run_both(move |t| 1e5 * (w * t).sin(), c, 40.0);
+            let v: Vec<(f64, f64)> = y.iter().map(|p| (p.0, p.1)).collect();
+            let s: Vec<(f64, f64)> = y.iter().map(|p| (p.0, p.2)).collect();
+            (harmonic(&v, w, 20.0), harmonic(&s, w, 20.0))
+        };
+        let w1 = std::f64::consts::TAU * f1;
+        let ((gv, pv), (gs, ps)) = tone(w1);
+        let lead = (ps - pv).to_degrees();
+        assert!(
+            (lead - LEAD.atan().to_degrees()).abs() < 3.0,
+            "lead {lead} deg at f_1"
+        );
+        assert!(
+            (gs / gv / LEAD.hypot(1.0) - 1.0).abs() < 0.05,
+            "gain {} of the lead at f_1",
+            gs / gv
+        );
+        let (_, (g_oil, _)) = tone(std::f64::consts::TAU * 12.0);
+        let flat = LEAD * c.1 / w1;
+        assert!(
+            g_oil / 1e5 < flat && g_oil / 1e5 > 0.5 * flat,
+            "oil column gain {} against {flat}",
+            g_oil / 1e5
+        );
     }
 
     #[test]

@@ -832,17 +832,16 @@ impl<'a> CoupledSystem<'a> {
                         Some(dm) => {
                             let o = dm.offset[i];
                             let x = [y[o], y[o + 1]];
+                            let f_plan = self.des.force[i]
+                                + actuator::friction_force(params, rd * self.des.alpha_dot[i]);
+                            let corners = dm.corners.at(t);
+                            let rates =
+                                damping::filter_rates(&x, (f_p - f_plan) / params.area_a, corners);
                             if let Some(dy) = dy.as_deref_mut() {
-                                let f_plan = self.des.force[i]
-                                    + actuator::friction_force(params, rd * self.des.alpha_dot[i]);
-                                let rates = damping::filter_rates(
-                                    &x,
-                                    (f_p - f_plan) / params.area_a,
-                                    dm.corners.at(t),
-                                );
                                 dy[o..o + 2].copy_from_slice(&rates);
                             }
-                            damping::spool(dm.gain, r, law.r_ref, params.area_a, x[1], law.f_ext)
+                            let v = damping::signal(&x, &rates, corners);
+                            damping::spool(dm.gain, r, law.r_ref, params.area_a, v, law.f_ext)
                         }
                         None => 0.0,
                     };
