@@ -511,7 +511,7 @@ mod tests {
     /// middle of the joint ranges, without the active damping and with it;
     /// the term adds damping to the first mode in both. Measured: 0.326
     /// against 0.332 simulated without, 0.609 against 0.664 with the gain
-    /// 0.5. Not so on the straight boom, where the held chambers are at tank
+    /// 0.5 before the term's lead (0.497 linearised with it). Not so on the straight boom, where the held chambers are at tank
     /// pressure and the valve's two edges at null differ most: 0.391
     /// linearised against 0.468 simulated without the term, and with it the
     /// simulated decay slows (0.393 at 0.1, 0.360 at 0.25) where the
