@@ -130,43 +130,78 @@ impl<'m> InertialDeflection<'m> {
         alpha_dot: &[f64],
         alpha_ddot: &[f64],
     ) -> Result<Deflection> {
+        let [d] = self.at_many(alpha, [(alpha_dot, alpha_ddot)])?;
+        Ok(d)
+    }
+
+    /// The joint corrections ([`Deflection::correction`]) per unit `s''`
+    /// and per unit `s'^2` at the pose `alpha(s)` of a joint path with
+    /// derivatives `alpha_s = d alpha / ds` and `alpha_ss` (rad/m, rad/m^2).
+    /// With `alpha' = alpha_s s'` and `alpha'' = alpha_s s'' + alpha_ss
+    /// s'^2`, the inertial forces `f_q = M_qa alpha'' + h_q` (`h_q`
+    /// quadratic in the joint velocities at `q' = 0`) and with them the
+    /// correction are `c_a s'' + c_b s'^2`: `[c_a, c_b]` is returned, the
+    /// correction at `(alpha' , alpha'') = (0, alpha_s)` and `(alpha_s,
+    /// alpha_ss)`.
+    ///
+    /// # Errors
+    /// As [`Self::at`].
+    pub fn path_rates(
+        &mut self,
+        alpha: &[f64],
+        alpha_s: &[f64],
+        alpha_ss: &[f64],
+    ) -> Result<[Vec<f64>; 2]> {
+        let still = vec![0.0; alpha.len()];
+        let [a, b] = self.at_many(alpha, [(&still, alpha_s), (alpha_s, alpha_ss)])?;
+        Ok([a.correction(), b.correction()])
+    }
+
+    /// [`Self::at`] for several `(alpha', alpha'')` at one pose, the
+    /// statics, the potential Hessian and the tip Jacobian computed once.
+    fn at_many<const K: usize>(
+        &mut self,
+        alpha: &[f64],
+        rates: [(&[f64], &[f64]); K],
+    ) -> Result<[Deflection; K]> {
         let model = self.model;
         let (n, nd) = (model.n, model.ndof);
         equilibrium_warm(model, &mut self.ws, &mut self.z, &mut self.warm, alpha)?;
         let z = self.z.clone();
-        let mut zd = vec![0.0; nd];
-        for (i, &r) in alpha_dot.iter().enumerate() {
-            zd[model.alpha_index(i)] = r;
-        }
-        evaluate(model, &mut self.ws, &z, &zd, Parts::All);
         let qidx: Vec<usize> = (0..nd).filter(|&k| !model.is_joint(k)).collect();
         let aidx: Vec<usize> = (0..n).map(|i| model.alpha_index(i)).collect();
         let nq = qidx.len();
-        // f_q = M_qa alpha'' + h_q (N)
-        let fq: Vec<f64> = qidx
-            .iter()
-            .map(|&kq| {
-                aidx.iter()
-                    .zip(alpha_ddot)
-                    .map(|(&ka, &add)| self.ws.mass[kq * nd + ka] * add)
-                    .sum::<f64>()
-                    + self.ws.h[kq]
-            })
-            .collect();
+        // f_q = M_qa alpha'' + h_q (N), per rate pair
+        let mut fqs = Vec::with_capacity(K);
+        let mut zd = vec![0.0; nd];
+        for (alpha_dot, alpha_ddot) in rates {
+            for (i, &r) in alpha_dot.iter().enumerate() {
+                zd[model.alpha_index(i)] = r;
+            }
+            evaluate(model, &mut self.ws, &z, &zd, Parts::All);
+            let fq: Vec<f64> = qidx
+                .iter()
+                .map(|&kq| {
+                    aidx.iter()
+                        .zip(alpha_ddot)
+                        .map(|(&ka, &add)| self.ws.mass[kq * nd + ka] * add)
+                        .sum::<f64>()
+                        + self.ws.h[kq]
+                })
+                .collect();
+            fqs.push(fq);
+        }
         let h = potential_hessian(model, &mut self.ws, &z);
         let hqq = DMatrix::from_fn(nq, nq, |r, c| h[(qidx[r], qidx[c])]);
         let hqa = DMatrix::from_fn(nq, n, |r, c| h[(qidx[r], aidx[c])]);
         let lu = hqq.lu();
         let singular = || Error::Numerical("dynamic deflection: H_qq is singular".into());
-        let dq = lu.solve(&(-DVector::from_vec(fq))).ok_or_else(singular)?;
         // X = dq_s/dalpha = -H_qq^-1 H_qa
         let x = lu.solve(&(-hqa)).ok_or_else(singular)?;
         let jz = self.tip_jacobian(&z);
-        let mut dp = [0.0; 2];
         let mut js = [vec![0.0; n], vec![0.0; n]];
         for row in 0..2 {
             let jr = &jz[row * nd..(row + 1) * nd];
-            dp[row] = qidx.iter().enumerate().map(|(r, &kq)| jr[kq] * dq[r]).sum();
             for c in 0..n {
                 js[row][c] = jr[aidx[c]]
                     + qidx
@@ -176,12 +211,24 @@ impl<'m> InertialDeflection<'m> {
                         .sum::<f64>();
             }
         }
-        Ok(Deflection {
-            z_s: z,
-            dq: dq.iter().copied().collect(),
-            dp,
-            j_static: js,
-        })
+        let mut out = Vec::with_capacity(K);
+        for fq in fqs {
+            let dq = lu.solve(&(-DVector::from_vec(fq))).ok_or_else(singular)?;
+            let mut dp = [0.0; 2];
+            for (row, d) in dp.iter_mut().enumerate() {
+                let jr = &jz[row * nd..(row + 1) * nd];
+                *d = qidx.iter().enumerate().map(|(r, &kq)| jr[kq] * dq[r]).sum();
+            }
+            out.push(Deflection {
+                z_s: z.clone(),
+                dq: dq.iter().copied().collect(),
+                dp,
+                j_static: js.clone(),
+            });
+        }
+        Ok(out
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("one deflection per rate pair")))
     }
 }
 

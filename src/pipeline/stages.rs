@@ -677,7 +677,7 @@ pub fn reference(
         motion.alpha_dot.clone(),
         motion.alpha_ddot.clone(),
     );
-    if let Some(c) = deflection_correction(run, ws, pl, &t, motion)? {
+    if let Some(c) = deflection_correction(run, ws, rs, pl, samples, motion, &t)? {
         for k in 0..m {
             for i in 0..n {
                 alpha[k][i] += c.d[k][i];
@@ -696,20 +696,36 @@ pub fn reference(
     })
 }
 
+/// s, the largest time between the samples at which the raw deflection
+/// correction's path rates are evaluated ([`deflection_correction`]).
+/// Measured on `problems/pump-42m5-slab` (1,661 samples, triangle
+/// half-width 0.53 s): at 0.1 s the raw correction moves by at most
+/// RAW_MOVE of its peak against every sample evaluated.
+pub const DEFLECTION_NODE_SPACING: f64 = 0.1;
+
 /// The dynamic deflection compensation of the reference
 /// ([`crate::control::deflection`], `[simulation] deflection_compensation`):
 /// the smoothed least-norm joint change cancelling the planned motion's
 /// quasi-static inertial tip deflection on the law's samples, scaled to the
 /// joint ranges and the joint and stroke speed limits. `None` when it is
 /// off, the boom is rigid, or the first frequency is not defined.
+///
+/// The raw correction on the joint path `alpha(s)` is `c_a(s) s'' + c_b(s)
+/// s'^2` ([`crate::control::deflection::InertialDeflection::path_rates`]):
+/// `c_a` and `c_b` depend on the pose alone and are evaluated at samples at
+/// most [`DEFLECTION_NODE_SPACING`] apart (the first and the last motion
+/// sample among them), linear in time between them, while `s''` and `s'`
+/// are every sample's own (the jumps of the law's `s''` stay exact).
 fn deflection_correction(
     run: &Run,
     ws: &mut Workspace,
+    rs: &Resampled,
     pl: &Plan,
-    t: &[f64],
+    samples: &[TimeSample],
     motion: &JointSeries,
+    t: &[f64],
 ) -> crate::Result<Option<crate::control::deflection::Smoothed>> {
-    use crate::control::deflection::{InertialDeflection, Limits, smooth};
+    use crate::control::deflection::{Limits, smooth};
     let Run {
         model, act, spec, ..
     } = *run;
@@ -727,20 +743,8 @@ fn deflection_correction(
     if !(f1.is_finite() && f1 > 0.0) {
         return Ok(None);
     }
-    let mut ev = InertialDeflection::new(model);
-    let mut raw = Vec::with_capacity(m);
-    for k in 0..m {
-        raw.push(if k + 1 == m {
-            vec![0.0; model.n]
-        } else {
-            ev.at(
-                &motion.alpha[k],
-                &motion.alpha_dot[k],
-                &motion.alpha_ddot[k],
-            )?
-            .correction()
-        });
-    }
+    let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
+    let raw = raw_deflection_correction(model, &jp, samples, t, DEFLECTION_NODE_SPACING)?;
     let range = &act.joint_ranges;
     let tl = timing_limits(spec);
     let stroke = (0..model.n)
@@ -765,6 +769,68 @@ fn deflection_correction(
         &motion.alpha_dot,
         &limits,
     )))
+}
+
+/// The raw (unsmoothed) deflection correction per sample and joint
+/// ([`deflection_correction`]), its path rates evaluated at samples at
+/// most `spacing` (s) apart (0: at every sample); zero at the last sample.
+fn raw_deflection_correction(
+    model: &Model,
+    jp: &JointPath,
+    samples: &[TimeSample],
+    t: &[f64],
+    spacing: f64,
+) -> crate::Result<Vec<Vec<f64>>> {
+    use crate::control::deflection::InertialDeflection;
+    let (m, n) = (t.len(), model.n);
+    // the nodes: samples 0 and m - 2 (the last motion sample; the last
+    // sample's correction is zero) and between them no two nodes more than
+    // `spacing` apart
+    let last = m - 2;
+    let mut nodes = vec![0];
+    for k in 1..last {
+        let prev = *nodes.last().unwrap_or(&0);
+        if t[k + 1] - t[prev] > spacing * (1.0 + 1e-9) {
+            nodes.push(k);
+        }
+    }
+    nodes.push(last);
+    let mut ev = InertialDeflection::new(model);
+    let (mut a, mut d1, mut d2) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut rates = Vec::with_capacity(nodes.len());
+    for &k in &nodes {
+        jp.eval_into(samples[k].s, &mut a, &mut d1, &mut d2);
+        rates.push(ev.path_rates(&a, &d1, &d2)?);
+    }
+    let mut raw = Vec::with_capacity(m);
+    let mut j = 0;
+    for (k, smp) in samples.iter().enumerate() {
+        if k + 1 == m {
+            raw.push(vec![0.0; n]);
+            continue;
+        }
+        while j + 2 < nodes.len() && nodes[j + 1] <= k {
+            j += 1;
+        }
+        let (k0, k1) = (nodes[j], nodes[(j + 1).min(nodes.len() - 1)]);
+        let w = if k1 > k0 {
+            ((t[k] - t[k0]) / (t[k1] - t[k0])).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let (r0, r1) = (&rates[j], &rates[(j + 1).min(nodes.len() - 1)]);
+        let sq = smp.sdot * smp.sdot;
+        raw.push(
+            (0..n)
+                .map(|i| {
+                    let ca = r0[0][i] + w * (r1[0][i] - r0[0][i]);
+                    let cb = r0[1][i] + w * (r1[1][i] - r0[1][i]);
+                    ca * smp.sddot + cb * sq
+                })
+                .collect(),
+        );
+    }
+    Ok(raw)
 }
 
 /// Stage 4: the sampled plan: joint motion, static deflection, strokes,
@@ -1410,5 +1476,66 @@ mod tests {
         assert!(matches!(e, Err(crate::Error::Numerical(_))));
         o.feedforward = Feedforward::Static;
         assert!(!reference_needs_flexible(&o, &model, rows));
+    }
+
+    /// The raw deflection correction from path rates at nodes
+    /// [`DEFLECTION_NODE_SPACING`] apart stays close to the correction
+    /// evaluated at every sample from the sampled joint motion, and is that
+    /// correction (to rounding) with a node at every sample.
+    #[test]
+    fn raw_deflection_correction_from_nodes_matches_every_sample() {
+        use crate::control::deflection::InertialDeflection;
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/pump-42m5-slab");
+        let spec = crate::config::load_boom(&dir.join("boom.toml")).unwrap();
+        let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
+        let o = SolveOptions::from_spec(&spec);
+        let run = Run {
+            model: &model,
+            act: &act,
+            spec: &spec,
+            o: &o,
+        };
+        let mut ws = Workspace::new(&model);
+        let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
+        let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
+        let (ts, _) = time_law(&run, &mut ws, &path.rs, &pl, &mut |_, _, _| None::<()>).unwrap();
+        let (samples, motion) = (&ts.law.samples, &ts.law.motion);
+        let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
+        let m = t.len();
+        let mut ev = InertialDeflection::new(&model);
+        let exact: Vec<Vec<f64>> = (0..m)
+            .map(|k| {
+                if k + 1 == m {
+                    return vec![0.0; model.n];
+                }
+                ev.at(&motion.alpha[k], &motion.alpha_dot[k], &motion.alpha_ddot[k])
+                    .unwrap()
+                    .correction()
+            })
+            .collect();
+        let worst = |raw: &[Vec<f64>]| -> (f64, f64) {
+            let (mut err, mut peak) = (0.0_f64, 0.0_f64);
+            for (r, e) in raw.iter().zip(&exact) {
+                for (x, y) in r.iter().zip(e) {
+                    err = err.max((x - y).abs());
+                    peak = peak.max(y.abs());
+                }
+            }
+            (err, peak)
+        };
+        let every = raw_deflection_correction(&model, &ts.jp, samples, &t, 0.0).unwrap();
+        let (e0, peak) = worst(&every);
+        assert!(peak > 1e-5, "a correction to compare: peak {peak:e} rad");
+        assert!(e0 <= 1e-9 * peak, "every sample: {e0:e} of {peak:e} rad");
+        let nodes =
+            raw_deflection_correction(&model, &ts.jp, samples, &t, DEFLECTION_NODE_SPACING)
+                .unwrap();
+        let (e1, _) = worst(&nodes);
+        eprintln!("node spacing {DEFLECTION_NODE_SPACING} s: {e1:e} of {peak:e} rad");
+        assert!(e1 <= 2e-3 * peak, "nodes: {e1:e} of {peak:e} rad");
+        // a spacing far too coarse is seen
+        let coarse = raw_deflection_correction(&model, &ts.jp, samples, &t, 3.0).unwrap();
+        assert!(worst(&coarse).0 > e1);
     }
 }
