@@ -572,6 +572,7 @@ fn planned_chambers(
 
 /// The right-hand side of the coupled system, reusable (no allocation in
 /// [`CoupledSystem::rhs`]).
+#[derive(Clone)]
 pub struct CoupledSystem<'a> {
     model: &'a Model,
     plan: &'a JointTrajectory,
@@ -1077,11 +1078,7 @@ pub fn simulate_plan_unless(
         return Err(stopped());
     }
     let wall = start.elapsed().as_secs_f64();
-    let samples = out_t
-        .iter()
-        .zip(&out_y)
-        .map(|(t, y)| sys.sample(*t, y))
-        .collect();
+    let samples = sample_all(&mut sys, &out_t, &out_y);
     Ok(SimResult {
         samples,
         steps: stats.steps as u32,
@@ -1091,6 +1088,36 @@ pub fn simulate_plan_unless(
         evaluations: stats.evaluations as u32,
         motion_end: plan.duration(),
         wall_time_s: wall,
+    })
+}
+
+/// Fewest output samples worth a second thread in [`sample_all`].
+const SAMPLES_PER_THREAD: usize = 500;
+
+/// The output samples ([`CoupledSystem::sample`]) at the times `ts` and
+/// states `ys`: each a function of its own `(t, y)`, so the second half is
+/// taken on a thread of its own with a copy of `sys` once there are
+/// [`SAMPLES_PER_THREAD`] a half (the same values, in order).
+fn sample_all(sys: &mut CoupledSystem<'_>, ts: &[f64], ys: &[Vec<f64>]) -> Vec<SimSample> {
+    let one = |sys: &mut CoupledSystem<'_>, ts: &[f64], ys: &[Vec<f64>]| -> Vec<SimSample> {
+        ts.iter().zip(ys).map(|(t, y)| sys.sample(*t, y)).collect()
+    };
+    let mid = ts.len() / 2;
+    if mid < SAMPLES_PER_THREAD {
+        return one(sys, ts, ys);
+    }
+    let mut other = sys.clone();
+    let (t1, t2) = ts.split_at(mid);
+    let (y1, y2) = ys.split_at(mid);
+    std::thread::scope(|sc| {
+        let later = sc.spawn(|| one(&mut other, t2, y2));
+        let mut out = one(sys, t1, y1);
+        match later.join() {
+            Ok(rest) => out.extend(rest),
+            // a panic there is one here (the same function on a copy)
+            Err(_) => out.extend(one(sys, t2, y2)),
+        }
+        out
     })
 }
 
