@@ -699,8 +699,8 @@ pub fn reference(
 /// s, the largest time between the samples at which the raw deflection
 /// correction's path rates are evaluated ([`deflection_correction`]).
 /// Measured on `problems/pump-42m5-slab` (1,661 samples, triangle
-/// half-width 0.53 s): at 0.1 s the raw correction moves by at most
-/// RAW_MOVE of its peak against every sample evaluated.
+/// half-width 0.53 s): at 0.1 s (170 nodes) the raw correction moves by
+/// 2.6e-7 rad, 1.9e-4 of its peak, against every sample evaluated.
 pub const DEFLECTION_NODE_SPACING: f64 = 0.1;
 
 /// The dynamic deflection compensation of the reference
@@ -1533,7 +1533,7 @@ mod tests {
                 .unwrap();
         let (e1, _) = worst(&nodes);
         eprintln!("node spacing {DEFLECTION_NODE_SPACING} s: {e1:e} of {peak:e} rad");
-        assert!(e1 <= 2e-3 * peak, "nodes: {e1:e} of {peak:e} rad");
+        assert!(e1 <= 1e-3 * peak, "nodes: {e1:e} of {peak:e} rad");
         // a spacing far too coarse is seen
         let coarse = raw_deflection_correction(&model, &ts.jp, samples, &t, 3.0).unwrap();
         assert!(worst(&coarse).0 > e1);
