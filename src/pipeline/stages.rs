@@ -478,37 +478,50 @@ pub fn time_law<H>(
         o,
     } = *run;
     let t0 = Instant::now();
-    let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
-    let limits = timing_limits(spec);
-    let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
-    let least = |f: &[f64]| f.iter().copied().fold(f64::INFINITY, f64::min);
-    let (first_hz, second_hz) = (least(&modes.first), least(&modes.second));
-    let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
-    // without a tip speed limit the cap binds wherever it is finite
-    let top = limits.tip_speed.unwrap_or(f64::INFINITY);
-    if let Some(cap) = sharp_corner_speed_cap(rs, top, first_hz, second_hz) {
-        base.cap_speed(&cap)?;
-    }
-    // quasi-static cylinder forces along the path (model.md 7b):
-    // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
-    let margin = spec.limits.force_margin;
-    let force_rows = retime::force_rows(model, &act.cylinders, &jp, &rs.s)?;
-    check_holding(&force_rows, margin, rs, model)?;
-    // stroke speeds the valve can meter at the holding loads
-    retime::limit_loaded_stroke_speeds(&mut base, &act.cylinders, &force_rows)?;
-    // the limits themselves (every sampled trajectory is checked against
-    // these; the law's constraints may be tightened to meet them)
-    let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
-    let optimal: Timed = timing::optimal(&limits_cons)?;
-    let optimal_duration = optimal.law.duration();
     let mut shaped = ShapedOptions {
         damping_ratio: spec.links[0].damping_ratio.clamp(0.0, 0.5),
         ..Default::default()
     };
-    if o.profile == Profile::Shaped
-        && let Some(end) = pl.alpha.last()
-    {
-        shaped.closed_loop = shaper_poles(run, end, shaped.robustness);
+    // the shaper's closed-loop poles (three linearised closed loops at the
+    // plan's end) on a thread of their own while the limits, force rows and
+    // optimal law are computed here
+    let rob = shaped.robustness;
+    let end = pl.alpha.last().filter(|_| o.profile == Profile::Shaped);
+    let (pre, poles) = std::thread::scope(|sc| {
+        let poles = end.map(|end| (end, sc.spawn(move || shaper_poles(run, end, rob))));
+        let pre = (|| -> crate::Result<_> {
+            let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
+            let limits = timing_limits(spec);
+            let modes = Modes::along(model, &act.cylinders, ws, rs, pl)?;
+            let least = |f: &[f64]| f.iter().copied().fold(f64::INFINITY, f64::min);
+            let (first_hz, second_hz) = (least(&modes.first), least(&modes.second));
+            let mut base = Constraints::from_limits(&jp, None, &limits, None)?;
+            // without a tip speed limit the cap binds wherever it is finite
+            let top = limits.tip_speed.unwrap_or(f64::INFINITY);
+            if let Some(cap) = sharp_corner_speed_cap(rs, top, first_hz, second_hz) {
+                base.cap_speed(&cap)?;
+            }
+            // quasi-static cylinder forces along the path (model.md 7b):
+            // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
+            let margin = spec.limits.force_margin;
+            let force_rows = retime::force_rows(model, &act.cylinders, &jp, &rs.s)?;
+            check_holding(&force_rows, margin, rs, model)?;
+            // stroke speeds the valve can meter at the holding loads
+            retime::limit_loaded_stroke_speeds(&mut base, &act.cylinders, &force_rows)?;
+            // the limits themselves (every sampled trajectory is checked against
+            // these; the law's constraints may be tightened to meet them)
+            let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
+            let optimal: Timed = timing::optimal(&limits_cons)?;
+            Ok((jp, limits, modes, base, force_rows, limits_cons, optimal))
+        })();
+        // a panic there is one here (the same function)
+        let poles = poles.map(|(end, h)| h.join().unwrap_or_else(|_| shaper_poles(run, end, rob)));
+        (pre, poles)
+    });
+    let (jp, limits, modes, base, force_rows, limits_cons, optimal) = pre?;
+    let optimal_duration = optimal.law.duration();
+    if let Some(poles) = poles {
+        shaped.closed_loop = poles;
     }
     let maker = LawMaker {
         rs,
@@ -1509,9 +1522,13 @@ mod tests {
                 if k + 1 == m {
                     return vec![0.0; model.n];
                 }
-                ev.at(&motion.alpha[k], &motion.alpha_dot[k], &motion.alpha_ddot[k])
-                    .unwrap()
-                    .correction()
+                ev.at(
+                    &motion.alpha[k],
+                    &motion.alpha_dot[k],
+                    &motion.alpha_ddot[k],
+                )
+                .unwrap()
+                .correction()
             })
             .collect();
         let worst = |raw: &[Vec<f64>]| -> (f64, f64) {
@@ -1528,9 +1545,8 @@ mod tests {
         let (e0, peak) = worst(&every);
         assert!(peak > 1e-5, "a correction to compare: peak {peak:e} rad");
         assert!(e0 <= 1e-9 * peak, "every sample: {e0:e} of {peak:e} rad");
-        let nodes =
-            raw_deflection_correction(&model, &ts.jp, samples, &t, DEFLECTION_NODE_SPACING)
-                .unwrap();
+        let nodes = raw_deflection_correction(&model, &ts.jp, samples, &t, DEFLECTION_NODE_SPACING)
+            .unwrap();
         let (e1, _) = worst(&nodes);
         eprintln!("node spacing {DEFLECTION_NODE_SPACING} s: {e1:e} of {peak:e} rad");
         assert!(e1 <= 1e-3 * peak, "nodes: {e1:e} of {peak:e} rad");

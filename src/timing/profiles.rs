@@ -696,7 +696,12 @@ pub fn shaped_with(
     if let Some(x) = extra {
         candidates = candidates.iter().map(|sh| sh.cascade(x)).collect();
     }
-    let scores: Vec<f64> = candidates.iter().map(score).collect();
+    // each candidate's score is its own: scored on the thread pool (the
+    // same values in the same order)
+    let scores: Vec<f64> = {
+        use rayon::prelude::*;
+        candidates.par_iter().map(score).collect()
+    };
     let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
     let mut order = selection_order(&spans, &scores, t_opt, budget, target);
     if extra.is_some() {
