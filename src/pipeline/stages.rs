@@ -757,7 +757,7 @@ fn deflection_correction(
         return Ok(None);
     }
     let jp = JointPath::within(&rs.s, &pl.alpha, &act.joint_ranges)?;
-    let raw = raw_deflection_correction(model, &jp, samples, t, DEFLECTION_NODE_SPACING)?;
+    let raw = raw_deflection_correction(model, &jp, &rs.s, samples, t, DEFLECTION_NODE_SPACING)?;
     let range = &act.joint_ranges;
     let tl = timing_limits(spec);
     let stroke = (0..model.n)
@@ -786,10 +786,13 @@ fn deflection_correction(
 
 /// The raw (unsmoothed) deflection correction per sample and joint
 /// ([`deflection_correction`]), its path rates evaluated at samples at
-/// most `spacing` (s) apart (0: at every sample); zero at the last sample.
+/// most `spacing` (s) apart (0: at every sample) and on both sides of every
+/// knot `knots` of the joint path's spline (where `alpha_ss`, linear in `s`
+/// between knots, kinks); zero at the last sample.
 fn raw_deflection_correction(
     model: &Model,
     jp: &JointPath,
+    knots: &[f64],
     samples: &[TimeSample],
     t: &[f64],
     spacing: f64,
@@ -798,12 +801,13 @@ fn raw_deflection_correction(
     let (m, n) = (t.len(), model.n);
     // the nodes: samples 0 and m - 2 (the last motion sample; the last
     // sample's correction is zero) and between them no two nodes more than
-    // `spacing` apart
+    // `spacing` apart nor a knot between them and no sample between
     let last = m - 2;
+    let knot = |k: usize| knots.partition_point(|&x| x <= samples[k].s);
     let mut nodes = vec![0];
     for k in 1..last {
         let prev = *nodes.last().unwrap_or(&0);
-        if t[k + 1] - t[prev] > spacing * (1.0 + 1e-9) {
+        if t[k + 1] - t[prev] > spacing * (1.0 + 1e-9) || knot(k + 1) != knot(prev) {
             nodes.push(k);
         }
     }
@@ -1541,17 +1545,26 @@ mod tests {
             }
             (err, peak)
         };
-        let every = raw_deflection_correction(&model, &ts.jp, samples, &t, 0.0).unwrap();
+        let every =
+            raw_deflection_correction(&model, &ts.jp, &path.rs.s, samples, &t, 0.0).unwrap();
         let (e0, peak) = worst(&every);
         assert!(peak > 1e-5, "a correction to compare: peak {peak:e} rad");
         assert!(e0 <= 1e-9 * peak, "every sample: {e0:e} of {peak:e} rad");
-        let nodes = raw_deflection_correction(&model, &ts.jp, samples, &t, DEFLECTION_NODE_SPACING)
-            .unwrap();
+        let nodes = raw_deflection_correction(
+            &model,
+            &ts.jp,
+            &path.rs.s,
+            samples,
+            &t,
+            DEFLECTION_NODE_SPACING,
+        )
+        .unwrap();
         let (e1, _) = worst(&nodes);
         eprintln!("node spacing {DEFLECTION_NODE_SPACING} s: {e1:e} of {peak:e} rad");
         assert!(e1 <= 1e-3 * peak, "nodes: {e1:e} of {peak:e} rad");
         // a spacing far too coarse is seen
-        let coarse = raw_deflection_correction(&model, &ts.jp, samples, &t, 3.0).unwrap();
+        let coarse =
+            raw_deflection_correction(&model, &ts.jp, &path.rs.s, samples, &t, 3.0).unwrap();
         assert!(worst(&coarse).0 > e1);
     }
 }
