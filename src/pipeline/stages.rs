@@ -712,8 +712,10 @@ pub fn reference(
 /// s, the largest time between the samples at which the raw deflection
 /// correction's path rates are evaluated ([`deflection_correction`]).
 /// Measured on `problems/pump-42m5-slab` (1,661 samples, triangle
-/// half-width 0.53 s): at 0.1 s (170 nodes) the raw correction moves by
-/// 2.6e-7 rad, 1.9e-4 of its peak, against every sample evaluated.
+/// half-width 0.53 s): at 0.1 s (with the knot nodes of
+/// `raw_deflection_correction`, about 340 of 1,661 samples) the raw
+/// correction moves by 2.5e-7 rad, 1.9e-4 of its peak, against every
+/// sample evaluated.
 pub const DEFLECTION_NODE_SPACING: f64 = 0.1;
 
 /// The dynamic deflection compensation of the reference
