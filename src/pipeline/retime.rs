@@ -193,12 +193,43 @@ pub fn ringing_period(t: &[f64], r: &[f64], k: usize) -> Option<f64> {
     (a > 0 && b + 1 < r.len() && b > a).then(|| t[b] - t[a])
 }
 
+/// Hz, the frequency a law is smoothed for ([`smoother`]) after its
+/// simulation found a cylinder force excess the plan's flexible inverse
+/// dynamics did not (model.md 7b): `ratio` the simulated `|force ratio|`
+/// series of the cylinder with the largest one (samples at times `t`),
+/// `plan_peak` the plan's largest `|force ratio|`, `margin` the force
+/// margin. The inverse dynamics hold the joints on the plan; in the
+/// simulation a cylinder near its margin has little of the supply pressure
+/// left across its inflow edge, meters the ringing of a joints-held mode
+/// poorly and lets its joint swing with it, so the simulated force swing
+/// can exceed the plan's (seed 3 problem 125: 41-77 kN against 53-66 kN
+/// about a 60 kN hold, at the 2.0 Hz joints-held second mode, the rod
+/// chamber at 320-374 bar against a 350 bar supply). That ringing is read
+/// at the simulated peak ([`ringing_period`]); `None` when the simulated
+/// peak is within `margin (1 + FORCE_TOLERANCE)`, when the plan's is not
+/// (the re-timing loop answered that one already), or when no period is
+/// read there.
+pub fn simulated_excess_hz(t: &[f64], ratio: &[f64], plan_peak: f64, margin: f64) -> Option<f64> {
+    let limit = margin * (1.0 + FORCE_TOLERANCE);
+    let (k, peak) = ratio
+        .iter()
+        .map(|r| r.abs())
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    if !(peak > limit && plan_peak.abs() <= limit) {
+        return None;
+    }
+    ringing_period(t, ratio, k)
+        .filter(|p| *p > 0.0)
+        .map(|p| 1.0 / p)
+}
+
 /// Hz, the natural frequency with the joints held (the modes the flexible
 /// inverse dynamics ring at, model.md 7b) at the pose `alpha` nearest (in
 /// ratio) to `hz`, the frequency the ringing shows; `hz` itself when no
 /// mode is within a factor 1.5 of it or the statics or the eigenproblem
 /// fail.
-fn held_mode_near(model: &Model, alpha: &[f64], hz: f64) -> f64 {
+pub fn held_mode_near(model: &Model, alpha: &[f64], hz: f64) -> f64 {
     let mut ws = Workspace::new(model);
     let Ok(st) = equilibrium(model, &mut ws, alpha) else {
         return hz;
@@ -512,6 +543,9 @@ pub struct Retimed {
 /// is kept (a force excess left is then reported by the sampled plan, and the
 /// simulated cylinder forces are judged against the margin).
 /// `optimal` is the law already solved on the unscaled constraints.
+/// `smooth_hz`: every law is smoothed over one period of that mode
+/// ([`smoother`]) from the first one on, and the first smoothed law that
+/// meets the margin is kept ([`simulated_excess_hz`]).
 ///
 /// `speculate` is called with the samples and joint motion of the first
 /// law that meets the sampled limits, before its flexible inverse dynamics
@@ -530,6 +564,7 @@ pub fn retime<H>(
     limits: &Constraints,
     optimal: &Timed,
     dt: f64,
+    smooth_hz: Option<f64>,
     speculate: &mut dyn FnMut(&[TimeSample], &JointSeries) -> Option<H>,
 ) -> crate::Result<(Retimed, Option<H>)> {
     let n = model.n;
@@ -550,7 +585,11 @@ pub fn retime<H>(
     // the smoother of a flexible force excess after the onset, once one
     // was found ([`smoother`]), and the last law made before smoothing
     // (taken again when only the smoother changed)
-    let mut smooth: Option<Shaper> = None;
+    let mut smooth: Option<Shaper> = smooth_hz.filter(|_| maker.may_retime()).map(smoother);
+    // smoothing asked for from outside (`smooth_hz`): the smoothed law is
+    // kept once it meets the margin (the plan's inverse dynamics met it
+    // unsmoothed as well, so a slow-down of the force rows is no answer)
+    let given_smoothing = smooth_hz.is_some() && maker.may_retime();
     // the shortest smoothed law that met the margin, and the peak of the
     // unsmoothed excess smoothing answered (from which the force rows'
     // slow-down is then tried as well, the shorter law kept)
@@ -629,7 +668,7 @@ pub fn retime<H>(
             inverse,
             laws: attempt + 1,
         };
-        if !over && smooth.is_some() && maker.may_retime() {
+        if !over && smooth.is_some() && maker.may_retime() && !given_smoothing {
             // the smoothed law meets the margin: the force rows' slow-down
             // is tried from the unsmoothed excess too, the shorter law kept
             // (smoothing adds a mode's period; a slow-down may cost less)

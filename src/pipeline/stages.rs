@@ -464,11 +464,14 @@ pub fn sharp_corner_speed_cap(
 /// ([`retime::retime`]). `speculate` is handed the force rows with the
 /// samples and joint motion of the first law that meets the sampled limits
 /// (see [`retime::retime`]); its value comes back when that law is kept.
+/// `smooth_hz`: the mode every law is smoothed for from the first one on
+/// ([`simulated_smoothing`]).
 pub fn time_law<H>(
     run: &Run,
     ws: &mut Workspace,
     rs: &Resampled,
     pl: &Plan,
+    smooth_hz: Option<f64>,
     speculate: &mut Speculate<'_, H>,
 ) -> crate::Result<(TimeStage, Option<H>)> {
     let Run {
@@ -541,6 +544,7 @@ pub fn time_law<H>(
         &limits_cons,
         &optimal,
         o.dt,
+        smooth_hz,
         &mut |samples, motion| speculate(&force_rows, samples, motion),
     )?;
     let duration = law.timed.law.duration();
@@ -1051,6 +1055,83 @@ pub fn simulate_unless(
     }
 }
 
+/// A cylinder force excess the simulation `sim` of the law `time` found
+/// where the law's flexible inverse dynamics did not
+/// ([`retime::simulated_excess_hz`]): the joints-held mode nearest the
+/// simulated ringing at the pose of the simulated peak (Hz, the one
+/// [`time_law`] is then asked to smooth every law for), the cylinder's
+/// joint (0-based) and its simulated peak ratio. `None` without one, for
+/// a law the re-timing may not replace (a `fixed` profile or a path with
+/// a `t` column).
+pub fn simulated_smoothing(
+    run: &Run,
+    rs: &Resampled,
+    time: &TimeStage,
+    sim: &SimResult,
+) -> Option<(f64, usize, f64)> {
+    let Run {
+        model, act, spec, o, ..
+    } = *run;
+    if o.profile == Profile::Fixed || rs.t.is_some() {
+        return None;
+    }
+    let (joint, series) = simulated_force_ratios(&act.cylinders, sim)
+        .into_iter()
+        .max_by(|a, b| a.1.iter().fold(0.0, |m: f64, r| m.max(*r)).total_cmp(&b.1.iter().fold(0.0, |m: f64, r| m.max(*r))))?;
+    let t: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
+    let plan_peak = time.law.inverse.peak_ratio.ratio;
+    let hz = retime::simulated_excess_hz(&t, &series, plan_peak, spec.limits.force_margin)?;
+    let (k, peak) = series
+        .iter()
+        .copied()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(&b.1))?;
+    let off = |i: usize| model.links[i].offset;
+    let alpha: Vec<f64> = (0..model.n).map(|i| sim.samples[k].y[off(i)]).collect();
+    let f = retime::held_mode_near(model, &alpha, hz).min(hz);
+    (f.is_finite() && f > 0.0).then_some((f, joint, peak))
+}
+
+/// Per cylinder joint (0-based), the simulated `|force ratio|` of every
+/// sample of `sim` against the available force in its direction
+/// (`report::judge::run_limits` judges these against the margin).
+fn simulated_force_ratios(
+    cylinders: &[Option<JointCylinder>],
+    sim: &SimResult,
+) -> Vec<(usize, Vec<f64>)> {
+    cylinders
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| {
+            let c = c.as_ref()?;
+            let (ext, ret) = crate::hydraulics::actuator::available_force(&c.params);
+            let r = sim
+                .samples
+                .iter()
+                .map(|s| {
+                    let f = s.force[i];
+                    if !s.p_a[i].is_finite() {
+                        0.0
+                    } else if f >= 0.0 {
+                        f / ext
+                    } else {
+                        -f / ret
+                    }
+                })
+                .collect();
+            Some((i, r))
+        })
+        .collect()
+}
+
+/// The largest simulated `|force ratio|` of any cylinder in `sim`.
+pub fn simulated_force_peak(cylinders: &[Option<JointCylinder>], sim: &SimResult) -> f64 {
+    simulated_force_ratios(cylinders, sim)
+        .iter()
+        .flat_map(|(_, r)| r.iter().copied())
+        .fold(0.0, f64::max)
+}
+
 /// Stage 6's result: what the run is judged on and the plots.
 pub struct Judged {
     /// Tip error statistics.
@@ -1437,6 +1518,7 @@ mod tests {
             &mut ws,
             &path.rs,
             &pl,
+            None,
             &mut |rows, samples, motion| {
                 calls += 1;
                 assert!(!reference_needs_flexible(&o, &model, rows));
