@@ -383,3 +383,48 @@ fn ringing_after_the_onset_is_smoothed_away() {
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.05 * 20.39, "motion {t} s");
 }
+
+/// Seed 3 problem 125 (a five-section 28 m boom, cylinder 5 holding 69 %
+/// of its retracting force at the end): the shaped law's final stop rang
+/// the 2.0 Hz joints-held mode, plan.csv's flexible inverse dynamics
+/// swinging cylinder 5 to 77 % (within the 0.85 margin, so the re-timing
+/// left the law) but the simulated run to 88.0 % at t = 12.85 s (exit 1,
+/// tip error max 68 mm, 13.65 s motion). Timed again with every law
+/// smoothed over one period of the mode ringing at the simulated peak, it
+/// solves (exit 0) with every simulated force ratio within the margin, the
+/// tip error max below 40 mm and the motion less than 5 % longer.
+#[test]
+fn a_force_excess_only_the_simulation_shows_is_timed_again() {
+    let p = problem(3, 125).expect("generator");
+    assert!(feasible(&p), "problem 125 is certified");
+    let (dir, rep) = solve_ok(&p);
+    let notes = rep["timing"]["notes"].to_string();
+    assert!(notes.contains("timed again"), "{notes}");
+    let cyl = boomplan::hydraulics::cylinders(&p.spec).unwrap();
+    let text = std::fs::read_to_string(dir.path().join("out").join("sim.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let mut worst: f64 = 0.0;
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+        for (j, c) in cyl.iter().enumerate() {
+            let Some(c) = c else { continue };
+            let k = head
+                .iter()
+                .position(|h| *h == format!("force_{}", j + 1))
+                .unwrap();
+            let (ext, ret) = available_force(&c.params);
+            let f = v[k];
+            worst = worst.max(if f >= 0.0 { f / ext } else { -f / ret });
+        }
+    }
+    let margin = p.spec.limits.force_margin;
+    assert!(
+        worst > 0.5 && worst <= margin * (1.0 + 1e-3),
+        "simulated force ratio {worst}"
+    );
+    let max = rep["tip_error"]["max_m"].as_f64().unwrap();
+    assert!(max < 0.04, "tip error max {max} m");
+    let t = rep["timing"]["duration_s"].as_f64().unwrap();
+    assert!(t < 1.05 * 13.65, "motion {t} s");
+}

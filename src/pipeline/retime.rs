@@ -989,6 +989,35 @@ mod tests {
         assert!(ringing_period(&t, &r, k0).is_none());
     }
 
+    /// A simulated excess the plan did not show is answered with the
+    /// frequency of the simulated ringing at its peak: a stop ringing at
+    /// 2 Hz about a 0.69 hold, growing to 0.88 against a 0.85 margin, is
+    /// read at 2 Hz; nothing when the simulated peak is within the margin
+    /// or when the plan's exceeds it too (the re-timing loop's own case).
+    #[test]
+    fn a_simulated_excess_is_answered_at_the_simulated_ringing() {
+        let f = 2.0;
+        let t: Vec<f64> = (0..500).map(|k| 0.01 * k as f64).collect();
+        let ring = |amp: f64| -> Vec<f64> {
+            t.iter()
+                .map(|t| {
+                    let grow = (t / 3.0).min(1.0);
+                    -(0.69 + amp * grow * (2.0 * std::f64::consts::PI * f * t).sin())
+                })
+                .collect()
+        };
+        let r = ring(0.19);
+        let hz = simulated_excess_hz(&t, &r, 0.77, 0.85).unwrap();
+        assert!((hz - f).abs() <= 0.1, "frequency {hz} Hz");
+        // within the margin (0.69 + 0.15)
+        assert!(simulated_excess_hz(&t, &ring(0.15), 0.77, 0.85).is_none());
+        // the plan exceeds the margin as well
+        assert!(simulated_excess_hz(&t, &r, -0.86, 0.85).is_none());
+        // an excess at the end of the series: no period is read
+        let rising: Vec<f64> = t.iter().map(|t| 0.5 + 0.1 * t).collect();
+        assert!(simulated_excess_hz(&t, &rising, 0.77, 0.85).is_none());
+    }
+
     /// What `speculate` returned comes back only with the law it was given.
     #[test]
     fn speculation_comes_back_with_its_own_law() {

@@ -1070,14 +1070,22 @@ pub fn simulated_smoothing(
     sim: &SimResult,
 ) -> Option<(f64, usize, f64)> {
     let Run {
-        model, act, spec, o, ..
+        model,
+        act,
+        spec,
+        o,
+        ..
     } = *run;
     if o.profile == Profile::Fixed || rs.t.is_some() {
         return None;
     }
     let (joint, series) = simulated_force_ratios(&act.cylinders, sim)
         .into_iter()
-        .max_by(|a, b| a.1.iter().fold(0.0, |m: f64, r| m.max(*r)).total_cmp(&b.1.iter().fold(0.0, |m: f64, r| m.max(*r))))?;
+        .max_by(|a, b| {
+            a.1.iter()
+                .fold(0.0, |m: f64, r| m.max(*r))
+                .total_cmp(&b.1.iter().fold(0.0, |m: f64, r| m.max(*r)))
+        })?;
     let t: Vec<f64> = sim.samples.iter().map(|s| s.t).collect();
     let plan_peak = time.law.inverse.peak_ratio.ratio;
     let hz = retime::simulated_excess_hz(&t, &series, plan_peak, spec.limits.force_margin)?;
