@@ -219,47 +219,47 @@ pub fn solve(
         // smoothed over one period of the joints-held mode ringing at the
         // simulated peak, simulated again, and kept when its simulated peak
         // is the lower ([`stages::simulated_smoothing`])
-        let (time, sampled, sim, plan_table, plan_csv) = match stages::simulated_smoothing(
-            run, &path.rs, &time, &sim,
-        ) {
-            Some((hz, joint, ratio)) => {
-                let (mut again, _) = stages::time_law(
-                    run,
-                    &mut ws,
-                    &path.rs,
-                    &plan.plan,
-                    Some(hz),
-                    &mut |_, _, _| None::<()>,
-                )?;
-                crate::io::bound_output(
-                    again.law.timed.law.duration() + o.settle,
-                    "the motion's duration (the time law) plus the settle window",
-                    o.dt,
-                    "the output step (--dt or [simulation] dt_output)",
-                    model.n,
-                )?;
-                let sampled_again =
-                    stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)?;
-                let sim_again = stages::simulate(run, &sampled_again.trajectory)?;
-                let peak = |s: &crate::sim::coupled::SimResult| {
-                    stages::simulated_force_peak(&act.cylinders, s)
-                };
-                if peak(&sim_again) < peak(&sim) {
-                    again.law.timed.diagnostics.notes.push(format!(
+        let (time, sampled, sim, plan_table, plan_csv) =
+            match stages::simulated_smoothing(run, &path.rs, &time, &sim) {
+                Some((hz, joint, ratio)) => {
+                    let (mut again, _) = stages::time_law(
+                        run,
+                        &mut ws,
+                        &path.rs,
+                        &plan.plan,
+                        Some(hz),
+                        &mut |_, _, _| None::<()>,
+                    )?;
+                    crate::io::bound_output(
+                        again.law.timed.law.duration() + o.settle,
+                        "the motion's duration (the time law) plus the settle window",
+                        o.dt,
+                        "the output step (--dt or [simulation] dt_output)",
+                        model.n,
+                    )?;
+                    let sampled_again =
+                        stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)?;
+                    let sim_again = stages::simulate(run, &sampled_again.trajectory)?;
+                    let peak = |s: &crate::sim::coupled::SimResult| {
+                        stages::simulated_force_peak(&act.cylinders, s)
+                    };
+                    if peak(&sim_again) < peak(&sim) {
+                        again.law.timed.diagnostics.notes.push(format!(
                         "timed again after the simulation of the first law: cylinder {} reached \
                              {:.1} % of its available force where its flexible inverse dynamics \
                              stayed within the margin; every law smoothed for {hz:.3} Hz",
                         joint + 1,
                         100.0 * ratio
                     ));
-                    let table = crate::report::outputs::plan_table(&model, &sampled_again.samples);
-                    (again, sampled_again, sim_again, table, None)
-                } else {
-                    (time, sampled, sim, plan_table, plan_csv)
+                        let table =
+                            crate::report::outputs::plan_table(&model, &sampled_again.samples);
+                        (again, sampled_again, sim_again, table, None)
+                    } else {
+                        (time, sampled, sim, plan_table, plan_csv)
+                    }
                 }
-            }
-            None => (time, sampled, sim, plan_table, plan_csv),
-        };
+                None => (time, sampled, sim, plan_table, plan_csv),
+            };
         let sim_table = sim_table(&model, &sim);
         // The CSV bytes not rendered yet are rendered on a thread of their
         // own while the run is judged and report.html rendered.
