@@ -2,6 +2,7 @@
 //!
 //! ```text
 //! cargo run --release --example generated -- [N] [SEED] [--solve] [--write DIR]
+//!     [--pilot-ratio K] [--pilot-damping S]
 //! ```
 //!
 //! N problems (default 200) of seed SEED (default 1): each certified
@@ -13,7 +14,9 @@
 //! rate, worst static tip error, worst ratio, mean and max planner time,
 //! and the failures with their seeds. With `--write DIR`, each problem is
 //! also written as a problem folder `DIR/gen-<i>` (boom.toml, path.csv) for
-//! `boomplan solve` or `boomplan check`.
+//! `boomplan solve` or `boomplan check`. `--pilot-ratio K` and
+//! `--pilot-damping S` set every counterbalance valve's `pilot_ratio` and
+//! `pilot_damping_s` (interface.md) before anything is planned or written.
 
 use boomplan::generate::{Expect, problem};
 use boomplan::geometry::CylinderGeometry;
@@ -31,12 +34,19 @@ fn main() {
         .position(|a| a == "--write")
         .and_then(|k| args.get(k + 1))
         .map(std::path::PathBuf::from);
+    let value_of = |flag: &str| -> Option<f64> {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|k| args.get(k + 1))
+            .map(|v| v.parse().expect("a number after the flag"))
+    };
+    let (pilot_ratio, pilot_damping) = (value_of("--pilot-ratio"), value_of("--pilot-damping"));
     let nums: Vec<u64> = args
         .iter()
         .enumerate()
         .filter(|(k, _)| {
             k.checked_sub(1)
-                .map(|j| args[j] != "--write")
+                .map(|j| !matches!(args[j].as_str(), "--write" | "--pilot-ratio" | "--pilot-damping"))
                 .unwrap_or(true)
         })
         .filter_map(|(_, a)| a.parse().ok())
@@ -53,13 +63,19 @@ fn main() {
     let mut durations: Vec<f64> = Vec::new();
     let mut worst_past = (f64::NEG_INFINITY, 0, 0);
     for i in 0..n {
-        let p = match problem(seed, i) {
+        let mut p = match problem(seed, i) {
             Ok(p) => p,
             Err(e) => {
                 println!("problem {i}: generator error: {e}");
                 continue;
             }
         };
+        for l in &mut p.spec.links {
+            if let Some(cb) = l.cylinder.as_mut().and_then(|c| c.counterbalance.as_mut()) {
+                cb.pilot_ratio = pilot_ratio.unwrap_or(cb.pilot_ratio);
+                cb.pilot_damping_s = pilot_damping.unwrap_or(cb.pilot_damping_s);
+            }
+        }
         if let Some(root) = &write {
             let dir = root.join(format!("gen-{i}"));
             std::fs::create_dir_all(&dir).expect("problem folder");

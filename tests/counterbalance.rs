@@ -128,3 +128,61 @@ fn counterbalance_keys_are_checked() {
     let text = hanging_arm("counterbalance = { setting_bar = 100.0 }");
     assert!(toml::from_str::<BoomSpec>(&text).is_err());
 }
+
+/// Chatter measures of the lowering with `valve`: (opening swings, the
+/// number of times the valve's opening went from below 0.1 to above 0.9 or
+/// back during the lowering; cylinder force peak-to-peak in kN over the
+/// lowering's steady middle, t in [1.5, 2.5] s, less the planned force's
+/// own change there).
+fn chatter(valve: &str) -> (usize, f64, f64) {
+    let model = model(valve);
+    let plan = lowering(&model);
+    let s = SimSettings {
+        settle: 0.5,
+        dt_output: 1e-3,
+        ..Default::default()
+    };
+    let r = simulate_plan(&model, &model.act, &plan, &s).unwrap();
+    let p = model.act.cylinders[0].unwrap().params;
+    let cb = p.counterbalance.unwrap();
+    let lagged = cb.pilot_damping > 0.0;
+    let (mut swings, mut side) = (0, 0i8);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut x_max: f64 = 0.0;
+    for x in r.samples.iter().filter(|x| x.t > 0.6 && x.t < 3.4) {
+        // lowering extends the cylinder: B drains, piloted by A
+        let pilot = if lagged { x.y[x.y.len() - 2] } else { x.p_a[0] };
+        let open = cb.opening(x.p_b[0], pilot);
+        x_max = x_max.max(open);
+        let now = if open < 0.1 {
+            -1
+        } else if open > 0.9 {
+            1
+        } else {
+            side
+        };
+        if side != 0 && now != side {
+            swings += 1;
+        }
+        side = now;
+        if x.t > 1.5 && x.t < 2.5 {
+            lo = lo.min(x.force[0] - plan.force_at(x.t, 0));
+            hi = hi.max(x.force[0] - plan.force_at(x.t, 0));
+        }
+    }
+    (swings, 1e-3 * (hi - lo), x_max)
+}
+
+#[test]
+fn pilot_damping_sweep() {
+    for k in [3.0, 5.0, 7.0, 10.0] {
+        for tau in [0.0, 0.01, 0.02, 0.05, 0.1] {
+            let v = format!(
+                "counterbalance = {{ setting_bar = 250.0, pilot_ratio = {k}, pilot_damping_s = {tau} }}"
+            );
+            let (sw, pp, xm) = chatter(&v);
+            let (least, floor, err) = run(&v);
+            eprintln!("k {k} tau {tau}: swings {sw}, force p-p {pp:.2} kN, x max {xm:.2}; least p_A {least:.1} bar floor {floor:.2} s err {err:.2} mrad");
+        }
+    }
+}

@@ -85,7 +85,8 @@ pub struct CylinderSpec {
     pub counterbalance: Option<CounterbalanceSpec>,
 }
 
-/// `counterbalance = { setting_bar, pilot_ratio }` of a `[links.cylinder]`.
+/// `counterbalance = { setting_bar, pilot_ratio, pilot_damping_s }` of a
+/// `[links.cylinder]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CounterbalanceSpec {
@@ -95,6 +96,18 @@ pub struct CounterbalanceSpec {
     /// Pilot ratio `k_pi` (dimensionless): the inflow chamber's pressure
     /// counts `k_pi` times towards the opening.
     pub pilot_ratio: f64,
+    /// s, pilot damping `tau_p`: the time constant of the pilot line's
+    /// damping orifice (the pilot pressure on the poppet lags the line's,
+    /// first order); 0 = no lag. Default [`DEFAULT_PILOT_DAMPING`].
+    #[serde(default = "default_pilot_damping")]
+    pub pilot_damping_s: f64,
+}
+
+/// s, default `counterbalance.pilot_damping_s` (docs/decisions.md).
+pub const DEFAULT_PILOT_DAMPING: f64 = 0.05;
+
+fn default_pilot_damping() -> f64 {
+    DEFAULT_PILOT_DAMPING
 }
 
 /// `[links.control]`: PD gains of this joint.

@@ -324,6 +324,7 @@ fn validate_cylinder(
     if let Some(cb) = &cyl.counterbalance {
         c.positive(&key("counterbalance.setting_bar"), cb.setting_bar)?;
         c.positive(&key("counterbalance.pilot_ratio"), cb.pilot_ratio)?;
+        c.non_negative(&key("counterbalance.pilot_damping_s"), cb.pilot_damping_s)?;
     }
     check_reach(c, link, cyl, who)
 }

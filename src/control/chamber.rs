@@ -36,7 +36,8 @@
 //! and the build-up of the return chamber's back-pressure at once.
 
 use crate::hydraulics::actuator::{
-    ActuatorState, HydraulicParams, derivatives, friction_force, holding_state, pressure_force,
+    ActuatorState, HydraulicParams, derivatives_piloted, friction_force, holding_state,
+    pilot_rates, pressure_force,
 };
 
 /// s, step of the planned chamber state's integration (explicit Euler on
@@ -79,10 +80,31 @@ impl MeteredSpool {
     }
 }
 
+/// The chambers `(p_A, p_B)` (Pa) and the counterbalance valve's pilot
+/// pressures `[p_fA, p_fB]` (Pa: the chamber pressures without pilot
+/// damping, [`crate::hydraulics::actuator::Counterbalance`]).
+#[derive(Debug, Clone, Copy)]
+struct Chambers {
+    pa: f64,
+    pb: f64,
+    pilot: [f64; 2],
+}
+
+impl Chambers {
+    #[cfg(test)]
+    fn unlagged(pa: f64, pb: f64) -> Self {
+        Self {
+            pa,
+            pb,
+            pilot: [pa, pb],
+        }
+    }
+}
+
 /// Rate of the pressure force `A_A p_A' - A_B p_B'` (N/s) of the chambers
-/// `(p_A, p_B)` with the spool at `u`, the stroke at `y` moving at `y'`.
-fn force_rate(p: &HydraulicParams, pa: f64, pb: f64, y: f64, ydot: f64, u: f64) -> f64 {
-    let d = derivatives(p, &[pa, pb, u], y, ydot, u);
+/// `c` with the spool at `u`, the stroke at `y` moving at `y'`.
+fn force_rate(p: &HydraulicParams, c: &Chambers, y: f64, ydot: f64, u: f64) -> f64 {
+    let d = derivatives_piloted(p, &[c.pa, c.pb, u], c.pilot, y, ydot, u);
     p.area_a * d[0] - p.area_b * d[1]
 }
 
@@ -118,14 +140,13 @@ const SECANT_STEPS: usize = 6;
 #[allow(clippy::too_many_arguments)]
 fn solve_opening(
     p: &HydraulicParams,
-    pa: f64,
-    pb: f64,
+    c: &Chambers,
     y: f64,
     ydot: f64,
     want: f64,
     warm: &mut Warm,
 ) -> f64 {
-    let h = |u: f64| force_rate(p, pa, pb, y, ydot, u) - want;
+    let h = |u: f64| force_rate(p, c, y, ydot, u) - want;
     // the bracket known so far: h(a) < 0 < h(b)
     let (mut a, mut b) = (-1.0, 1.0);
     let (mut ha, mut hb) = (f64::NAN, f64::NAN);
@@ -242,6 +263,11 @@ pub fn metered_spool(
     let (y0, _) = stroke(0.0);
     let mut f_ref = force(0.0);
     let mut st: ActuatorState = holding_state(p, f_ref, y0)?;
+    // the counterbalance valve's pilot lines, settled at the start
+    let mut pilot = [st[0], st[1]];
+    let lag = p.counterbalance.map_or(0.0, |cb| cb.pilot_damping);
+    // the lag's exact step over dt (stable for any tau_p)
+    let lag_step = if lag > 0.0 { 1.0 - (-dt / lag).exp() } else { 1.0 };
     let mut fric_prev = friction_force(p, 0.0);
     let mut u = Vec::with_capacity(n);
     let mut warm = Warm::default();
@@ -252,9 +278,21 @@ pub fn metered_spool(
         let rate = force_rate_of(t);
         let target = f_ref + fric;
         let want = rate + (fric - fric_prev) / dt + (target - pressure_force(p, &st)) / RELAX_TIME;
-        let uk = solve_opening(p, st[0], st[1], y, ydot, want, &mut warm);
+        let c = Chambers {
+            pa: st[0],
+            pb: st[1],
+            pilot: if lag > 0.0 { pilot } else { [st[0], st[1]] },
+        };
+        let uk = solve_opening(p, &c, y, ydot, want, &mut warm);
         u.push(uk);
-        let d = derivatives(p, &[st[0], st[1], uk], y, ydot, uk);
+        let d = derivatives_piloted(p, &[st[0], st[1], uk], c.pilot, y, ydot, uk);
+        if lag > 0.0 {
+            // pilot_rates' lag, stepped exactly
+            let r = pilot_rates(p, &st, pilot);
+            for j in 0..2 {
+                pilot[j] += lag_step * lag * r[j];
+            }
+        }
         st[0] = (st[0] + dt * d[0]).max(0.0);
         st[1] = (st[1] + dt * d[1]).max(0.0);
         st[2] = uk;
@@ -313,7 +351,8 @@ mod tests {
     fn warm_secant_finds_the_bisection_root() {
         let p = params();
         let bisect = |pa: f64, pb: f64, y: f64, yd: f64, want: f64| {
-            let h = |u: f64| force_rate(&p, pa, pb, y, yd, u) - want;
+            let c = Chambers::unlagged(pa, pb);
+            let h = |u: f64| force_rate(&p, &c, y, yd, u) - want;
             let (mut a, mut b) = (-1.0f64, 1.0f64);
             if h(b) <= 0.0 {
                 return 1.0;
@@ -339,14 +378,15 @@ mod tests {
             // sweeping through both edges' ranges and past the ends
             let (pa, pb) = (40e5 + 120e5 * x, 150e5 - 100e5 * x);
             let (y, yd) = (3.2 + 0.5 * x, 0.05 * (6.0 * x).sin());
-            let lo = force_rate(&p, pa, pb, y, yd, -1.0);
-            let span = force_rate(&p, pa, pb, y, yd, 1.0) - lo;
+            let c = Chambers::unlagged(pa, pb);
+            let lo = force_rate(&p, &c, y, yd, -1.0);
+            let span = force_rate(&p, &c, y, yd, 1.0) - lo;
             let want = lo + span * (0.5 + 0.6 * (9.0 * x).sin());
             let reference = bisect(pa, pb, y, yd, want);
             for start in [None, Some(warm)] {
                 let mut w = start.unwrap_or_default();
-                let u = solve_opening(&p, pa, pb, y, yd, want, &mut w);
-                let r = force_rate(&p, pa, pb, y, yd, u) - want;
+                let u = solve_opening(&p, &c, y, yd, want, &mut w);
+                let r = force_rate(&p, &c, y, yd, u) - want;
                 if reference.abs() < 1.0 {
                     assert!(
                         r.abs() <= 2e-7 * span,

@@ -323,6 +323,7 @@ fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
         c.counterbalance = Some(crate::config::CounterbalanceSpec {
             setting_bar: COUNTERBALANCE_FACTOR * p_hold * 1e-5,
             pilot_ratio: valves.uniform(3.0, 8.0),
+            pilot_damping_s: crate::config::DEFAULT_PILOT_DAMPING,
         });
         max_flow = max_flow.max(c.valve_flow_lpm);
     }

@@ -101,6 +101,17 @@ pub const COUNTERBALANCE_CAPACITY: f64 = 2.0;
 /// never falls to the vapour floor. Flow into a chamber passes the valve's
 /// check valve freely; with the spool centred the edges are closed anyway
 /// (the valve's load holding is then the zero-lap spool's).
+///
+/// Pilot damping (`pilot_damping_s`, `tau_p`): the pilot pressure acts on
+/// the poppet through a damping orifice, so the pressure `p_pilot` in the
+/// opening law is the line pressure through a first-order lag,
+/// `p_f' = (p_line - p_f) / tau_p`, one such state per pilot line
+/// (the valve of B is piloted by A's line, the valve of A by B's; see
+/// [`pilot_rates`]). `tau_p = 0` pilots with the line pressure itself.
+/// Without the lag a valve of pilot ratio 3-8 on an overrunning load is an
+/// unstable loop (a small fall of the inflow chamber closes it, which
+/// raises the inflow chamber, which opens it `k_pi` times harder) and
+/// slams between closed and open at several Hz.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Counterbalance {
     /// Pa, setting `p_set`.
@@ -109,6 +120,8 @@ pub struct Counterbalance {
     pub pilot_ratio: f64,
     /// m^3/(s Pa^0.5), fully open conductance `K_cb`.
     pub k_cb: f64,
+    /// s, pilot-line time constant `tau_p` (0: no lag).
+    pub pilot_damping: f64,
 }
 
 impl Counterbalance {
@@ -315,10 +328,17 @@ impl HydraulicParams {
                     "counterbalance.pilot_ratio",
                     must_pos,
                 )?;
+                check(
+                    cb.pilot_damping_s.is_finite() && cb.pilot_damping_s >= 0.0,
+                    link,
+                    "counterbalance.pilot_damping_s",
+                    "must be finite and >= 0",
+                )?;
                 Some(Counterbalance {
                     p_set: bar_to_pa(cb.setting_bar),
                     pilot_ratio: cb.pilot_ratio,
                     k_cb: COUNTERBALANCE_CAPACITY * k_v,
+                    pilot_damping: cb.pilot_damping_s,
                 })
             }
         };
@@ -412,19 +432,54 @@ pub fn sat_spool(u: f64) -> f64 {
 /// above tank pressure.
 #[inline]
 pub fn valve_flows(p: &HydraulicParams, state: &ActuatorState) -> (f64, f64) {
+    valve_flows_piloted(p, state, [state[0], state[1]])
+}
+
+/// [`valve_flows`] with the counterbalance valve's pilot pressures given
+/// (Pa): `pilot[0]` the pressure of A's line acting on B's valve,
+/// `pilot[1]` that of B's line acting on A's valve (the chamber pressures
+/// themselves without pilot damping, the lagged ones with it,
+/// [`Counterbalance`]).
+#[inline]
+pub fn valve_flows_piloted(
+    p: &HydraulicParams,
+    state: &ActuatorState,
+    pilot: [f64; 2],
+) -> (f64, f64) {
     let [pa, pb, u] = *state;
     let u = sat_spool(u);
     let g = p.k_v * u;
     if u >= 0.0 {
         (
             g * signed_sqrt(p.p_s - pa, p.dp_laminar),
-            return_conductance(p, g, pb, pa) * signed_sqrt(pb - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pb, pilot[0]) * signed_sqrt(pb - p.p_t, p.dp_laminar),
         )
     } else {
         (
-            return_conductance(p, g, pa, pb) * signed_sqrt(pa - p.p_t, p.dp_laminar),
+            return_conductance(p, g, pa, pilot[1]) * signed_sqrt(pa - p.p_t, p.dp_laminar),
             g * signed_sqrt(p.p_s - pb, p.dp_laminar),
         )
+    }
+}
+
+/// Whether the cylinder carries pilot-line states (a counterbalance valve
+/// with `tau_p > 0`, [`Counterbalance`]).
+#[inline]
+pub fn has_pilot_lag(p: &HydraulicParams) -> bool {
+    p.counterbalance.is_some_and(|cb| cb.pilot_damping > 0.0)
+}
+
+/// Rates (Pa/s) of the lagged pilot pressures `pilot = [p_fA, p_fB]`
+/// (Pa): `p_f' = (p_line - p_f) / tau_p` with the chamber pressures of
+/// `state` as the lines' ([`Counterbalance`]); zero without pilot damping.
+#[inline]
+pub fn pilot_rates(p: &HydraulicParams, state: &ActuatorState, pilot: [f64; 2]) -> [f64; 2] {
+    match &p.counterbalance {
+        Some(cb) if cb.pilot_damping > 0.0 => [
+            (state[0] - pilot[0]) / cb.pilot_damping,
+            (state[1] - pilot[1]) / cb.pilot_damping,
+        ],
+        _ => [0.0, 0.0],
     }
 }
 
@@ -483,8 +538,22 @@ pub fn derivatives(
     ydot: f64,
     u_cmd: f64,
 ) -> [f64; 3] {
+    derivatives_piloted(p, state, [state[0], state[1]], y, ydot, u_cmd)
+}
+
+/// [`derivatives`] with the counterbalance valve piloted by `pilot` (Pa,
+/// see [`valve_flows_piloted`]).
+#[inline]
+pub fn derivatives_piloted(
+    p: &HydraulicParams,
+    state: &ActuatorState,
+    pilot: [f64; 2],
+    y: f64,
+    ydot: f64,
+    u_cmd: f64,
+) -> [f64; 3] {
     let (va, vb) = chamber_volumes(p, y);
-    let (qa, qb) = valve_flows(p, state);
+    let (qa, qb) = valve_flows_piloted(p, state, pilot);
     let ql = leakage_flow(p, state);
     let dpa = p.beta / va * (qa - p.area_a * ydot - ql);
     let dpb = p.beta / vb * (p.area_b * ydot - qb + ql);

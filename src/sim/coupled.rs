@@ -597,6 +597,11 @@ pub struct CoupledSystem<'a> {
     /// with the `static` feed-forward or without the compression
     /// feed-forward).
     metered: Vec<Option<MeteredSpool>>,
+    /// Per joint, the index of its counterbalance valve's lagged pilot
+    /// pressures `p_fA, p_fB` (Pa, `p_fB` follows; after the damping
+    /// filter's states) with pilot damping on its valve, `usize::MAX`
+    /// without ([`actuator::pilot_rates`]).
+    pilot: Vec<usize>,
     /// State length.
     pub dim: usize,
 }
@@ -661,6 +666,17 @@ impl<'a> CoupledSystem<'a> {
             None
         };
         let filters = if damping.is_some() { 2 * n_h } else { 0 };
+        let mut next = 2 * model.ndof + 3 * n_h + filters;
+        let pilot: Vec<usize> = drives
+            .iter()
+            .map(|d| match d {
+                Drive::Hydraulic { params, .. } if actuator::has_pilot_lag(params) => {
+                    next += 2;
+                    next - 2
+                }
+                _ => usize::MAX,
+            })
+            .collect();
         let compression_window = if s.compression_feedforward && n_h > 0 && s.spool.is_none() {
             crate::control::spool::COMPRESSION_WINDOW * std::f64::consts::TAU
                 / crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?
@@ -695,19 +711,28 @@ impl<'a> CoupledSystem<'a> {
             damping,
             compression_window,
             metered,
-            dim: 2 * model.ndof + 3 * n_h + filters,
+            pilot,
+            dim: next,
         })
     }
 
     /// The state indices of hydraulic joint `i` whose cylinder state starts
-    /// at `state_offset`: `p_A, p_B, u`, then its filter states `w, v` with
-    /// the active damping on; how many of the five are used.
-    fn joint_states(&self, i: usize, state_offset: usize) -> ([usize; 5], usize) {
+    /// at `state_offset`, by kind: `p_A, p_B, u`, its damping filter's `w,
+    /// v` (with the active damping on), its valve's lagged pilot pressures
+    /// `p_fA, p_fB` (with pilot damping); `usize::MAX` for a kind the joint
+    /// does not have.
+    fn joint_states(&self, i: usize, state_offset: usize) -> [usize; STATE_KINDS] {
         let o = state_offset;
-        match &self.damping {
-            Some(d) => ([o, o + 1, o + 2, d.offset[i], d.offset[i] + 1], 5),
-            None => ([o, o + 1, o + 2, 0, 0], 3),
-        }
+        let none = usize::MAX;
+        let (w, v) = match &self.damping {
+            Some(d) => (d.offset[i], d.offset[i] + 1),
+            None => (none, none),
+        };
+        let (fa, fb) = match self.pilot[i] {
+            usize::MAX => (none, none),
+            k => (k, k + 1),
+        };
+        [o, o + 1, o + 2, w, v, fa, fb]
     }
 
     /// Error scales of the state (the absolute tolerance is `atol *
@@ -777,6 +802,10 @@ impl<'a> CoupledSystem<'a> {
                     ))
                 })?;
                 y[*state_offset..*state_offset + 3].copy_from_slice(&hs);
+                if let Some(o) = self.pilot.get(i).copied().filter(|&o| o != usize::MAX) {
+                    // at rest the pilot lines have settled
+                    y[o..o + 2].copy_from_slice(&hs[..2]);
+                }
                 if let Some(dm) = &self.damping {
                     let o = dm.offset[i];
                     let p_l = (actuator::pressure_force(params, &hs) - f) / params.area_a;
@@ -872,7 +901,15 @@ impl<'a> CoupledSystem<'a> {
                     let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
                     self.u_cmd[i] = u_cmd;
                     if let Some(dy) = dy.as_deref_mut() {
-                        let der = derivatives(params, &st, yl, ydot, u_cmd);
+                        let der = match self.pilot[i] {
+                            usize::MAX => derivatives(params, &st, yl, ydot, u_cmd),
+                            o => {
+                                let pf = [y[o], y[o + 1]];
+                                dy[o..o + 2]
+                                    .copy_from_slice(&actuator::pilot_rates(params, &st, pf));
+                                actuator::derivatives_piloted(params, &st, pf, yl, ydot, u_cmd)
+                            }
+                        };
                         dy[*state_offset..state_offset + 3].copy_from_slice(&der);
                     }
                     let f = actuator::force(params, &st, yl, ydot);
@@ -973,6 +1010,9 @@ impl<'a> CoupledSystem<'a> {
                 && k < dm.offset[i] + 2
             {
                 return format!("{}_{}", ["damping_w", "damping_v"][k - dm.offset[i]], i + 1);
+            }
+            if self.pilot[i] != usize::MAX && k >= self.pilot[i] && k < self.pilot[i] + 2 {
+                return format!("{}_{}", ["pilot_a", "pilot_b"][k - self.pilot[i]], i + 1);
             }
         }
         format!("y[{k}]")
@@ -1197,19 +1237,20 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
         }
         // hydraulic columns (and the damping filter's), one state kind of
         // every cylinder at a time
-        let kinds = if self.sys.damping.is_some() { 5 } else { 3 };
-        for g in 0..kinds {
+        for g in 0..STATE_KINDS {
             self.ytmp.copy_from_slice(y);
             let mut any = false;
             for (i, d) in self.sys.drives.iter().enumerate() {
                 if let Drive::Hydraulic { state_offset, .. } = d {
-                    let c = self.sys.joint_states(i, *state_offset).0[g];
-                    self.ytmp[c] += self.delta(y, c);
-                    any = true;
+                    let c = self.sys.joint_states(i, *state_offset)[g];
+                    if c != usize::MAX {
+                        self.ytmp[c] += self.delta(y, c);
+                        any = true;
+                    }
                 }
             }
             if !any {
-                break;
+                continue;
             }
             self.f1.copy_from_slice(f0);
             let ytmp = std::mem::take(&mut self.ytmp);
@@ -1217,10 +1258,13 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
             self.sys.actuate(t, &ytmp, Some(&mut f1), None);
             for (i, d) in self.sys.drives.iter().enumerate() {
                 if let Drive::Hydraulic { state_offset, .. } = d {
-                    let (own, m) = self.sys.joint_states(i, *state_offset);
+                    let own = self.sys.joint_states(i, *state_offset);
                     let c = own[g];
+                    if c == usize::MAX {
+                        continue;
+                    }
                     let dc = ytmp[c] - y[c];
-                    for &r in &own[..m] {
+                    for &r in own.iter().filter(|&&r| r != usize::MAX) {
                         jac[(r, c)] = (f1[r] - f0[r]) / dc;
                     }
                     let dtau = (self.sys.tau[i] - self.tau0[i]) / dc;
@@ -1250,6 +1294,10 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
         Some(evaluations)
     }
 }
+
+/// Kinds of a hydraulic joint's own states ([`CoupledSystem::joint_states`]):
+/// `p_A, p_B, u, w, v, p_fA, p_fB`.
+const STATE_KINDS: usize = 7;
 
 /// The active damping term of a run ([`crate::control::damping`]): its gain,
 /// the filter corners along the plan and where each hydraulic joint's filter

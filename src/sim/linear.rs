@@ -109,6 +109,14 @@ fn jacobians(
     let mut lin = act.clone();
     for c in lin.cylinders.iter_mut().flatten() {
         c.params.f_c = 0.0;
+        // Held, the spool sits at null where the counterbalance valve
+        // passes no flow: its lagged pilot pressures only follow the
+        // chambers (real eigenvalues -1/tau_p, not modes) and move nothing,
+        // so they are left out (ten equal eigenvalues stalled the QR
+        // iteration).
+        if let Some(cb) = c.params.counterbalance.as_mut() {
+            cb.pilot_damping = 0.0;
+        }
     }
     let plan = JointTrajectory::hold(model, &lin, alpha, 10.0)?;
     let mut settings = s.clone();
