@@ -127,6 +127,20 @@ fn counterbalance_keys_are_checked() {
     assert!(err.contains("counterbalance.setting_bar"), "{err}");
     let text = hanging_arm("counterbalance = { setting_bar = 100.0 }");
     assert!(toml::from_str::<BoomSpec>(&text).is_err());
+    // pilot damping: finite and >= 0 (0 pilots with the line pressure)
+    for bad in ["-0.01", "nan", "inf"] {
+        let text = hanging_arm(&format!(
+            "counterbalance = {{ setting_bar = 250.0, pilot_ratio = 3.0, pilot_damping_s = {bad} }}"
+        ));
+        let spec: BoomSpec = toml::from_str(&text).unwrap();
+        let err = boomplan::hydraulics::cylinders(&spec).unwrap_err().to_string();
+        assert!(err.contains("counterbalance.pilot_damping_s"), "{bad}: {err}");
+    }
+    let text = hanging_arm(
+        "counterbalance = { setting_bar = 250.0, pilot_ratio = 3.0, pilot_damping_s = 0.0 }",
+    );
+    let spec: BoomSpec = toml::from_str(&text).unwrap();
+    assert!(boomplan::hydraulics::cylinders(&spec).is_ok());
 }
 
 /// Chatter measures of the lowering with `valve`: (opening swings, the
@@ -173,16 +187,38 @@ fn chatter(valve: &str) -> (usize, f64, f64) {
     (swings, 1e-3 * (hi - lo), x_max)
 }
 
+/// A valve of high pilot ratio on the overrunning load is an unstable
+/// loop without pilot damping: lowering the arm through a 250 bar 10:1
+/// valve piloted by the line pressure, its opening slams between below 0.1
+/// and above 0.9 again and again (7 swings measured); with the default
+/// pilot damping (`pilot_damping_s` 0.1 s) it opens once and closes at the
+/// end (2 swings) and the force follows the plan (0.8 kN peak-to-peak over
+/// the lowering's middle, 17 kN undamped). Across pilot ratios 3-8 the
+/// damped valve opens once, keeps the piston chamber off the floor and
+/// tracks the lowering.
 #[test]
-fn pilot_damping_sweep() {
-    for k in [3.0, 5.0, 7.0, 10.0] {
-        for tau in [0.0, 0.01, 0.02, 0.05, 0.1] {
-            let v = format!(
-                "counterbalance = {{ setting_bar = 250.0, pilot_ratio = {k}, pilot_damping_s = {tau} }}"
-            );
-            let (sw, pp, xm) = chatter(&v);
-            let (least, floor, err) = run(&v);
-            eprintln!("k {k} tau {tau}: swings {sw}, force p-p {pp:.2} kN, x max {xm:.2}; least p_A {least:.1} bar floor {floor:.2} s err {err:.2} mrad");
-        }
+fn pilot_damping_stops_the_valve_chattering() {
+    let valve = |k: f64, tau: Option<f64>| {
+        let lag = tau.map_or(String::new(), |t| format!(", pilot_damping_s = {t}"));
+        format!("counterbalance = {{ setting_bar = 250.0, pilot_ratio = {k}{lag} }}")
+    };
+    let (swings0, pp0, _) = chatter(&valve(10.0, Some(0.0)));
+    let (swings1, pp1, _) = chatter(&valve(10.0, None));
+    eprintln!(
+        "10:1 valve lowering: without pilot damping {swings0} swings, force p-p {pp0:.2} kN; \
+         with the default {swings1} swings, {pp1:.2} kN"
+    );
+    assert!(swings0 >= 5, "undamped: {swings0} swings");
+    assert!(swings1 <= 2, "damped: {swings1} swings");
+    assert!(pp1 < 3.0 && pp0 > 3.0 * pp1, "force p-p {pp0} -> {pp1} kN");
+    for k in [3.0, 6.0, 8.0] {
+        let (swings, pp, _) = chatter(&valve(k, None));
+        let (least, floor, err) = run(&valve(k, None));
+        eprintln!(
+            "{k}:1 damped: {swings} swings, {pp:.2} kN, least p_A {least:.2} bar, {err:.2} mrad"
+        );
+        assert!(swings <= 2, "{k}:1: {swings} swings");
+        assert!(least > 2.9 && floor == 0.0, "{k}:1: least p_A {least} bar");
+        assert!(err < 10.0, "{k}:1: joint error {err} mrad");
     }
 }

@@ -104,7 +104,7 @@ pub struct CounterbalanceSpec {
 }
 
 /// s, default `counterbalance.pilot_damping_s` (docs/decisions.md).
-pub const DEFAULT_PILOT_DAMPING: f64 = 0.05;
+pub const DEFAULT_PILOT_DAMPING: f64 = 0.1;
 
 fn default_pilot_damping() -> f64 {
     DEFAULT_PILOT_DAMPING
