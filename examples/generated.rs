@@ -46,7 +46,12 @@ fn main() {
         .enumerate()
         .filter(|(k, _)| {
             k.checked_sub(1)
-                .map(|j| !matches!(args[j].as_str(), "--write" | "--pilot-ratio" | "--pilot-damping"))
+                .map(|j| {
+                    !matches!(
+                        args[j].as_str(),
+                        "--write" | "--pilot-ratio" | "--pilot-damping"
+                    )
+                })
                 .unwrap_or(true)
         })
         .filter_map(|(_, a)| a.parse().ok())

@@ -133,8 +133,13 @@ fn counterbalance_keys_are_checked() {
             "counterbalance = {{ setting_bar = 250.0, pilot_ratio = 3.0, pilot_damping_s = {bad} }}"
         ));
         let spec: BoomSpec = toml::from_str(&text).unwrap();
-        let err = boomplan::hydraulics::cylinders(&spec).unwrap_err().to_string();
-        assert!(err.contains("counterbalance.pilot_damping_s"), "{bad}: {err}");
+        let err = boomplan::hydraulics::cylinders(&spec)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("counterbalance.pilot_damping_s"),
+            "{bad}: {err}"
+        );
     }
     let text = hanging_arm(
         "counterbalance = { setting_bar = 250.0, pilot_ratio = 3.0, pilot_damping_s = 0.0 }",

@@ -267,7 +267,11 @@ pub fn metered_spool(
     let mut pilot = [st[0], st[1]];
     let lag = p.counterbalance.map_or(0.0, |cb| cb.pilot_damping);
     // the lag's exact step over dt (stable for any tau_p)
-    let lag_step = if lag > 0.0 { 1.0 - (-dt / lag).exp() } else { 1.0 };
+    let lag_step = if lag > 0.0 {
+        1.0 - (-dt / lag).exp()
+    } else {
+        1.0
+    };
     let mut fric_prev = friction_force(p, 0.0);
     let mut u = Vec::with_capacity(n);
     let mut warm = Warm::default();

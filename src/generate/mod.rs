@@ -26,7 +26,8 @@
 //!   at tank: `(F + p_T A_B) / A_A` pushing, `(|F| + p_T A_A) / A_B`
 //!   pulling), pilot ratio 3 to 8 (drawn from
 //!   the boom's seed apart from the stream that draws the boom and path, so
-//!   the valves do not change the problems).
+//!   the valves do not change the problems), the default pilot damping
+//!   ([`crate::config::DEFAULT_PILOT_DAMPING`]).
 //!
 //! A path: a line, a column, a diagonal, a polyline with corners, an arc
 //! about the base or a low path near the ground, inside the annulus
