@@ -400,6 +400,21 @@ fn a_force_excess_only_the_simulation_shows_is_timed_again() {
     let (dir, rep) = solve_ok(&p);
     let notes = rep["timing"]["notes"].to_string();
     assert!(notes.contains("timed again"), "{notes}");
+    let worst = sim_force_ratio(&dir, &p);
+    let margin = p.spec.limits.force_margin;
+    assert!(
+        worst > 0.5 && worst <= margin * (1.0 + 1e-3),
+        "simulated force ratio {worst}"
+    );
+    let max = rep["tip_error"]["max_m"].as_f64().unwrap();
+    assert!(max < 0.04, "tip error max {max} m");
+    let t = rep["timing"]["duration_s"].as_f64().unwrap();
+    assert!(t < 1.05 * 13.65, "motion {t} s");
+}
+
+/// The largest simulated `|force ratio|` in sim.csv of `dir`'s solve of `p`
+/// (each cylinder's force against its available force in that direction).
+fn sim_force_ratio(dir: &tempfile::TempDir, p: &Problem) -> f64 {
     let cyl = boomplan::hydraulics::cylinders(&p.spec).unwrap();
     let text = std::fs::read_to_string(dir.path().join("out").join("sim.csv")).unwrap();
     let mut lines = text.lines();
@@ -418,13 +433,43 @@ fn a_force_excess_only_the_simulation_shows_is_timed_again() {
             worst = worst.max(if f >= 0.0 { f / ext } else { -f / ret });
         }
     }
-    let margin = p.spec.limits.force_margin;
+    worst
+}
+
+/// Seed 6 problem 80 (a five-section 33 m boom whose end pose holds cylinder
+/// 4 at 83 % of its force, 2 % under the margin): the final stop rang it,
+/// plan.csv's flexible inverse dynamics reaching 85.6 % (let through to be
+/// judged in the simulation) and the simulated run 86.6 % at t = 8.09 s
+/// (exit 1). Timed again from the simulated excess, every law smoothed over
+/// one period of the mode ringing there, it solves with every simulated
+/// force ratio within the margin.
+#[test]
+fn a_simulated_excess_is_timed_again_when_the_plan_exceeds_too() {
+    let p = problem(6, 80).expect("generator");
+    assert!(feasible(&p), "problem 80 is certified");
+    let (dir, rep) = solve_ok(&p);
+    assert!(rep["timing"]["notes"].to_string().contains("timed again"));
+    let worst = sim_force_ratio(&dir, &p);
     assert!(
-        worst > 0.5 && worst <= margin * (1.0 + 1e-3),
+        worst > 0.8 && worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
         "simulated force ratio {worst}"
     );
-    let max = rep["tip_error"]["max_m"].as_f64().unwrap();
-    assert!(max < 0.04, "tip error max {max} m");
-    let t = rep["timing"]["duration_s"].as_f64().unwrap();
-    assert!(t < 1.05 * 13.65, "motion {t} s");
+}
+
+/// Seed 4 problem 133 (a six-section 23 m boom, a column): without pilot
+/// damping its counterbalance valves chattered at 8 Hz on joints 3 and 4
+/// (cylinder 4 at 102.5 %, RMS 37 mm against a 23 mm bar); with the default
+/// `pilot_damping_s` it solves within its tolerances.
+#[test]
+fn counterbalance_valves_with_pilot_damping_do_not_chatter() {
+    let p = problem(4, 133).expect("generator");
+    assert!(feasible(&p), "problem 133 is certified");
+    let (dir, rep) = solve_ok(&p);
+    let worst = sim_force_ratio(&dir, &p);
+    assert!(
+        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+        "{worst}"
+    );
+    let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
+    assert!(rms < 1e-3 * p.reach(), "RMS {rms} m");
 }

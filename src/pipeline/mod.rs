@@ -245,12 +245,13 @@ pub fn solve(
                     };
                     if peak(&sim_again) < peak(&sim) {
                         again.law.timed.diagnostics.notes.push(format!(
-                        "timed again after the simulation of the first law: cylinder {} reached \
-                             {:.1} % of its available force where its flexible inverse dynamics \
-                             stayed within the margin; every law smoothed for {hz:.3} Hz",
-                        joint + 1,
-                        100.0 * ratio
-                    ));
+                            "timed again after the simulation of the first law: cylinder {} \
+                             reached {:.1} % of its available force in the simulation (its \
+                             flexible inverse dynamics {:.1} %); every law smoothed for {hz:.3} Hz",
+                            joint + 1,
+                            100.0 * ratio,
+                            100.0 * time.law.inverse.peak_ratio.ratio.abs()
+                        ));
                         let table =
                             crate::report::outputs::plan_table(&model, &sampled_again.samples);
                         (again, sampled_again, sim_again, table, None)

@@ -206,9 +206,12 @@ pub fn ringing_period(t: &[f64], r: &[f64], k: usize) -> Option<f64> {
 /// about a 60 kN hold, at the 2.0 Hz joints-held second mode, the rod
 /// chamber at 320-374 bar against a 350 bar supply). That ringing is read
 /// at the simulated peak ([`ringing_period`]); `None` when the simulated
-/// peak is within `margin (1 + FORCE_TOLERANCE)`, when the plan's is not
-/// (the re-timing loop answered that one already), or when no period is
-/// read there.
+/// peak is within `margin (1 + FORCE_TOLERANCE)` or when no period is read
+/// there. The plan's own peak `plan_peak` may exceed the margin as well:
+/// the re-timing loop lets an excess of elastic ringing through to be
+/// judged in the simulation, and when that simulation exceeds the margin
+/// too the smoothing is tried (seed 6 problem 80: plan.csv 85.6 %,
+/// simulated 86.6 % in the final stop).
 pub fn simulated_excess_hz(t: &[f64], ratio: &[f64], plan_peak: f64, margin: f64) -> Option<f64> {
     let limit = margin * (1.0 + FORCE_TOLERANCE);
     let (k, peak) = ratio
@@ -216,7 +219,7 @@ pub fn simulated_excess_hz(t: &[f64], ratio: &[f64], plan_peak: f64, margin: f64
         .map(|r| r.abs())
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(&b.1))?;
-    if !(peak > limit && plan_peak.abs() <= limit) {
+    if !(peak > limit && plan_peak.is_finite()) {
         return None;
     }
     ringing_period(t, ratio, k)
@@ -1011,8 +1014,9 @@ mod tests {
         assert!((hz - f).abs() <= 0.1, "frequency {hz} Hz");
         // within the margin (0.69 + 0.15)
         assert!(simulated_excess_hz(&t, &ring(0.15), 0.77, 0.85).is_none());
-        // the plan exceeds the margin as well
-        assert!(simulated_excess_hz(&t, &r, -0.86, 0.85).is_none());
+        // the plan exceeds the margin as well: still read
+        let also = simulated_excess_hz(&t, &r, -0.86, 0.85).unwrap();
+        assert!((also - f).abs() <= 0.1, "frequency {also} Hz");
         // an excess at the end of the series: no period is read
         let rising: Vec<f64> = t.iter().map(|t| 0.5 + 0.1 * t).collect();
         assert!(simulated_excess_hz(&t, &rising, 0.77, 0.85).is_none());

@@ -1608,7 +1608,15 @@ mod tests {
         let mut ws = Workspace::new(&model);
         let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
         let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
-        let (ts, _) = time_law(&run, &mut ws, &path.rs, &pl, &mut |_, _, _| None::<()>).unwrap();
+        let (ts, _) = time_law(
+            &run,
+            &mut ws,
+            &path.rs,
+            &pl,
+            None,
+            &mut |_, _, _| None::<()>,
+        )
+        .unwrap();
         let (samples, motion) = (&ts.law.samples, &ts.law.motion);
         let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
         let m = t.len();
