@@ -1,7 +1,7 @@
 //! Generated problems through the planner (`boomplan::generate`).
 //!
 //! ```text
-//! cargo run --release --example generated -- [N] [SEED] [--solve] [--write DIR]
+//! cargo run --release --example generated -- [N] [SEED] [--solve] [--heavy] [--write DIR]
 //!     [--pilot-ratio K] [--pilot-damping S]
 //! ```
 //!
@@ -17,8 +17,11 @@
 //! `boomplan solve` or `boomplan check`. `--pilot-ratio K` and
 //! `--pilot-damping S` set every counterbalance valve's `pilot_ratio` and
 //! `pilot_damping_s` (interface.md) before anything is planned or written.
+//! With `--heavy`, the problems are [`heavy_problem`]'s: the same booms and
+//! paths with the loads near the cylinders' limits (the path's bottleneck
+//! holding ratio 0.70-0.84).
 
-use boomplan::generate::{Expect, problem};
+use boomplan::generate::{Expect, heavy_problem, problem};
 use boomplan::geometry::CylinderGeometry;
 use boomplan::hydraulics::actuator::available_force;
 use boomplan::model::Model;
@@ -29,6 +32,7 @@ use std::time::Instant;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let run_solve = args.iter().any(|a| a == "--solve");
+    let heavy = args.iter().any(|a| a == "--heavy");
     let write = args
         .iter()
         .position(|a| a == "--write")
@@ -68,7 +72,12 @@ fn main() {
     let mut durations: Vec<f64> = Vec::new();
     let mut worst_past = (f64::NEG_INFINITY, 0, 0);
     for i in 0..n {
-        let mut p = match problem(seed, i) {
+        let made = if heavy {
+            heavy_problem(seed, i)
+        } else {
+            problem(seed, i)
+        };
+        let mut p = match made {
             Ok(p) => p,
             Err(e) => {
                 println!("problem {i}: generator error: {e}");
@@ -92,8 +101,15 @@ fn main() {
         let res = p.plan();
         let dt = t.elapsed().as_secs_f64();
         match &p.expect {
-            Expect::Feasible(_) => {
+            Expect::Feasible(poses) => {
                 cert += 1;
+                if heavy {
+                    let (_, r) = judge(&p, &vec![[0.0; 2]; poses.len()], poses);
+                    println!(
+                        "heavy problem {i}: supply {:.1} bar, certificate's worst ratio {r:.3}",
+                        p.spec.hydraulics.supply_bar
+                    );
+                }
                 times.push(dt);
                 match res {
                     Ok((pts, pl)) => {

@@ -740,6 +740,165 @@ fn step(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// The heavy variant's band of the bottleneck ratio: the largest over the
+/// path of the least worst-cylinder holding ratio any pose reaches there
+/// ([`heavy_problem`]), below `limits.force_margin` (0.85).
+pub const HEAVY_RATIO: [f64; 2] = [0.70, 0.84];
+
+/// Problem `index` of seed `seed` with its loads near the cylinders'
+/// limits: the same boom and path as [`problem`] (infeasible kinds are
+/// returned unchanged), then, from a stream of their own (so [`problem`]'s
+/// problems do not change), in half the problems a tip mass of 5-30 % of
+/// the boom's, and the supply pressure set so the path's bottleneck (at
+/// each of [`CERT_POINTS`] points the least worst-cylinder ratio any pose
+/// reaches, [`least_ratio_pose`] from the certificate's pose and 12 seeded
+/// starts; the largest over the points) is a target drawn in
+/// [`HEAVY_RATIO`] (by bisection between the tank pressure and the boom's
+/// own supply: the variant never raises the supply; a tip mass whose
+/// bottleneck at the boom's supply is above the target is halved, at most
+/// three times, then dropped). The counterbalance settings are raised to
+/// [`COUNTERBALANCE_FACTOR`] times the holding pressure of those poses
+/// where that is higher, and the problem certified again.
+pub fn heavy_problem(seed: u64, index: usize) -> crate::Result<Problem> {
+    let mut p = problem(seed, index)?;
+    if p.kind.infeasible() {
+        return Ok(p);
+    }
+    let mut rng = Rng(p.seed ^ 0x4ea5_1ead);
+    let target = rng.uniform(HEAVY_RATIO[0], HEAVY_RATIO[1]);
+    if rng.below(2) == 0 {
+        let m: f64 = p.spec.links.iter().map(|l| l.mass).sum();
+        let frac = rng.uniform(0.05, 0.3);
+        let last = p.spec.links.last_mut().expect("at least three links");
+        last.point_masses.push(PointMass {
+            x: last.length,
+            mass: frac * m,
+        });
+        p.spec.name.push_str("-tip");
+    }
+    p.spec.name.push_str("-heavy");
+    let pts = along(&p.waypoints, CERT_POINTS);
+    let mut seeds: Vec<Vec<f64>> = match certify(&p.spec, &p.waypoints, p.kind)? {
+        Expect::Feasible(poses) => poses,
+        _ => Vec::new(),
+    };
+    let supply = p.spec.hydraulics.supply_bar;
+    let mut forces = least_forces(&p.spec, &pts, &mut seeds)?;
+    // A tip mass that alone needs more than the target is halved (at most
+    // three times, then dropped): the variant lowers the supply pressure,
+    // never raises it.
+    for pass in 0..4 {
+        if forces.is_empty()
+            || bottleneck(&p.spec, &forces)? <= target
+            || !p.spec.name.contains("-tip")
+        {
+            break;
+        }
+        let last = p.spec.links.last_mut().expect("at least three links");
+        if pass == 3 {
+            last.point_masses.pop();
+            p.spec.name = p.spec.name.replace("-tip", "");
+        } else {
+            last.point_masses.last_mut().expect("the tip mass").mass *= 0.5;
+        }
+        forces = least_forces(&p.spec, &pts, &mut seeds)?;
+    }
+    if !forces.is_empty() && bottleneck(&p.spec, &forces)? < target {
+        // The ratio falls monotonically with the supply pressure: bisect
+        // between the tank pressure and the boom's own supply.
+        let tank = p.spec.hydraulics.tank_bar;
+        let (mut lo, mut hi) = (tank + 1.0, supply);
+        for _ in 0..50 {
+            let mid = 0.5 * (lo + hi);
+            p.spec.hydraulics.supply_bar = mid;
+            if bottleneck(&p.spec, &forces)? > target {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        p.spec.hydraulics.supply_bar = hi;
+    }
+    // Counterbalance settings above the holding pressures of those poses.
+    let pt = p.spec.hydraulics.tank_bar * 1e5;
+    for fs in &forces {
+        for &(i, f) in fs {
+            let Some(c) = p.spec.links[i].cylinder.as_mut() else {
+                continue;
+            };
+            let aa = std::f64::consts::PI / 4.0 * (c.bore_mm * 1e-3).powi(2);
+            let ab = aa - std::f64::consts::PI / 4.0 * (c.rod_mm * 1e-3).powi(2);
+            let hold = if f >= 0.0 {
+                (f + pt * ab) / aa
+            } else {
+                (-f + pt * aa) / ab
+            };
+            if let Some(cb) = c.counterbalance.as_mut() {
+                cb.setting_bar = cb.setting_bar.max(COUNTERBALANCE_FACTOR * hold * 1e-5);
+            }
+        }
+    }
+    p.spec.validate("generated boom")?;
+    p.expect = certify(&p.spec, &p.waypoints, p.kind)?;
+    Ok(p)
+}
+
+/// Cylinder forces (N, signed; joint, force) of the least-ratio pose at
+/// every point of `pts` (from `seeds[k]` where given, and 12 seeded starts;
+/// `seeds` is updated to the poses found). The statics do not depend on
+/// the supply pressure.
+fn least_forces(
+    spec: &BoomSpec,
+    pts: &[[f64; 2]],
+    seeds: &mut Vec<Vec<f64>>,
+) -> crate::Result<Vec<Vec<(usize, f64)>>> {
+    let model = Model::new(spec)?;
+    let set = PlannerSettings::from_spec(spec)?;
+    let mut ws = crate::model::Workspace::new(&model);
+    let cyl = crate::hydraulics::cylinders(spec)?;
+    seeds.resize(pts.len(), Vec::new());
+    let mut out = Vec::with_capacity(pts.len());
+    for (k, &pt) in pts.iter().enumerate() {
+        let from: Vec<Vec<f64>> = Some(seeds[k].clone())
+            .filter(|a| !a.is_empty())
+            .into_iter()
+            .collect();
+        let Some(l) = least_ratio_pose(&model, &set, pt, &from, 12, k as u64) else {
+            continue;
+        };
+        let st = crate::model::statics::equilibrium(&model, &mut ws, &l.alpha)?;
+        out.push(
+            cyl.iter()
+                .enumerate()
+                .filter_map(|(i, c)| {
+                    let c = c.as_ref()?;
+                    Some((i, st.torques[i] / c.geometry.moment_arm(l.alpha[i])))
+                })
+                .collect(),
+        );
+        seeds[k] = l.alpha;
+    }
+    Ok(out)
+}
+
+/// The largest over the points of the worst holding ratio of the forces
+/// `forces` ([`least_forces`]) at `spec`'s supply pressure.
+fn bottleneck(spec: &BoomSpec, forces: &[Vec<(usize, f64)>]) -> crate::Result<f64> {
+    let cyl = crate::hydraulics::cylinders(spec)?;
+    Ok(forces
+        .iter()
+        .map(|fs| {
+            fs.iter()
+                .map(|&(i, f)| {
+                    let c = cyl[i].as_ref().expect("a cylinder");
+                    let (ext, ret) = crate::hydraulics::actuator::available_force(&c.params);
+                    if f >= 0.0 { f / ext } else { -f / ret }
+                })
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max))
+}
+
 impl Problem {
     /// The boom as a boom file (TOML).
     pub fn boom_toml(&self) -> crate::Result<String> {
@@ -886,6 +1045,30 @@ mod tests {
         }
         // Seed 1: problem 18 (and 41, 47, 48, 52, 54 further on).
         assert_eq!(found, [18]);
+    }
+
+    #[test]
+    fn heavy_variant_puts_the_bottleneck_in_its_band() {
+        // Seed 4 problem 0 (a 3-section boom): the supply lowered from 350
+        // bar so the least worst-cylinder ratio the path needs is in the
+        // band, the problem still certified.
+        let plain = problem(4, 0).unwrap();
+        let p = heavy_problem(4, 0).unwrap();
+        assert_eq!(p.waypoints, plain.waypoints);
+        assert!(p.spec.hydraulics.supply_bar < plain.spec.hydraulics.supply_bar);
+        let Expect::Feasible(poses) = &p.expect else {
+            panic!("{:?}", p.expect);
+        };
+        let mut seeds = poses.clone();
+        let pts = along(&p.waypoints, CERT_POINTS);
+        let f = least_forces(&p.spec, &pts, &mut seeds).unwrap();
+        let b = bottleneck(&p.spec, &f).unwrap();
+        assert!(
+            (HEAVY_RATIO[0]..=HEAVY_RATIO[1]).contains(&b),
+            "bottleneck {b}"
+        );
+        // At the boom's own supply the same path needs clearly less.
+        assert!(bottleneck(&plain.spec, &f).unwrap() < b - 0.02);
     }
 
     #[test]
