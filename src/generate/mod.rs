@@ -52,7 +52,7 @@
 
 use crate::config::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::model::Model;
-use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, nearest_pose, plan};
+use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan, walk_backed_up};
 use crate::plan::path::{PathSpec, resample_rounded};
 
 /// Holding ratio each cylinder is sized for in the straight horizontal pose.
@@ -62,7 +62,7 @@ pub const SIZING_POSES: usize = 40;
 /// Points along the path at which a problem is certified.
 pub const CERT_POINTS: usize = 30;
 /// rad, largest joint change between consecutive certified poses.
-pub const CERT_STEP: f64 = 0.35;
+pub use crate::plan::ik::WALK_STEP as CERT_STEP;
 /// Counterbalance setting over the highest holding pressure (1.3 is the
 /// usual rule for load-holding valves).
 pub const COUNTERBALANCE_FACTOR: f64 = 1.3;
@@ -552,93 +552,61 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
     let set = PlannerSettings::from_spec(spec)?;
     let pts = along(waypoints, CERT_POINTS);
     // Forward from the least-ratio pose at the first point (the search the
-    // planner's first pose uses).
+    // planner's first pose uses); where that dead-ends on the branch it
+    // started on, backed up to other branches of the redundancy, forwards
+    // from other first poses, then backwards from poses at the far end. An
+    // unholdable kind stops at its first unholdable point.
     let first = least_ratio_pose(&model, &set, pts[0], &[], 24, 0);
-    let dead = match walk(&model, &set, &pts, first) {
-        Ok(poses) => return Ok(finish(kind, poses)),
-        Err(d) => d,
-    };
-    if let Some(why) = &dead.unholdable
-        && kind == Kind::Unholdable
-    {
-        return Ok(Expect::Infeasible(why.clone()));
+    let poses = walk_backed_up(
+        &model,
+        &set,
+        &pts,
+        first,
+        |pass| branch_starts(&set, pass),
+        |d| d.unholdable.is_some() && kind == Kind::Unholdable,
+    );
+    match poses {
+        Ok(poses) => Ok(finish(kind, poses)),
+        Err(dead) => match &dead.unholdable {
+            Some(why) if kind == Kind::Unholdable => Ok(Expect::Infeasible(why.clone())),
+            _ => Ok(Expect::Uncertified(format!(
+                "{} (and from {} other starts at either end)",
+                dead.why,
+                2 * BRANCH_STARTS
+            ))),
+        },
     }
-    // The walk dead-ended on the branch it started on: back up to other
-    // branches of the redundancy, forwards from other first poses, then
-    // backwards from poses at the far end (the certificate is symmetric in
-    // the direction of travel).
-    let last = pts.len() - 1;
-    let mut rev = pts.clone();
-    rev.reverse();
-    for (from_end, p) in [(false, pts[0]), (true, pts[last])] {
-        for start in branch_starts(&model, &set, p, from_end as u64) {
-            let route = if from_end { &rev } else { &pts };
-            if let Ok(mut poses) = walk(&model, &set, route, Some(start)) {
-                if from_end {
-                    poses.reverse();
-                }
-                return Ok(finish(kind, poses));
-            }
-        }
-    }
-    Ok(Expect::Uncertified(format!(
-        "{} (and from {} other starts at either end)",
-        dead.why,
-        2 * BRANCH_STARTS
-    )))
 }
 
 /// Other starts of a certificate that dead-ended: seeded starts in the
 /// joint box at the back-up pass `pass`.
 const BRANCH_STARTS: usize = 8;
 
-/// Where a certificate's walk stopped.
-struct Dead {
-    why: String,
-    /// Set when the per-sample search finds no pose within the margin at
-    /// the point (a refusal's certificate).
-    unholdable: Option<String>,
-}
-
-/// Poses on `p` within the margin on distinct branches: each of
-/// [`BRANCH_STARTS`] seeded starts in the joint box polished by the
-/// least-ratio search from it alone (so each stays on its own branch),
-/// those within `limits.force_margin` kept unless within 0.05 rad of one
-/// kept before.
-fn branch_starts(
-    model: &Model,
-    set: &PlannerSettings,
-    p: [f64; 2],
-    pass: u64,
-) -> Vec<crate::plan::ik::LeastPose> {
+/// [`BRANCH_STARTS`] seeded starts (rad) in the joint box for the back-up
+/// pass `pass` (infinite bounds read as `[-pi, pi]`); the walk keeps those
+/// whose least-ratio pose is within the margin on a branch of its own.
+fn branch_starts(set: &PlannerSettings, pass: u64) -> Vec<Vec<f64>> {
     let mut rng = Rng(0x5eed_0000 + pass);
-    let mut out: Vec<crate::plan::ik::LeastPose> = Vec::new();
-    for _ in 0..BRANCH_STARTS {
-        let a: Vec<f64> = set
-            .joint_limits
-            .iter()
-            .map(|l| {
-                let lo = if l[0].is_finite() {
-                    l[0]
-                } else {
-                    -std::f64::consts::PI
-                };
-                let hi = if l[1].is_finite() {
-                    l[1]
-                } else {
-                    std::f64::consts::PI
-                };
-                rng.uniform(lo, hi)
-            })
-            .collect();
-        if let Some(l) = least_ratio_pose(model, set, p, &[a], 0, 0)
-            && l.ratio <= set.force_margin
-            && out.iter().all(|o| step(&o.alpha, &l.alpha) > 0.05)
-        {
-            out.push(l);
-        }
-    }
-    out
+    (0..BRANCH_STARTS)
+        .map(|_| {
+            set.joint_limits
+                .iter()
+                .map(|l| {
+                    let lo = if l[0].is_finite() {
+                        l[0]
+                    } else {
+                        -std::f64::consts::PI
+                    };
+                    let hi = if l[1].is_finite() {
+                        l[1]
+                    } else {
+                        std::f64::consts::PI
+                    };
+                    rng.uniform(lo, hi)
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The certificate's verdict on a complete pose sequence.
@@ -649,95 +617,6 @@ fn finish(kind: Kind, poses: Vec<Vec<f64>>) -> Expect {
         );
     }
     Expect::Feasible(poses)
-}
-
-/// Walk the points `pts` from the pose `first` at `pts[0]`: at each next
-/// point the previous pose projected onto it, else the least-ratio search
-/// from the previous pose, else with seeded starts besides (module doc).
-fn walk(
-    model: &Model,
-    set: &PlannerSettings,
-    pts: &[[f64; 2]],
-    first: Option<crate::plan::ik::LeastPose>,
-) -> Result<Vec<Vec<f64>>, Dead> {
-    let dead = |why: String| Dead {
-        why,
-        unholdable: None,
-    };
-    let mut poses: Vec<Vec<f64>> = Vec::with_capacity(pts.len());
-    let mut first = first;
-    for (k, &p) in pts.iter().enumerate() {
-        let pose = match poses.last() {
-            None => first.take(),
-            Some(prev) => {
-                // The previous pose projected onto the point (the planner's
-                // own continuation step) first, then the least-ratio search
-                // from it, then with seeded starts besides.
-                let fits = |l: &crate::plan::ik::LeastPose| {
-                    l.ratio <= set.force_margin && step(prev, &l.alpha) <= CERT_STEP
-                };
-                match nearest_pose(model, set, p, prev) {
-                    Some(l) if fits(&l) => Some(l),
-                    _ => {
-                        let near =
-                            least_ratio_pose(model, set, p, std::slice::from_ref(prev), 0, 0);
-                        match near {
-                            Some(l) if fits(&l) => Some(l),
-                            _ => least_ratio_pose(
-                                model,
-                                set,
-                                p,
-                                std::slice::from_ref(prev),
-                                12,
-                                k as u64,
-                            ),
-                        }
-                    }
-                }
-            }
-        };
-        let Some(l) = pose else {
-            return Err(dead(format!("point {k}: no pose reaches it")));
-        };
-        if l.ratio > set.force_margin {
-            return Err(Dead {
-                why: format!("point {k}: least ratio {:.3} above the margin", l.ratio),
-                unholdable: Some(format!(
-                    "{:.1} % of cylinder {}",
-                    100.0 * l.ratio,
-                    l.joint.map_or(0, |j| j + 1)
-                )),
-            });
-        }
-        let inside = l
-            .alpha
-            .iter()
-            .zip(&set.joint_limits)
-            .all(|(a, lim)| *a >= lim[0] - 1e-9 && *a <= lim[1] + 1e-9)
-            && l.points
-                .iter()
-                .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6);
-        if !inside {
-            return Err(dead(format!("point {k}: pose outside the limits")));
-        }
-        if let Some(prev) = poses.last()
-            && step(prev, &l.alpha) > CERT_STEP
-        {
-            return Err(dead(format!(
-                "point {k}: the pose jumps {:.3} rad",
-                step(prev, &l.alpha)
-            )));
-        }
-        poses.push(l.alpha);
-    }
-    Ok(poses)
-}
-
-fn step(a: &[f64], b: &[f64]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
 }
 
 /// The heavy variant's band of the bottleneck ratio: the largest over the
@@ -956,6 +835,7 @@ impl Problem {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plan::ik::{step, walk};
 
     #[test]
     fn booms_are_valid_and_in_the_stated_ranges() {

@@ -70,6 +70,7 @@
 mod qp;
 mod search;
 mod sqp;
+mod walk;
 
 use crate::config::{BoomSpec, PlannerWeights};
 use crate::geometry::CylinderGeometry;
@@ -77,6 +78,7 @@ use crate::model::Model;
 use rayon::prelude::*;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
+pub use walk::{Dead, WALK_STEP, branch_poses, step, walk, walk_backed_up};
 
 /// Which tip the planner puts on the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -691,6 +693,77 @@ fn continuation(
     Ok(samples)
 }
 
+/// Points of the walked warm start ([`walked_start`]), as the generated
+/// problems' certificate has.
+const WALK_POINTS: usize = 30;
+
+/// The last warm start, for when the continuation sample by sample and its
+/// back-up both dead-end: the least-ratio walk ([`walk_backed_up`]) over
+/// [`WALK_POINTS`] points evenly spaced along the samples (from `first` when
+/// it is fixed, else from the least-ratio pose at the first point, with the
+/// back-up to other branches), its poses interpolated linearly onto every
+/// sample and projected onto the sample's point (from the previous sample's
+/// pose where that fails). The walk keeps consecutive poses within
+/// [`WALK_STEP`] and each within the holding margin, so the start is
+/// continuous and near poses that hold; the path-wide SQP does the rest.
+/// `None` when the walk or a projection fails, or the path has `phi`.
+fn walked_start(
+    model: &Model,
+    settings: &PlannerSettings,
+    ctx: &Ctx,
+    targets: &[Target],
+    first: Option<&Sample>,
+) -> Option<Vec<Sample>> {
+    let np = targets.len();
+    if np < 2 || targets.iter().any(|t| t.phi.is_some()) {
+        return None;
+    }
+    let mc = (WALK_POINTS - 1).min(np - 1);
+    let spacing = (np - 1) as f64 / mc as f64;
+    let pts: Vec<[f64; 2]> = (0..=mc)
+        .map(|j| {
+            let x = j as f64 * spacing;
+            let k = (x.floor() as usize).min(np - 2);
+            let u = x - k as f64;
+            let (a, b) = (targets[k].p, targets[k + 1].p);
+            [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])]
+        })
+        .collect();
+    let poses = match first {
+        Some(f) => walk(
+            model,
+            settings,
+            &pts,
+            nearest_pose(model, settings, pts[0], &f.alpha),
+        ),
+        None => walk_backed_up(
+            model,
+            settings,
+            &pts,
+            least_ratio_pose(model, settings, pts[0], &[], 24, 0),
+            |pass| search::starts(ctx, &[], BACKUP_STARTS, 0x5eed_0000 + pass),
+            |_| false,
+        ),
+    }
+    .ok()?;
+    let mut samples: Vec<Sample> = Vec::with_capacity(np);
+    for (k, t) in targets.iter().enumerate() {
+        let x = k as f64 / spacing;
+        let j = (x.floor() as usize).min(mc - 1);
+        let u = x - j as f64;
+        let a: Vec<f64> = (0..ctx.red.n)
+            .map(|i| ((1.0 - u) * poses[j][i] + u * poses[j + 1][i]).clamp(ctx.lo[i], ctx.hi[i]))
+            .collect();
+        let mut s = Sample::new(ctx.red, &a);
+        if sqp::project(ctx, &mut s, t).is_err() {
+            s = samples.last()?.clone();
+            sqp::project(ctx, &mut s, t).ok()?;
+        }
+        samples.push(s);
+    }
+    Some(samples)
+}
+
 /// First poses tried on other branches of the redundancy when the
 /// continuation from the chosen one dead-ends (and as many last poses for
 /// the backward walk).
@@ -1209,6 +1282,27 @@ fn plan_within(
 
     // 2. Warm start: from the coarse level when the path is long, else
     //    sample by sample.
+    //    Where that and its back-up dead-end, the walked start.
+    let warm = |first: Sample| -> crate::Result<Vec<Sample>> {
+        backed_up_continuation(
+            &ctx,
+            first.clone(),
+            &targets,
+            points,
+            waypoint_index,
+            first_fixed,
+        )
+        .or_else(|e| {
+            walked_start(
+                model,
+                settings,
+                &ctx,
+                &targets,
+                first_fixed.then_some(&first),
+            )
+            .ok_or(e)
+        })
+    };
     let mut duals = Duals::new(np, n);
     let mut coarse_stats = Stats::default();
     let coarse = match coarse_intervals(np) {
@@ -1238,14 +1332,7 @@ fn plan_within(
         Ok(Some(s)) => s,
         Ok(None) => {
             duals = Duals::new(np, n);
-            backed_up_continuation(
-                &ctx,
-                first.clone(),
-                &targets,
-                points,
-                waypoint_index,
-                first_fixed,
-            )?
+            warm(first.clone())?
         }
         Err((k, b)) => {
             return Err(crate::Error::Infeasible(format!(
@@ -1289,8 +1376,7 @@ fn plan_within(
         if least.ratio > ctx.force_margin {
             return Err(no_pose_holds(k, points, waypoint_index, &least, &ctx));
         }
-        samples =
-            backed_up_continuation(&ctx, first, &targets, points, waypoint_index, first_fixed)?;
+        samples = warm(first)?;
         duals = Duals::new(np, n);
         outcome = sqp::sqp(
             &ctx,

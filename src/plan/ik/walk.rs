@@ -1,0 +1,177 @@
+//! The least-ratio walk along a path: the certificate of the generated
+//! problems (`crate::generate`) and the planner's last warm start when the
+//! continuation sample by sample dead-ends.
+//!
+//! At each point along the path the previous point's pose projected onto
+//! the point ([`nearest_pose`]) or, where that does not hold, the
+//! per-sample least-ratio search ([`least_ratio_pose`]) from the previous
+//! pose, then with seeded starts besides, finds a pose with the static tip
+//! on the point, inside every joint limit and the clearance, every holding
+//! ratio within `limits.force_margin`, and within [`WALK_STEP`] of the
+//! previous pose. Where that walk dead-ends it backs up: forwards from
+//! other first poses on distinct branches of the redundancy (seeded starts
+//! each polished by the least-ratio search alone), then backwards from as
+//! many poses at the last point.
+
+use super::{LeastPose, PlannerSettings, least_ratio_pose, nearest_pose};
+use crate::model::Model;
+
+/// rad, largest joint change between consecutive poses of a walk.
+pub const WALK_STEP: f64 = 0.35;
+
+/// Where a walk stopped.
+#[derive(Debug, Clone)]
+pub struct Dead {
+    /// The point and what stopped the walk there.
+    pub why: String,
+    /// Set when the per-sample search finds no pose within the margin at
+    /// the point (a refusal's certificate): "91.2 % of cylinder 2".
+    pub unholdable: Option<String>,
+}
+
+/// Largest joint change (rad) between the poses `a` and `b`.
+pub fn step(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Walk the points `pts` from the pose `first` at `pts[0]` (module doc).
+pub fn walk(
+    model: &Model,
+    set: &PlannerSettings,
+    pts: &[[f64; 2]],
+    first: Option<LeastPose>,
+) -> Result<Vec<Vec<f64>>, Dead> {
+    let dead = |why: String| Dead {
+        why,
+        unholdable: None,
+    };
+    let mut poses: Vec<Vec<f64>> = Vec::with_capacity(pts.len());
+    let mut first = first;
+    for (k, &p) in pts.iter().enumerate() {
+        let pose = match poses.last() {
+            None => first.take(),
+            Some(prev) => {
+                // The previous pose projected onto the point (the planner's
+                // own continuation step) first, then the least-ratio search
+                // from it, then with seeded starts besides.
+                let fits = |l: &LeastPose| {
+                    l.ratio <= set.force_margin && step(prev, &l.alpha) <= WALK_STEP
+                };
+                match nearest_pose(model, set, p, prev) {
+                    Some(l) if fits(&l) => Some(l),
+                    _ => {
+                        let near =
+                            least_ratio_pose(model, set, p, std::slice::from_ref(prev), 0, 0);
+                        match near {
+                            Some(l) if fits(&l) => Some(l),
+                            _ => least_ratio_pose(
+                                model,
+                                set,
+                                p,
+                                std::slice::from_ref(prev),
+                                12,
+                                k as u64,
+                            ),
+                        }
+                    }
+                }
+            }
+        };
+        let Some(l) = pose else {
+            return Err(dead(format!("point {k}: no pose reaches it")));
+        };
+        if l.ratio > set.force_margin {
+            return Err(Dead {
+                why: format!("point {k}: least ratio {:.3} above the margin", l.ratio),
+                unholdable: Some(format!(
+                    "{:.1} % of cylinder {}",
+                    100.0 * l.ratio,
+                    l.joint.map_or(0, |j| j + 1)
+                )),
+            });
+        }
+        let inside = l
+            .alpha
+            .iter()
+            .zip(&set.joint_limits)
+            .all(|(a, lim)| *a >= lim[0] - 1e-9 && *a <= lim[1] + 1e-9)
+            && l.points
+                .iter()
+                .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6);
+        if !inside {
+            return Err(dead(format!("point {k}: pose outside the limits")));
+        }
+        if let Some(prev) = poses.last()
+            && step(prev, &l.alpha) > WALK_STEP
+        {
+            return Err(dead(format!(
+                "point {k}: the pose jumps {:.3} rad",
+                step(prev, &l.alpha)
+            )));
+        }
+        poses.push(l.alpha);
+    }
+    Ok(poses)
+}
+
+/// Poses on `p` within the margin on distinct branches: each start of
+/// `starts` (rad) polished by the least-ratio search from it alone (so each
+/// stays on its own branch), those within `limits.force_margin` kept unless
+/// within 0.05 rad of one kept before.
+pub fn branch_poses(
+    model: &Model,
+    set: &PlannerSettings,
+    p: [f64; 2],
+    starts: Vec<Vec<f64>>,
+) -> Vec<LeastPose> {
+    let mut out: Vec<LeastPose> = Vec::new();
+    for a in starts {
+        if let Some(l) = least_ratio_pose(model, set, p, &[a], 0, 0)
+            && l.ratio <= set.force_margin
+            && out.iter().all(|o| step(&o.alpha, &l.alpha) > 0.05)
+        {
+            out.push(l);
+        }
+    }
+    out
+}
+
+/// [`walk`] from `first`; where it dead-ends and `stop` does not accept the
+/// dead end as final, again forwards from the [`branch_poses`] of
+/// `starts(0)` at the first point, then backwards from those of `starts(1)`
+/// at the last point (the walk is symmetric in the direction of travel).
+/// The first walk's dead end when none gets through.
+pub fn walk_backed_up(
+    model: &Model,
+    set: &PlannerSettings,
+    pts: &[[f64; 2]],
+    first: Option<LeastPose>,
+    starts: impl Fn(u64) -> Vec<Vec<f64>>,
+    stop: impl Fn(&Dead) -> bool,
+) -> Result<Vec<Vec<f64>>, Dead> {
+    let dead = match walk(model, set, pts, first) {
+        Ok(poses) => return Ok(poses),
+        Err(d) => d,
+    };
+    if stop(&dead) || pts.is_empty() {
+        return Err(dead);
+    }
+    let last = pts.len() - 1;
+    let mut rev = pts.to_vec();
+    rev.reverse();
+    for (from_end, p) in [(false, pts[0]), (true, pts[last])] {
+        for start in branch_poses(model, set, p, starts(from_end as u64)) {
+            let route = if from_end { &rev[..] } else { pts };
+            if let Ok(mut poses) = walk(model, set, route, Some(start)) {
+                if from_end {
+                    poses.reverse();
+                }
+                return Ok(poses);
+            }
+        }
+    }
+    Err(dead)
+}
