@@ -507,6 +507,15 @@ impl Duals {
 /// `~16 c_s`) stays below the decreases the line search compares.
 pub(crate) const TOL_LINE_SEARCH: f64 = 1e-10;
 
+/// Growth of a sample's worst holding ratio the line search accepts as
+/// noise of the projection: re-projected to [`TOL_LINE_SEARCH`], a pose whose
+/// load row is active at the QP's step comes back up to 3.5e-9 above it
+/// even as the step goes to zero (heavy generated problems started from
+/// the walked warm start, samples held between the load limit and the force
+/// margin), which a 1e-9 bound refused at every step length. Well below
+/// the 1e-6 a sample is judged holding by.
+const RATIO_NOISE: f64 = 1e-7;
+
 /// Run the SQP from feasible (projected, evaluated) `samples`.
 ///
 /// Each iteration solves the reduced QP ([`qp::step`], positive definite
@@ -607,9 +616,10 @@ pub(crate) fn sqp(
                     project_to(ctx, tr, tg, tol_ls, tol_phi_ls).is_ok()
                         && (ctx.cyl.is_empty() || !ctx.load_limit.is_finite() || {
                             // Holding ratios stay within the limit (or do not
-                            // grow where a sample is still above it).
+                            // grow where a sample is still above it), to
+                            // [`RATIO_NOISE`].
                             let cap = ctx.load_limit.max(worst_ratio(ctx, s).0);
-                            worst_ratio(ctx, tr).0 <= cap + 1e-9
+                            worst_ratio(ctx, tr).0 <= cap + RATIO_NOISE
                         })
                 })
                 .all(|ok| ok);
