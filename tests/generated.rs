@@ -473,3 +473,28 @@ fn counterbalance_valves_with_pilot_damping_do_not_chatter() {
     let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
     assert!(rms < 1e-3 * p.reach(), "RMS {rms} m");
 }
+
+/// Heavy seed 4 (`generate::heavy_problem`, loads near the cylinders'
+/// limits): on problem 166 the continuation sample by sample and its back-up
+/// dead-end ("the pose reached from the previous sample needs 85-94 % ...
+/// none joins the path's start without a jump", refused with exit 3); on
+/// problem 185 the first line search failed on 3.5e-9 of projection noise
+/// in a holding ratio (exit 4, "numerical failure after 1 iterations").
+/// Both certified: with the walked warm start (the certificate's
+/// least-ratio walk) and the line search's ratio noise bound they solve
+/// (exit 0) with every sampled force ratio of plan.csv within the margin
+/// (0.806 and 0.844 of 0.85).
+#[test]
+fn heavy_problems_the_continuation_dead_ends_on_are_walked() {
+    for i in [166, 185] {
+        let p = boomplan::generate::heavy_problem(4, i).expect("generator");
+        assert!(feasible(&p), "heavy problem {i} is certified");
+        plans_within_the_bar(i, &p);
+        let (dir, _) = solve_ok(&p);
+        let worst = plan_force_ratio(&dir, &p);
+        assert!(
+            worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+            "heavy problem {i}: plan.csv force ratio {worst}"
+        );
+    }
+}
