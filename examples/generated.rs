@@ -1,8 +1,8 @@
 //! Generated problems through the planner (`boomplan::generate`).
 //!
 //! ```text
-//! cargo run --release --example generated -- [N] [SEED] [--solve] [--heavy] [--write DIR]
-//!     [--pilot-ratio K] [--pilot-damping S]
+//! cargo run --release --example generated -- [N] [SEED] [--solve] [--heavy] [--digitised]
+//!     [--write DIR] [--pilot-ratio K] [--pilot-damping S]
 //! ```
 //!
 //! N problems (default 200) of seed SEED (default 1): each certified
@@ -19,9 +19,13 @@
 //! `pilot_damping_s` (interface.md) before anything is planned or written.
 //! With `--heavy`, the problems are [`heavy_problem`]'s: the same booms and
 //! paths with the loads near the cylinders' limits (the path's bottleneck
-//! holding ratio 0.70-0.84).
+//! holding ratio 0.70-0.84). With `--digitised`, each problem's
+//! path is redigitised (`generate::digitised`: points every 0.05-0.5 m with
+//! 1-10 mm of noise, certified on the clean path); with `--solve` the RMS
+//! tip error is then taken against the clean path, and the clean problem is
+//! solved too for the ratio of the motion durations.
 
-use boomplan::generate::{Expect, heavy_problem, problem};
+use boomplan::generate::{Expect, digitised, heavy_problem, problem};
 use boomplan::geometry::CylinderGeometry;
 use boomplan::hydraulics::actuator::available_force;
 use boomplan::model::Model;
@@ -33,6 +37,7 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let run_solve = args.iter().any(|a| a == "--solve");
     let heavy = args.iter().any(|a| a == "--heavy");
+    let noisy = args.iter().any(|a| a == "--digitised");
     let write = args
         .iter()
         .position(|a| a == "--write")
@@ -71,9 +76,14 @@ fn main() {
     // range the planner keeps (rad, problem, joint)
     let mut durations: Vec<f64> = Vec::new();
     let mut worst_past = (f64::NEG_INFINITY, 0, 0);
+    // digitised: (duration over the clean path's, RMS to the clean path
+    // over its bar, conditioned path's largest deviation m)
+    let mut ratios: Vec<(usize, f64, f64, f64)> = Vec::new();
     for i in 0..n {
         let made = if heavy {
             heavy_problem(seed, i)
+        } else if noisy {
+            digitised(seed, i)
         } else {
             problem(seed, i)
         };
@@ -143,8 +153,33 @@ fn main() {
                         &SolveOptions::from_spec(&p.spec),
                     ) {
                         Ok(o) => {
-                            let rms = o.tip_error.rms_m;
                             let bar = 1e-3 * p.reach();
+                            let rms = match &p.digitiser {
+                                None => o.tip_error.rms_m,
+                                Some(d) => {
+                                    let rms = rms_to(&o.sim_table, &d.clean);
+                                    let clean = problem(seed, i).expect("clean problem");
+                                    let dir = dir.join("clean");
+                                    std::fs::create_dir_all(&dir).expect("temp dir");
+                                    let cp = dir.join("path.csv");
+                                    std::fs::write(&cp, clean.path_csv()).expect("path.csv");
+                                    let co = solve(
+                                        &clean.spec,
+                                        "generated",
+                                        &cp,
+                                        &SolveOptions::from_spec(&clean.spec),
+                                    );
+                                    let r = co.map_or(f64::NAN, |c| o.duration_s / c.duration_s);
+                                    let dev = o.report.path.max_deviation_m;
+                                    println!(
+                                        "  digitised every {:.3} m, {:.1} mm noise: duration {r:.3} x clean, RMS to clean {rms:.4} m, conditioned within {dev:.4} m",
+                                        d.spacing,
+                                        1e3 * d.sigma
+                                    );
+                                    ratios.push((i, r, rms / bar, dev));
+                                    rms
+                                }
+                            };
                             if rms <= bar {
                                 solve_ok += 1;
                             }
@@ -215,7 +250,40 @@ fn main() {
             worst_past.1,
             worst_past.2 + 1
         );
+        if noisy {
+            let within = ratios.iter().filter(|r| r.1 <= 1.2 && r.2 <= 1.0).count();
+            let worst = ratios
+                .iter()
+                .fold((0, 0.0f64), |w, r| if r.1 > w.1 { (r.0, r.1) } else { w });
+            println!(
+                "digitised: {within} of {} within 1.2 x the clean duration and the RMS bar to the clean path; longest {:.3} x (problem {}); largest conditioned deviation {:.4} m",
+                ratios.len(),
+                worst.1,
+                worst.0,
+                ratios.iter().map(|r| r.3).fold(0.0, f64::max)
+            );
+        }
     }
+}
+
+/// RMS (m) over `sim.csv`'s rows of the simulated tip's distance to the
+/// polyline `w`.
+fn rms_to(sim: &boomplan::io::Table, w: &[[f64; 2]]) -> f64 {
+    let col = |name: &str| sim.headers.iter().position(|h| h == name).expect("column");
+    let (ix, iy) = (col("tip_x"), col("tip_y"));
+    let dist = |p: [f64; 2]| {
+        w.windows(2)
+            .map(|s| {
+                let (a, b) = (s[0], s[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let l2 = dx * dx + dy * dy;
+                let u = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0);
+                (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let sum: f64 = sim.rows.iter().map(|r| dist([r[ix], r[iy]]).powi(2)).sum();
+    (sum / sim.rows.len().max(1) as f64).sqrt()
 }
 
 /// Worst static tip distance (m) from its path point and worst holding ratio

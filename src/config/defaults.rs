@@ -59,6 +59,9 @@ pub const CORNER_BLEND: f64 = 0.0;
 /// this are a jog, smoothed as one curve reaching this far along the
 /// segments around it.
 pub const JOG_BLEND: f64 = 0.05;
+/// m, `[planner] path_tolerance`: digitiser noise removed within this
+/// distance of every waypoint.
+pub const PATH_TOLERANCE: f64 = 0.02;
 /// m, `[planner] resample`: spacing of the planned points along the path.
 pub const RESAMPLE: f64 = 0.1;
 /// s, `[timing] duration` of the `fixed` law.
@@ -162,6 +165,9 @@ pub(super) fn corner_blend() -> f64 {
 }
 pub(super) fn jog_blend() -> f64 {
     JOG_BLEND
+}
+pub(super) fn path_tolerance() -> f64 {
+    PATH_TOLERANCE
 }
 pub(super) fn resample() -> f64 {
     RESAMPLE

@@ -295,6 +295,12 @@ pub struct PlannerSpec {
     /// jogs to `corner_blend`.
     #[serde(default = "defaults::jog_blend")]
     pub jog_blend: f64,
+    /// m, digitiser noise is removed within this distance of every waypoint
+    /// ([`crate::plan::path::condition`]): the path is simplified within half
+    /// of it and its small turns rounded within the other half; 0 takes the
+    /// waypoints as they are.
+    #[serde(default = "defaults::path_tolerance")]
+    pub path_tolerance: f64,
 }
 
 impl Default for PlannerSpec {
@@ -307,6 +313,7 @@ impl Default for PlannerSpec {
             joint_margin: defaults::joint_margin(),
             corner_blend: defaults::corner_blend(),
             jog_blend: defaults::jog_blend(),
+            path_tolerance: defaults::path_tolerance(),
         }
     }
 }

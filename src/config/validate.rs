@@ -160,6 +160,7 @@ impl BoomSpec {
         c.positive("key planner.resample", p.resample)?;
         c.non_negative("key planner.corner_blend", p.corner_blend)?;
         c.non_negative("key planner.jog_blend", p.jog_blend)?;
+        c.non_negative("key planner.path_tolerance", p.path_tolerance)?;
         if let Some(a0) = &p.alpha_start {
             if a0.len() != n {
                 return Err(c.fail(

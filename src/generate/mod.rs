@@ -53,7 +53,7 @@
 use crate::config::{BoomSpec, PerJoint, PointMass, default_boom};
 use crate::model::Model;
 use crate::plan::ik::{PlannerKind, PlannerSettings, least_ratio_pose, plan, walk_backed_up};
-use crate::plan::path::{PathSpec, resample_rounded};
+use crate::plan::path::{PathSpec, condition, resample_rounded};
 
 /// Holding ratio each cylinder is sized for in the straight horizontal pose.
 pub const SIZING_RATIO: f64 = 0.6;
@@ -142,6 +142,58 @@ pub struct Problem {
     pub waypoints: Vec<[f64; 2]>,
     /// The certificate.
     pub expect: Expect,
+    /// For a digitised problem ([`digitised`]): the clean waypoints the
+    /// certificate holds for, and the digitiser's spacing and noise (m).
+    pub digitiser: Option<Digitiser>,
+}
+
+/// How a digitised problem's waypoints were drawn from the clean path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Digitiser {
+    /// m, the clean path's waypoints.
+    pub clean: Vec<[f64; 2]>,
+    /// m, spacing of the digitised points along the clean path.
+    pub spacing: f64,
+    /// m, standard deviation of the gaussian noise on x and on y.
+    pub sigma: f64,
+}
+
+/// Problem `index` of seed `seed` ([`problem`]) with its path redigitised:
+/// points every 0.05-0.5 m along the clean polyline (its corners included),
+/// each moved by gaussian noise of 1-10 mm on x and y, drawn from a stream
+/// of its own so the boom, the clean path and the certificate (on the clean
+/// path) are those of [`problem`].
+pub fn digitised(seed: u64, index: usize) -> crate::Result<Problem> {
+    let mut p = problem(seed, index)?;
+    let mut rng = Rng(p.seed ^ 0xd161_7153_0a15_e5ed);
+    let spacing = rng.uniform(0.05, 0.5);
+    let sigma = rng.uniform(0.001, 0.01);
+    let mut gauss = || {
+        let (u1, u2) = (rng.uniform(0.0, 1.0).max(1e-300), rng.uniform(0.0, 1.0));
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    };
+    let clean = p.waypoints.clone();
+    let mut w = Vec::new();
+    for (k, seg) in clean.windows(2).enumerate() {
+        let (a, b) = (seg[0], seg[1]);
+        let n = ((b[0] - a[0]).hypot(b[1] - a[1]) / spacing)
+            .round()
+            .max(1.0) as usize;
+        for j in usize::from(k > 0)..=n {
+            let f = j as f64 / n as f64;
+            w.push([
+                a[0] + f * (b[0] - a[0]) + sigma * gauss(),
+                a[1] + f * (b[1] - a[1]) + sigma * gauss(),
+            ]);
+        }
+    }
+    p.waypoints = w;
+    p.digitiser = Some(Digitiser {
+        clean,
+        spacing,
+        sigma,
+    });
+    Ok(p)
 }
 
 /// splitmix64: a ten-line seeded generator keeps the problems reproducible
@@ -408,6 +460,7 @@ pub fn problem(seed: u64, index: usize) -> crate::Result<Problem> {
         spec,
         waypoints,
         expect,
+        digitiser: None,
     })
 }
 
@@ -787,11 +840,20 @@ impl Problem {
 
     /// The path as a `path.csv` (columns `x,y`, m).
     pub fn path_csv(&self) -> String {
-        let mut s = format!(
-            "# generated: seed {}, {}\nx,y\n",
-            self.seed,
-            self.kind.name()
-        );
+        let mut s = match &self.digitiser {
+            None => format!(
+                "# generated: seed {}, {}\nx,y\n",
+                self.seed,
+                self.kind.name()
+            ),
+            Some(d) => format!(
+                "# generated: seed {}, {}, digitised every {:.3} m with {:.1} mm noise\nx,y\n",
+                self.seed,
+                self.kind.name(),
+                d.spacing,
+                1e3 * d.sigma
+            ),
+        };
         for p in &self.waypoints {
             s.push_str(&format!("{:.6},{:.6}\n", p[0], p[1]));
         }
@@ -803,8 +865,9 @@ impl Problem {
         self.spec.links.iter().map(|l| l.length).sum()
     }
 
-    /// Resample the path at `planner.resample` (as `solve` does) and plan it
-    /// with the flex planner.
+    /// Condition the path (`planner.path_tolerance`), resample it at
+    /// `planner.resample` (as `solve` does) and plan it with the flex
+    /// planner.
     pub fn plan(&self) -> crate::Result<(Vec<[f64; 2]>, crate::plan::ik::Plan)> {
         let model = Model::new(&self.spec)?;
         let set = PlannerSettings::from_spec(&self.spec)?;
@@ -815,6 +878,7 @@ impl Problem {
             warnings: Vec::new(),
             lines: (0..self.waypoints.len() as u64).map(|i| i + 3).collect(),
         };
+        let ps = condition(&ps, self.spec.planner.path_tolerance);
         let rs = resample_rounded(
             &ps,
             self.spec.planner.resample,

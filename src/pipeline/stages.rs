@@ -12,7 +12,9 @@ use crate::hydraulics::{JointCylinder, first_frequencies};
 use crate::model::dynamics::potential_gradient;
 use crate::model::{Model, Workspace};
 use crate::plan::ik::{Plan, PlannerSettings, SolveStatus, plan};
-use crate::plan::path::{BLEND_MAX_TURN, PathSpec, Resampled, read_path, resample_rounded};
+use crate::plan::path::{
+    BLEND_MAX_TURN, PathSpec, Resampled, condition, max_deviation, read_path, resample_rounded,
+};
 use crate::report::judge::{RunLimits, run_limits};
 use crate::report::metrics::{
     Energy, Residual, TipError, detrend, hydraulic_energy, residual, tip_error,
@@ -107,8 +109,13 @@ impl JointSeries {
 pub struct PathStage {
     /// The file's waypoints.
     pub path: PathSpec,
+    /// The waypoints kept by [`condition`] (`[planner] path_tolerance`).
+    pub conditioned: PathSpec,
     /// The planner's samples.
     pub rs: Resampled,
+    /// m, the largest distance from a waypoint of the file to the
+    /// resampled path ([`max_deviation`]).
+    pub max_deviation_m: f64,
     /// s.
     pub wall_s: f64,
 }
@@ -123,17 +130,21 @@ pub fn read_and_resample(spec: &BoomSpec, path_file: &Path) -> crate::Result<Pat
         eprintln!("warning: {w}");
     }
     let blend = crate::plan::path::Rounding::from_spec(&spec.planner);
-    let mut rs = resample_rounded(&path, spec.planner.resample, blend)?;
+    let conditioned = condition(&path, spec.planner.path_tolerance);
+    let mut rs = resample_rounded(&conditioned, spec.planner.resample, blend)?;
     if rs.points.len() < 3 {
         // A rest-to-rest time law needs two grid intervals at least (zero
         // speed at both ends, motion in between): a path shorter than one
         // resample step is split in two halves instead.
         let len = rs.s.last().copied().unwrap_or(0.0);
-        rs = resample_rounded(&path, 0.5 * len, blend)?;
+        rs = resample_rounded(&conditioned, 0.5 * len, blend)?;
     }
+    let max_deviation_m = max_deviation(&path.waypoints, &rs.points);
     Ok(PathStage {
         path,
+        conditioned,
         rs,
+        max_deviation_m,
         wall_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -1336,8 +1347,10 @@ impl Stages<'_> {
             path: PathInfo {
                 file: self.path_file.display().to_string(),
                 waypoints: self.path.path.waypoints.len(),
+                conditioned_waypoints: self.path.conditioned.waypoints.len(),
                 samples: rs.points.len(),
                 length_m: rs.s.last().copied().unwrap_or(0.0),
+                max_deviation_m: self.path.max_deviation_m,
             },
             planner: PlannerInfo {
                 kind: o.planner.name(),
@@ -1411,8 +1424,21 @@ impl Stages<'_> {
         let (pl, tl) = (&self.plan.plan, self.time);
         let (te, rv) = (&self.judged.tip_error, &self.judged.residual);
         let rs = &self.path.rs;
+        let dev = self.path.max_deviation_m;
+        // Shown where the conditioning (or a blend) moved the path off a
+        // waypoint by more than a micrometre.
+        let conditioned = if dev > 1e-6 {
+            format!(
+                "          conditioned to {} waypoints, within {:.4} m of every waypoint (path_tolerance {} m)\n",
+                self.path.conditioned.waypoints.len(),
+                dev,
+                crate::plan::path::fmt_num(self.spec.planner.path_tolerance)
+            )
+        } else {
+            String::new()
+        };
         format!(
-            "boom      {} ({})\npath      {} ({} waypoints, {:.2} m, {} samples)\nplanner   {} {:?}, {} iterations, residual {:.2e} m\nmotion    {:.2} s ({} law; time-optimal {:.2} s)\ntip error max {:.4} m  RMS {:.4} m  final {:.4} m\nresidual  {:.4} m, settles in {} (window {:.1} s)\nmodes     first {:.3} Hz at start, {:.3} Hz at end\nlimits    stroke speed {:.0} %, pump flow {:.0} %, force {:.0} %, least clearance {:.2} m\n",
+            "boom      {} ({})\npath      {} ({} waypoints, {:.2} m, {} samples)\n{conditioned}planner   {} {:?}, {} iterations, residual {:.2e} m\nmotion    {:.2} s ({} law; time-optimal {:.2} s)\ntip error max {:.4} m  RMS {:.4} m  final {:.4} m\nresidual  {:.4} m, settles in {} (window {:.1} s)\nmodes     first {:.3} Hz at start, {:.3} Hz at end\nlimits    stroke speed {:.0} %, pump flow {:.0} %, force {:.0} %, least clearance {:.2} m\n",
             self.spec.name,
             self.boom_source,
             self.path_file.display(),

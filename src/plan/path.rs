@@ -304,16 +304,175 @@ pub struct Rounding {
     /// than `2 jog_m`) is replaced by one curve reaching this far along the
     /// segments before and after it.
     pub jog_m: f64,
+    /// [`ROUND_SHARE`] of `[planner] path_tolerance`: a lone corner turning
+    /// by at most [`SMALL_TURN`] (where `corner_m` is 0) is rounded over as
+    /// much of its segments as keeps the curve within this distance of the
+    /// corner, a jog's curve is kept only if it stays this close to the
+    /// polyline it replaces, and the samples' chords stay within a quarter
+    /// of it of the curves.
+    pub small_turn_m: f64,
 }
 
 impl Rounding {
-    /// The boom file's `[planner] corner_blend` and `jog_blend`.
+    /// The boom file's `[planner] corner_blend`, `jog_blend` and
+    /// [`ROUND_SHARE`] of its `path_tolerance`.
     pub fn from_spec(planner: &crate::config::PlannerSpec) -> Self {
         Self {
             corner_m: planner.corner_blend,
             jog_m: planner.jog_blend,
+            small_turn_m: ROUND_SHARE * planner.path_tolerance,
         }
     }
+}
+
+/// Share of `[planner] path_tolerance` the simplification of [`condition`]
+/// takes: every waypoint within it of the kept polyline.
+pub const SIMPLIFY_SHARE: f64 = 0.5;
+
+/// Share of `[planner] path_tolerance` the rounding of the kept polyline
+/// takes ([`Rounding::small_turn_m`]); a quarter of it again bounds the
+/// samples' chords across the curves, so the three add up to the
+/// tolerance.
+pub const ROUND_SHARE: f64 = 0.4;
+
+/// Turns of at most this (rad, 30 deg) are small: what a digitised curve
+/// or a straight line's noise leaves at a waypoint after [`condition`]; they
+/// are rounded within the tolerance ([`Rounding::small_turn_m`]). Larger
+/// turns are corners of the drawn path and keep the corner logic of
+/// [`resample_rounded`].
+pub const SMALL_TURN: f64 = std::f64::consts::FRAC_PI_6;
+
+/// Distance (m) from the corner `P` to the quintic blend of
+/// [`resample_rounded`] over `d` on each side of a turn by `theta`: the
+/// blend's middle, `p(1/2) - P = 0.1875 d (u_out - u_in)`, is
+/// `0.375 d sin(theta / 2)` from `P`.
+fn blend_offset(d: f64, theta: f64) -> f64 {
+    0.375 * d * (0.5 * theta).sin()
+}
+
+/// The path made fit for planning within `tolerance` (m, `[planner]
+/// path_tolerance`) of every waypoint: the waypoints are simplified
+/// (Douglas-Peucker) so that every waypoint lies within [`SIMPLIFY_SHARE`]
+/// of `tolerance` of
+/// the kept polyline, which keeps its first and last waypoint and, of the
+/// others, only those that the shape needs (the corners of the drawn path,
+/// points of a curve that far apart in sagitta); digitiser noise inside the
+/// band goes. [`resample_rounded`] then rounds the small turns left within
+/// the rest ([`Rounding::small_turn_m`]). A path with `t`
+/// or `phi` (its timing or poses belong to each waypoint), a `tolerance` of
+/// 0 or two waypoints are returned as they are.
+pub fn condition(path: &PathSpec, tolerance: f64) -> PathSpec {
+    let n = path.waypoints.len();
+    if !(tolerance > 0.0) || path.t.is_some() || path.phi.is_some() || n < 3 {
+        return path.clone();
+    }
+    let keep = simplify(&path.waypoints, SIMPLIFY_SHARE * tolerance);
+    PathSpec {
+        waypoints: keep.iter().map(|&k| path.waypoints[k]).collect(),
+        t: None,
+        phi: None,
+        warnings: path.warnings.clone(),
+        lines: keep.iter().map(|&k| path.lines[k]).collect(),
+    }
+}
+
+/// Douglas-Peucker: the indices of the waypoints kept so that every
+/// waypoint is within `eps` (m) of the segment between the kept ones around
+/// it (first and last always kept, in order).
+fn simplify(w: &[[f64; 2]], eps: f64) -> Vec<usize> {
+    let n = w.len();
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (mut far, mut dmax) = (a, f64::NEG_INFINITY);
+        for (k, &p) in w.iter().enumerate().take(b).skip(a + 1) {
+            let d = segment_distance(p, w[a], w[b]);
+            if d > dmax {
+                dmax = d;
+                far = k;
+            }
+        }
+        if dmax > eps {
+            keep[far] = true;
+            stack.push((far, b));
+            stack.push((a, far));
+        }
+    }
+    (0..n).filter(|&k| keep[k]).collect()
+}
+
+/// Distance (m) from `p` to the segment `a b`.
+fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let u = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
+}
+
+/// The largest distance (m) from a waypoint of `waypoints` to the polyline
+/// through `points` (the resampled path): how far the conditioned path
+/// strays from what the user drew. A grid of cells as large as the longest
+/// segment finds each waypoint's nearest segment without testing them all.
+pub fn max_deviation(waypoints: &[[f64; 2]], points: &[[f64; 2]]) -> f64 {
+    if points.is_empty() {
+        return f64::INFINITY;
+    }
+    if points.len() == 1 {
+        return waypoints
+            .iter()
+            .map(|p| (p[0] - points[0][0]).hypot(p[1] - points[0][1]))
+            .fold(0.0, f64::max);
+    }
+    let longest = points
+        .windows(2)
+        .map(|q| (q[1][0] - q[0][0]).hypot(q[1][1] - q[0][1]))
+        .fold(0.0, f64::max);
+    let cell = longest.max(1e-3);
+    let key = |p: [f64; 2]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+    let mut grid: std::collections::HashMap<(i64, i64), Vec<usize>> =
+        std::collections::HashMap::new();
+    for (k, q) in points.windows(2).enumerate() {
+        let (a, b) = (key(q[0]), key(q[1]));
+        for i in a.0.min(b.0)..=a.0.max(b.0) {
+            for j in a.1.min(b.1)..=a.1.max(b.1) {
+                grid.entry((i, j)).or_default().push(k);
+            }
+        }
+    }
+    let nearest = |p: [f64; 2]| {
+        let c = key(p);
+        let mut best = f64::INFINITY;
+        // Ring r holds every segment within r cells of p's cell; one more
+        // ring than the distance found is enough.
+        for r in 0i64.. {
+            for i in c.0 - r..=c.0 + r {
+                for j in c.1 - r..=c.1 + r {
+                    if (i - c.0).abs() != r && (j - c.1).abs() != r {
+                        continue;
+                    }
+                    if let Some(v) = grid.get(&(i, j)) {
+                        for &k in v {
+                            best = best.min(segment_distance(p, points[k], points[k + 1]));
+                        }
+                    }
+                }
+            }
+            if best <= r as f64 * cell || r > 1_000_000 {
+                break;
+            }
+        }
+        best
+    };
+    waypoints.iter().map(|&p| nearest(p)).fold(0.0, f64::max)
 }
 
 /// Resample the path with at most `spacing` (m) between samples, corners
@@ -369,6 +528,8 @@ struct Corners {
     trim_end: Vec<f64>,
     inside: Vec<bool>,
     after: Vec<Option<Blend>>,
+    /// Whether any blend rounds a small turn ([`Rounding::small_turn_m`]).
+    soft: bool,
 }
 
 fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
@@ -378,6 +539,7 @@ fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
         trim_end: vec![0.0; n_seg],
         inside: vec![false; n_seg],
         after: vec![None; n_seg],
+        soft: false,
     };
     let dir = |k: usize| unit(w[k], w[k + 1], seg_len[k]);
     let turn = |a: [f64; 2], b: [f64; 2]| {
@@ -390,21 +552,47 @@ fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
         let t = turn(dir(i - 1), dir(i));
         t > 1e-9 && t <= BLEND_MAX_TURN
     };
-    let place = |c: &mut Corners, i: usize, j: usize, d: f64| {
+    let blend = |i: usize, j: usize, d: f64| {
         let (u_in, u_out) = (dir(i - 1), dir(j));
         let m = 2.0 * d + seg_len[i..j].iter().sum::<f64>();
-        c.trim_end[i - 1] = d;
-        c.trim_start[j] = d;
-        for k in i..j {
-            c.inside[k] = true;
-        }
-        c.after[i - 1] = Some(Blend::new(
+        Blend::new(
             [w[i][0] - d * u_in[0], w[i][1] - d * u_in[1]],
             [w[j][0] + d * u_out[0], w[j][1] + d * u_out[1]],
             u_in,
             u_out,
             m,
-        ));
+        )
+    };
+    let place = |c: &mut Corners, i: usize, j: usize, d: f64, b: Blend| {
+        c.trim_end[i - 1] = d;
+        c.trim_start[j] = d;
+        for k in i..j {
+            c.inside[k] = true;
+        }
+        c.after[i - 1] = Some(b);
+    };
+    // Whether the jog's curve stays within `small_turn_m` of the polyline
+    // it replaces (from `d` before `P_i` to `d` after `P_j`), checked at
+    // 16 points per segment against the curve's 256 chords.
+    let jog_within = |b: &Blend, i: usize, j: usize| {
+        let curve: Vec<[f64; 2]> = (0..=256).map(|k| b.at(k as f64 / 256.0)).collect();
+        let mut poly = vec![b.a];
+        poly.extend_from_slice(&w[i..=j]);
+        poly.push(b.c);
+        poly.windows(2).all(|q| {
+            (0..=16).all(|k| {
+                let f = k as f64 / 16.0;
+                let p = [
+                    q[0][0] + f * (q[1][0] - q[0][0]),
+                    q[0][1] + f * (q[1][1] - q[0][1]),
+                ];
+                curve
+                    .windows(2)
+                    .map(|e| segment_distance(p, e[0], e[1]))
+                    .fold(f64::INFINITY, f64::min)
+                    <= r.small_turn_m
+            })
+        })
     };
     let mut i = 1;
     while i < n_seg {
@@ -416,13 +604,29 @@ fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
         while r.jog_m > 0.0 && j + 1 < n_seg && seg_len[j] < 2.0 * r.jog_m && is_corner(j + 1) {
             j += 1;
         }
-        if j > i && turn(dir(i - 1), dir(j)) <= BLEND_MAX_TURN {
+        let jog = (j > i && turn(dir(i - 1), dir(j)) <= BLEND_MAX_TURN).then(|| {
             let d = r.jog_m.min(0.5 * seg_len[i - 1]).min(0.5 * seg_len[j]);
-            place(&mut c, i, j, d);
-        } else if r.corner_m > 0.0 {
-            for k in i..=j {
-                let d = r.corner_m.min(0.5 * seg_len[k - 1]).min(0.5 * seg_len[k]);
-                place(&mut c, k, k, d);
+            (d, blend(i, j, d))
+        });
+        match jog {
+            // With a tolerance, a jog whose curve would stray from it is
+            // taken corner by corner instead.
+            Some((d, b)) if r.small_turn_m <= 0.0 || jog_within(&b, i, j) => {
+                place(&mut c, i, j, d, b);
+            }
+            _ => {
+                for k in i..=j {
+                    let half = (0.5 * seg_len[k - 1]).min(0.5 * seg_len[k]);
+                    let theta = turn(dir(k - 1), dir(k));
+                    if r.corner_m > 0.0 {
+                        let d = r.corner_m.min(half);
+                        place(&mut c, k, k, d, blend(k, k, d));
+                    } else if r.small_turn_m > 0.0 && theta <= SMALL_TURN {
+                        let d = (r.small_turn_m / blend_offset(1.0, theta)).min(half);
+                        place(&mut c, k, k, d, blend(k, k, d));
+                        c.soft = true;
+                    }
+                }
             }
         }
         i = j + 1;
@@ -466,6 +670,9 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
         if given { Rounding::default() } else { rounding },
     );
     let straight_len = |k: usize| (seg_len[k] - c.trim_start[k] - c.trim_end[k]).max(0.0);
+    if c.soft {
+        return resample_uniform(w, &seg_len, &c, spacing, 0.25 * rounding.small_turn_m);
+    }
     // Count first so the output is allocated once and bounded.
     let mut total: f64 = 1.0;
     for k in 0..n_seg {
@@ -556,6 +763,149 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
     })
 }
 
+/// A piece of the rounded path: a straight piece from `a` along the unit
+/// vector `u`, or a blend.
+enum Piece<'a> {
+    Line { a: [f64; 2], u: [f64; 2] },
+    Curve(&'a Blend),
+}
+
+/// The resampling of a path with small turns rounded: samples at equal arc
+/// length between consecutive hard points (the ends and the corners left
+/// sharp), every blend and straight piece in between sampled as one curve.
+/// The planner reads its samples as equally spaced (its smoothing term is a
+/// second difference by index), so a run of blends and short straight
+/// pieces split piece by piece (a 0.1 m piece, then 0.02 m, then 0.07 m)
+/// would read as joint accelerations that are not there. A rounded
+/// waypoint is flagged at the sample nearest its blend's middle (at most
+/// one waypoint per sample); waypoints inside a jog have none.
+///
+/// A run's spacing is also at most `sqrt(8 chord_m / kappa)` for the
+/// largest curvature `kappa` of its curves, so a chord strays at most
+/// `chord_m` (m) from the curve.
+fn resample_uniform(
+    w: &[[f64; 2]],
+    seg_len: &[f64],
+    c: &Corners,
+    spacing: f64,
+    chord_m: f64,
+) -> Result<Resampled> {
+    let n_seg = seg_len.len();
+    // Runs between hard points: (pieces with their lengths, and the
+    // waypoints at arc positions within the run).
+    struct Run<'a> {
+        start: usize,
+        pieces: Vec<(Piece<'a>, f64)>,
+        marks: Vec<(f64, usize)>,
+        len: f64,
+    }
+    let run_spacing = |r: &Run| {
+        r.pieces.iter().fold(spacing, |h, (p, _)| match p {
+            Piece::Curve(b) if b.kappa_max > 0.0 => h.min((8.0 * chord_m / b.kappa_max).sqrt()),
+            _ => h,
+        })
+    };
+    let mut runs: Vec<Run> = Vec::new();
+    let mut cur = Run {
+        start: 0,
+        pieces: Vec::new(),
+        marks: Vec::new(),
+        len: 0.0,
+    };
+    for i in 0..n_seg {
+        if !c.inside[i] {
+            let u = unit(w[i], w[i + 1], seg_len[i]);
+            let a = [
+                w[i][0] + c.trim_start[i] * u[0],
+                w[i][1] + c.trim_start[i] * u[1],
+            ];
+            let straight = (seg_len[i] - c.trim_start[i] - c.trim_end[i]).max(0.0);
+            if straight > 0.0 {
+                cur.pieces.push((Piece::Line { a, u }, straight));
+                cur.len += straight;
+            }
+        }
+        match &c.after[i] {
+            Some(b) => {
+                cur.marks.push((cur.len + 0.5 * b.len, i + 1));
+                cur.pieces.push((Piece::Curve(b), b.len));
+                cur.len += b.len;
+            }
+            None if !c.inside[i] && i + 1 < n_seg => {
+                // A sharp waypoint: the run ends here.
+                let next = Run {
+                    start: i + 1,
+                    pieces: Vec::new(),
+                    marks: Vec::new(),
+                    len: 0.0,
+                };
+                runs.push(std::mem::replace(&mut cur, next));
+            }
+            None => {}
+        }
+    }
+    runs.push(cur);
+    let mut total: f64 = 1.0;
+    for r in &runs {
+        total += parts(r.len, run_spacing(r));
+        if !total.is_finite() || total > MAX_SAMPLES as f64 {
+            return Err(Error::Usage(format!(
+                "`[planner] resample = {} m` gives more than {MAX_SAMPLES} samples along \
+                 the path (the limit, about {} MB for the planner); use a larger spacing",
+                fmt_num(spacing),
+                MAX_SAMPLES * SAMPLE_BYTES / 1_000_000
+            )));
+        }
+    }
+    let total = total as usize;
+    let mut points = Vec::with_capacity(total);
+    let mut s = Vec::with_capacity(total);
+    let mut waypoint_index = Vec::with_capacity(total);
+    let mut s_run = 0.0;
+    for r in &runs {
+        let n = parts(r.len, run_spacing(r)) as usize;
+        let first = points.len();
+        let (mut p, mut p0) = (0usize, 0.0f64);
+        for k in 0..n {
+            let x = r.len * k as f64 / n as f64;
+            let q = if k == 0 {
+                w[r.start]
+            } else {
+                while p + 1 < r.pieces.len() && x > p0 + r.pieces[p].1 {
+                    p0 += r.pieces[p].1;
+                    p += 1;
+                }
+                let (piece, len) = &r.pieces[p];
+                let f = ((x - p0) / len).clamp(0.0, 1.0);
+                match piece {
+                    Piece::Line { a, u } => [a[0] + f * len * u[0], a[1] + f * len * u[1]],
+                    Piece::Curve(b) => b.at_arc(f).0,
+                }
+            };
+            points.push(q);
+            s.push(s_run + x);
+            waypoint_index.push(if k == 0 { Some(r.start) } else { None });
+        }
+        for &(x, i) in &r.marks {
+            let k = first + ((x / r.len * n as f64).round() as usize).min(n);
+            if k < first + n && waypoint_index[k].is_none() {
+                waypoint_index[k] = Some(i);
+            }
+        }
+        s_run += r.len;
+    }
+    points.push(w[w.len() - 1]);
+    s.push(s_run);
+    waypoint_index.push(Some(w.len() - 1));
+    Ok(Resampled {
+        points,
+        s,
+        waypoint_index,
+        t: None,
+        phi: None,
+    })
+}
+
 /// Bytes the planner and the time law keep per path sample (poses,
 /// sensitivities, grid rows; an upper estimate for a 6-joint boom).
 pub const SAMPLE_BYTES: usize = 2_000;
@@ -581,6 +931,8 @@ struct Blend {
     table: Vec<f64>,
     /// Total arc length (m).
     len: f64,
+    /// Largest curvature (1/m), from the turning of the table's chords.
+    kappa_max: f64,
 }
 
 impl Blend {
@@ -594,6 +946,7 @@ impl Blend {
             v1: [m * u_out[0], m * u_out[1]],
             table: Vec::with_capacity(BLEND_TABLE + 1),
             len: 0.0,
+            kappa_max: 0.0,
         };
         let mut prev = b.at(0.0);
         b.table.push(0.0);
@@ -602,6 +955,22 @@ impl Blend {
             b.len += (q[0] - prev[0]).hypot(q[1] - prev[1]);
             b.table.push(b.len);
             prev = q;
+        }
+        let q: Vec<[f64; 2]> = (0..=BLEND_TABLE)
+            .map(|j| b.at(j as f64 / BLEND_TABLE as f64))
+            .collect();
+        for j in 1..BLEND_TABLE {
+            let (p0, p1, p2) = (q[j - 1], q[j], q[j + 1]);
+            let t1 = (p1[1] - p0[1]).atan2(p1[0] - p0[0]);
+            let t2 = (p2[1] - p1[1]).atan2(p2[0] - p1[0]);
+            let mut dt = (t2 - t1).abs();
+            if dt > std::f64::consts::PI {
+                dt = std::f64::consts::TAU - dt;
+            }
+            let ds = 0.5 * (b.table[j + 1] - b.table[j - 1]);
+            if ds > 0.0 {
+                b.kappa_max = b.kappa_max.max(dt / ds);
+            }
         }
         b
     }
@@ -846,7 +1215,7 @@ mod tests {
     fn corner(m: f64) -> Rounding {
         Rounding {
             corner_m: m,
-            jog_m: 0.0,
+            ..Rounding::default()
         }
     }
 
@@ -886,8 +1255,8 @@ mod tests {
         // As a jog: one S-curve from 0.05 m before to 0.05 m after the step,
         // curvature about h * 5.77 / (2d)^2 = 1.15 / m.
         let jog = Rounding {
-            corner_m: 0.0,
             jog_m: JOG_M,
+            ..Rounding::default()
         };
         let r = resample_rounded(&p, 0.002, jog).unwrap();
         check(&r);
@@ -913,8 +1282,8 @@ mod tests {
         // sharp, every waypoint a sample.
         let p = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [3.0, 1.0]]);
         let jog = Rounding {
-            corner_m: 0.0,
             jog_m: JOG_M,
+            ..Rounding::default()
         };
         assert_eq!(
             resample_rounded(&p, 0.1, jog).unwrap(),
@@ -1060,5 +1429,183 @@ mod tests {
         }
         let e = resample(&p, 1e-9).unwrap_err().to_string();
         assert_has(&e, "more than 200000 samples");
+    }
+
+    /// A seeded digitised polyline: points every `sp` m along `w`, each
+    /// moved by gaussian noise of `sigma` m in x and y (splitmix64 and
+    /// Box-Muller).
+    fn digitised(w: &[[f64; 2]], sp: f64, sigma: f64, seed: u64) -> PathSpec {
+        let mut state = seed;
+        let mut uniform = || {
+            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut gauss = || {
+            let (u1, u2) = (uniform().max(1e-300), uniform());
+            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        };
+        let mut pts = vec![];
+        for (k, seg) in w.windows(2).enumerate() {
+            let (a, b) = (seg[0], seg[1]);
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let n = (len / sp).round().max(1.0) as usize;
+            for j in usize::from(k > 0)..=n {
+                let f = j as f64 / n as f64;
+                pts.push([
+                    a[0] + f * (b[0] - a[0]) + sigma * gauss(),
+                    a[1] + f * (b[1] - a[1]) + sigma * gauss(),
+                ]);
+            }
+        }
+        let text: String = std::iter::once("x,y\n".to_string())
+            .chain(pts.iter().map(|p| format!("{},{}\n", p[0], p[1])))
+            .collect();
+        parse(&text).unwrap()
+    }
+
+    fn conditioned(p: &PathSpec, tol: f64, spacing: f64) -> (PathSpec, Resampled, f64) {
+        let c = condition(p, tol);
+        let r = Rounding {
+            jog_m: JOG_M,
+            small_turn_m: ROUND_SHARE * tol,
+            ..Rounding::default()
+        };
+        let rs = resample_rounded(&c, spacing, r).unwrap();
+        let dev = max_deviation(&p.waypoints, &rs.points);
+        (c, rs, dev)
+    }
+
+    /// Largest turn (rad) between consecutive sample chords.
+    fn max_turn(r: &Resampled) -> (f64, usize) {
+        (1..r.points.len() - 1)
+            .map(|k| {
+                let (a, b, c) = (r.points[k - 1], r.points[k], r.points[k + 1]);
+                let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+                let t2 = (c[1] - b[1]).atan2(c[0] - b[0]);
+                let mut d = (t2 - t1).abs();
+                if d > std::f64::consts::PI {
+                    d = std::f64::consts::TAU - d;
+                }
+                (d, k)
+            })
+            .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a })
+    }
+
+    #[test]
+    fn a_noisy_line_becomes_a_line_within_tolerance() {
+        // The slab line, 32 -> 18 m at 4.5 m, every 0.1 m, 3 mm noise.
+        let p = digitised(&[[32.0, 4.5], [18.0, 4.5]], 0.1, 0.003, 1);
+        assert!(p.waypoints.len() > 100);
+        let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
+        assert!(dev <= 0.02, "deviation {dev}");
+        // Noise of 3 mm inside a 10 mm band: two or a few waypoints.
+        assert!(c.waypoints.len() <= 10, "{} kept", c.waypoints.len());
+        // Samples equally spaced (within 1 %), and no sample chord turns
+        // by more than 3 deg (the noisy polyline's turns by 5-10 deg): a
+        // line, not a zigzag.
+        let h: Vec<f64> = rs.s.windows(2).map(|w| w[1] - w[0]).collect();
+        let (lo, hi) = h
+            .iter()
+            .fold((f64::MAX, 0.0f64), |a, &v| (a.0.min(v), a.1.max(v)));
+        assert!(
+            hi <= 0.1 * (1.0 + 1e-9) && lo > 0.99 * hi,
+            "spacing {lo}..{hi}"
+        );
+        let (t, _) = max_turn(&rs);
+        assert!(t < 3f64.to_radians(), "turn {} deg", t.to_degrees());
+        // Every sample within 3 sigma + the tolerance of the true line.
+        assert!(rs.points.iter().all(|q| (q[1] - 4.5).abs() < 0.009 + 0.02));
+        // With 0 tolerance the waypoints are taken as they are.
+        assert_eq!(condition(&p, 0.0), p);
+    }
+
+    #[test]
+    fn a_noisy_right_angle_keeps_its_corner_within_tolerance() {
+        // 4 m along x, then 3 m up; every 0.05 m with 2 mm noise.
+        let corner = [24.0, 4.5];
+        let p = digitised(&[[20.0, 4.5], corner, [24.0, 7.5]], 0.05, 0.002, 7);
+        let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
+        assert!(dev <= 0.02, "deviation {dev}");
+        assert!(c.waypoints.len() <= 6, "{} kept", c.waypoints.len());
+        // The largest turn is the corner's, about 90 deg at one sample
+        // within the tolerance of the drawn corner (a jog of noise there
+        // may split it over two samples 0.05 m apart at most).
+        let (t, k) = max_turn(&rs);
+        let q = rs.points[k];
+        assert!(
+            (q[0] - corner[0]).hypot(q[1] - corner[1]) <= 0.02 + 0.05,
+            "corner sample {q:?}"
+        );
+        assert!(t > 60f64.to_radians(), "corner turn {} deg", t.to_degrees());
+        // Away from the corner (0.3 m) the path is smooth.
+        for j in 1..rs.points.len() - 1 {
+            let d = (rs.points[j][0] - corner[0]).hypot(rs.points[j][1] - corner[1]);
+            if d > 0.3 {
+                let (a, b, e) = (rs.points[j - 1], rs.points[j], rs.points[j + 1]);
+                let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+                let t2 = (e[1] - b[1]).atan2(e[0] - b[0]);
+                assert!((t2 - t1).abs() < 2f64.to_radians(), "turn at {b:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn paths_with_t_or_phi_are_not_conditioned() {
+        let p = parse("x,y,t\n0,0,0\n1,0.003,1\n2,0,2\n").unwrap();
+        assert_eq!(condition(&p, 0.02), p);
+        let p = parse("x,y,phi\n0,0,0\n1,0.003,0\n2,0,0\n").unwrap();
+        assert_eq!(condition(&p, 0.02), p);
+    }
+
+    #[test]
+    fn max_deviation_is_the_distance_to_the_nearest_segment() {
+        let pts = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]];
+        let w = [[0.5, 0.2], [1.3, 0.5], [3.0, 1.0], [0.0, 0.0]];
+        let d = max_deviation(&w, &pts);
+        assert!((d - 2.0).abs() < 1e-12, "{d}");
+        assert!((max_deviation(&w[..2], &pts) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn blend_offset_is_the_quintics_middle() {
+        let b = Blend::new([-1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0], 2.0);
+        let m = b.at(0.5);
+        let off = m[0].hypot(m[1]);
+        assert!((off - blend_offset(1.0, std::f64::consts::FRAC_PI_2)).abs() < 1e-12);
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::test_runner::Config {
+            cases: 48,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x0d15_c0de),
+            ..proptest::test_runner::Config::default()
+        })]
+
+        /// Seeded random polylines (2-5 corners of any angle), digitised
+        /// at 0.03-0.5 m with 0-10 mm noise, conditioned at 5-50 mm: every
+        /// waypoint is within the tolerance of the resampled path.
+        #[test]
+        fn the_deviation_bound_holds(
+            seed in 0u64..1_000_000,
+            legs in proptest::collection::vec((0.5f64..6.0, -3.1f64..3.1), 1..5),
+            sp in 0.03f64..0.5,
+            sigma in 0.0f64..0.01,
+            tol in 0.005f64..0.05,
+        ) {
+            let mut w = vec![[20.0, 5.0]];
+            let mut ang = 0.0f64;
+            for &(len, turn) in &legs {
+                ang += turn;
+                let q = w[w.len() - 1];
+                w.push([q[0] + len * ang.cos(), q[1] + len * ang.sin()]);
+            }
+            let p = digitised(&w, sp, sigma, seed);
+            let (_, rs, dev) = conditioned(&p, tol, 0.1);
+            proptest::prop_assert!(dev <= tol * (1.0 + 1e-9), "deviation {dev} > {tol}");
+            proptest::prop_assert!(rs.s.windows(2).all(|v| v[1] > v[0]));
+        }
     }
 }

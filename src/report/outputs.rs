@@ -154,10 +154,15 @@ pub struct PathInfo {
     pub file: String,
     /// Waypoints in the file.
     pub waypoints: usize,
+    /// Waypoints kept by the conditioning (`[planner] path_tolerance`).
+    pub conditioned_waypoints: usize,
     /// Resampled points.
     pub samples: usize,
     /// m, polyline length.
     pub length_m: f64,
+    /// m, the largest distance from a waypoint of the file to the planned
+    /// (conditioned, resampled) path.
+    pub max_deviation_m: f64,
 }
 
 /// `report.json` `planner`.
