@@ -497,4 +497,76 @@ fn heavy_problems_the_continuation_dead_ends_on_are_walked() {
             "heavy problem {i}: plan.csv force ratio {worst}"
         );
     }
+
+/// RMS (m) over sim.csv of a [`solve`] run in `dir` of the simulated tip's
+/// distance to the polyline `w`.
+fn rms_to_polyline(dir: &tempfile::TempDir, w: &[[f64; 2]]) -> f64 {
+    let text = std::fs::read_to_string(dir.path().join("out").join("sim.csv")).unwrap();
+    let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| h.trim() == n).unwrap();
+    let (ix, iy) = (col("tip_x"), col("tip_y"));
+    let (mut sum, mut n) = (0.0, 0usize);
+    for l in lines {
+        let c: Vec<f64> = l.split(',').map(|v| v.trim().parse().unwrap()).collect();
+        let p = [c[ix], c[iy]];
+        let d = w
+            .windows(2)
+            .map(|s| {
+                let (a, b) = (s[0], s[1]);
+                let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+                let u = (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / (dx * dx + dy * dy))
+                    .clamp(0.0, 1.0);
+                (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
+            })
+            .fold(f64::INFINITY, f64::min);
+        sum += d * d;
+        n += 1;
+    }
+    (sum / n as f64).sqrt()
+}
+
+/// Digitised problems (`generate::digitised`: the path redigitised every
+/// 0.05-0.5 m with 1-10 mm of noise, the certificate on the clean path):
+/// the first 4 certified ones of [`SEED`] solve (exit 0) with the
+/// simulated tip within 0.1 % of the reach (RMS) of the CLEAN path, the
+/// conditioned path within `planner.path_tolerance` of every waypoint, and
+/// the motion within 1.2 times the clean problem's.
+#[test]
+fn digitised_problems_solve_like_the_clean_ones() {
+    let mut failures = Vec::new();
+    let mut found = 0;
+    for i in 0..100 {
+        let p = boomplan::generate::digitised(SEED, i).expect("generator");
+        if !feasible(&p) {
+            continue;
+        }
+        found += 1;
+        let d = p.digitiser.clone().expect("digitised");
+        let (dir, rep) = solve_ok(&p);
+        let (_, clean) = solve_ok(&problem(SEED, i).unwrap());
+        let rms = rms_to_polyline(&dir, &d.clean);
+        let dev = rep["path"]["max_deviation_m"].as_f64().unwrap();
+        let ratio = rep["timing"]["duration_s"].as_f64().unwrap()
+            / clean["timing"]["duration_s"].as_f64().unwrap();
+        let what = format!(
+            "problem {i} (every {:.3} m, {:.1} mm noise)",
+            d.spacing,
+            1e3 * d.sigma
+        );
+        if rms > 1e-3 * p.reach() {
+            failures.push(format!("{what}: RMS to the clean path {rms:.4} m"));
+        }
+        if dev > p.spec.planner.path_tolerance || dev <= 0.0 {
+            failures.push(format!("{what}: conditioned within {dev} m"));
+        }
+        if ratio > 1.2 {
+            failures.push(format!("{what}: motion {ratio:.3} x the clean path's"));
+        }
+        if found == 4 {
+            break;
+        }
+    }
+    assert_eq!(found, 4);
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
