@@ -363,7 +363,7 @@ fn blend_offset(d: f64, theta: f64) -> f64 {
 /// 0 or two waypoints are returned as they are.
 pub fn condition(path: &PathSpec, tolerance: f64) -> PathSpec {
     let n = path.waypoints.len();
-    if !(tolerance > 0.0) || path.t.is_some() || path.phi.is_some() || n < 3 {
+    if tolerance.is_nan() || tolerance <= 0.0 || path.t.is_some() || path.phi.is_some() || n < 3 {
         return path.clone();
     }
     let keep = simplify(&path.waypoints, SIMPLIFY_SHARE * tolerance);
