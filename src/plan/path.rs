@@ -357,7 +357,12 @@ fn blend_offset(d: f64, theta: f64) -> f64 {
 /// the kept polyline, which keeps its first and last waypoint and, of the
 /// others, only those that the shape needs (the corners of the drawn path,
 /// points of a curve that far apart in sagitta); digitiser noise inside the
-/// band goes. [`resample_rounded`] then rounds the small turns left within
+/// band goes. The simplification runs first on the [`smoothed`] waypoints
+/// (its kept vertices then the smoothed points, so an outlier of the noise
+/// does not become a corner), and is taken if every file waypoint is within
+/// the budget [`raw_within`] checks; else it runs on the file's waypoints
+/// as they are: a lone waypoint off the line by more than the budget is
+/// followed, not cut. [`resample_rounded`] then rounds the small turns left within
 /// the rest ([`Rounding::small_turn_m`]). A path with `t`
 /// or `phi` (its timing or poses belong to each waypoint), a `tolerance` of
 /// 0 or two waypoints are returned as they are.
@@ -366,14 +371,173 @@ pub fn condition(path: &PathSpec, tolerance: f64) -> PathSpec {
     if tolerance.is_nan() || tolerance <= 0.0 || path.t.is_some() || path.phi.is_some() || n < 3 {
         return path.clone();
     }
-    let keep = simplify(&path.waypoints, SIMPLIFY_SHARE * tolerance);
+    let eps = SIMPLIFY_SHARE * tolerance;
+    // First on the smoothed waypoints, kept only if every file waypoint is
+    // then within the tolerance's budget; else on the file's own.
+    let smooth = smoothed(
+        &path.waypoints,
+        SMOOTH_HALF_WINDOW * tolerance,
+        SMOOTH_SHARE * tolerance,
+    );
+    let (keep, pts) = simplify_smoothed(&path.waypoints, &smooth, eps, RAW_SHARE * tolerance);
+    let (keep, pts) = if raw_within(&path.waypoints, &pts, &keep, tolerance) {
+        (keep, pts)
+    } else {
+        (simplify(&path.waypoints, eps), path.waypoints.clone())
+    };
     PathSpec {
-        waypoints: keep.iter().map(|&k| path.waypoints[k]).collect(),
+        waypoints: keep.iter().map(|&k| pts[k]).collect(),
         t: None,
         phi: None,
         warnings: path.warnings.clone(),
         lines: keep.iter().map(|&k| path.lines[k]).collect(),
     }
+}
+
+/// Share of `[planner] path_tolerance` a waypoint may move when
+/// [`condition`] smooths the waypoints before simplifying them.
+pub const SMOOTH_SHARE: f64 = 0.4;
+
+/// Half the arc length of the moving average of [`smoothed`], in
+/// `[planner] path_tolerance`s (0.2 m for 0.02 m).
+pub const SMOOTH_HALF_WINDOW: f64 = 10.0;
+
+/// Each interior waypoint moved to the mean of the polyline over the arc
+/// `half` (m) either side of it (less near the ends), but at most `limit`
+/// (m); the first and last stay where they are. The mean is over the
+/// polyline, not its vertices, so the collinear waypoints the reader drops
+/// do not weigh the outliers it keeps. Digitiser noise of a few sigma
+/// leaves the smoothed points within the simplification's band of the
+/// drawn line, so its outliers are not kept as vertices.
+fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
+    let n = w.len();
+    let mut s = vec![0.0; n];
+    for k in 1..n {
+        s[k] = s[k - 1] + (w[k][0] - w[k - 1][0]).hypot(w[k][1] - w[k - 1][1]);
+    }
+    let at = |j: usize, x: f64| {
+        let f = (x - s[j]) / (s[j + 1] - s[j]);
+        [
+            w[j][0] + f * (w[j + 1][0] - w[j][0]),
+            w[j][1] + f * (w[j + 1][1] - w[j][1]),
+        ]
+    };
+    (0..n)
+        .map(|k| {
+            if k == 0 || k + 1 == n {
+                return w[k];
+            }
+            let h = half.min(s[k]).min(s[n - 1] - s[k]);
+            if h <= 0.0 {
+                return w[k];
+            }
+            let (lo, hi) = (s[k] - h, s[k] + h);
+            let (mut ax, mut ay) = (0.0, 0.0);
+            let first = s.partition_point(|&x| x <= lo).saturating_sub(1);
+            for j in first..n - 1 {
+                if s[j] >= hi {
+                    break;
+                }
+                let (a, b) = (lo.max(s[j]), hi.min(s[j + 1]));
+                if b > a {
+                    let m = at(j, 0.5 * (a + b));
+                    ax += (b - a) * m[0];
+                    ay += (b - a) * m[1];
+                }
+            }
+            let (dx, dy) = (ax / (2.0 * h) - w[k][0], ay / (2.0 * h) - w[k][1]);
+            let d = dx.hypot(dy);
+            let f = if d > limit { limit / d } else { 1.0 };
+            [w[k][0] + f * dx, w[k][1] + f * dy]
+        })
+        .collect()
+}
+
+/// Whether every file waypoint `raw[k]` is close enough to the kept
+/// polyline (`pts[keep]`, the segment between the kept points around `k`)
+/// that the rounding of [`resample_rounded`] and its chords keep it within
+/// `tolerance`: at most `tolerance` less a tenth for the chords and less
+/// the larger of the two vertices' rounding offsets (turns up to
+/// [`SMALL_TURN`], [`blend_offset`] over half the shorter adjacent segment,
+/// capped at [`ROUND_SHARE`]; larger turns keep their corner).
+fn raw_within(raw: &[[f64; 2]], pts: &[[f64; 2]], keep: &[usize], tolerance: f64) -> bool {
+    let v: Vec<[f64; 2]> = keep.iter().map(|&k| pts[k]).collect();
+    let offset = |i: usize| {
+        if i == 0 || i + 1 >= v.len() {
+            return 0.0;
+        }
+        let (a, b, c) = (v[i - 1], v[i], v[i + 1]);
+        let (l1, l2) = (
+            (b[0] - a[0]).hypot(b[1] - a[1]),
+            (c[0] - b[0]).hypot(c[1] - b[1]),
+        );
+        if l1 <= 0.0 || l2 <= 0.0 {
+            return ROUND_SHARE * tolerance;
+        }
+        let cos = ((b[0] - a[0]) * (c[0] - b[0]) + (b[1] - a[1]) * (c[1] - b[1])) / (l1 * l2);
+        let theta = cos.clamp(-1.0, 1.0).acos();
+        if theta > SMALL_TURN {
+            0.0
+        } else {
+            blend_offset(0.5 * l1.min(l2), theta).min(ROUND_SHARE * tolerance)
+        }
+    };
+    keep.windows(2).enumerate().all(|(i, seg)| {
+        let budget = 0.9 * tolerance - offset(i).max(offset(i + 1));
+        (seg[0]..=seg[1]).all(|k| segment_distance(raw[k], v[i], v[i + 1]) <= budget)
+    })
+}
+
+/// Share of `[planner] path_tolerance` within which
+/// [`simplify_smoothed`] keeps every file waypoint of the kept polyline.
+pub const RAW_SHARE: f64 = 0.8;
+
+/// Douglas-Peucker on the smoothed points `smooth` (within `eps`) and the
+/// file's `raw` ones (within `raw_eps`) at once: a segment is split at its
+/// farthest smoothed point (kept there) while one is beyond `eps`, else at
+/// its farthest file waypoint (kept where the file has it: a lone outlier
+/// beyond `raw_eps` is followed) while one is beyond `raw_eps`. The kept
+/// indices and the points (smoothed or as filed) at every index.
+fn simplify_smoothed(
+    raw: &[[f64; 2]],
+    smooth: &[[f64; 2]],
+    eps: f64,
+    raw_eps: f64,
+) -> (Vec<usize>, Vec<[f64; 2]>) {
+    let n = raw.len();
+    let mut pts = smooth.to_vec();
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[n - 1] = true;
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let far = |w: &[[f64; 2]]| {
+            (a + 1..b)
+                .map(|k| (k, segment_distance(w[k], pts[a], pts[b])))
+                .fold((a, f64::NEG_INFINITY), |m, x| if x.1 > m.1 { x } else { m })
+        };
+        let (ks, ds) = far(smooth);
+        let split = if ds > eps {
+            Some(ks)
+        } else {
+            let (kr, dr) = far(raw);
+            if dr > raw_eps {
+                pts[kr] = raw[kr];
+                Some(kr)
+            } else {
+                None
+            }
+        };
+        if let Some(k) = split {
+            keep[k] = true;
+            stack.push((k, b));
+            stack.push((a, k));
+        }
+    }
+    ((0..n).filter(|&k| keep[k]).collect(), pts)
 }
 
 /// Douglas-Peucker: the indices of the waypoints kept so that every
@@ -1520,6 +1684,30 @@ mod tests {
         assert!(rs.points.iter().all(|q| (q[1] - 4.5).abs() < 0.009 + 0.02));
         // With 0 tolerance the waypoints are taken as they are.
         assert_eq!(condition(&p, 0.0), p);
+    }
+
+    #[test]
+    fn outliers_of_the_noise_are_not_kept_as_vertices() {
+        // The slab line every 0.1 m with 5 mm noise: outliers of 2-3 sigma
+        // lie beyond the simplification's 10 mm band, the smoothed points
+        // within it (a few kept where one is beyond 16 mm; 35 of about
+        // 120 without the smoothing); the bound holds against every waypoint.
+        for seed in 1..6 {
+            let p = digitised(&[[32.0, 4.5], [18.0, 4.5]], 0.1, 0.005, seed);
+            let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
+            assert!(dev <= 0.02, "seed {seed}: deviation {dev}");
+            assert!(
+                c.waypoints.len() <= 10,
+                "seed {seed}: {} kept of {}",
+                c.waypoints.len(),
+                p.waypoints.len()
+            );
+            assert!(
+                rs.points.len() <= 250,
+                "seed {seed}: {} samples",
+                rs.points.len()
+            );
+        }
     }
 
     #[test]
