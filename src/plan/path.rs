@@ -428,7 +428,11 @@ fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
                 return w[k];
             }
             let h = half.min(s[k]).min(s[n - 1] - s[k]);
-            if h <= 0.0 {
+            let (a, b, c) = (w[k - 1], w[k], w[k + 1]);
+            let cos = ((b[0] - a[0]) * (c[0] - b[0]) + (b[1] - a[1]) * (c[1] - b[1]))
+                / ((s[k] - s[k - 1]) * (s[k + 1] - s[k]));
+            // A corner of the drawn path (a turn above SMALL_TURN) stays.
+            if h <= 0.0 || cos.clamp(-1.0, 1.0).acos() > SMALL_TURN {
                 return w[k];
             }
             let (lo, hi) = (s[k] - h, s[k] + h);
