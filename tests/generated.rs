@@ -497,6 +497,7 @@ fn heavy_problems_the_continuation_dead_ends_on_are_walked() {
             "heavy problem {i}: plan.csv force ratio {worst}"
         );
     }
+}
 
 /// RMS (m) over sim.csv of a [`solve`] run in `dir` of the simulated tip's
 /// distance to the polyline `w`.
