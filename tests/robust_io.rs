@@ -146,8 +146,14 @@ fn jogs_cost_little_and_rounded_corners_plan() {
         std::fs::write(tmp.path().join(name), t).unwrap();
     };
     with("default.toml", "");
-    with("nojog.toml", "jog_blend = 0.0");
-    with("rounded.toml", "jog_blend = 0.0\ncorner_blend = 0.1");
+    // the jog blend alone: no digitiser-noise conditioning (a 2 mm step is
+    // within `path_tolerance`'s default and would be simplified away)
+    with("jog.toml", "path_tolerance = 0.0");
+    with("nojog.toml", "jog_blend = 0.0\npath_tolerance = 0.0");
+    with(
+        "rounded.toml",
+        "jog_blend = 0.0\ncorner_blend = 0.1\npath_tolerance = 0.0",
+    );
     let solve = |boom: &str, name: &str, rows: &str| {
         let out = format!("{name}-{boom}");
         let o = solve_rows(tmp.path(), boom, name, rows, &out);
@@ -173,10 +179,17 @@ fn jogs_cost_little_and_rounded_corners_plan() {
     // (what is left is the planner's choice of poses for the changed path).
     let step = "22,7.5\n18.5,7.5\n18.5,7.502\n15,7.502\n";
     let (t_sharp, _) = solve("nojog.toml", "step2", step);
-    let (t, e) = solve("default.toml", "step2", step);
+    let (t, e) = solve("jog.toml", "step2", step);
     assert!(t < 0.5 * t_sharp, "jog smoothed {t} s vs sharp {t_sharp} s");
     assert!(t < 1.6 * t0, "{t} s vs {t0} s for the clean line");
     assert!(e < 1.5 * e0, "tip error {e} m vs {e0} m");
+    // With the default `path_tolerance` the step is within the tolerance
+    // and the path is the clean line.
+    let (t, _) = solve("default.toml", "step2", step);
+    assert!(
+        (t - t0).abs() <= 0.02 * t0,
+        "{t} s vs {t0} s for the clean line"
+    );
     // Corners rounded one by one: a 20 mm step (each corner can take only
     // half of the 20 mm between them) is planned, not refused.
     let (t, e) = solve(
