@@ -20,6 +20,17 @@ pub const MAX_ROWS: usize = 1_000_000;
 /// run within a few hundred MB.
 pub const MAX_SAMPLES: usize = 200_000;
 
+/// The error of a path whose resampling at `spacing` (m) would exceed
+/// [`MAX_SAMPLES`].
+fn too_many_samples(spacing: f64) -> Error {
+    Error::Usage(format!(
+        "`[planner] resample = {} m` gives more than {MAX_SAMPLES} samples along \
+         the path (the limit, about {} MB for the planner); use a larger spacing",
+        fmt_num(spacing),
+        MAX_SAMPLES * SAMPLE_BYTES / 1_000_000
+    ))
+}
+
 /// Waypoints closer than this (m) to the previous kept one are merged into it
 /// (digitised paths are full of them; a 1 mm segment would make the time law's
 /// grid and the planner's differences ill-posed).
@@ -851,12 +862,7 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
             total += b.parts(spacing) + 1.0;
         }
         if !total.is_finite() || total > MAX_SAMPLES as f64 {
-            return Err(Error::Usage(format!(
-                "`[planner] resample = {} m` gives more than {MAX_SAMPLES} samples along \
-                 the path (the limit, about {} MB for the planner); use a larger spacing",
-                fmt_num(spacing),
-                MAX_SAMPLES * SAMPLE_BYTES / 1_000_000
-            )));
+            return Err(too_many_samples(spacing));
         }
     }
     let total = total as usize;
@@ -1017,12 +1023,7 @@ fn resample_uniform(
     for r in &runs {
         total += parts(r.len, run_spacing(r));
         if !total.is_finite() || total > MAX_SAMPLES as f64 {
-            return Err(Error::Usage(format!(
-                "`[planner] resample = {} m` gives more than {MAX_SAMPLES} samples along \
-                 the path (the limit, about {} MB for the planner); use a larger spacing",
-                fmt_num(spacing),
-                MAX_SAMPLES * SAMPLE_BYTES / 1_000_000
-            )));
+            return Err(too_many_samples(spacing));
         }
     }
     let total = total as usize;
