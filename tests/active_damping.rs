@@ -108,7 +108,11 @@ fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
 /// keeps a damping ratio of at least 0.1 with the term at the gains 1 and 2
 /// (the slow pair of the position loop and the yielding cylinders loses
 /// damping as the gain grows; measured at 255 poses: at least 0.161 / 0.151,
-/// 0.168 without the term).
+/// 0.168 without the term), and every eigenvalue of the closed loop stays
+/// damped (`closed_loop_least`: the lead's flat gain above the low-pass
+/// corner reaches the oil columns and the structure's higher modes; at
+/// these 39 poses the least is 0.0136 / 0.0137, a mode at 33 Hz, 0.0083
+/// without the term, a bending mode at 4-8 Hz).
 #[test]
 fn the_first_mode_stays_damped_over_the_workspace() {
     let d = tempfile::tempdir().unwrap();
@@ -159,6 +163,14 @@ fn the_first_mode_stays_damped_over_the_workspace() {
             };
             held += 1;
             assert!(z >= 0.1, "gain {g} at {alpha}: first mode zeta {z}");
+            let least = &r["closed_loop_least"];
+            let zl = least["damping_ratio"].as_f64().unwrap();
+            assert!(
+                zl >= 0.008,
+                "gain {g} at {alpha}: the closed loop's least damped eigenvalue, {} Hz, \
+                 zeta {zl}",
+                least["frequency_hz"]
+            );
         }
         assert!(held >= 25, "gain {g}: only {held} of 40 poses held");
     }

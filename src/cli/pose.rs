@@ -122,9 +122,17 @@ pub fn table(boom: &str, model: &Model, r: &PoseReport) -> String {
             .map(|m| format!("{:.3} Hz (zeta {:.3})", m.frequency_hz, m.damping_ratio))
             .collect();
         s += &format!("closed loop        {}\n", modes.join(", "));
-        if r.closed_loop.iter().any(|m| m.damping_ratio < 0.0) {
-            s += "  (a negative zeta grows: the closed loop is unstable at this pose)\n";
-        }
+    }
+    if let Some(m) = &r.closed_loop_least {
+        s += &format!(
+            "  least damped     {:.3} Hz (zeta {:.3}) of all its modes and poles\n",
+            m.frequency_hz, m.damping_ratio
+        );
+    }
+    let grows = r.closed_loop.iter().any(|m| m.damping_ratio < 0.0)
+        || r.closed_loop_least.is_some_and(|m| m.damping_ratio < 0.0);
+    if grows {
+        s += "  (a negative zeta grows: the closed loop is unstable at this pose)\n";
     }
     s
 }

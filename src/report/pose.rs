@@ -66,6 +66,11 @@ pub struct PoseReport {
     /// (the file's actuator, gains and pressure feedback;
     /// [`crate::sim::linear`]); empty without cylinders.
     pub closed_loop: Vec<crate::sim::linear::ClosedLoopMode>,
+    /// The least-damped eigenvalue of the whole linearised closed loop (every
+    /// mode and real pole, [`crate::sim::linear::least_damped`]); absent
+    /// where the closed loop is not analysed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub closed_loop_least: Option<crate::sim::linear::ClosedLoopMode>,
     /// Why the closed loop could not be linearised at the pose (e.g. a
     /// seed-actuated loop that is statically unstable there), if so.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -129,12 +134,12 @@ pub fn analyse(
         Some(k) => frequencies(model, &mut ws, &st, &JointCondition::Hydraulic(k)),
         None => vec![],
     };
-    let (closed_loop, closed_loop_error) = if hydraulic.is_empty() {
-        (vec![], None)
+    let (closed_loop, closed_loop_least, closed_loop_error) = if hydraulic.is_empty() {
+        (vec![], None, None)
     } else {
-        match crate::sim::linear::closed_loop_modes(model, act, alpha, sim, 2) {
-            Ok(m) => (m, None),
-            Err(e) => (vec![], Some(e.to_string())),
+        match crate::sim::linear::closed_loop_analysis(model, act, alpha, sim, 2) {
+            Ok((m, least)) => (m, least, None),
+            Err(e) => (vec![], None, Some(e.to_string())),
         }
     };
     Ok(PoseReport {
@@ -153,6 +158,7 @@ pub fn analyse(
             hydraulic,
         },
         closed_loop,
+        closed_loop_least,
         closed_loop_error,
     })
 }

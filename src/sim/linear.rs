@@ -180,6 +180,23 @@ pub fn closed_loop_modes(
     s: &SimSettings,
     count: usize,
 ) -> crate::Result<Vec<ClosedLoopMode>> {
+    Ok(closed_loop_analysis(model, act, alpha, s, count)?.0)
+}
+
+/// [`closed_loop_modes`] and the least-damped eigenvalue of the whole
+/// closed loop ([`least_damped`]: every mode, the oil columns' and the
+/// valves' among them, and the real poles), of `model` driven by `act`
+/// holding `alpha` (rad) with the simulation settings `s`.
+///
+/// # Errors
+/// From [`closed_loop_modes`].
+pub fn closed_loop_analysis(
+    model: &Model,
+    act: &Actuators,
+    alpha: &[f64],
+    s: &SimSettings,
+    count: usize,
+) -> crate::Result<(Vec<ClosedLoopMode>, Option<ClosedLoopMode>)> {
     let (a, _) = jacobians(model, act, alpha, s, &[FD_STEP, 10.0 * FD_STEP])?;
     let modes = modes_of(&a[0], count);
     // the same with a ten times coarser step: where a valve edge or a
@@ -204,7 +221,27 @@ pub fn closed_loop_modes(
             first(&check)
         )));
     }
-    Ok(modes)
+    Ok((modes, least_damped(&a[0])))
+}
+
+/// The least-damped eigenvalue `lambda` of `a` (from the balanced `a`) as a
+/// mode: `|lambda| / 2 pi` and `-Re(lambda) / |lambda|`, over every
+/// eigenvalue but the neutral directions (`|lambda| <` [`NEUTRAL`]): the
+/// vibration modes of [`closed_loop_modes`], the oil columns' and the
+/// valves' modes above them, the overdamped pairs and the real poles (a
+/// real pole has `zeta = 1`, or `-1` when it grows). A negative `zeta`: the
+/// closed loop is unstable. `None` when every eigenvalue is neutral.
+pub fn least_damped(a: &DMatrix<f64>) -> Option<ClosedLoopMode> {
+    balance(a)
+        .0
+        .complex_eigenvalues()
+        .iter()
+        .filter(|l| l.im >= 0.0 && l.norm() > NEUTRAL && l.re.is_finite())
+        .map(|l| ClosedLoopMode {
+            frequency_hz: l.norm() / std::f64::consts::TAU,
+            damping_ratio: -l.re / l.norm(),
+        })
+        .min_by(|p, q| p.damping_ratio.total_cmp(&q.damping_ratio))
 }
 
 /// The modes of the two difference steps must agree this well (relative
@@ -545,4 +582,48 @@ mod tests {
 
     /// The active damping gain of the test above.
     const TEST_GAIN: f64 = 0.5;
+
+    /// A block-diagonal `A` (rows scaled by 1e7 against the others, as the
+    /// pressures are, and mixed by a similarity) with a slow well-damped
+    /// pair (0.4 Hz, zeta 0.3), a fast pair that grows (40 Hz, zeta -0.01,
+    /// above the first two modes where `closed_loop_modes` looks), a real
+    /// pole and a neutral direction: `least_damped` finds the fast pair, and
+    /// with it damped at 0.05 instead the slow pair's 0.3 loses to it; a
+    /// growing real pole reads as `zeta = -1`.
+    #[test]
+    fn the_least_damped_eigenvalue_is_found_among_all_of_them() {
+        let pair = |f: f64, z: f64| {
+            let w = std::f64::consts::TAU * f;
+            [[0.0, 1.0], [-w * w, -2.0 * z * w]]
+        };
+        let build = |fast_zeta: f64, real: f64| {
+            let mut a = DMatrix::<f64>::zeros(6, 6);
+            for (o, p) in [(0, pair(0.4, 0.3)), (2, pair(40.0, fast_zeta))] {
+                for i in 0..2 {
+                    for j in 0..2 {
+                        a[(o + i, o + j)] = p[i][j];
+                    }
+                }
+            }
+            a[(4, 4)] = real;
+            a[(5, 5)] = -1e-3;
+            // a similarity: scale states 2 and 3 (the "pressures") by 1e7
+            // and shear state 0 into state 4
+            let mut t = DMatrix::<f64>::identity(6, 6);
+            t[(2, 2)] = 1e7;
+            t[(3, 3)] = 1e7;
+            t[(4, 0)] = 0.5;
+            let ti = t.clone().try_inverse().unwrap();
+            &t * a * ti
+        };
+        let m = least_damped(&build(-0.01, -3.0)).unwrap();
+        assert!((m.frequency_hz - 40.0).abs() < 0.01, "{m:?}");
+        assert!((m.damping_ratio + 0.01).abs() < 1e-4, "{m:?}");
+        let m = least_damped(&build(0.05, -3.0)).unwrap();
+        assert!((m.frequency_hz - 40.0).abs() < 0.01, "{m:?}");
+        assert!((m.damping_ratio - 0.05).abs() < 1e-4, "{m:?}");
+        let m = least_damped(&build(0.5, 2.0)).unwrap();
+        assert!((m.damping_ratio + 1.0).abs() < 1e-9, "{m:?}");
+        assert!((m.frequency_hz - 2.0 / std::f64::consts::TAU).abs() < 1e-6);
+    }
 }
