@@ -555,19 +555,97 @@ pub fn forward(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], tau: &[
     solve_accelerations(model, ws, z, zd, tau)
 }
 
-/// Energies `(T, U_elastic, U_gravity)` in J at `(z, z')`; `T = 1/2 z'^T M z'`.
-pub fn energies(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64]) -> (f64, f64, f64) {
-    evaluate(model, ws, z, zd, Parts::All);
-    let nd = model.ndof;
+/// Energies `(T, U_elastic, U_gravity)` in J at `(z, z')`; `T = 1/2 z'^T M z'`
+/// ([`kinetic_energy_of`], without assembling `M`; `ws` is not touched).
+pub fn energies(model: &Model, _ws: &mut Workspace, z: &[f64], zd: &[f64]) -> (f64, f64, f64) {
+    (
+        kinetic_energy_of(model, z, zd),
+        elastic_energy(model, z),
+        gravity_energy(model, z),
+    )
+}
+
+/// `T = 1/2 z'^T M(z) z'` (J) link by link: with the link-frame velocity
+/// coordinates `u = [A^T o'; theta'; q']` (module doc, `R' = A L_P u`),
+/// `T = 1/2 sum_links u^T Ml u`, the same quadrature as `M`. The origin
+/// velocity follows the chain as its Jacobian does in [`assemble`],
+/// `o'_i+1 = o'_i + A_i (B r_i(l) theta_i' + dr_i/dq(l) q_i')`: `O(n m^4)`
+/// instead of the `O(n N^2)` of the assembly and the product.
+pub fn kinetic_energy_of(model: &Model, z: &[f64], zd: &[f64]) -> f64 {
+    let paper = model.kinematics == BeamKinematics::Paper;
+    let (mut theta, mut thd) = (0.0, 0.0);
+    let mut od = [0.0f64; 2];
     let mut t = 0.0;
-    for r in 0..nd {
-        let mut s = 0.0;
-        for k in 0..nd {
-            s += ws.mass[r * nd + k] * zd[k];
-        }
-        t += 0.5 * zd[r] * s;
+    for l in &model.links {
+        t += match l.modes {
+            0 => link_kinetic::<0>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            1 => link_kinetic::<1>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            2 => link_kinetic::<2>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            3 => link_kinetic::<3>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            4 => link_kinetic::<4>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            5 => link_kinetic::<5>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            6 => link_kinetic::<6>(l, paper, z, zd, &mut theta, &mut thd, &mut od),
+            m => unreachable!("{m} modes: at most MAX_MODES (model validation)"),
+        };
     }
-    (t, elastic_energy(model, z), gravity_energy(model, z))
+    t
+}
+
+/// One link of [`kinetic_energy_of`]: its `1/2 u^T Ml u`, and the frame
+/// angle, its rate and the origin velocity carried to the next joint.
+#[inline]
+fn link_kinetic<const M: usize>(
+    l: &LinkModel,
+    paper: bool,
+    z: &[f64],
+    zd: &[f64],
+    theta: &mut f64,
+    thd: &mut f64,
+    od: &mut [f64; 2],
+) -> f64 {
+    let off = l.offset;
+    let (c3, ci) = (off + 1, off + 1 + M);
+    *theta += z[off];
+    *thd += zd[off];
+    let (s, c) = theta.sin_cos();
+    let (q, qd) = (&z[c3..ci], &zd[c3..ci]);
+    let mut ml = [0.0f64; W * W];
+    let mut dv = [0.0f64; W];
+    link_terms::<M>(&l.integrals, q, qd, *thd, &mut ml, &mut dv);
+    let mut u = [0.0f64; W];
+    // A^T o'
+    u[0] = c * od[0] + s * od[1];
+    u[1] = -s * od[0] + c * od[1];
+    u[2] = *thd;
+    u[3..3 + M].copy_from_slice(qd);
+    let nw = 3 + M;
+    let mut e = 0.0;
+    for a in 0..nw {
+        let mut r = 0.0;
+        for b in 0..nw {
+            r += ml[a * W + b] * u[b];
+        }
+        e += u[a] * r;
+    }
+    // the next frame's origin velocity: o' + A (B rt theta' + dr/dq(l) q')
+    let (rt, gqt) = if paper {
+        ([l.length, 0.0], [0.0; MAX_MODES])
+    } else {
+        local_position(&l.tip, q, M)
+    };
+    let mut vl = [-rt[1] * *thd, rt[0] * *thd];
+    if !paper {
+        for a in 0..M {
+            vl[0] -= gqt[a] * qd[a];
+            vl[1] += l.tip.phi[a] * qd[a];
+            *theta += l.tip_slope[a] * q[a];
+            *thd += l.tip_slope[a] * qd[a];
+        }
+    }
+    let vw = rotate(c, s, vl);
+    od[0] += vw[0];
+    od[1] += vw[1];
+    0.5 * e
 }
 
 /// `U_e = 1/2 sum_i q_i^T K_i q_i` (J).
@@ -944,6 +1022,45 @@ mod tests {
                         let ue = gravity_energy(&model, &z);
                         let scale = model.characteristic_energy();
                         assert!((ue - ug).abs() <= 1e-13 * scale, "{what}: U_g {ue} vs {ug}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The link-by-link kinetic energy equals `1/2 z'^T M z'` of the
+    /// assembled mass matrix, every kinematics and mode mix, with a
+    /// rotating base link so the origin velocities are not zero.
+    #[test]
+    fn kinetic_energy_matches_the_mass_matrix() {
+        let mut rng = Lcg(777);
+        for kin in ["inextensible", "linear", "paper"] {
+            for m in 0..=MAX_MODES {
+                for modes in [[m, m, m], [m, (m + 3) % 7, (m + 5) % 7]] {
+                    let model = model(kin, modes);
+                    let nd = model.ndof;
+                    let mut ws = Workspace::new(&model);
+                    for _ in 0..4 {
+                        let z: Vec<f64> = (0..nd)
+                            .map(|k| {
+                                let r = rng.next();
+                                if model.is_joint(k) { 2.0 * r } else { 0.25 * r }
+                            })
+                            .collect();
+                        let zd: Vec<f64> = (0..nd).map(|_| 1.5 * rng.next()).collect();
+                        evaluate(&model, &mut ws, &z, &zd, Parts::All);
+                        let mut t_ref = 0.0;
+                        for r in 0..nd {
+                            for k in 0..nd {
+                                t_ref += 0.5 * zd[r] * ws.mass[r * nd + k] * zd[k];
+                            }
+                        }
+                        let t = kinetic_energy_of(&model, &z, &zd);
+                        assert!(t_ref > 0.0);
+                        assert!(
+                            (t - t_ref).abs() <= 1e-12 * t_ref,
+                            "{kin} modes {modes:?}: T {t} vs {t_ref}"
+                        );
                     }
                 }
             }
