@@ -6,11 +6,13 @@
 //!   boom's sections;
 //! * `gravity/5x2`: the gravity-only `evaluate(.., Parts::Gravity)` used by
 //!   statics;
+//! * `energies/5x2`: `dynamics::energies` (kinetic link by link, elastic,
+//!   gravity), what every simulated output sample computes;
 //! * `scaling/<links>x<modes>`: `forward` for 1, 2, 3, 5, 8 and 12 links at
 //!   2 and 4 modes (cost against the number of coordinates).
 
 use boomplan::config::default_boom;
-use boomplan::model::dynamics::{Parts, evaluate, forward};
+use boomplan::model::dynamics::{Parts, energies, evaluate, forward};
 use boomplan::model::{Model, Workspace};
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
@@ -41,6 +43,11 @@ fn bench_forward(c: &mut Criterion) {
     let (z, zd, _) = state(&model);
     g.bench_function("5x2", |b| {
         b.iter(|| evaluate(&model, &mut ws, black_box(&z), &zd, Parts::Gravity))
+    });
+    g.finish();
+    let mut g = c.benchmark_group("energies");
+    g.bench_function("5x2", |b| {
+        b.iter(|| energies(&model, &mut ws, black_box(&z), black_box(&zd)))
     });
     g.finish();
 }
