@@ -553,17 +553,22 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
             ctx.ymin
         ));
     }
+    // with `phi` given the projection trades the tip against the last
+    // link's angle: both misses are the certificate
+    let stays = match b.phi_residual {
+        Some(e) => format!(
+            "the tip stays {:.4} m from the point and the last link {:.4} rad from phi",
+            b.residual, e
+        ),
+        None => format!("the tip stays {:.4} m from the point", b.residual),
+    };
     if parts.is_empty() {
-        format!(
-            "out of reach{reach_note} (the tip stays {:.4} m from the point)",
-            b.residual
-        )
+        format!("out of reach{reach_note} ({stays})")
     } else {
         format!(
-            "{} bind{} (the tip stays {:.4} m from the point)",
+            "{} bind{} ({stays})",
             parts.join(", "),
             if parts.len() == 1 { "s" } else { "" },
-            b.residual
         )
     }
 }

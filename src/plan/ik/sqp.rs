@@ -44,6 +44,9 @@ pub(crate) struct Binding {
     pub clearance: Vec<usize>,
     /// m, remaining distance from the path.
     pub residual: f64,
+    /// rad, remaining `|theta_n - phi|` where the target gives `phi`
+    /// (the tip distance alone does not say how far the pose is off).
+    pub phi_residual: Option<f64>,
     /// Statics failure text, if that is what stopped it.
     pub statics: Option<String>,
 }
@@ -191,6 +194,7 @@ pub(crate) fn project_to(
         let (rx, ry, rphi) = residual(&s.ev, t);
         let rr = rx.hypot(ry);
         bind.residual = rr;
+        bind.phi_residual = t.phi.map(|_| rphi.abs());
         bind.clearance.clear();
         // rows
         let mut nr = 0;
@@ -314,6 +318,7 @@ pub(crate) fn project_to(
     }
     let (rx, ry, rphi) = residual(&s.ev, t);
     bind.residual = rx.hypot(ry);
+    bind.phi_residual = t.phi.map(|_| rphi.abs());
     if bind.residual < tol && rphi.abs() < tol_phi {
         Ok(())
     } else {
