@@ -58,3 +58,85 @@ fn phi_out_of_reach_refusal_names_the_angle_miss() {
         "tip {tip} m, phi miss {phi:?} rad: {err}"
     );
 }
+
+/// The peak-to-peak of column `name` of `csv` over rows with `t >= from`.
+fn peak_to_peak(csv: &str, name: &str, from: f64) -> f64 {
+    let t = common::csv_column(csv, "t");
+    let v = common::csv_column(csv, name);
+    let w: Vec<f64> = t
+        .iter()
+        .zip(&v)
+        .filter(|(t, _)| **t >= from)
+        .map(|(_, v)| *v)
+        .collect();
+    w.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - w.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
+/// An aerial platform whose jib cylinder (small bore, heavy basket, high
+/// gain) limit-cycles: the simulated spool keeps swinging through the settle
+/// window, and `pose` at the rest pose warns that the closed loop is unstable
+/// (its least-damped mode grows) though its first two modes are damped.
+#[test]
+fn pose_warns_of_an_unstable_closed_loop_mode_above_the_first_two() {
+    let tmp = tempfile::TempDir::new().unwrap();
+    let path = tmp.path().join("path.csv");
+    std::fs::write(&path, "x,y\n13.32,6.44\n13.82,6.44\n").unwrap();
+    let boom = fixture("aerial3.toml");
+    let out = tmp.path().join("out");
+    let run = Command::new(common::bin())
+        .arg("solve")
+        .arg(&path)
+        .arg("--boom")
+        .arg(&boom)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&run.stderr);
+    assert!(matches!(run.status.code(), Some(0 | 1)), "{err}");
+    let sim = std::fs::read_to_string(out.join("sim.csv")).unwrap();
+    let t = common::csv_column(&sim, "t");
+    let end = *t.last().unwrap();
+    // the ringing the warning is about: the jib's spool swings by more than
+    // 0.2 (of -1..1) over the last 3 s of the settle window, at rest
+    let swing = peak_to_peak(&sim, "u_3", end - 3.0);
+    assert!(
+        swing > 0.2,
+        "u_3 swings {swing} at rest: no limit cycle to warn of"
+    );
+    let a: Vec<String> = (1..=3)
+        .map(|i| {
+            format!(
+                "{}",
+                common::csv_column(&sim, &format!("alpha_{i}"))
+                    .last()
+                    .unwrap()
+            )
+        })
+        .collect();
+    let pose = Command::new(common::bin())
+        .args(["pose", "--json", "--boom"])
+        .arg(&boom)
+        .arg("--alpha")
+        .arg(a.join(","))
+        .output()
+        .unwrap();
+    assert_eq!(pose.status.code(), Some(0));
+    let j: serde_json::Value = serde_json::from_slice(&pose.stdout).unwrap();
+    let listed = j["closed_loop"].as_array().unwrap();
+    assert!(
+        listed
+            .iter()
+            .all(|m| m["damping_ratio"].as_f64().unwrap() > 0.0),
+        "the first two modes are damped here: {listed:?}"
+    );
+    let least = j["closed_loop_least"]["damping_ratio"].as_f64().unwrap();
+    assert!(least < 0.0, "the least-damped mode grows here: {least}");
+    let warned = j["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|w| w.as_str().unwrap().contains("unstable"));
+    assert!(warned, "no instability warning: {}", j["warnings"]);
+}

@@ -27,7 +27,23 @@ pub fn run(a: &PoseArgs) -> crate::Result<()> {
     let model = Model::new(&spec)?;
     let act = Actuators::from_spec(&spec)?;
     let r = analyse(&model, &act, &SimSettings::from_spec(&spec), &alpha)?;
-    let warnings = super::outside_limits(&spec, &alpha, 0.0);
+    let mut warnings = super::outside_limits(&spec, &alpha, 0.0);
+    // a growing mode anywhere in the loop, the first two listed or higher
+    // (a small cylinder under a heavy tip mass with a high kp rings at its
+    // oil-column frequency while the first two are damped)
+    if let Some(m) = r
+        .closed_loop
+        .iter()
+        .chain(&r.closed_loop_least)
+        .filter(|m| m.damping_ratio < 0.0)
+        .min_by(|a, b| a.damping_ratio.total_cmp(&b.damping_ratio))
+    {
+        warnings.push(format!(
+            "the linearised closed loop is unstable at this pose: {:.3} Hz (zeta {:.3}) grows \
+             (lower [links.control] kp / kd of the joint that rings)",
+            m.frequency_hz, m.damping_ratio
+        ));
+    }
     for w in &warnings {
         eprintln!("warning: {w}");
     }
