@@ -238,6 +238,39 @@ fn swap_place(dir: &Path) -> Option<(&Path, &std::ffi::OsStr)> {
     meta.is_dir().then_some((parent_of(dir), name))
 }
 
+/// Check that files can be created in `dir`, leaving nothing behind even
+/// when the run is killed at that moment: an unnamed `O_TMPFILE` file in
+/// `dir` (gone when closed), or on a file system without `O_TMPFILE` a
+/// named probe `.write-probe.tmp-<pid>-<n>` created and removed (a killed
+/// run's probe is a leftover the next run removes).
+fn probe_writable(dir: &Path) -> Result<()> {
+    use rustix::fs::{Mode, OFlags};
+    let cannot = |e: &dyn std::fmt::Display| {
+        Error::io(dir, format!("cannot write in the output folder: {e}"))
+    };
+    match rustix::fs::open(
+        dir,
+        OFlags::WRONLY | OFlags::TMPFILE | OFlags::CLOEXEC,
+        Mode::from_raw_mode(0o600),
+    ) {
+        Ok(_) => return Ok(()),
+        // no O_TMPFILE on this file system (or kernel): the named probe
+        Err(e)
+            if e == rustix::io::Errno::OPNOTSUPP
+                || e == rustix::io::Errno::ISDIR
+                || e == rustix::io::Errno::INVAL => {}
+        Err(e) => return Err(cannot(&std::io::Error::from(e))),
+    }
+    let probe = temp_path(&dir.join("write-probe"))?;
+    OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| cannot(&e))?;
+    let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
 impl OutputDir {
     /// Create the folder `dir` (and its parents) if needed, check that files
     /// can be written in it, lock it, and remove what a killed run left
@@ -248,13 +281,7 @@ impl OutputDir {
         }
         fs::create_dir_all(dir)
             .map_err(|e| Error::io(dir, format!("cannot create the output folder: {e}")))?;
-        let probe = temp_path(&dir.join("write-probe"))?;
-        OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&probe)
-            .map_err(|e| Error::io(dir, format!("cannot write in the output folder: {e}")))?;
-        let _ = fs::remove_file(&probe);
+        probe_writable(dir)?;
         let lock = lock_dir(dir)?;
         // Under the lock no other run is writing here: an unfinished commit
         // is rolled back, then temporary files (and backups) and sibling
