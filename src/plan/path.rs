@@ -373,7 +373,8 @@ fn blend_offset(d: f64, theta: f64) -> f64 {
 /// does not become a corner), and is taken if every file waypoint is within
 /// the budget [`raw_within`] checks; else it runs on the file's waypoints
 /// as they are: a lone waypoint off the line by more than the budget is
-/// followed, not cut. [`resample_rounded`] then rounds the small turns left within
+/// followed (far enough to bring it within the simplification's share),
+/// not cut. [`resample_rounded`] then rounds the small turns left within
 /// the rest ([`Rounding::small_turn_m`]). A path with `t`
 /// or `phi` (its timing or poses belong to each waypoint), a `tolerance` of
 /// 0 or two waypoints are returned as they are.
@@ -413,19 +414,34 @@ pub const SMOOTH_SHARE: f64 = 0.4;
 /// `[planner] path_tolerance`s (0.2 m for 0.02 m).
 pub const SMOOTH_HALF_WINDOW: f64 = 10.0;
 
-/// Each interior waypoint moved to the mean of the polyline over the arc
-/// `half` (m) either side of it (less near the ends), but at most `limit`
-/// (m); the first and last stay where they are. The mean is over the
-/// polyline, not its vertices, so the collinear waypoints the reader drops
-/// do not weigh the outliers it keeps. Digitiser noise of a few sigma
-/// leaves the smoothed points within the simplification's band of the
-/// drawn line, so its outliers are not kept as vertices.
+/// Each interior waypoint moved onto the least-squares line of the
+/// polyline over the arc `half` (m) either side of it (the window shifted,
+/// not shrunk, near the ends, where it holds the first or last `2 half`),
+/// but by at most `limit` (m); the first and last stay where they are, and
+/// so does a waypoint at a corner of the drawn path: where the chords of
+/// the polyline over `half` of arc before and after it turn by more than
+/// [`SMALL_TURN`] (not judged within `half / 2` of an end, where a chord is
+/// too short to tell noise from a turn). The chords, not the waypoint's
+/// own turn, judge the corner: waypoints digitised about as far apart as
+/// the noise turn by tens of degrees each, while a chord `half` long turns
+/// by about `sigma / half` (under 2 deg for 5 mm over 0.2 m) on a line and
+/// by the drawn turn at a corner. The fit is over the polyline, not its
+/// vertices, so the collinear waypoints the reader drops do not weigh the
+/// outliers it keeps, and a waypoint moves across the line only, not along
+/// it. Digitiser noise of a few sigma leaves the smoothed points within the
+/// simplification's band of the drawn line, so its outliers are not kept as
+/// vertices. The polyline's moments are summed once, so each waypoint
+/// costs `O(log n)`.
 fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
     let n = w.len();
     let mut s = vec![0.0; n];
     for k in 1..n {
         s[k] = s[k - 1] + (w[k][0] - w[k - 1][0]).hypot(w[k][1] - w[k - 1][1]);
     }
+    let total = s[n - 1];
+    // Coordinates from the first waypoint (the moments' sums stay small).
+    let o = w[0];
+    let rel = |p: [f64; 2]| [p[0] - o[0], p[1] - o[1]];
     let at = |j: usize, x: f64| {
         let f = (x - s[j]) / (s[j + 1] - s[j]);
         [
@@ -433,34 +449,69 @@ fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
             w[j][1] + f * (w[j + 1][1] - w[j][1]),
         ]
     };
+    // The polyline's point at arc length `x` (clamped to its ends) and the
+    // segment it lies on.
+    let locate = |x: f64| {
+        let j = s.partition_point(|&v| v <= x).clamp(1, n - 1) - 1;
+        (j, at(j, x.clamp(0.0, total)))
+    };
+    // Moments `[l, int x, int y, int x^2, int xy, int y^2]` (ds) of the
+    // straight piece from `p` to `q`, `l` long.
+    let moments = |p: [f64; 2], q: [f64; 2], l: f64| {
+        let (p, q) = (rel(p), rel(q));
+        [
+            l,
+            0.5 * l * (p[0] + q[0]),
+            0.5 * l * (p[1] + q[1]),
+            l / 3.0 * (p[0] * p[0] + p[0] * q[0] + q[0] * q[0]),
+            l / 6.0 * (2.0 * p[0] * p[1] + p[0] * q[1] + q[0] * p[1] + 2.0 * q[0] * q[1]),
+            l / 3.0 * (p[1] * p[1] + p[1] * q[1] + q[1] * q[1]),
+        ]
+    };
+    // cum[j]: the moments of the polyline up to waypoint j.
+    let mut cum = vec![[0.0; 6]; n];
+    for j in 1..n {
+        let m = moments(w[j - 1], w[j], s[j] - s[j - 1]);
+        cum[j] = std::array::from_fn(|i| cum[j - 1][i] + m[i]);
+    }
+    let upto = |x: f64| {
+        let (j, p) = locate(x);
+        let m = moments(w[j], p, x - s[j]);
+        std::array::from_fn::<f64, 6, _>(|i| cum[j][i] + m[i])
+    };
+    let h = half.min(0.5 * total);
     (0..n)
         .map(|k| {
-            if k == 0 || k + 1 == n {
+            if h <= 0.0 {
                 return w[k];
             }
-            let h = half.min(s[k]).min(s[n - 1] - s[k]);
-            let (a, b, c) = (w[k - 1], w[k], w[k + 1]);
-            let cos = ((b[0] - a[0]) * (c[0] - b[0]) + (b[1] - a[1]) * (c[1] - b[1]))
-                / ((s[k] - s[k - 1]) * (s[k + 1] - s[k]));
-            // A corner of the drawn path (a turn above SMALL_TURN) stays.
-            if h <= 0.0 || cos.clamp(-1.0, 1.0).acos() > SMALL_TURN {
-                return w[k];
-            }
-            let (lo, hi) = (s[k] - h, s[k] + h);
-            let (mut ax, mut ay) = (0.0, 0.0);
-            let first = s.partition_point(|&x| x <= lo).saturating_sub(1);
-            for j in first..n - 1 {
-                if s[j] >= hi {
-                    break;
-                }
-                let (a, b) = (lo.max(s[j]), hi.min(s[j + 1]));
-                if b > a {
-                    let m = at(j, 0.5 * (a + b));
-                    ax += (b - a) * m[0];
-                    ay += (b - a) * m[1];
+            // A corner of the drawn path (its chords over `half` turn by
+            // more than SMALL_TURN) stays.
+            if k > 0 && k + 1 < n && s[k].min(total - s[k]) >= 0.5 * half {
+                let (a, b, c) = (locate(s[k] - half).1, w[k], locate(s[k] + half).1);
+                let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - b[0], c[1] - b[1]]);
+                let turn = (u[0] * v[1] - u[1] * v[0])
+                    .atan2(u[0] * v[0] + u[1] * v[1])
+                    .abs();
+                if turn > SMALL_TURN {
+                    return w[k];
                 }
             }
-            let (dx, dy) = (ax / (2.0 * h) - w[k][0], ay / (2.0 * h) - w[k][1]);
+            let lo = (s[k] - h).clamp(0.0, total - 2.0 * h);
+            let (m0, m1) = (upto(lo), upto(lo + 2.0 * h));
+            let m: [f64; 6] = std::array::from_fn(|i| m1[i] - m0[i]);
+            let (mx, my) = (m[1] / m[0], m[2] / m[0]);
+            let (sxx, sxy, syy) = (
+                m[3] / m[0] - mx * mx,
+                m[4] / m[0] - mx * my,
+                m[5] / m[0] - my * my,
+            );
+            // The fitted line: through the mean along the principal axis.
+            let ang = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+            let (ux, uy) = (ang.cos(), ang.sin());
+            let p = rel(w[k]);
+            let along = (p[0] - mx) * ux + (p[1] - my) * uy;
+            let (dx, dy) = (mx + along * ux - p[0], my + along * uy - p[1]);
             let d = dx.hypot(dy);
             let f = if d > limit { limit / d } else { 1.0 };
             [w[k][0] + f * dx, w[k][1] + f * dy]
@@ -510,9 +561,13 @@ pub const RAW_SHARE: f64 = 0.8;
 /// Douglas-Peucker on the smoothed points `smooth` (within `eps`) and the
 /// file's `raw` ones (within `raw_eps`) at once: a segment is split at its
 /// farthest smoothed point (kept there) while one is beyond `eps`, else at
-/// its farthest file waypoint (kept where the file has it: a lone outlier
-/// beyond `raw_eps` is followed) while one is beyond `raw_eps`. The kept
-/// indices and the points (smoothed or as filed) at every index.
+/// its farthest file waypoint while one is beyond `raw_eps`: a lone outlier
+/// is followed just far enough, its vertex kept `eps` from it on the way to
+/// its smoothed point (at the smoothed point if that is nearer), so the
+/// outlier is within `eps` of the path without the spike to it (at dense
+/// waypoints a turn of tens of degrees) that following it all the way
+/// would draw. The kept indices and the points (smoothed, or so moved) at
+/// every index.
 fn simplify_smoothed(
     raw: &[[f64; 2]],
     smooth: &[[f64; 2]],
@@ -540,7 +595,10 @@ fn simplify_smoothed(
         } else {
             let (kr, dr) = far(raw);
             if dr > raw_eps {
-                pts[kr] = raw[kr];
+                let (r, m) = (raw[kr], smooth[kr]);
+                let d = (m[0] - r[0]).hypot(m[1] - r[1]);
+                let f = if d > eps { eps / d } else { 1.0 };
+                pts[kr] = [r[0] + f * (m[0] - r[0]), r[1] + f * (m[1] - r[1])];
                 Some(kr)
             } else {
                 None
