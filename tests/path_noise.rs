@@ -7,29 +7,20 @@ mod common;
 
 use std::process::Command;
 
-/// The noisy line as path.csv text (splitmix64, Box-Muller; seeded).
+use rand::SeedableRng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
+
+/// The noisy line as path.csv text (seeded gaussian noise on x and y).
 fn noisy_line(sp: f64, sigma: f64, seed: u64) -> String {
-    let mut state = seed;
-    let mut uniform = || {
-        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut gauss = || {
-        let (u1, u2) = (uniform().max(1e-300), uniform());
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    };
+    let mut rng = StdRng::seed_from_u64(seed);
+    let normal = Normal::new(0.0, sigma).unwrap();
+    let mut gauss = || normal.sample(&mut rng);
     let n = (14.0 / sp).round() as usize;
     let mut s = String::from("x,y\n");
     for k in 0..=n {
         let x = 32.0 - 14.0 * k as f64 / n as f64;
-        s.push_str(&format!(
-            "{:.5},{:.5}\n",
-            x + sigma * gauss(),
-            4.5 + sigma * gauss()
-        ));
+        s.push_str(&format!("{:.5},{:.5}\n", x + gauss(), 4.5 + gauss()));
     }
     s
 }
@@ -72,6 +63,7 @@ fn a_digitised_slab_line_moves_like_the_clean_one() {
         dur(&clean)
     );
     let dev = noisy["path"]["max_deviation_m"].as_f64().unwrap();
+    eprintln!("DBG a_digitised {} {}", dur(&noisy), noisy["path"]);
     assert!(dev > 0.0 && dev <= 0.02, "deviation {dev}");
     // Of the 71 rows (some within 1 mm of a chord and dropped on reading)
     // a handful are kept.
@@ -87,4 +79,33 @@ fn a_digitised_slab_line_moves_like_the_clean_one() {
     assert!(noisy_out.contains("within 0.0"), "{noisy_out}");
     assert!(!clean_out.contains("conditioned to"), "{clean_out}");
     assert_eq!(clean["path"]["max_deviation_m"].as_f64(), Some(0.0));
+}
+
+#[test]
+fn waypoints_about_as_far_apart_as_the_noise_move_like_the_clean_line() {
+    // Every 0.02 m with 5 mm noise and every 0.01 m with 3 mm: nearly every
+    // waypoint turns by more than 30 deg (judged waypoint by waypoint they
+    // were corners: 141.6 s and 60.1 s of motion for the clean 16.6 s).
+    let dir = tempfile::tempdir().unwrap();
+    let (clean, _) = solve(dir.path(), "clean", "x,y\n32,4.5\n18,4.5\n");
+    let dur = |r: &serde_json::Value| r["timing"]["duration_s"].as_f64().unwrap();
+    for (name, sp, sigma, seed) in [("sp20", 0.02, 0.005, 5), ("sp10", 0.01, 0.003, 6)] {
+        let (noisy, _) = solve(dir.path(), name, &noisy_line(sp, sigma, seed));
+        eprintln!("DBG {name} {} {}", dur(&noisy), noisy["path"]);
+        assert!(
+            dur(&noisy) <= 1.2 * dur(&clean),
+            "{name}: noisy {} s, clean {} s",
+            dur(&noisy),
+            dur(&clean)
+        );
+        let dev = noisy["path"]["max_deviation_m"].as_f64().unwrap();
+        assert!(dev > 2.0 * sigma && dev <= 0.02, "{name}: deviation {dev}");
+        let n = |k: &str| noisy["path"][k].as_u64().unwrap();
+        assert!(
+            n("waypoints") > 500 && n("conditioned_waypoints") <= 20,
+            "{name}: {}",
+            noisy["path"]
+        );
+        assert!(noisy["check"]["passed"].as_bool().unwrap(), "{name}");
+    }
 }

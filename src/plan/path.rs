@@ -1659,21 +1659,13 @@ mod tests {
     }
 
     /// A seeded digitised polyline: points every `sp` m along `w`, each
-    /// moved by gaussian noise of `sigma` m in x and y (splitmix64 and
-    /// Box-Muller).
+    /// moved by gaussian noise of `sigma` m in x and y.
     fn digitised(w: &[[f64; 2]], sp: f64, sigma: f64, seed: u64) -> PathSpec {
-        let mut state = seed;
-        let mut uniform = || {
-            state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        };
-        let mut gauss = || {
-            let (u1, u2) = (uniform().max(1e-300), uniform());
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-        };
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let mut gauss = || normal.sample(&mut rng);
         let mut pts = vec![];
         for (k, seg) in w.windows(2).enumerate() {
             let (a, b) = (seg[0], seg[1]);
@@ -1729,7 +1721,7 @@ mod tests {
         let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
         assert!(dev <= 0.02, "deviation {dev}");
         // Noise of 3 mm inside a 10 mm band: two or a few waypoints.
-        assert!(c.waypoints.len() <= 10, "{} kept", c.waypoints.len());
+        assert!(c.waypoints.len() <= 4, "{} kept", c.waypoints.len());
         // Samples equally spaced (within 1 %), and no sample chord turns
         // by more than 3 deg (the noisy polyline's turns by 5-10 deg): a
         // line, not a zigzag.
@@ -1760,13 +1752,13 @@ mod tests {
             let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
             assert!(dev <= 0.02, "seed {seed}: deviation {dev}");
             assert!(
-                c.waypoints.len() <= 10,
+                c.waypoints.len() <= 6,
                 "seed {seed}: {} kept of {}",
                 c.waypoints.len(),
                 p.waypoints.len()
             );
             assert!(
-                rs.points.len() <= 250,
+                rs.points.len() <= 160,
                 "seed {seed}: {} samples",
                 rs.points.len()
             );
@@ -1780,7 +1772,7 @@ mod tests {
         let p = digitised(&[[20.0, 4.5], corner, [24.0, 7.5]], 0.05, 0.002, 7);
         let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
         assert!(dev <= 0.02, "deviation {dev}");
-        assert!(c.waypoints.len() <= 6, "{} kept", c.waypoints.len());
+        assert!(c.waypoints.len() <= 5, "{} kept", c.waypoints.len());
         // The largest turn is the corner's, about 90 deg at one sample
         // within the tolerance of the drawn corner (a jog of noise there
         // may split it over two samples 0.05 m apart at most).
@@ -1800,6 +1792,99 @@ mod tests {
                 let t2 = (e[1] - b[1]).atan2(e[0] - b[0]);
                 assert!((t2 - t1).abs() < 2f64.to_radians(), "turn at {b:?}");
             }
+        }
+    }
+
+    #[test]
+    fn waypoints_as_far_apart_as_the_noise_are_no_corners() {
+        // The slab line every 0.02 m with 5 mm noise and every 0.01 m with
+        // 3 mm: a third or more of the waypoints turn by more than 30 deg
+        // (296 for 0.02 m / 5 mm, seed 1), the chords over
+        // the smoothing window by a degree or two. A line within the
+        // tolerance, no corner left (every sample chord turns by less than
+        // SMALL_TURN).
+        for (sp, sigma) in [(0.02, 0.005), (0.01, 0.003)] {
+            for seed in 1..4 {
+                let p = digitised(&[[32.0, 4.5], [18.0, 4.5]], sp, sigma, seed);
+                let w = &p.waypoints;
+                let sharp = (1..w.len() - 1)
+                    .filter(|&k| {
+                        let (a, b, c) = (w[k - 1], w[k], w[k + 1]);
+                        let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+                        let t2 = (c[1] - b[1]).atan2(c[0] - b[0]);
+                        let d = (t2 - t1).abs();
+                        d.min(std::f64::consts::TAU - d) > SMALL_TURN
+                    })
+                    .count();
+                assert!(
+                    3 * sharp > w.len(),
+                    "{sp}/{sigma}: {sharp} sharp of {}",
+                    w.len()
+                );
+                let (c, rs, dev) = conditioned(&p, 0.02, 0.1);
+                assert!(dev <= 0.02, "{sp}/{sigma} seed {seed}: deviation {dev}");
+                assert!(
+                    c.waypoints.len() <= 12,
+                    "{sp}/{sigma} seed {seed}: {} kept of {}",
+                    c.waypoints.len(),
+                    w.len()
+                );
+                let (t, k) = max_turn(&rs);
+                assert!(
+                    t < SMALL_TURN,
+                    "{sp}/{sigma} seed {seed}: turn {} deg at {:?}",
+                    t.to_degrees(),
+                    rs.points[k]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_noisy_zigzag_keeps_its_corners() {
+        // Legs of 1 m turning by +-60 deg, every 0.02 m with 3 mm noise:
+        // each drawn corner stays a corner (a sample turning by more than
+        // 45 deg within 0.05 m of it), the legs are lines.
+        let mut w = vec![[20.0, 5.0]];
+        for k in 0..4 {
+            let a = if k % 2 == 0 { 0.5f64 } else { -0.5 };
+            let q = w[w.len() - 1];
+            w.push([q[0] + a.cos(), q[1] + a.sin()]);
+        }
+        let p = digitised(&w, 0.02, 0.003, 11);
+        let (_, rs, dev) = conditioned(&p, 0.02, 0.1);
+        assert!(dev <= 0.02, "deviation {dev}");
+        let turn_at = |k: usize| {
+            let (a, b, c) = (rs.points[k - 1], rs.points[k], rs.points[k + 1]);
+            let t1 = (b[1] - a[1]).atan2(b[0] - a[0]);
+            let t2 = (c[1] - b[1]).atan2(c[0] - b[0]);
+            let d = (t2 - t1).abs();
+            d.min(std::f64::consts::TAU - d)
+        };
+        for corner in &w[1..w.len() - 1] {
+            let best = (1..rs.points.len() - 1)
+                .filter(|&k| {
+                    let q = rs.points[k];
+                    (q[0] - corner[0]).hypot(q[1] - corner[1]) <= 0.05
+                })
+                .map(turn_at)
+                .fold(0.0, f64::max);
+            assert!(
+                best > 45f64.to_radians(),
+                "corner {corner:?}: {} deg",
+                best.to_degrees()
+            );
+        }
+        // Away from the corners (0.3 m) every sample chord turns by less
+        // than 5 deg.
+        for k in 1..rs.points.len() - 1 {
+            let q = rs.points[k];
+            let near = w.iter().any(|c| (q[0] - c[0]).hypot(q[1] - c[1]) <= 0.3);
+            assert!(
+                near || turn_at(k) < 5f64.to_radians(),
+                "turn {} deg at {q:?}",
+                turn_at(k).to_degrees()
+            );
         }
     }
 
