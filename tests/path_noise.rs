@@ -1,7 +1,8 @@
 //! A digitised slab path through the binary: pump-42m5-slab's 14 m line
 //! (32 -> 18 m at y 4.5 m) redigitised every 0.2 m with 3 mm of gaussian
 //! noise on x and y (before `[planner] path_tolerance`: exit 0 but a 32.9 s
-//! motion for the clean line's 16.6 s).
+//! motion for the clean line's 16.6 s), and every 0.02 m / 0.01 m with
+//! 5 mm / 3 mm, waypoints about as far apart as the noise.
 
 mod common;
 
@@ -57,19 +58,18 @@ fn a_digitised_slab_line_moves_like_the_clean_one() {
     let (noisy, noisy_out) = solve(dir.path(), "noisy", &noisy_line(0.2, 0.003, 3));
     let dur = |r: &serde_json::Value| r["timing"]["duration_s"].as_f64().unwrap();
     assert!(
-        dur(&noisy) <= 1.2 * dur(&clean),
+        dur(&noisy) <= 1.05 * dur(&clean),
         "noisy {} s, clean {} s",
         dur(&noisy),
         dur(&clean)
     );
     let dev = noisy["path"]["max_deviation_m"].as_f64().unwrap();
-    eprintln!("DBG a_digitised {} {}", dur(&noisy), noisy["path"]);
     assert!(dev > 0.0 && dev <= 0.02, "deviation {dev}");
-    // Of the 71 rows (some within 1 mm of a chord and dropped on reading)
-    // a handful are kept.
+    // Of the 71 rows (57 left: some within 1 mm of a chord are dropped on
+    // reading) a handful are kept (2).
     let n = |k: &str| noisy["path"][k].as_u64().unwrap();
     assert!(
-        n("waypoints") > 40 && n("conditioned_waypoints") < 10,
+        n("waypoints") > 40 && n("conditioned_waypoints") <= 4,
         "{}",
         noisy["path"]
     );
@@ -91,9 +91,9 @@ fn waypoints_about_as_far_apart_as_the_noise_move_like_the_clean_line() {
     let dur = |r: &serde_json::Value| r["timing"]["duration_s"].as_f64().unwrap();
     for (name, sp, sigma, seed) in [("sp20", 0.02, 0.005, 5), ("sp10", 0.01, 0.003, 6)] {
         let (noisy, _) = solve(dir.path(), name, &noisy_line(sp, sigma, seed));
-        eprintln!("DBG {name} {} {}", dur(&noisy), noisy["path"]);
+        // 16.60 s for both (8 and 2 waypoints kept of 606 and 1122).
         assert!(
-            dur(&noisy) <= 1.2 * dur(&clean),
+            dur(&noisy) <= 1.05 * dur(&clean),
             "{name}: noisy {} s, clean {} s",
             dur(&noisy),
             dur(&clean)
@@ -102,7 +102,7 @@ fn waypoints_about_as_far_apart_as_the_noise_move_like_the_clean_line() {
         assert!(dev > 2.0 * sigma && dev <= 0.02, "{name}: deviation {dev}");
         let n = |k: &str| noisy["path"][k].as_u64().unwrap();
         assert!(
-            n("waypoints") > 500 && n("conditioned_waypoints") <= 20,
+            n("waypoints") > 500 && n("conditioned_waypoints") <= 12,
             "{name}: {}",
             noisy["path"]
         );
