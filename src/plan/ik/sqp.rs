@@ -552,6 +552,22 @@ pub(crate) fn sqp(
     }
     let tol_ls = TOL_LINE_SEARCH.min(ctx.tol);
     let tol_phi_ls = 1e-3 * ctx.tol_phi;
+    // The iterate projected as the line search projects its trials: a
+    // start projected to the path tolerance only (the warm starts sample by
+    // sample and the walked one) is moved by the trial's projection even as
+    // the step goes to zero, and a sample held above the load limit then
+    // came back up to 2e-6 higher in its holding ratio at every step
+    // length (heavy seed 4 problem 80: the first line search failed).
+    samples
+        .par_iter_mut()
+        .zip(targets.par_iter())
+        .skip(1)
+        .for_each(|(s, tg)| {
+            let mut p = s.clone();
+            if project_to(ctx, &mut p, tg, tol_ls, tol_phi_ls).is_ok() {
+                *s = p;
+            }
+        });
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
     let mut radius = qp::SCREEN;
