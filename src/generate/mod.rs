@@ -617,6 +617,7 @@ fn certify(spec: &BoomSpec, waypoints: &[[f64; 2]], kind: Kind) -> crate::Result
         first,
         |pass| branch_starts(&set, pass),
         |d| d.unholdable.is_some() && kind == Kind::Unholdable,
+        set.force_margin,
     );
     match poses {
         Ok(poses) => Ok(finish(kind, poses)),
@@ -975,7 +976,7 @@ mod tests {
             let set = PlannerSettings::from_spec(&p.spec).unwrap();
             let pts = along(&p.waypoints, CERT_POINTS);
             let first = least_ratio_pose(&model, &set, pts[0], &[], 24, 0);
-            if walk(&model, &set, &pts, first).is_ok() {
+            if walk(&model, &set, &pts, first, set.force_margin).is_ok() {
                 continue;
             }
             assert_eq!(poses.len(), CERT_POINTS);

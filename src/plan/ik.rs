@@ -709,8 +709,11 @@ const WALK_POINTS: usize = 30;
 /// back-up to other branches), its poses interpolated linearly onto every
 /// sample and projected onto the sample's point (from the previous sample's
 /// pose where that fails). The walk keeps consecutive poses within
-/// [`WALK_STEP`] and each within the holding margin, so the start is
-/// continuous and near poses that hold; the path-wide SQP does the rest.
+/// [`WALK_STEP`] and each within the holding margin, within the load limit
+/// wherever its searches find a pose there (the SQP keeps a sample's ratio
+/// from growing, but does not lower one started above the limit), so the
+/// start is continuous and near poses that hold; the path-wide SQP does
+/// the rest.
 /// `None` when the walk or a projection fails, or the path has `phi`.
 fn walked_start(
     model: &Model,
@@ -740,6 +743,7 @@ fn walked_start(
             settings,
             &pts,
             nearest_pose(model, settings, pts[0], &f.alpha),
+            settings.load_limit,
         ),
         None => walk_backed_up(
             model,
@@ -748,6 +752,7 @@ fn walked_start(
             least_ratio_pose(model, settings, pts[0], &[], 24, 0),
             |pass| search::starts(ctx, &[], BACKUP_STARTS, 0x5eed_0000 + pass),
             |_| false,
+            settings.load_limit,
         ),
     }
     .ok()?;

@@ -8,7 +8,10 @@
 //! pose, then with seeded starts besides, finds a pose with the static tip
 //! on the point, inside every joint limit and the clearance, every holding
 //! ratio within `limits.force_margin`, and within [`WALK_STEP`] of the
-//! previous pose. Where that walk dead-ends it backs up: forwards from
+//! previous pose. Each point takes a pose within the walk's aim (the
+//! planner's: the load limit `limits.force_margin - planner.load_headroom`,
+//! which leaves the time law its dynamic share) where one of the three
+//! finds one, one within the margin only where none does. Where that walk dead-ends it backs up: forwards from
 //! other first poses on distinct branches of the redundancy (seeded starts
 //! each polished by the least-ratio search alone), then backwards from as
 //! many poses at the last point.
@@ -37,13 +40,16 @@ pub fn step(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Walk the points `pts` from the pose `first` at `pts[0]` (module doc).
+/// Walk the points `pts` from the pose `first` at `pts[0]` (module doc),
+/// aiming at holding ratios within `aim` (at most `limits.force_margin`).
 pub fn walk(
     model: &Model,
     set: &PlannerSettings,
     pts: &[[f64; 2]],
     first: Option<LeastPose>,
+    aim: f64,
 ) -> Result<Vec<Vec<f64>>, Dead> {
+    let aim = aim.min(set.force_margin);
     let dead = |why: String| Dead {
         why,
         unholdable: None,
@@ -57,25 +63,35 @@ pub fn walk(
                 // The previous pose projected onto the point (the planner's
                 // own continuation step) first, then the least-ratio search
                 // from it, then with seeded starts besides.
-                let fits = |l: &LeastPose| {
-                    l.ratio <= set.force_margin && step(prev, &l.alpha) <= WALK_STEP
+                let fits = |l: &LeastPose, lim: f64| {
+                    l.ratio <= lim && step(prev, &l.alpha) <= WALK_STEP
                 };
-                match nearest_pose(model, set, p, prev) {
-                    Some(l) if fits(&l) => Some(l),
-                    _ => {
-                        let near =
-                            least_ratio_pose(model, set, p, std::slice::from_ref(prev), 0, 0);
-                        match near {
-                            Some(l) if fits(&l) => Some(l),
-                            _ => least_ratio_pose(
-                                model,
-                                set,
-                                p,
-                                std::slice::from_ref(prev),
-                                12,
-                                k as u64,
-                            ),
-                        }
+                let nearest = nearest_pose(model, set, p, prev);
+                if let Some(l) = nearest.as_ref().filter(|l| fits(l, aim)) {
+                    Some(l.clone())
+                } else {
+                    let near = least_ratio_pose(model, set, p, std::slice::from_ref(prev), 0, 0);
+                    if let Some(l) = near.as_ref().filter(|l| fits(l, aim)) {
+                        Some(l.clone())
+                    } else {
+                        let wide = least_ratio_pose(
+                            model,
+                            set,
+                            p,
+                            std::slice::from_ref(prev),
+                            12,
+                            k as u64,
+                        );
+                        let cands = [&wide, &nearest, &near];
+                        [aim, set.force_margin]
+                            .iter()
+                            .find_map(|&lim| {
+                                cands
+                                    .iter()
+                                    .find_map(|c| c.as_ref().filter(|l| fits(l, lim)))
+                            })
+                            .cloned()
+                            .or(wide)
                     }
                 }
             }
@@ -139,7 +155,7 @@ pub fn branch_poses(
     out
 }
 
-/// [`walk`] from `first`; where it dead-ends and `stop` does not accept the
+/// [`walk`] from `first` aiming at `aim`; where it dead-ends and `stop` does not accept the
 /// dead end as final, again forwards from the [`branch_poses`] of
 /// `starts(0)` at the first point, then backwards from those of `starts(1)`
 /// at the last point (the walk is symmetric in the direction of travel).
@@ -151,8 +167,9 @@ pub fn walk_backed_up(
     first: Option<LeastPose>,
     starts: impl Fn(u64) -> Vec<Vec<f64>>,
     stop: impl Fn(&Dead) -> bool,
+    aim: f64,
 ) -> Result<Vec<Vec<f64>>, Dead> {
-    let dead = match walk(model, set, pts, first) {
+    let dead = match walk(model, set, pts, first, aim) {
         Ok(poses) => return Ok(poses),
         Err(d) => d,
     };
@@ -165,7 +182,7 @@ pub fn walk_backed_up(
     for (from_end, p) in [(false, pts[0]), (true, pts[last])] {
         for start in branch_poses(model, set, p, starts(from_end as u64)) {
             let route = if from_end { &rev[..] } else { pts };
-            if let Ok(mut poses) = walk(model, set, route, Some(start)) {
+            if let Ok(mut poses) = walk(model, set, route, Some(start), aim) {
                 if from_end {
                     poses.reverse();
                 }
