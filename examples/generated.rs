@@ -71,6 +71,9 @@ fn main() {
         (0, 0, 0, 0, 0, 0);
     let (mut worst_tip, mut worst_ratio) = (0.0f64, 0.0f64);
     let mut times = Vec::new();
+    // plans whose worst holding ratio is above the load limit, and of them
+    // those where a pose within it exists at their worst sample
+    let (mut above, mut lower) = (0, 0);
     let (mut solved, mut solve_ok, mut failed) = (0, 0, 0);
     // motion durations (s) and the farthest a simulated joint went past the
     // range the planner keeps (rad, problem, joint)
@@ -124,6 +127,17 @@ fn main() {
                 match res {
                     Ok((pts, pl)) => {
                         let (tip, ratio) = judge(&p, &pts, &pl.alpha);
+                        let limit = p.spec.limits.force_margin - p.spec.planner.load_headroom;
+                        if ratio > limit + 1e-6 {
+                            above += 1;
+                            let (k, least) = lower_pose(&p, &pts, &pl.alpha);
+                            if least < limit - 1e-3 {
+                                lower += 1;
+                            }
+                            println!(
+                                "  problem {i}: planned holding ratio {ratio:.3} above the load limit {limit:.2} (sample {k}; the least any pose needs there {least:.3})"
+                            );
+                        }
                         worst_tip = worst_tip.max(tip);
                         worst_ratio = worst_ratio.max(ratio);
                         if tip <= 2e-3 && ratio <= p.spec.limits.force_margin + 1e-6 {
@@ -238,6 +252,9 @@ fn main() {
     println!(
         "worst static tip error {worst_tip:.2e} m, worst ratio {worst_ratio:.3}, planner mean {mean:.3} s, max {max:.3} s"
     );
+    println!(
+        "plans above the load limit: {above}, of them {lower} where a pose within it exists at the worst sample"
+    );
     if run_solve {
         println!(
             "solve: {solve_ok} of {solved} within RMS 0.1 % of the reach, {failed} failing their tolerances or the run limits"
@@ -307,6 +324,28 @@ fn judge(p: &boomplan::generate::Problem, pts: &[[f64; 2]], alpha: &[Vec<f64>]) 
         }
     }
     (tip, ratio)
+}
+
+/// The planned sample with the worst holding ratio and the least ratio any
+/// pose needs at its point (the per-sample search from the planned pose and
+/// 24 seeded starts).
+fn lower_pose(
+    p: &boomplan::generate::Problem,
+    pts: &[[f64; 2]],
+    alpha: &[Vec<f64>],
+) -> (usize, f64) {
+    let (mut k, mut worst) = (0, f64::NEG_INFINITY);
+    for (j, a) in alpha.iter().enumerate() {
+        let (_, r) = judge(p, &pts[j..=j], std::slice::from_ref(a));
+        if r > worst {
+            (k, worst) = (j, r);
+        }
+    }
+    let model = Model::new(&p.spec).expect("model");
+    let set = boomplan::plan::ik::PlannerSettings::from_spec(&p.spec).expect("settings");
+    let least = boomplan::plan::ik::least_ratio_pose(&model, &set, pts[k], &alpha[k..=k], 24, 7)
+        .map_or(f64::NAN, |l| l.ratio);
+    (k, least)
 }
 
 /// The farthest (rad) any simulated joint (`sim.csv` `alpha_i`) went past

@@ -499,6 +499,25 @@ fn heavy_problems_the_continuation_dead_ends_on_are_walked() {
     }
 }
 
+/// Heavy seed 4 problem 80 (certified; the continuation and its back-up
+/// dead-end, so the planner starts from the walked warm start, whose
+/// samples are projected to the path tolerance only): the line search's
+/// trials, projected to 1e-10 m, came back 1.97e-6 higher in a holding
+/// ratio held above the load limit at every step length, and the first
+/// line search failed (exit 4, "numerical failure after 1 iterations").
+/// With the iterate projected as the trials are it solves (exit 0) with
+/// the static tips within the bar and the simulated RMS tip error within
+/// 0.1 % of the reach.
+#[test]
+fn a_walked_start_at_the_path_tolerance_is_stepped_from() {
+    let p = boomplan::generate::heavy_problem(4, 80).expect("generator");
+    assert!(feasible(&p), "heavy problem 80 is certified");
+    plans_within_the_bar(80, &p);
+    let (_, rep) = solve_ok(&p);
+    let rms = rep["tip_error"]["rms_m"].as_f64().unwrap();
+    assert!(rms < 1e-3 * p.reach(), "RMS {rms} m");
+}
+
 /// RMS (m) over sim.csv of a [`solve`] run in `dir` of the simulated tip's
 /// distance to the polyline `w`.
 fn rms_to_polyline(dir: &tempfile::TempDir, w: &[[f64; 2]]) -> f64 {

@@ -63,9 +63,8 @@ pub fn walk(
                 // The previous pose projected onto the point (the planner's
                 // own continuation step) first, then the least-ratio search
                 // from it, then with seeded starts besides.
-                let fits = |l: &LeastPose, lim: f64| {
-                    l.ratio <= lim && step(prev, &l.alpha) <= WALK_STEP
-                };
+                let fits =
+                    |l: &LeastPose, lim: f64| l.ratio <= lim && step(prev, &l.alpha) <= WALK_STEP;
                 let nearest = nearest_pose(model, set, p, prev);
                 if let Some(l) = nearest.as_ref().filter(|l| fits(l, aim)) {
                     Some(l.clone())
