@@ -32,10 +32,129 @@ enum Repr {
     /// A cubic in time through given `(t_k, s_k)`.
     Cubic(CubicSpline),
     /// `s(t) = sum_j A_j s_base(t - t_j)` (input shaping; `sum A_j = 1`).
+    /// `flat`: the same law as constant-`s_ddot` segments when the innermost
+    /// base is [`Repr::Segments`] (see [`Flat::convolve`]), which `state`
+    /// and `time_at` read instead of summing the base over the impulses.
     Shaped {
         base: Box<TimeLaw>,
         impulses: Vec<(f64, f64)>,
+        flat: Option<Box<Flat>>,
     },
+}
+
+/// Constant `s_ddot = acc[k]` on `[t[k], t[k+1])`, `s = s[k] + v[k] tau +
+/// acc[k] tau^2 / 2`, `tau = t - t[k]`; `t` ascending from 0, one more
+/// entry than `acc`.
+#[derive(Debug, Clone, PartialEq)]
+struct Flat {
+    t: Vec<f64>,
+    s: Vec<f64>,
+    v: Vec<f64>,
+    acc: Vec<f64>,
+}
+
+impl Flat {
+    /// `(s, s_dot, s_ddot)` at `t` in `[0, t_N]`, right-continuous.
+    fn eval(&self, t: f64) -> (f64, f64, f64) {
+        seg_eval(&self.t, &self.s, &self.v, &self.acc, t)
+    }
+
+    /// The time at which `s` is reached (the stable root in its segment).
+    fn time_at(&self, s: f64) -> f64 {
+        seg_time_at(&self.t, &self.s, &self.v, &self.acc, s)
+    }
+
+    /// The convolution `sum_j A_j b(t - t_j)` of a constant-`s_ddot` law
+    /// `b` (at rest at `s0` before 0, at `s1` after its end) with the
+    /// impulses `(t_j >= 0, A_j)`: again constant `s_ddot` between the
+    /// times `t_k + t_j` (coincident ones merged), whose states are the
+    /// weighted sums of the base states there and whose `s_ddot` is the
+    /// weighted sum at each segment's midpoint (so no rounding of
+    /// `t_k + t_j - t_j` picks a neighbouring base segment).
+    fn convolve(b: &Flat, s0: f64, s1: f64, impulses: &[(f64, f64)]) -> Flat {
+        let tb = b.t[b.t.len() - 1];
+        let mut times: Vec<f64> = Vec::with_capacity(b.t.len() * impulses.len() + 1);
+        times.push(0.0);
+        for &(tj, _) in impulses {
+            times.extend(b.t.iter().map(|&tk| tk + tj));
+        }
+        times.sort_by(f64::total_cmp);
+        times.dedup();
+        times.retain(|&t| t >= 0.0);
+        // the base state at u, right-continuous, at rest outside [0, tb]
+        let base = |u: f64, k: &mut usize| -> (f64, f64, f64) {
+            if u.is_nan() || u < 0.0 {
+                return (s0, 0.0, 0.0);
+            }
+            if u >= tb {
+                return (s1, 0.0, 0.0);
+            }
+            while *k + 2 < b.t.len() && b.t[*k + 1] <= u {
+                *k += 1;
+            }
+            let tau = u - b.t[*k];
+            (
+                b.s[*k] + tau * (b.v[*k] + 0.5 * b.acc[*k] * tau),
+                b.v[*k] + b.acc[*k] * tau,
+                b.acc[*k],
+            )
+        };
+        let m = times.len();
+        let (mut s, mut v) = (Vec::with_capacity(m), Vec::with_capacity(m));
+        let mut acc = Vec::with_capacity(m - 1);
+        // one cursor per impulse into the base's segments for the states at
+        // the breakpoints, one for the midpoints (both times ascend)
+        let mut ks = vec![0usize; impulses.len()];
+        let mut km = vec![0usize; impulses.len()];
+        for i in 0..m {
+            let (mut si, mut vi) = (0.0, 0.0);
+            for (&(tj, aj), k) in impulses.iter().zip(ks.iter_mut()) {
+                let (bs, bv, _) = base(times[i] - tj, k);
+                si += aj * bs;
+                vi += aj * bv;
+            }
+            s.push(si);
+            v.push(vi);
+            if i + 1 < m {
+                let mid = 0.5 * (times[i] + times[i + 1]);
+                let mut ai = 0.0;
+                for (&(tj, aj), k) in impulses.iter().zip(km.iter_mut()) {
+                    ai += aj * base(mid - tj, k).2;
+                }
+                acc.push(ai);
+            }
+        }
+        Flat {
+            t: times,
+            s,
+            v,
+            acc,
+        }
+    }
+}
+
+/// `(s, s_dot, s_ddot)` of constant-`s_ddot` segments at `t`.
+fn seg_eval(tk: &[f64], s: &[f64], v: &[f64], acc: &[f64], t: f64) -> (f64, f64, f64) {
+    let n = acc.len();
+    let k = tk.partition_point(|&x| x <= t).clamp(1, n) - 1;
+    let tau = t - tk[k];
+    (
+        s[k] + tau * (v[k] + 0.5 * acc[k] * tau),
+        v[k] + acc[k] * tau,
+        acc[k],
+    )
+}
+
+/// The time at which constant-`s_ddot` segments reach `s`.
+fn seg_time_at(t: &[f64], sk: &[f64], v: &[f64], acc: &[f64], s: f64) -> f64 {
+    let n = acc.len();
+    let k = sk.partition_point(|&x| x <= s).clamp(1, n) - 1;
+    let ds = (s - sk[k]).max(0.0);
+    // s = s_k + v tau + a tau^2 / 2: the stable root.
+    let disc = (v[k] * v[k] + 2.0 * acc[k] * ds).max(0.0).sqrt();
+    let denom = v[k] + disc;
+    let tau = if denom > 0.0 { 2.0 * ds / denom } else { 0.0 };
+    t[k] + tau
 }
 
 /// A rest-to-rest time law `s(t)` on `[0, T]`, from `s_start` to `s_end`.
@@ -156,6 +275,21 @@ impl TimeLaw {
     pub(crate) fn shaped(base: TimeLaw, impulses: Vec<(f64, f64)>) -> Self {
         let span = impulses.iter().map(|p| p.0).fold(0.0, f64::max);
         let grid = base.grid.clone();
+        // a shaped base's own flat form already holds its impulses: the
+        // trains' convolution is one train over the innermost segments
+        let inner = match &base.repr {
+            Repr::Segments { t, s, v, acc } => Some(Flat {
+                t: t.clone(),
+                s: s.clone(),
+                v: v.clone(),
+                acc: acc.clone(),
+            }),
+            Repr::Shaped { flat, .. } => flat.as_deref().cloned(),
+            _ => None,
+        };
+        let flat = inner
+            .filter(|_| impulses.iter().all(|p| p.0 >= 0.0 && p.0.is_finite()))
+            .map(|b| Box::new(Flat::convolve(&b, base.s_start, base.s_end, &impulses)));
         let mut law = Self {
             s_start: base.s_start,
             s_end: base.s_end,
@@ -165,6 +299,7 @@ impl TimeLaw {
             repr: Repr::Shaped {
                 base: Box::new(base),
                 impulses,
+                flat,
             },
         };
         law.set_grid(&grid);
@@ -216,6 +351,12 @@ impl TimeLaw {
 
     /// `(t, s, s_dot, s_ddot)` at time `t`.
     pub fn state(&self, t: f64) -> TimeSample {
+        self.state_with(t, true)
+    }
+
+    /// [`state`](Self::state); with `use_flat` false a shaped law sums its
+    /// base over the impulses as the definition reads.
+    fn state_with(&self, t: f64, use_flat: bool) -> TimeSample {
         let rest = |s| TimeSample {
             t,
             s,
@@ -229,16 +370,7 @@ impl TimeLaw {
             return rest(self.s_end);
         }
         let (s, sdot, sddot) = match &self.repr {
-            Repr::Segments { t: tk, s, v, acc } => {
-                let n = acc.len();
-                let k = tk.partition_point(|&x| x <= t).clamp(1, n) - 1;
-                let tau = t - tk[k];
-                (
-                    s[k] + tau * (v[k] + 0.5 * acc[k] * tau),
-                    v[k] + acc[k] * tau,
-                    acc[k],
-                )
-            }
+            Repr::Segments { t: tk, s, v, acc } => seg_eval(tk, s, v, acc, t),
             Repr::MinJerk => {
                 let l = self.s_end - self.s_start;
                 let tt = self.duration;
@@ -246,10 +378,11 @@ impl TimeLaw {
                 (self.s_start + l * p, l * dp / tt, l * ddp / (tt * tt))
             }
             Repr::Cubic(sp) => sp.eval(t),
-            Repr::Shaped { base, impulses } => {
+            Repr::Shaped { flat: Some(f), .. } if use_flat => f.eval(t),
+            Repr::Shaped { base, impulses, .. } => {
                 let (mut s, mut v, mut a) = (0.0, 0.0, 0.0);
                 for &(tj, aj) in impulses {
-                    let b = base.state(t - tj);
+                    let b = base.state_with(t - tj, use_flat);
                     s += aj * b.s;
                     v += aj * b.sdot;
                     a += aj * b.sddot;
@@ -277,15 +410,14 @@ impl TimeLaw {
     /// The time at which the law reaches `s` (bisection on the monotone
     /// `s(t)`; clamped to `[0, T]`).
     pub fn time_at(&self, s: f64) -> f64 {
-        if let Repr::Segments { t, s: sk, v, acc } = &self.repr {
-            let n = acc.len();
-            let k = sk.partition_point(|&x| x <= s).clamp(1, n) - 1;
-            let ds = (s - sk[k]).max(0.0);
-            // s = s_k + v tau + a tau^2 / 2: the stable root.
-            let disc = (v[k] * v[k] + 2.0 * acc[k] * ds).max(0.0).sqrt();
-            let denom = v[k] + disc;
-            let tau = if denom > 0.0 { 2.0 * ds / denom } else { 0.0 };
-            return (t[k] + tau).clamp(0.0, self.duration);
+        match &self.repr {
+            Repr::Segments { t, s: sk, v, acc } => {
+                return seg_time_at(t, sk, v, acc, s).clamp(0.0, self.duration);
+            }
+            Repr::Shaped { flat: Some(f), .. } => {
+                return f.time_at(s).clamp(0.0, self.duration);
+            }
+            _ => {}
         }
         let (mut a, mut b) = (0.0, self.duration);
         for _ in 0..60 {
@@ -328,7 +460,7 @@ impl TimeLaw {
                 }
                 out
             }
-            Repr::Shaped { base, impulses } => {
+            Repr::Shaped { base, impulses, .. } => {
                 let bt = base.check_times();
                 let mut out = Vec::with_capacity(bt.len() * impulses.len());
                 for &(tj, _) in impulses {
@@ -447,5 +579,91 @@ mod tests {
         let want = 0.25 * law.s(t) + 0.5 * law.s(t - 0.5) + 0.25 * law.s(t - 1.0);
         assert!((sh.s(t) - want).abs() < 1e-12);
         assert_eq!(sh.s(10.0), 2.0);
+    }
+
+    /// A law shaped over constant-`s_ddot` segments (once, and twice: a
+    /// smoother's train over a shaper's) is evaluated on its flat form:
+    /// the same `s`, `s_dot`, `s_ddot` as the weighted sum of the base
+    /// states, to 1e-12 of each one's scale, at random times, just either
+    /// side of every breakpoint, and for random grids and trains (times on
+    /// a coarse lattice too, so that `t_k + t_j` coincide); `time_at`
+    /// inverts `s`.
+    #[test]
+    fn flat_shaped_law_matches_the_weighted_sum_of_its_base() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let train = |rng: &mut rand::rngs::StdRng, lattice: bool| {
+            let m = rng.random_range(1..=12);
+            let w: Vec<f64> = (0..m).map(|_| rng.random_range(0.05..1.0)).collect();
+            let sum: f64 = w.iter().sum();
+            (0..m)
+                .map(|j| {
+                    let t = if j == 0 {
+                        0.0
+                    } else if lattice {
+                        0.125 * f64::from(rng.random_range(0..8u32))
+                    } else {
+                        rng.random_range(0.0..1.5)
+                    };
+                    (t, w[j] / sum)
+                })
+                .collect::<Vec<_>>()
+        };
+        for case in 0..40 {
+            let n = rng.random_range(3..40);
+            let mut grid = vec![rng.random_range(-2.0..2.0)];
+            for _ in 1..n {
+                let last = grid[grid.len() - 1];
+                grid.push(last + rng.random_range(0.01..0.5));
+            }
+            let mut x: Vec<f64> = (0..n).map(|_| rng.random_range(0.01..4.0)).collect();
+            x[0] = 0.0;
+            x[n - 1] = 0.0;
+            let base = TimeLaw::from_grid(&grid, &x).unwrap();
+            let lattice = case % 2 == 0;
+            let once = TimeLaw::shaped(base.clone(), train(&mut rng, lattice));
+            let twice = TimeLaw::shaped(once.clone(), train(&mut rng, lattice));
+            for law in [&once, &twice] {
+                let Repr::Shaped { flat: Some(f), .. } = &law.repr else {
+                    panic!("no flat form");
+                };
+                let tt = law.duration();
+                assert_eq!(f.t[f.t.len() - 1], tt);
+                let mut times: Vec<f64> =
+                    (0..400).map(|_| rng.random_range(-0.1..tt + 0.1)).collect();
+                for &tk in &f.t {
+                    times.extend([tk - 1e-7, tk + 1e-7]);
+                }
+                let (sc, mut vc, mut ac) = ((grid[n - 1] - grid[0]).abs(), 0.0f64, 0.0f64);
+                let pairs: Vec<_> = times
+                    .iter()
+                    .map(|&t| (law.state(t), law.state_with(t, false)))
+                    .collect();
+                for (_, b) in &pairs {
+                    vc = vc.max(b.sdot.abs());
+                    ac = ac.max(b.sddot.abs());
+                }
+                for (a, b) in &pairs {
+                    let t = a.t;
+                    assert!((a.s - b.s).abs() <= 1e-12 * sc, "case {case} s at {t}");
+                    assert!(
+                        (a.sdot - b.sdot).abs() <= 1e-12 * vc,
+                        "case {case} v at {t}"
+                    );
+                    assert!(
+                        (a.sddot - b.sddot).abs() <= 1e-12 * ac,
+                        "case {case} a at {t}: {} vs {}",
+                        a.sddot,
+                        b.sddot
+                    );
+                }
+                for k in 0..=50 {
+                    let t = tt * f64::from(k) / 50.0;
+                    let s = law.state_with(t, false).s;
+                    let back = law.state_with(law.time_at(s), false).s;
+                    assert!((back - s).abs() <= 1e-12 * sc, "case {case} time_at {s}");
+                }
+            }
+        }
     }
 }
