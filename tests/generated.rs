@@ -590,3 +590,27 @@ fn digitised_problems_solve_like_the_clean_ones() {
     assert_eq!(found, 4);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+/// Heavy seed 5 problems 126 (a column, supply 234.3 bar) and 140 (a line,
+/// 129.3 bar), certified with worst holding ratios 0.784 and 0.834: the
+/// certificate's walk reached point 0 with a pose within the margin, but
+/// the first pose's search (3 neutral variants and 16 seeded starts, each a
+/// local descent) found none and refused both at waypoint 0 ("the least any
+/// pose needs is 93.3 % of cylinder 5" / "94.3 % of cylinder 4"; the least
+/// ratio at waypoint 0 is 0.736 / 0.470). With the wider search before a
+/// refusal (and the walk behind it) they solve (exit 0) with every sampled
+/// force ratio of plan.csv within the margin.
+#[test]
+fn a_first_pose_the_certificate_holds_is_found_before_a_refusal() {
+    for i in [126, 140] {
+        let p = boomplan::generate::heavy_problem(5, i).expect("generator");
+        assert!(feasible(&p), "heavy problem {i} is certified");
+        plans_within_the_bar(i, &p);
+        let (dir, _) = solve_ok(&p);
+        let worst = plan_force_ratio(&dir, &p);
+        assert!(
+            worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+            "heavy problem {i}: plan.csv force ratio {worst}"
+        );
+    }
+}

@@ -577,6 +577,10 @@ fn describe(b: &Binding, ctx: &Ctx, reach_note: &str) -> String {
 /// or the previous sample's pose).
 const SEARCH_STARTS: usize = 16;
 
+/// Seeded starts of the first pose's search before a refusal (the first
+/// [`SEARCH_STARTS`] of them the same).
+const WIDE_STARTS: usize = 64;
+
 /// Whether sample `s` is within the holding-ratio limit (to 1e-6).
 fn holds(ctx: &Ctx, s: &Sample) -> bool {
     ctx.cyl.is_empty()
@@ -1269,10 +1273,32 @@ fn plan_within(
                         describe(&b, &ctx, "")
                     ))
                 })?;
-                if least.ratio > ctx.force_margin {
-                    return Err(no_pose_holds(0, points, waypoint_index, &least, &ctx));
-                }
-                let mut pair = vec![least.sample.clone(), least.sample];
+                // A local search from 19 starts misses the poses that hold
+                // on some booms: before refusing, a wider search, then the
+                // least-ratio walk from either end of the path (the
+                // generated problems' certificate), whose first pose holds.
+                let least = if least.ratio > ctx.force_margin {
+                    let wide = search::starts(&ctx, &variants, WIDE_STARTS, 0);
+                    match search::least_ratio(&ctx, &targets[0], &wide) {
+                        Ok(l) if l.ratio < least.ratio => l,
+                        _ => least,
+                    }
+                } else {
+                    least
+                };
+                let start = if least.ratio > ctx.force_margin {
+                    match walked_start(model, settings, &ctx, &targets, None) {
+                        Some(mut ws)
+                            if sqp::worst_ratio(&ctx, &ws[0]).0 <= ctx.force_margin + 1e-6 =>
+                        {
+                            ws.swap_remove(0)
+                        }
+                        _ => return Err(no_pose_holds(0, points, waypoint_index, &least, &ctx)),
+                    }
+                } else {
+                    least.sample
+                };
+                let mut pair = vec![start.clone(), start];
                 let _ = sqp::sqp(
                     &ctx,
                     &cost0,
