@@ -104,7 +104,7 @@ pub enum Parts {
 /// Link matrix `Ml` (full, symmetric, `W x W` with the first `3 + m` rows
 /// and columns used) and the velocity part of the link force,
 /// `d = -theta'^2 sum w L^T r + sum w L^T w_P` (module doc).
-#[inline]
+#[inline(always)]
 fn link_terms<const M: usize>(
     li: &LinkIntegrals,
     q: &[f64],
