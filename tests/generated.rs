@@ -486,17 +486,7 @@ fn counterbalance_valves_with_pilot_damping_do_not_chatter() {
 /// (0.806 and 0.844 of 0.85).
 #[test]
 fn heavy_problems_the_continuation_dead_ends_on_are_walked() {
-    for i in [166, 185] {
-        let p = boomplan::generate::heavy_problem(4, i).expect("generator");
-        assert!(feasible(&p), "heavy problem {i} is certified");
-        plans_within_the_bar(i, &p);
-        let (dir, _) = solve_ok(&p);
-        let worst = plan_force_ratio(&dir, &p);
-        assert!(
-            worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
-            "heavy problem {i}: plan.csv force ratio {worst}"
-        );
-    }
+    heavy_problems_solve_within_the_margin(4, &[166, 185]);
 }
 
 /// Heavy seed 4 problem 80 (certified; the continuation and its back-up
@@ -602,8 +592,15 @@ fn digitised_problems_solve_like_the_clean_ones() {
 /// force ratio of plan.csv within the margin.
 #[test]
 fn a_first_pose_the_certificate_holds_is_found_before_a_refusal() {
-    for i in [126, 140] {
-        let p = boomplan::generate::heavy_problem(5, i).expect("generator");
+    heavy_problems_solve_within_the_margin(5, &[126, 140]);
+}
+
+/// Heavy problems `problems` of `seed`: certified, planned within the bar,
+/// solved (exit 0) with every sampled force ratio of plan.csv within the
+/// margin.
+fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
+    for &i in problems {
+        let p = boomplan::generate::heavy_problem(seed, i).expect("generator");
         assert!(feasible(&p), "heavy problem {i} is certified");
         plans_within_the_bar(i, &p);
         let (dir, _) = solve_ok(&p);

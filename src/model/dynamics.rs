@@ -961,6 +961,20 @@ mod tests {
         v.iter().fold(0.0, |a: f64, b| a.max(b.abs()))
     }
 
+    /// A random state `(z, z')`: angles of order 1, deflections up to 5 %
+    /// of a link, rates of order 1.
+    fn random_state(model: &Model, rng: &mut Lcg) -> (Vec<f64>, Vec<f64>) {
+        let nd = model.ndof;
+        let z = (0..nd)
+            .map(|k| {
+                let r = rng.next();
+                if model.is_joint(k) { 2.0 * r } else { 0.25 * r }
+            })
+            .collect();
+        let zd = (0..nd).map(|_| 1.5 * rng.next()).collect();
+        (z, zd)
+    }
+
     #[test]
     fn modal_integrals_match_point_sums() {
         let mut rng = Lcg(12345);
@@ -972,15 +986,7 @@ mod tests {
                     let mut ws = Workspace::new(&model);
                     let mut wr = Workspace::new(&model);
                     for _ in 0..4 {
-                        // angles of order 1, deflections up to 5 % of a
-                        // link, rates of order 1
-                        let z: Vec<f64> = (0..nd)
-                            .map(|k| {
-                                let r = rng.next();
-                                if model.is_joint(k) { 2.0 * r } else { 0.25 * r }
-                            })
-                            .collect();
-                        let zd: Vec<f64> = (0..nd).map(|_| 1.5 * rng.next()).collect();
+                        let (z, zd) = random_state(&model, &mut rng);
                         evaluate(&model, &mut ws, &z, &zd, Parts::All);
                         reference_evaluate(&model, &mut wr, &z, &zd, Parts::All);
                         let what = format!("{kin} modes {modes:?}");
@@ -1041,13 +1047,7 @@ mod tests {
                     let nd = model.ndof;
                     let mut ws = Workspace::new(&model);
                     for _ in 0..4 {
-                        let z: Vec<f64> = (0..nd)
-                            .map(|k| {
-                                let r = rng.next();
-                                if model.is_joint(k) { 2.0 * r } else { 0.25 * r }
-                            })
-                            .collect();
-                        let zd: Vec<f64> = (0..nd).map(|_| 1.5 * rng.next()).collect();
+                        let (z, zd) = random_state(&model, &mut rng);
                         evaluate(&model, &mut ws, &z, &zd, Parts::All);
                         let mut t_ref = 0.0;
                         for r in 0..nd {
