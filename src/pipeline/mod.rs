@@ -187,13 +187,18 @@ pub fn solve(
                 Some((rx, sc.spawn(job), cancel))
             },
         )?;
-        crate::io::bound_output(
-            time.law.timed.law.duration() + o.settle,
-            "the motion's duration (the time law) plus the settle window",
-            o.dt,
-            "the output step (--dt or [simulation] dt_output)",
-            model.n,
-        )?;
+        // the output's size bound of a time law's run (the law and the
+        // settle window sampled every `dt`), for the law and its re-time
+        let bound_output = |law: &crate::timing::TimeLaw| {
+            crate::io::bound_output(
+                law.duration() + o.settle,
+                "the motion's duration (the time law) plus the settle window",
+                o.dt,
+                "the output step (--dt or [simulation] dt_output)",
+                model.n,
+            )
+        };
+        bound_output(&time.law.timed.law)?;
         // the thread's reference, or none (then the sampled plan builds it
         // and the simulation runs here); `_cancel` lives until the join
         let (trajectory, simulation, _cancel) = match started {
@@ -230,13 +235,7 @@ pub fn solve(
                         Some(hz),
                         &mut |_, _, _| None::<()>,
                     )?;
-                    crate::io::bound_output(
-                        again.law.timed.law.duration() + o.settle,
-                        "the motion's duration (the time law) plus the settle window",
-                        o.dt,
-                        "the output step (--dt or [simulation] dt_output)",
-                        model.n,
-                    )?;
+                    bound_output(&again.law.timed.law)?;
                     let sampled_again =
                         stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)?;
                     let sim_again = stages::simulate(run, &sampled_again.trajectory)?;
