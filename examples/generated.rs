@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! cargo run --release --example generated -- [N] [SEED] [--solve] [--heavy] [--digitised]
-//!     [--write DIR] [--pilot-ratio K] [--pilot-damping S]
+//!     [--write DIR] [--pilot-ratio K] [--pilot-damping S] [--only I,J,...]
 //! ```
 //!
 //! N problems (default 200) of seed SEED (default 1): each certified
@@ -23,7 +23,8 @@
 //! path is redigitised (`generate::digitised`: points every 0.05-0.5 m with
 //! 1-10 mm of noise, certified on the clean path); with `--solve` the RMS
 //! tip error is then taken against the clean path, and the clean problem is
-//! solved too for the ratio of the motion durations.
+//! solved too for the ratio of the motion durations. `--only I,J,...` runs
+//! only those problem indices of the N (the others are not generated).
 
 use boomplan::generate::{Expect, digitised, heavy_problem, problem};
 use boomplan::geometry::CylinderGeometry;
@@ -50,6 +51,15 @@ fn main() {
             .map(|v| v.parse().expect("a number after the flag"))
     };
     let (pilot_ratio, pilot_damping) = (value_of("--pilot-ratio"), value_of("--pilot-damping"));
+    let only: Option<Vec<usize>> = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|k| args.get(k + 1))
+        .map(|v| {
+            v.split(',')
+                .map(|i| i.trim().parse().expect("problem indices after --only"))
+                .collect()
+        });
     let nums: Vec<u64> = args
         .iter()
         .enumerate()
@@ -58,7 +68,7 @@ fn main() {
                 .map(|j| {
                     !matches!(
                         args[j].as_str(),
-                        "--write" | "--pilot-ratio" | "--pilot-damping"
+                        "--write" | "--pilot-ratio" | "--pilot-damping" | "--only"
                     )
                 })
                 .unwrap_or(true)
@@ -83,6 +93,9 @@ fn main() {
     // over its bar, conditioned path's largest deviation m)
     let mut ratios: Vec<(usize, f64, f64, f64)> = Vec::new();
     for i in 0..n {
+        if only.as_ref().is_some_and(|o| !o.contains(&i)) {
+            continue;
+        }
         let made = if heavy {
             heavy_problem(seed, i)
         } else if noisy {
