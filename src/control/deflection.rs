@@ -34,8 +34,7 @@
 //! samples are smoothed by the triangle of half-width `T` ([`SMOOTHING`]
 //! times the longest first-mode period `1 / f_1` along the plan, `f_1` in
 //! Hz, model.md 4; two moving averages of width `T`), in closed form from
-//! the second antiderivative `J` of the piecewise linear samples `x(t)`
-//! (zero outside the motion):
+//! the second antiderivative `J` of the piecewise linear samples `x(t)`:
 //!
 //! ```text
 //! d_alpha(t)   = (J(t+T) - 2 J(t) + J(t-T)) / T^2
@@ -43,9 +42,13 @@
 //! d_alpha''(t) = (x(t+T) - 2 x(t) + x(t-T)) / T^2
 //! ```
 //!
-//! and brought to exactly zero at the motion's first and last sample (the
-//! boom starts and ends at rest on its static pose) by subtracting the end
-//! values (and slopes) times quintic blends over `min(END_BLEND T,
+//! with `x(t)` zero before the motion and, past its end, the last motion
+//! sample's raw correction (the last deceleration's) held: the boom is
+//! still bent by that deceleration at the stop, and the reference keeps the
+//! joints where they cancel the bending. The result is brought to exactly
+//! zero at the motion's first and last sample (the boom starts and ends at
+//! rest on its static pose) by subtracting the end values (and slopes)
+//! times quintic blends over `min(END_BLEND T,
 //! duration / 2)`. Where the result would take a joint past its range or a
 //! joint or stroke speed past its limit while the plan itself is within
 //! them ([`Limits`]), it is scaled down locally: by `lambda(t)`, the least
@@ -319,6 +322,17 @@ pub const END_BLEND: f64 = 0.25;
 /// (module doc: second differences of the antiderivatives on a uniform
 /// grid).
 fn triangle(t: &[f64], xs: &[f64], tt: f64, hold: bool) -> [Vec<f64>; 3] {
+    let outside = if hold {
+        [xs[0], xs[xs.len() - 1]]
+    } else {
+        [0.0, 0.0]
+    };
+    triangle_outside(t, xs, tt, outside)
+}
+
+/// [`triangle`] with `x(t)` read as `outside[0]` before `t_0` and
+/// `outside[1]` after `t_end`.
+fn triangle_outside(t: &[f64], xs: &[f64], tt: f64, outside: [f64; 2]) -> [Vec<f64>; 3] {
     let m = t.len();
     let (t0, t1) = (t[0], t[m - 1]);
     let dtmin = t
@@ -340,9 +354,7 @@ fn triangle(t: &[f64], xs: &[f64], tt: f64, hold: bool) -> [Vec<f64>; 3] {
     for (j, xv) in x.iter_mut().enumerate() {
         let tg = g0 + j as f64 * h;
         if tg < t0 || tg > t1 {
-            if hold {
-                *xv = if tg < t0 { xs[0] } else { xs[m - 1] };
-            }
+            *xv = if tg < t0 { outside[0] } else { outside[1] };
             continue;
         }
         while k + 2 < m && t[k + 1] < tg {
@@ -439,7 +451,12 @@ pub fn smooth(
     let lb = (0.5 * (t1 - t0)).min(END_BLEND * tt);
     for i in 0..n {
         let col: Vec<f64> = raw.iter().map(|r| r[i]).collect();
-        let [v, vd, vdd] = triangle(t, &col, tt, false);
+        // past the stop the triangle reads the last motion sample's raw
+        // correction (the one before the rest sample), the deceleration's:
+        // the boom is still bent by it at the stop, and the joints, which
+        // cannot follow the end blend's short release, then stand where they
+        // cancel that bending instead of half way (zero read past the stop)
+        let [v, vd, vdd] = triangle_outside(t, &col, tt, [0.0, col[m.saturating_sub(2)]]);
         let (e0, e1) = (v[0], v[m - 1]);
         let (e0d, e1d) = (vd[0], vd[m - 1]);
         for (kk, &s) in t.iter().enumerate() {
@@ -652,6 +669,22 @@ mod tests {
                 );
             }
         }
+        // past the stop the triangle reads the last deceleration's raw
+        // correction, not zero: up to the end blend a correction that holds
+        // to the rest sample comes out whole (zero-padded, the triangle
+        // would have fallen to 1/2 at the stop and about 0.72 at the blend's
+        // start)
+        let lb = END_BLEND * SMOOTHING * 2.0;
+        let step: Vec<Vec<f64>> = t
+            .iter()
+            .map(|&s| vec![if s < 10.0 { 1e-3 } else { 0.0 }, 0.0])
+            .collect();
+        let s3 = smooth(&t, &step, 0.5 / SMOOTHING, &zero, &zero, &lim);
+        let k = ((10.0 - lb) / dt) as usize - 1;
+        // (less the notch of the last sample step, 1e-3 * dt / 2 times the
+        // triangle's weight, 4e-7)
+        assert!((s3.d[k][0] - 1e-3).abs() < 1e-6, "{}", s3.d[k][0]);
+        assert_eq!(s3.d[20000], vec![0.0, 0.0]);
         // a joint speed limit the correction would break is met by scaling
         let lim = Limits {
             range: &[None, None],
