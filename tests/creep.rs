@@ -13,6 +13,10 @@ use boomplan::config::{Profile, load_boom};
 use boomplan::pipeline::{SolveOptions, solve};
 
 fn creep_m(problem: &str, compression: bool, deflection: bool) -> f64 {
+    creep_of(problem, compression, deflection, Profile::Shaped)
+}
+
+fn creep_of(problem: &str, compression: bool, deflection: bool, profile: Profile) -> f64 {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("problems")
         .join(problem);
@@ -20,10 +24,10 @@ fn creep_m(problem: &str, compression: bool, deflection: bool) -> f64 {
     spec.simulation.compression_feedforward = compression;
     spec.simulation.deflection_compensation = deflection;
     let mut o = SolveOptions::from_spec(&spec);
-    o.profile = Profile::Shaped;
+    o.profile = profile;
     let out = solve(&spec, "boom.toml", &dir.join("path.csv"), &o).unwrap();
     eprintln!(
-        "{problem} shaped, compression feed-forward {compression}: creep {:.4} m, ringing {:.4} m, RMS error {:.4} m",
+        "{problem} {profile:?}, compression feed-forward {compression}: creep {:.4} m, ringing {:.4} m, RMS error {:.4} m",
         out.residual.creep_m, out.residual.ringing_m, out.tip_error.rms_m
     );
     out.residual.creep_m
@@ -54,5 +58,23 @@ fn five_section_problems_creep_at_most_5_mm() {
     for p in ["pump-42m5-slab", "pump-42m5-column", "pump-42m5-wall"] {
         let c = creep_m(p, true, true);
         assert!(c <= 0.005, "{p}: creep {c} m");
+    }
+}
+
+/// The time-optimal law stops on a step of the deceleration: the joints
+/// cannot follow the deflection compensation's end blend and stand where
+/// the reference was before it, which is the last deceleration's whole
+/// correction now that the smoothing reads it past the stop (half of it
+/// when it read zero there; `control::deflection`). Measured creep slab /
+/// column / wall 3.7 / 15.6 / 6.3 mm, 7.9 / 23.3 / 17.3 mm reading zero.
+#[test]
+fn the_optimal_stop_creeps_less_with_the_last_deceleration_held() {
+    for (p, most) in [
+        ("pump-42m5-slab", 0.0055),
+        ("pump-42m5-column", 0.019),
+        ("pump-42m5-wall", 0.011),
+    ] {
+        let c = creep_of(p, true, true, Profile::Optimal);
+        assert!(c <= most, "{p}: optimal creep {c} m > {most} m");
     }
 }

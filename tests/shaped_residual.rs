@@ -51,7 +51,9 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
         "shaped takes {time_ratio} x optimal"
     );
     assert!(time_ratio > 1.0, "shaping adds time ({time_ratio})");
-    assert!(r_opt > 0.02, "the optimal law rings ({r_opt} m)");
+    // measured 15.5 mm (20.3 mm before the deflection compensation read
+    // the last deceleration past the stop, `control::deflection`)
+    assert!(r_opt > 0.01, "the optimal law rings ({r_opt} m)");
     assert!(5.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
 }
 
