@@ -754,275 +754,295 @@ pub fn page_data(inp: &PageInput) -> crate::Result<PageData> {
     let pt = need(inp.plan, "plan.csv", "t")?;
     let sim_z = z_rows(model, inp.sim);
     let plan_z = z_rows(model, inp.plan);
-    let motion_end = *pt.last().unwrap_or(&0.0);
-    let rows = frame_rows(st.len(), MAX_FRAMES);
-    let frames = Frames {
-        t: rows.iter().map(|&k| st[k]).collect(),
-        sim: rows.iter().map(|&k| sim_z[k].clone()).collect(),
-        plan: rows.iter().map(|&k| z_at(&pt, &plan_z, st[k])).collect(),
-        row: rows,
-    };
-    let xy = |t: &Table, file: &str| -> crate::Result<Vec<[f64; 2]>> {
-        let (x, y) = (need(t, file, "tip_x")?, need(t, file, "tip_y")?);
-        let k = frame_rows(x.len(), MAX_POINTS);
-        Ok(k.iter()
-            .map(|&k| [round_sig(x[k], 7), round_sig(y[k], 7)])
-            .collect())
-    };
-    let plan_tip = xy(inp.plan, "plan.csv")?;
-    let sim_tip = xy(inp.sim, "sim.csv")?;
+    // the first frequencies along the plan (an eigen-solve a pose) on a
+    // thread of their own while the rest of the page is put together
+    std::thread::scope(|sc| {
+        let freq = sc.spawn(|| plan_frequencies(inp, &pt, &plan_z));
+        let motion_end = *pt.last().unwrap_or(&0.0);
+        let rows = frame_rows(st.len(), MAX_FRAMES);
+        let frames = Frames {
+            t: rows.iter().map(|&k| st[k]).collect(),
+            sim: rows.iter().map(|&k| sim_z[k].clone()).collect(),
+            plan: rows.iter().map(|&k| z_at(&pt, &plan_z, st[k])).collect(),
+            row: rows,
+        };
+        let xy = |t: &Table, file: &str| -> crate::Result<Vec<[f64; 2]>> {
+            let (x, y) = (need(t, file, "tip_x")?, need(t, file, "tip_y")?);
+            let k = frame_rows(x.len(), MAX_POINTS);
+            Ok(k.iter()
+                .map(|&k| [round_sig(x[k], 7), round_sig(y[k], 7)])
+                .collect())
+        };
+        let plan_tip = xy(inp.plan, "plan.csv")?;
+        let sim_tip = xy(inp.sim, "sim.csv")?;
 
-    let mut plots = Vec::new();
-    // tip error and residual window
-    {
-        let mut curves = Vec::new();
-        if let Some(e) = column(inp.sim, "tip_error") {
-            curves.push(series(&st, &e, "tip error |tip - planned|".into()));
-        }
-        let (x, y) = (
-            need(inp.sim, "sim.csv", "tip_x")?,
-            need(inp.sim, "sim.csv", "tip_y")?,
-        );
-        let rest = [*x.last().unwrap_or(&0.0), *y.last().unwrap_or(&0.0)];
-        let k0 = st.partition_point(|&v| v < motion_end);
-        let res: Vec<f64> = (k0..st.len())
-            .map(|k| (x[k] - rest[0]).hypot(y[k] - rest[1]))
-            .collect();
-        curves.push(series(
-            &st[k0..],
-            &res,
-            "|tip - final rest| after the motion".into(),
-        ));
-        let mut lims = Vec::new();
-        if let Some(v) = spec.check.max_tip_error {
-            lims.push(limit("max_tip_error", v, true));
-        }
-        let mut lims: Vec<Limit> = lims
-            .into_iter()
-            .map(|l| Limit {
-                curves: vec![0],
-                ..l
-            })
-            .collect();
-        if let Some(v) = spec.check.max_residual {
-            // the tolerance is on half the peak-to-peak deviation, not on
-            // this distance: drawn for reference, judged in the summary
-            lims.push(Limit {
-                curves: vec![usize::MAX],
-                ..limit("max_residual (on half peak-to-peak)", v, true)
-            });
-        }
-        let mut p = plot(
-            "tip-error",
-            "Tip error and residual vibration",
-            "m",
-            curves,
-            lims,
-        );
-        p.window_from = Some(motion_end);
-        plots.push(p);
-    }
-    // force ratio per cylinder against the margin
-    let cyl: Vec<usize> = boom.cylinders.iter().map(|c| c.joint).collect();
-    {
-        let curves = cyl
-            .iter()
-            .filter_map(|&i| {
-                column(inp.plan, &format!("force_ratio_{}", i + 1))
-                    .map(|y| series(&pt, &y, format!("cylinder {}", i + 1)))
-            })
-            .collect::<Vec<_>>();
-        if !curves.is_empty() {
-            let m = spec.limits.force_margin;
-            plots.push(plot(
-                "force-ratio",
-                "Planned force ratio (required / available force)",
-                "1",
-                curves,
-                vec![
-                    limit("force_margin", m, true),
-                    limit("-force_margin", -m, false),
-                ],
-            ));
-        }
-    }
-    // stroke speed ratio per cylinder
-    {
-        let lims = timing_limits(spec);
-        let curves = cyl
-            .iter()
-            .filter_map(|&i| {
-                let c = lims.cylinders.get(i)?.as_ref()?;
-                let v = column(inp.plan, &format!("stroke_speed_{}", i + 1))?;
-                let r: Vec<f64> = v
-                    .iter()
-                    .map(|&v| {
-                        if v >= 0.0 {
-                            v / c.max_extend_speed
-                        } else {
-                            v / c.max_retract_speed
-                        }
-                    })
-                    .collect();
-                Some(series(&pt, &r, format!("cylinder {}", i + 1)))
-            })
-            .collect::<Vec<_>>();
-        if !curves.is_empty() {
-            plots.push(plot(
-                "stroke-speed",
-                "Stroke speed ratio (speed / the valve's or max_speed; retracting negative)",
-                "1",
-                curves,
-                vec![
-                    limit("extend limit", 1.0, true),
-                    limit("retract limit", -1.0, false),
-                ],
-            ));
-        }
-    }
-    // pump flow
-    if let Some(q) = column(inp.plan, "flow_lpm") {
-        plots.push(plot(
-            "pump-flow",
-            "Pump flow needed by the plan",
-            "l/min",
-            vec![series(&pt, &q, "flow".into())],
-            vec![limit("pump_flow_lpm", spec.hydraulics.pump_flow_lpm, true)],
-        ));
-    }
-    // chamber pressures
-    {
-        let mut curves = Vec::new();
-        for &i in &cyl {
-            for (side, name) in [("a", "piston"), ("b", "rod")] {
-                if let Some(p) = column(inp.sim, &format!("p_{side}_{}", i + 1)) {
-                    curves.push(series(&st, &p, format!("cylinder {} {name} side", i + 1)));
-                }
+        let mut plots = Vec::new();
+        // tip error and residual window
+        {
+            let mut curves = Vec::new();
+            if let Some(e) = column(inp.sim, "tip_error") {
+                curves.push(series(&st, &e, "tip error |tip - planned|".into()));
             }
-        }
-        if !curves.is_empty() && curves.iter().any(|c| c.y.iter().any(|v| *v != 0.0)) {
-            plots.push(plot(
-                "pressure",
-                "Simulated chamber pressures",
-                "bar",
-                curves,
-                // a chamber above the supply is a held load, not a broken limit
-                vec![Limit {
-                    curves: vec![usize::MAX],
-                    ..limit("supply_bar", spec.hydraulics.supply_bar, true)
-                }],
-            ));
-        }
-    }
-    // spool
-    {
-        let curves: Vec<Curve> = cyl
-            .iter()
-            .filter_map(|&i| {
-                column(inp.sim, &format!("u_{}", i + 1))
-                    .map(|u| series(&st, &u, format!("cylinder {}", i + 1)))
-            })
-            .collect();
-        if !curves.is_empty() && curves.iter().any(|c| c.y.iter().any(|v| *v != 0.0)) {
-            let mut p = plot(
-                "spool",
-                "Simulated spool opening",
-                "1",
-                curves,
-                vec![
-                    limit("fully open", 1.0, true),
-                    limit("fully open", -1.0, false),
-                ],
+            let (x, y) = (
+                need(inp.sim, "sim.csv", "tip_x")?,
+                need(inp.sim, "sim.csv", "tip_y")?,
             );
-            for c in &p.curves {
-                if c.y.iter().any(|v| v.abs() >= 1.0) {
-                    p.broken.push(format!("spool of {} saturates", c.label));
-                }
+            let rest = [*x.last().unwrap_or(&0.0), *y.last().unwrap_or(&0.0)];
+            let k0 = st.partition_point(|&v| v < motion_end);
+            let res: Vec<f64> = (k0..st.len())
+                .map(|k| (x[k] - rest[0]).hypot(y[k] - rest[1]))
+                .collect();
+            curves.push(series(
+                &st[k0..],
+                &res,
+                "|tip - final rest| after the motion".into(),
+            ));
+            let mut lims = Vec::new();
+            if let Some(v) = spec.check.max_tip_error {
+                lims.push(limit("max_tip_error", v, true));
             }
+            let mut lims: Vec<Limit> = lims
+                .into_iter()
+                .map(|l| Limit {
+                    curves: vec![0],
+                    ..l
+                })
+                .collect();
+            if let Some(v) = spec.check.max_residual {
+                // the tolerance is on half the peak-to-peak deviation, not on
+                // this distance: drawn for reference, judged in the summary
+                lims.push(Limit {
+                    curves: vec![usize::MAX],
+                    ..limit("max_residual (on half peak-to-peak)", v, true)
+                });
+            }
+            let mut p = plot(
+                "tip-error",
+                "Tip error and residual vibration",
+                "m",
+                curves,
+                lims,
+            );
+            p.window_from = Some(motion_end);
             plots.push(p);
         }
-    }
-    // clearance of joints 2..n (and the tip) above the ground
-    if n > 1 || spec.clearance > 0.0 {
-        let cl: Vec<f64> = sim_z
-            .iter()
-            .map(|z| {
-                joint_points(&boom, z, 1.0)[1..n]
-                    .iter()
-                    .map(|p| p[1] - spec.ground_y)
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
-        if cl.iter().any(|v| v.is_finite()) {
+        // force ratio per cylinder against the margin
+        let cyl: Vec<usize> = boom.cylinders.iter().map(|c| c.joint).collect();
+        {
+            let curves = cyl
+                .iter()
+                .filter_map(|&i| {
+                    column(inp.plan, &format!("force_ratio_{}", i + 1))
+                        .map(|y| series(&pt, &y, format!("cylinder {}", i + 1)))
+                })
+                .collect::<Vec<_>>();
+            if !curves.is_empty() {
+                let m = spec.limits.force_margin;
+                plots.push(plot(
+                    "force-ratio",
+                    "Planned force ratio (required / available force)",
+                    "1",
+                    curves,
+                    vec![
+                        limit("force_margin", m, true),
+                        limit("-force_margin", -m, false),
+                    ],
+                ));
+            }
+        }
+        // stroke speed ratio per cylinder
+        {
+            let lims = timing_limits(spec);
+            let curves = cyl
+                .iter()
+                .filter_map(|&i| {
+                    let c = lims.cylinders.get(i)?.as_ref()?;
+                    let v = column(inp.plan, &format!("stroke_speed_{}", i + 1))?;
+                    let r: Vec<f64> = v
+                        .iter()
+                        .map(|&v| {
+                            if v >= 0.0 {
+                                v / c.max_extend_speed
+                            } else {
+                                v / c.max_retract_speed
+                            }
+                        })
+                        .collect();
+                    Some(series(&pt, &r, format!("cylinder {}", i + 1)))
+                })
+                .collect::<Vec<_>>();
+            if !curves.is_empty() {
+                plots.push(plot(
+                    "stroke-speed",
+                    "Stroke speed ratio (speed / the valve's or max_speed; retracting negative)",
+                    "1",
+                    curves,
+                    vec![
+                        limit("extend limit", 1.0, true),
+                        limit("retract limit", -1.0, false),
+                    ],
+                ));
+            }
+        }
+        // pump flow
+        if let Some(q) = column(inp.plan, "flow_lpm") {
             plots.push(plot(
-                "clearance",
-                "Least joint height above the ground (joints 2..n, simulated)",
-                "m",
-                vec![series(&st, &cl, "least joint height".into())],
-                vec![limit("clearance", spec.clearance, false)],
+                "pump-flow",
+                "Pump flow needed by the plan",
+                "l/min",
+                vec![series(&pt, &q, "flow".into())],
+                vec![limit("pump_flow_lpm", spec.hydraulics.pump_flow_lpm, true)],
             ));
         }
-    }
-    // first frequencies along the plan
-    {
-        let mut ws = crate::model::Workspace::new(model);
-        let (mut t, mut f1, mut f2) = (Vec::new(), Vec::new(), Vec::new());
-        for k in frame_rows(pt.len(), FREQUENCY_POSES) {
-            let (a, b) = first_frequencies(model, inp.cylinders, &mut ws, &plan_z[k]);
-            t.push(pt[k]);
-            f1.push(a);
-            f2.push(b);
+        // chamber pressures
+        {
+            let mut curves = Vec::new();
+            for &i in &cyl {
+                for (side, name) in [("a", "piston"), ("b", "rod")] {
+                    if let Some(p) = column(inp.sim, &format!("p_{side}_{}", i + 1)) {
+                        curves.push(series(&st, &p, format!("cylinder {} {name} side", i + 1)));
+                    }
+                }
+            }
+            if !curves.is_empty() && curves.iter().any(|c| c.y.iter().any(|v| *v != 0.0)) {
+                plots.push(plot(
+                    "pressure",
+                    "Simulated chamber pressures",
+                    "bar",
+                    curves,
+                    // a chamber above the supply is a held load, not a broken limit
+                    vec![Limit {
+                        curves: vec![usize::MAX],
+                        ..limit("supply_bar", spec.hydraulics.supply_bar, true)
+                    }],
+                ));
+            }
         }
-        if !t.is_empty() {
-            plots.push(plot(
-                "frequencies",
-                "First natural frequencies along the plan (static pose, oil columns)",
-                "Hz",
-                vec![
-                    series(&t, &f1, "first".into()),
-                    series(&t, &f2, "second".into()),
-                ],
-                vec![],
-            ));
+        // spool
+        {
+            let curves: Vec<Curve> = cyl
+                .iter()
+                .filter_map(|&i| {
+                    column(inp.sim, &format!("u_{}", i + 1))
+                        .map(|u| series(&st, &u, format!("cylinder {}", i + 1)))
+                })
+                .collect();
+            if !curves.is_empty() && curves.iter().any(|c| c.y.iter().any(|v| *v != 0.0)) {
+                let mut p = plot(
+                    "spool",
+                    "Simulated spool opening",
+                    "1",
+                    curves,
+                    vec![
+                        limit("fully open", 1.0, true),
+                        limit("fully open", -1.0, false),
+                    ],
+                );
+                for c in &p.curves {
+                    if c.y.iter().any(|v| v.abs() >= 1.0) {
+                        p.broken.push(format!("spool of {} saturates", c.label));
+                    }
+                }
+                plots.push(p);
+            }
         }
-    }
+        // clearance of joints 2..n (and the tip) above the ground
+        if n > 1 || spec.clearance > 0.0 {
+            let cl: Vec<f64> = sim_z
+                .iter()
+                .map(|z| {
+                    joint_points(&boom, z, 1.0)[1..n]
+                        .iter()
+                        .map(|p| p[1] - spec.ground_y)
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .collect();
+            if cl.iter().any(|v| v.is_finite()) {
+                plots.push(plot(
+                    "clearance",
+                    "Least joint height above the ground (joints 2..n, simulated)",
+                    "m",
+                    vec![series(&st, &cl, "least joint height".into())],
+                    vec![limit("clearance", spec.clearance, false)],
+                ));
+            }
+        }
+        // first frequencies along the plan
+        {
+            // a panic there is one here (the same function)
+            let (t, f1, f2) = freq
+                .join()
+                .unwrap_or_else(|_| plan_frequencies(inp, &pt, &plan_z));
+            if !t.is_empty() {
+                plots.push(plot(
+                    "frequencies",
+                    "First natural frequencies along the plan (static pose, oil columns)",
+                    "Hz",
+                    vec![
+                        series(&t, &f1, "first".into()),
+                        series(&t, &f2, "second".into()),
+                    ],
+                    vec![],
+                ));
+            }
+        }
 
-    let check = &inp.report["check"];
-    let passed = check["passed"].as_bool();
-    let failures: Vec<String> = check["failures"]
-        .as_array()
-        .map(|v| {
-            v.iter()
-                .filter_map(|x| x.as_str().map(String::from))
-                .collect()
+        let check = &inp.report["check"];
+        let passed = check["passed"].as_bool();
+        let failures: Vec<String> = check["failures"]
+            .as_array()
+            .map(|v| {
+                v.iter()
+                    .filter_map(|x| x.as_str().map(String::from))
+                    .collect()
+            })
+            .unwrap_or_default();
+        let name = match &inp.report["boom"] {
+            Value::Object(o) => o.get("name").and_then(|v| v.as_str()).unwrap_or(""),
+            Value::String(s) => s.as_str(),
+            _ => "",
+        };
+        Ok(PageData {
+            title: format!(
+                "boomplan: {}",
+                if name.is_empty() { &spec.name } else { name }
+            ),
+            summary: summary_rows(inp.report),
+            passed,
+            failures,
+            outputs: inp.outputs.iter().map(|s| s.to_string()).collect(),
+            samples: Samples {
+                plan: inp.plan.rows.len(),
+                sim: inp.sim.rows.len(),
+            },
+            motion_end,
+            boom,
+            frames,
+            plan_tip,
+            sim_tip,
+            waypoints: inp.waypoints.to_vec(),
+            plots,
         })
-        .unwrap_or_default();
-    let name = match &inp.report["boom"] {
-        Value::Object(o) => o.get("name").and_then(|v| v.as_str()).unwrap_or(""),
-        Value::String(s) => s.as_str(),
-        _ => "",
-    };
-    Ok(PageData {
-        title: format!(
-            "boomplan: {}",
-            if name.is_empty() { &spec.name } else { name }
-        ),
-        summary: summary_rows(inp.report),
-        passed,
-        failures,
-        outputs: inp.outputs.iter().map(|s| s.to_string()).collect(),
-        samples: Samples {
-            plan: inp.plan.rows.len(),
-            sim: inp.sim.rows.len(),
-        },
-        motion_end,
-        boom,
-        frames,
-        plan_tip,
-        sim_tip,
-        waypoints: inp.waypoints.to_vec(),
-        plots,
     })
+}
+
+/// The first natural frequencies `(t, first, second)` at
+/// [`FREQUENCY_POSES`] of the plan's rows (times `pt`, coordinates
+/// `plan_z`), evenly spaced.
+fn plan_frequencies(
+    inp: &PageInput,
+    pt: &[f64],
+    plan_z: &[Vec<f64>],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let mut ws = crate::model::Workspace::new(inp.model);
+    let (mut t, mut f1, mut f2) = (Vec::new(), Vec::new(), Vec::new());
+    for k in frame_rows(pt.len(), FREQUENCY_POSES) {
+        let (a, b) = first_frequencies(inp.model, inp.cylinders, &mut ws, &plan_z[k]);
+        t.push(pt[k]);
+        f1.push(a);
+        f2.push(b);
+    }
+    (t, f1, f2)
 }
 
 const TEMPLATE: &str = include_str!("html/page.html");

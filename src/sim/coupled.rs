@@ -529,7 +529,10 @@ pub struct SimResult {
 /// Each joint's planned chamber state ([`crate::control::chamber`]) along
 /// `plan`, the planned force's rate averaged over `window` s as the
 /// compression feed-forward's (`None` for a joint without a hydraulic
-/// cylinder).
+/// cylinder). Each joint's table is a function of its own plan columns
+/// only: every hydraulic joint but the first is computed on a thread of its
+/// own (the same tables; the first error in joint order is the one
+/// returned).
 fn planned_chambers(
     model: &Model,
     plan: &JointTrajectory,
@@ -537,10 +540,8 @@ fn planned_chambers(
     window: f64,
 ) -> crate::Result<Vec<Option<MeteredSpool>>> {
     let end = plan.duration() + 1.0;
-    drives
-        .iter()
-        .enumerate()
-        .map(|(i, d)| match d {
+    let one = |i: usize| -> crate::Result<Option<MeteredSpool>> {
+        match &drives[i] {
             Drive::Hydraulic { geo, params, .. } => {
                 // the table's times only move forward: the sample searches
                 // walk on from where the last one ended
@@ -566,8 +567,29 @@ fn planned_chambers(
                 crate::Error::Infeasible(format!("{} at the first pose: {e}", model.link_name(i)))
             }),
             _ => Ok(None),
-        })
-        .collect()
+        }
+    };
+    let hydraulic: Vec<usize> = (0..drives.len())
+        .filter(|&i| matches!(drives[i], Drive::Hydraulic { .. }))
+        .collect();
+    let mut tables: Vec<Option<crate::Result<Option<MeteredSpool>>>> =
+        (0..drives.len()).map(|_| None).collect();
+    std::thread::scope(|sc| {
+        let one = &one;
+        let later: Vec<_> = hydraulic
+            .iter()
+            .skip(1)
+            .map(|&i| (i, sc.spawn(move || one(i))))
+            .collect();
+        if let Some(&i) = hydraulic.first() {
+            tables[i] = Some(one(i));
+        }
+        for (i, h) in later {
+            // a panic there is one here (the same function)
+            tables[i] = Some(h.join().unwrap_or_else(|_| one(i)));
+        }
+    });
+    tables.into_iter().map(|t| t.unwrap_or(Ok(None))).collect()
 }
 
 /// The right-hand side of the coupled system, reusable (no allocation in
@@ -830,6 +852,18 @@ impl<'a> CoupledSystem<'a> {
         let nd = model.ndof;
         self.plan.eval(t, &mut self.des);
         let mut dy = dy;
+        // the plan's interval at the feed-forward's times, searched once for
+        // the joints that share them (equal valve lags)
+        let plan = self.plan;
+        let mut memo = [(f64::NAN, Err(0)); 3];
+        let mut located = |slot: usize, t: f64| {
+            let (tm, at) = &mut memo[slot];
+            if *tm != t {
+                *tm = t;
+                *at = plan.locate(t);
+            }
+            *at
+        };
         for (i, d) in self.drives.iter().enumerate() {
             let k = model.links[i].offset;
             let (a, ad) = (y[k], y[nd + k]);
@@ -851,7 +885,7 @@ impl<'a> CoupledSystem<'a> {
                     // lead, and the planned stroke there
                     let (t_ff, y_ff, lead_stroke_rate) = if self.spool_law.needs_lead() {
                         let t_ff = t + params.t_v;
-                        let (al, adl) = self.plan.joint_at(t_ff, i);
+                        let (al, adl) = plan.joint_located(located(0, t_ff), i);
                         let (y_l, r_l) = geo.length_and_arm(al);
                         (t_ff, y_l, r_l * adl)
                     } else {
@@ -879,8 +913,8 @@ impl<'a> CoupledSystem<'a> {
                     // change, its rate averaged over the window
                     let w = self.compression_window;
                     let compression_rate = if w > 0.0 {
-                        let df = self.plan.force_at(t_ff + 0.5 * w, i)
-                            - self.plan.force_at(t_ff - 0.5 * w, i);
+                        let df = plan.force_located(located(1, t_ff + 0.5 * w), i)
+                            - plan.force_located(located(2, t_ff - 0.5 * w), i);
                         df / w / actuator::oil_stiffness(params, y_ff)
                     } else {
                         0.0
@@ -1086,27 +1120,52 @@ pub fn simulate_plan_unless(
     let y0 = sys.initial_state()?;
     let t_end = plan.duration() + s.settle;
     let scale = sys.error_scales();
-    let mut out_t = Vec::new();
-    let mut out_y = Vec::new();
     let mut watch = super::RunWatch::new(t_end, s.max_wall_s);
-    let stats = {
-        let mut jsys = StructuredJacobian::new(&mut sys, &scale);
-        RosenbrockW::ros2(s.integrator).integrate(
-            &mut jsys,
-            Span {
-                t0: 0.0,
-                t1: t_end,
-                dt_out: s.dt_output,
-            },
-            &y0,
-            &scale,
-            &mut |t, y| {
-                out_t.push(t);
-                out_y.push(y.to_vec());
-                watch.tick(t) && !cancelled()
-            },
-        )
-    };
+    // The output samples are each a function of their own `(t, y)`
+    // ([`CoupledSystem::sample`]): they are taken on a thread of their own,
+    // with a copy of the system, as the integration hands the states out
+    // (the same values, in order).
+    let mut sampler_sys = sys.clone();
+    let (tx, rx) = std::sync::mpsc::channel::<(f64, Vec<f64>)>();
+    // set when the run failed: the samples are not wanted
+    let failed = std::sync::atomic::AtomicBool::new(false);
+    let (stats, samples, wall) = std::thread::scope(|sc| {
+        let failed = &failed;
+        let sampler = sc.spawn(move || {
+            rx.iter()
+                .take_while(|_| !failed.load(std::sync::atomic::Ordering::Relaxed))
+                .map(|(t, y)| sampler_sys.sample(t, &y))
+                .collect::<Vec<_>>()
+        });
+        let stats = {
+            let mut jsys = StructuredJacobian::new(&mut sys, &scale);
+            RosenbrockW::ros2(s.integrator).integrate(
+                &mut jsys,
+                Span {
+                    t0: 0.0,
+                    t1: t_end,
+                    dt_out: s.dt_output,
+                },
+                &y0,
+                &scale,
+                &mut |t, y| {
+                    // a send fails only once the sampler has panicked,
+                    // which the join below passes on
+                    let _ = tx.send((t, y.to_vec()));
+                    watch.tick(t) && !cancelled()
+                },
+            )
+        };
+        if stats.is_err() {
+            failed.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+        drop(tx);
+        let wall = start.elapsed().as_secs_f64();
+        let samples = sampler
+            .join()
+            .unwrap_or_else(|p| std::panic::resume_unwind(p));
+        (stats, samples, wall)
+    });
     let stats = match stats {
         Ok(st) => st,
         Err(f) if f.kind == FailureKind::Stopped && cancelled() => return Err(stopped()),
@@ -1117,8 +1176,6 @@ pub fn simulate_plan_unless(
     if cancelled() {
         return Err(stopped());
     }
-    let wall = start.elapsed().as_secs_f64();
-    let samples = sample_all(&mut sys, &out_t, &out_y);
     Ok(SimResult {
         samples,
         steps: stats.steps as u32,
@@ -1128,36 +1185,6 @@ pub fn simulate_plan_unless(
         evaluations: stats.evaluations as u32,
         motion_end: plan.duration(),
         wall_time_s: wall,
-    })
-}
-
-/// Fewest output samples worth a second thread in [`sample_all`].
-const SAMPLES_PER_THREAD: usize = 500;
-
-/// The output samples ([`CoupledSystem::sample`]) at the times `ts` and
-/// states `ys`: each a function of its own `(t, y)`, so the second half is
-/// taken on a thread of its own with a copy of `sys` once there are
-/// [`SAMPLES_PER_THREAD`] a half (the same values, in order).
-fn sample_all(sys: &mut CoupledSystem<'_>, ts: &[f64], ys: &[Vec<f64>]) -> Vec<SimSample> {
-    let one = |sys: &mut CoupledSystem<'_>, ts: &[f64], ys: &[Vec<f64>]| -> Vec<SimSample> {
-        ts.iter().zip(ys).map(|(t, y)| sys.sample(*t, y)).collect()
-    };
-    let mid = ts.len() / 2;
-    if mid < SAMPLES_PER_THREAD {
-        return one(sys, ts, ys);
-    }
-    let mut other = sys.clone();
-    let (t1, t2) = ts.split_at(mid);
-    let (y1, y2) = ys.split_at(mid);
-    std::thread::scope(|sc| {
-        let later = sc.spawn(|| one(&mut other, t2, y2));
-        let mut out = one(sys, t1, y1);
-        match later.join() {
-            Ok(rest) => out.extend(rest),
-            // a panic there is one here (the same function on a copy)
-            Err(_) => out.extend(one(sys, t2, y2)),
-        }
-        out
     })
 }
 
