@@ -193,16 +193,23 @@ impl IterMatrix {
         let gh = gamma * h;
         let nd = self.nd.unwrap_or(0);
         let m = self.w.nrows();
+        // column by column on the column-major storage (plain slices:
+        // nalgebra's matrix index checks the shape per access)
+        let jac = self.jac.as_slice();
+        let w = self.w.as_mut_slice();
         for c in 0..m {
-            for r in 0..m {
-                self.w[(r, c)] = -gh * self.jac[(r, nd + c)];
+            let wc = &mut w[c * m..(c + 1) * m];
+            let jc = &jac[(nd + c) * m..(nd + c + 1) * m];
+            for (wv, jv) in wc.iter_mut().zip(jc) {
+                *wv = -gh * jv;
             }
             if c < nd {
-                for r in 0..m {
-                    self.w[(r, c)] -= gh * gh * self.jac[(r, c)];
+                let ja = &jac[c * m..(c + 1) * m];
+                for (wv, jv) in wc.iter_mut().zip(ja) {
+                    *wv -= gh * gh * jv;
                 }
             }
-            self.w[(c, c)] += 1.0;
+            wc[c] += 1.0;
         }
         self.lu = Some(self.w.clone().lu());
         self.h = h;
@@ -239,13 +246,18 @@ impl IterMatrix {
         true
     }
 
-    /// `(W x)_r`.
-    fn apply(&self, x: &[f64], r: usize) -> f64 {
-        let row = |r: usize| &self.rows[r * x.len()..(r + 1) * x.len()];
-        match self.nd {
-            None => row(r).iter().zip(x).map(|(a, b)| a * b).sum(),
-            Some(nd) if r < nd => x[nd + r],
-            Some(nd) => row(r - nd).iter().zip(x).map(|(a, b)| a * b).sum(),
+    /// `out_r <- (a_r - b_r - (W x)_r) / h` for every row `r` (the secant
+    /// `f_t` of a step), `(W x)_r = x_{nd + r}` in the mechanical layout's
+    /// first `nd` rows.
+    fn secant(&self, a: &[f64], b: &[f64], x: &[f64], h: f64, out: &mut [f64]) {
+        let n = x.len();
+        let nd = self.nd.unwrap_or(0);
+        for r in 0..nd {
+            out[r] = (a[r] - b[r] - x[nd + r]) / h;
+        }
+        for (r, row) in (nd..n).zip(self.rows.chunks_exact(n)) {
+            let wx: f64 = row.iter().zip(x).map(|(a, b)| a * b).sum();
+            out[r] = (a[r] - b[r] - wx) / h;
         }
     }
 }
@@ -579,9 +591,7 @@ impl RosenbrockW {
                 for j in 0..n {
                     ytmp[j] = ynew[j] - y[j];
                 }
-                for r in 0..n {
-                    ftt[r] = (fnew[r] - f0[r] - im.apply(&ytmp, r)) / h;
-                }
+                im.secant(&fnew, &f0, &ytmp, h, &mut ftt);
                 ft_known = true;
                 t += h;
                 y.copy_from_slice(&ynew);
