@@ -1205,9 +1205,15 @@ pub fn simulate_plan_unless(
 /// factor of the base point; the `2 n_dof` mechanical columns are forward
 /// differences of the whole right-hand side. On the default boom (15
 /// coordinates, 5 cylinders, 45 states) a Jacobian takes 31 evaluations
-/// instead of 45.
+/// instead of 45. The `z'` half of the mechanical columns is taken on a
+/// thread of its own with a copy of the system (the right-hand side is a
+/// function of `(t, y)` alone: the same columns).
 struct StructuredJacobian<'s, 'a> {
     sys: &'s mut CoupledSystem<'a>,
+    /// The copy the `z'` columns are evaluated with, and its scratch (a
+    /// perturbed state, its rates, the columns).
+    helper: CoupledSystem<'a>,
+    helper_cols: Vec<f64>,
     scale: &'s [f64],
     /// Scratch: a perturbed state, its rates, the base torques and the
     /// columns of `M^-1` at the joints.
@@ -1223,6 +1229,8 @@ impl<'s, 'a> StructuredJacobian<'s, 'a> {
         let nd = sys.model.ndof;
         let n = sys.model.n;
         Self {
+            helper: sys.clone(),
+            helper_cols: vec![0.0; nd * dim],
             sys,
             scale,
             ytmp: vec![0.0; dim],
@@ -1303,19 +1311,49 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
             self.ytmp = ytmp;
             self.f1 = f1;
         }
-        // mechanical columns: forward differences of the whole system
-        for c in 0..2 * nd {
-            let d = self.delta(y, c);
-            self.ytmp.copy_from_slice(y);
-            self.ytmp[c] += d;
-            let ytmp = std::mem::take(&mut self.ytmp);
-            let mut f1 = std::mem::take(&mut self.f1);
-            self.sys.rhs(t, &ytmp, &mut f1);
+        // mechanical columns: forward differences of the whole system, the
+        // `z` columns here and the `z'` ones on the helper's thread
+        let delta = |c: usize| 1e-7 * self.scale[c].max(y[c].abs());
+        let (helper, cols) = (&mut self.helper, &mut self.helper_cols);
+        let (sys, ytmp, f1) = (&mut *self.sys, &mut self.ytmp, &mut self.f1);
+        let fd = |sys: &mut CoupledSystem<'_>,
+                  c: usize,
+                  ytmp: &mut [f64],
+                  f1: &mut [f64],
+                  col: &mut dyn FnMut(usize, f64)| {
+            let d = delta(c);
+            ytmp.copy_from_slice(y);
+            ytmp[c] += d;
+            sys.rhs(t, ytmp, f1);
             for r in 0..dim {
-                jac[(r, c)] = (f1[r] - f0[r]) / d;
+                col(r, (f1[r] - f0[r]) / d);
             }
-            self.ytmp = ytmp;
-            self.f1 = f1;
+        };
+        let joined = std::thread::scope(|sc| {
+            let fd = &fd;
+            let later = sc.spawn(move || {
+                let (mut yt, mut ft) = (vec![0.0; dim], vec![0.0; dim]);
+                for c in nd..2 * nd {
+                    let out = &mut cols[(c - nd) * dim..(c - nd + 1) * dim];
+                    fd(helper, c, &mut yt, &mut ft, &mut |r, v| out[r] = v);
+                }
+            });
+            for c in 0..nd {
+                fd(sys, c, ytmp, f1, &mut |r, v| jac[(r, c)] = v);
+            }
+            later.join().is_ok()
+        });
+        for c in nd..2 * nd {
+            if joined {
+                for r in 0..dim {
+                    jac[(r, c)] = self.helper_cols[(c - nd) * dim + r];
+                }
+            } else {
+                // a panic there is one here (the same function)
+                fd(self.sys, c, &mut self.ytmp, &mut self.f1, &mut |r, v| {
+                    jac[(r, c)] = v
+                });
+            }
         }
         evaluations += 2 * nd;
         Some(evaluations)
