@@ -1126,7 +1126,9 @@ pub fn simulate_plan_unless(
     // with a copy of the system, as the integration hands the states out
     // (the same values, in order).
     let mut sampler_sys = sys.clone();
-    let (tx, rx) = std::sync::mpsc::channel::<(f64, Vec<f64>)>();
+    // states go over in batches: a wake-up of the sampler per output time
+    // cost a context switch each
+    let (tx, rx) = std::sync::mpsc::channel::<Vec<(f64, Vec<f64>)>>();
     // set when the run failed: the samples are not wanted
     let failed = std::sync::atomic::AtomicBool::new(false);
     let (stats, samples, wall) = std::thread::scope(|sc| {
@@ -1134,9 +1136,11 @@ pub fn simulate_plan_unless(
         let sampler = sc.spawn(move || {
             rx.iter()
                 .take_while(|_| !failed.load(std::sync::atomic::Ordering::Relaxed))
+                .flatten()
                 .map(|(t, y)| sampler_sys.sample(t, &y))
                 .collect::<Vec<_>>()
         });
+        let mut batch = Vec::with_capacity(SAMPLE_BATCH);
         let stats = {
             let mut jsys = StructuredJacobian::new(&mut sys, &scale);
             RosenbrockW::ros2(s.integrator).integrate(
@@ -1151,13 +1155,19 @@ pub fn simulate_plan_unless(
                 &mut |t, y| {
                     // a send fails only once the sampler has panicked,
                     // which the join below passes on
-                    let _ = tx.send((t, y.to_vec()));
+                    batch.push((t, y.to_vec()));
+                    if batch.len() == SAMPLE_BATCH {
+                        let full = std::mem::replace(&mut batch, Vec::with_capacity(SAMPLE_BATCH));
+                        let _ = tx.send(full);
+                    }
                     watch.tick(t) && !cancelled()
                 },
             )
         };
         if stats.is_err() {
             failed.store(true, std::sync::atomic::Ordering::Relaxed);
+        } else if !batch.is_empty() {
+            let _ = tx.send(batch);
         }
         drop(tx);
         let wall = start.elapsed().as_secs_f64();
@@ -1187,6 +1197,9 @@ pub fn simulate_plan_unless(
         wall_time_s: wall,
     })
 }
+
+/// Output states handed to the sampler at a time ([`simulate_plan_unless`]).
+const SAMPLE_BATCH: usize = 64;
 
 /// The coupled system with a Jacobian that uses its structure (model.md 8):
 /// the hydraulic states `(p_A, p_B, u)` of cylinder `i` (and its damping
