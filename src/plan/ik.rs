@@ -78,7 +78,7 @@ use crate::model::Model;
 use rayon::prelude::*;
 use sqp::{Binding, Costs, Ctx, Duals, Outcome, Sample, Stats, Target};
 use std::time::Instant;
-pub use walk::{Dead, WALK_STEP, branch_poses, step, walk, walk_backed_up};
+pub use walk::{Dead, WALK_STEP, branch_poses, step, walk, walk_backed_up, walk_branches};
 
 /// Which tip the planner puts on the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -706,11 +706,29 @@ fn continuation(
 /// problems' certificate has.
 const WALK_POINTS: usize = 30;
 
+/// Longest tip travel between the walked start's points as a share of the
+/// reach: more points than [`WALK_POINTS`] on long paths, so consecutive
+/// poses can stay within [`WALK_STEP`]. 59 m 6-section boom, 127 m path:
+/// at 30 points (4.4 m apart) the projection from one point to the next
+/// jumps 0.78 rad and no walk goes on; at 116 (1.1 m) the walk over
+/// several branches joins the whole path.
+const WALK_SPACING: f64 = 0.02;
+
+/// Most points of the walked start: with [`walk::BRANCHES`] poses and
+/// [`BRANCH_SEARCH_STARTS`] seeded starts a point costs at most 20
+/// least-ratio searches, so the walk over several branches is bounded at
+/// 3000 searches (about 0.1 s a point on the 59 m boom).
+const WALK_POINTS_MAX: usize = 150;
+
 /// The last warm start, for when the continuation sample by sample and its
 /// back-up both dead-end: the least-ratio walk ([`walk_backed_up`]) over
-/// [`WALK_POINTS`] points evenly spaced along the samples (from `first` when
+/// [`WALK_POINTS`] points or more ([`WALK_SPACING`], at most
+/// [`WALK_POINTS_MAX`]) evenly spaced along the samples (from `first` when
 /// it is fixed, else from the least-ratio pose at the first point, with the
-/// back-up to other branches), its poses interpolated linearly onto every
+/// back-up to other branches; where that dead-ends too, the walk over
+/// several branches at once, [`walk_branches`]: a greedy walk drifts to
+/// the edge of the poses that hold and can close there while another
+/// branch goes on), its poses interpolated linearly onto every
 /// sample and projected onto the sample's point (from the previous sample's
 /// pose where that fails). The walk keeps consecutive poses within
 /// [`WALK_STEP`] and each within the holding margin, within the load limit
@@ -718,19 +736,25 @@ const WALK_POINTS: usize = 30;
 /// from growing, but does not lower one started above the limit), so the
 /// start is continuous and near poses that hold; the path-wide SQP does
 /// the rest.
-/// `None` when the walk or a projection fails, or the path has `phi`.
+/// The walk's dead end (the certificate of a refusal) when it or a
+/// projection fails; an empty message when the path has `phi`.
 fn walked_start(
     model: &Model,
     settings: &PlannerSettings,
     ctx: &Ctx,
     targets: &[Target],
     first: Option<&Sample>,
-) -> Option<Vec<Sample>> {
+) -> Result<Vec<Sample>, String> {
     let np = targets.len();
     if np < 2 || targets.iter().any(|t| t.phi.is_some()) {
-        return None;
+        return Err(String::new());
     }
-    let mc = (WALK_POINTS - 1).min(np - 1);
+    let plen: f64 = targets
+        .windows(2)
+        .map(|w| (w[1].p[0] - w[0].p[0]).hypot(w[1].p[1] - w[0].p[1]))
+        .sum();
+    let fine = (plen / (WALK_SPACING * model.total_length())).ceil() as usize;
+    let mc = fine.clamp(WALK_POINTS - 1, WALK_POINTS_MAX - 1).min(np - 1);
     let spacing = (np - 1) as f64 / mc as f64;
     let pts: Vec<[f64; 2]> = (0..=mc)
         .map(|j| {
@@ -741,25 +765,56 @@ fn walked_start(
             [a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1])]
         })
         .collect();
-    let poses = match first {
-        Some(f) => walk(
+    let first_pose = match first {
+        Some(f) => nearest_pose(model, settings, pts[0], &f.alpha),
+        None => least_ratio_pose(model, settings, pts[0], &[], 24, 0),
+    };
+    let greedy = match first {
+        Some(_) => walk(
             model,
             settings,
             &pts,
-            nearest_pose(model, settings, pts[0], &f.alpha),
+            first_pose.clone(),
             settings.load_limit,
         ),
         None => walk_backed_up(
             model,
             settings,
             &pts,
-            least_ratio_pose(model, settings, pts[0], &[], 24, 0),
+            first_pose.clone(),
             |pass| search::starts(ctx, &[], BACKUP_STARTS, 0x5eed_0000 + pass),
             |_| false,
             settings.load_limit,
         ),
-    }
-    .ok()?;
+    };
+    let poses = match greedy {
+        Ok(p) => p,
+        Err(_) => {
+            let fixed = first.is_some();
+            let r = walk_branches(
+                model,
+                settings,
+                &pts,
+                first_pose.into_iter().collect(),
+                |k| {
+                    if fixed && k == 0 {
+                        Vec::new()
+                    } else {
+                        search::starts(ctx, &[], BRANCH_SEARCH_STARTS, 0x5eed_1000 + k as u64)
+                    }
+                },
+                settings.load_limit,
+            );
+            r.map_err(|d| {
+                format!(
+                    "the least-ratio walk over {} points, {} branches at once, ends at {}",
+                    pts.len(),
+                    walk::BRANCHES,
+                    d.why
+                )
+            })?
+        }
+    };
     let mut samples: Vec<Sample> = Vec::with_capacity(np);
     for (k, t) in targets.iter().enumerate() {
         let x = k as f64 / spacing;
@@ -770,18 +825,35 @@ fn walked_start(
             .collect();
         let mut s = Sample::new(ctx.red, &a);
         if sqp::project(ctx, &mut s, t).is_err() {
-            s = samples.last()?.clone();
-            sqp::project(ctx, &mut s, t).ok()?;
+            let unjoined = || format!("the walked poses do not project onto sample {k}");
+            s = samples.last().ok_or_else(unjoined)?.clone();
+            sqp::project(ctx, &mut s, t).map_err(|_| unjoined())?;
+        }
+        // Between the walk's points the interpolated pose can need more
+        // than the load limit where a pose nearby does not: the least-ratio
+        // search from it, kept when within the step of the previous sample.
+        if !holds(ctx, &s)
+            && let Ok(l) = search::least_ratio(ctx, t, std::slice::from_ref(&s.alpha))
+            && l.ratio < sqp::worst_ratio(ctx, &s).0
+            && samples
+                .last()
+                .is_none_or(|p| step(&p.alpha, &l.sample.alpha) <= WALK_STEP)
+        {
+            s = l.sample;
         }
         samples.push(s);
     }
-    Some(samples)
+    Ok(samples)
 }
 
 /// First poses tried on other branches of the redundancy when the
 /// continuation from the chosen one dead-ends (and as many last poses for
 /// the backward walk).
 const BACKUP_STARTS: usize = 8;
+
+/// Seeded starts per point of the walk over several branches
+/// ([`walk_branches`]) in the walked start.
+const BRANCH_SEARCH_STARTS: usize = 8;
 
 /// Two poses closer than this in every joint (rad) are the same branch.
 const SAME_BRANCH: f64 = 0.05;
@@ -1288,7 +1360,7 @@ fn plan_within(
                 };
                 let start = if least.ratio > ctx.force_margin {
                     match walked_start(model, settings, &ctx, &targets, None) {
-                        Some(mut ws)
+                        Ok(mut ws)
                             if sqp::worst_ratio(&ctx, &ws[0]).0 <= ctx.force_margin + 1e-6 =>
                         {
                             ws.swap_remove(0)
@@ -1320,15 +1392,15 @@ fn plan_within(
     //    sample by sample.
     //    Where that and its back-up dead-end, the walked start.
     let warm = |first: Sample| -> crate::Result<Vec<Sample>> {
-        backed_up_continuation(
+        let r = backed_up_continuation(
             &ctx,
             first.clone(),
             &targets,
             points,
             waypoint_index,
             first_fixed,
-        )
-        .or_else(|e| {
+        );
+        r.or_else(|e| {
             walked_start(
                 model,
                 settings,
@@ -1336,7 +1408,12 @@ fn plan_within(
                 &targets,
                 first_fixed.then_some(&first),
             )
-            .ok_or(e)
+            .map_err(|why| match e {
+                crate::Error::Infeasible(m) if !why.is_empty() => {
+                    crate::Error::Infeasible(format!("{m}; {why}"))
+                }
+                e => e,
+            })
         })
     };
     let mut duals = Duals::new(np, n);

@@ -32,6 +32,24 @@ pub struct Dead {
     pub unholdable: Option<String>,
 }
 
+/// Whether the joints `o_2 .. o_n` of `l` keep the clearance (the static
+/// tip, the last of `l.points`, is on the path's point and not held to it).
+fn clear(set: &PlannerSettings, l: &LeastPose) -> bool {
+    let joints = &l.points[..l.points.len().saturating_sub(1)];
+    joints
+        .iter()
+        .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6)
+}
+
+/// Whether `l` is inside every joint limit and the clearance.
+fn inside(set: &PlannerSettings, l: &LeastPose) -> bool {
+    l.alpha
+        .iter()
+        .zip(&set.joint_limits)
+        .all(|(a, lim)| *a >= lim[0] - 1e-9 && *a <= lim[1] + 1e-9)
+        && clear(set, l)
+}
+
 /// Largest joint change (rad) between the poses `a` and `b`.
 pub fn step(a: &[f64], b: &[f64]) -> f64 {
     a.iter()
@@ -108,15 +126,7 @@ pub fn walk(
                 )),
             });
         }
-        let inside = l
-            .alpha
-            .iter()
-            .zip(&set.joint_limits)
-            .all(|(a, lim)| *a >= lim[0] - 1e-9 && *a <= lim[1] + 1e-9)
-            && l.points
-                .iter()
-                .all(|q| q[1] >= set.ground_y + set.clearance - 1e-6);
-        if !inside {
+        if !inside(set, &l) {
             return Err(dead(format!("point {k}: pose outside the limits")));
         }
         if let Some(prev) = poses.last()
@@ -190,4 +200,120 @@ pub fn walk_backed_up(
         }
     }
     Err(dead)
+}
+
+/// Poses kept per point by [`walk_branches`].
+pub const BRANCHES: usize = 6;
+
+/// The walk over several branches at once, for where [`walk_backed_up`]
+/// dead-ends: at every point up to [`BRANCHES`] poses are kept, each within
+/// the margin, inside the limits and within [`WALK_STEP`] of a pose kept at
+/// the previous point (its parent). A point's candidates are, from every
+/// pose kept before, its projection ([`nearest_pose`]) and the least-ratio
+/// search from it, and the [`branch_poses`] of `starts(k)` joined to the
+/// nearest pose kept before when within the step; those within `aim` come
+/// first, then by ratio, each at least 0.05 rad from one taken. The first
+/// point's poses are `firsts` and the branch poses of `starts(0)`. So a
+/// walk that the greedy one misses because its first choice drifts to the
+/// edge of the holding poses and closes (a branch that ends) is found when
+/// another kept branch goes on. The sequence back from any pose at the
+/// last point; the point where every branch ended otherwise, with the
+/// least ratio of the poses found there (the search's certificate).
+/// Work: at most `2 BRANCHES + starts(k).len()` searches per point.
+pub fn walk_branches(
+    model: &Model,
+    set: &PlannerSettings,
+    pts: &[[f64; 2]],
+    firsts: Vec<LeastPose>,
+    starts: impl Fn(usize) -> Vec<Vec<f64>>,
+    aim: f64,
+) -> Result<Vec<Vec<f64>>, Dead> {
+    let aim = aim.min(set.force_margin);
+    // (pose, parent index at the previous point)
+    let mut levels: Vec<Vec<(LeastPose, usize)>> = Vec::with_capacity(pts.len());
+    let keep = |cands: Vec<(LeastPose, usize)>| -> Vec<(LeastPose, usize)> {
+        let mut c: Vec<(LeastPose, usize)> = cands
+            .into_iter()
+            .filter(|(l, _)| l.ratio <= set.force_margin && inside(set, l))
+            .collect();
+        c.sort_by(|a, b| {
+            (a.0.ratio > aim)
+                .cmp(&(b.0.ratio > aim))
+                .then(a.0.ratio.total_cmp(&b.0.ratio))
+        });
+        let mut out: Vec<(LeastPose, usize)> = Vec::new();
+        for x in c {
+            if out.len() >= BRANCHES {
+                break;
+            }
+            if out.iter().all(|o| step(&o.0.alpha, &x.0.alpha) > 0.05) {
+                out.push(x);
+            }
+        }
+        out
+    };
+    for (k, &p) in pts.iter().enumerate() {
+        let mut cands: Vec<(LeastPose, usize)> = Vec::new();
+        if k == 0 {
+            cands.extend(firsts.iter().cloned().map(|l| (l, 0)));
+            cands.extend(
+                branch_poses(model, set, p, starts(0))
+                    .into_iter()
+                    .map(|l| (l, 0)),
+            );
+        } else {
+            let prev = &levels[k - 1];
+            for (j, (q, _)) in prev.iter().enumerate() {
+                let near = |l: &LeastPose| step(&q.alpha, &l.alpha) <= WALK_STEP;
+                if let Some(l) = nearest_pose(model, set, p, &q.alpha).filter(near) {
+                    cands.push((l, j));
+                }
+                if let Some(l) =
+                    least_ratio_pose(model, set, p, std::slice::from_ref(&q.alpha), 0, 0)
+                        .filter(near)
+                {
+                    cands.push((l, j));
+                }
+            }
+            for l in branch_poses(model, set, p, starts(k)) {
+                let parent = prev
+                    .iter()
+                    .enumerate()
+                    .map(|(j, (q, _))| (j, step(&q.alpha, &l.alpha)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1));
+                if let Some((j, d)) = parent
+                    && d <= WALK_STEP
+                {
+                    cands.push((l, j));
+                }
+            }
+        }
+        let least = cands
+            .iter()
+            .map(|c| c.0.ratio)
+            .fold(f64::INFINITY, f64::min);
+        let kept = keep(cands);
+        if kept.is_empty() {
+            let why = if least.is_finite() {
+                format!(
+                    "point {k}: none of {BRANCHES} branches goes on within the margin and {WALK_STEP} rad (least ratio found there {least:.3})"
+                )
+            } else {
+                format!("point {k}: no pose reaches it from the branches kept")
+            };
+            return Err(Dead {
+                why,
+                unholdable: None,
+            });
+        }
+        levels.push(kept);
+    }
+    let mut poses = Vec::with_capacity(pts.len());
+    let mut j = 0;
+    for lv in levels.iter().rev() {
+        poses.push(lv[j].0.alpha.clone());
+        j = lv[j].1;
+    }
+    poses.reverse();
+    Ok(poses)
 }
