@@ -595,6 +595,19 @@ fn a_first_pose_the_certificate_holds_is_found_before_a_refusal() {
     heavy_problems_solve_within_the_margin(5, &[126, 140]);
 }
 
+/// Heavy seed 5 problem 2 (a line on a 6-section boom, certified with a
+/// worst ratio of 0.845): the continuation, its back-up and the greedy
+/// least-ratio walk from the first pose all follow the poses nearest the
+/// previous one to the edge of those that hold, where at 17 of 30 points
+/// the nearest needs 85.8 % and the next within the margin is 0.54 rad
+/// away (refused with exit 3, "none joins the path's start without a
+/// jump"). The walk over several branches at once keeps the least-ratio
+/// search's branch too and solves it (exit 0) within the margin.
+#[test]
+fn a_walk_that_closes_at_the_edge_of_the_holding_poses_is_branched() {
+    heavy_problems_solve_within_the_margin(5, &[2]);
+}
+
 /// Heavy problems `problems` of `seed`: certified, planned within the bar,
 /// solved (exit 0) with every sampled force ratio of plan.csv within the
 /// margin.

@@ -140,3 +140,33 @@ fn pose_warns_of_an_unstable_closed_loop_mode_above_the_first_two() {
         .any(|w| w.as_str().unwrap().contains("unstable"));
     assert!(warned, "no instability warning: {}", j["warnings"]);
 }
+
+/// A 59 m 6-section pump boom (tests/hand_booms/pump59m6.toml) on a slab
+/// line at 0.3 m height from 22.2 to 44.4 m, the tip below `ground_y +
+/// clearance` (the clearance holds the joints, not the tip): the
+/// continuation sample by sample reaches a pose needing 86.3 % of cylinder
+/// 6 at sample 132 where poses needing 47 % exist, and the least-ratio walk
+/// behind it judged the tip against the clearance, so it stopped at its
+/// first point and the path was refused (exit 3, "none joins the path's
+/// start without a jump"). Walked with the joints alone held to the
+/// clearance it solves (exit 0), every sampled force ratio of plan.csv
+/// within the margin.
+#[test]
+fn a_low_slab_line_is_walked_with_the_joints_held_clear() {
+    let tmp = tempfile::TempDir::new().unwrap();
+    let path = tmp.path().join("path.csv");
+    std::fs::write(&path, "x,y\n22.2,0.3\n44.4,0.3\n").unwrap();
+    let out = Command::new(common::bin())
+        .arg("solve")
+        .arg(&path)
+        .arg("--boom")
+        .arg(fixture("pump59m6.toml"))
+        .arg("--out")
+        .arg(tmp.path().join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let worst = common::peak_force_ratio(&tmp.path().join("out").join("plan.csv"), 6);
+    assert!(worst <= 0.85 * (1.0 + 1e-3), "plan.csv force ratio {worst}");
+}
