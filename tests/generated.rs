@@ -624,3 +624,16 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
         );
     }
 }
+
+/// Heavy seed 6 problem 150 (six sections, a line, supply 263.8 bar,
+/// certified with a worst holding ratio of 0.820): the plan met the margin
+/// (plan.csv 84.3 %) but in the simulation cylinder 5, holding 0.78 of its
+/// retracting force in the final stop with its inflow chamber at the supply
+/// pressure, swung with the ringing to 97.5 % (exit 1), also after the law
+/// was smoothed for the ringing. The law is now slowed where the simulation
+/// exceeded the margin and simulated again: it solves (exit 0, the
+/// simulated force within the margin).
+#[test]
+fn a_simulated_force_excess_is_slowed_where_it_occurs() {
+    heavy_problems_solve_within_the_margin(6, &[150]);
+}

@@ -146,6 +146,7 @@ pub fn solve(
             &path.rs,
             &plan.plan,
             None,
+            None,
             &mut |rows, samples, motion| {
                 let duration = samples.last().map_or(0.0, |s| s.t);
                 if stages::reference_needs_flexible(o, &model, rows)
@@ -224,6 +225,7 @@ pub fn solve(
         // smoothed over one period of the joints-held mode ringing at the
         // simulated peak, simulated again, and kept when its simulated peak
         // is the lower ([`stages::simulated_smoothing`])
+        let mut smoothed_for = None;
         let (time, sampled, sim, plan_table, plan_csv) =
             match stages::simulated_smoothing(run, &path.rs, &time, &sim) {
                 Some((hz, joint, ratio)) => {
@@ -233,6 +235,7 @@ pub fn solve(
                         &path.rs,
                         &plan.plan,
                         Some(hz),
+                        None,
                         &mut |_, _, _| None::<()>,
                     )?;
                     bound_output(&again.law.timed.law)?;
@@ -253,6 +256,7 @@ pub fn solve(
                         ));
                         let table =
                             crate::report::outputs::plan_table(&model, &sampled_again.samples);
+                        smoothed_for = Some(hz);
                         (again, sampled_again, sim_again, table, None)
                     } else {
                         (time, sampled, sim, plan_table, plan_csv)
@@ -260,6 +264,63 @@ pub fn solve(
                 }
                 None => (time, sampled, sim, plan_table, plan_csv),
             };
+        // a simulated force excess left: the law slowed where the simulation
+        // exceeded the margin, sampled and simulated again, a bounded number
+        // of rounds; the law of the least simulated peak is kept
+        // ([`stages::simulated_slowdown`])
+        let (mut time, mut sampled, mut sim, mut plan_table, mut plan_csv) =
+            (time, sampled, sim, plan_table, plan_csv);
+        let mut slow: Option<stages::LocalSlowdown> = None;
+        for round in 0..stages::SIMULATED_SLOWDOWN_ROUNDS {
+            // the kept law's excess, on top of the caps it was timed with
+            let Some((caps, joint, ratio)) =
+                stages::simulated_slowdown(run, &path.rs, &time, &sampled, &sim, slow.as_ref())
+            else {
+                break;
+            };
+            let Ok((mut again, _)) = stages::time_law(
+                run,
+                &mut ws,
+                &path.rs,
+                &plan.plan,
+                smoothed_for,
+                Some(&caps),
+                &mut |_, _, _| None::<()>,
+            ) else {
+                break;
+            };
+            if bound_output(&again.law.timed.law).is_err() {
+                break;
+            }
+            let Ok(sampled_again) =
+                stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)
+            else {
+                break;
+            };
+            let Ok(sim_again) = stages::simulate(run, &sampled_again.trajectory) else {
+                break;
+            };
+            let peak = |s: &crate::sim::coupled::SimResult| {
+                stages::simulated_force_peak(&act.cylinders, s)
+            };
+            if peak(&sim_again) < peak(&sim) {
+                again.law.timed.diagnostics.notes.push(format!(
+                    "slowed where the simulation exceeded the force margin (round {}): \
+                     cylinder {} reached {:.1} % of its available force in the simulation, \
+                     {:.1} % after",
+                    round + 1,
+                    joint + 1,
+                    100.0 * ratio,
+                    100.0 * peak(&sim_again)
+                ));
+                slow = Some(caps);
+                plan_table = crate::report::outputs::plan_table(&model, &sampled_again.samples);
+                plan_csv = None;
+                (time, sampled, sim) = (again, sampled_again, sim_again);
+            } else {
+                break;
+            }
+        }
         let sim_table = sim_table(&model, &sim);
         // The CSV bytes not rendered yet are rendered on a thread of their
         // own while the run is judged and report.html rendered.

@@ -568,6 +568,7 @@ pub fn retime<H>(
     optimal: &Timed,
     dt: f64,
     smooth_hz: Option<f64>,
+    accel_cap0: Option<&[f64]>,
     speculate: &mut dyn FnMut(&[TimeSample], &JointSeries) -> Option<H>,
 ) -> crate::Result<(Retimed, Option<H>)> {
     let n = model.n;
@@ -575,9 +576,12 @@ pub fn retime<H>(
     let margin = spec.limits.force_margin;
     let mut force_scale = 1.0;
     let mut scale: Vec<Vec<f64>> = vec![vec![1.0; grid.len()]; rows.len()];
-    let mut cons = with_force_limits(base, rows, margin, None)?;
-    // m/s^2, the onset's acceleration cap per grid point (infinite: none)
-    let mut accel_cap = vec![f64::INFINITY; grid.len()];
+    // m/s^2, the acceleration cap per grid point (infinite: none): the
+    // onset's, and where a simulation of an earlier law exceeded the margin
+    let mut accel_cap = accel_cap0
+        .filter(|c| c.len() == grid.len())
+        .map_or_else(|| vec![f64::INFINITY; grid.len()], <[f64]>::to_vec);
+    let mut cons = with_onset_cap(base, rows, margin, None, &accel_cap)?;
     // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;

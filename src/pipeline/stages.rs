@@ -483,6 +483,7 @@ pub fn time_law<H>(
     rs: &Resampled,
     pl: &Plan,
     smooth_hz: Option<f64>,
+    slow: Option<&LocalSlowdown>,
     speculate: &mut Speculate<'_, H>,
 ) -> crate::Result<(TimeStage, Option<H>)> {
     let Run {
@@ -514,6 +515,10 @@ pub fn time_law<H>(
             let top = limits.tip_speed.unwrap_or(f64::INFINITY);
             if let Some(cap) = sharp_corner_speed_cap(rs, top, first_hz, second_hz) {
                 base.cap_speed(&cap)?;
+            }
+            // where a simulation of an earlier law exceeded the force margin
+            if let Some(sl) = slow {
+                base.cap_speed(&sl.speed)?;
             }
             // quasi-static cylinder forces along the path (model.md 7b):
             // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
@@ -556,6 +561,7 @@ pub fn time_law<H>(
         &optimal,
         o.dt,
         smooth_hz,
+        slow.map(|sl| sl.accel.as_slice()),
         &mut |samples, motion| speculate(&force_rows, samples, motion),
     )?;
     let duration = law.timed.law.duration();
@@ -1151,6 +1157,159 @@ pub fn simulated_force_peak(cylinders: &[Option<JointCylinder>], sim: &SimResult
         .fold(0.0, f64::max)
 }
 
+/// Rounds of [`simulated_slowdown`] after the first simulation (and its
+/// smoothing): each one a law, its sampled plan and its simulation.
+pub const SIMULATED_SLOWDOWN_ROUNDS: usize = 4;
+
+/// Bounds of the share `(margin - h) / (peak - h)` of the dynamic force
+/// swing a round of [`simulated_slowdown`] aims for (the speed is scaled by
+/// its square root, the acceleration by the share itself).
+pub const SLOWDOWN_SHARE: (f64, f64) = (0.3, 0.9);
+
+/// Periods of the least first natural frequency along the path the slow
+/// zone of [`simulated_slowdown`] reaches before the first sample of a
+/// simulated excess and after its last one.
+pub const SLOWDOWN_PERIODS: f64 = 1.5;
+
+/// The law's speed and acceleration caps where the simulation of an earlier
+/// law exceeded the force margin ([`simulated_slowdown`]), per path sample
+/// (infinite elsewhere).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalSlowdown {
+    /// m/s, `s' <= speed[k]`.
+    pub speed: Vec<f64>,
+    /// m/s^2, `|s''| <= accel[k]`.
+    pub accel: Vec<f64>,
+}
+
+/// A local slow-down for a simulated cylinder force excess: where a
+/// simulated `|force ratio|` (`sim`, of the law `time` sampled as `sp`)
+/// exceeds `force_margin (1 + FORCE_TOLERANCE)`, the law's speed is capped
+/// at `sqrt(share)` and its acceleration at `share` of the largest the law
+/// used there, `share = (margin - h) / (peak - h)` (within
+/// [`SLOWDOWN_SHARE`]), `h` the plan's `|force ratio|` at the simulated peak
+/// (what the simulated swing is about); "there" is the path the law covers
+/// from [`SLOWDOWN_PERIODS`] first periods before the excess to as long
+/// after it (to the path's end for an excess in the settle window). The
+/// caps are combined (least) with `prev`, the previous round's. `None`
+/// without an excess, for a law the re-timing may not replace, or when the
+/// caps would not bind.
+///
+/// The simulated excess the plan's flexible inverse dynamics do not show
+/// has three causes in the generated heavy sets (docs/decisions.md): a
+/// joint near its force limit that barely moves while the boom moves (its
+/// chambers closed by the zero-lap spool, the load chamber above the
+/// supply), ringing a mode with that joint swinging that the joints-held
+/// inverse dynamics do not have; a cylinder near its limit whose inflow
+/// chamber is at the supply pressure in the final stop, so the valve
+/// cannot meter the ringing; and a counterbalance valve chattering on an
+/// overrunning load with the inflow chamber at the vapour floor. All three
+/// grow with the law's speed and acceleration where they occur.
+pub fn simulated_slowdown(
+    run: &Run,
+    rs: &Resampled,
+    time: &TimeStage,
+    sp: &SampledPlan,
+    sim: &SimResult,
+    prev: Option<&LocalSlowdown>,
+) -> Option<(LocalSlowdown, usize, f64)> {
+    let Run { act, spec, o, .. } = *run;
+    if o.profile == Profile::Fixed || rs.t.is_some() {
+        return None;
+    }
+    let margin = spec.limits.force_margin;
+    let limit = margin * (1.0 + retime::FORCE_TOLERANCE);
+    let samples = &time.law.samples;
+    if samples.len() < 2 || sim.samples.is_empty() {
+        return None;
+    }
+    let duration = samples.last().map_or(0.0, |s| s.t);
+    let f1 = time
+        .modes
+        .first
+        .iter()
+        .copied()
+        .filter(|f| f.is_finite() && *f > 0.0)
+        .fold(f64::INFINITY, f64::min);
+    let reach = if f1.is_finite() {
+        SLOWDOWN_PERIODS / f1
+    } else {
+        2.0
+    };
+    // the law's s at time t (the path's end after the motion)
+    let s_at = |t: f64| {
+        let k = samples.partition_point(|x| x.t < t).min(samples.len() - 1);
+        samples[k].s
+    };
+    let n = rs.s.len();
+    let mut speed = prev.map_or_else(|| vec![f64::INFINITY; n], |p| p.speed.clone());
+    let mut accel = prev.map_or_else(|| vec![f64::INFINITY; n], |p| p.accel.clone());
+    if speed.len() != n || accel.len() != n {
+        return None;
+    }
+    let mut worst: Option<(usize, f64)> = None;
+    let mut binds = false;
+    for (joint, series) in simulated_force_ratios(&act.cylinders, sim) {
+        let mut k = 0;
+        while k < series.len() {
+            if series[k] <= limit {
+                k += 1;
+                continue;
+            }
+            // one run of samples above the limit
+            let start = k;
+            while k < series.len() && series[k] > limit {
+                k += 1;
+            }
+            let (kp, peak) = (start..k)
+                .map(|j| (j, series[j]))
+                .max_by(|a, b| a.1.total_cmp(&b.1))?;
+            if worst.is_none_or(|w| peak > w.1) {
+                worst = Some((joint, peak));
+            }
+            let (t0, t1) = (sim.samples[start].t, sim.samples[k - 1].t);
+            let tp = sim.samples[kp].t.min(duration);
+            let ks = sp
+                .samples
+                .partition_point(|x| x.t < tp)
+                .min(sp.samples.len() - 1);
+            let h = sp.samples[ks]
+                .force_ratio
+                .get(joint)
+                .map_or(0.0, |r| r.abs())
+                .min(0.95 * margin);
+            let share = ((margin - h) / (peak - h)).clamp(SLOWDOWN_SHARE.0, SLOWDOWN_SHARE.1);
+            let (ta, tb) = (
+                (t0.min(duration) - reach).max(0.0),
+                (t1 + reach).min(duration),
+            );
+            let (sa, sb) = (s_at(ta), s_at(t1 + reach));
+            let used = samples.iter().filter(|x| x.t >= ta && x.t <= tb);
+            let (v, a) = used.fold((0.0f64, 0.0f64), |(v, a), x| {
+                (v.max(x.sdot.abs()), a.max(x.sddot.abs()))
+            });
+            if !(v > 0.0) {
+                continue;
+            }
+            for (j, &s) in rs.s.iter().enumerate() {
+                if s >= sa - 1e-9 && s <= sb + 1e-9 {
+                    let (vc, ac) = (share.sqrt() * v, share * a);
+                    if vc < speed[j] {
+                        speed[j] = vc;
+                        binds = true;
+                    }
+                    if a > 0.0 && ac < accel[j] {
+                        accel[j] = ac;
+                        binds = true;
+                    }
+                }
+            }
+        }
+    }
+    let (joint, peak) = worst?;
+    binds.then_some((LocalSlowdown { speed, accel }, joint, peak))
+}
+
 /// Stage 6's result: what the run is judged on and the plots.
 pub struct Judged {
     /// Tip error statistics.
@@ -1553,6 +1712,7 @@ mod tests {
             &path.rs,
             &pl,
             None,
+            None,
             &mut |rows, samples, motion| {
                 calls += 1;
                 assert!(!reference_needs_flexible(&o, &model, rows));
@@ -1634,14 +1794,9 @@ mod tests {
         let mut ws = Workspace::new(&model);
         let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
         let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
-        let (ts, _) = time_law(
-            &run,
-            &mut ws,
-            &path.rs,
-            &pl,
-            None,
-            &mut |_, _, _| None::<()>,
-        )
+        let (ts, _) = time_law(&run, &mut ws, &path.rs, &pl, None, None, &mut |_, _, _| {
+            None::<()>
+        })
         .unwrap();
         let (samples, motion) = (&ts.law.samples, &ts.law.motion);
         let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
