@@ -637,3 +637,15 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
 fn a_simulated_force_excess_is_slowed_where_it_occurs() {
     heavy_problems_solve_within_the_margin(6, &[150]);
 }
+
+/// Heavy seed 6 problem 23 (six sections, 18 m, a 2.15 m line, supply
+/// 147.6 bar): the optimal law's reachability pass came to rest one grid
+/// interval before the path's end (cylinder 1's `b s'^2` at the point
+/// before needed the whole deceleration into it), two neighbouring points
+/// at rest, and `solve` exited 4 ("speed zero on [2.053, 2.151] m"). The
+/// passes now keep interior points off rest when that happens: it solves
+/// (exit 0) within the margin.
+#[test]
+fn a_law_that_rests_before_the_end_is_timed_again_off_rest() {
+    heavy_problems_solve_within_the_margin(6, &[23]);
+}

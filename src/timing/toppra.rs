@@ -51,8 +51,43 @@ pub(crate) enum Failure {
     Unbounded { index: usize },
 }
 
+/// Share of its controllable set's upper bound an interior grid point's
+/// `x` is kept above when the plain passes bring the law to rest there next
+/// to another point at rest ([`solve`]).
+pub(crate) const INTERIOR_REST_FLOOR: f64 = 0.1;
+
 /// `x_k = s_dot^2` at every grid point of the time-optimal law.
+///
+/// The controllable sets contain `x = 0` at interior points, and the
+/// greedy forward pass may take it: from the upper bound of `K_i` the only
+/// step may be the one to rest at `i + 1` (a row whose `b s'^2` needs the
+/// whole deceleration, generated heavy seed 6 problem 23: cylinder 1's
+/// `b_20 x_20` left `u <= -x_20 / (2 D)` one interval before the path's end).
+/// Two neighbouring points at rest leave no finite time between them. The
+/// passes are then run again with every interior `K_i`'s lower bound
+/// raised to [`INTERIOR_REST_FLOOR`] of its upper bound (which keeps the
+/// step before off that edge), and that solution is taken when it exists
+/// and has no such rest; otherwise the plain one.
 pub(crate) fn solve(c: &Constraints) -> Result<Vec<f64>, Failure> {
+    let x = solve_floored(c, 0.0)?;
+    // at rest: within round-off of 0 (a tightened re-solve lands at 1e-17)
+    let rests = |x: &[f64]| {
+        let tiny = 1e-12 * x.iter().copied().fold(0.0, f64::max);
+        x.windows(2).any(|w| w[0] <= tiny && w[1] <= tiny)
+    };
+    if x.len() > 2 && rests(&x) {
+        if let Ok(y) = solve_floored(c, INTERIOR_REST_FLOOR)
+            && !rests(&y)
+        {
+            return Ok(y);
+        }
+    }
+    Ok(x)
+}
+
+/// [`solve`]'s passes with every interior controllable set's lower bound
+/// raised to `floor` times its upper bound.
+fn solve_floored(c: &Constraints, floor: f64) -> Result<Vec<f64>, Failure> {
     let n = c.grid().len();
     let mut w = Work {
         rows: Vec::with_capacity(2 * c.second_order().len() + 1),
@@ -67,7 +102,13 @@ pub(crate) fn solve(c: &Constraints) -> Result<Vec<f64>, Failure> {
         stage_rows(c, i, kset[i + 1], None, &mut w.rows);
         let xm = c.x_max(i, None);
         match project(&w.rows, 0.0, xm, &mut w.lower, &mut w.upper) {
-            Some(k) if k.1.is_finite() => kset[i] = k,
+            Some(k) if k.1.is_finite() => {
+                kset[i] = if i > 0 {
+                    (k.0.max(floor * k.1), k.1)
+                } else {
+                    k
+                }
+            }
             Some(_) => return Err(Failure::Unbounded { index: i }),
             None => return Err(diagnose(c, i, kset[i + 1], &mut w)),
         }
