@@ -1288,7 +1288,7 @@ pub fn simulated_slowdown(
             let (v, a) = used.fold((0.0f64, 0.0f64), |(v, a), x| {
                 (v.max(x.sdot.abs()), a.max(x.sddot.abs()))
             });
-            if !(v > 0.0) {
+            if v <= 0.0 || v.is_nan() {
                 continue;
             }
             for (j, &s) in rs.s.iter().enumerate() {

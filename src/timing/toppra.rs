@@ -75,12 +75,12 @@ pub(crate) fn solve(c: &Constraints) -> Result<Vec<f64>, Failure> {
         let tiny = 1e-12 * x.iter().copied().fold(0.0, f64::max);
         x.windows(2).any(|w| w[0] <= tiny && w[1] <= tiny)
     };
-    if x.len() > 2 && rests(&x) {
-        if let Ok(y) = solve_floored(c, INTERIOR_REST_FLOOR)
-            && !rests(&y)
-        {
-            return Ok(y);
-        }
+    if x.len() > 2
+        && rests(&x)
+        && let Ok(y) = solve_floored(c, INTERIOR_REST_FLOOR)
+        && !rests(&y)
+    {
+        return Ok(y);
     }
     Ok(x)
 }
