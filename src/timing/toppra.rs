@@ -320,6 +320,47 @@ mod tests {
         c
     }
 
+    /// Grid 0..5 m, `|s''| <= 1`, `s' <= 10`, and at 3 m a row `s'' + s'^2
+    /// <= 0.5` (a large `b s'^2`): the plain passes reach 3 m at the upper
+    /// bound of its controllable set (`x_3 = 1`), from where the only step
+    /// is to rest at 4 m (`u = -0.5`), and then rest again at the end: two
+    /// neighbouring points at rest, no finite time between them. The
+    /// solution kept has every interior point moving and meets every row at
+    /// both ends of each interval.
+    #[test]
+    fn a_law_is_kept_off_rest_at_interior_points() {
+        let n = 6;
+        let mut c = unit_problem(n, 5.0, 10.0, 1.0);
+        let mut a = vec![0.0; n];
+        let mut b = vec![0.0; n];
+        let mut hi = vec![1e9; n];
+        (a[3], b[3], hi[3]) = (1.0, 1.0, 0.5);
+        c.push_second_order(
+            crate::timing::ConstraintKind::Force,
+            "force cylinder 1",
+            &a,
+            &b,
+            &vec![0.0; n],
+            &vec![-1e9; n],
+            &hi,
+        )
+        .unwrap();
+        let plain = solve_floored(&c, 0.0).unwrap();
+        assert!(plain[4] == 0.0 && plain[5] == 0.0, "{plain:?}");
+        let x = solve(&c).unwrap();
+        assert_eq!((x[0], x[n - 1]), (0.0, 0.0));
+        assert!(x[1..n - 1].iter().all(|v| *v > 1e-3), "{x:?}");
+        // every row at both ends of each interval with its constant s''
+        for k in 0..n - 1 {
+            let u = (x[k + 1] - x[k]) / 2.0;
+            assert!(u.abs() <= 1.0 + 1e-12, "s'' {u} on interval {k}");
+            for j in [k, k + 1] {
+                assert!(a[j] * u + b[j] * x[j] <= hi[j] + 1e-12, "row at {j}: {x:?}");
+            }
+        }
+        assert!(x.iter().all(|v| *v <= 100.0));
+    }
+
     #[test]
     fn grid_speeds_are_the_trapezoid() {
         // v = 1, a = 0.5, L = 4: sdot^2 = min(2 a s, v^2, 2 a (L - s)) exactly
