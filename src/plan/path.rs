@@ -389,9 +389,10 @@ pub fn condition(path: &PathSpec, tolerance: f64) -> PathSpec {
     let smooth = smoothed(
         &path.waypoints,
         SMOOTH_HALF_WINDOW * tolerance,
+        RAW_SHARE * tolerance,
         SMOOTH_SHARE * tolerance,
     );
-    let (keep, pts) = simplify_smoothed(&path.waypoints, &smooth, eps, RAW_SHARE * tolerance);
+    let (keep, pts) = simplify_smoothed(&path.waypoints, &smooth, eps, tolerance);
     let (keep, pts) = if raw_within(&path.waypoints, &pts, &keep, tolerance) {
         (keep, pts)
     } else {
@@ -406,8 +407,10 @@ pub fn condition(path: &PathSpec, tolerance: f64) -> PathSpec {
     }
 }
 
-/// Share of `[planner] path_tolerance` a waypoint may move when
-/// [`condition`] smooths the waypoints before simplifying them.
+/// Share of `[planner] path_tolerance` the first and last waypoint may
+/// move when [`condition`] smooths the waypoints before simplifying them
+/// (the motion starts and ends within it of them); the others may move by
+/// [`RAW_SHARE`] of it.
 pub const SMOOTH_SHARE: f64 = 0.4;
 
 /// Half the arc length of the moving average of [`smoothed`], in
@@ -417,8 +420,8 @@ pub const SMOOTH_HALF_WINDOW: f64 = 10.0;
 /// Each interior waypoint moved onto the least-squares line of the
 /// polyline over the arc `half` (m) either side of it (the window shifted,
 /// not shrunk, near the ends, where it holds the first or last `2 half`),
-/// but by at most `limit` (m); the first and last stay where they are, and
-/// so does a waypoint at a corner of the drawn path: where the chords of
+/// but by at most `limit` (m), the first and last by at most `end_limit`;
+/// a waypoint at a corner of the drawn path: where the chords of
 /// the polyline over `half` of arc before and after it turn by more than
 /// [`SMALL_TURN`] (not judged within `half / 2` of an end, where a chord is
 /// too short to tell noise from a turn). The chords, not the waypoint's
@@ -430,9 +433,13 @@ pub const SMOOTH_HALF_WINDOW: f64 = 10.0;
 /// outliers it keeps, and a waypoint moves across the line only, not along
 /// it. Digitiser noise of a few sigma leaves the smoothed points within the
 /// simplification's band of the drawn line, so its outliers are not kept as
-/// vertices. The polyline's moments are summed once, so each waypoint
+/// vertices: `limit` must let an outlier of the noise reach the line (an
+/// 18 mm one moved by 8 mm stays 10 mm off it, at the band's edge, and the
+/// vertex kept there tilts the segments either side, so that others go
+/// beyond the band in turn: 12 vertices on the 14 m slab line every 0.02 m
+/// with 5 mm of noise). The polyline's moments are summed once, so each waypoint
 /// costs `O(log n)`.
-fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
+fn smoothed(w: &[[f64; 2]], half: f64, limit: f64, end_limit: f64) -> Vec<[f64; 2]> {
     let n = w.len();
     let mut s = vec![0.0; n];
     for k in 1..n {
@@ -513,6 +520,11 @@ fn smoothed(w: &[[f64; 2]], half: f64, limit: f64) -> Vec<[f64; 2]> {
             let along = (p[0] - mx) * ux + (p[1] - my) * uy;
             let (dx, dy) = (mx + along * ux - p[0], my + along * uy - p[1]);
             let d = dx.hypot(dy);
+            let limit = if k == 0 || k + 1 == n {
+                end_limit
+            } else {
+                limit
+            };
             let f = if d > limit { limit / d } else { 1.0 };
             [w[k][0] + f * dx, w[k][1] + f * dy]
         })
@@ -559,21 +571,28 @@ fn raw_within(raw: &[[f64; 2]], pts: &[[f64; 2]], keep: &[usize], tolerance: f64
 pub const RAW_SHARE: f64 = 0.8;
 
 /// Douglas-Peucker on the smoothed points `smooth` (within `eps`) and the
-/// file's `raw` ones (within `raw_eps`) at once: a segment is split at its
-/// farthest smoothed point (kept there) while one is beyond `eps`, else at
-/// its farthest file waypoint while one is beyond `raw_eps`: a lone outlier
-/// is followed just far enough, its vertex kept `eps` from it on the way to
-/// its smoothed point (at the smoothed point if that is nearer), so the
-/// outlier is within `eps` of the path without the spike to it (at dense
-/// waypoints a turn of tens of degrees) that following it all the way
-/// would draw. The kept indices and the points (smoothed, or so moved) at
+/// file's `raw` ones (within [`RAW_SHARE`] of `tolerance`) at once: a
+/// segment is split at its farthest smoothed point (kept there) while one
+/// is beyond `eps`, else at its farthest file waypoint while one is beyond
+/// that share: a lone outlier is followed just far enough. Its vertex goes
+/// from the segment towards it until the outlier is within the share of
+/// it, if the turn so drawn is small (at most [`SMALL_TURN`]) and its
+/// rounding leaves the outlier within [`raw_within`]'s `0.9 tolerance`
+/// (an outlier of the noise, a millimetre or two beyond the share, is then
+/// followed by a bend of a millimetre or two, not one to its smoothed point
+/// that tilts the segments either side); else it is kept `eps` from it on
+/// the way to its smoothed point (at the smoothed point if that is nearer),
+/// so the outlier is within `eps` of the path without the spike to it (at
+/// dense waypoints a turn of tens of degrees) that following it all the
+/// way would draw. The kept indices and the points (smoothed, or so moved) at
 /// every index.
 fn simplify_smoothed(
     raw: &[[f64; 2]],
     smooth: &[[f64; 2]],
     eps: f64,
-    raw_eps: f64,
+    tolerance: f64,
 ) -> (Vec<usize>, Vec<[f64; 2]>) {
+    let raw_eps = RAW_SHARE * tolerance;
     let n = raw.len();
     let mut pts = smooth.to_vec();
     let mut keep = vec![false; n];
@@ -596,9 +615,17 @@ fn simplify_smoothed(
             let (kr, dr) = far(raw);
             if dr > raw_eps {
                 let (r, m) = (raw[kr], smooth[kr]);
-                let d = (m[0] - r[0]).hypot(m[1] - r[1]);
-                let f = if d > eps { eps / d } else { 1.0 };
-                pts[kr] = [r[0] + f * (m[0] - r[0]), r[1] + f * (m[1] - r[1])];
+                let q = nearest_on_segment(r, pts[a], pts[b]);
+                let f = raw_eps / dr;
+                let v = [r[0] + f * (q[0] - r[0]), r[1] + f * (q[1] - r[1])];
+                pts[kr] = if raw_eps + turn_offset(pts[a], v, pts[b], tolerance) <= 0.9 * tolerance
+                {
+                    v
+                } else {
+                    let d = (m[0] - r[0]).hypot(m[1] - r[1]);
+                    let f = if d > eps { eps / d } else { 1.0 };
+                    [r[0] + f * (m[0] - r[0]), r[1] + f * (m[1] - r[1])]
+                };
                 Some(kr)
             } else {
                 None
@@ -643,8 +670,33 @@ fn simplify(w: &[[f64; 2]], eps: f64) -> Vec<usize> {
     (0..n).filter(|&k| keep[k]).collect()
 }
 
-/// Distance (m) from `p` to the segment `a b`.
-fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+/// How far the rounding of [`resample_rounded`] moves the path from the
+/// vertex `b` between `a` and `c` (m): [`blend_offset`] over half the
+/// shorter segment, capped at [`ROUND_SHARE`] of `tolerance`, for a turn
+/// of at most [`SMALL_TURN`]; `None` for a larger turn (a corner, kept) or
+/// an empty segment.
+fn small_turn_offset(a: [f64; 2], b: [f64; 2], c: [f64; 2], tolerance: f64) -> Option<f64> {
+    let (l1, l2) = (
+        (b[0] - a[0]).hypot(b[1] - a[1]),
+        (c[0] - b[0]).hypot(c[1] - b[1]),
+    );
+    if l1 <= 0.0 || l2 <= 0.0 {
+        return None;
+    }
+    let cos = ((b[0] - a[0]) * (c[0] - b[0]) + (b[1] - a[1]) * (c[1] - b[1])) / (l1 * l2);
+    let theta = cos.clamp(-1.0, 1.0).acos();
+    (theta <= SMALL_TURN)
+        .then(|| blend_offset(0.5 * l1.min(l2), theta).min(ROUND_SHARE * tolerance))
+}
+
+/// [`small_turn_offset`], infinite where the turn is not small: what a
+/// vertex drawn to follow an outlier may cost of the tolerance.
+fn turn_offset(a: [f64; 2], b: [f64; 2], c: [f64; 2], tolerance: f64) -> f64 {
+    small_turn_offset(a, b, c, tolerance).unwrap_or(f64::INFINITY)
+}
+
+/// The point of the segment `a b` nearest to `p`.
+fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
     let u = if l2 > 0.0 {
@@ -652,7 +704,13 @@ fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    (p[0] - a[0] - u * dx).hypot(p[1] - a[1] - u * dy)
+    [a[0] + u * dx, a[1] + u * dy]
+}
+
+/// Distance (m) from `p` to the segment `a b`.
+fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let q = nearest_on_segment(p, a, b);
+    (p[0] - q[0]).hypot(p[1] - q[1])
 }
 
 /// The largest distance (m) from a waypoint of `waypoints` to the polyline
