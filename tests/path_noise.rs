@@ -91,7 +91,10 @@ fn waypoints_about_as_far_apart_as_the_noise_move_like_the_clean_line() {
     let dur = |r: &serde_json::Value| r["timing"]["duration_s"].as_f64().unwrap();
     for (name, sp, sigma, seed) in [("sp20", 0.02, 0.005, 5), ("sp10", 0.01, 0.003, 6)] {
         let (noisy, _) = solve(dir.path(), name, &noisy_line(sp, sigma, seed));
-        // 16.60 s for both (8 and 2 waypoints kept of 606 and 1122).
+        // 16.60 s for both (2-4 waypoints kept of 606 and 1122; 8 and 2
+        // when an outlier smoothed by at most 8 mm was kept 10 mm off the
+        // line, its tilted segments leaving the next outliers outside the
+        // band in turn).
         assert!(
             dur(&noisy) <= 1.05 * dur(&clean),
             "{name}: noisy {} s, clean {} s",
@@ -102,9 +105,17 @@ fn waypoints_about_as_far_apart_as_the_noise_move_like_the_clean_line() {
         assert!(dev > 2.0 * sigma && dev <= 0.02, "{name}: deviation {dev}");
         let n = |k: &str| noisy["path"][k].as_u64().unwrap();
         assert!(
-            n("waypoints") > 500 && n("conditioned_waypoints") <= 12,
+            n("waypoints") > 500 && n("conditioned_waypoints") <= 4,
             "{name}: {}",
             noisy["path"]
+        );
+        // No small bend of the noise slows the time law down: its first
+        // law holds (the clean line's one law).
+        assert_eq!(
+            noisy["timing"]["laws"].as_u64(),
+            clean["timing"]["laws"].as_u64(),
+            "{name}: {}",
+            noisy["timing"]
         );
         assert!(noisy["check"]["passed"].as_bool().unwrap(), "{name}");
     }
