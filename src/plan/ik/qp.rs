@@ -95,6 +95,16 @@ const SHIFTS: [f64; 6] = [0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0];
 /// with 4000 rows at 1 rad) and costs one extra QP per plan.
 pub(crate) const SCREEN: f64 = 0.02;
 
+/// Largest price of an elastic variable in the scaled QP (the QP is scaled
+/// by `penalty / PENALTY_SCALED` where the gradient is smaller).
+const PENALTY_SCALED: f64 = 1e3;
+
+/// Curvature of an elastic variable as a share of its price (1/unit
+/// ratio): keeps the KKT matrix quasi-definite without Clarabel's static
+/// regularisation; at an excess of 0.05 it changes the variable's cost by
+/// 2.5e-5 of its price.
+const ELASTIC_CURVATURE: f64 = 1e-3;
+
 /// Null-space data of one sample.
 struct Local {
     /// Equality rows of the path: tip, and `phi` where given.
@@ -283,7 +293,7 @@ pub(crate) enum Row {
 }
 
 /// Coefficients and right-hand side (the current slack) of `row` at `s`.
-fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
+pub(crate) fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
     let n = ctx.red.n;
     let mut a = vec![0.0; n];
     match row {
@@ -519,6 +529,12 @@ pub(crate) enum QpFailure {
 /// motion) are in the QP from the start; rows at zero slack with a positive
 /// multiplier in the previous QP are held active (eliminated with the
 /// equality rows) and released when their multiplier comes out negative.
+/// A holding-ratio row above the load limit at the iterate is elastic: its
+/// excess is a variable priced at `penalty` (objective units per unit of
+/// ratio; 0: the excess is held, not lowered), so the step lowers it as far
+/// as the other rows allow and the slope is the merit's
+/// `g^T d + penalty sum a^T d` over those rows.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn step(
     ctx: &Ctx,
     c: &Costs,
@@ -526,6 +542,7 @@ pub(crate) fn step(
     targets: &[Target],
     duals: &mut Duals,
     radius: f64,
+    penalty: f64,
     stats: &mut Stats,
 ) -> Result<Step, QpFailure> {
     let n = ctx.red.n;
@@ -686,14 +703,14 @@ pub(crate) fn step(
                 q[off[k - 1] + a] = v;
             }
         }
-        let scale = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let scale = if scale > 0.0 { scale } else { 1.0 };
         // Inequality rows in the reduced variables.
         let mut ai = Vec::new();
         let mut aj = Vec::new();
         let mut av = Vec::new();
         let mut b = Vec::new();
         let mut rows: Vec<(usize, Row, Vec<f64>)> = Vec::new();
+        // Elastic rows: (row index, excess at the minimum-norm step).
+        let mut elastic: Vec<(usize, f64)> = Vec::new();
         for k in 1..=ms {
             let lk = lref[k - 1];
             for &row in &ineq[k - 1] {
@@ -708,21 +725,54 @@ pub(crate) fn step(
                         av.push(v);
                     }
                 }
-                // A row not met at the iterate (a holding ratio above the
-                // load limit where no pose meets it) may not grow; the QP
-                // stays feasible with d = 0.
-                b.push((rhs - adp).max(0.0));
+                if matches!(row, Row::Load(..)) && rhs < 0.0 && penalty > 0.0 {
+                    // A holding ratio above the load limit: the elastic row
+                    // `a^T d - s <= rhs`, `0 <= s <= adp - rhs` (the
+                    // excess may not grow; the QP stays feasible with d =
+                    // 0), `s` priced at `penalty` in the objective.
+                    b.push(rhs - adp);
+                    elastic.push((ri, (adp - rhs).max(0.0)));
+                } else {
+                    b.push((rhs - adp).max(0.0));
+                }
                 rows.push((k, row, a));
             }
         }
         let nrow = rows.len();
+        let ne = elastic.len();
+        // The QP divided by the gradient's largest reduced component, or
+        // by `penalty / PENALTY_SCALED` where that is larger (the elastic
+        // variables' price at most `PENALTY_SCALED`).
+        let scale = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = if ne > 0 {
+            scale.max(penalty / PENALTY_SCALED)
+        } else {
+            scale
+        };
+        let scale = if scale > 0.0 { scale } else { 1.0 };
         let (u, z): (Vec<f64>, Vec<f64>) = if nv == 0 {
             (Vec::new(), vec![0.0; nrow])
         } else {
-            let p = upper_csc(&lref, &off, &blk, scale);
-            let qs: Vec<f64> = q.iter().map(|v| v / scale).collect();
-            let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
-            let cones = [NonnegativeConeT(nrow)];
+            // Elastic variables after the reduced ones: price `penalty`,
+            // curvature `ELASTIC_CURVATURE` of it, and two bound rows each.
+            let price = penalty / scale;
+            let p = upper_csc(
+                &lref,
+                &off,
+                &blk,
+                scale,
+                &vec![ELASTIC_CURVATURE * price; ne],
+            );
+            let mut qs: Vec<f64> = q.iter().map(|v| v / scale).collect();
+            qs.extend(std::iter::repeat_n(price, ne));
+            for (e, &(ri, top)) in elastic.iter().enumerate() {
+                ai.extend([ri, nrow + 2 * e, nrow + 2 * e + 1]);
+                aj.extend([nv + e; 3]);
+                av.extend([-1.0, -1.0, 1.0]);
+                b.extend([0.0, top]);
+            }
+            let a = CscMatrix::new_from_triplets(nrow + 2 * ne, nv + ne, ai, aj, av);
+            let cones = [NonnegativeConeT(nrow + 2 * ne)];
             let settings = DefaultSettings::<f64> {
                 verbose: false,
                 max_iter: 100,
@@ -755,8 +805,11 @@ pub(crate) fn step(
                 _ => return Err(QpFailure::Numerical),
             }
             (
-                solver.solution.x.clone(),
-                solver.solution.z.iter().map(|v| v * scale).collect(),
+                solver.solution.x[..nv].to_vec(),
+                solver.solution.z[..nrow]
+                    .iter()
+                    .map(|v| v * scale)
+                    .collect(),
             )
         };
         // Full-space step.
@@ -879,7 +932,16 @@ pub(crate) fn step(
         if released && !last {
             continue;
         }
-        let slope: f64 = g.iter().zip(&d).map(|(a, b)| a * b).sum();
+        // The merit's slope: the objective's and the priced excess's
+        // (`penalty a^T d` of each elastic row, [`super::sqp::excess`]).
+        let slope: f64 = g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>()
+            + elastic
+                .iter()
+                .map(|&(ri, _)| {
+                    let (k, _, a) = &rows[ri];
+                    penalty * (0..n).map(|i| a[i] * d[(k - 1) * n + i]).sum::<f64>()
+                })
+                .sum::<f64>();
         let dhd: f64 = hd.iter().zip(&d).map(|(a, b)| a * b).sum();
         let dmax = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         return Ok(Step {
@@ -1006,11 +1068,18 @@ fn reduced_blocks(ctx: &Ctx, loc: &[&Local], bd: &Band, dense: &[Vec<f64>]) -> V
         .collect()
 }
 
-/// The upper triangle of `B / scale` in compressed columns.
-fn upper_csc(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], scale: f64) -> CscMatrix<f64> {
+/// The upper triangle of `B / scale` in compressed columns, followed by the
+/// diagonal `extra` (one column each).
+fn upper_csc(
+    loc: &[&Local],
+    off: &[usize],
+    blk: &[[Vec<f64>; 3]],
+    scale: f64,
+    extra: &[f64],
+) -> CscMatrix<f64> {
     let ms = loc.len();
     let nv = off[ms];
-    let mut colptr = Vec::with_capacity(nv + 1);
+    let mut colptr = Vec::with_capacity(nv + extra.len() + 1);
     let mut rowval = Vec::new();
     let mut nzval = Vec::new();
     colptr.push(0);
@@ -1035,5 +1104,11 @@ fn upper_csc(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], scale: f64) -
             colptr.push(rowval.len());
         }
     }
-    CscMatrix::new(nv, nv, colptr, rowval, nzval)
+    for (e, &v) in extra.iter().enumerate() {
+        rowval.push(nv + e);
+        nzval.push(v);
+        colptr.push(rowval.len());
+    }
+    let nt = nv + extra.len();
+    CscMatrix::new(nt, nt, colptr, rowval, nzval)
 }
