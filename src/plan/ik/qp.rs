@@ -39,6 +39,21 @@
 //! equality rows the KKT matrix is quasi-definite by itself and the static
 //! regularisation is switched off.
 //!
+//! ## Elastic load rows
+//!
+//! A holding-ratio row above the load limit at the iterate (`a^T d <= rhs`,
+//! `rhs < 0`) has no feasible step in general; holding it at zero growth
+//! kept such a sample above the limit for good. It is made elastic:
+//! `a^T d - s <= rhs` with `0 <= s <= a^T d_p - rhs` (so `u = 0`, `s` at its top,
+//! is feasible: the excess never grows) and `s` priced linearly at the
+//! SQP's `penalty` (an exact penalty where the price exceeds the row's
+//! multiplier), with the small curvature [`ELASTIC_CURVATURE`] that keeps
+//! the KKT matrix quasi-definite. The step then lowers the ratio as far as
+//! the other rows allow at that price; the slope returned is the merit's,
+//! `g^T d + penalty sum a^T d` over the elastic rows, so the line search
+//! trades the objective against the excess (Nocedal & Wright section 18.5,
+//! the S-l1-QP method).
+//!
 //! ## Curvature and positive definiteness
 //!
 //! `C_k = Z_t,k^T (sum_c lambda_c d2 tip_c + sum_j mu_j d2 (-y_j)) Z_t,k`
@@ -101,8 +116,8 @@ const PENALTY_SCALED: f64 = 1e3;
 
 /// Curvature of an elastic variable as a share of its price (1/unit
 /// ratio): keeps the KKT matrix quasi-definite without Clarabel's static
-/// regularisation; at an excess of 0.05 it changes the variable's cost by
-/// 2.5e-5 of its price.
+/// regularisation; it adds `5e-4 s` of the linear cost at an excess `s`
+/// (2.5e-5 at 0.05).
 const ELASTIC_CURVATURE: f64 = 1e-3;
 
 /// Null-space data of one sample.
@@ -506,7 +521,7 @@ fn positive_definite(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], shift
 pub(crate) struct Step {
     /// Full-space step (variables of samples `1..`, joint-major).
     pub d: Vec<f64>,
-    /// `g^T d`.
+    /// `g^T d` plus the elastic rows' `penalty a^T d` (the merit's slope).
     pub slope: f64,
     /// Predicted decrease `-(g^T d + 1/2 d^T H d)`.
     pub decrease: f64,
