@@ -671,12 +671,20 @@ fn sqp_anchored(
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
     let mut radius = qp::SCREEN;
+    // Whether the excess over the load limit is priced (elastic rows);
+    // after an elastic step fails (the QP, its slope or its line search)
+    // the run goes on with the excess held at zero growth.
+    let mut elastic = true;
     for it in 0..max_iterations {
         stats.iterations = it + 1;
         let t0 = Instant::now();
-        let w = penalty(f);
+        let w = if elastic { penalty(f) } else { 0.0 };
         let st = match qp::step(ctx, c, samples, targets, duals, radius, w, stats) {
             Ok(st) => st,
+            Err(_) if elastic => {
+                elastic = false;
+                continue;
+            }
             Err(e) => {
                 stats.objective = f;
                 return match e {
@@ -696,6 +704,10 @@ fn sqp_anchored(
             // A positive definite reduced Hessian makes every exact QP step
             // a descent direction; this one is not, so the QP solution is
             // not accurate enough to go on.
+            if elastic {
+                elastic = false;
+                continue;
+            }
             stats.objective = f;
             return Outcome::NumericalError;
         }
@@ -758,6 +770,10 @@ fn sqp_anchored(
             t *= 0.5;
         }
         stats.line_search_s += tl.elapsed().as_secs_f64();
+        if !accepted && elastic {
+            elastic = false;
+            continue;
+        }
         if !accepted {
             stats.objective = f;
             return Outcome::NumericalError;
