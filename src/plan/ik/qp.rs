@@ -79,7 +79,9 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, holding_force, residual, work_term};
+use super::sqp::{
+    Costs, Ctx, Duals, EXCESS_FROM, Sample, Stats, Target, holding_force, residual, work_term,
+};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -740,13 +742,15 @@ pub(crate) fn step(
                         av.push(v);
                     }
                 }
-                if matches!(row, Row::Load(..)) && rhs < 0.0 && penalty > 0.0 {
-                    // A holding ratio above the load limit: the elastic row
-                    // `a^T d - s <= rhs`, `0 <= s <= adp - rhs` (the
-                    // excess may not grow; the QP stays feasible with d =
-                    // 0), `s` priced at `penalty` in the objective.
-                    b.push(rhs - adp);
-                    elastic.push((ri, (adp - rhs).max(0.0)));
+                let over = -rhs - EXCESS_FROM;
+                if matches!(row, Row::Load(..)) && over > 0.0 && penalty > 0.0 {
+                    // A holding ratio above the load limit (by more than
+                    // EXCESS_FROM): the elastic row `a^T d - s <= -over`,
+                    // `0 <= s <= adp + over` (the excess may not grow; the
+                    // QP stays feasible with d = 0), `s` priced at
+                    // `penalty` in the objective.
+                    b.push(-over - adp);
+                    elastic.push((ri, (adp + over).max(0.0)));
                 } else {
                     b.push((rhs - adp).max(0.0));
                 }

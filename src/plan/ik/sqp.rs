@@ -123,9 +123,17 @@ pub(crate) fn worst_ratio(ctx: &Ctx, s: &Sample) -> (f64, Option<usize>) {
     worst
 }
 
+/// Holding-ratio excess over the load limit below which a row is held at
+/// zero growth, not lowered: half the 1e-6 a sample is judged holding by.
+/// Without it the elastic rows lowered samples at the limit to projection
+/// noise and moved plans that hold: 18 of clean seed 1's 143 changed,
+/// one (seed 2 problem 176) 3 % longer in its motion.
+pub(crate) const EXCESS_FROM: f64 = 5e-7;
+
 /// Sum over the cylinders of the holding ratio's excess over the load
-/// limit at `s`, `sum_c max(0, |F_c| / available_c - load_limit)` (0
-/// without rows): what the SQP's merit prices at [`penalty`].
+/// limit at `s`, `sum_c max(0, |F_c| / available_c - load_limit -
+/// EXCESS_FROM)` (0 without rows): what the SQP's merit prices at
+/// [`penalty`].
 pub(crate) fn excess(ctx: &Ctx, s: &Sample) -> f64 {
     if ctx.cyl.is_empty() || !ctx.load_limit.is_finite() {
         return 0.0;
@@ -134,7 +142,7 @@ pub(crate) fn excess(ctx: &Ctx, s: &Sample) -> f64 {
     (0..ctx.cyl.len())
         .map(|c| {
             let f = holding_force(ctx, s, c, &mut df);
-            (signed_ratio(&ctx.cyl[c], f).0.abs() - ctx.load_limit).max(0.0)
+            (signed_ratio(&ctx.cyl[c], f).0.abs() - ctx.load_limit - EXCESS_FROM).max(0.0)
         })
         .sum()
 }
@@ -999,11 +1007,11 @@ point_masses = [{ x = 5.0, mass = 400.0 }]
         let ctx = two_joint_ctx(red, &set.cylinders, 0.5 * least, 0.85);
         let rows: Vec<(Vec<f64>, f64)> = (0..2)
             .flat_map(|c| [true, false].map(|p| qp::row_data(&ctx, &s, qp::Row::Load(c, p))))
-            .filter(|(_, rhs)| *rhs < 0.0)
+            .filter(|(_, rhs)| *rhs < -EXCESS_FROM)
             .collect();
         assert_eq!(rows.len(), 2, "one row per cylinder above the limit");
         let e = excess(&ctx, &s);
-        let over: f64 = rows.iter().map(|(_, rhs)| -rhs).sum();
+        let over: f64 = rows.iter().map(|(_, rhs)| -rhs - EXCESS_FROM).sum();
         assert!(e > 0.0 && (e - over).abs() < 1e-12, "{e} vs {over}");
         for d in [[1.0, 0.3], [-0.4, 1.0]] {
             let lin: f64 = rows.iter().map(|(a, _)| a[0] * d[0] + a[1] * d[1]).sum();
