@@ -126,8 +126,8 @@ pub(crate) fn worst_ratio(ctx: &Ctx, s: &Sample) -> (f64, Option<usize>) {
 /// Holding-ratio excess over the load limit below which a row is held at
 /// zero growth, not lowered: half the 1e-6 a sample is judged holding by.
 /// Without it the elastic rows lowered samples at the limit to projection
-/// noise and moved plans that hold: 18 of clean seed 1's 143 changed,
-/// one (seed 2 problem 176) 3 % longer in its motion.
+/// noise and moved plans that hold (seed 2 problem 176: motion 3 % longer;
+/// clean seed 1: 18 of 143 simulated RMS errors changed, 8 with it).
 pub(crate) const EXCESS_FROM: f64 = 5e-7;
 
 /// Sum over the cylinders of the holding ratio's excess over the load
