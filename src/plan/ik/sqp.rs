@@ -71,6 +71,8 @@ pub(crate) struct Ctx<'a> {
     pub load_limit: f64,
     /// Holding force ratio above which a point is refused (`>= load_limit`).
     pub force_margin: f64,
+    /// The first pose is the user's (`planner.alpha_start`): never moved.
+    pub start_fixed: bool,
 }
 
 /// Moment arm `r = (A x Rot(alpha) B) / y` (m, model.md 6) and its slope
@@ -579,7 +581,8 @@ const RATIO_NOISE: f64 = 1e-7;
 /// the load limit on a path of more than one interval: then it is freed,
 /// held only by the motion and smoothing terms to a copy of itself put
 /// before it (one interval more), so the start is lowered too and stays on
-/// the path.
+/// the path. A start given in `planner.alpha_start` ([`Ctx::start_fixed`])
+/// is always held.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sqp(
     ctx: &Ctx,
@@ -592,7 +595,7 @@ pub(crate) fn sqp(
     duals: &mut Duals,
     stats: &mut Stats,
 ) -> Outcome {
-    let free_start = samples.len() > 2 && excess(ctx, &samples[0]) > 0.0 && {
+    let free_start = !ctx.start_fixed && samples.len() > 2 && excess(ctx, &samples[0]) > 0.0 && {
         let (rx, ry, rphi) = residual(&samples[0].ev, &targets[0]);
         rx.hypot(ry) < ctx.tol && rphi.abs() < ctx.tol_phi
     };
@@ -856,6 +859,7 @@ tank_bar = 3.0
             cyl,
             load_limit,
             force_margin,
+            start_fixed: false,
         }
     }
 
@@ -1037,6 +1041,22 @@ point_masses = [{ x = 5.0, mass = 400.0 }]
     /// its point.
     #[test]
     fn samples_above_the_load_limit_are_lowered_and_the_start_with_them() {
+        let (samples, start, _) = lowered(false);
+        let moved = (0..3).fold(0.0f64, |m, i| m.max((samples[0].alpha[i] - start[i]).abs()));
+        assert!(moved > 1e-4, "the first sample stayed ({moved} rad)");
+    }
+
+    #[test]
+    fn a_given_start_is_held_while_the_others_are_lowered() {
+        let (samples, start, _) = lowered(true);
+        assert_eq!(samples[0].alpha, start, "planner.alpha_start moved");
+    }
+
+    /// Six samples of the three-joint boom, every one 0.005 above the load
+    /// limit, through [`sqp`]; each checked on its point and lowered to the
+    /// limit (but the first when `start_fixed`). Returns the samples, the
+    /// first sample's joints before and the limit.
+    fn lowered(start_fixed: bool) -> (Vec<Sample>, Vec<f64>, f64) {
         let spec = three_joint_boom();
         let model = Model::new(&spec).unwrap();
         let set = super::super::PlannerSettings::from_spec(&spec).unwrap();
@@ -1056,6 +1076,7 @@ point_masses = [{ x = 5.0, mass = 400.0 }]
             cyl: &set.cylinders,
             load_limit,
             force_margin: 0.99,
+            start_fixed,
         };
         let free = mk(f64::INFINITY);
         let mut s = Sample::new(red, &[0.6, -0.5, -0.3]);
@@ -1104,9 +1125,10 @@ point_masses = [{ x = 5.0, mass = 400.0 }]
             let (rx, ry, _) = residual(&s.ev, t);
             assert!(rx.hypot(ry) < 1e-8, "sample {k} off its point");
             let r = worst_ratio(&ctx, s).0;
-            assert!(r <= limit + 1e-6, "sample {k}: ratio {r} above {limit}");
+            if k > 0 || !start_fixed {
+                assert!(r <= limit + 1e-6, "sample {k}: ratio {r} above {limit}");
+            }
         }
-        let moved = (0..3).fold(0.0f64, |m, i| m.max((samples[0].alpha[i] - start[i]).abs()));
-        assert!(moved > 1e-4, "the first sample stayed ({moved} rad)");
+        (samples, start, limit)
     }
 }
