@@ -56,9 +56,8 @@ fn a_dead_end_from_the_first_pose_is_backed_up() {
 
 /// Plan `p` and check every sample from recomputed statics: static tip
 /// within 2 mm of its point, joints, strokes, clearance and holding ratios
-/// within their limits. Returns the worst holding ratio.
-fn plans_within_the_bar(i: usize, p: &Problem) -> f64 {
-    let mut worst = 0.0f64;
+/// within their limits.
+fn plans_within_the_bar(i: usize, p: &Problem) {
     {
         let (pts, pl) = p
             .plan()
@@ -97,7 +96,6 @@ fn plans_within_the_bar(i: usize, p: &Problem) -> f64 {
                 let f = st.torques[j] / c.geometry.moment_arm(a[j]);
                 let (ext, ret) = available_force(&c.params);
                 let ratio = if f >= 0.0 { f / ext } else { -f / ret };
-                worst = worst.max(ratio);
                 assert!(
                     ratio <= p.spec.limits.force_margin + 1e-6,
                     "problem {i} sample {k}: cylinder {} at {ratio}",
@@ -105,27 +103,6 @@ fn plans_within_the_bar(i: usize, p: &Problem) -> f64 {
                 );
             }
         }
-    }
-    worst
-}
-
-/// Heavy seed 4 problems 11 and 45 (certified): the plan held the worst
-/// sample between the load limit (`force_margin - load_headroom` = 0.80)
-/// and the margin where a lower pose exists, leaving the dynamic share
-/// no headroom: 0.825 at sample 0 (the least any pose needs there 0.705)
-/// and 0.820 at sample 32 (0.697). With the SQP's elastic load rows (and
-/// the start freed) every planned ratio is within the load limit.
-#[test]
-fn heavy_plans_are_lowered_to_the_load_limit_where_a_pose_within_it_exists() {
-    for i in [11, 45] {
-        let p = boomplan::generate::heavy_problem(4, i).expect("generator");
-        assert!(feasible(&p), "heavy problem {i} is certified");
-        let worst = plans_within_the_bar(i, &p);
-        let limit = p.spec.limits.force_margin - p.spec.planner.load_headroom;
-        assert!(
-            worst <= limit + 1e-6,
-            "heavy problem {i}: planned ratio {worst} above the load limit {limit}"
-        );
     }
 }
 

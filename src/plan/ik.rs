@@ -1683,7 +1683,6 @@ impl SearchBox {
             cyl: &settings.cylinders,
             load_limit: settings.load_limit,
             force_margin: settings.force_margin.max(settings.load_limit),
-            start_fixed: settings.alpha_start.is_some(),
         }
     }
 }

@@ -39,21 +39,6 @@
 //! equality rows the KKT matrix is quasi-definite by itself and the static
 //! regularisation is switched off.
 //!
-//! ## Elastic load rows
-//!
-//! A holding-ratio row above the load limit at the iterate (`a^T d <= rhs`,
-//! `rhs < 0`) has no feasible step in general; holding it at zero growth
-//! kept such a sample above the limit for good. It is made elastic:
-//! `a^T d - s <= rhs` with `0 <= s <= a^T d_p - rhs` (so `u = 0`, `s` at its top,
-//! is feasible: the excess never grows) and `s` priced linearly at the
-//! SQP's `penalty` (an exact penalty where the price exceeds the row's
-//! multiplier), with the small curvature [`ELASTIC_CURVATURE`] that keeps
-//! the KKT matrix quasi-definite. The step then lowers the ratio as far as
-//! the other rows allow at that price; the slope returned is the merit's,
-//! `g^T d + penalty sum a^T d` over the elastic rows, so the line search
-//! trades the objective against the excess (Nocedal & Wright section 18.5,
-//! the S-l1-QP method).
-//!
 //! ## Curvature and positive definiteness
 //!
 //! `C_k = Z_t,k^T (sum_c lambda_c d2 tip_c + sum_j mu_j d2 (-y_j)) Z_t,k`
@@ -79,9 +64,7 @@
 // explicit indices than with iterator chains.
 #![allow(clippy::needless_range_loop)]
 
-use super::sqp::{
-    Costs, Ctx, Duals, EXCESS_FROM, Sample, Stats, Target, holding_force, residual, work_term,
-};
+use super::sqp::{Costs, Ctx, Duals, Sample, Stats, Target, holding_force, residual, work_term};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
 use nalgebra::{DMatrix, SymmetricEigen};
@@ -111,16 +94,6 @@ const SHIFTS: [f64; 6] = [0.0, 1e-4, 1e-3, 1e-2, 1e-1, 1.0];
 /// limit rows in the first QPs (13 interior-point iterations instead of 16
 /// with 4000 rows at 1 rad) and costs one extra QP per plan.
 pub(crate) const SCREEN: f64 = 0.02;
-
-/// Largest price of an elastic variable in the scaled QP (the QP is scaled
-/// by `penalty / PENALTY_SCALED` where the gradient is smaller).
-const PENALTY_SCALED: f64 = 1e3;
-
-/// Curvature of an elastic variable as a share of its price (1/unit
-/// ratio): keeps the KKT matrix quasi-definite without Clarabel's static
-/// regularisation; it adds `5e-4 s` of the linear cost at an excess `s`
-/// (2.5e-5 at 0.05).
-const ELASTIC_CURVATURE: f64 = 1e-3;
 
 /// Null-space data of one sample.
 struct Local {
@@ -310,7 +283,7 @@ pub(crate) enum Row {
 }
 
 /// Coefficients and right-hand side (the current slack) of `row` at `s`.
-pub(crate) fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
+fn row_data(ctx: &Ctx, s: &Sample, row: Row) -> (Vec<f64>, f64) {
     let n = ctx.red.n;
     let mut a = vec![0.0; n];
     match row {
@@ -523,7 +496,7 @@ fn positive_definite(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], shift
 pub(crate) struct Step {
     /// Full-space step (variables of samples `1..`, joint-major).
     pub d: Vec<f64>,
-    /// `g^T d` plus the elastic rows' `penalty a^T d` (the merit's slope).
+    /// `g^T d`.
     pub slope: f64,
     /// Predicted decrease `-(g^T d + 1/2 d^T H d)`.
     pub decrease: f64,
@@ -546,12 +519,6 @@ pub(crate) enum QpFailure {
 /// motion) are in the QP from the start; rows at zero slack with a positive
 /// multiplier in the previous QP are held active (eliminated with the
 /// equality rows) and released when their multiplier comes out negative.
-/// A holding-ratio row above the load limit at the iterate is elastic: its
-/// excess is a variable priced at `penalty` (objective units per unit of
-/// ratio; 0: the excess is held, not lowered), so the step lowers it as far
-/// as the other rows allow and the slope is the merit's
-/// `g^T d + penalty sum a^T d` over those rows.
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn step(
     ctx: &Ctx,
     c: &Costs,
@@ -559,7 +526,6 @@ pub(crate) fn step(
     targets: &[Target],
     duals: &mut Duals,
     radius: f64,
-    penalty: f64,
     stats: &mut Stats,
 ) -> Result<Step, QpFailure> {
     let n = ctx.red.n;
@@ -720,14 +686,14 @@ pub(crate) fn step(
                 q[off[k - 1] + a] = v;
             }
         }
+        let scale = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let scale = if scale > 0.0 { scale } else { 1.0 };
         // Inequality rows in the reduced variables.
         let mut ai = Vec::new();
         let mut aj = Vec::new();
         let mut av = Vec::new();
         let mut b = Vec::new();
         let mut rows: Vec<(usize, Row, Vec<f64>)> = Vec::new();
-        // Elastic rows: (row index, excess at the minimum-norm step).
-        let mut elastic: Vec<(usize, f64)> = Vec::new();
         for k in 1..=ms {
             let lk = lref[k - 1];
             for &row in &ineq[k - 1] {
@@ -742,56 +708,21 @@ pub(crate) fn step(
                         av.push(v);
                     }
                 }
-                let over = -rhs - EXCESS_FROM;
-                if matches!(row, Row::Load(..)) && over > 0.0 && penalty > 0.0 {
-                    // A holding ratio above the load limit (by more than
-                    // EXCESS_FROM): the elastic row `a^T d - s <= -over`,
-                    // `0 <= s <= adp + over` (the excess may not grow; the
-                    // QP stays feasible with d = 0), `s` priced at
-                    // `penalty` in the objective.
-                    b.push(-over - adp);
-                    elastic.push((ri, (adp + over).max(0.0)));
-                } else {
-                    b.push((rhs - adp).max(0.0));
-                }
+                // A row not met at the iterate (a holding ratio above the
+                // load limit where no pose meets it) may not grow; the QP
+                // stays feasible with d = 0.
+                b.push((rhs - adp).max(0.0));
                 rows.push((k, row, a));
             }
         }
         let nrow = rows.len();
-        let ne = elastic.len();
-        // The QP divided by the gradient's largest reduced component, or
-        // by `penalty / PENALTY_SCALED` where that is larger (the elastic
-        // variables' price at most `PENALTY_SCALED`).
-        let scale = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let scale = if ne > 0 {
-            scale.max(penalty / PENALTY_SCALED)
-        } else {
-            scale
-        };
-        let scale = if scale > 0.0 { scale } else { 1.0 };
         let (u, z): (Vec<f64>, Vec<f64>) = if nv == 0 {
             (Vec::new(), vec![0.0; nrow])
         } else {
-            // Elastic variables after the reduced ones: price `penalty`,
-            // curvature `ELASTIC_CURVATURE` of it, and two bound rows each.
-            let price = penalty / scale;
-            let p = upper_csc(
-                &lref,
-                &off,
-                &blk,
-                scale,
-                &vec![ELASTIC_CURVATURE * price; ne],
-            );
-            let mut qs: Vec<f64> = q.iter().map(|v| v / scale).collect();
-            qs.extend(std::iter::repeat_n(price, ne));
-            for (e, &(ri, top)) in elastic.iter().enumerate() {
-                ai.extend([ri, nrow + 2 * e, nrow + 2 * e + 1]);
-                aj.extend([nv + e; 3]);
-                av.extend([-1.0, -1.0, 1.0]);
-                b.extend([0.0, top]);
-            }
-            let a = CscMatrix::new_from_triplets(nrow + 2 * ne, nv + ne, ai, aj, av);
-            let cones = [NonnegativeConeT(nrow + 2 * ne)];
+            let p = upper_csc(&lref, &off, &blk, scale);
+            let qs: Vec<f64> = q.iter().map(|v| v / scale).collect();
+            let a = CscMatrix::new_from_triplets(nrow, nv, ai, aj, av);
+            let cones = [NonnegativeConeT(nrow)];
             let settings = DefaultSettings::<f64> {
                 verbose: false,
                 max_iter: 100,
@@ -824,11 +755,8 @@ pub(crate) fn step(
                 _ => return Err(QpFailure::Numerical),
             }
             (
-                solver.solution.x[..nv].to_vec(),
-                solver.solution.z[..nrow]
-                    .iter()
-                    .map(|v| v * scale)
-                    .collect(),
+                solver.solution.x.clone(),
+                solver.solution.z.iter().map(|v| v * scale).collect(),
             )
         };
         // Full-space step.
@@ -951,16 +879,7 @@ pub(crate) fn step(
         if released && !last {
             continue;
         }
-        // The merit's slope: the objective's and the priced excess's
-        // (`penalty a^T d` of each elastic row, [`super::sqp::excess`]).
-        let slope: f64 = g.iter().zip(&d).map(|(a, b)| a * b).sum::<f64>()
-            + elastic
-                .iter()
-                .map(|&(ri, _)| {
-                    let (k, _, a) = &rows[ri];
-                    penalty * (0..n).map(|i| a[i] * d[(k - 1) * n + i]).sum::<f64>()
-                })
-                .sum::<f64>();
+        let slope: f64 = g.iter().zip(&d).map(|(a, b)| a * b).sum();
         let dhd: f64 = hd.iter().zip(&d).map(|(a, b)| a * b).sum();
         let dmax = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         return Ok(Step {
@@ -1087,18 +1006,11 @@ fn reduced_blocks(ctx: &Ctx, loc: &[&Local], bd: &Band, dense: &[Vec<f64>]) -> V
         .collect()
 }
 
-/// The upper triangle of `B / scale` in compressed columns, followed by the
-/// diagonal `extra` (one column each).
-fn upper_csc(
-    loc: &[&Local],
-    off: &[usize],
-    blk: &[[Vec<f64>; 3]],
-    scale: f64,
-    extra: &[f64],
-) -> CscMatrix<f64> {
+/// The upper triangle of `B / scale` in compressed columns.
+fn upper_csc(loc: &[&Local], off: &[usize], blk: &[[Vec<f64>; 3]], scale: f64) -> CscMatrix<f64> {
     let ms = loc.len();
     let nv = off[ms];
-    let mut colptr = Vec::with_capacity(nv + extra.len() + 1);
+    let mut colptr = Vec::with_capacity(nv + 1);
     let mut rowval = Vec::new();
     let mut nzval = Vec::new();
     colptr.push(0);
@@ -1123,11 +1035,5 @@ fn upper_csc(
             colptr.push(rowval.len());
         }
     }
-    for (e, &v) in extra.iter().enumerate() {
-        rowval.push(nv + e);
-        nzval.push(v);
-        colptr.push(rowval.len());
-    }
-    let nt = nv + extra.len();
-    CscMatrix::new(nt, nt, colptr, rowval, nzval)
+    CscMatrix::new(nv, nv, colptr, rowval, nzval)
 }

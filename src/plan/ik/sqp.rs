@@ -71,8 +71,6 @@ pub(crate) struct Ctx<'a> {
     pub load_limit: f64,
     /// Holding force ratio above which a point is refused (`>= load_limit`).
     pub force_margin: f64,
-    /// The first pose is the user's (`planner.alpha_start`): never moved.
-    pub start_fixed: bool,
 }
 
 /// Moment arm `r = (A x Rot(alpha) B) / y` (m, model.md 6) and its slope
@@ -124,42 +122,6 @@ pub(crate) fn worst_ratio(ctx: &Ctx, s: &Sample) -> (f64, Option<usize>) {
     }
     worst
 }
-
-/// Holding-ratio excess over the load limit below which a row is held at
-/// zero growth, not lowered: half the 1e-6 a sample is judged holding by.
-/// Without it the elastic rows lowered samples at the limit to projection
-/// noise and moved plans that hold (seed 2 problem 176: motion 3 % longer;
-/// clean seed 1: 18 of 143 simulated RMS errors changed, 8 with it).
-pub(crate) const EXCESS_FROM: f64 = 5e-7;
-
-/// Sum over the cylinders of the holding ratio's excess over the load
-/// limit at `s`, `sum_c max(0, |F_c| / available_c - load_limit -
-/// EXCESS_FROM)` (0 without rows): what the SQP's merit prices at
-/// [`penalty`].
-pub(crate) fn excess(ctx: &Ctx, s: &Sample) -> f64 {
-    if ctx.cyl.is_empty() || !ctx.load_limit.is_finite() {
-        return 0.0;
-    }
-    let mut df = vec![0.0; ctx.red.n];
-    (0..ctx.cyl.len())
-        .map(|c| {
-            let f = holding_force(ctx, s, c, &mut df);
-            (signed_ratio(&ctx.cyl[c], f).0.abs() - ctx.load_limit - EXCESS_FROM).max(0.0)
-        })
-        .sum()
-}
-
-/// Price of a unit of holding-ratio excess over the load limit in the
-/// SQP's merit, a multiple [`PENALTY`] of the objective `f` (at least
-/// [`PENALTY`] times `1e-9`).
-pub(crate) fn penalty(f: f64) -> f64 {
-    PENALTY * f.abs().max(1e-9)
-}
-
-/// Price of a unit of holding-ratio excess as a multiple of the objective:
-/// far above what lowering a sample's ratio costs in motion, smoothing and
-/// flexure (the row's multiplier), so the elastic row is exact.
-pub(crate) const PENALTY: f64 = 1e3;
 
 /// Target of one sample.
 #[derive(Debug, Clone, Copy)]
@@ -567,85 +529,12 @@ const RATIO_NOISE: f64 = 1e-7;
 /// Converged when `pred <= tol_objective |f|` or `max |d| <= tol_step`
 /// (rad). Otherwise a backtracking line search from `t = min(1, 0.3 /
 /// max|d|)`: the trial `proj(alpha + t d)` (every sample projected back onto
-/// the path) is accepted when the merit `f + lambda^T c + w sum_k excess_k`
-/// (`c` the tip residuals, `lambda` the QP's multipliers; it cancels to
-/// first order the change of `f` from where a projection stops; `excess_k`
-/// the holding ratios' excess over the load limit ([`excess`]), `w` its
-/// price [`penalty`]) falls by at least `1e-4 t` times the QP's slope
-/// (Armijo). The QP's load rows above the limit are elastic (the excess a
-/// variable priced at `w`), so a sample held above the load limit is
-/// lowered as far as the other constraints allow, not only kept from
-/// growing.
-///
-/// `samples[0]` is held (the anchor) unless it is on its target and above
-/// the load limit on a path of more than one interval: then it is freed,
-/// held only by the motion and smoothing terms to a copy of itself put
-/// before it (one interval more), so the start is lowered too and stays on
-/// the path. A start given in `planner.alpha_start` ([`Ctx::start_fixed`])
-/// is always held.
+/// the path) is accepted when the merit `f + lambda^T c` (`c` the tip
+/// residuals, `lambda` the QP's multipliers; it cancels to first order the
+/// change of `f` from where a projection stops) falls by at least `1e-4 t
+/// g^T d` (Armijo).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn sqp(
-    ctx: &Ctx,
-    c: &Costs,
-    samples: &mut Vec<Sample>,
-    targets: &[Target],
-    max_iterations: usize,
-    tol_step: f64,
-    tol_objective: f64,
-    duals: &mut Duals,
-    stats: &mut Stats,
-) -> Outcome {
-    let free_start = !ctx.start_fixed && samples.len() > 2 && excess(ctx, &samples[0]) > 0.0 && {
-        let (rx, ry, rphi) = residual(&samples[0].ev, &targets[0]);
-        rx.hypot(ry) < ctx.tol && rphi.abs() < ctx.tol_phi
-    };
-    if !free_start {
-        return sqp_anchored(
-            ctx,
-            c,
-            samples,
-            targets,
-            max_iterations,
-            tol_step,
-            tol_objective,
-            duals,
-            stats,
-        );
-    }
-    let n = ctx.red.n;
-    samples.insert(0, samples[0].clone());
-    let tg: Vec<Target> = std::iter::once(targets[0])
-        .chain(targets.iter().copied())
-        .collect();
-    let widen = |v: &mut Vec<f64>, m: usize| {
-        v.splice(0..0, std::iter::repeat_n(0.0, m));
-    };
-    duals.tip.insert(0, [0.0, 0.0]);
-    for v in [&mut duals.clear, &mut duals.hi, &mut duals.lo] {
-        widen(v, n);
-    }
-    let out = sqp_anchored(
-        ctx,
-        c,
-        samples,
-        &tg,
-        max_iterations,
-        tol_step,
-        tol_objective,
-        duals,
-        stats,
-    );
-    samples.remove(0);
-    duals.tip.remove(0);
-    for v in [&mut duals.clear, &mut duals.hi, &mut duals.lo] {
-        v.drain(0..n);
-    }
-    out
-}
-
-/// [`sqp`] with `samples[0]` held.
-#[allow(clippy::too_many_arguments)]
-fn sqp_anchored(
     ctx: &Ctx,
     c: &Costs,
     samples: &mut Vec<Sample>,
@@ -682,20 +571,11 @@ fn sqp_anchored(
     let mut f = objective(ctx, c, samples);
     let mut trial = samples.clone();
     let mut radius = qp::SCREEN;
-    // Whether the excess over the load limit is priced (elastic rows);
-    // after an elastic step fails (the QP, its slope or its line search)
-    // the run goes on with the excess held at zero growth.
-    let mut elastic = true;
     for it in 0..max_iterations {
         stats.iterations = it + 1;
         let t0 = Instant::now();
-        let w = if elastic { penalty(f) } else { 0.0 };
-        let st = match qp::step(ctx, c, samples, targets, duals, radius, w, stats) {
+        let st = match qp::step(ctx, c, samples, targets, duals, radius, stats) {
             Ok(st) => st,
-            Err(_) if elastic => {
-                elastic = false;
-                continue;
-            }
             Err(e) => {
                 stats.objective = f;
                 return match e {
@@ -715,10 +595,6 @@ fn sqp_anchored(
             // A positive definite reduced Hessian makes every exact QP step
             // a descent direction; this one is not, so the QP solution is
             // not accurate enough to go on.
-            if elastic {
-                elastic = false;
-                continue;
-            }
             stats.objective = f;
             return Outcome::NumericalError;
         }
@@ -728,7 +604,6 @@ fn sqp_anchored(
             for k in 1..=ms {
                 let (rx, ry, _) = residual(&ss[k].ev, &targets[k]);
                 m -= lam[k][0] * rx + lam[k][1] * ry;
-                m += w * excess(ctx, &ss[k]);
             }
             m
         };
@@ -781,10 +656,6 @@ fn sqp_anchored(
             t *= 0.5;
         }
         stats.line_search_s += tl.elapsed().as_secs_f64();
-        if !accepted && elastic {
-            elastic = false;
-            continue;
-        }
         if !accepted {
             stats.objective = f;
             return Outcome::NumericalError;
@@ -859,7 +730,6 @@ tank_bar = 3.0
             cyl,
             load_limit,
             force_margin,
-            start_fixed: false,
         }
     }
 
@@ -971,164 +841,5 @@ tank_bar = 3.0
                 );
             }
         }
-    }
-
-    /// The two-joint boom with a third section (cylinder on joint 3).
-    fn three_joint_boom() -> BoomSpec {
-        let third = r#"
-[[links]]
-length = 5.0
-mass = 600.0
-ei = 2.0e8
-modes = 2
-point_masses = [{ x = 5.0, mass = 400.0 }]
-  [links.cylinder]
-  parent_point = [-1.0, 0.4]
-  link_point = [0.7, 0.35]
-  length_range = [1.3, 2.4]
-  bore_mm = 125.0
-  rod_mm = 80.0
-  valve_flow_lpm = 60.0
-"#;
-        toml::from_str(&BOOM.replace("[hydraulics]", &format!("{third}[hydraulics]"))).unwrap()
-    }
-
-    #[test]
-    fn elastic_load_rows_match_the_excess_slope() {
-        let spec: BoomSpec = toml::from_str(BOOM).unwrap();
-        let model = Model::new(&spec).unwrap();
-        let set = super::super::PlannerSettings::from_spec(&spec).unwrap();
-        let red = &model.reduced;
-        let alpha = [0.5, -0.6];
-        let mut s = Sample::new(red, &alpha);
-        let free = two_joint_ctx(red, &set.cylinders, f64::INFINITY, f64::INFINITY);
-        evaluate(&free, &mut s).unwrap();
-        let mut df = [0.0; 2];
-        let least = (0..2)
-            .map(|c| signed_ratio(&set.cylinders[c], holding_force(&free, &s, c, &mut df)).0)
-            .fold(f64::INFINITY, |m, r| m.min(r.abs()));
-        // Both cylinders above the limit.
-        let ctx = two_joint_ctx(red, &set.cylinders, 0.5 * least, 0.85);
-        let rows: Vec<(Vec<f64>, f64)> = (0..2)
-            .flat_map(|c| [true, false].map(|p| qp::row_data(&ctx, &s, qp::Row::Load(c, p))))
-            .filter(|(_, rhs)| *rhs < -EXCESS_FROM)
-            .collect();
-        assert_eq!(rows.len(), 2, "one row per cylinder above the limit");
-        let e = excess(&ctx, &s);
-        let over: f64 = rows.iter().map(|(_, rhs)| -rhs - EXCESS_FROM).sum();
-        assert!(e > 0.0 && (e - over).abs() < 1e-12, "{e} vs {over}");
-        for d in [[1.0, 0.3], [-0.4, 1.0]] {
-            let lin: f64 = rows.iter().map(|(a, _)| a[0] * d[0] + a[1] * d[1]).sum();
-            let h = 1e-6;
-            let at = |t: f64| {
-                let mut p = s.clone();
-                p.alpha = vec![alpha[0] + t * d[0], alpha[1] + t * d[1]];
-                evaluate(&ctx, &mut p).unwrap();
-                excess(&ctx, &p)
-            };
-            let fd = (at(h) - at(-h)) / (2.0 * h);
-            assert!(
-                (fd - lin).abs() < 1e-6 * fd.abs().max(1.0),
-                "direction {d:?}: {fd} vs {lin}"
-            );
-        }
-    }
-
-    /// Three joints (one redundant), five intervals of a line, a warm start
-    /// sample by sample: with the load limit 0.005 below the least worst
-    /// ratio of the warm start every sample is above it, the first
-    /// included; the SQP lowers every one to the limit, the first staying on
-    /// its point.
-    #[test]
-    fn samples_above_the_load_limit_are_lowered_and_the_start_with_them() {
-        let (samples, start, _) = lowered(false);
-        let moved = (0..3).fold(0.0f64, |m, i| m.max((samples[0].alpha[i] - start[i]).abs()));
-        assert!(moved > 1e-4, "the first sample stayed ({moved} rad)");
-    }
-
-    #[test]
-    fn a_given_start_is_held_while_the_others_are_lowered() {
-        let (samples, start, _) = lowered(true);
-        assert_eq!(samples[0].alpha, start, "planner.alpha_start moved");
-    }
-
-    /// Six samples of the three-joint boom, every one 0.005 above the load
-    /// limit, through [`sqp`]; each checked on its point and lowered to the
-    /// limit (but the first when `start_fixed`). Returns the samples, the
-    /// first sample's joints before and the limit.
-    fn lowered(start_fixed: bool) -> (Vec<Sample>, Vec<f64>, f64) {
-        let spec = three_joint_boom();
-        let model = Model::new(&spec).unwrap();
-        let set = super::super::PlannerSettings::from_spec(&spec).unwrap();
-        let red = &model.reduced;
-        const W: [f64; 3] = [1.0; 3];
-        const LO: [f64; 3] = [-3.0; 3];
-        const HI: [f64; 3] = [3.0; 3];
-        let mk = |load_limit: f64| Ctx {
-            red,
-            flex: true,
-            w: &W,
-            lo: &LO,
-            hi: &HI,
-            ymin: f64::NEG_INFINITY,
-            tol: 1e-9,
-            tol_phi: 1e-9,
-            cyl: &set.cylinders,
-            load_limit,
-            force_margin: 0.99,
-            start_fixed,
-        };
-        let free = mk(f64::INFINITY);
-        let mut s = Sample::new(red, &[0.6, -0.5, -0.3]);
-        evaluate(&free, &mut s).unwrap();
-        let p0 = s.ev.pts[2];
-        let targets: Vec<Target> = (0..6)
-            .map(|k| Target {
-                p: [p0[0] + 0.1 * k as f64, p0[1] - 0.05 * k as f64],
-                phi: None,
-            })
-            .collect();
-        let mut samples = Vec::new();
-        for t in &targets {
-            project(&free, &mut s, t).unwrap();
-            samples.push(s.clone());
-        }
-        let least = samples
-            .iter()
-            .map(|s| worst_ratio(&free, s).0)
-            .fold(f64::INFINITY, f64::min);
-        let limit = least - 0.005;
-        let ctx = mk(limit);
-        let start = samples[0].alpha.clone();
-        let costs = Costs {
-            cm: 1.0,
-            cs: 1.0,
-            cf: 0.0,
-            cl: 0.0,
-            eps: 1.0,
-        };
-        let mut duals = Duals::new(samples.len(), 3);
-        let out = sqp(
-            &ctx,
-            &costs,
-            &mut samples,
-            &targets,
-            100,
-            1e-10,
-            1e-12,
-            &mut duals,
-            &mut Stats::default(),
-        );
-        assert_ne!(out, Outcome::NumericalError);
-        assert_eq!(samples.len(), targets.len());
-        for (k, (s, t)) in samples.iter().zip(&targets).enumerate() {
-            let (rx, ry, _) = residual(&s.ev, t);
-            assert!(rx.hypot(ry) < 1e-8, "sample {k} off its point");
-            let r = worst_ratio(&ctx, s).0;
-            if k > 0 || !start_fixed {
-                assert!(r <= limit + 1e-6, "sample {k}: ratio {r} above {limit}");
-            }
-        }
-        (samples, start, limit)
     }
 }
