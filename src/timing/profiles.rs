@@ -716,6 +716,9 @@ pub fn shaped_with(
     let mut results: Vec<Option<Shaped>> = (0..candidates.len()).map(|_| None).collect();
     for &(k, extra) in &order {
         if !done.contains(&k) {
+            if best.is_some() && tried >= MAX_TRIED {
+                break;
+            }
             done.push(k);
             tried += 1;
             results[k] =
@@ -817,6 +820,14 @@ pub fn shaped_with(
 
 /// Most candidates [`shaped_with`] re-checks with its extra stage.
 const MAX_TRIED_WITH_EXTRA: usize = 4;
+
+/// Most candidates [`shaped_with`] re-checks once one of them met the
+/// limits (the shortest law so far is kept): each re-check runs up to
+/// `2 MAX_SOLVES` solves of the base law, and where the local slow-downs
+/// push every candidate past the cap of [`selection_order`] the order would
+/// otherwise be run to its end, a re-check for each of up to a few hundred
+/// candidates.
+const MAX_TRIED: usize = 2 * super::shaper::BUDGET_TRIES;
 
 /// Number of design frequencies of the single-stage candidates of
 /// [`shaper_candidates`].
