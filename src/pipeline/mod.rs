@@ -17,6 +17,7 @@ use crate::plan::ik::PlannerKind;
 use crate::report::metrics::{Residual, TipError};
 use crate::report::outputs::{SolveReport, plan_table, sim_table};
 use crate::report::{ErrorPlot, OutputDir, Table, TipPlot};
+use crate::sim::coupled::SimResult;
 pub use crate::timing::timing_limits;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -107,6 +108,22 @@ impl Drop for CancelOnDrop {
     fn drop(&mut self) {
         self.0.store(true, std::sync::atomic::Ordering::Relaxed);
     }
+}
+
+/// A law timed again after a simulation (smoothed for the simulated
+/// ringing, or slowed where the simulated force exceeded the margin), kept
+/// for its lower simulated force peak.
+struct Resimulated {
+    /// The law.
+    time: stages::TimeStage,
+    /// Its sampled plan.
+    sampled: stages::SampledPlan,
+    /// Its simulation.
+    sim: SimResult,
+    /// Largest simulated `|force ratio|` ([`stages::simulated_force_peak`]).
+    peak: f64,
+    /// Its `plan.csv`.
+    plan_table: Table,
 }
 
 /// Solve a path file with a boom: the whole pipeline, no file output.
@@ -220,6 +237,32 @@ pub fn solve(
             })?,
             None => stages::simulate(run, &sampled.trajectory)?,
         };
+        // a law timed again after a simulation: with the smoothing `hz` and
+        // the local caps `caps`, bounded, sampled and simulated, and kept
+        // (`Some`) only when its simulated force peak (the largest |force
+        // ratio|) is below `before`, the peak of the law it would replace
+        let force_peak = |s: &SimResult| stages::simulated_force_peak(&act.cylinders, s);
+        let resimulate = |ws: &mut Workspace,
+                          hz: Option<f64>,
+                          caps: Option<&stages::LocalSlowdown>,
+                          before: f64|
+         -> crate::Result<Option<Resimulated>> {
+            let (time, _) =
+                stages::time_law(run, ws, &path.rs, &plan.plan, hz, caps, &mut |_, _, _| {
+                    None::<()>
+                })?;
+            bound_output(&time.law.timed.law)?;
+            let sampled = stages::sample_plan(run, ws, &path.rs, &plan.plan, &time, None)?;
+            let sim = stages::simulate(run, &sampled.trajectory)?;
+            let peak = force_peak(&sim);
+            Ok((peak < before).then(|| Resimulated {
+                plan_table: crate::report::outputs::plan_table(&model, &sampled.samples),
+                time,
+                sampled,
+                sim,
+                peak,
+            }))
+        };
         // a cylinder force excess only the simulation shows (the plan's
         // flexible inverse dynamics met the margin): the law is timed again,
         // smoothed over one period of the joints-held mode ringing at the
@@ -229,37 +272,21 @@ pub fn solve(
         let (time, sampled, sim, plan_table, plan_csv) =
             match stages::simulated_smoothing(run, &path.rs, &time, &sim) {
                 Some((hz, joint, ratio)) => {
-                    let (mut again, _) = stages::time_law(
-                        run,
-                        &mut ws,
-                        &path.rs,
-                        &plan.plan,
-                        Some(hz),
-                        None,
-                        &mut |_, _, _| None::<()>,
-                    )?;
-                    bound_output(&again.law.timed.law)?;
-                    let sampled_again =
-                        stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)?;
-                    let sim_again = stages::simulate(run, &sampled_again.trajectory)?;
-                    let peak = |s: &crate::sim::coupled::SimResult| {
-                        stages::simulated_force_peak(&act.cylinders, s)
-                    };
-                    if peak(&sim_again) < peak(&sim) {
-                        again.law.timed.diagnostics.notes.push(format!(
-                            "timed again after the simulation of the first law: cylinder {} \
-                             reached {:.1} % of its available force in the simulation (its \
-                             flexible inverse dynamics {:.1} %); every law smoothed for {hz:.3} Hz",
-                            joint + 1,
-                            100.0 * ratio,
-                            100.0 * time.law.inverse.peak_ratio.ratio.abs()
-                        ));
-                        let table =
-                            crate::report::outputs::plan_table(&model, &sampled_again.samples);
-                        smoothed_for = Some(hz);
-                        (again, sampled_again, sim_again, table, None)
-                    } else {
-                        (time, sampled, sim, plan_table, plan_csv)
+                    match resimulate(&mut ws, Some(hz), None, force_peak(&sim))? {
+                        Some(mut again) => {
+                            again.time.law.timed.diagnostics.notes.push(format!(
+                                "timed again after the simulation of the first law: cylinder {} \
+                                 reached {:.1} % of its available force in the simulation (its \
+                                 flexible inverse dynamics {:.1} %); every law smoothed for \
+                                 {hz:.3} Hz",
+                                joint + 1,
+                                100.0 * ratio,
+                                100.0 * time.law.inverse.peak_ratio.ratio.abs()
+                            ));
+                            smoothed_for = Some(hz);
+                            (again.time, again.sampled, again.sim, again.plan_table, None)
+                        }
+                        None => (time, sampled, sim, plan_table, plan_csv),
                     }
                 }
                 None => (time, sampled, sim, plan_table, plan_csv),
@@ -278,48 +305,25 @@ pub fn solve(
             else {
                 break;
             };
-            let Ok((mut again, _)) = stages::time_law(
-                run,
-                &mut ws,
-                &path.rs,
-                &plan.plan,
-                smoothed_for,
-                Some(&caps),
-                &mut |_, _, _| None::<()>,
-            ) else {
-                break;
-            };
-            if bound_output(&again.law.timed.law).is_err() {
-                break;
-            }
-            let Ok(sampled_again) =
-                stages::sample_plan(run, &mut ws, &path.rs, &plan.plan, &again, None)
+            // a law that fails or is not lower ends the rounds
+            let Ok(Some(mut again)) =
+                resimulate(&mut ws, smoothed_for, Some(&caps), force_peak(&sim))
             else {
                 break;
             };
-            let Ok(sim_again) = stages::simulate(run, &sampled_again.trajectory) else {
-                break;
-            };
-            let peak = |s: &crate::sim::coupled::SimResult| {
-                stages::simulated_force_peak(&act.cylinders, s)
-            };
-            if peak(&sim_again) < peak(&sim) {
-                again.law.timed.diagnostics.notes.push(format!(
-                    "slowed where the simulation exceeded the force margin (round {}): \
-                     cylinder {} reached {:.1} % of its available force in the simulation, \
-                     {:.1} % after",
-                    round + 1,
-                    joint + 1,
-                    100.0 * ratio,
-                    100.0 * peak(&sim_again)
-                ));
-                slow = Some(caps);
-                plan_table = crate::report::outputs::plan_table(&model, &sampled_again.samples);
-                plan_csv = None;
-                (time, sampled, sim) = (again, sampled_again, sim_again);
-            } else {
-                break;
-            }
+            again.time.law.timed.diagnostics.notes.push(format!(
+                "slowed where the simulation exceeded the force margin (round {}): \
+                 cylinder {} reached {:.1} % of its available force in the simulation, \
+                 {:.1} % after",
+                round + 1,
+                joint + 1,
+                100.0 * ratio,
+                100.0 * again.peak
+            ));
+            slow = Some(caps);
+            plan_csv = None;
+            (time, sampled, sim, plan_table) =
+                (again.time, again.sampled, again.sim, again.plan_table);
         }
         let sim_table = sim_table(&model, &sim);
         // The CSV bytes not rendered yet are rendered on a thread of their
