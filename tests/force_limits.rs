@@ -13,9 +13,8 @@ use std::process::Command;
 /// `problems/<problem>/boom.toml` with `force_margin` replaced and its
 /// `[check]` table dropped (these runs use other settings than `check`).
 fn boom_with_margin(problem: &str, margin: f64) -> String {
-    let text = std::fs::read_to_string(format!("problems/{problem}/boom.toml")).unwrap();
-    let body = text.split("\n[check]").next().unwrap();
-    body.lines()
+    common::boom_text_without_check(problem)
+        .lines()
         .map(|l| {
             if l.starts_with("force_margin") {
                 format!("force_margin = {margin}\n")

@@ -3,12 +3,28 @@
 
 mod common;
 
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn fixture(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+/// `tests/hand_booms/<name>`.
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/hand_booms")
         .join(name)
+}
+
+/// `boomplan solve PATH --boom BOOM --out OUT` (panics when the binary
+/// cannot be started; the exit status is the caller's to check).
+fn solve(path: &Path, boom: &Path, out: &Path) -> std::process::Output {
+    Command::new(common::bin())
+        .arg("solve")
+        .arg(path)
+        .arg("--boom")
+        .arg(boom)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
 }
 
 /// The number before `unit` in `text` after `after` (e.g. "the tip stays 0.06 m").
@@ -33,15 +49,7 @@ fn phi_out_of_reach_refusal_names_the_angle_miss() {
         "x,y,phi\n7.56,7.24,-1.5708\n8.56,7.24,-1.5708\n9.56,7.24,-1.5708\n",
     )
     .unwrap();
-    let out = Command::new(common::bin())
-        .arg("solve")
-        .arg(&path)
-        .arg("--boom")
-        .arg(fixture("truck17m3.toml"))
-        .arg("--out")
-        .arg(tmp.path().join("out"))
-        .output()
-        .unwrap();
+    let out = solve(&path, &fixture("truck17m3.toml"), &tmp.path().join("out"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(!err.contains("panicked"), "{err}");
@@ -84,15 +92,7 @@ fn pose_warns_of_an_unstable_closed_loop_mode_above_the_first_two() {
     std::fs::write(&path, "x,y\n13.32,6.44\n13.82,6.44\n").unwrap();
     let boom = fixture("aerial3.toml");
     let out = tmp.path().join("out");
-    let run = Command::new(common::bin())
-        .arg("solve")
-        .arg(&path)
-        .arg("--boom")
-        .arg(&boom)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let run = solve(&path, &boom, &out);
     let err = String::from_utf8_lossy(&run.stderr);
     assert!(matches!(run.status.code(), Some(0 | 1)), "{err}");
     let sim = std::fs::read_to_string(out.join("sim.csv")).unwrap();
@@ -156,15 +156,7 @@ fn a_low_slab_line_is_walked_with_the_joints_held_clear() {
     let tmp = tempfile::TempDir::new().unwrap();
     let path = tmp.path().join("path.csv");
     std::fs::write(&path, "x,y\n22.2,0.3\n44.4,0.3\n").unwrap();
-    let out = Command::new(common::bin())
-        .arg("solve")
-        .arg(&path)
-        .arg("--boom")
-        .arg(fixture("pump59m6.toml"))
-        .arg("--out")
-        .arg(tmp.path().join("out"))
-        .output()
-        .unwrap();
+    let out = solve(&path, &fixture("pump59m6.toml"), &tmp.path().join("out"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "{err}");
     let worst = common::peak_force_ratio(&tmp.path().join("out").join("plan.csv"), 6);

@@ -5,19 +5,13 @@
 //! floor for long is a warning whose time agrees with `sim.csv`; the energy
 //! over the motion is reported.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
-/// The slab problem's boom without its `[check]` table (no tolerances).
-fn boom_without_check(dir: &Path) -> std::path::PathBuf {
-    let text = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
-    let b = dir.join("boom.toml");
-    std::fs::write(&b, text.split("\n[check]").next().unwrap()).unwrap();
-    b
-}
-
 fn solve(dir: &Path, extra: &[&str], out: &str) -> (std::process::Output, serde_json::Value) {
-    let boom = boom_without_check(dir);
+    let boom = common::boom_without_check(dir, "pump-42m5-slab");
     let out_dir = dir.join(out);
     let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
         .args(["solve", "problems/pump-42m5-slab/path.csv", "--boom"])

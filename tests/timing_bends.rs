@@ -6,6 +6,8 @@
 //! bounded number of them met the limits (the whole selection order,
 //! 1014 TOPP-RA solves for the kept law, was run before).
 
+mod common;
+
 use std::process::Command;
 
 const BENDS: &str = "x,y\n32,4.5\n29.89508,4.48066\n29.81085,4.51382\n28.18417,4.52074\n\
@@ -15,10 +17,7 @@ const BENDS: &str = "x,y\n32,4.5\n29.89508,4.48066\n29.81085,4.51382\n28.18417,4
 #[test]
 fn small_bends_keep_the_shaped_law_to_a_bounded_number_of_solves() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
-    let text = text.split("\n[check]").next().unwrap().to_string();
-    let boom = tmp.path().join("boom.toml");
-    std::fs::write(&boom, &text).unwrap();
+    let boom = common::boom_without_check(tmp.path(), "pump-42m5-slab");
     let path = tmp.path().join("path.csv");
     std::fs::write(&path, BENDS).unwrap();
     let out = tmp.path().join("out");

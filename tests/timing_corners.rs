@@ -4,6 +4,8 @@
 //! exceeded by 0.70 %"), and `plan.csv` keeps every joint inside its range
 //! and every force ratio within `limits.force_margin`.
 
+mod common;
+
 use boomplan::config::parse_boom;
 use std::process::Command;
 
@@ -12,11 +14,12 @@ const ZIGZAG: &str = "x,y\n16,8\n19,11\n22,8\n25,11\n28,8\n";
 #[test]
 fn zigzag_corners_are_timed_within_every_limit() {
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string("problems/pump-42m5-slab/boom.toml").unwrap();
-    let text = text.split("\n[check]").next().unwrap().to_string();
-    let boom = tmp.path().join("boom.toml");
-    std::fs::write(&boom, &text).unwrap();
-    let spec = parse_boom(&text, "boom.toml").unwrap();
+    let boom = common::boom_without_check(tmp.path(), "pump-42m5-slab");
+    let spec = parse_boom(
+        &common::boom_text_without_check("pump-42m5-slab"),
+        "boom.toml",
+    )
+    .unwrap();
     let path = tmp.path().join("path.csv");
     std::fs::write(&path, ZIGZAG).unwrap();
     for profile in ["optimal", "shaped"] {

@@ -184,6 +184,20 @@ pub fn problem_boom(name: &str) -> std::path::PathBuf {
         .join("boom.toml")
 }
 
+/// `problems/<name>/boom.toml`'s text without its `[check]` table (no
+/// tolerances: runs judged by their own assertions).
+pub fn boom_text_without_check(name: &str) -> String {
+    let text = std::fs::read_to_string(problem_boom(name)).unwrap();
+    text.split("\n[check]").next().unwrap().to_string()
+}
+
+/// [`boom_text_without_check`] written to `dir/boom.toml`; its path.
+pub fn boom_without_check(dir: &std::path::Path, name: &str) -> std::path::PathBuf {
+    let boom = dir.join("boom.toml");
+    std::fs::write(&boom, boom_text_without_check(name)).unwrap();
+    boom
+}
+
 /// `boomplan simulate --boom BOOM --replay LOG --out OUT` (panics when the
 /// binary cannot be started; the exit status is the caller's to check).
 pub fn replay(
