@@ -827,6 +827,26 @@ struct Corners {
     soft: bool,
 }
 
+impl Corners {
+    /// The straight piece of segment `k` left between its roundings: its
+    /// start `A` (after the rounding at waypoint `k`, m), its unit direction
+    /// `u` and its length (m, `|P_k+1 - P_k| - trim_start - trim_end`, at
+    /// least 0).
+    fn line(&self, w: &[[f64; 2]], seg_len: &[f64], k: usize) -> ([f64; 2], [f64; 2], f64) {
+        let u = unit(w[k], w[k + 1], seg_len[k]);
+        let a = [
+            w[k][0] + self.trim_start[k] * u[0],
+            w[k][1] + self.trim_start[k] * u[1],
+        ];
+        (a, u, self.straight_len(seg_len, k))
+    }
+
+    /// m, the length of [`Corners::line`] alone.
+    fn straight_len(&self, seg_len: &[f64], k: usize) -> f64 {
+        (seg_len[k] - self.trim_start[k] - self.trim_end[k]).max(0.0)
+    }
+}
+
 fn corners(w: &[[f64; 2]], seg_len: &[f64], r: Rounding) -> Corners {
     let n_seg = seg_len.len();
     let mut c = Corners {
@@ -964,7 +984,6 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
         &seg_len,
         if given { Rounding::default() } else { rounding },
     );
-    let straight_len = |k: usize| (seg_len[k] - c.trim_start[k] - c.trim_end[k]).max(0.0);
     if c.soft {
         return resample_uniform(w, &seg_len, &c, spacing, 0.25 * rounding.small_turn_m);
     }
@@ -972,7 +991,7 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
     let mut total: f64 = 1.0;
     for k in 0..n_seg {
         if !c.inside[k] {
-            total += parts(straight_len(k), spacing);
+            total += parts(c.straight_len(&seg_len, k), spacing);
         }
         if let Some(b) = &c.after[k] {
             total += b.parts(spacing) + 1.0;
@@ -993,13 +1012,8 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
             continue;
         }
         let len = seg_len[i];
-        let u = unit(w[i], w[i + 1], len);
         // The straight piece from A (after the rounding at i) to B.
-        let a = [
-            w[i][0] + c.trim_start[i] * u[0],
-            w[i][1] + c.trim_start[i] * u[1],
-        ];
-        let straight = straight_len(i);
+        let (a, u, straight) = c.line(w, &seg_len, i);
         let n = parts(straight, spacing) as usize;
         // A blend ends where this piece starts: its last sample is A.
         let skip_first = i > 0 && (c.after[i - 1].is_some() || c.inside[i - 1]);
@@ -1104,12 +1118,7 @@ fn resample_uniform(
     };
     for i in 0..n_seg {
         if !c.inside[i] {
-            let u = unit(w[i], w[i + 1], seg_len[i]);
-            let a = [
-                w[i][0] + c.trim_start[i] * u[0],
-                w[i][1] + c.trim_start[i] * u[1],
-            ];
-            let straight = (seg_len[i] - c.trim_start[i] - c.trim_end[i]).max(0.0);
+            let (a, u, straight) = c.line(w, seg_len, i);
             if straight > 0.0 {
                 cur.pieces.push((Piece::Line { a, u }, straight));
                 cur.len += straight;
