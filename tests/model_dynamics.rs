@@ -11,6 +11,7 @@ use boomplan::sim::IntegratorSettings;
 use boomplan::sim::free::free_swing;
 use nalgebra::DMatrix;
 
+/// Tolerances tight enough for the energy and rigid-limit checks.
 fn tight() -> IntegratorSettings {
     IntegratorSettings {
         rtol: 1e-9,
@@ -145,13 +146,8 @@ fn stiff_flexible_chain_swings_like_rigid() {
     let flex = common::chain(3, 2, 9.81, "inextensible", 1e10);
     let rigid = common::chain(3, 0, 9.81, "inextensible", 1e10);
     let alpha = [0.8, -0.5, 0.4];
-    let s = IntegratorSettings {
-        rtol: 1e-9,
-        atol: 1e-10,
-        ..Default::default()
-    };
-    let a = free_swing(&flex, &alpha, 1.0, 0.1, &s).unwrap();
-    let b = free_swing(&rigid, &alpha, 1.0, 0.1, &s).unwrap();
+    let a = free_swing(&flex, &alpha, 1.0, 0.1, &tight()).unwrap();
+    let b = free_swing(&rigid, &alpha, 1.0, 0.1, &tight()).unwrap();
     let ya = a.traj.y.last().unwrap();
     let yb = b.traj.y.last().unwrap();
     for i in 0..3 {

@@ -975,63 +975,73 @@ mod tests {
         (z, zd)
     }
 
-    #[test]
-    fn modal_integrals_match_point_sums() {
-        let mut rng = Lcg(12345);
+    /// `check(what, model, z, z')` at 4 random states ([`random_state`],
+    /// from `Lcg(seed)`) of [`model`] for every kinematics and mode mix:
+    /// every link with `m` modes, and links with `m`, `(m + 3) % 7` and
+    /// `(m + 5) % 7`, `m = 0..=MAX_MODES`; `what` names the kinematics and
+    /// the mix.
+    fn at_random_states(seed: u64, mut check: impl FnMut(&str, &Model, &[f64], &[f64])) {
+        let mut rng = Lcg(seed);
         for kin in ["inextensible", "linear", "paper"] {
             for m in 0..=MAX_MODES {
                 for modes in [[m, m, m], [m, (m + 3) % 7, (m + 5) % 7]] {
                     let model = model(kin, modes);
-                    let nd = model.ndof;
-                    let mut ws = Workspace::new(&model);
-                    let mut wr = Workspace::new(&model);
+                    let what = format!("{kin} modes {modes:?}");
                     for _ in 0..4 {
                         let (z, zd) = random_state(&model, &mut rng);
-                        evaluate(&model, &mut ws, &z, &zd, Parts::All);
-                        reference_evaluate(&model, &mut wr, &z, &zd, Parts::All);
-                        let what = format!("{kin} modes {modes:?}");
-                        for (name, a, b) in [
-                            ("M", &ws.mass, &wr.mass),
-                            ("h", &ws.h, &wr.h),
-                            ("g", &ws.grav, &wr.grav),
-                        ] {
-                            let scale = max_abs(b);
-                            assert!(scale > 0.0, "{what}: {name} vanishes");
-                            for k in 0..a.len() {
-                                assert!(
-                                    (a[k] - b[k]).abs() <= 1e-12 * scale,
-                                    "{what}: {name}[{k}] = {} vs {} (scale {scale:e})",
-                                    a[k],
-                                    b[k]
-                                );
-                            }
-                        }
-                        // gravity only
-                        let mut grav = ws.grav.clone();
-                        evaluate(&model, &mut ws, &z, &zd, Parts::Gravity);
-                        std::mem::swap(&mut grav, &mut ws.grav);
-                        reference_evaluate(&model, &mut wr, &z, &zd, Parts::Gravity);
-                        let scale = max_abs(&wr.grav);
-                        for k in 0..nd {
-                            assert!(
-                                (grav[k] - wr.grav[k]).abs() <= 1e-12 * scale,
-                                "{what}: grav-only [{k}]"
-                            );
-                        }
-                        // potential energy against the per-point sum
-                        let pos = crate::model::kinematics::mass_point_positions(&model, &z);
-                        let pts = model.links.iter().flat_map(|l| l.points.iter());
-                        let ug: f64 = pts
-                            .zip(&pos)
-                            .map(|(p, r)| p.mass * model.gravity * r[1])
-                            .sum();
-                        let ue = gravity_energy(&model, &z);
-                        let scale = model.characteristic_energy();
-                        assert!((ue - ug).abs() <= 1e-13 * scale, "{what}: U_g {ue} vs {ug}");
+                        check(&what, &model, &z, &zd);
                     }
                 }
             }
         }
+    }
+
+    #[test]
+    fn modal_integrals_match_point_sums() {
+        at_random_states(12345, |what, model, z, zd| {
+            let nd = model.ndof;
+            let (mut ws, mut wr) = (Workspace::new(model), Workspace::new(model));
+            evaluate(model, &mut ws, z, zd, Parts::All);
+            reference_evaluate(model, &mut wr, z, zd, Parts::All);
+            for (name, a, b) in [
+                ("M", &ws.mass, &wr.mass),
+                ("h", &ws.h, &wr.h),
+                ("g", &ws.grav, &wr.grav),
+            ] {
+                let scale = max_abs(b);
+                assert!(scale > 0.0, "{what}: {name} vanishes");
+                for k in 0..a.len() {
+                    assert!(
+                        (a[k] - b[k]).abs() <= 1e-12 * scale,
+                        "{what}: {name}[{k}] = {} vs {} (scale {scale:e})",
+                        a[k],
+                        b[k]
+                    );
+                }
+            }
+            // gravity only
+            let mut grav = ws.grav.clone();
+            evaluate(model, &mut ws, z, zd, Parts::Gravity);
+            std::mem::swap(&mut grav, &mut ws.grav);
+            reference_evaluate(model, &mut wr, z, zd, Parts::Gravity);
+            let scale = max_abs(&wr.grav);
+            for k in 0..nd {
+                assert!(
+                    (grav[k] - wr.grav[k]).abs() <= 1e-12 * scale,
+                    "{what}: grav-only [{k}]"
+                );
+            }
+            // potential energy against the per-point sum
+            let pos = crate::model::kinematics::mass_point_positions(model, z);
+            let pts = model.links.iter().flat_map(|l| l.points.iter());
+            let ug: f64 = pts
+                .zip(&pos)
+                .map(|(p, r)| p.mass * model.gravity * r[1])
+                .sum();
+            let ue = gravity_energy(model, z);
+            let scale = model.characteristic_energy();
+            assert!((ue - ug).abs() <= 1e-13 * scale, "{what}: U_g {ue} vs {ug}");
+        });
     }
 
     /// The link-by-link kinetic energy equals `1/2 z'^T M z'` of the
@@ -1039,31 +1049,22 @@ mod tests {
     /// rotating base link so the origin velocities are not zero.
     #[test]
     fn kinetic_energy_matches_the_mass_matrix() {
-        let mut rng = Lcg(777);
-        for kin in ["inextensible", "linear", "paper"] {
-            for m in 0..=MAX_MODES {
-                for modes in [[m, m, m], [m, (m + 3) % 7, (m + 5) % 7]] {
-                    let model = model(kin, modes);
-                    let nd = model.ndof;
-                    let mut ws = Workspace::new(&model);
-                    for _ in 0..4 {
-                        let (z, zd) = random_state(&model, &mut rng);
-                        evaluate(&model, &mut ws, &z, &zd, Parts::All);
-                        let mut t_ref = 0.0;
-                        for r in 0..nd {
-                            for k in 0..nd {
-                                t_ref += 0.5 * zd[r] * ws.mass[r * nd + k] * zd[k];
-                            }
-                        }
-                        let t = kinetic_energy_of(&model, &z, &zd);
-                        assert!(t_ref > 0.0);
-                        assert!(
-                            (t - t_ref).abs() <= 1e-12 * t_ref,
-                            "{kin} modes {modes:?}: T {t} vs {t_ref}"
-                        );
-                    }
+        at_random_states(777, |what, model, z, zd| {
+            let nd = model.ndof;
+            let mut ws = Workspace::new(model);
+            evaluate(model, &mut ws, z, zd, Parts::All);
+            let mut t_ref = 0.0;
+            for r in 0..nd {
+                for k in 0..nd {
+                    t_ref += 0.5 * zd[r] * ws.mass[r * nd + k] * zd[k];
                 }
             }
-        }
+            let t = kinetic_energy_of(model, z, zd);
+            assert!(t_ref > 0.0);
+            assert!(
+                (t - t_ref).abs() <= 1e-12 * t_ref,
+                "{what}: T {t} vs {t_ref}"
+            );
+        });
     }
 }

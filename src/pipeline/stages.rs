@@ -1633,6 +1633,52 @@ impl Stages<'_> {
 mod tests {
     use super::*;
 
+    /// A problem of `problems/` through the stages before the time law: its
+    /// boom file, model and actuators, the file's options (edited by the
+    /// test), its resampled path and its joint plan.
+    struct Planned {
+        spec: BoomSpec,
+        model: Model,
+        act: Actuators,
+        o: SolveOptions,
+        path: PathStage,
+        pl: Plan,
+    }
+
+    impl Planned {
+        /// `problems/<name>`, planned with the file's options edited by `edit`.
+        fn new(name: &str, edit: impl FnOnce(&mut SolveOptions)) -> Self {
+            let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("problems")
+                .join(name);
+            let spec = crate::config::load_boom(&dir.join("boom.toml")).unwrap();
+            let model = Model::new(&spec).unwrap();
+            let act = Actuators::from_spec(&spec).unwrap();
+            let mut o = SolveOptions::from_spec(&spec);
+            edit(&mut o);
+            let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
+            let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
+            Self {
+                spec,
+                model,
+                act,
+                o,
+                path,
+                pl,
+            }
+        }
+
+        /// What the stages after the plan read.
+        fn run(&self) -> Run<'_> {
+            Run {
+                model: &self.model,
+                act: &self.act,
+                spec: &self.spec,
+                o: &self.o,
+            }
+        }
+    }
+
     /// The speed cap around sharp corners: on a polyline resampled at 0.1 m
     /// with a 125 deg corner, the samples within two spacings and 1.5 first
     /// periods at `v_c` of it get `v_c = 2 h f_2 / 3`, every other sample
@@ -1688,46 +1734,25 @@ mod tests {
     /// dynamic feed-forward cannot be built without them.
     #[test]
     fn reference_without_the_flexible_forces_is_the_same() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/paper-2arm");
-        let spec = crate::config::load_boom(&dir.join("boom.toml")).unwrap();
-        let model = Model::new(&spec).unwrap();
-        let act = Actuators::from_spec(&spec).unwrap();
-        assert!(act.cylinders.iter().all(Option::is_some));
-        let mut o = SolveOptions::from_spec(&spec);
-        o.feedforward = Feedforward::Dynamic;
-        let run = Run {
-            model: &model,
-            act: &act,
-            spec: &spec,
-            o: &o,
-        };
-        let mut ws = Workspace::new(&model);
-        let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
-        let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
-        let mut ws_ref = Workspace::new(&model);
+        let p = Planned::new("paper-2arm", |o| o.feedforward = Feedforward::Dynamic);
+        let (model, o, path, pl, run) = (&p.model, &p.o, &p.path, &p.pl, p.run());
+        assert!(p.act.cylinders.iter().all(Option::is_some));
+        let mut ws = Workspace::new(model);
+        let mut ws_ref = Workspace::new(model);
         let mut calls = 0;
         let (ts, early) = time_law(
             &run,
             &mut ws,
             &path.rs,
-            &pl,
+            pl,
             None,
             None,
             &mut |rows, samples, motion| {
                 calls += 1;
-                assert!(!reference_needs_flexible(&o, &model, rows));
+                assert!(!reference_needs_flexible(o, model, rows));
                 Some(
-                    reference(
-                        &run,
-                        &mut ws_ref,
-                        &path.rs,
-                        &pl,
-                        rows,
-                        samples,
-                        motion,
-                        None,
-                    )
-                    .unwrap(),
+                    reference(&run, &mut ws_ref, &path.rs, pl, rows, samples, motion, None)
+                        .unwrap(),
                 )
             },
         )
@@ -1739,7 +1764,7 @@ mod tests {
             &run,
             &mut ws,
             &path.rs,
-            &pl,
+            pl,
             &ts.force_rows,
             &ts.law.samples,
             &ts.law.motion,
@@ -1757,20 +1782,23 @@ mod tests {
         assert!((full.force_ff[k][0] - id.force[k][0]).abs() > 1e-9 * id.force[k][0].abs());
         // a joint without a force row needs the flexible torque
         let rows = &ts.force_rows[..1];
-        assert!(reference_needs_flexible(&o, &model, rows));
+        assert!(reference_needs_flexible(o, model, rows));
         let e = reference(
             &run,
             &mut ws,
             &path.rs,
-            &pl,
+            pl,
             rows,
             &ts.law.samples,
             &ts.law.motion,
             None,
         );
         assert!(matches!(e, Err(crate::Error::Numerical(_))));
-        o.feedforward = Feedforward::Static;
-        assert!(!reference_needs_flexible(&o, &model, rows));
+        let o_static = SolveOptions {
+            feedforward: Feedforward::Static,
+            ..o.clone()
+        };
+        assert!(!reference_needs_flexible(&o_static, model, rows));
     }
 
     /// The raw deflection correction from path rates at nodes
@@ -1780,28 +1808,17 @@ mod tests {
     #[test]
     fn raw_deflection_correction_from_nodes_matches_every_sample() {
         use crate::control::deflection::InertialDeflection;
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("problems/pump-42m5-slab");
-        let spec = crate::config::load_boom(&dir.join("boom.toml")).unwrap();
-        let model = Model::new(&spec).unwrap();
-        let act = Actuators::from_spec(&spec).unwrap();
-        let o = SolveOptions::from_spec(&spec);
-        let run = Run {
-            model: &model,
-            act: &act,
-            spec: &spec,
-            o: &o,
-        };
-        let mut ws = Workspace::new(&model);
-        let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
-        let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
-        let (ts, _) = time_law(&run, &mut ws, &path.rs, &pl, None, None, &mut |_, _, _| {
+        let p = Planned::new("pump-42m5-slab", |_| ());
+        let (model, path, pl, run) = (&p.model, &p.path, &p.pl, p.run());
+        let mut ws = Workspace::new(model);
+        let (ts, _) = time_law(&run, &mut ws, &path.rs, pl, None, None, &mut |_, _, _| {
             None::<()>
         })
         .unwrap();
         let (samples, motion) = (&ts.law.samples, &ts.law.motion);
         let t: Vec<f64> = samples.iter().map(|s| s.t).collect();
         let m = t.len();
-        let mut ev = InertialDeflection::new(&model);
+        let mut ev = InertialDeflection::new(model);
         let exact: Vec<Vec<f64>> = (0..m)
             .map(|k| {
                 if k + 1 == m {
@@ -1826,13 +1843,12 @@ mod tests {
             }
             (err, peak)
         };
-        let every =
-            raw_deflection_correction(&model, &ts.jp, &path.rs.s, samples, &t, 0.0).unwrap();
+        let every = raw_deflection_correction(model, &ts.jp, &path.rs.s, samples, &t, 0.0).unwrap();
         let (e0, peak) = worst(&every);
         assert!(peak > 1e-5, "a correction to compare: peak {peak:e} rad");
         assert!(e0 <= 1e-9 * peak, "every sample: {e0:e} of {peak:e} rad");
         let nodes = raw_deflection_correction(
-            &model,
+            model,
             &ts.jp,
             &path.rs.s,
             samples,
@@ -1845,7 +1861,7 @@ mod tests {
         assert!(e1 <= 1e-3 * peak, "nodes: {e1:e} of {peak:e} rad");
         // a spacing far too coarse is seen
         let coarse =
-            raw_deflection_correction(&model, &ts.jp, &path.rs.s, samples, &t, 3.0).unwrap();
+            raw_deflection_correction(model, &ts.jp, &path.rs.s, samples, &t, 3.0).unwrap();
         assert!(worst(&coarse).0 > e1);
     }
 }
