@@ -272,21 +272,33 @@ pub fn solve(
         let (time, sampled, sim, plan_table, plan_csv) =
             match stages::simulated_smoothing(run, &path.rs, &time, &sim) {
                 Some((hz, joint, ratio)) => {
-                    match resimulate(&mut ws, Some(hz), None, force_peak(&sim))? {
-                        Some(mut again) => {
+                    let excess = format!(
+                        "cylinder {} reached {:.1} % of its available force in the simulation \
+                         (its flexible inverse dynamics {:.1} %)",
+                        joint + 1,
+                        100.0 * ratio,
+                        100.0 * time.law.inverse.peak_ratio.ratio.abs()
+                    );
+                    match resimulate(&mut ws, Some(hz), None, force_peak(&sim)) {
+                        Ok(Some(mut again)) => {
                             again.time.law.timed.diagnostics.notes.push(format!(
-                                "timed again after the simulation of the first law: cylinder {} \
-                                 reached {:.1} % of its available force in the simulation (its \
-                                 flexible inverse dynamics {:.1} %); every law smoothed for \
-                                 {hz:.3} Hz",
-                                joint + 1,
-                                100.0 * ratio,
-                                100.0 * time.law.inverse.peak_ratio.ratio.abs()
+                                "timed again after the simulation of the first law: {excess}; \
+                                 every law smoothed for {hz:.3} Hz"
                             ));
                             smoothed_for = Some(hz);
                             (again.time, again.sampled, again.sim, again.plan_table, None)
                         }
-                        None => (time, sampled, sim, plan_table, plan_csv),
+                        Ok(None) => (time, sampled, sim, plan_table, plan_csv),
+                        Err(e) => {
+                            // the smoothed re-timing gave no law: the first
+                            // one is kept, and the report says so
+                            let mut time = time;
+                            time.law.timed.diagnostics.notes.push(format!(
+                                "after the simulation of this law ({excess}) a law smoothed \
+                                 for {hz:.3} Hz was tried and gave none ({e}); this law kept"
+                            ));
+                            (time, sampled, sim, plan_table, plan_csv)
+                        }
                     }
                 }
                 None => (time, sampled, sim, plan_table, plan_csv),

@@ -16,8 +16,8 @@ use crate::model::statics::equilibrium;
 use crate::plan::path::Resampled;
 use crate::sim::inverse::{InverseDynamics, JointMotion, QuasiStatic, inverse_dynamics};
 use crate::timing::{
-    self, ConstraintKind, Constraints, JointPath, LimitUse, ShapedOptions, Shaper, Status, TimeLaw,
-    TimeSample, Timed, stroke_speed_name,
+    self, ConstraintKind, Constraints, JointPath, LimitUse, ProfileKind, ShapedOptions, Shaper,
+    Status, TimeLaw, TimeSample, Timed, stroke_speed_name,
 };
 
 /// Most laws produced (the first one and its slower re-timings) before the
@@ -475,7 +475,13 @@ impl LawMaker<'_> {
     ) -> crate::Result<Timed> {
         let mut timed = self.make_unsmoothed(cons, optimal, smooth)?;
         if let Some(sm) = smooth {
-            if self.profile == Profile::Shaped && self.rs.t.is_none() {
+            // a shaped law has the smoother in its shaper; the optimal law
+            // `shaped` falls back to (its profile `Optimal`) is convolved
+            // with it as the optimal profile's is
+            if self.profile == Profile::Shaped
+                && self.rs.t.is_none()
+                && timed.diagnostics.profile == ProfileKind::Shaped
+            {
                 timed.diagnostics.notes.push(smoothing_note(sm));
             } else {
                 timed = smoothed(timed, sm);

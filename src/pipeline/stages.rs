@@ -578,10 +578,18 @@ pub fn time_law<H>(
         }
         st => st,
     };
+    // the profile of the law kept: `shaped` falls back to the optimal law
+    // when no shaped one meets the limits (its notes say so)
     let profile_name = if rs.t.is_some() {
         "given".to_string()
     } else {
-        format!("{:?}", o.profile).to_lowercase()
+        match law.timed.diagnostics.profile {
+            timing::ProfileKind::Optimal => "optimal",
+            timing::ProfileKind::Fixed => "fixed",
+            timing::ProfileKind::Given => "given",
+            timing::ProfileKind::Shaped => "shaped",
+        }
+        .to_string()
     };
     Ok((
         TimeStage {

@@ -203,6 +203,113 @@ pub(crate) fn validate_law(samples: &[TimeSample], s0: f64, s1: f64) -> Result<(
     Ok(())
 }
 
+/// `v` between grid points `k` and `k + 1` at the fraction `w` of the
+/// interval, as the re-check takes it: linear, except towards an infinite
+/// bound (a one-sided limit), where the nearer end's value is kept.
+pub(crate) fn lerp(v: &[f64], k: usize, w: f64) -> f64 {
+    let (p, q) = (v[k], v[k + 1]);
+    if w == 0.0 {
+        p
+    } else if w == 1.0 || p == q {
+        q
+    } else if !(p.is_finite() && q.is_finite()) {
+        // one-sided limits: no interpolation towards infinity
+        if w < 0.5 { p } else { q }
+    } else {
+        p + w * (q - p)
+    }
+}
+
+/// Points per grid interval at which [`interval_speed_use`] scans a row
+/// before refining its largest value.
+const SPEED_SCAN_POINTS: usize = 16;
+
+/// Use ratio of the first-order row `f` at the fraction `w` of grid
+/// interval `k` for a law with `s_dot^2 = x_k + w (x_{k+1} - x_k)` there
+/// (a grid law: constant `s_ddot` per interval), as [`check`] measures it.
+fn speed_ratio(f: &super::constraints::FirstOrder, x: &[f64], k: usize, w: f64) -> f64 {
+    let sdot = (x[k] + w * (x[k + 1] - x[k])).max(0.0).sqrt();
+    let value = lerp(&f.d, k, w) * sdot;
+    let bound = if value >= 0.0 {
+        lerp(&f.hi, k, w)
+    } else {
+        lerp(&f.lo, k, w)
+    };
+    if value == 0.0 || bound.is_infinite() {
+        0.0
+    } else if bound == 0.0 {
+        f64::INFINITY
+    } else {
+        value / bound
+    }
+}
+
+/// Largest use ratio of any first-order row over the whole of each grid
+/// interval `k` (one entry per interval) of the grid law `x = s_dot^2` at
+/// the grid points (TOPP-RA's: `x` linear in `s` on each interval).
+///
+/// The solver bounds `d_k s_dot_k` at the grid points only; in between,
+/// `d(s) s_dot(s)` (with `d` linear, `s_dot = sqrt(x)`, the coefficients as
+/// [`check`] interpolates them) can be far larger: where `alpha_i'` jumps
+/// across an interval (a joint turning round at a corner of its path,
+/// `d` from -0.0035 to 2.33 over 0.1 m on generated heavy seed 6 problem
+/// 40) the grid point with the small `d` passes at the speed other limits
+/// allow and the row's value peaks inside the interval, 3.5 times its
+/// bound. Each row is scanned at [`SPEED_SCAN_POINTS`] + 1 points and its
+/// largest value refined by golden-section search between the neighbours
+/// of the best point (`log(d sqrt(x))` is concave where `d > 0`: one peak
+/// per sign of `d`). Where the largest `|d|` at the largest speed over the
+/// least bound is at most 1, that bound is given instead (no scan).
+pub(crate) fn interval_speed_use(c: &Constraints, x: &[f64]) -> Vec<f64> {
+    let n = c.grid().len();
+    let mut out = vec![0.0f64; n.saturating_sub(1)];
+    let m = SPEED_SCAN_POINTS;
+    for (k, o) in out.iter_mut().enumerate() {
+        let xm = x[k].max(x[k + 1]).max(0.0).sqrt();
+        for f in c.first_order() {
+            // an upper bound of the row's use on the interval: the largest
+            // |d| at the largest speed over the least bound
+            let dm = f.d[k].abs().max(f.d[k + 1].abs());
+            let bm = f.hi[k].min(f.hi[k + 1]).min(-f.lo[k]).min(-f.lo[k + 1]);
+            if dm * xm <= bm {
+                *o = (*o).max(if bm > 0.0 { dm * xm / bm } else { 0.0 });
+                continue;
+            }
+            let r = |w: f64| speed_ratio(f, x, k, w);
+            let (mut jb, mut rb) = (0, f64::NEG_INFINITY);
+            for j in 0..=m {
+                let v = r(j as f64 / m as f64);
+                if v > rb {
+                    (jb, rb) = (j, v);
+                }
+            }
+            // golden section on [w_{jb-1}, w_{jb+1}]
+            let (mut a, mut b) = (
+                jb.saturating_sub(1) as f64 / m as f64,
+                (jb + 1).min(m) as f64 / m as f64,
+            );
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            let (mut p, mut q) = (b - g * (b - a), a + g * (b - a));
+            let (mut rp, mut rq) = (r(p), r(q));
+            for _ in 0..30 {
+                if rp > rq {
+                    b = q;
+                    (q, rq) = (p, rp);
+                    p = b - g * (b - a);
+                    rp = r(p);
+                } else {
+                    a = p;
+                    (p, rp) = (q, rq);
+                    q = a + g * (b - a);
+                    rq = r(q);
+                }
+            }
+            *o = (*o).max(rb).max(rp).max(rq);
+        }
+    }
+    out
+}
+
 /// Use ratios of every constraint over `samples` and the first violation.
 pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Option<Violation>) {
     let grid = c.grid();
@@ -224,19 +331,6 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
         .collect();
     let nf = c.first_order().len();
     let mut first: Option<Violation> = None;
-    let lerp = |v: &[f64], k: usize, w: f64| {
-        let (p, q) = (v[k], v[k + 1]);
-        if w == 0.0 {
-            p
-        } else if w == 1.0 || p == q {
-            q
-        } else if !(p.is_finite() && q.is_finite()) {
-            // one-sided limits: no interpolation towards infinity
-            if w < 0.5 { p } else { q }
-        } else {
-            p + w * (q - p)
-        }
-    };
     let mut k = 0;
     for x in samples {
         // interval of x.s: samples of a law come in order, so look nearby first

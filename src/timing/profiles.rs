@@ -4,7 +4,9 @@
 
 use std::borrow::Cow;
 
-use super::check::{LimitUse, Violation, evaluate, validate_law};
+use super::check::{
+    LimitUse, VIOLATION_TOLERANCE, Violation, evaluate, interval_speed_use, validate_law,
+};
 use super::constraints::Constraints;
 use super::law::TimeLaw;
 use super::shaper::{RESIDUAL_TARGET, Shaper, selection_order};
@@ -358,22 +360,52 @@ fn excess_step(c: &Constraints, v: &Violation) -> f64 {
     }
 }
 
+/// Relative excess of a first-order row inside a grid interval
+/// ([`interval_speed_use`]) above which [`solve_checked`] caps the speed at
+/// that interval's ends: half the re-check's tolerance, so that the output
+/// samples, wherever they fall, stay within it.
+const SPEED_CAP_TRIGGER: f64 = 0.5 * VIOLATION_TOLERANCE;
+
 /// TOPP-RA on `c` tightened by `gamma`, re-solved with tighter limits until
 /// the continuous law meets the original `c`. Returns the law, the final
 /// factor, the number of solves and the limit use.
+///
+/// Two kinds of excess are answered differently:
+/// - a first-order row (a stroke or joint speed, the flow, the tip speed)
+///   exceeded inside a grid interval ([`interval_speed_use`], the whole
+///   interval, not only the re-check's samples): the row's value is
+///   `d(s) sqrt(x(s))` with `x` linear on the interval, so capping `s_dot`
+///   at both of its ends to `TARGET_USE / u` of the law's own (`u` the
+///   interval's largest use) scales `x` there, hence the value at every
+///   point of the interval, by `(TARGET_USE / u)^2`: one re-solve removes
+///   it, and the law is slower only about that interval (the caps are the
+///   solver's, [`Constraints::cap_speed`]; a capped law is no faster
+///   anywhere, so no other interval's use grows);
+/// - a second-order row (an acceleration, a force): every limit tightened
+///   by [`excess_step`] of the worst such excess.
 fn solve_checked(
     c: &Constraints,
     gamma0: f64,
     profile: ProfileKind,
 ) -> TimingResult<(TimeLaw, f64, usize, LimitUse)> {
+    let n = c.grid().len();
+    let nf = c.first_order().len();
     let mut gamma = gamma0;
     let mut last = None;
+    // m/s, the speed caps of the intervals whose interior broke a first-order row
+    let mut cap = vec![f64::INFINITY; n];
+    let mut capped = 0usize;
     for it in 0..MAX_SOLVES {
-        let cc = if gamma == 1.0 {
+        let mut cc = if gamma == 1.0 {
             Cow::Borrowed(c)
         } else {
             Cow::Owned(c.tightened(gamma))
         };
+        if capped > 0
+            && let Err(e) = cc.to_mut().cap_speed(&cap)
+        {
+            return fail(profile, FailureReason::Numerical(e.to_string()));
+        }
         let x = match toppra::solve(&cc) {
             Ok(x) => x,
             Err(Failure::Empty { index, culprits }) => {
@@ -409,18 +441,56 @@ fn solve_checked(
             Err(e) => return fail(profile, FailureReason::Numerical(e.to_string())),
         };
         let (use_, v) = evaluate(c, &law.check_samples());
-        match v {
-            None => return Ok((law, gamma, it + 1, use_)),
-            Some(v) => {
+        // first-order excesses inside the intervals: capped there
+        let mut local = false;
+        for (k, &u) in interval_speed_use(c, &x).iter().enumerate() {
+            if u > 1.0 + SPEED_CAP_TRIGGER && u.is_finite() {
+                let f = TARGET_USE / u;
+                for j in [k, k + 1] {
+                    cap[j] = cap[j].min(f * x[j].max(0.0).sqrt());
+                }
+                capped += 1;
+                local = true;
+            }
+        }
+        // second-order excesses (and a first-order one the scan missed):
+        // every limit tightened
+        let worst_second = use_.constraints[nf..]
+            .iter()
+            .filter(|u| u.ratio > 1.0 + VIOLATION_TOLERANCE)
+            .max_by(|a, b| a.ratio.total_cmp(&b.ratio))
+            .map(|u| Violation {
+                constraint: u.name.clone(),
+                t: u.t,
+                s: u.s,
+                value: u.value,
+                bound: u.bound,
+                ratio: u.ratio,
+            });
+        match (v, worst_second) {
+            (None, _) if !local => return Ok((law, gamma, it + 1, use_)),
+            (_, Some(w)) => {
+                gamma *= excess_step(c, &w);
+                last = Some(w);
+            }
+            (Some(v), None) if !local => {
                 gamma *= excess_step(c, &use_.worst_violation().unwrap_or_else(|| v.clone()));
                 last = Some(v);
             }
+            (v, None) => {
+                last = v.or(last).or_else(|| use_.worst_violation());
+            }
         }
     }
-    fail(
-        profile,
-        FailureReason::Violated(last.expect("at least one solve ran")),
-    )
+    let v = last.unwrap_or_else(|| Violation {
+        constraint: format!("a speed inside a grid interval ({capped} capped)"),
+        t: 0.0,
+        s: 0.0,
+        value: f64::NAN,
+        bound: f64::NAN,
+        ratio: f64::NAN,
+    });
+    fail(profile, FailureReason::Violated(v))
 }
 
 /// The time-optimal law under all constraints `c` (TOPP-RA, see
@@ -796,15 +866,25 @@ pub fn shaped_with(
             },
         });
     }
+    // the law returned is the optimal one, and says so (report.json
+    // `timing.profile`): a smoother asked for (`extra`) is not in it
     let notes = vec![
         describe(order[0].0),
-        "the shaped law could not be made to meet the limits; optimal law returned".into(),
+        format!(
+            "the shaped law{} could not be made to meet the limits; the optimal law returned \
+             unshaped",
+            if extra.is_some() {
+                " (cascaded with the smoother asked for)"
+            } else {
+                ""
+            }
+        ),
     ];
     let duration = opt.duration();
     Ok(Timed {
         law: opt,
         diagnostics: Diagnostics {
-            profile: p,
+            profile: ProfileKind::Optimal,
             status: Status::Converged,
             duration,
             optimal_duration: Some(t_opt),

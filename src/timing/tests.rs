@@ -540,3 +540,72 @@ fn shaped_options_are_validated() {
         assert!(shaped(&c, &|_| 1.0, None, &o).is_err(), "{o:?}");
     }
 }
+
+/// A stroke speed row whose coefficient jumps across one grid interval
+/// (`d = r alpha'` from -0.0035 to 2.33 over 0.1 m, a joint turning round
+/// at a corner of its path, as on generated heavy seed 6 problem 40): the
+/// grid point before the jump passes at the speed the acceleration allows
+/// (`d` is small there), the one after at the row's own bound, and inside
+/// the interval `d(s) s_dot(s)` reaches 7 times the bound. Tightening every
+/// limit by the excess shrank it only as `sqrt(gamma)` (the speed before
+/// the jump is set by the deceleration, `x = 2 gamma a h`): 8 solves left
+/// it 0.8 % over and the law about 10 times slower everywhere. The speed
+/// capped at that interval's ends takes it within the row in one more
+/// solve, without slowing the rest of the law.
+#[test]
+fn a_speed_excess_inside_one_interval_is_capped_there() {
+    let n = 41;
+    let grid: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
+    let mut c = Constraints::new(grid).unwrap();
+    c.push_first_order(
+        ConstraintKind::JointSpeed,
+        "joint speed 1",
+        &vec![1.0; n],
+        &vec![-1.0; n],
+        &vec![1.0; n],
+    )
+    .unwrap();
+    let acc = 0.5;
+    c.push_second_order(
+        ConstraintKind::Acceleration,
+        "joint acceleration 1",
+        &vec![1.0; n],
+        &vec![0.0; n],
+        &vec![0.0; n],
+        &vec![-acc; n],
+        &vec![acc; n],
+    )
+    .unwrap();
+    let (dj, v) = (2.33, 0.04);
+    let d: Vec<f64> = (0..n)
+        .map(|k| match k {
+            0..20 => 0.0,
+            20 => -0.0035,
+            _ => dj,
+        })
+        .collect();
+    c.push_first_order(
+        ConstraintKind::StrokeSpeed,
+        "stroke speed joint 2 (extend)",
+        &d,
+        &vec![-v; n],
+        &vec![v; n],
+    )
+    .unwrap();
+    let timed = optimal(&c).expect("a slower law meets every limit");
+    let dg = &timed.diagnostics;
+    assert_eq!(dg.tightening, 1.0, "no limit tightened");
+    assert!(dg.solves <= 3, "{} solves", dg.solves);
+    // from 2.1 m on the row holds s_dot to v / dj: at least 110.7 s; the
+    // first 2 m at up to 1 m/s and the interval of the jump take a few s
+    let cruise = (4.0 - 2.1) / (v / dj);
+    let t = timed.law.duration();
+    assert!(t > cruise && t < cruise + 10.0, "{t} s against {cruise} s");
+    // every output sample within the row, judged on its own
+    for x in sample(&timed.law, 0.005).unwrap() {
+        let k = ((x.s / 0.1).floor() as usize).min(n - 2);
+        let w = x.s / 0.1 - k as f64;
+        let dv = (d[k] + w * (d[k + 1] - d[k])) * x.sdot;
+        assert!(dv <= v * (1.0 + 1e-3), "{dv} at s = {} m", x.s);
+    }
+}
