@@ -547,11 +547,11 @@ fn shaped_options_are_validated() {
 /// grid point before the jump passes at the speed the acceleration allows
 /// (`d` is small there), the one after at the row's own bound, and inside
 /// the interval `d(s) s_dot(s)` reaches 7 times the bound. Tightening every
-/// limit by the excess shrank it only as `sqrt(gamma)` (the speed before
-/// the jump is set by the deceleration, `x = 2 gamma a h`): 8 solves left
-/// it 0.8 % over and the law about 10 times slower everywhere. The speed
-/// capped at that interval's ends takes it within the row in one more
-/// solve, without slowing the rest of the law.
+/// limit by the excess shrinks it slowly (the speed before the jump is set
+/// by the deceleration, `x = 2 gamma a h`; on problem 40 8 solves left it
+/// 0.8 % over with every limit at 9 %) and slows the whole law; here it
+/// ends with every limit tightened. The speed capped at that interval's
+/// ends takes it within the row in one more solve, no limit tightened.
 #[test]
 fn a_speed_excess_inside_one_interval_is_capped_there() {
     let n = 41;
@@ -596,11 +596,15 @@ fn a_speed_excess_inside_one_interval_is_capped_there() {
     let dg = &timed.diagnostics;
     assert_eq!(dg.tightening, 1.0, "no limit tightened");
     assert!(dg.solves <= 3, "{} solves", dg.solves);
-    // from 2.1 m on the row holds s_dot to v / dj: at least 110.7 s; the
-    // first 2 m at up to 1 m/s and the interval of the jump take a few s
-    let cruise = (4.0 - 2.1) / (v / dj);
+    // from 2.1 m on the row holds s_dot to v / dj: 110.7 s, and 5.8 s more
+    // for the stop over the last interval; the first 2 m at up to 1 m/s
+    // take 3.9 s, the two intervals about the jump (s_dot capped at 0.0445
+    // and 0.0024 m/s at their ends, 0.0172 after) 4.3 and 10.2 s (129.1 s
+    // in all); every limit tightened by gamma would take cruise / gamma
+    let vc = v / dj;
+    let cruise = (4.0 - 2.1) / vc + 0.1 / vc;
     let t = timed.law.duration();
-    assert!(t > cruise && t < cruise + 10.0, "{t} s against {cruise} s");
+    assert!(t > cruise && t < cruise + 16.0, "{t} s against {cruise} s");
     // every output sample within the row, judged on its own
     for x in sample(&timed.law, 0.005).unwrap() {
         let k = ((x.s / 0.1).floor() as usize).min(n - 2);
