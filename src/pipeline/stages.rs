@@ -471,6 +471,22 @@ pub fn sharp_corner_speed_cap(
     any.then_some(cap)
 }
 
+/// First-mode periods `1 / f_1` (the end pose's first natural frequency,
+/// Hz) of the ramp by which every optimal and shaped law ends its last
+/// deceleration ([`crate::timing::Constraints::ramp_stop`]). The law's inertial
+/// load on the boom's first mode then falls to zero at the stop as a
+/// linear ramp of duration `tau` instead of a step; the mode's residual
+/// amplitude against the step's is
+///
+/// ```text
+/// R(f) = |sin(pi f tau) / (pi f tau)|        (undamped, f in Hz)
+/// ```
+///
+/// zero at `f = f_1` for `tau = 1 / f_1`, 0.23 at `0.8 f_1` and 0.16 at
+/// `1.2 f_1` (a first frequency 20 % off the model's). It costs about
+/// `tau / 2` (the ramp loses half the speed a full deceleration would).
+pub const STOP_RAMP_PERIODS: f64 = 1.0;
+
 /// Stage 3: the time law within every limit and the force margin
 /// ([`retime::retime`]). `speculate` is handed the force rows with the
 /// samples and joint motion of the first law that meets the sampled limits
@@ -519,6 +535,11 @@ pub fn time_law<H>(
             // where a simulation of an earlier law exceeded the force margin
             if let Some(sl) = slow {
                 base.cap_speed(&sl.speed)?;
+            }
+            // the last deceleration ends by a ramp of s'' one first period
+            // of the end pose long ([`STOP_RAMP_PERIODS`])
+            if let Some(&f_end) = modes.first.last() {
+                base.ramp_stop(STOP_RAMP_PERIODS / f_end);
             }
             // quasi-static cylinder forces along the path (model.md 7b):
             // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin

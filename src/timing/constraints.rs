@@ -141,6 +141,10 @@ pub struct Constraints {
     /// Bound on `x = s_dot^2` per grid point that the solver keeps and the
     /// re-check does not ([`Constraints::cap_speed`]; empty: none).
     x_cap: Vec<f64>,
+    /// s, the duration of the jerk-limited end of the last deceleration
+    /// ([`Constraints::ramp_stop`]; `None`: the law may stop with a step of
+    /// `s_ddot`).
+    stop_ramp: Option<f64>,
 }
 
 fn check_len(name: &str, what: &str, v: &[f64], n: usize) -> Result<()> {
@@ -176,6 +180,7 @@ impl Constraints {
             first: Vec::new(),
             second: Vec::new(),
             x_cap: Vec::new(),
+            stop_ramp: None,
         })
     }
 
@@ -354,6 +359,22 @@ impl Constraints {
             *x = x.min(v * v);
         }
         Ok(())
+    }
+
+    /// Makes the laws built on these constraints end their last
+    /// deceleration by a linear ramp of `s_ddot` to zero, at most `tau`
+    /// (s) long at the deceleration the law has at the stop without it
+    /// (`super::profiles::stop_ramp_cap`): `s_ddot` is then
+    /// continuous at the stop. A design choice like [`Self::cap_speed`]
+    /// (solver only, kept by tightened copies); `tau` not finite or not
+    /// positive removes it.
+    pub fn ramp_stop(&mut self, tau: f64) {
+        self.stop_ramp = (tau.is_finite() && tau > 0.0).then_some(tau);
+    }
+
+    /// s, the stop ramp's duration ([`Self::ramp_stop`]).
+    pub fn stop_ramp(&self) -> Option<f64> {
+        self.stop_ramp
     }
 
     /// The same constraints with every bound pulled towards a reference `m`

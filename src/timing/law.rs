@@ -230,6 +230,96 @@ impl TimeLaw {
         })
     }
 
+    /// The law of [`Self::from_grid`] (on the grid it was built on) with
+    /// its end from grid point `k_c` replaced by a linear ramp of `s_ddot`
+    /// from `-c` to 0: `k_c` is the first grid point of the run of them,
+    /// up to the last interior one, at which the law is on the speed cap
+    /// `sdot_cap` (m/s, per grid point; at least the last segment is
+    /// replaced). The ramp is `steps` equal constant-`s_ddot` steps of
+    /// `delta` (s) at its midpoint values `-c (steps - i - 1/2) / steps`:
+    /// from the state `(u_c, v_c)` at `k_c` (distance to the end, speed) it
+    /// ends at rest exactly at the end when
+    ///
+    /// ```text
+    /// v_c = c delta W_1,   u_c = c delta^2 W_2
+    /// delta = (u_c / v_c) (W_1 / W_2),   c = v_c / (delta W_1)
+    /// ```
+    ///
+    /// (`W_1 = steps / 2`, `W_2 -> steps^2 / 6` the staircase's sums; the
+    /// continuous ramp's `v_c = c tau / 2`, `u_c = c tau^2 / 6`, `tau =
+    /// steps delta = 3 u_c / v_c`). On the cap of
+    /// [`super::profiles::stop_ramp_cap`] this is the cap's own ramp. Other
+    /// laws and a law too short for it come back unchanged.
+    pub(crate) fn with_ramped_stop(self, sdot_cap: &[f64], steps: usize) -> Self {
+        let Repr::Segments { t, s, v, acc } = &self.repr else {
+            return self;
+        };
+        let n = t.len();
+        if n < 3 || steps == 0 || sdot_cap.len() != n {
+            return self;
+        }
+        let end = self.s_end;
+        let on_cap = |k: usize| v[k] >= (1.0 - 1e-3) * sdot_cap[k];
+        let mut kc = n - 2;
+        while kc > 1 && on_cap(kc - 1) {
+            kc -= 1;
+        }
+        let (uc, vc) = (end - s[kc], v[kc]);
+        if !(uc > 0.0 && vc > 0.0) {
+            return self;
+        }
+        // the staircase's sums at c = delta = 1: the speed it takes off
+        // (w1) and the distance it runs from that speed to rest (w2)
+        let nf = steps as f64;
+        let step_acc = |i: usize| (nf - i as f64 - 0.5) / nf;
+        let w1: f64 = (0..steps).map(step_acc).sum();
+        let (mut vv, mut w2) = (w1, 0.0);
+        for i in 0..steps {
+            let a = step_acc(i);
+            w2 += vv - 0.5 * a;
+            vv -= a;
+        }
+        let delta = (uc / vc) * (w1 / w2);
+        let c = vc / (delta * w1);
+        let (mut t2, mut s2, mut v2, mut a2) = (
+            t[..=kc].to_vec(),
+            s[..=kc].to_vec(),
+            v[..=kc].to_vec(),
+            acc[..kc].to_vec(),
+        );
+        let (mut tk, mut sk, mut vk) = (t[kc], s[kc], vc);
+        for i in 0..steps {
+            let a = -c * step_acc(i);
+            tk += delta;
+            sk += delta * (vk + 0.5 * a * delta);
+            vk += a * delta;
+            a2.push(a);
+            if i + 1 == steps {
+                // exactly at rest at the end (rounding of the sums)
+                (sk, vk) = (end, 0.0);
+            }
+            t2.push(tk);
+            s2.push(sk.min(end));
+            v2.push(vk.max(0.0));
+        }
+        let grid = self.grid.clone();
+        let mut law = Self {
+            s_start: self.s_start,
+            s_end: end,
+            duration: tk,
+            grid: Vec::new(),
+            grid_sdot: Vec::new(),
+            repr: Repr::Segments {
+                t: t2,
+                s: s2,
+                v: v2,
+                acc: a2,
+            },
+        };
+        law.set_grid(&grid);
+        law
+    }
+
     /// Minimum-jerk law of duration `T` (s) from `s_start` to `s_end` (m):
     /// `s(t) = s_start + L (10 tau^3 - 15 tau^4 + 6 tau^5)`, `tau = t/T`.
     pub fn min_jerk(s_start: f64, s_end: f64, duration: f64, grid: &[f64]) -> Result<Self> {

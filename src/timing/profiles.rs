@@ -328,6 +328,50 @@ fn fail<T>(profile: ProfileKind, reason: FailureReason) -> TimingResult<T> {
 
 /// Most re-solves with tightened limits.
 const MAX_SOLVES: usize = 8;
+
+/// Equal constant-`s_ddot` steps of the stop ramp
+/// ([`TimeLaw::with_ramped_stop`]): the last one is `1 / (2 STOP_RAMP_STEPS)`
+/// of the ramp's start, the step between two `1 / STOP_RAMP_STEPS`.
+pub const STOP_RAMP_STEPS: usize = 32;
+
+/// The speed cap (m/s per grid point) that makes a law's last
+/// deceleration end by a linear ramp of `s_ddot` to zero
+/// ([`Constraints::ramp_stop`], duration `tau`, s): with `a_stop` (m/s^2)
+/// the deceleration the law has at the stop without it (its last grid
+/// segment's), the jerk bound `j = a_stop / tau` and the ramp ending at rest
+/// `tau_e` (s) before the end, `s_ddot = -j tau_e`,
+///
+/// ```text
+/// s_dot = j tau_e^2 / 2,   u = L - s = j tau_e^3 / 6
+/// s_dot_cap(u) = (j / 2) (6 u / j)^(2/3)      (u <= u_r = a_stop tau^2 / 6)
+/// ```
+///
+/// (beyond `u_r` the ramp would need more than `a_stop`: no cap). `None`
+/// without a ramp or a deceleration at the stop.
+pub(crate) fn stop_ramp_cap(c: &Constraints, a_stop: f64) -> Option<Vec<f64>> {
+    let tau = c.stop_ramp()?;
+    if !(a_stop.is_finite() && a_stop > 0.0) {
+        return None;
+    }
+    let g = c.grid();
+    let k = g.len() - 1;
+    let j = a_stop / tau;
+    let u_r = a_stop * tau * tau / 6.0;
+    let end = g[k];
+    let cap = g
+        .iter()
+        .map(|&s| {
+            let u = (end - s).max(0.0);
+            if u > u_r {
+                f64::INFINITY
+            } else {
+                // s_dot = (j / 2) (6 u / j)^(2/3)
+                0.5 * j * (6.0 * u / j).powf(2.0 / 3.0)
+            }
+        })
+        .collect();
+    Some(cap)
+}
 /// Target use after a tightening step (just inside the limit).
 const TARGET_USE: f64 = 1.0 - 2e-4;
 
@@ -383,6 +427,11 @@ const SPEED_CAP_TRIGGER: f64 = 0.5 * VIOLATION_TOLERANCE;
 ///   anywhere, so no other interval's use grows);
 /// - a second-order row (an acceleration, a force): every limit tightened
 ///   by [`excess_step`] of the worst such excess.
+///
+/// With a stop ramp ([`Constraints::ramp_stop`]) each solve is run twice,
+/// the second time with the cap of [`stop_ramp_cap`] at the first one's
+/// deceleration at the stop, and the law's end is the cap's ramp
+/// ([`TimeLaw::with_ramped_stop`]).
 fn solve_checked(
     c: &Constraints,
     gamma0: f64,
@@ -406,7 +455,22 @@ fn solve_checked(
         {
             return fail(profile, FailureReason::Numerical(e.to_string()));
         }
-        let x = match toppra::solve(&cc) {
+        // with the stop ramp: solved again with its cap, at the first law's
+        // own deceleration at the stop
+        let solved = toppra::solve(&cc).and_then(|x| {
+            let g = cc.grid();
+            let n = g.len();
+            let a_stop = (x[n - 2] - x[n - 1]) / (2.0 * (g[n - 1] - g[n - 2]));
+            let Some(ramp) = stop_ramp_cap(&cc, a_stop) else {
+                return Ok((x, None));
+            };
+            let mut with_ramp = cc.clone().into_owned();
+            if with_ramp.cap_speed(&ramp).is_err() {
+                return Ok((x, None));
+            }
+            toppra::solve(&with_ramp).map(|x| (x, Some(ramp)))
+        });
+        let (x, ramp) = match solved {
             Ok(x) => x,
             Err(Failure::Empty { index, culprits }) => {
                 let mut constraint = if culprits.is_empty() {
@@ -437,7 +501,10 @@ fn solve_checked(
             }
         };
         let law = match TimeLaw::from_grid(c.grid(), &x) {
-            Ok(l) => l,
+            Ok(l) => match &ramp {
+                Some(ramp) => l.with_ramped_stop(ramp, STOP_RAMP_STEPS),
+                None => l,
+            },
             Err(e) => return fail(profile, FailureReason::Numerical(e.to_string())),
         };
         let (use_, v) = evaluate(c, &law.check_samples());

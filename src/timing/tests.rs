@@ -613,3 +613,68 @@ fn a_speed_excess_inside_one_interval_is_capped_there() {
         assert!(dv <= v * (1.0 + 1e-3), "{dv} at s = {} m", x.s);
     }
 }
+
+/// With [`Constraints::ramp_stop`] the optimal and the shaped law end their
+/// last deceleration by a ramp of `s_ddot` to zero: within one ramp step
+/// of `-j (T - t)` (`j = a / tau` at the deceleration `a` the rows allow at
+/// rest), so `s_ddot` is continuous at the stop up to the last step's
+/// `a / (2 STOP_RAMP_STEPS)`, where without the ramp it steps from `-a`.
+/// The law stays within its limits and costs about `tau / 2`.
+#[test]
+fn stop_ramp_ends_the_deceleration_continuously() {
+    let (l, v, a, tau) = (9.3, 1.0, 0.4, 1.5);
+    let (p, mut c) = unit_problem(l, v, a);
+    let plain = optimal(&c).unwrap();
+    let t_plain = plain.law.duration();
+    let last = |law: &TimeLaw| law.state(law.duration()).sddot;
+    assert!((last(&plain.law) + a).abs() < 1e-6, "{}", last(&plain.law));
+    c.ramp_stop(tau);
+    let step = a / super::profiles::STOP_RAMP_STEPS as f64;
+    let j = a / tau;
+    let ramped = optimal(&c).unwrap();
+    let law = &ramped.law;
+    let tt = law.duration();
+    assert!(
+        tt - t_plain > 0.4 * tau && tt - t_plain < 0.55 * tau,
+        "{tt} vs {t_plain}"
+    );
+    assert!(
+        last(law).abs() <= 0.5 * step * (1.0 + 1e-9),
+        "{}",
+        last(law)
+    );
+    let smp = sample(law, 0.002).unwrap();
+    check(&c, &p, &smp).unwrap();
+    let mut ramp = 0;
+    for x in smp.iter().filter(|x| x.t > tt - 2.0 * tau) {
+        assert!(
+            x.sddot.abs() <= (j * (tt - x.t)).min(a) + step * (1.0 + 1e-9),
+            "t {}: s'' {} vs the ramp {}",
+            x.t,
+            x.sddot,
+            -j * (tt - x.t)
+        );
+        if tt - x.t < 0.9 * tau {
+            ramp += 1;
+            assert!(
+                (x.sddot + j * (tt - x.t)).abs() <= step,
+                "t {}: s'' {} off the ramp {}",
+                x.t,
+                x.sddot,
+                -j * (tt - x.t)
+            );
+        }
+    }
+    assert!(ramp > 500, "{ramp}");
+    // the shaped law is the ramped base law convolved: its end too
+    let sh = shaped(&c, &|_| 1.0, None, &ShapedOptions::default()).unwrap();
+    assert!(last(&sh.law).abs() <= 0.5 * step, "{}", last(&sh.law));
+    let smp = sample(&sh.law, 0.002).unwrap();
+    check(&c, &p, &smp).unwrap();
+    let jumps = smp
+        .windows(2)
+        .filter(|w| w[1].t > sh.law.duration() - tau)
+        .map(|w| (w[1].sddot - w[0].sddot).abs())
+        .fold(0.0, f64::max);
+    assert!(jumps <= step * (1.0 + 1e-9), "{jumps}");
+}
