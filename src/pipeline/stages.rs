@@ -483,7 +483,7 @@ pub fn sharp_corner_speed_cap(
 /// ```
 ///
 /// zero at `f = f_1` for `tau = 1 / f_1`, 0.23 at `0.8 f_1` and 0.16 at
-/// `1.2 f_1` (a first frequency 20 % off the model's). It costs about
+/// `1.2 f_1` (a first frequency 20 % off the model's). It costs at most about
 /// `tau / 2` (the ramp loses half the speed a full deceleration would).
 pub const STOP_RAMP_PERIODS: f64 = 1.0;
 
