@@ -92,15 +92,16 @@ fn paper_duration_and_peak(dir: &Path, margin: f64) -> (f64, f64) {
     (duration, peak_force_ratio(&out_dir.join("plan.csv"), 2))
 }
 
-/// On the paper's two-arm boom the time-optimal law uses some 27 % of a
-/// cylinder's force unconstrained (holding alone about 15 %), so margins of
-/// 0.20-0.25 bind: every sampled ratio stays within the margin (0.1 %), a
-/// tighter margin gives a longer motion and a looser one a shorter, and
-/// the unconstrained law (margin 0.85) is the shortest.
+/// On the paper's two-arm boom the time-optimal law uses some 25 % of a
+/// cylinder's force unconstrained (27 % before its stop was ramped; holding
+/// alone about 15 %), so margins of 0.18-0.22 bind: every sampled ratio
+/// stays within the margin (0.1 %), a tighter margin gives a longer motion
+/// and a looser one a shorter, and the unconstrained law (margin 0.85) is
+/// the shortest.
 #[test]
 fn binding_force_margin_lengthens_the_motion_when_tightened() {
     let tmp = tempfile::tempdir().unwrap();
-    let margins = [0.20, 0.22, 0.25, 0.85];
+    let margins = [0.18, 0.20, 0.22, 0.85];
     let runs: Vec<(f64, f64)> = margins
         .iter()
         .map(|&m| paper_duration_and_peak(tmp.path(), m))

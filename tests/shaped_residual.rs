@@ -29,7 +29,7 @@ fn optimal_and_shaped(name: &str) -> (SolveOutcome, SolveOutcome) {
 }
 
 #[test]
-fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
+fn shaped_law_cuts_the_slab_pours_residual_vibration_threefold_to_a_millimetre() {
     let (opt, sh) = optimal_and_shaped("pump-42m5-slab");
     let (r_opt, r_sh) = (opt.residual.amplitude_m, sh.residual.amplitude_m);
     let time_ratio = sh.duration_s / opt.duration_s;
@@ -51,20 +51,26 @@ fn shaped_law_cuts_the_slab_pours_residual_vibration_fivefold_within_budget() {
         "shaped takes {time_ratio} x optimal"
     );
     assert!(time_ratio > 1.0, "shaping adds time ({time_ratio})");
-    // measured 15.5 mm (20.3 mm before the deflection compensation read
-    // the last deceleration past the stop, `control::deflection`)
-    assert!(r_opt > 0.01, "the optimal law rings ({r_opt} m)");
-    assert!(5.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
+    // measured 3.1 mm since every law ends by a ramp of s'' (15.5 mm with
+    // the step at the stop, 20.3 mm before the deflection compensation
+    // read the last deceleration past the stop, `control::deflection`)
+    assert!(r_opt > 0.002, "the optimal law rings ({r_opt} m)");
+    // shaped measured 0.87 mm (1.27 mm with the step at the stop), 3.5x
+    // below the ramped optimal law
+    assert!(r_sh <= 0.0012, "shaped leaves {r_sh} m");
+    assert!(3.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
 }
 
 /// The column descent (problems/pump-42m5-column): the shaper scored on
-/// the closed loop's modes at the end pose leaves at least ten times less
-/// ringing than `optimal` (measured 14x, 2.4 mm, for 18.7 % more time;
-/// with the well-damped off-nominal modes held at the nominal ratio 24x,
-/// 1.4 mm, for 21.7 %; scored on the joints-held modes it left 4.5x,
-/// 8.6 mm) within 25 % more time.
+/// the closed loop's modes at the end pose leaves at least five times less
+/// ringing than `optimal` and at most 1 mm within 25 % more time (measured
+/// 0.28 mm, 6.6x below the ramped `optimal`'s 1.9 mm, for 13.2 % more
+/// time; with the step of `s''` at the stop 1.7 mm against 21.7 mm; with
+/// that step and the well-damped off-nominal modes held at the nominal
+/// ratio 1.4 mm, 24x, for 21.7 %; scored on the joints-held modes 8.6 mm,
+/// 4.5x).
 #[test]
-fn shaped_law_cuts_the_columns_ringing_tenfold() {
+fn shaped_law_cuts_the_columns_ringing_fivefold_to_a_millimetre() {
     let (opt, sh) = optimal_and_shaped("pump-42m5-column");
     let (r_opt, r_sh) = (opt.residual.ringing_m, sh.residual.ringing_m);
     let time_ratio = sh.duration_s / opt.duration_s;
@@ -74,6 +80,6 @@ fn shaped_law_cuts_the_columns_ringing_tenfold() {
         r_opt / r_sh
     );
     assert!(time_ratio <= 1.25, "shaped takes {time_ratio} x optimal");
-    assert!(r_sh <= 0.005, "shaped rings {r_sh} m");
-    assert!(10.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
+    assert!(r_sh <= 0.001, "shaped rings {r_sh} m");
+    assert!(5.0 * r_sh <= r_opt, "shaped {r_sh} m vs optimal {r_opt} m");
 }
