@@ -59,7 +59,10 @@ fn pose_shows_the_term_damping_the_first_mode() {
 /// without, 13.8 / 18.2 mm with the gain 2 (19.2 / 21.6 mm without the
 /// lead; filtering the load pressure itself it was 36.5 / 54.9 mm).
 /// Measured without the dynamic deflection compensation, which cuts the
-/// ringing by itself (19.1 mm without the term, 7.3 mm with).
+/// ringing by itself (19.1 mm without the term, 7.3 mm with), and without
+/// the stop ramp (`[timing] stop_ramp_periods = 0`, the time-optimal stop's
+/// step of `s''`), which leaves less for the term to damp (12.8 mm without
+/// the term, 7.5 mm with).
 #[test]
 fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
     let d = tempfile::tempdir().unwrap();
@@ -68,11 +71,13 @@ fn the_term_cuts_the_optimal_slabs_ringing_without_creep() {
         let o = run(
             d.path(),
             name,
-            &boom_with(g).replacen(
-                "[simulation]",
-                "[simulation]\ndeflection_compensation = false",
-                1,
-            ),
+            &boom_with(g)
+                .replacen(
+                    "[simulation]",
+                    "[simulation]\ndeflection_compensation = false",
+                    1,
+                )
+                .replacen("\n[timing]\n", "\n[timing]\nstop_ramp_periods = 0.0\n", 1),
             &[
                 "solve",
                 "problems/pump-42m5-slab/path.csv",

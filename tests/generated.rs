@@ -195,7 +195,10 @@ fn certified_problems_solve_through_the_binary() {
 /// `[simulation] deflection_compensation = false` in the boom file.
 #[test]
 fn dynamic_deflection_compensation_brings_a_miss_within_the_bar() {
-    let p = problem(SEED, 70).expect("generator");
+    let mut p = problem(SEED, 70).expect("generator");
+    // the scenario is the time-optimal stop's (a step of s''): without the
+    // stop ramp, which removes it on this problem
+    p.spec.timing.stop_ramp_periods = 0.0;
     assert!(feasible(&p), "problem 70 is certified");
     let bar = 1e-3 * p.reach();
     let rms = |p: &Problem| {
@@ -310,7 +313,10 @@ fn joints_planned_inside_the_margin_stay_in_range_when_simulated() {
 /// 10 % longer.
 #[test]
 fn an_onset_force_excess_is_answered_at_the_onset() {
-    let p = problem(2, 176).expect("generator");
+    let mut p = problem(2, 176).expect("generator");
+    // the scenario is the time-optimal stop's (a step of s''): without the
+    // stop ramp, which removes it on this problem
+    p.spec.timing.stop_ramp_periods = 0.0;
     let (dir, rep) = solve_ok(&p);
     let worst = plan_force_ratio(&dir, &p);
     assert!(
@@ -395,7 +401,10 @@ fn ringing_after_the_onset_is_smoothed_away() {
 /// tip error max below 40 mm and the motion less than 5 % longer.
 #[test]
 fn a_force_excess_only_the_simulation_shows_is_timed_again() {
-    let p = problem(3, 125).expect("generator");
+    let mut p = problem(3, 125).expect("generator");
+    // the scenario is the time-optimal stop's (a step of s''): without the
+    // stop ramp, which removes it on this problem
+    p.spec.timing.stop_ramp_periods = 0.0;
     assert!(feasible(&p), "problem 125 is certified");
     let (dir, rep) = solve_ok(&p);
     let notes = rep["timing"]["notes"].to_string();
@@ -445,7 +454,10 @@ fn sim_force_ratio(dir: &tempfile::TempDir, p: &Problem) -> f64 {
 /// force ratio within the margin.
 #[test]
 fn a_simulated_excess_is_timed_again_when_the_plan_exceeds_too() {
-    let p = problem(6, 80).expect("generator");
+    let mut p = problem(6, 80).expect("generator");
+    // the scenario is the time-optimal stop's (a step of s''): without the
+    // stop ramp, which removes it on this problem
+    p.spec.timing.stop_ramp_periods = 0.0;
     assert!(feasible(&p), "problem 80 is certified");
     let (dir, rep) = solve_ok(&p);
     assert!(rep["timing"]["notes"].to_string().contains("timed again"));

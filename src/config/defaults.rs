@@ -172,6 +172,10 @@ pub(super) fn path_tolerance() -> f64 {
 pub(super) fn resample() -> f64 {
     RESAMPLE
 }
+pub(super) fn stop_ramp_periods() -> f64 {
+    crate::pipeline::stages::STOP_RAMP_PERIODS
+}
+
 pub(super) fn duration() -> f64 {
     DURATION
 }

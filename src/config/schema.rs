@@ -341,6 +341,12 @@ pub struct TimingSpec {
     /// s, duration of the `fixed` law.
     #[serde(default = "defaults::duration")]
     pub duration: f64,
+    /// First-mode periods of the ramp of `s''` to zero by which the
+    /// `optimal` and `shaped` laws end their last deceleration
+    /// (`pipeline::stages::STOP_RAMP_PERIODS`, default 1; 0: the law stops
+    /// with a step of `s''`, the time-optimal stop).
+    #[serde(default = "defaults::stop_ramp_periods")]
+    pub stop_ramp_periods: f64,
 }
 
 impl Default for TimingSpec {
@@ -348,6 +354,7 @@ impl Default for TimingSpec {
         Self {
             profile: Profile::default(),
             duration: defaults::duration(),
+            stop_ramp_periods: defaults::stop_ramp_periods(),
         }
     }
 }

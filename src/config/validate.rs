@@ -186,6 +186,10 @@ impl BoomSpec {
         }
 
         c.positive("key timing.duration", self.timing.duration)?;
+        c.non_negative(
+            "key timing.stop_ramp_periods",
+            self.timing.stop_ramp_periods,
+        )?;
 
         let s = &self.simulation;
         c.positive("key simulation.dt_output", s.dt_output)?;

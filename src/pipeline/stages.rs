@@ -485,6 +485,7 @@ pub fn sharp_corner_speed_cap(
 /// zero at `f = f_1` for `tau = 1 / f_1`, 0.23 at `0.8 f_1` and 0.16 at
 /// `1.2 f_1` (a first frequency 20 % off the model's). It costs at most about
 /// `tau / 2` (the ramp loses half the speed a full deceleration would).
+/// The default of `[timing] stop_ramp_periods`.
 pub const STOP_RAMP_PERIODS: f64 = 1.0;
 
 /// Stage 3: the time law within every limit and the force margin
@@ -536,10 +537,11 @@ pub fn time_law<H>(
             if let Some(sl) = slow {
                 base.cap_speed(&sl.speed)?;
             }
-            // the last deceleration ends by a ramp of s'' one first period
-            // of the end pose long ([`STOP_RAMP_PERIODS`])
+            // the last deceleration ends by a ramp of s'' `timing.
+            // stop_ramp_periods` first periods of the end pose long
+            // ([`STOP_RAMP_PERIODS`] by default; 0: no ramp)
             if let Some(&f_end) = modes.first.last() {
-                base.ramp_stop(STOP_RAMP_PERIODS / f_end);
+                base.ramp_stop(spec.timing.stop_ramp_periods / f_end);
             }
             // quasi-static cylinder forces along the path (model.md 7b):
             // F_i = (a_i s'' + b_i s'^2 + c_i) / r_i, within the force margin
