@@ -23,6 +23,7 @@ pub mod inverse;
 pub mod linear;
 pub mod quasi_static;
 pub mod rosenbrock;
+pub mod schur;
 pub mod tableau;
 pub mod trajectory;
 

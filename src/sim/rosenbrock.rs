@@ -47,6 +47,7 @@ use super::integrator::{
     Failure, FailureKind, FnSystem, Integrator, IntegratorSettings, Method, OdeSystem, Output,
     Span, Stats,
 };
+use super::schur::{Factored, SchurLu};
 use super::tableau::{ROS2, ROS34PW2, WFreeTableau};
 use nalgebra::{DMatrix, DVector};
 
@@ -111,7 +112,11 @@ fn bad(v: &[f64]) -> bool {
 ///   one `(n - nd)`-square LU (for the free swing, `n = 2 nd`, an eighth
 ///   of the full one's work; for the coupled run of the default boom, 30
 ///   of 45 states, about 30 %) and solves to match. The same method and
-///   `W` to round-off.
+///   `W` to round-off. When the further states' block of that matrix
+///   splits into small diagonal blocks (the cylinders' own states), it is
+///   factorised by its Schur complement on the velocities instead
+///   ([`super::schur`]: a 15-square LU and 3-square blocks for the
+///   default boom's 30), the same solution to round-off.
 struct IterMatrix {
     /// `nd` in the mechanical layout, `None` for the full one.
     nd: Option<usize>,
@@ -123,7 +128,13 @@ struct IterMatrix {
     /// Scratch for the matrix to factorise.
     w: DMatrix<f64>,
     lu: Option<nalgebra::LU<f64, nalgebra::Dyn, nalgebra::Dyn>>,
-    /// Step size of `lu`.
+    /// The block factorisation (mechanical layout with further states),
+    /// used instead of `lu` when `blocks` is `Factored::Blocks`.
+    schur: SchurLu,
+    blocks: Factored,
+    /// Whether `lu` or `schur` holds the factorisation of step size `h`.
+    factored: bool,
+    /// Step size of the factorisation.
     h: f64,
     /// Scratch of the mechanical solve.
     tmp: DVector<f64>,
@@ -141,6 +152,9 @@ impl IterMatrix {
             rows: vec![0.0; rows * n],
             w: DMatrix::zeros(rows, rows),
             lu: None,
+            schur: SchurLu::default(),
+            blocks: Factored::Unstructured,
+            factored: false,
             h: 0.0,
             tmp: DVector::zeros(rows),
             full: if nd.is_some() {
@@ -164,6 +178,7 @@ impl IterMatrix {
         f1: &mut [f64],
     ) -> usize {
         self.lu = None;
+        self.factored = false;
         let n_eval = match self.nd {
             None => jacobian(sys, t, y, f0, scale, ytmp, f1, &mut self.jac),
             Some(nd) => {
@@ -187,7 +202,7 @@ impl IterMatrix {
     /// Factorise for step size `h` unless `lu` already is for it; returns
     /// whether it factorised.
     fn factor(&mut self, gamma: f64, h: f64) -> bool {
-        if self.lu.is_some() && (h - self.h).abs() <= 1e-12 * h {
+        if self.factored && (h - self.h).abs() <= 1e-12 * h {
             return false;
         }
         let gh = gamma * h;
@@ -211,7 +226,16 @@ impl IterMatrix {
             }
             wc[c] += 1.0;
         }
-        self.lu = Some(self.w.clone().lu());
+        self.blocks = if nd > 0 {
+            self.schur.factor(self.w.as_slice(), m, nd)
+        } else {
+            Factored::Unstructured
+        };
+        self.lu = match self.blocks {
+            Factored::Unstructured => Some(self.w.clone().lu()),
+            Factored::Blocks | Factored::Singular => None,
+        };
+        self.factored = true;
         self.h = h;
         true
     }
@@ -219,8 +243,11 @@ impl IterMatrix {
     /// `k <- (I - g h W)^-1 k` with the factorisation of [`Self::factor`];
     /// `false` when it is singular.
     fn solve(&mut self, gamma: f64, k: &mut DVector<f64>) -> bool {
-        let lu = self.lu.as_ref().expect("factorised before solving");
+        if self.blocks == Factored::Singular {
+            return false;
+        }
         let Some(nd) = self.nd else {
+            let lu = self.lu.as_ref().expect("factorised before solving");
             return lu.solve_mut(k);
         };
         let gh = gamma * self.h;
@@ -235,8 +262,13 @@ impl IterMatrix {
             }
             *t = kv + gh * v;
         }
-        if !lu.solve_mut(&mut self.tmp) {
-            return false;
+        match &self.lu {
+            Some(lu) => {
+                if !lu.solve_mut(&mut self.tmp) {
+                    return false;
+                }
+            }
+            None => self.schur.solve(self.tmp.as_mut_slice()),
         }
         let tmp = self.tmp.as_slice();
         for (kc, t) in kz.iter_mut().zip(tmp) {
