@@ -531,15 +531,19 @@ impl RosenbrockW {
             let mut solved = true;
             for i in 0..ns {
                 // stage value f(t + c_i h, y + h sum a_ij k_j)
+                // (the sums run stage by stage over whole vectors, each
+                // component's terms added in the same order as one
+                // component at a time: the same bits, in loops that
+                // vectorise)
                 if i == 0 {
                     f1.copy_from_slice(&f0);
                 } else {
-                    for j in 0..n {
-                        let mut v = y[j];
-                        for (l, a) in tb.a[i][..i].iter().enumerate() {
-                            v += a * h * k[l].as_slice()[j];
+                    ytmp.copy_from_slice(&y);
+                    for (l, a) in tb.a[i][..i].iter().enumerate() {
+                        let ah = a * h;
+                        for (v, kl) in ytmp.iter_mut().zip(k[l].as_slice()) {
+                            *v += ah * kl;
                         }
-                        ytmp[j] = v;
                     }
                     sys.rhs(t + tb.c_time[i] * h, &ytmp, &mut f1);
                     st.evaluations += 1;
@@ -548,12 +552,15 @@ impl RosenbrockW {
                 let (done, rest) = k.split_at_mut(i);
                 let ki = &mut rest[0];
                 let kis = ki.as_mut_slice();
-                for j in 0..n {
-                    let mut v = f1[j];
-                    for (l, c) in tb.c[i][..i].iter().enumerate() {
-                        v += c * done[l].as_slice()[j];
+                kis.copy_from_slice(&f1);
+                for (l, c) in tb.c[i][..i].iter().enumerate() {
+                    for (v, kl) in kis.iter_mut().zip(done[l].as_slice()) {
+                        *v += c * kl;
                     }
-                    kis[j] = v + tb.d[i] * h * ftt[j];
+                }
+                let dh = tb.d[i] * h;
+                for (v, f) in kis.iter_mut().zip(&ftt) {
+                    *v += dh * f;
                 }
                 if !im.solve(gamma, ki) {
                     solved = false;
@@ -562,16 +569,21 @@ impl RosenbrockW {
             }
             let mut err: f64 = if solved { 0.0 } else { f64::INFINITY };
             if solved {
-                for j in 0..n {
-                    let (mut v, mut e) = (y[j], 0.0);
-                    for i in 0..ns {
-                        let kij = k[i].as_slice()[j];
-                        v += tb.m[i] * h * kij;
-                        e += tb.e[i] * kij;
+                // y+ = y + h sum m_i k_i and the estimate sum e_i k_i
+                // (`ytmp`), stage by stage as above
+                ynew.copy_from_slice(&y);
+                ytmp.fill(0.0);
+                for i in 0..ns {
+                    let (mh, e) = (tb.m[i] * h, tb.e[i]);
+                    for ((v, est), kij) in ynew.iter_mut().zip(ytmp.iter_mut()).zip(k[i].as_slice())
+                    {
+                        *v += mh * kij;
+                        *est += e * kij;
                     }
-                    ynew[j] = v;
-                    let sc = s.atol * scale[j] + s.rtol * y[j].abs().max(v.abs());
-                    err = err.max((h * e / sc).abs());
+                }
+                for j in 0..n {
+                    let sc = s.atol * scale[j] + s.rtol * y[j].abs().max(ynew[j].abs());
+                    err = err.max((h * ytmp[j] / sc).abs());
                 }
             }
             if !err.is_finite() || bad(&ynew) {

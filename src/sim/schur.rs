@@ -121,10 +121,10 @@ fn mul_add(m: &[f64], rows: usize, x: &[f64], sign: f64, out: &mut [f64]) {
 pub enum Factored {
     /// Factorised by blocks; [`SchurLu::solve`] may be used.
     Blocks,
-    /// A zero pivot: the matrix is singular.
+    /// A zero pivot of `S` (`det W = det D det S`): the matrix is singular.
     Singular,
-    /// `D` has no split into blocks of at most [`MAX_BLOCK`] (or `n_x = 0`):
-    /// nothing was factorised.
+    /// `D` has no split into blocks of at most [`MAX_BLOCK`] (or `n_x = 0`),
+    /// or a block is singular: nothing was factorised.
     Unstructured,
 }
 
@@ -245,7 +245,9 @@ impl SchurLu {
             self.inv_at.push(off);
             self.binv.resize(off + k * k, 0.0);
             if !lu_in_place(&mut blk[..k * k], k, &mut self.piv) {
-                return Factored::Singular;
+                // a singular block of a matrix that may be regular: the
+                // dense LU decides
+                return Factored::Unstructured;
             }
             for (c, col) in self.binv[off..].chunks_exact_mut(k).enumerate() {
                 col.fill(0.0);
@@ -513,14 +515,30 @@ mod tests {
     }
 
     #[test]
-    fn a_singular_block_is_reported() {
+    fn singular_blocks_fall_back_and_a_singular_matrix_is_reported() {
         let mut rng = Rng(11);
         let (mut w, m) = structured(&mut rng, 5, &[2, 3], Some(1));
-        // the second block's first two rows made equal
-        for c in 0..m {
-            w[(5 + 3, c)] = w[(5 + 2, c)];
+        // the second block's middle column zero within the block (still
+        // joined to it by its row): the block is singular, W need not be
+        for r in 2..5 {
+            w[(5 + r, 5 + 3)] = 0.0;
         }
         let mut sl = SchurLu::default();
+        assert_eq!(sl.factor(w.as_slice(), m, 5), Factored::Unstructured);
+        assert!(
+            w.clone()
+                .lu()
+                .solve(&DVector::from_element(m, 1.0))
+                .is_some()
+        );
+        // a zero velocity column: W is singular and so is S
+        let (mut w, m) = structured(&mut rng, 5, &[2, 3], Some(1));
+        let c = (0..5)
+            .find(|&c| (5..m).all(|r| w[(r, c)] == 0.0))
+            .expect("a velocity column without C entries");
+        for r in 0..m {
+            w[(r, c)] = 0.0;
+        }
         assert_eq!(sl.factor(w.as_slice(), m, 5), Factored::Singular);
     }
 
