@@ -169,6 +169,37 @@ pub struct HydraulicsSpec {
     /// L/min, pump flow shared by all cylinders.
     #[serde(default = "defaults::pump_flow_lpm")]
     pub pump_flow_lpm: f64,
+    /// Load check valve in every section's supply channel: no flow from a
+    /// chamber back into the supply line when its pressure is above `p_S`
+    /// (default true; [`crate::hydraulics::actuator::CircuitValves`]).
+    #[serde(default = "default_true")]
+    pub load_check: bool,
+    /// Anti-cavitation (make-up) check valves from tank into each chamber
+    /// (default true).
+    #[serde(default = "default_true")]
+    pub makeup_valves: bool,
+    /// bar, cracking pressure of the make-up check valves (default
+    /// [`DEFAULT_MAKEUP_CRACKING_BAR`]).
+    #[serde(default = "default_makeup_cracking")]
+    pub makeup_cracking_bar: f64,
+    /// bar, port (shock) relief setting of each chamber; absent:
+    /// [`DEFAULT_PORT_RELIEF_FACTOR`] times `supply_bar`; `0`: none.
+    #[serde(default)]
+    pub port_relief_bar: Option<f64>,
+}
+
+/// bar, default `hydraulics.makeup_cracking_bar` (docs/decisions.md).
+pub const DEFAULT_MAKEUP_CRACKING_BAR: f64 = 0.5;
+
+/// Default `hydraulics.port_relief_bar` over `supply_bar` (docs/decisions.md).
+pub const DEFAULT_PORT_RELIEF_FACTOR: f64 = 1.25;
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_makeup_cracking() -> f64 {
+    DEFAULT_MAKEUP_CRACKING_BAR
 }
 
 impl Default for HydraulicsSpec {
@@ -178,6 +209,10 @@ impl Default for HydraulicsSpec {
             tank_bar: defaults::tank_bar(),
             bulk_modulus_bar: defaults::bulk_modulus_bar(),
             pump_flow_lpm: defaults::pump_flow_lpm(),
+            load_check: true,
+            makeup_valves: true,
+            makeup_cracking_bar: DEFAULT_MAKEUP_CRACKING_BAR,
+            port_relief_bar: None,
         }
     }
 }

@@ -133,6 +133,10 @@ impl BoomSpec {
         }
         c.positive("key hydraulics.bulk_modulus_bar", h.bulk_modulus_bar)?;
         c.positive("key hydraulics.pump_flow_lpm", h.pump_flow_lpm)?;
+        c.non_negative("key hydraulics.makeup_cracking_bar", h.makeup_cracking_bar)?;
+        if let Some(r) = h.port_relief_bar {
+            c.non_negative("key hydraulics.port_relief_bar", r)?;
+        }
 
         let l = &self.limits;
         c.positive("key limits.tip_speed", l.tip_speed)?;

@@ -12,8 +12,8 @@
 //! stroke rate.
 
 use crate::hydraulics::actuator::{
-    Counterbalance, HydraulicParams, available_force, friction_force, pressures_for_force,
-    sat_spool, signed_sqrt,
+    Counterbalance, HydraulicParams, available_force, friction_force, makeup_floor,
+    pressures_for_force, sat_spool, signed_sqrt,
 };
 
 /// Static velocity feed-forward (model.md 7): `u_ff = A_in y_d' / Q_N`,
@@ -97,21 +97,23 @@ pub fn steady_metering(p: &HydraulicParams, f: f64, yd_dot: f64) -> Metering {
             p.p_s - p.area_b * p.area_b * c,
         )
     };
-    // Overrunning load: where the two-edge solution would need a negative
-    // inflow-chamber pressure, that chamber cavitates (clamped at 0 as in
-    // the simulation, model.md 7) and the return edge alone meters the
+    // Overrunning load: where the two-edge solution would need an
+    // inflow-chamber pressure below the make-up floor (`p_T - p_cr` with
+    // make-up valves, else the vapour floor 0, model.md 7), that chamber is
+    // refilled from tank (or cavitates) and the return edge alone meters the
     // motion (`A_out |y'| = K_v |u| sqrt(p_out - p_T)`, `p_out` from the force
-    // with the inflow side at 0). Metering with the two-edge spool would
+    // with the inflow side at the floor). Metering with the two-edge spool would
     // let the load run ahead by the difference (some 25 % on the default
     // boom's retracting-side loads).
     let inflow_p = if yd_dot > 0.0 { p_a } else { p_b };
-    if margin > 0.0 && inflow_p < 0.0 {
+    let floor = makeup_floor(p);
+    if margin > 0.0 && inflow_p < floor {
         let (p_a, p_b, a_out, p_out) = if yd_dot > 0.0 {
-            let p_b = -fp / p.area_b;
-            (0.0, p_b, p.area_b, p_b)
+            let p_b = (p.area_a * floor - fp) / p.area_b;
+            (floor, p_b, p.area_b, p_b)
         } else {
-            let p_a = fp / p.area_a;
-            (p_a, 0.0, p.area_a, p_a)
+            let p_a = (fp + p.area_b * floor) / p.area_a;
+            (p_a, floor, p.area_a, p_a)
         };
         let dp = (p_out - p.p_t).max(p.dp_laminar);
         let u = a_out * yd_dot / (p.k_v * dp.sqrt());
@@ -152,12 +154,13 @@ pub fn steady_metering(p: &HydraulicParams, f: f64, yd_dot: f64) -> Metering {
 /// For a given `p_in` the force gives `p_out` and the inflow edge gives `u`;
 /// the draining flow's residual then grows with `p_in` (a wider spool, a
 /// higher `p_out` and a wider valve), so `p_in` is found by bisection on
-/// `[0, p_S - dp_laminar]` (60 halvings: far below a pascal). An overrunning
+/// `[p_floor, p_S - dp_laminar]` (60 halvings: far below a pascal;
+/// `p_floor` the make-up floor, [`makeup_floor`]). An overrunning
 /// load is thus metered with the inflow chamber pressurised to open the
 /// valve. Flagged infeasible when even the highest inflow pressure cannot
 /// drain the return chamber fast enough (spool saturated); when the load
-/// alone opens the valve at `p_in = 0` the inflow chamber is left at the
-/// vapour floor as without a valve.
+/// alone opens the valve at `p_in = p_floor` the inflow chamber is left at
+/// the floor as without a valve.
 fn metering_through_counterbalance(
     p: &HydraulicParams,
     cb: &Counterbalance,
@@ -189,7 +192,7 @@ fn metering_through_counterbalance(
         let g = cb.series(p.k_v * u, cb.opening(p_out, p_in));
         g * signed_sqrt(p_out - p.p_t, p.dp_laminar) - a_out * v
     };
-    let (mut lo, mut hi) = (0.0, p.p_s - p.dp_laminar);
+    let (mut lo, mut hi) = (makeup_floor(p), p.p_s - p.dp_laminar);
     let p_in = if residual(hi) < 0.0 {
         hi
     } else if residual(lo) >= 0.0 {
@@ -296,12 +299,23 @@ pub(crate) mod tests {
     /// An overrunning load (pulling the rod out while extending) strong
     /// enough to empty the piston chamber (with this area ratio the
     /// retracting case would need a push beyond the available force): the
-    /// metering state has that chamber at 0, the return edge passes exactly
+    /// metering state has that chamber at the make-up floor (`p_T - p_cr`
+    /// with make-up valves, 0 without), the return edge passes exactly
     /// the outflow, the inflow edge less than the chamber's growth (so it
     /// stays empty, clamped), and the cylinder delivers the force.
     #[test]
     fn overrunning_load_is_metered_by_the_return_edge() {
-        let p = params();
+        let mut bare = params();
+        bare.circuit = crate::hydraulics::actuator::CircuitValves::default();
+        assert_eq!(makeup_floor(&bare), 0.0);
+        assert_eq!(makeup_floor(&params()), 2.5e5);
+        for p in [params(), bare] {
+            overrunning_metered(&p);
+        }
+    }
+
+    fn overrunning_metered(p: &HydraulicParams) {
+        let p = *p;
         let y = 3.0;
         let (_, ret) = available_force(&p);
         for (f, yd) in [(-0.6 * ret, 0.015), (-0.9 * ret, 0.03)] {
@@ -310,11 +324,11 @@ pub(crate) mod tests {
             let s = [m.p_a, m.p_b, m.u];
             let (qa, qb) = valve_flows(&p, &s);
             if yd > 0.0 {
-                assert_eq!(m.p_a, 0.0);
+                assert_eq!(m.p_a, makeup_floor(&p));
                 assert!((qb - p.area_b * yd).abs() < 1e-9 * qb.abs(), "{qb}");
                 assert!(qa <= p.area_a * yd, "inflow {qa} fills {}", p.area_a * yd);
             } else {
-                assert_eq!(m.p_b, 0.0);
+                assert_eq!(m.p_b, makeup_floor(&p));
                 assert!((qa - p.area_a * yd).abs() < 1e-9 * qa.abs(), "{qa}");
                 assert!(qb >= p.area_b * yd, "inflow {qb} fills {}", p.area_b * yd);
             }

@@ -16,14 +16,15 @@
 //!
 //! ```text
 //! V_A = V_A0 + A_A (y - y_min)          V_B = V_B0 + A_B (y_max - y)
-//! p_A' = beta / V_A (Q_A - A_A y' - Q_L)
-//! p_B' = beta / V_B (A_B y' - Q_B + Q_L)         Q_L = C_L (p_A - p_B)
+//! p_A' = beta / V_A (Q_A + X_A - A_A y' - Q_L)
+//! p_B' = beta / V_B (A_B y' - Q_B + X_B + Q_L)   Q_L = C_L (p_A - p_B)
 //! u'   = (sat(u_cmd) - u) / T_v
 //! F    = A_A p_A - A_B p_B - c_v y' - F_c tanh(y' / v_s) + F_stop(y, y')
 //! ```
 //!
 //! `Q_A` is the valve flow *into* chamber A, `Q_B` the valve flow *out of*
-//! chamber B (both m^3/s), see [`valve_flows`]. `F` (N) is the force the
+//! chamber B (both m^3/s), see [`valve_flows`]; `X_A`, `X_B` the flows of
+//! the make-up and port relief valves into each chamber ([`CircuitValves`]). `F` (N) is the force the
 //! cylinder exerts along its axis, positive pushing the pins apart; the joint
 //! torque is `tau = r F` (model.md 6).
 //!
@@ -74,6 +75,103 @@ pub const COUNTERBALANCE_OPENING_BAND: f64 = 0.15;
 /// spool edge's `K_v`: sized so that, fully open, it takes a quarter of the
 /// drop the spool edge takes at the same flow (`(K_v / K_cb)^2 = 1/4`).
 pub const COUNTERBALANCE_CAPACITY: f64 = 2.0;
+
+/// Pa, pressure drop at which a fully open make-up (anti-cavitation) check
+/// valve passes the spool edge's nominal flow `Q_N`: `K_mu = Q_N /
+/// sqrt(MAKEUP_FULL_FLOW_DP)` (section-valve make-up checks are sized to
+/// refill a chamber at the full port flow with a drop of a few bar).
+pub const MAKEUP_FULL_FLOW_DP: f64 = 2.0e5;
+
+/// Pa, overpressure over the cracking pressure across which a check valve
+/// (make-up or load check) goes from closed to open, see [`check_sqrt`].
+pub const CHECK_ONSET: f64 = 0.2e5;
+
+/// Port relief override: the valve goes from cracking at `p_rel` to fully
+/// open at `(1 + RELIEF_OVERRIDE) p_rel` ([`CircuitValves`]).
+pub const RELIEF_OVERRIDE: f64 = 0.1;
+
+/// Conductance of a fully open port relief valve as a multiple of the spool
+/// edge's `K_v` (at a 300 bar drop it passes about three times `Q_N` on a
+/// 35 bar rated edge, more than the piston can push into it).
+pub const RELIEF_CAPACITY: f64 = 1.0;
+
+/// The section valve's check and relief valves around the spool (mobile
+/// boom section valves carry all three; interface.md extras
+/// `[hydraulics] load_check`, `makeup_valves`, `makeup_cracking_bar`,
+/// `port_relief_bar`).
+///
+/// * Load check in the supply channel: the inflow edge passes flow only
+///   from the supply into the chamber, `Q_in = K_v |u| c(p_S - p)` with the
+///   one-way law [`check_sqrt`] `c` in place of the signed root; a chamber
+///   above the supply (a load held by an oil column compressed past `p_S`)
+///   stays sealed when the spool opens it to the supply instead of
+///   discharging into the pump line.
+/// * Make-up (anti-cavitation) check from tank into each chamber, cracking
+///   at `p_cr`: `Q_mu = K_mu c(p_T - p_cr - p)` into the chamber, `K_mu =
+///   Q_N / sqrt(MAKEUP_FULL_FLOW_DP)`. An expanding chamber the spool does
+///   not fill (an overrunning load) is refilled from the tank line and held
+///   near `p_T - p_cr` instead of at the vapour floor.
+/// * Port (shock) relief from each chamber to tank, cracking at `p_rel`:
+///   `Q_rel = K_rel x s(p - p_T)` out of the chamber, `x = S(clamp((p -
+///   p_rel) / (RELIEF_OVERRIDE p_rel), 0, 1))` (`S` the smoothstep of
+///   [`Counterbalance`]), `K_rel = RELIEF_CAPACITY K_v`; a chamber
+///   compressed by the load is capped near `p_rel` within the override.
+///
+/// All pressures Pa, flows m^3/s, conductances m^3/(s Pa^0.5).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CircuitValves {
+    /// Load check in the supply channel.
+    pub load_check: bool,
+    /// Make-up cracking pressure `p_cr` (Pa) and conductance `K_mu`.
+    pub makeup: Option<(f64, f64)>,
+    /// Port relief setting `p_rel` (Pa) and conductance `K_rel`.
+    pub relief: Option<(f64, f64)>,
+}
+
+/// One-way orifice law of a check valve, `Pa^0.5`: `c(dp) = s(dp) S(clamp(dp
+/// / CHECK_ONSET, 0, 1))` with `s` the [`signed_sqrt`] of laminar band
+/// `dp_l`, `S(x) = x^2 (3 - 2 x)`. Zero for `dp <= 0` (closed), `sqrt(dp)`
+/// above `max(dp_l, CHECK_ONSET)`, C^1 throughout.
+#[inline]
+pub fn check_sqrt(dp: f64, dp_l: f64) -> f64 {
+    if dp <= 0.0 {
+        return 0.0;
+    }
+    let x = (dp / CHECK_ONSET).min(1.0);
+    signed_sqrt(dp, dp_l) * x * x * (3.0 - 2.0 * x)
+}
+
+/// Pa, the pressure an expanding chamber the spool does not fill is held
+/// at: the make-up valve's cracking point `max(p_T - p_cr, 0)` with one
+/// fitted (its drop at the flow neglected), else [`P_VAPOUR`].
+#[inline]
+pub fn makeup_floor(p: &HydraulicParams) -> f64 {
+    p.circuit
+        .makeup
+        .map_or(P_VAPOUR, |(p_cr, _)| (p.p_t - p_cr).max(P_VAPOUR))
+}
+
+/// Flows of the [`CircuitValves`]' make-up and relief valves, m^3/s, net
+/// *into* `(A, B)`: `Q_mu - Q_rel` of each chamber at `(p_A, p_B)` (Pa).
+/// The load check acts inside [`valve_flows_piloted`].
+#[inline]
+pub fn auxiliary_flows(p: &HydraulicParams, pa: f64, pb: f64) -> (f64, f64) {
+    let v = &p.circuit;
+    let one = |pc: f64| {
+        let mut q = 0.0;
+        if let Some((p_cr, k_mu)) = v.makeup {
+            q += k_mu * check_sqrt(p.p_t - p_cr - pc, p.dp_laminar.min(CHECK_ONSET));
+        }
+        if let Some((p_rel, k_rel)) = v.relief {
+            let s = ((pc - p_rel) / (RELIEF_OVERRIDE * p_rel)).clamp(0.0, 1.0);
+            if s > 0.0 {
+                q -= k_rel * s * s * (3.0 - 2.0 * s) * signed_sqrt(pc - p.p_t, p.dp_laminar);
+            }
+        }
+        q
+    };
+    (one(pa), one(pb))
+}
 
 /// Counterbalance (load-holding) valve of a cylinder, on the return side in
 /// series with the spool's metering-out edge (interface.md
@@ -192,6 +290,8 @@ pub struct HydraulicParams {
     pub c_stop: f64,
     /// Counterbalance valve on the return side, if fitted.
     pub counterbalance: Option<Counterbalance>,
+    /// Load check, make-up and port relief valves ([`CircuitValves`]).
+    pub circuit: CircuitValves,
 }
 
 fn check(ok: bool, link: &str, key: &str, what: &str) -> Result<()> {
@@ -342,6 +442,29 @@ impl HydraulicParams {
                 })
             }
         };
+        let makeup_cr = bar_to_pa(hyd.makeup_cracking_bar);
+        if !(makeup_cr.is_finite() && makeup_cr >= 0.0) {
+            return Err(hyd_err("makeup_cracking_bar", must_nonneg));
+        }
+        let relief_bar = hyd
+            .port_relief_bar
+            .unwrap_or(crate::config::DEFAULT_PORT_RELIEF_FACTOR * hyd.supply_bar);
+        if !(relief_bar.is_finite() && relief_bar >= 0.0) {
+            return Err(hyd_err("port_relief_bar", must_nonneg));
+        }
+        if relief_bar > 0.0 && relief_bar <= hyd.supply_bar {
+            return Err(hyd_err(
+                "port_relief_bar",
+                "must be 0 (none) or above supply_bar",
+            ));
+        }
+        let circuit = CircuitValves {
+            load_check: hyd.load_check,
+            makeup: hyd
+                .makeup_valves
+                .then(|| (makeup_cr, q_n / MAKEUP_FULL_FLOW_DP.sqrt())),
+            relief: (relief_bar > 0.0).then(|| (bar_to_pa(relief_bar), RELIEF_CAPACITY * k_v)),
+        };
         Ok(Self {
             area_a,
             area_b,
@@ -364,6 +487,7 @@ impl HydraulicParams {
             k_stop,
             c_stop: END_STOP_TIME * k_stop,
             counterbalance,
+            circuit,
         })
     }
 }
@@ -426,7 +550,9 @@ pub fn sat_spool(u: f64) -> f64 {
 /// `Q_A` is the flow *into* chamber A, `Q_B` the flow *out of* chamber B, `s`
 /// the regularised signed square root [`signed_sqrt`]; both flows vanish at
 /// `u = 0` (zero lap, no flow in centre). A reversed pressure drop reverses
-/// the edge flow (no check valves). With a [`Counterbalance`] the draining
+/// the return edge's flow; the supply edge's only without the load check
+/// ([`CircuitValves`]: with it `s` is [`check_sqrt`] there, no flow from a
+/// chamber above `p_S` back into the supply). With a [`Counterbalance`] the draining
 /// edge (B -> T for `u >= 0`, A -> T for `u < 0`) has the series conductance
 /// of [`Counterbalance::series`] in place of `K_v u` while its chamber is
 /// above tank pressure.
@@ -449,15 +575,22 @@ pub fn valve_flows_piloted(
     let [pa, pb, u] = *state;
     let u = sat_spool(u);
     let g = p.k_v * u;
+    let supply = |dp: f64| {
+        if p.circuit.load_check {
+            check_sqrt(dp, p.dp_laminar)
+        } else {
+            signed_sqrt(dp, p.dp_laminar)
+        }
+    };
     if u >= 0.0 {
         (
-            g * signed_sqrt(p.p_s - pa, p.dp_laminar),
+            g * supply(p.p_s - pa),
             return_conductance(p, g, pb, pilot[0]) * signed_sqrt(pb - p.p_t, p.dp_laminar),
         )
     } else {
         (
             return_conductance(p, g, pa, pilot[1]) * signed_sqrt(pa - p.p_t, p.dp_laminar),
-            g * signed_sqrt(p.p_s - pb, p.dp_laminar),
+            g * supply(p.p_s - pb),
         )
     }
 }
@@ -521,13 +654,14 @@ fn cavitation_limited(pressure: f64, rate: f64) -> f64 {
 /// State derivatives `[p_A', p_B', u']` (Pa/s, Pa/s, 1/s), model.md 7:
 ///
 /// ```text
-/// p_A' = beta / V_A (Q_A - A_A y' - Q_L)
-/// p_B' = beta / V_B (A_B y' - Q_B + Q_L)
+/// p_A' = beta / V_A (Q_A + X_A - A_A y' - Q_L)
+/// p_B' = beta / V_B (A_B y' - Q_B + X_B + Q_L)
 /// u'   = (sat(u_cmd) - u) / T_v
 /// ```
 ///
 /// with `y` (m) and `y'` (m/s) the stroke and its rate, `u_cmd` the spool
-/// command. Pressure rates are limited near the vapour pressure so that the
+/// command, `X_A`, `X_B` the make-up and relief flows into each chamber
+/// ([`auxiliary_flows`], [`CircuitValves`]; zero without them, model.md 7). Pressure rates are limited near the vapour pressure so that the
 /// chamber pressures stay `>= P_VAPOUR` (see `cavitation_limited`: falling
 /// rates are scaled to zero across `CAVITATION_BAND` above the floor).
 #[inline]
@@ -554,9 +688,10 @@ pub fn derivatives_piloted(
 ) -> [f64; 3] {
     let (va, vb) = chamber_volumes(p, y);
     let (qa, qb) = valve_flows_piloted(p, state, pilot);
+    let (xa, xb) = auxiliary_flows(p, state[0], state[1]);
     let ql = leakage_flow(p, state);
-    let dpa = p.beta / va * (qa - p.area_a * ydot - ql);
-    let dpb = p.beta / vb * (p.area_b * ydot - qb + ql);
+    let dpa = p.beta / va * (qa + xa - p.area_a * ydot - ql);
+    let dpb = p.beta / vb * (p.area_b * ydot - qb + xb + ql);
     [
         cavitation_limited(state[0], dpa),
         cavitation_limited(state[1], dpb),
@@ -649,7 +784,7 @@ pub struct ActuatorJacobian {
 /// Analytic partial derivatives of [`derivatives`] and [`force`] at one
 /// point (one-sided where those functions have kinks: the `u >= 0` branch at
 /// `u = 0`, the open side at the saturation and volume floors). Without a
-/// counterbalance valve only: the coupled simulation differences its
+/// counterbalance valve and [`CircuitValves`] only: the coupled simulation differences its
 /// right-hand side, so the valve's terms are not written out here.
 pub fn jacobian(
     p: &HydraulicParams,
@@ -907,6 +1042,11 @@ pub fn power_flows(p: &HydraulicParams, state: &ActuatorState, ydot: f64) -> Pow
         (-qb, -qa, -qb * (p.p_s - pb) - qa * (pa - p.p_t))
     };
     let ql = leakage_flow(p, state);
+    // make-up (X > 0) draws from the tank, relief (X < 0) returns to it;
+    // either dissipates |X (p_T - p)| in its valve
+    let (xa, xb) = auxiliary_flows(p, pa, pb);
+    let q_tank = q_tank - xa - xb;
+    let throttle = throttle + xa * (p.p_t - pa) + xb * (p.p_t - pb);
     PowerFlows {
         pump: p.p_s * q_pump,
         tank: p.p_t * q_tank,
@@ -943,7 +1083,15 @@ mod tests {
         (cyl, HydraulicsSpec::default())
     }
 
+    /// The cylinder with the spool alone (no [`CircuitValves`]).
     fn params() -> HydraulicParams {
+        let mut p = with_circuit();
+        p.circuit = CircuitValves::default();
+        p
+    }
+
+    /// The cylinder with the default load check, make-up and relief valves.
+    fn with_circuit() -> HydraulicParams {
         let (c, h) = spec();
         HydraulicParams::from_spec(&c, &h, "link 1 \"A\"").unwrap()
     }
@@ -1225,6 +1373,128 @@ mod tests {
         assert_eq!(force(&p, &[-1e4, 10e5, 0.0], 3.0, 0.0), -p.area_b * 10e5);
     }
 
+    /// Blocked spool, chamber A expanding at the stroke rate `yd` (m/s) for
+    /// `n` steps of `dt`: the least and the last `p_A` (Pa), explicit Euler
+    /// on the actuator's own rates.
+    fn expand_blocked(
+        p: &HydraulicParams,
+        s0: ActuatorState,
+        yd: f64,
+        dt: f64,
+        n: usize,
+    ) -> (f64, f64, f64) {
+        let (mut s, mut y) = (s0, 2.5);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for _ in 0..n {
+            let d = derivatives(p, &s, y, yd, 0.0);
+            s[0] += dt * d[0];
+            s[1] += dt * d[1];
+            y += dt * yd;
+            lo = lo.min(s[0]);
+            hi = hi.max(s[0]);
+        }
+        (lo, hi, s[0])
+    }
+
+    /// A closed chamber expanding at half the nominal flow is refilled by
+    /// its make-up check from the 3 bar tank line: it never falls below
+    /// `p_T - p_cr - dp(Q)` and settles where `K_mu sqrt(dp) = A_A y'`
+    /// (`dp = MAKEUP_FULL_FLOW_DP / 4` at half of `Q_N`); without the valve
+    /// it empties to the vapour floor.
+    #[test]
+    fn makeup_check_holds_an_expanding_chamber_near_tank() {
+        let p = with_circuit();
+        let (p_cr, k_mu) = p.circuit.makeup.unwrap();
+        assert!(rel(p_cr, 0.5e5) < 1e-12 && rel(k_mu, p.q_n / 2e5_f64.sqrt()) < 1e-12);
+        let yd = 0.5 * p.q_n / p.area_a;
+        let (lo, _, last) = expand_blocked(&p, [20e5, 20e5, 0.0], yd, 1e-6, 400_000);
+        let dp = (p.area_a * yd / k_mu).powi(2);
+        assert!(rel(dp, 0.25 * MAKEUP_FULL_FLOW_DP) < 1e-12);
+        let steady = p.p_t - p_cr - dp;
+        assert!(lo > steady - 1e3, "least p_A {lo}, steady {steady}");
+        assert!((last - steady).abs() < 1e3, "p_A {last}, steady {steady}");
+        // the same without the make-up valve: at the floor
+        let (lo, _, _) = expand_blocked(&params(), [20e5, 20e5, 0.0], yd, 1e-6, 400_000);
+        assert!(lo < 0.01e5, "{lo}");
+    }
+
+    /// A closed chamber compressed at the nominal flow is capped by its port
+    /// relief within the override: it cracks (rises past `p_rel`), never
+    /// passes `(1 + RELIEF_OVERRIDE) p_rel`, and settles where the relief
+    /// passes `A_A |y'|`.
+    #[test]
+    fn port_relief_caps_a_compressed_chamber() {
+        let p = with_circuit();
+        let (p_rel, k_rel) = p.circuit.relief.unwrap();
+        assert!(rel(p_rel, 1.25 * p.p_s) < 1e-12 && rel(k_rel, p.k_v) < 1e-12);
+        let yd = -p.q_n / p.area_a;
+        let (_, hi, last) = expand_blocked(&p, [300e5, 20e5, 0.0], yd, 1e-6, 200_000);
+        assert!(
+            hi > p_rel && hi < (1.0 + RELIEF_OVERRIDE) * p_rel,
+            "{hi} {p_rel}"
+        );
+        let (xa, _) = auxiliary_flows(&p, last, 20e5);
+        assert!(rel(-xa, p.q_n) < 1e-3, "relief flow {xa} against {}", p.q_n);
+        // without it the oil column takes the whole stroke
+        let (_, hi, _) = expand_blocked(&params(), [300e5, 20e5, 0.0], yd, 1e-6, 200_000);
+        assert!(hi > 1.5 * p_rel, "{hi}");
+    }
+
+    /// The load check: a chamber above the supply does not discharge into
+    /// it when the spool opens it there; below the supply (past the check's
+    /// onset) the edge flows as without it.
+    #[test]
+    fn load_check_blocks_flow_back_into_the_supply() {
+        let (p, bare) = (with_circuit(), params());
+        assert!(p.circuit.load_check);
+        // retracting spool, B at 400 bar against a 320 bar supply
+        let s = [50e5, 400e5, -0.5];
+        assert_eq!(valve_flows(&p, &s).1, 0.0);
+        assert!(valve_flows(&bare, &s).1 > 0.0);
+        // extending, A above the supply
+        let s = [330e5, 40e5, 0.5];
+        assert_eq!(valve_flows(&p, &s).0, 0.0);
+        assert!(valve_flows(&bare, &s).0 < 0.0);
+        // below the supply by more than the onset: unchanged
+        for s in [[200e5, 80e5, 0.6], [90e5, 140e5, -0.4]] {
+            assert_eq!(valve_flows(&p, &s), valve_flows(&bare, &s));
+        }
+        // C^1 through dp = 0 and at the onset
+        let f = |dp: f64| check_sqrt(dp, DP_LAMINAR);
+        assert_eq!(f(0.0), 0.0);
+        assert!(f(1.0) < 1e-9 && f(1.0) > 0.0);
+        for x in [0.5 * CHECK_ONSET, CHECK_ONSET, DP_LAMINAR] {
+            let h = 1.0;
+            let (l, r) = ((f(x) - f(x - h)) / h, (f(x + h) - f(x)) / h);
+            assert!(
+                (l - r).abs() < 1e-3 * l.abs().max(r.abs()),
+                "slope at {x}: {l} {r}"
+            );
+        }
+        assert!(rel(f(2.0 * DP_LAMINAR), (2.0 * DP_LAMINAR).sqrt()) < 1e-15);
+    }
+
+    /// Keys: `port_relief_bar = 0` and `makeup_valves = false` remove the
+    /// valves, a relief at or below the supply is refused.
+    #[test]
+    fn circuit_valve_keys() {
+        let (c, mut h) = spec();
+        h.port_relief_bar = Some(0.0);
+        h.makeup_valves = false;
+        h.load_check = false;
+        let p = HydraulicParams::from_spec(&c, &h, "l").unwrap();
+        assert_eq!(p.circuit, CircuitValves::default());
+        h.port_relief_bar = Some(400.0);
+        h.makeup_cracking_bar = 1.0;
+        h.makeup_valves = true;
+        let p = HydraulicParams::from_spec(&c, &h, "l").unwrap();
+        assert_eq!(p.circuit.relief.unwrap().0, 400e5);
+        assert_eq!(p.circuit.makeup.unwrap().0, 1e5);
+        h.port_relief_bar = Some(h.supply_bar);
+        let e = HydraulicParams::from_spec(&c, &h, "l").unwrap_err();
+        assert!(e.to_string().contains("port_relief_bar"), "{e}");
+    }
+
     #[test]
     fn friction_and_end_stops() {
         let mut p = params();
@@ -1276,10 +1546,29 @@ mod tests {
     }
 
     /// pump - tank = throttle + leakage + mechanical + compression, with the
-    /// compression term from the actuator's own pressure rates.
+    /// compression term from the actuator's own pressure rates (with and
+    /// without the make-up and relief valves: a chamber below tank, one
+    /// above the relief setting).
     #[test]
     fn power_balance() {
-        let mut p = params();
+        power_balance_of(params());
+        let p = with_circuit();
+        let s = [1.0e5, 420e5, 0.3];
+        let (xa, xb) = auxiliary_flows(&p, s[0], s[1]);
+        assert!(xa > 0.0 && xb < 0.0, "{xa} {xb}");
+        let pf = power_flows(&p, &s, 0.02);
+        let d = derivatives(&p, &s, 3.0, 0.02, s[2]);
+        let (va, vb) = chamber_volumes(&p, 3.0);
+        let comp = s[0] * va * d[0] / p.beta + s[1] * vb * d[1] / p.beta;
+        let rhs = pf.throttle + pf.leakage + pf.mechanical + comp;
+        assert!(
+            (pf.pump - pf.tank - rhs).abs() < 1e-9 * pf.pump.abs(),
+            "{pf:?} {rhs}"
+        );
+        power_balance_of(p);
+    }
+
+    fn power_balance_of(mut p: HydraulicParams) {
         p.c_l = 2e-12;
         let cases = [
             ([180e5, 60e5, 0.7], 3.0, 0.05),
