@@ -37,8 +37,15 @@ fn hanging_arm(valve: &str) -> String {
     .toml()
 }
 
+/// The arm with the section's make-up (anti-cavitation) checks off, so that
+/// the counterbalance valve alone keeps chamber A up.
 fn model(valve: &str) -> Boom {
-    let spec: BoomSpec = toml::from_str(&hanging_arm(valve)).unwrap();
+    model_with(valve, false)
+}
+
+fn model_with(valve: &str, makeup: bool) -> Boom {
+    let mut spec: BoomSpec = toml::from_str(&hanging_arm(valve)).unwrap();
+    spec.hydraulics.makeup_valves = makeup;
     Boom::new(&spec)
 }
 
@@ -73,7 +80,11 @@ fn lowering(model: &Boom) -> JointTrajectory {
 /// (least p_A in bar, time in s with p_A below 0.5 bar, max joint error in
 /// mrad) of the lowering with the default settings (dynamic feed-forward).
 fn run(valve: &str) -> (f64, f64, f64) {
-    let model = model(valve);
+    run_with(valve, false)
+}
+
+fn run_with(valve: &str, makeup: bool) -> (f64, f64, f64) {
+    let model = model_with(valve, makeup);
     let plan = lowering(&model);
     let s = SimSettings {
         settle: 2.0,
@@ -113,6 +124,19 @@ fn counterbalance_keeps_the_piston_chamber_off_the_vapour_floor() {
     assert_eq!(floor1, 0.0);
     // and the motion is still tracked (joint error within 10 mrad)
     assert!(err1 < 10.0, "with valve: joint error {err1} mrad");
+    // without the valve but with the default make-up checks (0.5 bar on a
+    // 3 bar tank line) A is refilled from tank: below the cracking point
+    // 2.5 bar by the valve's drop at the refill flow (1.2 bar: 0.77 of the
+    // rated flow at 2 bar full flow), never at the floor
+    let (least2, floor2, err2) = run_with("", true);
+    eprintln!(
+        "without valve, make-up checks: least p_A {least2:.2} bar, {floor2:.2} s, {err2:.2} mrad"
+    );
+    assert!(
+        least2 > 1.0 && least2 < 2.5,
+        "make-up: least p_A {least2} bar"
+    );
+    assert_eq!(floor2, 0.0);
 }
 
 /// The valve's keys are validated with the cylinder's and named.
