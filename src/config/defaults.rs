@@ -66,6 +66,22 @@ pub const PATH_TOLERANCE: f64 = 0.02;
 pub const RESAMPLE: f64 = 0.1;
 /// s, `[timing] duration` of the `fixed` law.
 pub const DURATION: f64 = 5.0;
+/// `[timing] stop_ramp_periods`: first-mode periods `1 / f_1` (the end
+/// pose's first natural frequency, Hz) of the ramp by which every optimal
+/// and shaped law ends its last deceleration
+/// ([`crate::timing::Constraints::ramp_stop`]). The law's inertial load on
+/// the boom's first mode then falls to zero at the stop as a linear ramp of
+/// duration `tau` instead of a step; the mode's residual amplitude against
+/// the step's is
+///
+/// ```text
+/// R(f) = |sin(pi f tau) / (pi f tau)|        (undamped, f in Hz)
+/// ```
+///
+/// zero at `f = f_1` for `tau = 1 / f_1`, 0.23 at `0.8 f_1` and 0.16 at
+/// `1.2 f_1` (a first frequency 20 % off the model's). It costs at most about
+/// `tau / 2` (the ramp loses half the speed a full deceleration would).
+pub const STOP_RAMP_PERIODS: f64 = 1.0;
 /// `[simulation] model_error.ei`: factor on every link's `EI`.
 pub const MODEL_ERROR_EI: f64 = 1.0;
 /// `[simulation] pressure_feedback`: load-pressure feedback gain `K_F` of
@@ -173,7 +189,7 @@ pub(super) fn resample() -> f64 {
     RESAMPLE
 }
 pub(super) fn stop_ramp_periods() -> f64 {
-    crate::pipeline::stages::STOP_RAMP_PERIODS
+    STOP_RAMP_PERIODS
 }
 
 pub(super) fn duration() -> f64 {

@@ -378,7 +378,7 @@ pub struct TimingSpec {
     pub duration: f64,
     /// First-mode periods of the ramp of `s''` to zero by which the
     /// `optimal` and `shaped` laws end their last deceleration
-    /// (`pipeline::stages::STOP_RAMP_PERIODS`, default 1; 0: the law stops
+    /// (`config::defaults::STOP_RAMP_PERIODS`, default 1; 0: the law stops
     /// with a step of `s''`, the time-optimal stop).
     #[serde(default = "defaults::stop_ramp_periods")]
     pub stop_ramp_periods: f64,

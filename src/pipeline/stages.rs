@@ -471,23 +471,6 @@ pub fn sharp_corner_speed_cap(
     any.then_some(cap)
 }
 
-/// First-mode periods `1 / f_1` (the end pose's first natural frequency,
-/// Hz) of the ramp by which every optimal and shaped law ends its last
-/// deceleration ([`crate::timing::Constraints::ramp_stop`]). The law's inertial
-/// load on the boom's first mode then falls to zero at the stop as a
-/// linear ramp of duration `tau` instead of a step; the mode's residual
-/// amplitude against the step's is
-///
-/// ```text
-/// R(f) = |sin(pi f tau) / (pi f tau)|        (undamped, f in Hz)
-/// ```
-///
-/// zero at `f = f_1` for `tau = 1 / f_1`, 0.23 at `0.8 f_1` and 0.16 at
-/// `1.2 f_1` (a first frequency 20 % off the model's). It costs at most about
-/// `tau / 2` (the ramp loses half the speed a full deceleration would).
-/// The default of `[timing] stop_ramp_periods`.
-pub const STOP_RAMP_PERIODS: f64 = 1.0;
-
 /// Stage 3: the time law within every limit and the force margin
 /// ([`retime::retime`]). `speculate` is handed the force rows with the
 /// samples and joint motion of the first law that meets the sampled limits
@@ -539,7 +522,7 @@ pub fn time_law<H>(
             }
             // the last deceleration ends by a ramp of s'' `timing.
             // stop_ramp_periods` first periods of the end pose long
-            // ([`STOP_RAMP_PERIODS`] by default; 0: no ramp)
+            // (`config::defaults::STOP_RAMP_PERIODS` by default; 0: no ramp)
             if let Some(&f_end) = modes.first.last() {
                 base.ramp_stop(spec.timing.stop_ramp_periods / f_end);
             }
