@@ -1,11 +1,12 @@
 //! Numeric CSV tables (`plan.csv`, `sim.csv`, interface.md "Output files").
 //!
 //! Numbers are written in the shortest form that parses back to the same
-//! `f64` bit pattern (Ryu's shortest round-trip digits, those of Rust's
-//! formatting except where two shortest forms are equally near the value:
-//! Ryu takes the even last digit, Rust the one away from zero, and both read
-//! back to the same bits), so values are exact and the bytes depend only on
-//! the values: identical runs give identical files.
+//! `f64` bit pattern (the shortest round-trip digits of Żmij, the same as
+//! Ryu's, and those of Rust's formatting except where two shortest forms are
+//! equally near the value: Żmij and Ryu take the even last digit, Rust the
+//! one away from zero, and all read back to the same bits), so values are
+//! exact and the bytes depend only on the values: identical runs give
+//! identical files.
 //! Plain decimal notation is used for `1e-5 <= |v| < 1e16` (and 0), scientific
 //! (`1.5e-7`) otherwise. Non-finite values are written `NaN`, `inf`, `-inf`.
 
@@ -24,19 +25,32 @@ pub struct Table {
 
 /// Append `v` to `out` in the shortest round-trip form (see module doc).
 ///
-/// Ryu's shortest digits in Rust's layout (`{}` / `{:e}`): Ryu already
-/// switches to scientific notation outside `1e-5 <= |v| < 1e16`, so only its
-/// `.0` on integral values is dropped. Several times faster than
-/// `core::fmt` on the tables' values (a solve writes about 200 000 of them).
+/// Żmij's shortest digits (`zmij`, serde_json's formatter) in Rust's
+/// layout (`{}` / `{:e}`): Żmij already switches to scientific notation
+/// outside `1e-5 <= |v| < 1e16`, so only its `.0` on integral values and the
+/// `+` of a positive exponent (`1e+300`) are dropped. Several times faster
+/// than `core::fmt` on the tables' values (a solve writes about 240 000 of
+/// them), about half Ryu's instructions.
 pub fn write_f64(out: &mut Vec<u8>, v: f64) {
     if v == 0.0 || !v.is_finite() {
         // Writing into a Vec<u8> cannot fail.
         let _ = write!(out, "{v}");
         return;
     }
-    let mut buf = ryu::Buffer::new();
+    let mut buf = zmij::Buffer::new();
     let s = buf.format_finite(v).as_bytes();
-    out.extend_from_slice(s.strip_suffix(b".0").unwrap_or(s));
+    let s = s.strip_suffix(b".0").unwrap_or(s);
+    // a positive exponent (`|v| >= 1e16`) is written `e+d`, `e+dd`, `e+ddd`
+    let plus = (v.abs() >= 1e16)
+        .then(|| s.iter().position(|&c| c == b'+'))
+        .flatten();
+    match plus {
+        Some(k) => {
+            out.extend_from_slice(&s[..k]);
+            out.extend_from_slice(&s[k + 1..]);
+        }
+        None => out.extend_from_slice(s),
+    }
 }
 
 impl Table {
@@ -203,6 +217,57 @@ mod tests {
             "{v:e}: {a} against {b}"
         );
         true
+    }
+
+    /// The previous formatter's text (Ryu, `.0` dropped): the tables'
+    /// bytes did not change with the formatter.
+    fn fmt_ryu(v: f64) -> String {
+        if v == 0.0 || !v.is_finite() {
+            return format!("{v}");
+        }
+        let mut b = ryu::Buffer::new();
+        let s = b.format_finite(v);
+        s.strip_suffix(".0").unwrap_or(s).to_string()
+    }
+
+    #[test]
+    fn digits_are_ryus() {
+        for v in [
+            1e16,
+            -1e16,
+            1.5e16,
+            9_999_999_999_999_998.0,
+            1e22,
+            1e100,
+            1.7976931348623157e308,
+            1e-5,
+            9.999_999_999_999_999e-6,
+            1e-100,
+            5e-324,
+            2.2250738585072014e-308,
+            165_793_407_361_858.0 + 0.125,
+        ] {
+            assert_eq!(fmt(v), fmt_ryu(v), "{v:e}");
+            assert_eq!(fmt(-v), fmt_ryu(-v), "{:e}", -v);
+        }
+        // random bit patterns, the tables' magnitudes, subnormals, and
+        // dyadic values with few bits (where exact ties lie)
+        let mut x: u64 = 0x853C_49E6_748F_EA9B;
+        for k in 0..300_000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = match k % 4 {
+                0 => f64::from_bits(x),
+                1 => {
+                    let m = (x >> 11) as f64 / (1u64 << 53) as f64;
+                    (m - 0.5) * 10f64.powi((k % 31) as i32 - 15)
+                }
+                2 => f64::from_bits(x >> 12),
+                _ => ((x >> 11) as f64 + 0.5) * 2f64.powi((k % 2000) as i32 - 1000),
+            };
+            assert_eq!(fmt(v), fmt_ryu(v), "{v:e}");
+        }
     }
 
     #[test]
