@@ -362,10 +362,15 @@ fn link_point(
 pub fn joint_points(boom: &BoomDraw, z: &[f64], mag: f64) -> Vec<[f64; 2]> {
     let mut o = boom.base;
     let mut theta = 0.0;
-    let mut joints = vec![o];
+    let mut joints = Vec::with_capacity(boom.links.len() + 1);
+    joints.push(o);
+    // one buffer for every link's modal coordinates (a page calls this for
+    // every simulated row)
+    let mut q = Vec::with_capacity(boom.links.iter().map(|l| l.modes).max().unwrap_or(0));
     for l in &boom.links {
         theta += z[l.offset];
-        let q: Vec<f64> = (0..l.modes).map(|p| mag * z[l.offset + 1 + p]).collect();
+        q.clear();
+        q.extend((0..l.modes).map(|p| mag * z[l.offset + 1 + p]));
         if let Some(k) = l.x.len().checked_sub(1) {
             o = link_point(l, k, &q, boom.paper, (theta.cos(), theta.sin()), o);
         }
@@ -547,14 +552,32 @@ fn round_sig_fast(v: f64, digits: usize) -> Option<f64> {
         1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16,
         1e17, 1e18, 1e19, 1e20, 1e21, 1e22,
     ];
+    const NEG_POW10: [f64; 23] = [
+        1e0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12, 1e-13,
+        1e-14, 1e-15, 1e-16, 1e-17, 1e-18, 1e-19, 1e-20, 1e-21, 1e-22,
+    ];
     let a = v.abs();
     // below 1e9 the product's rounding error (< 1.2e-7) stays inside the
     // tie guard
     if !((1..=9).contains(&digits) && (1e-300..1e300).contains(&a)) {
         return None;
     }
-    // decimal exponent e with 10^e <= a < 10^(e+1) (checked below)
-    let e = a.log10().floor() as i32;
+    // decimal exponent e with 10^e <= a < 10^(e+1) (checked below): with
+    // `2^b <= a < 2^(b+1)`, `e` is `e0 = floor(b log10 2)` or `e0 + 1`
+    // (`78913 / 2^18` is log10 2 to 8e-7), decided by `a >= 10^(e0+1)`,
+    // without `log10`. An `e` one too large or too small (the float powers
+    // of ten are rounded) leaves the mantissa `m` outside
+    // `10^(digits-1) .. 10^digits`, and the text is used, except where `a`
+    // rounds up to the power of ten itself, the value both give.
+    let b = ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+    let e0 = (b * 78_913) >> 18;
+    let up = e0 + 1;
+    let ten_up = match usize::try_from(up) {
+        Ok(k) if k < POW10.len() => POW10[k],
+        Ok(_) => return None,
+        Err(_) => *NEG_POW10.get(up.unsigned_abs() as usize)?,
+    };
+    let e = if a >= ten_up { up } else { e0 };
     let s = digits as i32 - 1 - e;
     if s.unsigned_abs() as usize >= POW10.len() {
         return None;
@@ -562,9 +585,13 @@ fn round_sig_fast(v: f64, digits: usize) -> Option<f64> {
     let p = POW10[s.unsigned_abs() as usize];
     // exact when `s >= 0` and `a 10^s` < 2^53 is exact, else one rounding
     let x = if s >= 0 { a * p } else { a / p };
-    let m = x.round();
+    // `round` and `trunc` of `0 < x < 1e11` by the integer conversion
+    // (exact; the fraction `x - t` is exact below 2^52)
+    let t = x as u64 as f64;
+    let frac = x - t;
+    let m = if frac >= 0.5 { t + 1.0 } else { t };
     let lo = POW10[digits - 1];
-    if (x - x.trunc() - 0.5).abs() < 1e-6 || !(lo..10.0 * lo).contains(&m) {
+    if (frac - 0.5).abs() < 1e-6 || !(lo..10.0 * lo).contains(&m) {
         return None;
     }
     let r = if s >= 0 { m / p } else { m * p };
@@ -1335,6 +1362,22 @@ mod tests {
                 f64::from_bits(v.to_bits() - 1),
             ] {
                 for d in [1, 5, 7] {
+                    assert_eq!(round_sig(w, d).to_bits(), slow(w, d).to_bits(), "{w:e} {d}");
+                }
+            }
+        }
+        // every power of ten the fast path reaches and the values a few
+        // ulps and half a last digit either side (the exponent's edges)
+        for k in -26..=34 {
+            let p: f64 = format!("1e{k}").parse().unwrap();
+            for d in [1, 2, 5, 7, 9] {
+                let half = 0.5 * p * 10f64.powi(1 - d as i32);
+                for w in [p, p - half, p + half, p - 0.1 * half, p - 1e-3 * half]
+                    .into_iter()
+                    .flat_map(|w| {
+                        (-3i64..=3).map(move |u| f64::from_bits((w.to_bits() as i64 + u) as u64))
+                    })
+                {
                     assert_eq!(round_sig(w, d).to_bits(), slow(w, d).to_bits(), "{w:e} {d}");
                 }
             }
