@@ -1401,38 +1401,19 @@ mod closed_loop_tests {
 #[cfg(test)]
 mod window_rows_tests {
     use super::*;
-    use crate::timing::ConstraintKind;
 
     /// 4 m at speed 1 and acceleration 0.5, the acceleration bound dipping
     /// to `dip` over `s` in [0.5, 0.7] m, where the law still accelerates.
     fn dipping(dip: f64) -> Constraints {
         let n = 201;
         let grid: Vec<f64> = (0..n).map(|k| 4.0 * k as f64 / (n - 1) as f64).collect();
-        let acc: Vec<f64> = grid
-            .iter()
-            .map(|&s| if (0.5..=0.7).contains(&s) { dip } else { 0.5 })
-            .collect();
-        let mut c = Constraints::new(grid).unwrap();
-        c.push_first_order(
-            ConstraintKind::JointSpeed,
-            "joint speed 1",
-            &vec![1.0; n],
-            &vec![-1.0; n],
-            &vec![1.0; n],
+        crate::timing::tests::unit_rows(
+            grid,
+            1.0,
+            |s| {
+                if (0.5..=0.7).contains(&s) { dip } else { 0.5 }
+            },
         )
-        .unwrap();
-        let neg: Vec<f64> = acc.iter().map(|a| -a).collect();
-        c.push_second_order(
-            ConstraintKind::Acceleration,
-            "joint acceleration 1",
-            &vec![1.0; n],
-            &vec![0.0; n],
-            &vec![0.0; n],
-            &neg,
-            &acc,
-        )
-        .unwrap();
-        c
     }
 
     #[test]

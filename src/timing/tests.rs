@@ -27,6 +27,42 @@ fn unit_problem(l: f64, v: f64, a: f64) -> (JointPath, Constraints) {
     (p, c)
 }
 
+/// Pushes `|s''| <= a(s)` at every grid point as the row "joint
+/// acceleration 1" of a joint with `alpha' = 1`, `alpha'' = 0`
+/// (`1 s'' + 0 s'^2 + 0`).
+pub(super) fn push_unit_acceleration(c: &mut Constraints, a: impl Fn(f64) -> f64) {
+    let n = c.grid().len();
+    let hi: Vec<f64> = c.grid().iter().map(|&s| a(s)).collect();
+    let lo: Vec<f64> = hi.iter().map(|a| -a).collect();
+    c.push_second_order(
+        ConstraintKind::Acceleration,
+        "joint acceleration 1",
+        &vec![1.0; n],
+        &vec![0.0; n],
+        &vec![0.0; n],
+        &lo,
+        &hi,
+    )
+    .unwrap();
+}
+
+/// The constraints of one joint with `alpha = s` on `grid`: the row "joint
+/// speed 1", `|s'| <= v`, then [`push_unit_acceleration`] with `a(s)`.
+pub(super) fn unit_rows(grid: Vec<f64>, v: f64, a: impl Fn(f64) -> f64) -> Constraints {
+    let n = grid.len();
+    let mut c = Constraints::new(grid).unwrap();
+    c.push_first_order(
+        ConstraintKind::JointSpeed,
+        "joint speed 1",
+        &vec![1.0; n],
+        &vec![-v; n],
+        &vec![v; n],
+    )
+    .unwrap();
+    push_unit_acceleration(&mut c, a);
+    c
+}
+
 /// Trapezoid / triangle time of a rest-to-rest move of length `l`.
 fn bang_coast_bang(l: f64, v: f64, a: f64) -> f64 {
     if l >= v * v / a {
@@ -374,16 +410,7 @@ fn shaped_law_is_retightened_where_limits_vary() {
         &hi,
     )
     .unwrap();
-    c.push_second_order(
-        ConstraintKind::Acceleration,
-        "joint acceleration 1",
-        &vec![1.0; n],
-        &vec![0.0; n],
-        &vec![0.0; n],
-        &vec![-0.5; n],
-        &vec![0.5; n],
-    )
-    .unwrap();
+    push_unit_acceleration(&mut c, |_| 0.5);
     // Shaping the optimal law as it is breaks the speed limit...
     let opt = optimal(&c).unwrap().law;
     let naive = TimeLaw::shaped(opt, Shaper::zvd(0.8, 0.02).impulses);
@@ -556,26 +583,7 @@ fn shaped_options_are_validated() {
 fn a_speed_excess_inside_one_interval_is_capped_there() {
     let n = 41;
     let grid: Vec<f64> = (0..n).map(|k| 0.1 * k as f64).collect();
-    let mut c = Constraints::new(grid).unwrap();
-    c.push_first_order(
-        ConstraintKind::JointSpeed,
-        "joint speed 1",
-        &vec![1.0; n],
-        &vec![-1.0; n],
-        &vec![1.0; n],
-    )
-    .unwrap();
-    let acc = 0.5;
-    c.push_second_order(
-        ConstraintKind::Acceleration,
-        "joint acceleration 1",
-        &vec![1.0; n],
-        &vec![0.0; n],
-        &vec![0.0; n],
-        &vec![-acc; n],
-        &vec![acc; n],
-    )
-    .unwrap();
+    let mut c = unit_rows(grid, 1.0, |_| 0.5);
     let (dj, v) = (2.33, 0.04);
     let d: Vec<f64> = (0..n)
         .map(|k| match k {

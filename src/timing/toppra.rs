@@ -298,26 +298,7 @@ mod tests {
 
     fn unit_problem(n: usize, l: f64, v: f64, a: f64) -> Constraints {
         let grid: Vec<f64> = (0..n).map(|k| l * k as f64 / (n - 1) as f64).collect();
-        let mut c = Constraints::new(grid).unwrap();
-        c.push_first_order(
-            crate::timing::ConstraintKind::JointSpeed,
-            "joint speed 1",
-            &vec![1.0; n],
-            &vec![-v; n],
-            &vec![v; n],
-        )
-        .unwrap();
-        c.push_second_order(
-            crate::timing::ConstraintKind::Acceleration,
-            "joint acceleration 1",
-            &vec![1.0; n],
-            &vec![0.0; n],
-            &vec![0.0; n],
-            &vec![-a; n],
-            &vec![a; n],
-        )
-        .unwrap();
-        c
+        crate::timing::tests::unit_rows(grid, v, |_| a)
     }
 
     /// Grid 0..5 m, `|s''| <= 1`, `s' <= 10`, and at 3 m a row `s'' + s'^2
