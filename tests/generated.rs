@@ -134,6 +134,16 @@ fn plan_force_ratio(dir: &tempfile::TempDir, p: &Problem) -> f64 {
     common::peak_force_ratio(&dir.path().join("out").join("plan.csv"), p.spec.links.len())
 }
 
+/// plan.csv's largest |force ratio| within the force margin (to 0.1 %);
+/// `what` leads the message.
+fn assert_plan_within_margin(dir: &tempfile::TempDir, p: &Problem, what: &str) {
+    let worst = plan_force_ratio(dir, p);
+    assert!(
+        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
+        "{what}plan.csv force ratio {worst}"
+    );
+}
+
 /// [`solve`], asserting exit 0 (the stderr in the message), with the
 /// report.
 fn solve_ok(p: &Problem) -> (tempfile::TempDir, serde_json::Value) {
@@ -318,11 +328,7 @@ fn an_onset_force_excess_is_answered_at_the_onset() {
     // stop ramp, which removes it on this problem
     p.spec.timing.stop_ramp_periods = 0.0;
     let (dir, rep) = solve_ok(&p);
-    let worst = plan_force_ratio(&dir, &p);
-    assert!(
-        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
-        "plan.csv force ratio {worst}"
-    );
+    assert_plan_within_margin(&dir, &p, "");
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.1 * 6.05, "motion {t} s");
 }
@@ -381,11 +387,7 @@ fn ringing_after_the_onset_is_smoothed_away() {
     let p = problem(SEED, 172).expect("generator");
     assert!(feasible(&p), "problem 172 is certified");
     let (dir, rep) = solve_ok(&p);
-    let worst = plan_force_ratio(&dir, &p);
-    assert!(
-        worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
-        "plan.csv force ratio {worst}"
-    );
+    assert_plan_within_margin(&dir, &p, "");
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
     assert!(t < 1.05 * 20.39, "motion {t} s");
 }
@@ -629,11 +631,7 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
         assert!(feasible(&p), "heavy problem {i} is certified");
         plans_within_the_bar(i, &p);
         let (dir, _) = solve_ok(&p);
-        let worst = plan_force_ratio(&dir, &p);
-        assert!(
-            worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
-            "heavy problem {i}: plan.csv force ratio {worst}"
-        );
+        assert_plan_within_margin(&dir, &p, &format!("heavy problem {i}: "));
     }
 }
 

@@ -13,6 +13,17 @@ fn repo() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// The small boom (`tests/bad_inputs/cli_base_boom.txt`) as `dir/boom.toml`
+/// and a two-point path within its reach as `dir/path_file`.
+fn small_problem(dir: &Path, path_file: &str) {
+    std::fs::copy(
+        repo().join("tests/bad_inputs/cli_base_boom.txt"),
+        dir.join("boom.toml"),
+    )
+    .unwrap();
+    std::fs::write(dir.join(path_file), "x,y\n2.4726,8.4380\n2.9,8.1\n").unwrap();
+}
+
 /// Run boomplan in `dir`, killing it after `limit` (a blocked run fails the
 /// test instead of hanging it).
 fn run_in<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(
@@ -233,12 +244,7 @@ fn check_never_follows_links() {
     let tmp = tempfile::TempDir::new().unwrap();
     let p = tmp.path().join("probs/p1");
     std::fs::create_dir_all(&p).unwrap();
-    std::fs::copy(
-        repo().join("tests/bad_inputs/cli_base_boom.txt"),
-        p.join("boom.toml"),
-    )
-    .unwrap();
-    std::fs::write(p.join("path.csv"), "x,y\n2.4726,8.4380\n2.9,8.1\n").unwrap();
+    small_problem(&p, "path.csv");
     // A link to its own folder and one to the parent: a loop either way.
     std::os::unix::fs::symlink(".", p.join("again")).unwrap();
     std::os::unix::fs::symlink("..", p.join("up")).unwrap();
@@ -257,12 +263,7 @@ fn check_never_follows_links() {
 fn second_writer_is_refused_and_leftovers_are_removed() {
     let tmp = tempfile::TempDir::new().unwrap();
     let d = tmp.path();
-    std::fs::copy(
-        repo().join("tests/bad_inputs/cli_base_boom.txt"),
-        d.join("boom.toml"),
-    )
-    .unwrap();
-    std::fs::write(d.join("path.csv"), "x,y\n2.4726,8.4380\n2.9,8.1\n").unwrap();
+    small_problem(d, "path.csv");
     let out = d.join("out");
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("plan.csv"), "old").unwrap();
@@ -306,12 +307,7 @@ const ALL: [&str; 6] = [
 fn two_inputs() -> (tempfile::TempDir, [Vec<Vec<u8>>; 2]) {
     let tmp = tempfile::TempDir::new().unwrap();
     let d = tmp.path();
-    std::fs::copy(
-        repo().join("tests/bad_inputs/cli_base_boom.txt"),
-        d.join("boom.toml"),
-    )
-    .unwrap();
-    std::fs::write(d.join("a.csv"), "x,y\n2.4726,8.4380\n2.9,8.1\n").unwrap();
+    small_problem(d, "a.csv");
     std::fs::write(d.join("b.csv"), "x,y\n2.4726,8.4380\n2.7,8.3\n2.9,8.1\n").unwrap();
     let refs: [Vec<Vec<u8>>; 2] = ["a", "b"].map(|n| {
         let o = run_in(

@@ -211,20 +211,32 @@ fn draw_err(e: impl std::fmt::Display) -> String {
     format!("drawing the plot failed: {e}")
 }
 
+/// The plots' chart: metres (or seconds) against metres.
+type Chart<'a, 'b> = ChartContext<
+    'a,
+    SVGBackend<'b>,
+    Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+>;
+
+/// The series' legend, upper right, of both plots.
+fn draw_legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> std::result::Result<(), String> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 15))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.5))
+        .draw()
+        .map_err(draw_err)
+}
+
 /// Chart frame shared by the measuring and the drawing pass.
 fn tip_chart<'a, 'b>(
     root: &'a DrawingArea<SVGBackend<'b>, Shift>,
     title: &str,
     xr: (f64, f64),
     yr: (f64, f64),
-) -> std::result::Result<
-    ChartContext<
-        'a,
-        SVGBackend<'b>,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    String,
-> {
+) -> std::result::Result<Chart<'a, 'b>, String> {
     ChartBuilder::on(root)
         .caption(title, ("sans-serif", 24))
         .margin(16)
@@ -388,14 +400,7 @@ fn render_tip(data: &TipPlot) -> std::result::Result<(String, f64, f64), String>
                 .label("waypoints")
                 .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.5))
-            .draw()
-            .map_err(draw_err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(draw_err)?;
     }
     Ok((svg, scale.0, scale.1))
@@ -572,14 +577,7 @@ fn render_error(data: &ErrorPlot) -> std::result::Result<String, String> {
                     PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.5))
-            .draw()
-            .map_err(draw_err)?;
+        draw_legend(&mut chart)?;
         root.present().map_err(draw_err)?;
     }
     Ok(svg)
