@@ -56,13 +56,7 @@
 //! linear and paper kinematics `G = 0` and the `a, X, K, H` terms vanish.
 //!
 //! ## Chain level
-//! `Ml` is mapped once through the link's frame Jacobian
-//! `[A^T J_o; J_theta; E_q]` (the rotation is applied to `Ml`'s first two rows
-//! instead of the Jacobian, so the world-frame rows `J_o` are used directly).
-//! At link `i` the frame Jacobian is non-zero only in the columns `0..=alpha_i`
-//! (`J_o` not even in column `alpha_i`), and `E_q` picks the link's own
-//! `q`, so only those blocks are touched. The frame Jacobians follow the
-//! chain recursively:
+//! The frame Jacobians follow the chain recursively:
 //!
 //! ```text
 //! J_theta,i+1 = J_theta,i + e_alpha,i+1 + phi'(l)^T E_q,i
@@ -70,10 +64,43 @@
 //! c_o,i+1     = c_o,i + A_i (-r_i(l) theta_i'^2 + 2 B r_i'(l) theta_i' - [q'^T G(l) q', 0])
 //! ```
 //! (`theta_i` is linear in `z`, so its convective acceleration is zero.)
-//! Cost: `O(n m^4)` for the link terms plus `O(n N^2)` for the assembly
-//! (`n` links, `N` coordinates; about `N^3 / (2 (1 + m))` multiply-adds for
-//! `n` equal links of `m` modes, `N = n (1 + m)`), then the `N^3 / 6` of the
-//! Cholesky factorisation in [`solve_accelerations`].
+//! Every column `k` of `[J_o; J_theta]` beyond the link that owns it is
+//! therefore a planar twist `S_k = (v_k, w_k)`, constant along the chain:
+//! `J_o,i[k] = v_k + w_k B o_i` (`o_i` measured from the base), with
+//! `S = (-B o_i, 1)` for the joint `alpha_i` and
+//! `S = (A_i dr_i/dq_a(l) - phi_a'(l) B o_i+1, phi_a'(l))` for `q_ia`
+//! (zero with paper kinematics, whose tip does not move with `q`). With
+//! `v_o = v + w B o`, the rigid rows of link `i`,
+//! `[[s0, 0, b_0], [0, s0, b_1], [b_0, b_1, Ml_22]]` on `(v_o, w)`
+//! (`b = A [Ml_02, Ml_12]`), are the planar inertia about the base
+//!
+//! ```text
+//! I_i = [[s0, 0, c_x], [0, s0, c_y], [c_x, c_y, J]],  c = s0 B o + b,
+//! J = s0 |o|^2 + 2 b . B o + Ml_22
+//! ```
+//!
+//! and the link's velocity and gravity forces are wrenches about the base
+//! (force `f` at `o` and moment `m` about it become `(f, m + B o . f)`).
+//! With the composite `I^c_i = sum_{j >= i} I_j` and `W^c_i` (wrenches) of a
+//! backward pass (the composite-rigid-body algorithm in the world frame,
+//! as Featherstone's and Pinocchio's):
+//!
+//! ```text
+//! M[k, alpha_i] = S_k . I^c_i S_alpha_i                        (k <= alpha_i)
+//! M[k, q_ia]    = S_k . (I^c_i+1 S_q_ia + F_ia)                (k < q_i1)
+//! M[q_ib, q_ia] = Ml_ab + S_q_ib . I^c_i+1 S_q_ia
+//! h_alpha_i = S_alpha_i . W^c_i,   h_q_ia = c_o . e_a + d_a + S_q_ia . W^c_i+1
+//! ```
+//!
+//! with the own-link coupling `F_ia = (e_a, Ml_2a + B o_i . e_a)`,
+//! `e_a = A [Ml_0a, Ml_1a]` (and gravity as `h`). Only the lower half is
+//! formed, row by row, then mirrored. Cost: `O(n m^4)` for the link terms
+//! plus `3 N^2 / 2` multiply-adds for `M` (`N` coordinates), `O(N)` for
+//! the forces, then the `N^3 / 6` of the Cholesky factorisation in
+//! [`solve_accelerations`]. (The earlier form added each link's
+//! `J_i^T Ml J_i` on the rows and columns `0..=alpha_i`, about
+//! `N^3 / (2 (1 + m))` multiply-adds: on the default boom, 5 links of 2
+//! modes, 15.0k instructions an evaluation against 10.3k.)
 
 // The tensor contractions and Jacobian blocks index several parallel arrays
 // with the same mode / coordinate index; explicit index loops read as the
@@ -264,60 +291,84 @@ fn link_terms<const M: usize>(
     }
 }
 
-/// Fill `ws.mass` (`M(z)`), `ws.h` (`h(z, z')`) and `ws.grav` (`dU_g/dz`);
-/// with [`Parts::Gravity`] only `ws.grav` (and `zd` is not read).
-/// The running state of [`assemble`]'s chain recursion (module doc): the
-/// frame Jacobian rows `J_o` (`jx, jy`) and `J_theta` (`jth`), scratch rows
-/// `t0..t2`, the outputs, and the frame's absolute angle `theta`, its rate
-/// and the origin's convective acceleration `c_o`.
+/// The running state of [`assemble`]'s forward pass (module doc, "Chain
+/// level"): the column twists `(v_x, v_y, w)` and the own-link parts
+/// of the column wrenches `(f_x, f_y, m)` (one entry per coordinate), the
+/// outputs, the per-link rigid inertias and wrenches for the backward pass,
+/// and the frame's absolute angle `theta`, its rate, the origin `o` (m,
+/// from the base) and its convective acceleration `c_o`.
 struct Chain<'a> {
     nd: usize,
-    jx: &'a mut [f64],
-    jy: &'a mut [f64],
-    jth: &'a mut [f64],
-    t0: &'a mut [f64],
-    t1: &'a mut [f64],
-    t2: &'a mut [f64],
+    twist: &'a mut [[f64; 3]],
+    own: &'a mut [[f64; 3]],
     mass: &'a mut [f64],
     h: &'a mut [f64],
     grav: &'a mut [f64],
+    links: &'a mut [[f64; LINK_SUMS]],
     theta: f64,
     thd: f64,
+    o: [f64; 2],
     c_o: [f64; 2],
 }
 
-/// One link of [`assemble`], `M = l.modes`: its terms added to the outputs
+/// Per-link entries of [`Workspace::links`]: the rigid inertia about the
+/// base `[s0, c_x, c_y, J]` (kg, kg m, kg m, kg m^2), the velocity wrench
+/// `[f_x, f_y, m]` and the gravity wrench `[f_x, f_y, m]` (N, N, N m about
+/// the base).
+pub(crate) const LINK_SUMS: usize = 10;
+
+/// `S . F` of a twist `(v_x, v_y, w)` and a wrench `(f_x, f_y, m)`.
+#[inline(always)]
+fn dot3(v: [f64; 3], f: [f64; 3]) -> f64 {
+    v[0] * f[0] + v[1] * f[1] + v[2] * f[2]
+}
+
+/// The wrench `I S` of the planar inertia `I = [s0, c_x, c_y, J]` (about
+/// the base) moving with the twist `S = (v_x, v_y, w)`:
+/// `[s0 v_x + c_x w, s0 v_y + c_y w, c_x v_x + c_y v_y + J w]`.
+#[inline(always)]
+fn inertia_times(i: &[f64; 4], s: [f64; 3]) -> [f64; 3] {
+    [
+        i[0] * s[0] + i[1] * s[2],
+        i[0] * s[1] + i[2] * s[2],
+        i[1] * s[0] + i[2] * s[1] + i[3] * s[2],
+    ]
+}
+
+/// One link of [`assemble`]'s forward pass, `M = l.modes`, link number
+/// `li`: its twists, own-link terms and rigid inertia and wrenches stored,
 /// and the recursion carried to the next joint.
 #[inline]
 fn link_step<const M: usize>(
     ch: &mut Chain<'_>,
     l: &LinkModel,
+    link: usize,
     g: f64,
     paper: bool,
     z: &[f64],
     zd: Option<&[f64]>,
 ) {
     let nd = ch.nd;
-    let (jx, jy, jth) = (&mut *ch.jx, &mut *ch.jy, &mut *ch.jth);
-    let (t0, t1, t2) = (&mut *ch.t0, &mut *ch.t1, &mut *ch.t2);
-    let (mass, hv, grav) = (&mut *ch.mass, &mut *ch.h, &mut *ch.grav);
-    let (mut theta, mut thd, mut c_o) = (ch.theta, ch.thd, ch.c_o);
+    let (mut theta, mut thd, mut c_o, o) = (ch.theta, ch.thd, ch.c_o, ch.o);
     let mut ml = [0.0f64; W * W];
     let mut dv = [0.0f64; W];
     let m = M;
     let off = l.offset;
-    // Frame Jacobian columns 0..c3 (J_o: 0..off), own q: c3..ci.
     let c3 = off + 1;
     let ci = c3 + m;
     theta += z[off];
-    jth[off] = 1.0;
     let (s, c) = theta.sin_cos();
     let q = &z[c3..ci];
     let li = &l.integrals;
+    // p = B o: a twist (v, w) moves the point o with v + w p.
+    let p = [-o[1], o[0]];
+    // The joint's own twist: rotation about o.
+    ch.twist[off] = [-p[0], -p[1], 1.0];
     // b = A [Ml_02, Ml_12] and e_a = A [Ml_0a, Ml_1a]: Ml's first two
     // rows in the world frame.
     let b;
     let mut e = [[0.0f64; 2]; MAX_MODES];
+    let mut sums = [0.0f64; LINK_SUMS];
     if let Some(zd) = zd {
         let qd = &zd[c3..ci];
         thd += zd[off];
@@ -326,42 +377,33 @@ fn link_step<const M: usize>(
         for (a, ea) in e.iter_mut().enumerate().take(m) {
             *ea = rotate(c, s, [ml[3 + a], ml[W + 3 + a]]);
         }
-        // velocity terms: h += Jl^T (Ml_{01}^T A^T c_o + d)
+        // Rigid inertia about the base: with v_o = v + w p,
+        // s0 |v_o|^2 + 2 w b.v_o + Ml_22 w^2 = v^T I v (module doc).
+        let bp = b[0] * p[0] + b[1] * p[1];
+        sums[0] = li.s0;
+        sums[1] = li.s0 * p[0] + b[0];
+        sums[2] = li.s0 * p[1] + b[1];
+        sums[3] = li.s0 * (p[0] * p[0] + p[1] * p[1]) + 2.0 * bp + ml[2 * W + 2];
+        // Velocity wrench: force Ml_{01}^T A^T c_o + A d_01 at o, moment
+        // c_o . b + d_2 about o, then about the base.
         let dw = rotate(c, s, [dv[0], dv[1]]);
         let hw = [li.s0 * c_o[0] + dw[0], li.s0 * c_o[1] + dw[1]];
-        let h2 = c_o[0] * b[0] + c_o[1] * b[1] + dv[2];
-        for k in 0..c3 {
-            hv[k] += hw[0] * jx[k] + hw[1] * jy[k] + h2 * jth[k];
-        }
+        sums[4] = hw[0];
+        sums[5] = hw[1];
+        sums[6] = c_o[0] * b[0] + c_o[1] * b[1] + dv[2] + p[0] * hw[0] + p[1] * hw[1];
+        // Own modal columns: the coupling wrench (e_a, Ml_2a) at o about
+        // the base, the velocity term, and the Ml_ab block (lower half).
         for a in 0..m {
-            hv[c3 + a] += c_o[0] * e[a][0] + c_o[1] * e[a][1] + dv[3 + a];
-        }
-        // M[0..c3, 0..c3] += J3^T Mw33 J3 (upper triangle), with
-        // Mw33 = [[s0, 0, b0], [0, s0, b1], [b0, b1, Ml_22]].
-        let m22 = ml[2 * W + 2];
-        for k in 0..c3 {
-            t0[k] = li.s0 * jx[k] + b[0] * jth[k];
-            t1[k] = li.s0 * jy[k] + b[1] * jth[k];
-            t2[k] = b[0] * jx[k] + b[1] * jy[k] + m22 * jth[k];
-        }
-        for r in 0..c3 {
-            let (j0, j1, j2) = (jx[r], jy[r], jth[r]);
-            if j0 == 0.0 && j1 == 0.0 && j2 == 0.0 {
-                continue;
-            }
-            let mrow = &mut mass[r * nd..(r + 1) * nd];
-            for k in r..c3 {
-                mrow[k] += j0 * t0[k] + j1 * t1[k] + j2 * t2[k];
-            }
-            for a in 0..m {
-                mrow[c3 + a] += j0 * e[a][0] + j1 * e[a][1] + j2 * ml[2 * W + 3 + a];
-            }
-        }
-        for a in 0..m {
-            let r = c3 + a;
-            let mrow = &mut mass[r * nd..(r + 1) * nd];
-            for bb in a..m {
-                mrow[c3 + bb] += ml[(3 + a) * W + 3 + bb];
+            let k = c3 + a;
+            ch.own[k] = [
+                e[a][0],
+                e[a][1],
+                ml[2 * W + 3 + a] + p[0] * e[a][0] + p[1] * e[a][1],
+            ];
+            ch.h[k] = c_o[0] * e[a][0] + c_o[1] * e[a][1] + dv[3 + a];
+            let row = &mut ch.mass[k * nd + c3..k * nd + k + 1];
+            for (bb, v) in row.iter_mut().enumerate() {
+                *v = ml[(3 + bb) * W + 3 + a];
             }
         }
     } else {
@@ -380,14 +422,13 @@ fn link_step<const M: usize>(
         }
         b = rotate(c, s, [-phiq, li.sx - 0.5 * qa]);
     }
-    // gravity: grav += g Jl^T Ml_{01}^T A^T e_Y
-    let (gs0, gb) = (g * li.s0, g * b[1]);
-    for k in 0..c3 {
-        grav[k] += gs0 * jy[k] + gb * jth[k];
-    }
+    // Gravity wrench: force (0, g s0) at o, moment g b_1 about o.
+    sums[8] = g * li.s0;
+    sums[9] = g * b[1] + p[1] * sums[8];
     for a in 0..m {
-        grav[c3 + a] += g * e[a][1];
+        ch.grav[c3 + a] = g * e[a][1];
     }
+    ch.links[link] = sums;
     // Propagate to the next joint.
     let (rt, gqt) = if paper {
         ([l.length, 0.0], [0.0; MAX_MODES])
@@ -423,85 +464,137 @@ fn link_step<const M: usize>(
             }
         }
     }
-    // Jo += A (B rt Jth + dr/dq(l) E_q)
-    let brw = rotate(c, s, [-rt[1], rt[0]]);
-    for k in 0..c3 {
-        let jt = jth[k];
-        jx[k] += brw[0] * jt;
-        jy[k] += brw[1] * jt;
-    }
-    if !paper {
-        for a in 0..m {
+    let rw = rotate(c, s, rt);
+    let on = [o[0] + rw[0], o[1] + rw[1]];
+    // The modal columns' twists: the tip moves with A dr/dq(l) and turns
+    // with phi'(l), so v = A dr/dq(l) - phi'(l) B o_next.
+    let pn = [-on[1], on[0]];
+    for a in 0..m {
+        let k = c3 + a;
+        if paper {
+            ch.twist[k] = [0.0; 3];
+        } else {
             let col = rotate(c, s, [-gqt[a], l.tip.phi[a]]);
-            jx[c3 + a] += col[0];
-            jy[c3 + a] += col[1];
-            jth[c3 + a] += l.tip_slope[a];
-            theta += l.tip_slope[a] * q[a];
+            let w = l.tip_slope[a];
+            ch.twist[k] = [col[0] - w * pn[0], col[1] - w * pn[1], w];
+            theta += w * q[a];
         }
     }
     ch.theta = theta;
     ch.thd = thd;
+    ch.o = on;
     ch.c_o = c_o;
 }
 
+/// Fill `ws.mass` (`M(z)`), `ws.h` (`h(z, z')`) and `ws.grav` (`dU_g/dz`);
+/// with [`Parts::Gravity`] only `ws.grav` (and `zd` is not read).
 /// Elastic and damping forces are added by [`elastic_damping_force`].
 pub fn evaluate(model: &Model, ws: &mut Workspace, z: &[f64], zd: &[f64], parts: Parts) {
     assemble(model, ws, z, (parts == Parts::All).then_some(zd));
 }
 
-/// [`evaluate`]: `zd = None` for gravity only.
+/// [`evaluate`]: `zd = None` for gravity only. A forward pass over the
+/// links ([`link_step`]) and a backward pass that accumulates the composite
+/// inertias and wrenches (module doc, "Chain level").
 fn assemble(model: &Model, ws: &mut Workspace, z: &[f64], zd: Option<&[f64]>) {
     let nd = model.ndof;
     let all = zd.is_some();
-    if all {
-        ws.mass.fill(0.0);
-        ws.h.fill(0.0);
-    }
-    ws.grav.fill(0.0);
     let g = model.gravity;
     let paper = model.kinematics == BeamKinematics::Paper;
-    // Running frame Jacobian rows jo_x, jo_y, jth (length nd each).
-    let (jrow, _) = ws.jac.split_at_mut(3 * nd);
-    jrow.fill(0.0);
-    let (jx, rest) = jrow.split_at_mut(nd);
-    let (jy, jth) = rest.split_at_mut(nd);
-    let (t0, rest) = ws.tmp.split_at_mut(nd);
-    let (t1, rest) = rest.split_at_mut(nd);
-    let t2 = &mut rest[..nd];
     let mut ch = Chain {
         nd,
-        jx,
-        jy,
-        jth,
-        t0,
-        t1,
-        t2,
+        twist: &mut ws.twist,
+        own: &mut ws.own,
         mass: &mut ws.mass,
         h: &mut ws.h,
         grav: &mut ws.grav,
+        links: &mut ws.links,
         theta: 0.0,
         thd: 0.0,
+        o: [0.0; 2],
         c_o: [0.0; 2],
     };
-    for l in &model.links {
+    for (i, l) in model.links.iter().enumerate() {
         // One copy of the link step per mode count: its mode loops have
         // constant trip counts (unrolled, no bounds checks), the arithmetic
         // and its order the same in every copy.
         match l.modes {
-            0 => link_step::<0>(&mut ch, l, g, paper, z, zd),
-            1 => link_step::<1>(&mut ch, l, g, paper, z, zd),
-            2 => link_step::<2>(&mut ch, l, g, paper, z, zd),
-            3 => link_step::<3>(&mut ch, l, g, paper, z, zd),
-            4 => link_step::<4>(&mut ch, l, g, paper, z, zd),
-            5 => link_step::<5>(&mut ch, l, g, paper, z, zd),
-            6 => link_step::<6>(&mut ch, l, g, paper, z, zd),
+            0 => link_step::<0>(&mut ch, l, i, g, paper, z, zd),
+            1 => link_step::<1>(&mut ch, l, i, g, paper, z, zd),
+            2 => link_step::<2>(&mut ch, l, i, g, paper, z, zd),
+            3 => link_step::<3>(&mut ch, l, i, g, paper, z, zd),
+            4 => link_step::<4>(&mut ch, l, i, g, paper, z, zd),
+            5 => link_step::<5>(&mut ch, l, i, g, paper, z, zd),
+            6 => link_step::<6>(&mut ch, l, i, g, paper, z, zd),
             m => unreachable!("{m} modes: at most MAX_MODES (model validation)"),
         }
     }
+    let Chain {
+        twist,
+        own,
+        mass,
+        h,
+        grav,
+        links,
+        ..
+    } = ch;
+    let twist = &*twist;
+    // Backward pass: composite inertia `ic` and wrenches `whc`, `wgc` of
+    // the links after the current one.
+    let mut ic = [0.0f64; 4];
+    let mut whc = [0.0f64; 3];
+    let mut wgc = [0.0f64; 3];
+    // Row `k` of M's lower half: `S_j . f` for the columns `j < c3`, and
+    // `S_j . fq` (added to the stored own-link block) for `c3 <= j <= k`.
+    let row_dots = |mass: &mut [f64], k: usize, c3: usize, f: [f64; 3], fq: [f64; 3]| {
+        let row = &mut mass[k * nd..k * nd + k + 1];
+        let (head, block) = row.split_at_mut(c3);
+        for (v, &s) in head.iter_mut().zip(twist) {
+            *v = dot3(s, f);
+        }
+        for (v, &s) in block.iter_mut().zip(&twist[c3..]) {
+            *v += dot3(s, fq);
+        }
+    };
+    for (i, l) in model.links.iter().enumerate().rev() {
+        let off = l.offset;
+        let c3 = off + 1;
+        for k in c3..c3 + l.modes {
+            let sk = twist[k];
+            grav[k] += dot3(sk, wgc);
+            if all {
+                h[k] += dot3(sk, whc);
+                let gk = inertia_times(&ic, sk);
+                let fo = own[k];
+                let fk = [gk[0] + fo[0], gk[1] + fo[1], gk[2] + fo[2]];
+                row_dots(mass, k, c3, fk, gk);
+            }
+        }
+        let sums = &links[i];
+        for (c, v) in ic.iter_mut().zip(&sums[0..4]) {
+            *c += v;
+        }
+        for (c, v) in whc.iter_mut().zip(&sums[4..7]) {
+            *c += v;
+        }
+        for (c, v) in wgc.iter_mut().zip(&sums[7..10]) {
+            *c += v;
+        }
+        let sa = twist[off];
+        grav[off] = dot3(sa, wgc);
+        if all {
+            h[off] = dot3(sa, whc);
+            let fa = inertia_times(&ic, sa);
+            row_dots(mass, off, off + 1, fa, fa);
+        }
+    }
     if all {
-        for r in 1..nd {
-            for k in 0..r {
-                ws.mass[r * nd + k] = ws.mass[k * nd + r];
+        // The upper half from the lower.
+        for r in 0..nd {
+            let (top, bottom) = mass.split_at_mut((r + 1) * nd);
+            let upper = &mut top[r * nd + r + 1..];
+            for (u, row) in upper.iter_mut().zip(bottom.chunks_exact(nd)) {
+                *u = row[r];
             }
         }
     }
@@ -955,6 +1048,92 @@ mod tests {
         }
         let spec: BoomSpec = toml::from_str(&t).unwrap();
         Model::new(&spec).unwrap()
+    }
+
+    /// A chain of `modes.len()` links (lengths 3-8 m, masses 150-600 kg,
+    /// point masses at the base, inside and at the tip) from `rng`.
+    fn random_model(kin: &str, modes: &[usize], rng: &mut Lcg) -> Model {
+        let mut t = format!("gravity = 9.81\nbeam_kinematics = \"{kin}\"\nbase = [0.3, 1.2]\n");
+        for m in modes {
+            let l = 5.5 + 2.5 * rng.next();
+            t += &format!(
+                "[[links]]\nlength = {l}\nmass = {}\nei = {}\nmodes = {m}\ndamping_ratio = 0.03\n\
+                 point_masses = [{{ x = 0.0, mass = {} }}, {{ x = {}, mass = {} }}, {{ x = {l}, mass = {} }}]\n",
+                375.0 + 225.0 * rng.next(),
+                2e6 * (1.5 + rng.next()),
+                20.0 + 10.0 * rng.next(),
+                l * (0.5 + 0.4 * rng.next()),
+                40.0 + 30.0 * rng.next(),
+                30.0 + 20.0 * rng.next(),
+            );
+        }
+        let spec: BoomSpec = toml::from_str(&t).unwrap();
+        Model::new(&spec).unwrap()
+    }
+
+    /// The composite-inertia assembly against the per-point sums
+    /// ([`reference_evaluate`]) on random chains of 1-6 links with 1-4 modes
+    /// each, every kinematics, at random states: each `M[k, l]` to `1e-12`
+    /// of `sqrt(M_kk M_ll)` (its own scale, so a cancellation in the
+    /// base-referred twists of a distal link cannot hide behind the large
+    /// entries of the base joint), `h` and `g` to `1e-12` of their largest
+    /// entry.
+    #[test]
+    fn composite_assembly_matches_point_sums_on_random_chains() {
+        let mut rng = Lcg(2024);
+        for kin in ["inextensible", "linear", "paper"] {
+            for n in 1..=6 {
+                for _ in 0..3 {
+                    let modes: Vec<usize> = (0..n)
+                        .map(|_| 1 + ((rng.next() + 1.0) * 2.0) as usize % 4)
+                        .collect();
+                    let model = random_model(kin, &modes, &mut rng);
+                    let nd = model.ndof;
+                    let (mut ws, mut wr) = (Workspace::new(&model), Workspace::new(&model));
+                    for _ in 0..3 {
+                        let (z, zd) = random_state(&model, &mut rng);
+                        evaluate(&model, &mut ws, &z, &zd, Parts::All);
+                        reference_evaluate(&model, &mut wr, &z, &zd, Parts::All);
+                        let what = format!("{kin} modes {modes:?}");
+                        for r in 0..nd {
+                            for k in 0..nd {
+                                let (a, b) = (ws.mass[r * nd + k], wr.mass[r * nd + k]);
+                                let scale = (wr.mass[r * nd + r] * wr.mass[k * nd + k]).sqrt();
+                                assert!(
+                                    (a - b).abs() <= 1e-12 * scale,
+                                    "{what}: M[{r},{k}] = {a} vs {b} (scale {scale:e})"
+                                );
+                            }
+                        }
+                        for (name, a, b) in [("h", &ws.h, &wr.h), ("g", &ws.grav, &wr.grav)] {
+                            let scale = max_abs(b);
+                            assert!(scale > 0.0, "{what}: {name} vanishes");
+                            for k in 0..nd {
+                                assert!(
+                                    (a[k] - b[k]).abs() <= 1e-12 * scale,
+                                    "{what}: {name}[{k}] = {} vs {} (scale {scale:e})",
+                                    a[k],
+                                    b[k]
+                                );
+                            }
+                        }
+                        // gravity only: the same g, M and h untouched
+                        let (mass, h) = (ws.mass.clone(), ws.h.clone());
+                        ws.grav.fill(f64::NAN);
+                        evaluate(&model, &mut ws, &z, &zd, Parts::Gravity);
+                        let scale = max_abs(&wr.grav);
+                        for k in 0..nd {
+                            let (a, b) = (ws.grav[k], wr.grav[k]);
+                            assert!((a - b).abs() <= 1e-12 * scale, "{what}: grav-only [{k}]");
+                        }
+                        assert!(
+                            ws.mass == mass && ws.h == h,
+                            "{what}: gravity only wrote M, h"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     fn max_abs(v: &[f64]) -> f64 {

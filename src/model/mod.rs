@@ -456,6 +456,14 @@ pub struct Workspace {
     pub tmp: Vec<f64>,
     /// Per-link frame data.
     pub frames: Vec<kinematics::Frame>,
+    /// Per-link rigid inertia and wrenches of the mass-matrix assembly
+    /// (`dynamics::LINK_SUMS` entries a link).
+    pub(crate) links: Vec<[f64; dynamics::LINK_SUMS]>,
+    /// Column twists `(v_x, v_y, w)` of the mass-matrix assembly, one a
+    /// coordinate (`dynamics` module doc).
+    pub(crate) twist: Vec<[f64; 3]>,
+    /// Own-link coupling wrenches `(f_x, f_y, m)` of the modal columns.
+    pub(crate) own: Vec<[f64; 3]>,
 }
 
 impl Workspace {
@@ -474,6 +482,9 @@ impl Workspace {
             jl: vec![0.0; w * n],
             tmp: vec![0.0; w * n],
             frames: vec![kinematics::Frame::default(); model.n + 1],
+            links: vec![[0.0; dynamics::LINK_SUMS]; model.n],
+            twist: vec![[0.0; 3]; n],
+            own: vec![[0.0; 3]; n],
         }
     }
 }
