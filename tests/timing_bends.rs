@@ -1,10 +1,10 @@
 //! A straight 14 m slab line on the 42 m five-section boom with real small
 //! bends (13 waypoints, 11 of them 17..28 mm off the line, some only 7 mm
-//! to 10 cm apart), kept by the path conditioning: the rounded bends leave
-//! the shaped law slowed locally past the cap of the shaper selection for
-//! every candidate, and the candidates are re-checked only until one of a
-//! bounded number of them met the limits (the whole selection order,
-//! 1014 TOPP-RA solves for the kept law, was run before).
+//! to 10 cm apart), kept by the path conditioning: the shaped law breaks
+//! cylinder 1's force at two of the bends, where its static load is most
+//! of the bound, and the local slow-downs must hold it in a bounded number
+//! of rounds (the whole selection order, 1014 TOPP-RA solves for the kept
+//! law, was once run; later 24 candidates and 385 solves).
 
 mod common;
 
@@ -14,13 +14,13 @@ const BENDS: &str = "x,y\n32,4.5\n29.89508,4.48066\n29.81085,4.51382\n28.18417,4
 28.09611,4.47828\n26.33739,4.47005\n25.24255,4.52758\n22.61336,4.51903\n22.52330,4.51853\n\
 22.51676,4.51743\n21.59572,4.48861\n21.49570,4.51697\n18.41698,4.48218\n18,4.5\n";
 
-/// Ignored: since a first-order row broken inside a grid interval is capped
-/// there (timing::profiles::solve_checked), this path keeps its first law
-/// after 24 shaper candidates and 384-385 solves (21.4-22.0 s, over the
-/// time budget as before: 6 laws, 32 solves for the kept one, 21.3 s): the
-/// bound below does not hold today.
+/// The local slow-downs of each shaper candidate measure a force row's
+/// excess above its static load and slow every place a row breaks in the
+/// same round (timing::profiles::shape_within_limits): 6 candidates, 39
+/// solves, the first law kept at 1.19 of the optimal time (before: every
+/// candidate ran out of rounds on cylinder 1's force, 24 candidates and
+/// 385 solves, 1.33).
 #[test]
-#[ignore = "384 solves since the interval speed caps; the bound of 300 does not hold"]
 fn small_bends_keep_the_shaped_law_to_a_bounded_number_of_solves() {
     let tmp = tempfile::tempdir().unwrap();
     let boom = common::boom_without_check(tmp.path(), "pump-42m5-slab");
@@ -49,6 +49,9 @@ fn small_bends_keep_the_shaped_law_to_a_bounded_number_of_solves() {
         t["duration_s"].as_f64().unwrap(),
         t["time_optimal_duration_s"].as_f64().unwrap(),
     );
-    assert!(laws <= 16, "{laws} laws");
-    assert!(solves <= 300, "{solves} TOPP-RA solves for the kept law");
+    assert!(laws <= 4, "{laws} laws");
+    assert!(solves <= 100, "{solves} TOPP-RA solves for the kept law");
+    // within the selection's cap on the extra time (twice the budget)
+    let ratio = t["duration_s"].as_f64().unwrap() / t["time_optimal_duration_s"].as_f64().unwrap();
+    assert!(ratio <= 1.3, "{ratio} of the optimal time");
 }

@@ -310,10 +310,101 @@ pub(crate) fn interval_speed_use(c: &Constraints, x: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Use ratios of every constraint over `samples` and the first violation.
-pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Option<Violation>) {
+/// Every row's value over `samples`: `f(j, sample, value, bound, ratio)`
+/// for row `j` (first-order rows first, in push order) at each sample, in
+/// sample order, the coefficients interpolated as [`lerp`] does.
+fn scan(
+    c: &Constraints,
+    samples: &[TimeSample],
+    mut f: impl FnMut(usize, &TimeSample, f64, f64, f64),
+) {
     let grid = c.grid();
     let n = grid.len();
+    let nf = c.first_order().len();
+    let mut k = 0;
+    for x in samples {
+        // interval of x.s: samples of a law come in order, so look nearby first
+        if x.s < grid[k] || x.s >= grid[k + 1] {
+            k = if k + 2 < n && grid[k + 1] <= x.s && x.s < grid[k + 2] {
+                k + 1
+            } else {
+                grid.partition_point(|&g| g <= x.s).clamp(1, n - 1) - 1
+            };
+        }
+        let w = ((x.s - grid[k]) / (grid[k + 1] - grid[k])).clamp(0.0, 1.0);
+        let sd2 = x.sdot * x.sdot;
+        for (j, r) in c.first_order().iter().enumerate() {
+            // lo <= 0 <= hi: the centre is 0, only the bound on value's side matters
+            let value = lerp(&r.d, k, w) * x.sdot;
+            let bound = if value >= 0.0 {
+                lerp(&r.hi, k, w)
+            } else {
+                lerp(&r.lo, k, w)
+            };
+            let u = if value == 0.0 || bound.is_infinite() {
+                0.0
+            } else if bound == 0.0 {
+                f64::INFINITY
+            } else {
+                value / bound
+            };
+            f(j, x, value, bound, u);
+        }
+        for (j, r) in c.second_order().iter().enumerate() {
+            let value = lerp(&r.a, k, w) * x.sddot + lerp(&r.b, k, w) * sd2 + lerp(&r.c, k, w);
+            let (lo, hi) = (lerp(&r.lo, k, w), lerp(&r.hi, k, w));
+            let bound = if value >= interval_center(lo, hi) {
+                hi
+            } else {
+                lo
+            };
+            f(nf + j, x, value, bound, use_ratio(value, lo, hi));
+        }
+    }
+}
+
+/// Every separate excess of every row over `samples`: for each row, each
+/// maximal run of consecutive samples above `1 + VIOLATION_TOLERANCE` of
+/// its bound gives its worst sample (a row broken at two corners of the
+/// path gives two entries; [`evaluate`] keeps the worse alone). In row
+/// order, each row's runs in time order.
+pub(crate) fn excesses(c: &Constraints, samples: &[TimeSample]) -> Vec<ConstraintUse> {
+    let rows: Vec<(String, ConstraintKind)> = c
+        .first_order()
+        .iter()
+        .map(|f| (f.name.clone(), f.kind))
+        .chain(c.second_order().iter().map(|f| (f.name.clone(), f.kind)))
+        .collect();
+    let mut open: Vec<Option<ConstraintUse>> = vec![None; rows.len()];
+    let mut runs: Vec<Vec<ConstraintUse>> = vec![Vec::new(); rows.len()];
+    scan(c, samples, |j, x, value, bound, r| {
+        if r > 1.0 + VIOLATION_TOLERANCE {
+            let o = open[j].get_or_insert_with(|| ConstraintUse {
+                name: rows[j].0.clone(),
+                kind: rows[j].1,
+                ratio: 0.0,
+                t: x.t,
+                s: x.s,
+                value,
+                bound,
+            });
+            if r > o.ratio {
+                (o.ratio, o.t, o.s, o.value, o.bound) = (r, x.t, x.s, value, bound);
+            }
+        } else if let Some(o) = open[j].take() {
+            runs[j].push(o);
+        }
+    });
+    for (j, o) in open.into_iter().enumerate() {
+        if let Some(o) = o {
+            runs[j].push(o);
+        }
+    }
+    runs.into_iter().flatten().collect()
+}
+
+/// Use ratios of every constraint over `samples` and the first violation.
+pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Option<Violation>) {
     let mut uses: Vec<ConstraintUse> = c
         .first_order()
         .iter()
@@ -329,67 +420,26 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
             bound: 0.0,
         })
         .collect();
-    let nf = c.first_order().len();
     let mut first: Option<Violation> = None;
-    let mut k = 0;
-    for x in samples {
-        // interval of x.s: samples of a law come in order, so look nearby first
-        if x.s < grid[k] || x.s >= grid[k + 1] {
-            k = if k + 2 < n && grid[k + 1] <= x.s && x.s < grid[k + 2] {
-                k + 1
-            } else {
-                grid.partition_point(|&g| g <= x.s).clamp(1, n - 1) - 1
-            };
-        }
-        let w = ((x.s - grid[k]) / (grid[k + 1] - grid[k])).clamp(0.0, 1.0);
-        let sd2 = x.sdot * x.sdot;
-        let mut record = |j: usize, value: f64, bound: f64, r: f64| {
-            let u = &mut uses[j];
-            if r > u.ratio {
-                u.ratio = r;
-                u.t = x.t;
-                u.s = x.s;
-                u.value = value;
-                u.bound = bound;
-                if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
-                    first = Some(Violation {
-                        constraint: u.name.clone(),
-                        t: x.t,
-                        s: x.s,
-                        value,
-                        bound,
-                        ratio: r,
-                    });
-                }
+    scan(c, samples, |j, x, value, bound, r| {
+        let u = &mut uses[j];
+        if r > u.ratio {
+            u.ratio = r;
+            u.t = x.t;
+            u.s = x.s;
+            u.value = value;
+            u.bound = bound;
+            if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
+                first = Some(Violation {
+                    constraint: u.name.clone(),
+                    t: x.t,
+                    s: x.s,
+                    value,
+                    bound,
+                    ratio: r,
+                });
             }
-        };
-        for (j, f) in c.first_order().iter().enumerate() {
-            // lo <= 0 <= hi: the centre is 0, only the bound on value's side matters
-            let value = lerp(&f.d, k, w) * x.sdot;
-            let bound = if value >= 0.0 {
-                lerp(&f.hi, k, w)
-            } else {
-                lerp(&f.lo, k, w)
-            };
-            let r = if value == 0.0 || bound.is_infinite() {
-                0.0
-            } else if bound == 0.0 {
-                f64::INFINITY
-            } else {
-                value / bound
-            };
-            record(j, value, bound, r);
         }
-        for (j, f) in c.second_order().iter().enumerate() {
-            let value = lerp(&f.a, k, w) * x.sddot + lerp(&f.b, k, w) * sd2 + lerp(&f.c, k, w);
-            let (lo, hi) = (lerp(&f.lo, k, w), lerp(&f.hi, k, w));
-            let bound = if value >= interval_center(lo, hi) {
-                hi
-            } else {
-                lo
-            };
-            record(nf + j, value, bound, use_ratio(value, lo, hi));
-        }
-    }
+    });
     (LimitUse { constraints: uses }, first)
 }
