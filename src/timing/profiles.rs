@@ -115,10 +115,25 @@ pub const NOMINAL_TARGET: f64 = 0.2;
 pub const OFF_NOMINAL_TARGET: f64 = 0.3;
 
 /// Damping ratio below which an off-nominal closed-loop mode is held at
-/// [`NOMINAL_TARGET`] all the same: the wall's off-nominal modes damp at
-/// 0.10-0.26 and there the simulated ringing falls about as far as the
-/// linear ratio; the slab's, the column's and the 28 m boom's at 0.4-0.75.
-pub const LIGHTLY_DAMPED: f64 = 0.2;
+/// [`NOMINAL_TARGET`] all the same: 0.3. Measured with the ramped stop at
+/// `EI` x 0.64, `shaped` over the ramped `optimal` ringing against the
+/// chosen shaper's worst linear ratio on the softer boom's first
+/// closed-loop mode: slab (`zeta` 0.52) 0.15 against 0.21, column (0.47)
+/// 0.17 against 0.23, 28 m (0.46) 0.06 against 0.18, but the wall (0.26)
+/// 0.34 against 0.23: there the simulated ringing does not fall further
+/// than the linear ratio. At 0.2 the wall's 0.26 mode was scored against
+/// [`OFF_NOMINAL_TARGET`], its EI3 at 1.040 Hz left 0.23 on it (its band
+/// did not cover 0.8 of the first frequency) and rang 7.6 mm, 2.9x below
+/// `optimal` against the fivefold target; held at 0.2 it takes the EI3 at
+/// 0.850 Hz (0.13 there): 4.4 mm, 5.1x, for 17.7 % over the optimal time
+/// against 14.2 % (`OverBudget`). The ringing there follows that ratio
+/// (EI3 at 1.160 / 1.040 / 0.959 / 0.850 Hz: 0.29 / 0.23 / 0.19 / 0.13,
+/// 9.4 / 7.6 / 6.3 / 4.4 mm; the first and third picked from 36
+/// closed-loop design frequencies instead of [`CLOSED_LOOP_FREQUENCIES`]).
+/// Every off-nominal mode at 0.2 did the same on the wall and moved the
+/// slab and the column to an EI at 0.51 / 0.68 Hz whose first impulse
+/// (0.45) raised their tip RMS error from 11.7 / 10.7 to 15.8 / 18.7 mm.
+pub const LIGHTLY_DAMPED: f64 = 0.3;
 
 /// Score of `sh` on the closed-loop `poles`: the worst
 /// [`Shaper::worst_residual`] over `+-CLOSED_LOOP_BAND` of each mode, each
@@ -1426,18 +1441,34 @@ mod closed_loop_tests {
             assert!(sc <= closed_loop_score(s, &all) + 1e-15 && sc >= nom - 1e-15);
         }
         // wall: the lightly damped off-nominal modes (the second ones, at
-        // 0.10 and 0.12) keep the nominal target, the first ones (0.26,
-        // 0.44) are scored against the off-nominal one
-        let w = cands(&WALL, 0.475, 1.454, 0.475);
+        // 0.10 and 0.12, and the softer boom's first, at 0.26) keep the
+        // nominal target, the stiffer boom's first (0.44) is scored
+        // against the off-nominal one
+        let mut w = cands(&WALL, 0.475, 1.454, 0.475);
         let split = ClosedLoopPoles::with_off_nominal(&WALL[..2], &WALL[2..]).unwrap();
-        let light = [WALL[0], WALL[1], WALL[3], WALL[5]];
-        let damped = [WALL[2], WALL[4]];
+        let light = [WALL[0], WALL[1], WALL[2], WALL[3], WALL[5]];
+        let damped = [WALL[4]];
         for s in w.iter().step_by(5) {
             let want = (to_nominal * worst(s, &light))
                 .max(RESIDUAL_TARGET / OFF_NOMINAL_TARGET * worst(s, &damped));
             let sc = closed_loop_score(s, &split);
             assert!((sc - want).abs() <= 1e-12 * want, "{sc} vs {want}");
         }
+        // the EI3 at 1.040 Hz the wall took with the 0.26 mode against the
+        // off-nominal target leaves more than 0.2 on it and no longer
+        // reaches the target; the shortest that does holds it at 0.2
+        let soft = WALL[2];
+        let ei3 = Shaper::ei3(1.040, 0.2, super::super::shaper::EI_TOLERANCE);
+        assert!(ei3.worst_residual(soft.0, CLOSED_LOOP_BAND, soft.1) > 0.22);
+        assert!(closed_loop_score(&ei3, &split) > RESIDUAL_TARGET);
+        w.retain(closed_loop_kind);
+        let span = shortest(&w, &split);
+        assert!(span > ei3.span(), "{span} s");
+        let best = w
+            .iter()
+            .find(|s| s.span() == span && closed_loop_score(s, &split) <= RESIDUAL_TARGET)
+            .unwrap();
+        assert!(best.worst_residual(soft.0, CLOSED_LOOP_BAND, soft.1) <= NOMINAL_TARGET);
     }
 
     #[test]
