@@ -115,3 +115,35 @@ fn shaped_law_holds_with_the_first_frequency_twenty_percent_off() {
         );
     }
 }
+
+/// The wall pour with the simulated boom softer (`EI` x 0.64, first
+/// frequency about 0.8x): its closed-loop first mode damps at 0.26 there
+/// and is held at the nominal ratio of 0.2, so the shaper's band covers
+/// it (EI3 0.850 Hz) and `shaped` rings at least 4.5x less than the ramped
+/// `optimal` law (measured 5.1x, 4.4 mm; 2.9x, 7.6 mm with the EI3 at 1.040
+/// Hz that the 0.26 mode scored against 0.3 let through).
+#[test]
+fn the_walls_shaper_covers_the_softer_boom() {
+    let d = tempfile::tempdir().unwrap();
+    let nominal = std::fs::read_to_string("problems/pump-42m5-wall/boom.toml").unwrap();
+    let boom = with_error(&nominal, "{ ei = 0.64 }");
+    let b = d.path().join("soft.toml");
+    std::fs::write(&b, boom).unwrap();
+    let ringing = |profile: &str| {
+        let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
+            .args(["solve", "--profile", profile, "--boom"])
+            .arg(&b)
+            .arg("problems/pump-42m5-wall/path.csv")
+            .arg("--out")
+            .arg(d.path().join(profile))
+            .output()
+            .unwrap();
+        let r = std::fs::read_to_string(d.path().join(profile).join("report.json"))
+            .unwrap_or_else(|_| panic!("{profile}: {}", String::from_utf8_lossy(&o.stderr)));
+        let r: serde_json::Value = serde_json::from_str(&r).unwrap();
+        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
+    };
+    let (opt, sh) = (ringing("optimal"), ringing("shaped"));
+    assert!(sh <= 0.02, "shaped rings {sh} m");
+    assert!(4.5 * sh <= opt, "shaped {sh} m vs optimal {opt} m");
+}
