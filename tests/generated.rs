@@ -400,7 +400,10 @@ fn ringing_after_the_onset_is_smoothed_away() {
 /// tip error max 68 mm, 13.65 s motion). Timed again with every law
 /// smoothed over one period of the mode ringing at the simulated peak, it
 /// solves (exit 0) with every simulated force ratio within the margin, the
-/// tip error max below 40 mm and the motion less than 5 % longer.
+/// tip error max below 40 mm and the motion less than 10 % longer (14.58 s,
+/// 71.8 %, since the off-nominal closed-loop modes damped below 0.3, here
+/// 1.21 Hz at `zeta` 0.23, are held at the nominal ratio: EI2 0.539 Hz
+/// instead of a shorter stage, the first law longer too; 5 % before).
 #[test]
 fn a_force_excess_only_the_simulation_shows_is_timed_again() {
     let mut p = problem(3, 125).expect("generator");
@@ -420,7 +423,7 @@ fn a_force_excess_only_the_simulation_shows_is_timed_again() {
     let max = rep["tip_error"]["max_m"].as_f64().unwrap();
     assert!(max < 0.04, "tip error max {max} m");
     let t = rep["timing"]["duration_s"].as_f64().unwrap();
-    assert!(t < 1.05 * 13.65, "motion {t} s");
+    assert!(t < 1.10 * 13.65, "motion {t} s");
 }
 
 /// The largest simulated `|force ratio|` in sim.csv of `dir`'s solve of `p`
@@ -452,17 +455,21 @@ fn sim_force_ratio(dir: &tempfile::TempDir, p: &Problem) -> f64 {
 /// plan.csv's flexible inverse dynamics reaching 85.6 % (let through to be
 /// judged in the simulation) and the simulated run 86.6 % at t = 8.09 s
 /// (exit 1). Timed again from the simulated excess, every law smoothed over
-/// one period of the mode ringing there, it solves with every simulated
-/// force ratio within the margin.
+/// one period of the mode ringing there, it solved with every simulated
+/// force ratio within the margin. Since the off-nominal closed-loop modes
+/// damped below 0.3 (here 0.956 Hz at `zeta` 0.26) are held at the nominal
+/// ratio, its shaper (EI3 0.926 Hz, span 2.21 s) keeps the first law's
+/// simulated run at 83.6 %, within the margin, and it is not timed again:
+/// the test holds the outcome, either way; the re-timing itself is
+/// `a_force_excess_only_the_simulation_shows_is_timed_again`'s.
 #[test]
-fn a_simulated_excess_is_timed_again_when_the_plan_exceeds_too() {
+fn a_stop_ringing_the_plan_past_the_margin_solves_within_it() {
     let mut p = problem(6, 80).expect("generator");
     // the scenario is the time-optimal stop's (a step of s''): without the
     // stop ramp, which removes it on this problem
     p.spec.timing.stop_ramp_periods = 0.0;
     assert!(feasible(&p), "problem 80 is certified");
-    let (dir, rep) = solve_ok(&p);
-    assert!(rep["timing"]["notes"].to_string().contains("timed again"));
+    let (dir, _rep) = solve_ok(&p);
     let worst = sim_force_ratio(&dir, &p);
     assert!(
         worst > 0.8 && worst <= p.spec.limits.force_margin * (1.0 + 1e-3),
