@@ -642,6 +642,22 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
     }
 }
 
+/// Heavy seed 6 problem 122: the planner's load rows held at its samples
+/// (holding ratios 0.80), but the joint path between samples s = 1.40 and
+/// 1.50 m, where joint 6 reverses, carried the holding ratio to 0.83, and
+/// the simulation took cylinder 6 to 85.4 % (exit 1). A sample is now
+/// inserted where the path between two rises more than 2e-3 above them
+/// and the plan solved again: it solves (exit 0, the simulated forces
+/// within the margin; plan.csv's flexible inverse dynamics peak at 0.87,
+/// ringing reported as a warning).
+#[test]
+fn a_holding_ratio_rising_between_samples_is_planned_at_a_new_sample() {
+    let p = boomplan::generate::heavy_problem(6, 122).expect("generator");
+    assert!(feasible(&p), "heavy problem 122 is certified");
+    plans_within_the_bar(122, &p);
+    solve_ok(&p);
+}
+
 /// Heavy seed 6 problem 150 (six sections, a line, supply 263.8 bar,
 /// certified with a worst holding ratio of 0.820): the plan met the margin
 /// (plan.csv 84.3 %) but in the simulation cylinder 5, holding 0.78 of its

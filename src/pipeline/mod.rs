@@ -137,8 +137,8 @@ pub fn solve(
     let model = Model::new(spec)?;
     let act = Actuators::from_spec(spec)?;
     let mut ws = Workspace::new(&model);
-    let path = stages::read_and_resample(spec, path_file)?;
-    let plan = stages::plan_joints(&model, spec, o, &path.rs)?;
+    let mut path = stages::read_and_resample(spec, path_file)?;
+    let plan = stages::plan_joints(&model, spec, o, &mut path.rs)?;
     let run = stages::Run {
         model: &model,
         act: &act,

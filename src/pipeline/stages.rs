@@ -157,6 +157,102 @@ pub struct PlanStage {
     pub wall_s: f64,
 }
 
+/// Largest rise of a pose's holding force ratio between two planner
+/// samples above both samples' ratios and the load limit that
+/// [`plan_joints`] lets stand.
+pub const HOLDING_RISE_TOLERANCE: f64 = 2e-3;
+
+/// Times [`plan_joints`] inserts samples and solves again.
+pub const HOLDING_ROUNDS: usize = 4;
+
+/// Poses judged per interval by [`holding_rise`].
+const HOLDING_POINTS: usize = 8;
+
+/// Per interval `k` of the planner's samples, the largest rise of the
+/// worst holding ratio `max_c |F_c| / available_c` (the time law's
+/// `|c_i / r_i|` over the available force in its direction, model.md 7b)
+/// of the joint path between samples `k`, `k+1` ([`JointPath::within`],
+/// judged at [`HOLDING_POINTS`] interior points) above `max(load_limit,
+/// ratio_k, ratio_k+1)`; 0 where it stays below. The planner's load rows
+/// hold at its samples only.
+pub fn holding_rises(
+    model: &Model,
+    cylinders: &[Option<JointCylinder>],
+    ranges: &[Option<[f64; 2]>],
+    load_limit: f64,
+    rs: &Resampled,
+    pl: &Plan,
+) -> crate::Result<Vec<f64>> {
+    let m = rs.s.len().saturating_sub(1);
+    if cylinders.iter().all(Option::is_none) || m == 0 || !load_limit.is_finite() {
+        return Ok(vec![0.0; m]);
+    }
+    let jp = JointPath::within(&rs.s, &pl.alpha, ranges)?;
+    let mut qs = crate::sim::quasi_static::QuasiStatic::new(model);
+    let zero = vec![0.0; model.n];
+    let mut worst = |a: &[f64]| -> crate::Result<f64> {
+        let co = qs.coefficients(a, &zero, &zero)?;
+        Ok(cylinders
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.as_ref().map(|c| (i, c)))
+            .map(|(i, c)| force_ratio(&c.params, co.c[i] / c.geometry.moment_arm(a[i])).abs())
+            .fold(0.0, f64::max))
+    };
+    let mut rises = vec![0.0f64; m];
+    let mut prev = worst(&jp.alpha(rs.s[0]))?;
+    for (k, rise) in rises.iter_mut().enumerate() {
+        let next = worst(&jp.alpha(rs.s[k + 1]))?;
+        let floor = load_limit.max(prev).max(next);
+        for j in 1..=HOLDING_POINTS {
+            let s = rs.s[k] + (rs.s[k + 1] - rs.s[k]) * j as f64 / (HOLDING_POINTS + 1) as f64;
+            *rise = rise.max(worst(&jp.alpha(s))? - floor);
+        }
+        prev = next;
+    }
+    Ok(rises)
+}
+
+/// `rs` with a sample inserted at the middle of each interval `k` in
+/// `intervals` (ascending): the chord's midpoint, its `s`, and the given
+/// time and last-link angle halfway (both linear in `s` between samples
+/// of one segment).
+pub fn with_midpoints(rs: &Resampled, intervals: &[usize]) -> Resampled {
+    let mut out = Resampled {
+        points: Vec::new(),
+        s: Vec::new(),
+        waypoint_index: Vec::new(),
+        t: rs.t.as_ref().map(|_| Vec::new()),
+        phi: rs.phi.as_ref().map(|_| Vec::new()),
+    };
+    let mid = |a: f64, b: f64| 0.5 * (a + b);
+    let mut next = intervals.iter().peekable();
+    for k in 0..rs.s.len() {
+        out.points.push(rs.points[k]);
+        out.s.push(rs.s[k]);
+        out.waypoint_index.push(rs.waypoint_index[k]);
+        if let (Some(o), Some(v)) = (out.t.as_mut(), rs.t.as_ref()) {
+            o.push(v[k]);
+        }
+        if let (Some(o), Some(v)) = (out.phi.as_mut(), rs.phi.as_ref()) {
+            o.push(v[k]);
+        }
+        if next.next_if(|&&j| j == k).is_some() && k + 1 < rs.s.len() {
+            let (p, q) = (rs.points[k], rs.points[k + 1]);
+            out.points.push([mid(p[0], q[0]), mid(p[1], q[1])]);
+            out.s.push(mid(rs.s[k], rs.s[k + 1]));
+            out.waypoint_index.push(None);
+            if let (Some(o), Some(v)) = (out.t.as_mut(), rs.t.as_ref()) {
+                o.push(mid(v[k], v[k + 1]));
+            }
+            if let (Some(o), Some(v)) = (out.phi.as_mut(), rs.phi.as_ref()) {
+                o.push(mid(v[k], v[k + 1]));
+            }
+        }
+    }
+    out
+}
+
 /// Stage 2: plan the joint angles along the samples. A planner that ended
 /// `Infeasible` stops the run (exit 3), one that ended `NumericalError`
 /// too (exit 4), naming the planner's status.
@@ -164,22 +260,61 @@ pub fn plan_joints(
     model: &Model,
     spec: &BoomSpec,
     o: &SolveOptions,
-    rs: &Resampled,
+    rs: &mut Resampled,
 ) -> crate::Result<PlanStage> {
     let t0 = Instant::now();
     let settings = PlannerSettings::from_spec(spec)?;
-    let phi: Option<Vec<Option<f64>>> = rs
-        .phi
-        .as_ref()
-        .map(|v| v.iter().map(|&p| Some(p)).collect());
-    let pl = plan(
-        model,
-        &rs.points,
-        phi.as_deref(),
-        &rs.waypoint_index,
-        &settings,
-        o.planner,
-    )?;
+    let solve = |rs: &Resampled| {
+        let phi: Option<Vec<Option<f64>>> = rs
+            .phi
+            .as_ref()
+            .map(|v| v.iter().map(|&p| Some(p)).collect());
+        plan(
+            model,
+            &rs.points,
+            phi.as_deref(),
+            &rs.waypoint_index,
+            &settings,
+            o.planner,
+        )
+    };
+    let mut pl = solve(rs)?;
+    // the load rows hold at the samples; where the joint path between two
+    // of them carries a holding ratio past them, a sample is inserted there
+    // and the plan solved again, kept while its largest rise falls
+    let cylinders = crate::hydraulics::cylinders(spec)?;
+    let ranges: Vec<_> = spec.links.iter().map(|l| l.joint_range()).collect();
+    let most = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let mut rises = holding_rises(model, &cylinders, &ranges, settings.load_limit, rs, &pl)?;
+    let mut at = (rs.clone(), rises.clone());
+    for _ in 0..HOLDING_ROUNDS {
+        let bad: Vec<usize> = (0..at.1.len())
+            .filter(|&k| at.1[k] > HOLDING_RISE_TOLERANCE)
+            .collect();
+        if bad.is_empty() {
+            break;
+        }
+        let finer = with_midpoints(&at.0, &bad);
+        let Ok(next) = solve(&finer) else { break };
+        if !matches!(
+            next.status,
+            SolveStatus::Converged | SolveStatus::MaxIterations
+        ) {
+            break;
+        }
+        let r = holding_rises(
+            model,
+            &cylinders,
+            &ranges,
+            settings.load_limit,
+            &finer,
+            &next,
+        )?;
+        if most(&r) < most(&rises) {
+            (*rs, pl, rises) = (finer.clone(), next, r.clone());
+        }
+        at = (finer, r);
+    }
     for w in &pl.warnings {
         eprintln!("warning: {w}");
     }
@@ -1670,8 +1805,8 @@ mod tests {
             let act = Actuators::from_spec(&spec).unwrap();
             let mut o = SolveOptions::from_spec(&spec);
             edit(&mut o);
-            let path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
-            let pl = plan_joints(&model, &spec, &o, &path.rs).unwrap().plan;
+            let mut path = read_and_resample(&spec, &dir.join("path.csv")).unwrap();
+            let pl = plan_joints(&model, &spec, &o, &mut path.rs).unwrap().plan;
             Self {
                 spec,
                 model,
@@ -1699,6 +1834,40 @@ mod tests {
     /// none (infinite); a path whose only
     /// corner turns by 90 deg, or a tip speed limit already below `v_c`,
     /// gets `None`.
+    #[test]
+    fn midpoints_are_inserted_in_the_named_intervals_only() {
+        let rs = Resampled {
+            points: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 2.0], [1.0, 3.0]],
+            s: vec![0.0, 1.0, 3.0, 4.0],
+            waypoint_index: vec![Some(0), None, Some(1), Some(2)],
+            t: Some(vec![0.0, 2.0, 6.0, 8.0]),
+            phi: Some(vec![0.0, 0.1, 0.3, 0.4]),
+        };
+        let f = with_midpoints(&rs, &[1, 2]);
+        assert_eq!(f.s, vec![0.0, 1.0, 2.0, 3.0, 3.5, 4.0]);
+        assert_eq!(
+            f.points,
+            vec![
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [1.0, 1.0],
+                [1.0, 2.0],
+                [1.0, 2.5],
+                [1.0, 3.0]
+            ]
+        );
+        assert_eq!(
+            f.waypoint_index,
+            vec![Some(0), None, None, Some(1), None, Some(2)]
+        );
+        assert_eq!(f.t, Some(vec![0.0, 2.0, 4.0, 6.0, 7.0, 8.0]));
+        let phi = f.phi.unwrap();
+        for (a, b) in phi.iter().zip([0.0, 0.1, 0.2, 0.3, 0.35, 0.4]) {
+            assert!((a - b).abs() < 1e-15, "{phi:?}");
+        }
+        assert_eq!(with_midpoints(&rs, &[]), rs);
+    }
+
     #[test]
     fn sharp_corners_hold_the_tip_to_a_crawl() {
         let turn = 125f64.to_radians();
