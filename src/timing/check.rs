@@ -26,6 +26,20 @@ pub struct ConstraintUse {
     pub bound: f64,
 }
 
+impl ConstraintUse {
+    /// The use at its largest as a [`Violation`] (whether or not it exceeds).
+    pub fn violation(&self) -> Violation {
+        Violation {
+            constraint: self.name.clone(),
+            t: self.t,
+            s: self.s,
+            value: self.value,
+            bound: self.bound,
+            ratio: self.ratio,
+        }
+    }
+}
+
 /// Use of every constraint by a time law.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct LimitUse {
@@ -79,14 +93,7 @@ impl LimitUse {
             .constraints
             .iter()
             .max_by(|a, b| a.ratio.total_cmp(&b.ratio))?;
-        (w.ratio > 1.0 + VIOLATION_TOLERANCE).then(|| Violation {
-            constraint: w.name.clone(),
-            t: w.t,
-            s: w.s,
-            value: w.value,
-            bound: w.bound,
-            ratio: w.ratio,
-        })
+        (w.ratio > 1.0 + VIOLATION_TOLERANCE).then(|| w.violation())
     }
 }
 
@@ -430,14 +437,7 @@ pub(crate) fn evaluate(c: &Constraints, samples: &[TimeSample]) -> (LimitUse, Op
             u.value = value;
             u.bound = bound;
             if r > 1.0 + VIOLATION_TOLERANCE && first.is_none() {
-                first = Some(Violation {
-                    constraint: u.name.clone(),
-                    t: x.t,
-                    s: x.s,
-                    value,
-                    bound,
-                    ratio: r,
-                });
+                first = Some(u.violation());
             }
         }
     });

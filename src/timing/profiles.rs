@@ -5,7 +5,8 @@
 use std::borrow::Cow;
 
 use super::check::{
-    LimitUse, VIOLATION_TOLERANCE, Violation, evaluate, excesses, interval_speed_use, validate_law,
+    ConstraintUse, LimitUse, VIOLATION_TOLERANCE, Violation, evaluate, excesses,
+    interval_speed_use, validate_law,
 };
 use super::constraints::Constraints;
 use super::law::TimeLaw;
@@ -541,14 +542,7 @@ fn solve_checked(
             .iter()
             .filter(|u| u.ratio > 1.0 + VIOLATION_TOLERANCE)
             .max_by(|a, b| a.ratio.total_cmp(&b.ratio))
-            .map(|u| Violation {
-                constraint: u.name.clone(),
-                t: u.t,
-                s: u.s,
-                value: u.value,
-                bound: u.bound,
-                ratio: u.ratio,
-            });
+            .map(ConstraintUse::violation);
         match (v, worst_second) {
             (None, _) if !local => return Ok((law, gamma, it + 1, use_)),
             (_, Some(w)) => {
@@ -1297,15 +1291,7 @@ fn shape_within_limits(
                 if u.ratio > 1.0 + crate::timing::check::VIOLATION_TOLERANCE {
                     // the step on the part of the excess above the holding
                     // value, about which the row's bounds are scaled
-                    let v = Violation {
-                        constraint: u.name.clone(),
-                        t: u.t,
-                        s: u.s,
-                        value: u.value,
-                        bound: u.bound,
-                        ratio: u.ratio,
-                    };
-                    let f = excess_step(c, &v).powf(power);
+                    let f = excess_step(c, &u.violation()).powf(power);
                     let a = base.state((u.t - span).max(0.0)).s;
                     let b = base.state(u.t.min(base.duration())).s;
                     let (lo, hi) = (a.min(b).min(u.s), a.max(b).max(u.s));
