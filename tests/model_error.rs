@@ -25,6 +25,26 @@ fn with_error(nominal: &str, key: &str) -> String {
     )
 }
 
+/// `residual_vibration.ringing_m` of `solve --profile profile` of `path`
+/// with the boom file text `boom`, written to `dir/out.toml`, output in
+/// `dir/out`.
+fn ringing(dir: &Path, boom: &str, path: &str, profile: &str, out: &str) -> f64 {
+    let b = dir.join(format!("{out}.toml"));
+    std::fs::write(&b, boom).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
+        .args(["solve", "--profile", profile, "--boom"])
+        .arg(&b)
+        .arg(path)
+        .arg("--out")
+        .arg(dir.join(out))
+        .output()
+        .unwrap();
+    let r = std::fs::read_to_string(dir.join(out).join("report.json"))
+        .unwrap_or_else(|_| panic!("{out}: {}", String::from_utf8_lossy(&o.stderr)));
+    let r: serde_json::Value = serde_json::from_str(&r).unwrap();
+    r["residual_vibration"]["ringing_m"].as_f64().unwrap()
+}
+
 #[test]
 fn model_error_changes_the_simulated_boom_only() {
     let d = tempfile::tempdir().unwrap();
@@ -84,26 +104,10 @@ fn shaped_law_holds_with_the_first_frequency_twenty_percent_off() {
     let d = tempfile::tempdir().unwrap();
     let nominal = std::fs::read_to_string("problems/pump-42m5-column/boom.toml").unwrap();
     let path = "problems/pump-42m5-column/path.csv";
-    let ringing = |boom: &str, profile: &str, out: &str| {
-        let b = d.path().join(format!("{out}.toml"));
-        std::fs::write(&b, boom).unwrap();
-        let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
-            .args(["solve", "--profile", profile, "--boom"])
-            .arg(&b)
-            .arg(path)
-            .arg("--out")
-            .arg(d.path().join(out))
-            .output()
-            .unwrap();
-        let r = std::fs::read_to_string(d.path().join(out).join("report.json"))
-            .unwrap_or_else(|_| panic!("{out}: {}", String::from_utf8_lossy(&o.stderr)));
-        let r: serde_json::Value = serde_json::from_str(&r).unwrap();
-        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
-    };
     for ei in ["0.64", "1.44"] {
         let boom = with_error(&nominal, &format!("{{ ei = {ei} }}"));
-        let opt = ringing(&boom, "optimal", &format!("opt{ei}"));
-        let sh = ringing(&boom, "shaped", &format!("sh{ei}"));
+        let opt = ringing(d.path(), &boom, path, "optimal", &format!("opt{ei}"));
+        let sh = ringing(d.path(), &boom, path, "shaped", &format!("sh{ei}"));
         eprintln!(
             "ei x {ei}: optimal {opt:.4} m, shaped {sh:.4} m, {:.1}x",
             opt / sh
@@ -127,23 +131,9 @@ fn the_walls_shaper_covers_the_softer_boom() {
     let d = tempfile::tempdir().unwrap();
     let nominal = std::fs::read_to_string("problems/pump-42m5-wall/boom.toml").unwrap();
     let boom = with_error(&nominal, "{ ei = 0.64 }");
-    let b = d.path().join("soft.toml");
-    std::fs::write(&b, boom).unwrap();
-    let ringing = |profile: &str| {
-        let o = Command::new(env!("CARGO_BIN_EXE_boomplan"))
-            .args(["solve", "--profile", profile, "--boom"])
-            .arg(&b)
-            .arg("problems/pump-42m5-wall/path.csv")
-            .arg("--out")
-            .arg(d.path().join(profile))
-            .output()
-            .unwrap();
-        let r = std::fs::read_to_string(d.path().join(profile).join("report.json"))
-            .unwrap_or_else(|_| panic!("{profile}: {}", String::from_utf8_lossy(&o.stderr)));
-        let r: serde_json::Value = serde_json::from_str(&r).unwrap();
-        r["residual_vibration"]["ringing_m"].as_f64().unwrap()
-    };
-    let (opt, sh) = (ringing("optimal"), ringing("shaped"));
+    let path = "problems/pump-42m5-wall/path.csv";
+    let opt = ringing(d.path(), &boom, path, "optimal", "optimal");
+    let sh = ringing(d.path(), &boom, path, "shaped", "shaped");
     assert!(sh <= 0.02, "shaped rings {sh} m");
     assert!(4.5 * sh <= opt, "shaped {sh} m vs optimal {opt} m");
 }
