@@ -91,6 +91,14 @@ pub(crate) struct Reduced {
     pub length: f64,
     /// N, `E_c / L`: the force scale of the residual test.
     pub force_scale: f64,
+    /// Per coordinate of `z`: its coefficient `c_i` in the absolute angles
+    /// `theta_k` (1 for a joint angle, the tip slope `psi_p` for a modal
+    /// coordinate), its entry link `e(i)` (the first `k` whose `theta_k`
+    /// holds it; `n` for the last link's modes) and whether it is a joint
+    /// angle ([`Reduced::grad_hess`]).
+    pub zc: Vec<f64>,
+    pub ze: Vec<usize>,
+    pub ze_joint: Vec<bool>,
 }
 
 /// Scratch of one sample (no allocation during evaluation).
@@ -100,9 +108,16 @@ pub(crate) struct Scratch {
     pub hess: Vec<f64>,
     pub chol: Vec<f64>,
     pub rhs: Vec<f64>,
-    cidx: Vec<usize>,
-    ccoef: Vec<f64>,
     dth: Vec<f64>,
+    /// Per link: `a_k`, `a'_k`, `sin(theta_k)` ([`Reduced::grad_hess`]).
+    av: Vec<f64>,
+    apv: Vec<f64>,
+    sn: Vec<f64>,
+    /// Per modal coordinate: `w_k` ([`Reduced::grad_hess`]).
+    wv: Vec<f64>,
+    /// Suffix sums `A_k`, `A'_k`, `n + 1` entries.
+    asuf: Vec<f64>,
+    psuf: Vec<f64>,
 }
 
 /// Pose data of one sample at its joint angles: positions, Jacobians with
@@ -146,6 +161,9 @@ impl Reduced {
             base: [0.0; 2],
             length: 0.0,
             force_scale: 0.0,
+            zc: Vec::new(),
+            ze: Vec::new(),
+            ze_joint: Vec::new(),
         }
     }
 
@@ -204,6 +222,18 @@ impl Reduced {
             qoff += m;
         }
         let qidx = (0..model.ndof).filter(|&k| !model.is_joint(k)).collect();
+        let mut zc = vec![0.0; model.ndof];
+        let mut ze = vec![0; model.ndof];
+        let mut ze_joint = vec![false; model.ndof];
+        for (k, l) in links.iter().enumerate() {
+            zc[l.off] = 1.0;
+            ze[l.off] = k;
+            ze_joint[l.off] = true;
+            for a in 0..l.m {
+                zc[l.off + 1 + a] = l.tau[a];
+                ze[l.off + 1 + a] = k + 1;
+            }
+        }
         Self {
             n: model.n,
             ndof: model.ndof,
@@ -214,6 +244,9 @@ impl Reduced {
             base: model.base,
             length: model.total_length(),
             force_scale: model.characteristic_energy() / model.total_length(),
+            zc,
+            ze,
+            ze_joint,
         }
     }
 
@@ -224,9 +257,13 @@ impl Reduced {
             hess: vec![0.0; nd * nd],
             chol: vec![0.0; self.nq * self.nq],
             rhs: vec![0.0; self.nq],
-            cidx: Vec::with_capacity(nd),
-            ccoef: Vec::with_capacity(nd),
             dth: vec![0.0; self.n],
+            av: vec![0.0; self.n],
+            apv: vec![0.0; self.n],
+            sn: vec![0.0; self.n],
+            wv: vec![0.0; self.nq],
+            asuf: vec![0.0; self.n + 1],
+            psuf: vec![0.0; self.n + 1],
         }
     }
 
@@ -248,21 +285,32 @@ impl Reduced {
 
     /// Gradient (and, if `with_hess`, Hessian into `sc.hess`, row-major) of
     /// the potential `U` at `z` (module doc); gradient into `sc.grad`.
+    ///
+    /// The coefficient of coordinate `i` in `theta_k` is the same `c_i` (1
+    /// for a joint angle, `psi_p` for a modal coordinate) in every link `k`
+    /// from its entry link `e(i)` on (`e(alpha_k) = k`, `e(q_k) = k + 1`),
+    /// so the chain sums collapse into suffix sums of the links' `a_k` and
+    /// `a'_k`, `A_k = sum_{j >= k} a_j`, `A'_k = sum_{j >= k} a'_j`:
+    ///
+    /// ```text
+    /// g sum_k a'_k c_k,i          = g c_i A'_{e(i)}
+    /// -g sum_k a_k c_k,i c_k,j     = -g c_i c_j A_{max(e(i), e(j))}
+    /// ```
+    ///
+    /// (`e` is non-decreasing along `z`, so for `i <= j` the max is `e(j)`):
+    /// one pass over the lower triangle instead of a `|c_k|^2` update per
+    /// link. The own-link terms `c_k w_k^T E_k` and `-sin(theta_k) Gs_k`
+    /// are added on the rows of link `k`'s modes, then the lower triangle
+    /// is mirrored.
     pub fn grad_hess(&self, z: &[f64], sc: &mut Scratch, with_hess: bool) {
         let nd = self.ndof;
-        sc.grad.iter_mut().for_each(|v| *v = 0.0);
-        if with_hess {
-            sc.hess.iter_mut().for_each(|v| *v = 0.0);
-        }
-        sc.cidx.clear();
-        sc.ccoef.clear();
+        let n = self.n;
         let g = self.g;
         let mut theta = 0.0;
-        for l in &self.links {
+        // forward: theta_k, a_k, a'_k, the own-mode gradient and w_k
+        for (k, l) in self.links.iter().enumerate() {
             let m = l.m;
             theta += z[l.off];
-            sc.cidx.push(l.off);
-            sc.ccoef.push(1.0);
             let q = &z[l.off + 1..l.off + 1 + m];
             let mut gq = [0.0; MM];
             let (mut sx, mut sy) = (l.s0, 0.0);
@@ -274,44 +322,67 @@ impl Reduced {
                 gq[a] = t;
                 sx -= 0.5 * t * q[a];
                 sy += l.b[a] * q[a];
-                let k = l.off + 1 + a;
-                sc.grad[k] += l.k[a] * q[a];
-                if with_hess {
-                    sc.hess[k * nd + k] += l.k[a];
-                }
             }
             let (s, c) = theta.sin_cos();
-            let aval = s * sx + c * sy;
-            let ap = c * sx - s * sy;
-            for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
-                sc.grad[i] += g * ap * ci;
-            }
+            sc.av[k] = s * sx + c * sy;
+            sc.apv[k] = c * sx - s * sy;
+            sc.sn[k] = s;
             for a in 0..m {
-                sc.grad[l.off + 1 + a] += g * (-s * gq[a] + c * l.b[a]);
-            }
-            if with_hess {
-                for (&i, &ci) in sc.cidx.iter().zip(&sc.ccoef) {
-                    for (&j, &cj) in sc.cidx.iter().zip(&sc.ccoef) {
-                        sc.hess[i * nd + j] -= g * aval * ci * cj;
-                    }
-                    for a in 0..m {
-                        let w = -c * gq[a] - s * l.b[a];
-                        let k = l.off + 1 + a;
-                        sc.hess[i * nd + k] += g * w * ci;
-                        sc.hess[k * nd + i] += g * w * ci;
-                    }
-                }
-                for a in 0..m {
-                    for cc in 0..m {
-                        let (ka, kc) = (l.off + 1 + a, l.off + 1 + cc);
-                        sc.hess[ka * nd + kc] -= g * s * l.gs[a * MM + cc];
-                    }
-                }
-            }
-            for a in 0..m {
+                sc.grad[l.off + 1 + a] = l.k[a] * q[a] + g * (-s * gq[a] + c * l.b[a]);
+                sc.wv[l.qoff + a] = -c * gq[a] - s * l.b[a];
                 theta += l.tau[a] * q[a];
-                sc.cidx.push(l.off + 1 + a);
-                sc.ccoef.push(l.tau[a]);
+            }
+        }
+        // suffix sums A_k, A'_k (A_n = A'_n = 0)
+        sc.asuf[n] = 0.0;
+        sc.psuf[n] = 0.0;
+        for k in (0..n).rev() {
+            sc.asuf[k] = sc.asuf[k + 1] + sc.av[k];
+            sc.psuf[k] = sc.psuf[k + 1] + sc.apv[k];
+        }
+        for (i, (&ci, &ei)) in self.zc.iter().zip(&self.ze).enumerate() {
+            let t = g * ci * sc.psuf[ei];
+            if self.ze_joint[i] {
+                sc.grad[i] = t;
+            } else {
+                sc.grad[i] += t;
+            }
+        }
+        if !with_hess {
+            return;
+        }
+        let hess = &mut sc.hess[..nd * nd];
+        // lower triangle of -g c_i c_j A_{e(j)}
+        for (j, row) in hess.chunks_exact_mut(nd).enumerate() {
+            let f = -g * self.zc[j] * sc.asuf[self.ze[j]];
+            for (h, &ci) in row[..=j].iter_mut().zip(&self.zc) {
+                *h = f * ci;
+            }
+        }
+        // own-link terms on the rows of link k's modes: g w_ka c_i for the
+        // coordinates i <= alpha_k (those in c_k), -g sin(theta_k) Gs_k on
+        // the own block (lower half), K on the diagonal
+        for (k, l) in self.links.iter().enumerate() {
+            let s = sc.sn[k];
+            for a in 0..l.m {
+                let ka = l.off + 1 + a;
+                let row = &mut hess[ka * nd..ka * nd + ka + 1];
+                let gw = g * sc.wv[l.qoff + a];
+                for (h, &ci) in row[..=l.off].iter_mut().zip(&self.zc) {
+                    *h += gw * ci;
+                }
+                for cc in 0..=a {
+                    row[l.off + 1 + cc] -= g * s * l.gs[a * MM + cc];
+                }
+                row[ka] += l.k[a];
+            }
+        }
+        // the upper half from the lower
+        for r in 0..nd {
+            let (top, bottom) = hess.split_at_mut((r + 1) * nd);
+            let upper = &mut top[r * nd + r + 1..];
+            for (u, row) in upper.iter_mut().zip(bottom.chunks_exact(nd)) {
+                *u = row[r];
             }
         }
     }
@@ -804,6 +875,93 @@ mod tests {
                     );
                     assert_eq!(hp[(a, b)], sc.hess[a * m.ndof + b]);
                 }
+            }
+        }
+    }
+
+    /// The chain sums of the module doc as written, link by link over the
+    /// coordinates of `theta_k` (`O(n N^2)`): the reference of
+    /// [`Reduced::grad_hess`]'s suffix-sum form.
+    fn chain_sum_grad_hess(r: &Reduced, z: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let nd = r.ndof;
+        let (mut grad, mut hess) = (vec![0.0; nd], vec![0.0; nd * nd]);
+        let mut cs: Vec<(usize, f64)> = Vec::new();
+        let mut theta = 0.0;
+        for l in &r.links {
+            theta += z[l.off];
+            cs.push((l.off, 1.0));
+            let q = &z[l.off + 1..l.off + 1 + l.m];
+            let mut gq = [0.0; MM];
+            let (mut sx, mut sy) = (l.s0, 0.0);
+            for a in 0..l.m {
+                gq[a] = (0..l.m).map(|c| l.gs[a * MM + c] * q[c]).sum();
+                sx -= 0.5 * gq[a] * q[a];
+                sy += l.b[a] * q[a];
+            }
+            let (s, c) = theta.sin_cos();
+            let (av, ap) = (s * sx + c * sy, c * sx - s * sy);
+            for &(i, ci) in &cs {
+                grad[i] += r.g * ap * ci;
+                for &(j, cj) in &cs {
+                    hess[i * nd + j] -= r.g * av * ci * cj;
+                }
+                for a in 0..l.m {
+                    let k = l.off + 1 + a;
+                    let w = -c * gq[a] - s * l.b[a];
+                    hess[i * nd + k] += r.g * w * ci;
+                    hess[k * nd + i] += r.g * w * ci;
+                }
+            }
+            for a in 0..l.m {
+                let k = l.off + 1 + a;
+                grad[k] += l.k[a] * q[a] + r.g * (-s * gq[a] + c * l.b[a]);
+                hess[k * nd + k] += l.k[a];
+                for cc in 0..l.m {
+                    hess[k * nd + l.off + 1 + cc] -= r.g * s * l.gs[a * MM + cc];
+                }
+            }
+            for a in 0..l.m {
+                theta += l.tau[a] * q[a];
+                cs.push((l.off + 1 + a, l.tau[a]));
+            }
+        }
+        (grad, hess)
+    }
+
+    /// The suffix-sum gradient and Hessian equal the chain sums to
+    /// round-off on every kinematics at spread-out states (the joint
+    /// angles over +-2 rad, the modal coordinates up to 0.3), and the
+    /// gradient alone (`with_hess = false`) is the same.
+    #[test]
+    fn suffix_sum_grad_hess_matches_the_chain_sums() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let mut sc = r.scratch();
+            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+            let mut next = || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            for _ in 0..20 {
+                let z: Vec<f64> = (0..m.ndof)
+                    .map(|k| if m.is_joint(k) { 2.0 } else { 0.3 } * next())
+                    .collect();
+                let (g0, h0) = chain_sum_grad_hess(&r, &z);
+                r.grad_hess(&z, &mut sc, true);
+                let gs = g0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                let hs = h0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                for k in 0..m.ndof {
+                    assert!((g0[k] - sc.grad[k]).abs() <= 1e-12 * gs, "{kin} grad {k}");
+                }
+                for (k, (a, b)) in h0.iter().zip(&sc.hess).enumerate() {
+                    assert!((a - b).abs() <= 1e-12 * hs, "{kin} hess {k}: {a} vs {b}");
+                }
+                let full = sc.grad.clone();
+                r.grad_hess(&z, &mut sc, false);
+                assert_eq!(full, sc.grad, "{kin}");
             }
         }
     }
