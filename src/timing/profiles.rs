@@ -764,10 +764,10 @@ fn freq_range(c: &Constraints, f: &dyn Fn(f64) -> f64, what: &str) -> Result<(f6
 /// between close modes covers both for less time than a cascade); ZVD
 /// stages covering the first frequency's range along the path.
 ///
-/// Selection ([`selection_order`]): residual first, time second. Among the
-/// candidates that reach the residual target [`RESIDUAL_TARGET`], the
-/// shortest whose law, re-checked, keeps within the budget; else the
-/// shortest that does within twice the budget, reported [`Status::OverBudget`] with the ratio
+/// Selection ([`selection_order`], [`pick_shortest`]): residual first,
+/// time second. Among the candidates that reach the residual target
+/// [`RESIDUAL_TARGET`], the one whose law, re-checked, is the shortest
+/// within twice the budget, reported [`Status::OverBudget`] with the ratio
 /// where it takes more than `budget`; if none does, the best score within
 /// twice the budget; if no span fits even that, the shortest. The shaped
 /// law is re-checked against every
@@ -856,57 +856,36 @@ pub fn shaped_with(
         order.truncate(MAX_TRIED_WITH_EXTRA);
     }
     let mut solves = solves0;
-    let mut best: Option<usize> = None;
-    let mut tried = 0;
-    let mut done: Vec<usize> = Vec::new();
     let mut results: Vec<Option<Shaped>> = (0..candidates.len()).map(|_| None).collect();
     // candidates the local slow-downs could not hold, and why
     let mut failed: Vec<(usize, String)> = Vec::new();
-    let mut stopped = false;
-    for &(k, extra) in &order {
-        if !done.contains(&k) {
-            if best.is_some() && tried >= MAX_TRIED {
-                break;
+    let reaching = |k: usize| scores[k] <= target;
+    let pick = pick_shortest(
+        &order,
+        &spans,
+        &reaching,
+        t_opt,
+        &mut |k| match shape_within_limits(
+            c,
+            &opt,
+            gamma0,
+            &candidates[k],
+            p,
+            &mut solves,
+            WINDOW_ROWS,
+        ) {
+            Ok(r) => {
+                let d = r.law.duration();
+                results[k] = Some(r);
+                Some(d)
             }
-            if best.is_none() && failed.len() >= MAX_FAILED {
-                // the shortest candidates all broke a limit the local
-                // slow-downs could not hold: the longer ones average the
-                // same base law over more of the path
-                stopped = true;
-                break;
+            Err(why) => {
+                failed.push((k, why));
+                None
             }
-            done.push(k);
-            tried += 1;
-            results[k] = match shape_within_limits(
-                c,
-                &opt,
-                gamma0,
-                &candidates[k],
-                p,
-                &mut solves,
-                WINDOW_ROWS,
-            ) {
-                Ok(r) => Some(r),
-                Err(why) => {
-                    failed.push((k, why));
-                    None
-                }
-            };
-        }
-        let Some(r) = results[k].as_ref() else {
-            continue;
-        };
-        let within = r.law.duration() <= (1.0 + extra) * t_opt * (1.0 + 1e-12);
-        let shorter = best
-            .and_then(|b| results[b].as_ref())
-            .is_none_or(|b| r.law.duration() < b.law.duration());
-        if within || shorter {
-            best = Some(k);
-        }
-        if within {
-            break;
-        }
-    }
+        },
+    );
+    let (best, tried, stopped) = (pick.best, pick.tried, pick.stopped);
     let describe = |k: usize| {
         let sh = &candidates[k];
         format!(
@@ -1018,7 +997,7 @@ pub fn shaped_with(
 /// shortest come first; a longer span averages the same base law over more
 /// of the path, so where the first few all leave a limit broken the rest
 /// would too (the optimal law is returned, its notes say which limit).
-const MAX_FAILED: usize = super::shaper::BUDGET_TRIES;
+const MAX_FAILED: usize = 6;
 
 /// Most candidates [`shaped_with`] re-checks with its extra stage.
 const MAX_TRIED_WITH_EXTRA: usize = 4;
@@ -1029,7 +1008,101 @@ const MAX_TRIED_WITH_EXTRA: usize = 4;
 /// push every candidate past the cap of [`selection_order`] the order would
 /// otherwise be run to its end, a re-check for each of up to a few hundred
 /// candidates.
-const MAX_TRIED: usize = 2 * super::shaper::BUDGET_TRIES;
+const MAX_TRIED: usize = 2 * MAX_FAILED;
+
+/// Least share of the optimal time a further re-check of
+/// [`pick_shortest`] must be able to save (its lower bound `t_opt + span`
+/// that far below the shortest law found): 0.5 %. Candidates of equal or
+/// nearly equal span (a ZVD and an EI at one frequency, EIs at close design
+/// frequencies) take the same local slow-downs and give laws within
+/// 0.01 % of each other, each re-check costing a solve per slow-down:
+/// without it, generated seed 1 problems 0-39 took 65 solves instead of
+/// 51 for durations within 0.01 %.
+const MIN_GAIN: f64 = 0.005;
+
+/// What [`pick_shortest`] kept.
+#[derive(Debug, Clone, PartialEq)]
+struct Pick {
+    /// The candidate whose law is kept, if any law held.
+    best: Option<usize>,
+    /// Candidates re-checked.
+    tried: usize,
+    /// Whether it stopped after [`MAX_FAILED`] re-checks in a row held
+    /// no law, the rest of the order untried.
+    stopped: bool,
+}
+
+/// The candidate of `order` ([`selection_order`]: `(k, allowed extra
+/// time)`) whose law `eval(k)` (its duration in s, `None` where it could
+/// not be made to meet the limits) is kept: among the candidates
+/// `reaching` the residual target, the shortest law within its allowance
+/// `(1 + allowed) t_opt`; else the first other one within its allowance
+/// (the order's entries past the reaching ones are by score); else the
+/// shortest law that held at all. `spans[k]` (s) bounds candidate `k`'s law
+/// from below (`t_opt + spans[k]`: the base law is the optimal one or
+/// slower), so the reaching entries, shortest span first, are re-checked
+/// only while that bound is [`MIN_GAIN`] of `t_opt` below the shortest
+/// law found. Each candidate is
+/// re-checked once; the search stops after [`MAX_FAILED`] re-checks while
+/// none held, and after [`MAX_TRIED`] once one did.
+fn pick_shortest(
+    order: &[(usize, f64)],
+    spans: &[f64],
+    reaching: &dyn Fn(usize) -> bool,
+    t_opt: f64,
+    eval: &mut dyn FnMut(usize) -> Option<f64>,
+) -> Pick {
+    let mut seen: Vec<(usize, Option<f64>)> = Vec::new();
+    // (candidate, duration): the best within its allowance, the shortest
+    let mut within: Option<(usize, f64)> = None;
+    let mut shortest: Option<(usize, f64)> = None;
+    let (mut tried, mut failed, mut stopped) = (0, 0, false);
+    for &(k, allowed) in order {
+        if let Some((b, d)) = within {
+            // a shorter reaching law is all that can replace a reaching one
+            if !(reaching(b) && reaching(k)) || t_opt * (1.0 + MIN_GAIN) + spans[k] >= d {
+                break;
+            }
+        }
+        let d = match seen.iter().find(|e| e.0 == k) {
+            Some(e) => e.1,
+            None => {
+                if shortest.is_some() && tried >= MAX_TRIED {
+                    break;
+                }
+                if shortest.is_none() && failed >= MAX_FAILED {
+                    // the shortest candidates all broke a limit the local
+                    // slow-downs could not hold: the longer ones average the
+                    // same base law over more of the path
+                    stopped = true;
+                    break;
+                }
+                tried += 1;
+                let d = eval(k);
+                failed += usize::from(d.is_none());
+                seen.push((k, d));
+                d
+            }
+        };
+        let Some(d) = d else {
+            continue;
+        };
+        if shortest.is_none_or(|s| d < s.1) {
+            shortest = Some((k, d));
+        }
+        if d <= (1.0 + allowed) * t_opt * (1.0 + 1e-12) && within.is_none_or(|w| d < w.1) {
+            within = Some((k, d));
+            if !reaching(k) {
+                break;
+            }
+        }
+    }
+    Pick {
+        best: within.or(shortest).map(|b| b.0),
+        tried,
+        stopped,
+    }
+}
 
 /// Number of design frequencies of the single-stage candidates of
 /// [`shaper_candidates`].
@@ -1672,5 +1745,78 @@ mod local_slowdown_tests {
         let worst = u.constraints.iter().map(|u| u.ratio).fold(0.0, f64::max);
         let most = e.iter().map(|u| u.ratio).fold(0.0, f64::max);
         assert_eq!(most, worst);
+    }
+}
+
+#[cfg(test)]
+mod pick_tests {
+    use super::*;
+
+    /// `pick_shortest` over `selection_order(spans, scores)` at `t_opt` 10 s,
+    /// budget 15 %, target 0.1, the laws' durations `laws[k]` (`None`: the
+    /// limits not held); the pick and the candidates re-checked, in order.
+    fn pick(spans: &[f64], scores: &[f64], laws: &[Option<f64>]) -> (Pick, Vec<usize>) {
+        let order = selection_order(spans, scores, 10.0, 0.15, 0.1);
+        let mut asked = Vec::new();
+        let p = pick_shortest(&order, spans, &|k| scores[k] <= 0.1, 10.0, &mut |k| {
+            asked.push(k);
+            laws[k]
+        });
+        (p, asked)
+    }
+
+    #[test]
+    fn the_shortest_law_reaching_the_target_is_kept() {
+        // 0 (span 1.0) is slowed to 11.45 s, within the budget (11.5 s);
+        // 1 (span 1.2) holds unslowed, 11.2 s: the shorter law. 2 and 3
+        // cannot beat it (at least 10 + span), 4 does not reach the target
+        let spans = [1.0, 1.2, 1.3, 2.0, 0.2];
+        let scores = [0.09, 0.08, 0.05, 0.01, 0.5];
+        let laws = [Some(11.45), Some(11.2), Some(11.3), Some(12.0), Some(10.2)];
+        let (p, asked) = pick(&spans, &scores, &laws);
+        assert_eq!(p.best, Some(1));
+        assert_eq!(asked, vec![0, 1]);
+        assert!(!p.stopped);
+        // over the budget: 0 slowed to 12.0 s (within the 30 % cap), 3
+        // (span 1.6, past the budget's 1.5 s) to 11.8 s, kept, over budget
+        let spans = [1.0, 2.5, 2.2, 1.6];
+        let scores = [0.09; 4];
+        let laws = [Some(12.0), Some(12.5), Some(12.2), Some(11.8)];
+        let (p, asked) = pick(&spans, &scores, &laws);
+        assert_eq!(p.best, Some(3));
+        assert_eq!(asked, vec![0, 3]);
+        // none reaching holds: the best score within the cap that does
+        let spans = [1.0, 1.2, 0.5, 0.8];
+        let scores = [0.09, 0.08, 0.3, 0.2];
+        let laws = [None, None, Some(10.5), Some(10.8)];
+        let (p, asked) = pick(&spans, &scores, &laws);
+        assert_eq!(p.best, Some(3));
+        assert_eq!(asked, vec![0, 1, 3]);
+    }
+
+    #[test]
+    fn the_search_stops_after_six_candidates_none_of_which_holds() {
+        let spans: Vec<f64> = (0..20).map(|k| 0.5 + 0.05 * k as f64).collect();
+        let scores = vec![0.05; 20];
+        let (p, asked) = pick(&spans, &scores, &[None; 20]);
+        assert_eq!(p.best, None);
+        assert!(p.stopped);
+        assert_eq!(p.tried, MAX_FAILED);
+        assert_eq!(asked, (0..MAX_FAILED).collect::<Vec<_>>());
+        // the sixth holds unslowed (10 s + its span 0.75 s): kept, nothing
+        // stopped, no longer span re-checked
+        let mut laws = [None; 20];
+        laws[MAX_FAILED - 1] = Some(10.75);
+        let (p, asked) = pick(&spans, &scores, &laws);
+        assert_eq!(p.best, Some(MAX_FAILED - 1));
+        assert!(!p.stopped);
+        assert_eq!(asked.len(), MAX_FAILED);
+        // every law over the cap, each shorter than the last: at most
+        // MAX_TRIED re-checked, the shortest of them kept
+        let laws: Vec<Option<f64>> = (0..20).map(|k| Some(20.0 - 0.1 * k as f64)).collect();
+        let (p, asked) = pick(&spans, &scores, &laws);
+        assert_eq!(p.tried, MAX_TRIED);
+        assert_eq!(p.best, Some(MAX_TRIED - 1));
+        assert_eq!(asked.len(), MAX_TRIED);
     }
 }

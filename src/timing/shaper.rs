@@ -242,10 +242,6 @@ impl Shaper {
 /// tracking lag, the tip error's creep to rest).
 pub const RESIDUAL_TARGET: f64 = 0.1;
 
-/// Candidates reaching the target within the budget that [`selection_order`]
-/// tries at the budget before it allows the cap.
-pub const BUDGET_TRIES: usize = 6;
-
 /// Order in which `shaped` tries candidate shapers, each with the largest
 /// relative extra time (over the optimal law) it may take once re-checked
 /// against the limits. `spans[k]` (s) and `scores[k]` (worst residual
@@ -254,18 +250,18 @@ pub const BUDGET_TRIES: usize = 6;
 /// 15 %), `target` the residual ratio aimed for ([`RESIDUAL_TARGET`]).
 /// Residual suppression first, time second:
 ///
-/// 1. the [`BUDGET_TRIES`] shortest candidates reaching `target` whose
-///    spans fit the budget, each allowed `budget` once re-checked (a
-///    re-check that slows the base law down may push one over it, and a
-///    longer one slowed less may not);
-/// 2. the shortest candidate reaching `target` within the hard cap of
-///    `2 budget` (ties: the better score); the law is reported over budget
-///    where it takes more than `budget`;
-/// 3. else (or where those fail the limits) the best score within the cap
-///    (ties: the shorter);
-/// 4. if no candidate's span fits the cap, the shortest alone.
+/// 1. every candidate reaching `target` within the hard cap of
+///    `2 budget`, shortest span first (ties: the better score): of these
+///    the shortest law once re-checked is kept (a re-check that slows the
+///    base law down may make a shorter span the longer law), and the law
+///    is reported over budget where it takes more than `budget`;
+/// 2. then every candidate within the cap, best score first (ties: the
+///    shorter), the first whose law keeps within the cap kept;
+/// 3. if no candidate's span fits the cap, the shortest alone.
 ///
-/// Entries of 2 and 3 may take up to the cap.
+/// Entries of 1 and 2 may take up to the cap. The law a shaped candidate
+/// gives lasts at least `t_opt + span` (its base law is the optimal one or
+/// slower), so entries of 1 past the shortest law found need no re-check.
 pub fn selection_order(
     spans: &[f64],
     scores: &[f64],
@@ -293,13 +289,10 @@ pub fn selection_order(
     reaching.sort_by(by_span);
     let mut within_cap: Vec<usize> = all.clone().filter(|&k| fits(k)).collect();
     within_cap.sort_by(by_score);
-    let in_budget = reaching
+    let mut out: Vec<(usize, f64)> = reaching
         .iter()
-        .filter(|&&k| t_opt + spans[k] <= (1.0 + budget) * t_opt)
-        .take(BUDGET_TRIES)
-        .map(|&k| (k, budget));
-    let mut out: Vec<(usize, f64)> = in_budget
-        .chain(reaching.iter().chain(&within_cap).map(|&k| (k, cap)))
+        .chain(&within_cap)
+        .map(|&k| (k, cap))
         .collect();
     if out.is_empty()
         && let Some(k) = all.min_by(by_span)
@@ -445,20 +438,14 @@ mod tests {
         let t_opt = 10.0;
         // budget 15 % = 1.5 s, cap 30 % = 3 s
         let spans = [0.5, 1.0, 1.4, 2.0, 2.5, 4.0];
-        // the shortest reaching 0.1 first, though better ones fit
         let scores = [0.3, 0.09, 0.05, 0.01, 0.02, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
-        // within the budget first (spans 1.0 and 1.4 fit 1.5 s), at the budget
-        assert_eq!(&o[..2], &[(1, 0.15), (2, 0.15)]);
-        assert_eq!(&o[2..6], &[(1, 0.3), (2, 0.3), (3, 0.3), (4, 0.3)]);
+        // every one reaching 0.1 within the cap, shortest span first, though
+        // better ones fit; then all within the cap by score
+        assert_eq!(&o[..4], &[(1, 0.3), (2, 0.3), (3, 0.3), (4, 0.3)]);
+        assert_eq!(&o[4..], &[(3, 0.3), (4, 0.3), (2, 0.3), (1, 0.3), (0, 0.3)]);
         assert!(o.iter().all(|&(k, _)| k != 5), "over the cap: {o:?}");
-        // at most BUDGET_TRIES of them
-        let many = vec![0.1; 20];
-        let low = vec![0.01; 20];
-        let o = selection_order(&many, &low, t_opt, 0.15, 0.1);
-        assert_eq!(o.iter().filter(|p| p.1 == 0.15).count(), BUDGET_TRIES);
-        // none within budget does: the shortest that does, within the cap,
-        // then the best score within the cap
+        // none within budget does: the same
         let scores = [0.3, 0.2, 0.15, 0.08, 0.05, 0.0];
         let o = selection_order(&spans, &scores, t_opt, 0.15, 0.1);
         assert_eq!(&o[..3], &[(3, 0.3), (4, 0.3), (4, 0.3)]);
