@@ -16,10 +16,11 @@ const BENDS: &str = "x,y\n32,4.5\n29.89508,4.48066\n29.81085,4.51382\n28.18417,4
 
 /// The local slow-downs of each shaper candidate measure a force row's
 /// excess above its static load and slow every place a row breaks in the
-/// same round (timing::profiles::shape_within_limits): 6 candidates, 39
-/// solves, the first law kept at 1.19 of the optimal time (before: every
-/// candidate ran out of rounds on cylinder 1's force, 24 candidates and
-/// 385 solves, 1.33).
+/// same round (timing::profiles::shape_within_limits): 12 candidates, 79
+/// solves, the shortest re-checked law kept at 1.18 of the optimal time
+/// (the first within the budget: 6 candidates, 39 solves, 1.19; before
+/// the excess above the static load: every candidate ran out of rounds on
+/// cylinder 1's force, 24 candidates and 385 solves, 1.33).
 #[test]
 fn small_bends_keep_the_shaped_law_to_a_bounded_number_of_solves() {
     let tmp = tempfile::tempdir().unwrap();
