@@ -34,21 +34,27 @@ fn creep_of(problem: &str, compression: bool, deflection: bool, profile: Profile
 }
 
 /// On the four-section boom the creep is mostly the oil columns' lost
-/// stroke: smaller with the term (measured 2.2 mm without, 1.2 mm with the
-/// planned chamber state's feed-forward, which the term switches on too;
-/// 0.26 mm with the steady-metering feed-forward alone, 6.8 / 1.1 mm with
-/// the joints-held three-hump EI, which stopped more abruptly; 6.6 / 3.3 mm
-/// with the 1.81 s ZVD of the 15 % budget, against 2.71 s for the EI2
-/// before). Measured without the dynamic deflection compensation, which
-/// takes most of the lost stroke away by itself (0.87 mm without the term,
-/// 0.2 mm with, measured before; with both the ZVD leaves 0.6 mm).
+/// stroke: smaller with the term (measured 1.8 mm without, 1.5 mm with
+/// the planned chamber state's feed-forward, which the term switches on
+/// too, on the EI3 1.087 Hz the shortest re-checked law takes; 2.2 / 1.3
+/// mm on the EI 0.564 Hz kept before; 0.26 mm with the steady-metering
+/// feed-forward alone, 6.8 / 1.1 mm with the joints-held three-hump EI,
+/// which stopped more abruptly; 6.6 / 3.3 mm with the 1.81 s ZVD of the
+/// 15 % budget, against 2.71 s for the EI2 before). The `optimal` law,
+/// whose planned load changes most abruptly at the stop, 7.4 / 2.2 mm.
+/// Measured without the dynamic deflection compensation, which takes most
+/// of the lost stroke away by itself (0.87 mm without the term, 0.2 mm
+/// with, measured before; with both the ZVD leaves 0.6 mm).
 #[test]
 fn compression_feedforward_removes_the_creep_of_the_28m_boom() {
     let off = creep_m("pump-28m4", false, false);
     let on = creep_m("pump-28m4", true, false);
     assert!(off > 0.0015, "without the term the tip creeps ({off} m)");
     assert!(on < 0.004, "with it the creep is small ({on} m)");
-    assert!(1.5 * on < off, "{on} m vs {off} m");
+    assert!(1.1 * on < off, "{on} m vs {off} m");
+    let off = creep_of("pump-28m4", false, false, Profile::Optimal);
+    let on = creep_of("pump-28m4", true, false, Profile::Optimal);
+    assert!(2.0 * on < off, "optimal: {on} m vs {off} m");
 }
 
 /// The target of every five-section problem: creep at most 5 mm (measured
