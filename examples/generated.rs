@@ -10,7 +10,10 @@
 //! every holding ratio within `limits.force_margin` at the planned poses);
 //! the infeasible ones must be refused. With `--solve`, the certified ones
 //! also run the whole pipeline (`pipeline::solve`, no files) and the RMS
-//! tip error is reported against 0.1 % of the reach. Prints the success
+//! tip error is reported against 0.1 % of the reach, and each solve's
+//! time-law profile, status, duration over the time-optimal one and
+//! residual ringing (summed up: how many within 15 %, the mean ratio, the
+//! mean and largest ringing). Prints the success
 //! rate, worst static tip error, worst ratio, mean and max planner time,
 //! and the failures with their seeds. With `--write DIR`, each problem is
 //! also written as a problem folder `DIR/gen-<i>` (boom.toml, path.csv) for
@@ -88,6 +91,8 @@ fn main() {
     // motion durations (s) and the farthest a simulated joint went past the
     // range the planner keeps (rad, problem, joint)
     let mut durations: Vec<f64> = Vec::new();
+    // (duration over the time-optimal one, residual ringing in m) per solve
+    let mut timing: Vec<(f64, f64)> = Vec::new();
     let mut worst_past = (f64::NEG_INFINITY, 0, 0);
     // digitised: (duration over the clean path's, RMS to the clean path
     // over its bar, conditioned path's largest deviation m)
@@ -215,6 +220,12 @@ fn main() {
                                 p.seed
                             );
                             durations.push(o.duration_s);
+                            let t = &o.report.timing;
+                            println!(
+                                "  timing {} {:?}, {:.3} x the time-optimal law, ringing {:.4} m",
+                                t.profile, t.status, t.ratio_to_optimal, o.residual.ringing_m
+                            );
+                            timing.push((t.ratio_to_optimal, o.residual.ringing_m));
                             let (past, j) = past_kept_range(&p.spec, &o.sim_table);
                             if past > worst_past.0 {
                                 worst_past = (past, i, j);
@@ -279,6 +290,15 @@ fn main() {
             1e3 * worst_past.0,
             worst_past.1,
             worst_past.2 + 1
+        );
+        let n = timing.len().max(1) as f64;
+        println!(
+            "timing: {} of {} within 15 % of the time-optimal law, mean {:.3} x; ringing mean {:.4} m, max {:.4} m",
+            timing.iter().filter(|r| r.0 <= 1.15 + 1e-12).count(),
+            timing.len(),
+            timing.iter().map(|r| r.0).sum::<f64>() / n,
+            timing.iter().map(|r| r.1).sum::<f64>() / n,
+            timing.iter().map(|r| r.1).fold(0.0, f64::max)
         );
         if noisy {
             let within = ratios.iter().filter(|r| r.1 <= 1.2 && r.2 <= 1.0).count();
