@@ -258,7 +258,14 @@ fn main() {
             Expect::Uncertified(why) => {
                 uncert += 1;
                 if std::env::var_os("GEN_VERBOSE").is_some() {
-                    println!("uncertified problem {i} ({}): {why}", p.kind.name());
+                    let got = match &res {
+                        Ok(_) => "planned".to_string(),
+                        Err(e) => format!("{e}"),
+                    };
+                    println!(
+                        "uncertified problem {i} ({}): {why}; planner: {got}",
+                        p.kind.name()
+                    );
                 }
                 if res.is_ok() {
                     unc_planned += 1;
