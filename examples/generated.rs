@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! cargo run --release --example generated -- [N] [SEED] [--solve] [--heavy] [--digitised]
-//!     [--write DIR] [--pilot-ratio K] [--pilot-damping S] [--only I,J,...]
+//!     [--write DIR] [--pilot-ratio K] [--pilot-damping S] [--opening-band B]
+//!     [--only I,J,...]
 //! ```
 //!
 //! N problems (default 200) of seed SEED (default 1): each certified
@@ -17,9 +18,10 @@
 //! rate, worst static tip error, worst ratio, mean and max planner time,
 //! and the failures with their seeds. With `--write DIR`, each problem is
 //! also written as a problem folder `DIR/gen-<i>` (boom.toml, path.csv) for
-//! `boomplan solve` or `boomplan check`. `--pilot-ratio K` and
-//! `--pilot-damping S` set every counterbalance valve's `pilot_ratio` and
-//! `pilot_damping_s` (interface.md) before anything is planned or written.
+//! `boomplan solve` or `boomplan check`. `--pilot-ratio K`,
+//! `--pilot-damping S` and `--opening-band B` set every counterbalance
+//! valve's `pilot_ratio`, `pilot_damping_s` and `opening_band`
+//! (interface.md, README) before anything is planned or written.
 //! With `--heavy`, the problems are [`heavy_problem`]'s: the same booms and
 //! paths with the loads near the cylinders' limits (the path's bottleneck
 //! holding ratio 0.70-0.84). With `--digitised`, each problem's
@@ -54,6 +56,7 @@ fn main() {
             .map(|v| v.parse().expect("a number after the flag"))
     };
     let (pilot_ratio, pilot_damping) = (value_of("--pilot-ratio"), value_of("--pilot-damping"));
+    let opening_band = value_of("--opening-band");
     let only: Option<Vec<usize>> = args
         .iter()
         .position(|a| a == "--only")
@@ -71,7 +74,11 @@ fn main() {
                 .map(|j| {
                     !matches!(
                         args[j].as_str(),
-                        "--write" | "--pilot-ratio" | "--pilot-damping" | "--only"
+                        "--write"
+                            | "--pilot-ratio"
+                            | "--pilot-damping"
+                            | "--opening-band"
+                            | "--only"
                     )
                 })
                 .unwrap_or(true)
@@ -119,6 +126,7 @@ fn main() {
             if let Some(cb) = l.cylinder.as_mut().and_then(|c| c.counterbalance.as_mut()) {
                 cb.pilot_ratio = pilot_ratio.unwrap_or(cb.pilot_ratio);
                 cb.pilot_damping_s = pilot_damping.unwrap_or(cb.pilot_damping_s);
+                cb.opening_band = opening_band.unwrap_or(cb.opening_band);
             }
         }
         if let Some(root) = &write {

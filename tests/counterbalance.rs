@@ -1,5 +1,6 @@
 //! Overrunning loads metered by a counterbalance valve (model.md 7,
-//! interface.md `counterbalance = { setting_bar, pilot_ratio }`).
+//! interface.md `counterbalance = { setting_bar, pilot_ratio }`, README
+//! `pilot_damping_s`, `opening_band`).
 //!
 //! One rigid arm hanging below its joint, its cylinder above the arm
 //! (`A = (1.0, 0.8)` m, `B = (2.0, 0)` m: `y^2 = 5.64 - 4 cos(alpha) - 3.2
@@ -250,4 +251,31 @@ fn pilot_damping_stops_the_valve_chattering() {
         assert!(least > 2.9 && floor == 0.0, "{k}:1: least p_A {least} bar");
         assert!(err < 10.0, "{k}:1: joint error {err} mrad");
     }
+}
+
+/// The opening band sets the valve's flow gain on the pilot pressure,
+/// `k_pi / (b p_set)` per Pa (`counterbalance.opening_band`, `b`): the
+/// undamped 10:1 valve of [`pilot_damping_stops_the_valve_chattering`]
+/// chatters with the default 15 % band; with a band four times as wide
+/// (its loop gain a quarter) the same lowering meters without slamming:
+/// measured 7 swings and 17.3 kN peak-to-peak at 0.15, none and 10.1 kN at
+/// 0.6 (the valve then opens to 0.71 at most).
+#[test]
+fn a_wider_opening_band_lowers_the_valve_loop_gain() {
+    let valve = |b: f64| {
+        format!(
+            "counterbalance = {{ setting_bar = 250.0, pilot_ratio = 10.0, \
+             pilot_damping_s = 0.0, opening_band = {b} }}"
+        )
+    };
+    let (swings0, pp0, _) = chatter(&valve(0.15));
+    let (swings1, pp1, x1) = chatter(&valve(0.6));
+    eprintln!(
+        "undamped 10:1 valve lowering: band 0.15 {swings0} swings, {pp0:.2} kN; \
+         band 0.6 {swings1} swings, {pp1:.2} kN, largest opening {x1:.3}"
+    );
+    assert!(swings0 >= 5, "band 0.15: {swings0} swings");
+    assert_eq!(swings1, 0, "band 0.6: {swings1} swings");
+    assert!(pp1 < 0.7 * pp0, "force p-p {pp0} -> {pp1} kN");
+    assert!(x1 < 0.9, "band 0.6 opens to {x1}");
 }

@@ -85,7 +85,8 @@ pub struct CylinderSpec {
     pub counterbalance: Option<CounterbalanceSpec>,
 }
 
-/// `counterbalance = { setting_bar, pilot_ratio, pilot_damping_s }` of a
+/// `counterbalance = { setting_bar, pilot_ratio, pilot_damping_s,
+/// opening_band }` of a
 /// `[links.cylinder]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -101,6 +102,20 @@ pub struct CounterbalanceSpec {
     /// first order); 0 = no lag. Default [`DEFAULT_PILOT_DAMPING`].
     #[serde(default = "default_pilot_damping")]
     pub pilot_damping_s: f64,
+    /// Opening band (dimensionless, > 0): the rise of `p_out + k_pi
+    /// p_pilot` above the setting, as a fraction of the setting, over which
+    /// the valve goes from cracking to fully open (its pressure override).
+    /// Default [`DEFAULT_OPENING_BAND`].
+    #[serde(default = "default_opening_band")]
+    pub opening_band: f64,
+}
+
+/// Default `counterbalance.opening_band`: 15 % of the setting from
+/// cracking to full opening.
+pub const DEFAULT_OPENING_BAND: f64 = 0.15;
+
+fn default_opening_band() -> f64 {
+    DEFAULT_OPENING_BAND
 }
 
 /// s, default `counterbalance.pilot_damping_s` (docs/decisions.md).

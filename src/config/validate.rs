@@ -334,6 +334,7 @@ fn validate_cylinder(
         c.positive(&key("counterbalance.setting_bar"), cb.setting_bar)?;
         c.positive(&key("counterbalance.pilot_ratio"), cb.pilot_ratio)?;
         c.non_negative(&key("counterbalance.pilot_damping_s"), cb.pilot_damping_s)?;
+        c.positive(&key("counterbalance.opening_band"), cb.opening_band)?;
     }
     check_reach(c, link, cyl, who)
 }

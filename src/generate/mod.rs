@@ -377,6 +377,7 @@ fn size_bores(spec: &mut BoomSpec, rng: &mut Rng) -> crate::Result<()> {
             setting_bar: COUNTERBALANCE_FACTOR * p_hold * 1e-5,
             pilot_ratio: valves.uniform(3.0, 8.0),
             pilot_damping_s: crate::config::DEFAULT_PILOT_DAMPING,
+            opening_band: crate::config::DEFAULT_OPENING_BAND,
         });
         max_flow = max_flow.max(c.valve_flow_lpm);
     }

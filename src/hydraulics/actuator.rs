@@ -67,9 +67,10 @@ pub const END_STOP_DAMPING_RAMP: f64 = 1.0e-4;
 /// stops). Inside `[y_min, y_max]` this never applies.
 pub const MIN_VOLUME_FRACTION: f64 = 0.1;
 
-/// Fraction of the setting `p_set` over which a counterbalance valve goes
-/// from closed to fully open ([`Counterbalance::opening`]).
-pub const COUNTERBALANCE_OPENING_BAND: f64 = 0.15;
+/// Default fraction of the setting `p_set` over which a counterbalance
+/// valve goes from closed to fully open ([`Counterbalance::opening`]; the
+/// boom file's `counterbalance.opening_band`).
+pub const COUNTERBALANCE_OPENING_BAND: f64 = crate::config::DEFAULT_OPENING_BAND;
 
 /// Conductance of a fully open counterbalance valve as a multiple of the
 /// spool edge's `K_v`: sized so that, fully open, it takes a quarter of the
@@ -181,11 +182,15 @@ pub fn auxiliary_flows(p: &HydraulicParams, pa: f64, pb: f64) -> (f64, f64) {
 /// the valve, piloted by the other chamber's pressure. Its opening
 ///
 /// ```text
-/// s = (p_out + k_pi p_pilot - p_set) / (COUNTERBALANCE_OPENING_BAND p_set)
+/// s = (p_out + k_pi p_pilot - p_set) / (b p_set)
 /// x = S(clamp(s, 0, 1)),   S(s) = s^2 (3 - 2 s)      (C^1, x in [0, 1])
 /// ```
 ///
-/// (`p_out`, `p_pilot`, `p_set` in Pa, `k_pi` dimensionless) passes the
+/// (`p_out`, `p_pilot`, `p_set` in Pa, `k_pi` and the opening band `b`,
+/// `opening_band`, default [`COUNTERBALANCE_OPENING_BAND`], dimensionless:
+/// the valve's pressure override from cracking to full opening as a
+/// fraction of its setting, so its flow gain on the pilot pressure is
+/// proportional to `k_pi / (b p_set)`) passes the
 /// return flow through the conductance `K_cb x` (m^3/(s Pa^0.5), `K_cb =
 /// COUNTERBALANCE_CAPACITY K_v`) in series with the spool edge `K_v |u|`:
 ///
@@ -220,6 +225,9 @@ pub struct Counterbalance {
     pub k_cb: f64,
     /// s, pilot-line time constant `tau_p` (0: no lag).
     pub pilot_damping: f64,
+    /// Opening band `b` (dimensionless, > 0): the fraction of `p_set` from
+    /// cracking to fully open.
+    pub band: f64,
 }
 
 impl Counterbalance {
@@ -227,8 +235,7 @@ impl Counterbalance {
     /// and the pilot (other chamber's) pressure `p_pilot`, both Pa.
     #[inline]
     pub fn opening(&self, p_out: f64, p_pilot: f64) -> f64 {
-        let s = ((p_out + self.pilot_ratio * p_pilot - self.p_set)
-            / (COUNTERBALANCE_OPENING_BAND * self.p_set))
+        let s = ((p_out + self.pilot_ratio * p_pilot - self.p_set) / (self.band * self.p_set))
             .clamp(0.0, 1.0);
         s * s * (3.0 - 2.0 * s)
     }
@@ -434,11 +441,18 @@ impl HydraulicParams {
                     "counterbalance.pilot_damping_s",
                     "must be finite and >= 0",
                 )?;
+                check(
+                    pos(cb.opening_band),
+                    link,
+                    "counterbalance.opening_band",
+                    must_pos,
+                )?;
                 Some(Counterbalance {
                     p_set: bar_to_pa(cb.setting_bar),
                     pilot_ratio: cb.pilot_ratio,
                     k_cb: COUNTERBALANCE_CAPACITY * k_v,
                     pilot_damping: cb.pilot_damping_s,
+                    band: cb.opening_band,
                 })
             }
         };
