@@ -11,10 +11,11 @@
 //! every holding ratio within `limits.force_margin` at the planned poses);
 //! the infeasible ones must be refused. With `--solve`, the certified ones
 //! also run the whole pipeline (`pipeline::solve`, no files) and the RMS
-//! tip error is reported against 0.1 % of the reach, and each solve's
-//! time-law profile, status, duration over the time-optimal one and
-//! residual ringing (summed up: how many within 15 %, the mean ratio, the
-//! mean and largest ringing). Prints the success
+//! tip error is reported against 0.1 % of the reach, with each solve's wall
+//! and CPU time (the solves above 5 s listed), time-law profile, status,
+//! duration over the time-optimal one and residual ringing (summed up: how
+//! many within 15 %, the mean ratio, the mean and largest ringing). Prints
+//! the success
 //! rate, worst static tip error, worst ratio, mean and max planner time,
 //! and the failures with their seeds. With `--write DIR`, each problem is
 //! also written as a problem folder `DIR/gen-<i>` (boom.toml, path.csv) for
@@ -104,6 +105,8 @@ fn main() {
     // digitised: (duration over the clean path's, RMS to the clean path
     // over its bar, conditioned path's largest deviation m)
     let mut ratios: Vec<(usize, f64, f64, f64)> = Vec::new();
+    // solves above 5 s of wall or CPU time: (problem, wall s, CPU s)
+    let mut slow: Vec<(usize, f64, f64)> = Vec::new();
     for i in 0..n {
         if only.as_ref().is_some_and(|o| !o.contains(&i)) {
             continue;
@@ -186,12 +189,18 @@ fn main() {
                     std::fs::create_dir_all(&dir).expect("temp dir");
                     let path = dir.join("path.csv");
                     std::fs::write(&path, p.path_csv()).expect("path.csv");
-                    match solve(
+                    let (wall, cpu) = (Instant::now(), cpu_seconds());
+                    let solved_as = solve(
                         &p.spec,
                         "generated",
                         &path,
                         &SolveOptions::from_spec(&p.spec),
-                    ) {
+                    );
+                    let (wall, cpu) = (wall.elapsed().as_secs_f64(), cpu_seconds() - cpu);
+                    if wall > 5.0 || cpu > 5.0 {
+                        slow.push((i, wall, cpu));
+                    }
+                    match solved_as {
                         Ok(o) => {
                             let bar = 1e-3 * p.reach();
                             let rms = match &p.digitiser {
@@ -224,7 +233,7 @@ fn main() {
                                 solve_ok += 1;
                             }
                             println!(
-                                "solve problem {i} (seed {}): RMS {rms:.4} m (bar {bar:.4} m)",
+                                "solve problem {i} (seed {}): RMS {rms:.4} m (bar {bar:.4} m), {wall:.2} s wall, {cpu:.2} s CPU",
                                 p.seed
                             );
                             durations.push(o.duration_s);
@@ -243,7 +252,10 @@ fn main() {
                                 println!("  failures: {}", o.failures.join("; "));
                             }
                         }
-                        Err(e) => println!("solve problem {i} (seed {}): {e}", p.seed),
+                        Err(e) => println!(
+                            "solve problem {i} (seed {}): {e} ({wall:.2} s wall, {cpu:.2} s CPU)",
+                            p.seed
+                        ),
                     }
                 }
             }
@@ -252,9 +264,7 @@ fn main() {
                 match res {
                     Err(e) => {
                         refused += 1;
-                        if i < 40 {
-                            println!("refused problem {i} ({}; {why}): {e}", p.kind.name());
-                        }
+                        println!("refused problem {i} ({}; {why}): {e}", p.kind.name());
                     }
                     Ok(_) => println!(
                         "NOT REFUSED problem {i} (seed {}, {}): {why}",
@@ -315,6 +325,17 @@ fn main() {
             timing.iter().map(|r| r.1).sum::<f64>() / n,
             timing.iter().map(|r| r.1).fold(0.0, f64::max)
         );
+        println!(
+            "solves above 5 s (wall or CPU time of the process): {}",
+            if slow.is_empty() {
+                "none".to_string()
+            } else {
+                slow.iter()
+                    .map(|(i, w, c)| format!("{i} ({w:.1} s wall, {c:.1} s CPU)"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        );
         if noisy {
             let within = ratios.iter().filter(|r| r.1 <= 1.2 && r.2 <= 1.0).count();
             let worst = ratios
@@ -329,6 +350,24 @@ fn main() {
             );
         }
     }
+}
+
+/// s, CPU time of this process so far (user and system, every thread):
+/// `/proc/self/stat` fields 14 and 15 in clock ticks of 1/100 s (Linux;
+/// 0 where it cannot be read).
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // the fields after the command name's closing parenthesis, from field 3
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<f64> = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|v| v.parse().ok())
+        .collect();
+    f.iter().sum::<f64>() / 100.0
 }
 
 /// RMS (m) over `sim.csv`'s rows of the simulated tip's distance to the
