@@ -682,3 +682,30 @@ fn a_simulated_force_excess_is_slowed_where_it_occurs() {
 fn a_law_that_rests_before_the_end_is_timed_again_off_rest() {
     heavy_problems_solve_within_the_margin(6, &[23]);
 }
+
+/// Heavy seed 13 problem 105 (a diagonal, supply 211.5 bar, certified with
+/// a worst ratio of 0.829): the continuation dead-ends at sample 27 (85.9 %
+/// of cylinder 5), and the walk over several branches ended at its first
+/// point: the least-ratio searches there found only poses past the margin
+/// (0.976), while the certificate reached that point from the far end. The
+/// walk over several branches now also walks backwards from the last
+/// point: it plans within the bar.
+#[test]
+fn a_walk_whose_first_point_the_searches_miss_is_walked_from_the_end() {
+    let p = boomplan::generate::heavy_problem(13, 105).expect("generator");
+    assert!(feasible(&p), "heavy problem 105 is certified");
+    plans_within_the_bar(105, &p);
+}
+
+/// Heavy seed 13 problem 18 (a polyline, supply 100.5 bar, certified with a
+/// worst ratio of 0.843): the continuation dead-ends at sample 90 (85.2 %
+/// of cylinder 5) and the walk over several branches from the first point
+/// ended at point 11 (none of its branches went on within the margin and
+/// the step, least ratio 0.851). Walked backwards from the last point, the
+/// branches join the whole path: it plans within the bar.
+#[test]
+fn a_walk_that_ends_mid_path_is_walked_from_the_end() {
+    let p = boomplan::generate::heavy_problem(13, 18).expect("generator");
+    assert!(feasible(&p), "heavy problem 18 is certified");
+    plans_within_the_bar(18, &p);
+}

@@ -735,7 +735,10 @@ const WALK_POINTS_MAX: usize = 150;
 /// wherever its searches find a pose there (the SQP keeps a sample's ratio
 /// from growing, but does not lower one started above the limit), so the
 /// start is continuous and near poses that hold; the path-wide SQP does
-/// the rest.
+/// the rest. Where the walk over several branches ends, it walks again
+/// backwards from the last point (a first point whose searches find only
+/// poses past the margin is reached from the far end, as the certificate's
+/// back-up does).
 /// The walk's dead end (the certificate of a refusal) when it or a
 /// projection fails; an empty message when the path has `phi`.
 fn walked_start(
@@ -805,6 +808,31 @@ fn walked_start(
                 },
                 settings.load_limit,
             );
+            // The walk is symmetric in the direction of travel: where the
+            // forward one ends (also at the first point, when the searches
+            // there find no pose that holds), backwards from the poses
+            // at the last point, unless the first pose is fixed.
+            let r = match r {
+                Err(d) if !fixed => {
+                    let mut rev = pts.clone();
+                    rev.reverse();
+                    let last = least_ratio_pose(model, settings, rev[0], &[], 24, 0);
+                    walk_branches(
+                        model,
+                        settings,
+                        &rev,
+                        last.into_iter().collect(),
+                        |k| search::starts(ctx, &[], BRANCH_SEARCH_STARTS, 0x5eed_2000 + k as u64),
+                        settings.load_limit,
+                    )
+                    .map(|mut p| {
+                        p.reverse();
+                        p
+                    })
+                    .map_err(|_| d)
+                }
+                r => r,
+            };
             r.map_err(|d| {
                 format!(
                     "the least-ratio walk over {} points, {} branches at once, ends at {}",
