@@ -214,9 +214,12 @@ pub fn holding_rises(
 }
 
 /// `rs` with a sample inserted at the middle of each interval `k` in
-/// `intervals` (ascending): the chord's midpoint, its `s`, and the given
-/// time and last-link angle halfway (both linear in `s` between samples
-/// of one segment).
+/// `intervals` (ascending): at `s = (s_k + s_k+1) / 2`, the path's own point
+/// there ([`PathCurve::at`](crate::plan::path::PathCurve::at), on a rounded
+/// corner's curve, not on the chord, which passes `h^2 kappa / 8` inside
+/// it for a spacing `h` and curvature `kappa`), and the given time and
+/// last-link angle halfway (both linear in `s` between samples of one
+/// segment).
 pub fn with_midpoints(rs: &Resampled, intervals: &[usize]) -> Resampled {
     let mut out = Resampled {
         points: Vec::new(),
@@ -224,6 +227,7 @@ pub fn with_midpoints(rs: &Resampled, intervals: &[usize]) -> Resampled {
         waypoint_index: Vec::new(),
         t: rs.t.as_ref().map(|_| Vec::new()),
         phi: rs.phi.as_ref().map(|_| Vec::new()),
+        curve: Arc::clone(&rs.curve),
     };
     let mid = |a: f64, b: f64| 0.5 * (a + b);
     let mut next = intervals.iter().peekable();
@@ -238,9 +242,9 @@ pub fn with_midpoints(rs: &Resampled, intervals: &[usize]) -> Resampled {
             o.push(v[k]);
         }
         if next.next_if(|&&j| j == k).is_some() && k + 1 < rs.s.len() {
-            let (p, q) = (rs.points[k], rs.points[k + 1]);
-            out.points.push([mid(p[0], q[0]), mid(p[1], q[1])]);
-            out.s.push(mid(rs.s[k], rs.s[k + 1]));
+            let s = mid(rs.s[k], rs.s[k + 1]);
+            out.points.push(rs.curve.at(s));
+            out.s.push(s);
             out.waypoint_index.push(None);
             if let (Some(o), Some(v)) = (out.t.as_mut(), rs.t.as_ref()) {
                 o.push(mid(v[k], v[k + 1]));
@@ -1834,6 +1838,90 @@ mod tests {
     /// none (infinite); a path whose only
     /// corner turns by 90 deg, or a tip speed limit already below `v_c`,
     /// gets `None`.
+    /// A 90 deg corner from (0, 0) over (2, 0) to (2, 2), rounded over
+    /// `d = 0.5 m` and resampled at 0.1 m, a sample inserted in every
+    /// interval: each lies on the path, within 1e-9 m of the two straight
+    /// pieces or of the quintic blend written out from its definition
+    /// (`p(u) = h0 A + h5 C + m (h1 u_in + h4 u_out)`, `A = (1.5, 0)`,
+    /// `C = (2, 0.5)`, `m = 2 d`), the nearest point of the blend found
+    /// by golden section; and halfway along the interval by arc length (the
+    /// two halves' chords equal within 2e-3 of the spacing: the blend's
+    /// arc length is its 64-chord table's, interpolated in `u`). The chord's
+    /// midpoint is `h^2 kappa / 8` (about 2 mm here) off the blend.
+    #[test]
+    fn inserted_samples_lie_on_the_rounded_path() {
+        use crate::plan::path::{Rounding, parse_path, resample_rounded};
+        let path = parse_path("x,y\n0,0\n2,0\n2,2\n".as_bytes(), "path.csv").unwrap();
+        let rounding = Rounding {
+            corner_m: 0.5,
+            jog_m: 0.0,
+            small_turn_m: 0.0,
+        };
+        let rs = resample_rounded(&path, 0.1, rounding).unwrap();
+        let all: Vec<usize> = (0..rs.s.len() - 1).collect();
+        let f = with_midpoints(&rs, &all);
+        assert_eq!(f.s.len(), 2 * rs.s.len() - 1);
+        let blend = |u: f64| {
+            let (u3, u4, u5) = (u.powi(3), u.powi(4), u.powi(5));
+            let h0 = 1.0 - 10.0 * u3 + 15.0 * u4 - 6.0 * u5;
+            let h1 = u - 6.0 * u3 + 8.0 * u4 - 3.0 * u5;
+            let h4 = -4.0 * u3 + 7.0 * u4 - 3.0 * u5;
+            let h5 = 1.0 - h0;
+            [h0 * 1.5 + h5 * 2.0 + h1, h5 * 0.5 + h4]
+        };
+        let dist = |p: [f64; 2], q: [f64; 2]| (p[0] - q[0]).hypot(p[1] - q[1]);
+        let to_blend = |p: [f64; 2]| {
+            let k = (0..=1000)
+                .min_by(|&a, &b| {
+                    let (a, b) = (a as f64 / 1000.0, b as f64 / 1000.0);
+                    dist(blend(a), p).total_cmp(&dist(blend(b), p))
+                })
+                .unwrap();
+            let (mut lo, mut hi) = ((k as f64 - 1.0) / 1000.0, (k as f64 + 1.0) / 1000.0);
+            let (lo0, hi0) = (lo.max(0.0), hi.min(1.0));
+            (lo, hi) = (lo0, hi0);
+            let g = 0.5 * (5f64.sqrt() - 1.0);
+            for _ in 0..100 {
+                let (x1, x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+                if dist(blend(x1), p) < dist(blend(x2), p) {
+                    hi = x2;
+                } else {
+                    lo = x1;
+                }
+            }
+            dist(blend(0.5 * (lo + hi)), p)
+        };
+        let to_path = |p: [f64; 2]| {
+            let first = if p[0] <= 1.5 {
+                p[1].abs()
+            } else {
+                f64::INFINITY
+            };
+            let second = if p[1] >= 0.5 {
+                (p[0] - 2.0).abs()
+            } else {
+                f64::INFINITY
+            };
+            first.min(second).min(to_blend(p))
+        };
+        let mut on_blend = 0;
+        for j in (1..f.s.len()).step_by(2) {
+            let p = f.points[j];
+            let d = to_path(p);
+            assert!(
+                d < 1e-9,
+                "inserted sample {j} at {p:?} is {d:e} m off the path"
+            );
+            let halves = (dist(f.points[j - 1], p), dist(p, f.points[j + 1]));
+            assert!(
+                (halves.0 - halves.1).abs() < 1e-3 * (halves.0 + halves.1),
+                "sample {j}: halves {halves:?}"
+            );
+            on_blend += usize::from(p[0] > 1.5 && p[1] < 0.5);
+        }
+        assert!(on_blend >= 8, "{on_blend} inserted samples on the blend");
+    }
+
     #[test]
     fn midpoints_are_inserted_in_the_named_intervals_only() {
         let rs = Resampled {
@@ -1842,6 +1930,12 @@ mod tests {
             waypoint_index: vec![Some(0), None, Some(1), Some(2)],
             t: Some(vec![0.0, 2.0, 6.0, 8.0]),
             phi: Some(vec![0.0, 0.1, 0.3, 0.4]),
+            curve: Arc::new(crate::plan::path::PathCurve::polyline(&[
+                [0.0, 0.0],
+                [1.0, 0.0],
+                [1.0, 2.0],
+                [1.0, 3.0],
+            ])),
         };
         let f = with_midpoints(&rs, &[1, 2]);
         assert_eq!(f.s, vec![0.0, 1.0, 2.0, 3.0, 3.5, 4.0]);

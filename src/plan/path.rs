@@ -8,6 +8,7 @@
 
 use std::io::Read;
 use std::path::Path;
+use std::sync::Arc;
 
 use crate::io::NumericCsv;
 use crate::{Error, Result};
@@ -303,6 +304,72 @@ pub struct Resampled {
     /// Given last-link angle at each sample (rad), linear in `s` between
     /// waypoints.
     pub phi: Option<Vec<f64>>,
+    /// The path the samples lie on, as a function of `s`
+    /// ([`PathCurve::at`]): a sample inserted between two others is put on
+    /// it, not on their chord.
+    pub curve: Arc<PathCurve>,
+}
+
+/// One piece of a [`PathCurve`]: a straight piece from `a` along the unit
+/// vector `u`, or a rounded corner.
+#[derive(Debug, Clone, PartialEq)]
+enum Shape {
+    Line { a: [f64; 2], u: [f64; 2] },
+    Curve(Blend),
+}
+
+/// The resampled path itself, straight pieces and blends by arc length:
+/// piece `k` starts at `s0_k` (m) and is `len_k` long; its point at `s` is
+/// `a + (s - s0) u` on a straight piece and [`Blend`]'s point at the
+/// fraction `(s - s0) / len` of its arc length on a blend, the same
+/// parametrisation the samples of [`resample_rounded`] were placed by, so
+/// the curve passes through every sample at its `s`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathCurve {
+    /// The first waypoint (m): the curve of a path without length.
+    start: [f64; 2],
+    /// `(s0, len, shape)` per piece, `s0` ascending.
+    pieces: Vec<(f64, f64, Shape)>,
+}
+
+impl PathCurve {
+    /// The polyline through `points` (m), `s` its chord lengths: the curve
+    /// of samples given without one.
+    pub fn polyline(points: &[[f64; 2]]) -> Self {
+        let mut s0 = 0.0;
+        let mut pieces = Vec::new();
+        for p in points.windows(2) {
+            let len = (p[1][0] - p[0][0]).hypot(p[1][1] - p[0][1]);
+            if len > 0.0 {
+                pieces.push((
+                    s0,
+                    len,
+                    Shape::Line {
+                        a: p[0],
+                        u: unit(p[0], p[1], len),
+                    },
+                ));
+            }
+            s0 += len;
+        }
+        Self {
+            start: points.first().copied().unwrap_or([0.0; 2]),
+            pieces,
+        }
+    }
+
+    /// The point (m) at arc length `s` (m; clamped to the path).
+    pub fn at(&self, s: f64) -> [f64; 2] {
+        let k = self.pieces.partition_point(|p| p.0 <= s);
+        let Some((s0, len, shape)) = self.pieces.get(k.saturating_sub(1)) else {
+            return self.start;
+        };
+        let f = ((s - s0) / len).clamp(0.0, 1.0);
+        match shape {
+            Shape::Line { a, u } => [a[0] + f * len * u[0], a[1] + f * len * u[1]],
+            Shape::Curve(b) => b.at_arc(f).0,
+        }
+    }
 }
 
 /// How corners are rounded by [`resample_rounded`] (m; 0: off).
@@ -984,8 +1051,16 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
         &seg_len,
         if given { Rounding::default() } else { rounding },
     );
+    let curve = Arc::new(path_curve(w, &seg_len, &c));
     if c.soft {
-        return resample_uniform(w, &seg_len, &c, spacing, 0.25 * rounding.small_turn_m);
+        return resample_uniform(
+            w,
+            &seg_len,
+            &c,
+            spacing,
+            0.25 * rounding.small_turn_m,
+            curve,
+        );
     }
     // Count first so the output is allocated once and bounded.
     let mut total: f64 = 1.0;
@@ -1064,7 +1139,32 @@ fn resample_with(path: &PathSpec, spacing: f64, rounding: Rounding) -> Result<Re
         waypoint_index,
         t,
         phi,
+        curve,
     })
+}
+
+/// The pieces of the path rounded as `c` says, in the order and with the
+/// arc lengths [`resample_with`] and [`resample_uniform`] sample them by.
+fn path_curve(w: &[[f64; 2]], seg_len: &[f64], c: &Corners) -> PathCurve {
+    let mut s0 = 0.0;
+    let mut pieces = Vec::new();
+    for i in 0..seg_len.len() {
+        if !c.inside[i] {
+            let (a, u, straight) = c.line(w, seg_len, i);
+            if straight > 0.0 {
+                pieces.push((s0, straight, Shape::Line { a, u }));
+            }
+            s0 += straight;
+        }
+        if let Some(b) = &c.after[i] {
+            pieces.push((s0, b.len, Shape::Curve(b.clone())));
+            s0 += b.len;
+        }
+    }
+    PathCurve {
+        start: w[0],
+        pieces,
+    }
 }
 
 /// A piece of the rounded path: a straight piece from `a` along the unit
@@ -1093,6 +1193,7 @@ fn resample_uniform(
     c: &Corners,
     spacing: f64,
     chord_m: f64,
+    curve: Arc<PathCurve>,
 ) -> Result<Resampled> {
     let n_seg = seg_len.len();
     // Runs between hard points: (pieces with their lengths, and the
@@ -1197,6 +1298,7 @@ fn resample_uniform(
         waypoint_index,
         t: None,
         phi: None,
+        curve,
     })
 }
 
@@ -1214,7 +1316,7 @@ const BLEND_TABLE: usize = 64;
 
 /// A rounded corner: the quintic Hermite curve of [`resample`] with its
 /// arc-length table.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Blend {
     a: [f64; 2],
     c: [f64; 2],
@@ -1970,6 +2072,57 @@ mod tests {
         let d = max_deviation(&w, &pts);
         assert!((d - 2.0).abs() < 1e-12, "{d}");
         assert!((max_deviation(&w[..2], &pts) - 0.3).abs() < 1e-12);
+    }
+
+    /// The path's curve passes through every sample at its `s`, however it
+    /// was resampled: corner blends, a jog's curve, small turns rounded
+    /// (samples at equal arc length over a run of pieces), a path with `t`
+    /// (sharp), at fine and coarse spacings; and between two samples it
+    /// leaves the chord on a blend (by about `h^2 kappa / 8`) and stays on
+    /// it on a straight piece.
+    #[test]
+    fn the_curve_passes_through_every_sample() {
+        let corner_path = spec(&[[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [3.0, 2.5]]);
+        let jog_path = parse("x,y\n22,7.5\n18.5,7.5\n18.5,7.502\n15,7.502\n").unwrap();
+        let soft = spec(&[[0.0, 0.0], [1.0, 0.1], [2.0, 0.3], [3.0, 0.6]]);
+        let timed = parse("x,y,t\n0,0,0\n1,0,2\n1,1,5\n").unwrap();
+        let small = Rounding {
+            small_turn_m: 0.01,
+            ..Rounding::default()
+        };
+        let jog = Rounding {
+            jog_m: JOG_M,
+            ..Rounding::default()
+        };
+        for (p, r) in [
+            (&corner_path, corner(0.5)),
+            (&jog_path, jog),
+            (&soft, small),
+            (&timed, corner(0.5)),
+        ] {
+            for h in [0.013, 0.1, 0.7] {
+                let rs = resample_rounded(p, h, r).unwrap();
+                for (k, (q, &s)) in rs.points.iter().zip(&rs.s).enumerate() {
+                    let c = rs.curve.at(s);
+                    let d = (c[0] - q[0]).hypot(c[1] - q[1]);
+                    assert!(d < 1e-12, "h {h}, sample {k} at s = {s}: {q:?} vs {c:?}");
+                }
+            }
+        }
+        // Off the chord on the corner's blend, on it along a straight piece.
+        let rs = resample_rounded(&corner_path, 0.1, corner(0.5)).unwrap();
+        let off = |k: usize| {
+            let (a, b) = (rs.points[k], rs.points[k + 1]);
+            let c = rs.curve.at(0.5 * (rs.s[k] + rs.s[k + 1]));
+            segment_distance(c, a, b)
+        };
+        let k = rs
+            .waypoint_index
+            .iter()
+            .position(|i| *i == Some(1))
+            .unwrap();
+        assert!(off(k) > 1e-3, "{}", off(k));
+        assert!(off(0) < 1e-15, "{}", off(0));
     }
 
     #[test]
