@@ -174,20 +174,21 @@ const HOLDING_POINTS: usize = 8;
 /// of the joint path between samples `k`, `k+1` ([`JointPath::within`],
 /// judged at [`HOLDING_POINTS`] interior points) above `max(load_limit,
 /// ratio_k, ratio_k+1)`; 0 where it stays below. The planner's load rows
-/// hold at its samples only.
+/// hold at its samples only. `s` (m) are the samples' arc lengths, `alpha`
+/// (rad) their planned joint angles.
 pub fn holding_rises(
     model: &Model,
     cylinders: &[Option<JointCylinder>],
     ranges: &[Option<[f64; 2]>],
     load_limit: f64,
-    rs: &Resampled,
-    pl: &Plan,
+    s: &[f64],
+    alpha: &[Vec<f64>],
 ) -> crate::Result<Vec<f64>> {
-    let m = rs.s.len().saturating_sub(1);
+    let m = s.len().saturating_sub(1);
     if cylinders.iter().all(Option::is_none) || m == 0 || !load_limit.is_finite() {
         return Ok(vec![0.0; m]);
     }
-    let jp = JointPath::within(&rs.s, &pl.alpha, ranges)?;
+    let jp = JointPath::within(s, alpha, ranges)?;
     let mut qs = crate::sim::quasi_static::QuasiStatic::new(model);
     let zero = vec![0.0; model.n];
     let mut worst = |a: &[f64]| -> crate::Result<f64> {
@@ -200,13 +201,13 @@ pub fn holding_rises(
             .fold(0.0, f64::max))
     };
     let mut rises = vec![0.0f64; m];
-    let mut prev = worst(&jp.alpha(rs.s[0]))?;
+    let mut prev = worst(&jp.alpha(s[0]))?;
     for (k, rise) in rises.iter_mut().enumerate() {
-        let next = worst(&jp.alpha(rs.s[k + 1]))?;
+        let next = worst(&jp.alpha(s[k + 1]))?;
         let floor = load_limit.max(prev).max(next);
         for j in 1..=HOLDING_POINTS {
-            let s = rs.s[k] + (rs.s[k + 1] - rs.s[k]) * j as f64 / (HOLDING_POINTS + 1) as f64;
-            *rise = rise.max(worst(&jp.alpha(s))? - floor);
+            let x = s[k] + (s[k + 1] - s[k]) * j as f64 / (HOLDING_POINTS + 1) as f64;
+            *rise = rise.max(worst(&jp.alpha(x))? - floor);
         }
         prev = next;
     }
@@ -289,7 +290,14 @@ pub fn plan_joints(
     let cylinders = crate::hydraulics::cylinders(spec)?;
     let ranges: Vec<_> = spec.links.iter().map(|l| l.joint_range()).collect();
     let most = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
-    let mut rises = holding_rises(model, &cylinders, &ranges, settings.load_limit, rs, &pl)?;
+    let mut rises = holding_rises(
+        model,
+        &cylinders,
+        &ranges,
+        settings.load_limit,
+        &rs.s,
+        &pl.alpha,
+    )?;
     let mut at = (rs.clone(), rises.clone());
     for _ in 0..HOLDING_ROUNDS {
         let bad: Vec<usize> = (0..at.1.len())
@@ -311,8 +319,8 @@ pub fn plan_joints(
             &cylinders,
             &ranges,
             settings.load_limit,
-            &finer,
-            &next,
+            &finer.s,
+            &next.alpha,
         )?;
         if most(&r) < most(&rises) {
             (*rs, pl, rises) = (finer.clone(), next, r.clone());
@@ -1920,6 +1928,65 @@ mod tests {
             on_blend += usize::from(p[0] > 1.5 && p[1] < 0.5);
         }
         assert!(on_blend >= 8, "{on_blend} inserted samples on the blend");
+    }
+
+    /// `holding_rises` on one rigid link (10 m, 1000 kg, 500 kg at the
+    /// tip) held by one cylinder from `A = (2, -1.5)` m below the joint to
+    /// `B = (2.5, 0.8)` m on the link: its holding force is, in closed form,
+    /// `F(alpha) = g (m L / 2 + M L) cos(alpha) / r(alpha)` with the arm
+    /// `r = (A x R(alpha) B) / |R(alpha) B - A|`, and the ratio `F /
+    /// available` peaks at `alpha*` (found on a fine grid over -0.6..1.2
+    /// rad, where the arm stays above 0.3 m). Five samples
+    /// with `alpha` linear in `s` (the joint path is then that line), the
+    /// peak at the 4th of the 8 judged points of interval 1: the rise
+    /// there is `rho(alpha*) - max(limit, rho_1, rho_2)`, 0 in the other
+    /// (monotone) intervals, `rho(alpha*) - limit` for a limit between the
+    /// samples' ratios and the peak, and 0 everywhere for a limit above it.
+    #[test]
+    fn holding_rise_is_the_closed_form_peak_above_the_samples() {
+        let text = "gravity = 9.81\nbase = [0.0, 0.0]\nground_y = -50.0\nclearance = 0.0\n\
+            [[links]]\nlength = 10.0\nmass = 1000.0\nei = 1.0e9\nmodes = 0\n\
+            point_masses = [{ x = 10.0, mass = 500.0 }]\njoint_limits = [-1.0, 1.5]\n\
+            [links.cylinder]\nparent_point = [2.0, -1.5]\nlink_point = [2.5, 0.8]\n\
+            length_range = [0.5, 6.0]\nbore_mm = 63.0\nrod_mm = 36.0\nvalve_flow_lpm = 100.0\n";
+        let spec: BoomSpec = toml::from_str(text).unwrap();
+        let model = Model::new(&spec).unwrap();
+        let cylinders = crate::hydraulics::cylinders(&spec).unwrap();
+        let params = &cylinders[0].as_ref().unwrap().params;
+        let (a, b) = ([2.0, -1.5], [2.5, 0.8]);
+        let rho = |al: f64| {
+            let (sn, cs) = al.sin_cos();
+            let rb = [cs * b[0] - sn * b[1], sn * b[0] + cs * b[1]];
+            let r = (a[0] * rb[1] - a[1] * rb[0]) / (rb[0] - a[0]).hypot(rb[1] - a[1]);
+            let tau = 9.81 * (1000.0 * 5.0 + 500.0 * 10.0) * cs;
+            force_ratio(params, tau / r).abs()
+        };
+        let peak = (0..=250_000)
+            .map(|k| -0.6 + 1.8 * k as f64 / 250_000.0)
+            .max_by(|x, y| rho(*x).total_cmp(&rho(*y)))
+            .unwrap();
+        assert!(peak > 0.2 && peak < 0.5, "peak at {peak} rad");
+        let d = 0.4;
+        let s: Vec<f64> = (0..5).map(f64::from).collect();
+        let at = |x: f64| peak + d * (x - 1.0 - 4.0 / 9.0);
+        let alpha: Vec<Vec<f64>> = s.iter().map(|&x| vec![at(x)]).collect();
+        let ranges = [spec.links[0].joint_range()];
+        let rises = |limit| holding_rises(&model, &cylinders, &ranges, limit, &s, &alpha).unwrap();
+        let (r1, r2) = (rho(at(1.0)), rho(at(2.0)));
+        let want = rho(peak) - r1.max(r2);
+        assert!(
+            want > 2.0 * HOLDING_RISE_TOLERANCE,
+            "constructed rise {want}"
+        );
+        let got = rises(0.1);
+        assert!((got[1] - want).abs() < 1e-9, "{got:?} vs {want}");
+        for k in [0, 2, 3] {
+            assert_eq!(got[k], 0.0, "{got:?}");
+        }
+        let limit = r1.max(r2) + 0.5 * want;
+        let got = rises(limit);
+        assert!((got[1] - (rho(peak) - limit)).abs() < 1e-9, "{got:?}");
+        assert_eq!(rises(rho(peak) + 1e-6), vec![0.0; 4]);
     }
 
     #[test]
