@@ -387,6 +387,43 @@ impl Reduced {
         }
     }
 
+    /// Gradient of `U` at `z` into `sc.grad` and the lower triangle of the
+    /// elastic block `H_qq` (row-major `nq x nq`, modal coordinates in
+    /// order) into `sc.chol`: the entries of [`Reduced::grad_hess`]'s
+    /// Hessian at the modal rows and columns, by the same operations in the
+    /// same order (so the same bits), without the joint rows and columns
+    /// nor the upper half. For row `q_ka` (mode `a` of link `k`) and column
+    /// `q_i`, `i <= ka`:
+    ///
+    /// ```text
+    /// H_qq[ka, i] = -g c_ka c_i A_{k+1} + g w_ka c_i            (i of an earlier link)
+    /// H_qq[ka, i] = -g c_ka c_i A_{k+1} - g sin(theta_k) Gs_k[a, i] (+ K_a on the diagonal)  (i of link k)
+    /// ```
+    pub fn grad_hqq(&self, z: &[f64], sc: &mut Scratch) {
+        self.grad_hess(z, sc, false);
+        let nq = self.nq;
+        let g = self.g;
+        for (k, l) in self.links.iter().enumerate() {
+            let s = sc.sn[k];
+            for a in 0..l.m {
+                let ka = l.off + 1 + a;
+                let ra = l.qoff + a;
+                let f = -g * self.zc[ka] * sc.asuf[self.ze[ka]];
+                let gw = g * sc.wv[ra];
+                let row = &mut sc.chol[ra * nq..ra * nq + ra + 1];
+                for (h, &zi) in row[..l.qoff].iter_mut().zip(&self.qidx) {
+                    let ci = self.zc[zi];
+                    *h = f * ci + gw * ci;
+                }
+                for cc in 0..=a {
+                    let ci = self.zc[l.off + 1 + cc];
+                    row[l.qoff + cc] = f * ci - g * s * l.gs[a * MM + cc];
+                }
+                row[ra] += l.k[a];
+            }
+        }
+    }
+
     /// Static equilibrium `dU/dq = 0` at the joint angles of `z` by Newton
     /// from the `q` in `z` (updated in place), to the planner's tolerance
     /// ([`Newton::PLANNER`]). Leaves the Cholesky factor of `H_qq` at (within
@@ -404,9 +441,33 @@ impl Reduced {
         sc: &mut Scratch,
         opts: &Newton,
     ) -> Result<usize, StaticsFailure> {
+        self.newton_with(z, sc, opts, true)
+    }
+
+    /// [`Reduced::newton`] building only the elastic block `H_qq` of the
+    /// Hessian ([`Reduced::grad_hqq`]) where the Cholesky factor succeeds:
+    /// the same iterates (bit for bit), but `sc.hess` is left stale (the
+    /// full Hessian is built only for the LU step of an indefinite `H_qq`).
+    /// What a caller needing only `q_s` and the gradient uses.
+    pub fn newton_elastic(
+        &self,
+        z: &mut [f64],
+        sc: &mut Scratch,
+        opts: &Newton,
+    ) -> Result<usize, StaticsFailure> {
+        self.newton_with(z, sc, opts, false)
+    }
+
+    fn newton_with(
+        &self,
+        z: &mut [f64],
+        sc: &mut Scratch,
+        opts: &Newton,
+        full: bool,
+    ) -> Result<usize, StaticsFailure> {
         let nq = self.nq;
         if nq == 0 {
-            self.grad_hess(z, sc, true);
+            self.grad_hess(z, sc, full);
             return Ok(0);
         }
         let nd = self.ndof;
@@ -414,12 +475,18 @@ impl Reduced {
         let rtol = opts.residual_tol * self.force_scale;
         let mut step = f64::INFINITY;
         for it in 1..=opts.max_iterations {
-            self.grad_hess(z, sc, true);
+            if full {
+                self.grad_hess(z, sc, true);
+                for a in 0..nq {
+                    for b in 0..nq {
+                        sc.chol[a * nq + b] = sc.hess[self.qidx[a] * nd + self.qidx[b]];
+                    }
+                }
+            } else {
+                self.grad_hqq(z, sc);
+            }
             let mut residual: f64 = 0.0;
             for a in 0..nq {
-                for b in 0..nq {
-                    sc.chol[a * nq + b] = sc.hess[self.qidx[a] * nd + self.qidx[b]];
-                }
                 sc.rhs[a] = -sc.grad[self.qidx[a]];
                 residual = residual.max(sc.rhs[a].abs());
             }
@@ -428,6 +495,9 @@ impl Reduced {
             } else if opts.stable_only {
                 return Err(StaticsFailure::NotPositiveDefinite);
             } else {
+                if !full {
+                    self.grad_hess(z, sc, true);
+                }
                 let hq = DMatrix::from_fn(nq, nq, |a, b| sc.hess[self.qidx[a] * nd + self.qidx[b]]);
                 let rq = DVector::from_column_slice(&sc.rhs);
                 let dq = hq.lu().solve(&rq).ok_or(StaticsFailure::Singular)?;
@@ -769,12 +839,14 @@ pub fn equilibrium_from(
     let r = &model.reduced;
     let mut sc = r.scratch();
     let mut z = z_start.to_vec();
-    let iterations = r.newton(&mut z, &mut sc, &Newton::TIGHT).map_err(|e| {
-        crate::Error::Numerical(format!(
-            "statics at alpha = {:?} rad: {e}",
-            model.alphas(z_start)
-        ))
-    })?;
+    let iterations = r
+        .newton_elastic(&mut z, &mut sc, &Newton::TIGHT)
+        .map_err(|e| {
+            crate::Error::Numerical(format!(
+                "statics at alpha = {:?} rad: {e}",
+                model.alphas(z_start)
+            ))
+        })?;
     r.grad_hess(&z, &mut sc, false);
     let residual = r.qidx.iter().map(|&k| sc.grad[k].abs()).fold(0.0, f64::max);
     let torques = r.links.iter().map(|l| sc.grad[l.off]).collect();
@@ -962,6 +1034,53 @@ mod tests {
                 let full = sc.grad.clone();
                 r.grad_hess(&z, &mut sc, false);
                 assert_eq!(full, sc.grad, "{kin}");
+            }
+        }
+    }
+
+    /// The elastic block alone (`grad_hqq`) is the full Hessian's `H_qq`
+    /// lower triangle bit for bit at spread-out states, and Newton on it
+    /// (`newton_elastic`) takes the full-Hessian Newton's iterates exactly.
+    #[test]
+    fn elastic_block_and_its_newton_match_the_full_hessian() {
+        for kin in ["inextensible", "linear", "paper"] {
+            let m = model(kin);
+            let r = Reduced::new(&m);
+            let (nd, nq) = (r.ndof, r.nq);
+            let (mut sc, mut sq) = (r.scratch(), r.scratch());
+            let mut seed = 0x2545_f491_4f6c_dd1du64;
+            let mut next = || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            for _ in 0..20 {
+                let z: Vec<f64> = (0..nd)
+                    .map(|k| if m.is_joint(k) { 2.0 } else { 0.3 } * next())
+                    .collect();
+                r.grad_hess(&z, &mut sc, true);
+                r.grad_hqq(&z, &mut sq);
+                assert_eq!(sc.grad, sq.grad, "{kin}");
+                for a in 0..nq {
+                    for b in 0..=a {
+                        let full = sc.hess[r.qidx[a] * nd + r.qidx[b]];
+                        assert_eq!(
+                            full.to_bits(),
+                            sq.chol[a * nq + b].to_bits(),
+                            "{kin} {a},{b}"
+                        );
+                    }
+                }
+                for opts in [Newton::TIGHT, Newton::PLANNER] {
+                    let mut z0: Vec<f64> = z.iter().map(|v| 0.3 * v).collect();
+                    let mut z1 = z0.clone();
+                    let i0 = r.newton(&mut z0, &mut sc, &opts);
+                    let i1 = r.newton_elastic(&mut z1, &mut sq, &opts);
+                    assert_eq!(i0, i1, "{kin}");
+                    assert_eq!(z0, z1, "{kin}");
+                    assert_eq!(sc.grad, sq.grad, "{kin}");
+                }
             }
         }
     }
