@@ -719,3 +719,16 @@ fn a_walk_that_ends_mid_path_is_walked_from_the_end() {
     assert!(feasible(&p), "heavy problem 18 is certified");
     plans_within_the_bar(18, &p);
 }
+
+/// Heavy seed 13 problem 131 (a line, 6 sections, supply 224.1 bar,
+/// certified with a worst ratio of 0.850): the continuation dead-ends at
+/// sample 38 (87.3 % of cylinder 6); the walked start's back-up from 8
+/// seeded starts at either end found no walk that goes through, and the
+/// walk over several branches ended at point 27 both ways (least ratio
+/// 0.881). From 24 starts it plans within the bar.
+#[test]
+fn a_walk_the_certificate_backs_up_from_more_branches_is_found() {
+    let p = boomplan::generate::heavy_problem(13, 131).expect("generator");
+    assert!(feasible(&p), "heavy problem 131 is certified");
+    plans_within_the_bar(131, &p);
+}

@@ -785,7 +785,7 @@ fn walked_start(
             settings,
             &pts,
             first_pose.clone(),
-            |pass| search::starts(ctx, &[], BACKUP_STARTS, 0x5eed_0000 + pass),
+            |pass| search::starts(ctx, &[], WALK_BACKUP_STARTS, 0x5eed_0000 + pass),
             |_| false,
             settings.load_limit,
         ),
@@ -878,6 +878,16 @@ fn walked_start(
 /// continuation from the chosen one dead-ends (and as many last poses for
 /// the backward walk).
 const BACKUP_STARTS: usize = 8;
+
+/// Seeded starts at either end of the walked start's back-up
+/// ([`walk_backed_up`]), each polished into a first (last) pose on a
+/// branch of its own: three times the certificate's 8, whose seeds differ,
+/// so the branches the planner tries include more than the certificate
+/// samples. Heavy seed 13 p131 (a line on a 6-section boom, certified at
+/// 0.850): at 8 none of the walks got through and the walk over several
+/// branches ended at point 27 both ways (least ratio 0.881); at 24 it plans
+/// within the bar. Only reached where the continuation dead-ends.
+const WALK_BACKUP_STARTS: usize = 24;
 
 /// Seeded starts per point of the walk over several branches
 /// ([`walk_branches`]) in the walked start.
