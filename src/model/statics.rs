@@ -1000,6 +1000,24 @@ mod tests {
         (grad, hess)
     }
 
+    /// 20 states from the xorshift seed `seed`: joint angles uniform over
+    /// +-2 rad, modal coordinates over +-0.3.
+    fn spread_states(m: &Model, mut seed: u64) -> Vec<Vec<f64>> {
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        (0..20)
+            .map(|_| {
+                (0..m.ndof)
+                    .map(|k| if m.is_joint(k) { 2.0 } else { 0.3 } * next())
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The suffix-sum gradient and Hessian equal the chain sums to
     /// round-off on every kinematics at spread-out states (the joint
     /// angles over +-2 rad, the modal coordinates up to 0.3), and the
@@ -1010,17 +1028,7 @@ mod tests {
             let m = model(kin);
             let r = Reduced::new(&m);
             let mut sc = r.scratch();
-            let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-            let mut next = || {
-                seed ^= seed << 13;
-                seed ^= seed >> 7;
-                seed ^= seed << 17;
-                (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            };
-            for _ in 0..20 {
-                let z: Vec<f64> = (0..m.ndof)
-                    .map(|k| if m.is_joint(k) { 2.0 } else { 0.3 } * next())
-                    .collect();
+            for z in spread_states(&m, 0x9e37_79b9_7f4a_7c15) {
                 let (g0, h0) = chain_sum_grad_hess(&r, &z);
                 r.grad_hess(&z, &mut sc, true);
                 let gs = g0.iter().map(|v| v.abs()).fold(0.0, f64::max);
@@ -1048,17 +1056,7 @@ mod tests {
             let r = Reduced::new(&m);
             let (nd, nq) = (r.ndof, r.nq);
             let (mut sc, mut sq) = (r.scratch(), r.scratch());
-            let mut seed = 0x2545_f491_4f6c_dd1du64;
-            let mut next = || {
-                seed ^= seed << 13;
-                seed ^= seed >> 7;
-                seed ^= seed << 17;
-                (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            };
-            for _ in 0..20 {
-                let z: Vec<f64> = (0..nd)
-                    .map(|k| if m.is_joint(k) { 2.0 } else { 0.3 } * next())
-                    .collect();
+            for z in spread_states(&m, 0x2545_f491_4f6c_dd1d) {
                 r.grad_hess(&z, &mut sc, true);
                 r.grad_hqq(&z, &mut sq);
                 assert_eq!(sc.grad, sq.grad, "{kin}");
