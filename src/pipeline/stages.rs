@@ -1840,12 +1840,6 @@ mod tests {
         }
     }
 
-    /// The speed cap around sharp corners: on a polyline resampled at 0.1 m
-    /// with a 125 deg corner, the samples within two spacings and 1.5 first
-    /// periods at `v_c` of it get `v_c = 2 h f_2 / 3`, every other sample
-    /// none (infinite); a path whose only
-    /// corner turns by 90 deg, or a tip speed limit already below `v_c`,
-    /// gets `None`.
     /// A 90 deg corner from (0, 0) over (2, 0) to (2, 2), rounded over
     /// `d = 0.5 m` and resampled at 0.1 m, a sample inserted in every
     /// interval: each lies on the path, within 1e-9 m of the two straight
@@ -1989,6 +1983,9 @@ mod tests {
         assert_eq!(rises(rho(peak) + 1e-6), vec![0.0; 4]);
     }
 
+    /// `with_midpoints` inserts a sample in the named intervals only, its
+    /// `s`, time and last-link angle halfway; with none named it returns
+    /// the samples unchanged.
     #[test]
     fn midpoints_are_inserted_in_the_named_intervals_only() {
         let rs = Resampled {
@@ -2029,6 +2026,12 @@ mod tests {
         assert_eq!(with_midpoints(&rs, &[]), rs);
     }
 
+    /// The speed cap around sharp corners: on a polyline resampled at 0.1 m
+    /// with a 125 deg corner, the samples within two spacings and 1.5 first
+    /// periods at `v_c` of it get `v_c = 2 h f_2 / 3`, every other sample
+    /// none (infinite); a path whose only
+    /// corner turns by 90 deg, or a tip speed limit already below `v_c`,
+    /// gets `None`.
     #[test]
     fn sharp_corners_hold_the_tip_to_a_crawl() {
         let turn = 125f64.to_radians();
