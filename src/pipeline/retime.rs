@@ -464,16 +464,19 @@ impl LawMaker<'_> {
     }
 
     /// The law on `cons` (`optimal`: the optimal law already solved on
-    /// them), smoothed by `smooth` when given: the shaped profile cascades
-    /// it into its shaper (its local slow-downs then keep the smoothed law
-    /// within the limits), the optimal profile's law is convolved with it.
+    /// them, the optimal profile's law; `solved`: the same where it was
+    /// solved on exactly `cons`, the shaped profile's base law), smoothed
+    /// by `smooth` when given: the shaped profile cascades it into its
+    /// shaper (its local slow-downs then keep the smoothed law within the
+    /// limits), the optimal profile's law is convolved with it.
     fn make(
         &self,
         cons: &Constraints,
         optimal: Option<&Timed>,
+        solved: Option<&Timed>,
         smooth: Option<&Shaper>,
     ) -> crate::Result<Timed> {
-        let mut timed = self.make_unsmoothed(cons, optimal, smooth)?;
+        let mut timed = self.make_unsmoothed(cons, optimal, solved, smooth)?;
         if let Some(sm) = smooth {
             // a shaped law has the smoother in its shaper; the optimal law
             // `shaped` falls back to (its profile `Optimal`) is convolved
@@ -494,6 +497,7 @@ impl LawMaker<'_> {
         &self,
         cons: &Constraints,
         optimal: Option<&Timed>,
+        solved: Option<&Timed>,
         smooth: Option<&Shaper>,
     ) -> crate::Result<Timed> {
         if let Some(tg) = &self.rs.t {
@@ -518,7 +522,7 @@ impl LawMaker<'_> {
                 let m = self.modes;
                 let fa = |s: f64| super::stages::interp(&m.s, &m.first, s);
                 let fb = |s: f64| super::stages::interp(&m.s, &m.second, s);
-                timing::shaped_with(cons, &fa, Some(&fb), self.shaped, smooth)?
+                timing::shaped_with(cons, &fa, Some(&fb), self.shaped, smooth, solved)?
             }
         })
     }
@@ -588,6 +592,9 @@ pub fn retime<H>(
         .filter(|c| c.len() == grid.len())
         .map_or_else(|| vec![f64::INFINITY; grid.len()], <[f64]>::to_vec);
     let mut cons = with_onset_cap(base, rows, margin, None, &accel_cap)?;
+    // without an onset cap the first constraints are `limits` themselves
+    // (`with_force_limits` of the same rows), on which `optimal` was solved
+    let solved_on_first = !accel_cap.iter().any(|c| c.is_finite());
     // (|ratio|, t, joint) of the last flexible inverse-dynamics peak that
     // exceeded the margin, for the message when every attempt fails
     let mut last_excess: Option<(f64, f64, usize)> = None;
@@ -617,7 +624,9 @@ pub fn retime<H>(
         }
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
-        let timed = match maker.make(&cons, (attempt == 0).then_some(optimal), smooth.as_ref()) {
+        let first = (attempt == 0).then_some(optimal);
+        let solved = first.filter(|_| solved_on_first);
+        let timed = match maker.make(&cons, first, solved, smooth.as_ref()) {
             Ok(t) => t,
             Err(_) if attempt > 0 && last_ok.is_some() => break,
             Err(e) => return Err(e),

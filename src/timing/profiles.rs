@@ -10,7 +10,7 @@ use super::check::{
 };
 use super::constraints::Constraints;
 use super::law::TimeLaw;
-use super::shaper::{RESIDUAL_TARGET, Shaper, selection_order};
+use super::shaper::{RESIDUAL_TARGET, Shaper};
 use super::spline::{CubicSpline, EndCondition};
 use super::toppra::{self, Failure};
 use crate::Error;
@@ -142,21 +142,32 @@ pub const LIGHTLY_DAMPED: f64 = 0.3;
 /// or [`OFF_NOMINAL_TARGET`] for an off-nominal mode damped at
 /// [`LIGHTLY_DAMPED`] or more): the score reaches [`RESIDUAL_TARGET`] when
 /// every mode reaches its own target.
+#[cfg(test)]
 fn closed_loop_score(sh: &Shaper, poles: &ClosedLoopPoles) -> f64 {
+    closed_loop_score_within(sh, poles, f64::INFINITY).unwrap_or(f64::INFINITY)
+}
+
+/// [`closed_loop_score`], or `None` as soon as one mode's scaled residual
+/// exceeds `limit` ([`Shaper::worst_residual_within`]): the same value
+/// where it is at most `limit`.
+fn closed_loop_score_within(sh: &Shaper, poles: &ClosedLoopPoles, limit: f64) -> Option<f64> {
     let band = CLOSED_LOOP_BAND;
-    let nominal = poles
-        .nominal()
-        .iter()
-        .map(|&(f, z)| sh.worst_residual(f, band, z) * RESIDUAL_TARGET / NOMINAL_TARGET);
-    let off = poles.off_nominal().iter().map(|&(f, z)| {
+    let mut worst = 0.0f64;
+    for &(f, z) in poles.nominal() {
+        let w =
+            sh.worst_residual_within(f, band, z, |r| r * RESIDUAL_TARGET / NOMINAL_TARGET, limit)?;
+        worst = worst.max(w);
+    }
+    for &(f, z) in poles.off_nominal() {
         let own = if z < LIGHTLY_DAMPED {
             NOMINAL_TARGET
         } else {
             OFF_NOMINAL_TARGET
         };
-        sh.worst_residual(f, band, z) * RESIDUAL_TARGET / own
-    });
-    nominal.chain(off).fold(0.0, f64::max)
+        let w = sh.worst_residual_within(f, band, z, |r| r * RESIDUAL_TARGET / own, limit)?;
+        worst = worst.max(w);
+    }
+    Some(worst)
 }
 
 /// Closed-loop modes `(Hz, damping ratio)` a shaper is scored on.
@@ -780,7 +791,7 @@ pub fn shaped(
     second_hz: Option<&dyn Fn(f64) -> f64>,
     opts: &ShapedOptions,
 ) -> TimingResult<Timed> {
-    shaped_with(c, first_hz, second_hz, opts, None)
+    shaped_with(c, first_hz, second_hz, opts, None, None)
 }
 
 /// [`shaped`] with every candidate cascaded with `extra` (a smoother of
@@ -789,12 +800,16 @@ pub fn shaped(
 /// cascade's residual on any mode is at most the candidate's, its span the
 /// candidate's plus `extra`'s, and the local slow-downs of the base law
 /// keep the cascade within the limits as they do the candidate alone.
+/// `optimal`: [`optimal`]`(c)` where the caller has solved it already (the
+/// base law, its tightening, solves and limit use are then taken from it
+/// instead of being solved again; the same values).
 pub fn shaped_with(
     c: &Constraints,
     first_hz: &dyn Fn(f64) -> f64,
     second_hz: Option<&dyn Fn(f64) -> f64>,
     opts: &ShapedOptions,
     extra: Option<&Shaper>,
+    optimal: Option<&Timed>,
 ) -> TimingResult<Timed> {
     let p = ProfileKind::Shaped;
     if let Err(e) = opts.validate() {
@@ -809,7 +824,15 @@ pub fn shaped_with(
         Ok(r) => r,
         Err(m) => return fail(p, FailureReason::Invalid(m)),
     };
-    let (opt, gamma0, solves0, opt_use) = solve_checked(c, 1.0, p)?;
+    let (opt, gamma0, solves0, opt_use) = match optimal {
+        Some(t) => (
+            t.law.clone(),
+            t.diagnostics.tightening,
+            t.diagnostics.solves,
+            t.diagnostics.limit_use.clone(),
+        ),
+        None => solve_checked(c, 1.0, p)?,
+    };
     let t_opt = opt.duration();
     let zeta = opts.damping_ratio;
     let rob = opts.robustness;
@@ -823,18 +846,10 @@ pub fn shaped_with(
     let cl = cl_poles.map(ClosedLoopPoles::poles);
     let mut candidates = shaper_candidates(f1e, f2e, f1lo, f1hi, rob, zeta);
     if let Some(p) = cl {
-        candidates.extend(closed_loop_candidates(p));
+        // the single stages alone: `retain(closed_loop_kind)` below drops
+        // the cascades of `closed_loop_candidates`
+        candidates.extend(closed_loop_singles(p));
     }
-    let score = |sh: &Shaper| -> f64 {
-        if let Some(p) = cl_poles {
-            return closed_loop_score(sh, p);
-        }
-        let w1 = sh.worst_residual(f1e, rob, zeta);
-        match f2e {
-            Some(f2) => w1.max(sh.worst_residual(f2, rob, zeta)),
-            None => w1,
-        }
-    };
     if cl.is_some() {
         candidates.retain(closed_loop_kind);
     }
@@ -842,28 +857,36 @@ pub fn shaped_with(
     if let Some(x) = extra {
         candidates = candidates.iter().map(|sh| sh.cascade(x)).collect();
     }
-    // each candidate's score is its own: scored on the thread pool (the
-    // same values in the same order)
-    let scores: Vec<f64> = {
-        use rayon::prelude::*;
-        candidates.par_iter().map(score).collect()
+    // a candidate's score where it is at most `limit`, else `None`
+    // (told after its first scaled residual past `limit`)
+    let score_within = |k: usize, limit: f64| -> Option<f64> {
+        let sh = &candidates[k];
+        if let Some(p) = cl_poles {
+            return closed_loop_score_within(sh, p, limit);
+        }
+        let same = |r: f64| r;
+        let w1 = sh.worst_residual_within(f1e, rob, zeta, same, limit)?;
+        match f2e {
+            Some(f2) => Some(w1.max(sh.worst_residual_within(f2, rob, zeta, same, limit)?)),
+            None => Some(w1),
+        }
     };
     let spans: Vec<f64> = candidates.iter().map(Shaper::span).collect();
-    let mut order = selection_order(&spans, &scores, t_opt, budget, target);
-    if extra.is_some() {
-        // each cascade is re-checked on many more impulses: the first few
-        // in the selection order only
-        order.truncate(MAX_TRIED_WITH_EXTRA);
-    }
+    // each cascade is re-checked on many more impulses: the first few in
+    // the selection order only
+    let entries = if extra.is_some() {
+        MAX_TRIED_WITH_EXTRA
+    } else {
+        usize::MAX
+    };
+    let mut order = SelectionOrder::new(&spans, &score_within, t_opt, budget, target, entries);
     let mut solves = solves0;
     let mut results: Vec<Option<Shaped>> = (0..candidates.len()).map(|_| None).collect();
     // candidates the local slow-downs could not hold, and why
     let mut failed: Vec<(usize, String)> = Vec::new();
-    let reaching = |k: usize| scores[k] <= target;
     let pick = pick_shortest(
-        &order,
+        &mut order,
         &spans,
-        &reaching,
         t_opt,
         &mut |k| match shape_within_limits(
             c,
@@ -886,7 +909,7 @@ pub fn shaped_with(
         },
     );
     let (best, tried, stopped) = (pick.best, pick.tried, pick.stopped);
-    let describe = |k: usize| {
+    let describe = |k: usize, score: f64| {
         let sh = &candidates[k];
         format!(
             "first frequency {f1lo:.3}..{f1hi:.3} Hz along the path, {f1e:.3} Hz at the end{}; \
@@ -896,7 +919,7 @@ pub fn shaped_with(
             sh.label(),
             sh.damping_ratio,
             sh.span(),
-            scores[k],
+            score,
             match cl {
                 Some(p) => format!(
                     "over the closed-loop modes {} +-{:.0} % (off-nominal modes damped at \
@@ -921,7 +944,7 @@ pub fn shaped_with(
         } else {
             Status::Converged
         };
-        let mut notes = vec![describe(k)];
+        let mut notes = vec![describe(k, order.score(k))];
         if r.retries > 0 {
             notes.push(format!(
                 "base law slowed locally {} time(s) to keep the shaped law within its limits",
@@ -946,8 +969,9 @@ pub fn shaped_with(
     }
     // the law returned is the optimal one, and says so (report.json
     // `timing.profile`): a smoother asked for (`extra`) is not in it
+    let first = order.first().unwrap_or(0);
     let mut notes = vec![
-        describe(order[0].0),
+        describe(first, order.score(first)),
         format!(
             "the shaped law{} could not be made to meet the limits; the optimal law returned \
              unshaped",
@@ -1032,35 +1056,37 @@ struct Pick {
     stopped: bool,
 }
 
-/// The candidate of `order` ([`selection_order`]: `(k, allowed extra
-/// time)`) whose law `eval(k)` (its duration in s, `None` where it could
-/// not be made to meet the limits) is kept: among the candidates
-/// `reaching` the residual target, the shortest law within its allowance
-/// `(1 + allowed) t_opt`; else the first other one within its allowance
-/// (the order's entries past the reaching ones are by score); else the
-/// shortest law that held at all. `spans[k]` (s) bounds candidate `k`'s law
-/// from below (`t_opt + spans[k]`: the base law is the optimal one or
-/// slower), so the reaching entries, shortest span first, are re-checked
-/// only while that bound is [`MIN_GAIN`] of `t_opt` below the shortest
-/// law found. Each candidate is
-/// re-checked once; the search stops after [`MAX_FAILED`] re-checks while
-/// none held, and after [`MAX_TRIED`] once one did.
+/// The candidate of `order` ([`SelectionOrder`]: `(k, allowed extra
+/// time, whether k reaches the target)`, the entries of
+/// [`selection_order`]) whose law `eval(k)` (its duration in s, `None`
+/// where it could not be made to meet the limits) is kept: among the
+/// candidates reaching the residual target, the shortest law within its
+/// allowance `(1 + allowed) t_opt`; else the first other one within its
+/// allowance (the order's entries past the reaching ones are by score);
+/// else the shortest law that held at all. `spans[k]` (s) bounds candidate
+/// `k`'s law from below (`t_opt + spans[k]`: the base law is the optimal
+/// one or slower), so the reaching entries, shortest span first, are
+/// re-checked only while that bound is [`MIN_GAIN`] of `t_opt` below the
+/// shortest law found (the order is told, [`SelectionOrder::stop_at`], and
+/// scores no candidate past it). Each candidate is re-checked once; the
+/// search stops after [`MAX_FAILED`] re-checks while none held, and after
+/// [`MAX_TRIED`] once one did.
 fn pick_shortest(
-    order: &[(usize, f64)],
+    order: &mut SelectionOrder<'_>,
     spans: &[f64],
-    reaching: &dyn Fn(usize) -> bool,
     t_opt: f64,
     eval: &mut dyn FnMut(usize) -> Option<f64>,
 ) -> Pick {
     let mut seen: Vec<(usize, Option<f64>)> = Vec::new();
-    // (candidate, duration): the best within its allowance, the shortest
-    let mut within: Option<(usize, f64)> = None;
+    // (candidate, duration, reaching): the best within its allowance;
+    // (candidate, duration): the shortest
+    let mut within: Option<(usize, f64, bool)> = None;
     let mut shortest: Option<(usize, f64)> = None;
     let (mut tried, mut failed, mut stopped) = (0, 0, false);
-    for &(k, allowed) in order {
-        if let Some((b, d)) = within {
+    while let Some((k, allowed, reaches)) = order.next() {
+        if let Some((_, d, reached)) = within {
             // a shorter reaching law is all that can replace a reaching one
-            if !(reaching(b) && reaching(k)) || t_opt * (1.0 + MIN_GAIN) + spans[k] >= d {
+            if !(reached && reaches) || t_opt * (1.0 + MIN_GAIN) + spans[k] >= d {
                 break;
             }
         }
@@ -1091,16 +1117,286 @@ fn pick_shortest(
             shortest = Some((k, d));
         }
         if d <= (1.0 + allowed) * t_opt * (1.0 + 1e-12) && within.is_none_or(|w| d < w.1) {
-            within = Some((k, d));
-            if !reaching(k) {
+            within = Some((k, d, reaches));
+            if !reaches {
                 break;
             }
+            order.stop_at(d);
         }
     }
     Pick {
-        best: within.or(shortest).map(|b| b.0),
+        best: within.map(|w| w.0).or(shortest.map(|s| s.0)),
         tried,
         stopped,
+    }
+}
+
+/// A candidate's score as [`SelectionOrder`] knows it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Known {
+    /// Not scored.
+    Unscored,
+    /// Above the target (its exact score not computed).
+    Above,
+    /// The exact score.
+    Exact(f64),
+}
+
+/// Where [`SelectionOrder`] is.
+#[derive(Debug)]
+enum Phase {
+    /// The reaching candidates, shortest span first: the next span group
+    /// starts at this position of `by_span`.
+    Reaching(usize),
+    /// Every candidate within the cap, best score first: the order and the
+    /// next position.
+    ByScore(Vec<usize>, usize),
+    /// No candidate fits the cap: the shortest alone, not given yet.
+    Shortest,
+    /// Nothing more.
+    Done,
+}
+
+/// The entries of [`selection_order`] (`(k, allowed extra time)`, and
+/// whether `k` reaches the target) given one at a time, each candidate
+/// scored only when an entry needs it: the reaching ones are found in
+/// order of span, a span group at a time, each candidate told apart by
+/// `score(k, target)` (its exact score where at most `target`, else `None`,
+/// known after the first residual past it); the exact scores of the rest
+/// only when the entries by score are reached. Where [`pick_shortest`]
+/// keeps a reaching law of duration `d`, no later reaching entry can
+/// replace it once `t_opt (1 + MIN_GAIN) + span >= d`
+/// ([`SelectionOrder::stop_at`]): the order ends there (every entry after
+/// it would end the search unscored). At most `entries` entries are
+/// given. Realised in full (no `stop_at`) it is [`selection_order`]'s
+/// list (`order_tests`).
+struct SelectionOrder<'a> {
+    spans: &'a [f64],
+    score: &'a (dyn Fn(usize, f64) -> Option<f64> + Sync),
+    t_opt: f64,
+    cap: f64,
+    target: f64,
+    known: Vec<Known>,
+    /// The candidates within the cap, by span (stable: index order within
+    /// a span).
+    by_span: Vec<usize>,
+    /// Reaching entries of the current span group not given yet.
+    pending: std::collections::VecDeque<usize>,
+    phase: Phase,
+    /// The duration of the reaching law kept, if any ([`Self::stop_at`]).
+    stop: Option<f64>,
+    given: usize,
+    entries: usize,
+    first: Option<usize>,
+}
+
+impl<'a> SelectionOrder<'a> {
+    /// The order of candidates of `spans` (s) at the optimal time `t_opt`
+    /// (s), `budget` and residual `target` as [`selection_order`]'s; at
+    /// most `entries` entries.
+    fn new(
+        spans: &'a [f64],
+        score: &'a (dyn Fn(usize, f64) -> Option<f64> + Sync),
+        t_opt: f64,
+        budget: f64,
+        target: f64,
+        entries: usize,
+    ) -> Self {
+        let cap = 2.0 * budget;
+        let mut by_span: Vec<usize> = (0..spans.len())
+            .filter(|&k| t_opt + spans[k] <= (1.0 + cap) * t_opt)
+            .collect();
+        by_span.sort_by(|a, b| spans[*a].total_cmp(&spans[*b]));
+        Self {
+            spans,
+            score,
+            t_opt,
+            cap,
+            target,
+            known: vec![Known::Unscored; spans.len()],
+            by_span,
+            pending: std::collections::VecDeque::new(),
+            phase: Phase::Reaching(0),
+            stop: None,
+            given: 0,
+            entries,
+            first: None,
+        }
+    }
+
+    /// A reaching law of duration `d` (s) was kept: reaching entries of
+    /// span `t_opt (1 + MIN_GAIN) + span >= d` end the order.
+    fn stop_at(&mut self, d: f64) {
+        self.stop = Some(d);
+    }
+
+    /// Candidate `k`'s exact score.
+    fn score(&mut self, k: usize) -> f64 {
+        match self.known[k] {
+            Known::Exact(x) => x,
+            _ => {
+                let x = (self.score)(k, f64::INFINITY).unwrap_or(f64::INFINITY);
+                self.known[k] = Known::Exact(x);
+                x
+            }
+        }
+    }
+
+    /// Whether `k` reaches the target.
+    fn reaches(&mut self, k: usize) -> bool {
+        match self.known[k] {
+            Known::Exact(x) => x <= self.target,
+            Known::Above => false,
+            Known::Unscored => match (self.score)(k, self.target) {
+                Some(x) => {
+                    self.known[k] = Known::Exact(x);
+                    x <= self.target
+                }
+                None => {
+                    self.known[k] = Known::Above;
+                    false
+                }
+            },
+        }
+    }
+
+    /// The exact scores of `ks` not known yet, on the thread pool (each
+    /// candidate's score is its own: the same values).
+    fn score_all(&mut self, ks: &[usize]) {
+        use rayon::prelude::*;
+        let missing: Vec<usize> = ks
+            .iter()
+            .copied()
+            .filter(|&k| !matches!(self.known[k], Known::Exact(_)))
+            .collect();
+        let score = self.score;
+        let xs: Vec<f64> = missing
+            .par_iter()
+            .map(|&k| score(k, f64::INFINITY).unwrap_or(f64::INFINITY))
+            .collect();
+        for (&k, x) in missing.iter().zip(xs) {
+            self.known[k] = Known::Exact(x);
+        }
+    }
+
+    /// The first entry given (the first of the order where none was).
+    fn first(&mut self) -> Option<usize> {
+        if self.first.is_none() {
+            self.next();
+        }
+        self.first
+    }
+
+    /// Number of entries of the whole order (every candidate scored that
+    /// counting needs): #reaching + #within the cap, or 1, at most
+    /// `entries`.
+    fn len(&mut self) -> usize {
+        let fit = self.by_span.clone();
+        let reaching = fit.iter().filter(|&&k| self.reaches(k)).count();
+        let all = if fit.is_empty() {
+            usize::from(!self.spans.is_empty())
+        } else {
+            reaching + fit.len()
+        };
+        all.min(self.entries)
+    }
+
+    /// The next entry.
+    fn next(&mut self) -> Option<(usize, f64, bool)> {
+        if self.given >= self.entries {
+            return None;
+        }
+        let e = self.next_entry()?;
+        self.given += 1;
+        self.first.get_or_insert(e.0);
+        Some(e)
+    }
+
+    fn next_entry(&mut self) -> Option<(usize, f64, bool)> {
+        loop {
+            match &mut self.phase {
+                Phase::Reaching(at) => {
+                    let at = *at;
+                    if let Some(k) = self.pending.pop_front() {
+                        return Some((k, self.cap, true));
+                    }
+                    if at >= self.by_span.len() {
+                        self.phase = if self.by_span.is_empty() {
+                            Phase::Shortest
+                        } else {
+                            let mut fit = self.by_span.clone();
+                            fit.sort_unstable();
+                            self.score_all(&fit);
+                            let known = &self.known;
+                            let x = |k: usize| match known[k] {
+                                Known::Exact(x) => x,
+                                _ => f64::INFINITY,
+                            };
+                            let spans = self.spans;
+                            fit.sort_by(|a, b| {
+                                x(*a)
+                                    .total_cmp(&x(*b))
+                                    .then(spans[*a].total_cmp(&spans[*b]))
+                            });
+                            Phase::ByScore(fit, 0)
+                        };
+                        continue;
+                    }
+                    let span = self.spans[self.by_span[at]];
+                    if self
+                        .stop
+                        .is_some_and(|d| self.t_opt * (1.0 + MIN_GAIN) + span >= d)
+                    {
+                        self.phase = Phase::Done;
+                        continue;
+                    }
+                    let end = at
+                        + self.by_span[at..]
+                            .iter()
+                            .take_while(|&&k| self.spans[k].total_cmp(&span).is_eq())
+                            .count();
+                    let group: Vec<usize> = self.by_span[at..end].to_vec();
+                    let mut reaching: Vec<usize> =
+                        group.into_iter().filter(|&k| self.reaches(k)).collect();
+                    let known = &self.known;
+                    let x = |k: usize| match known[k] {
+                        Known::Exact(x) => x,
+                        _ => f64::INFINITY,
+                    };
+                    reaching.sort_by(|a, b| x(*a).total_cmp(&x(*b)));
+                    self.pending.extend(reaching);
+                    self.phase = Phase::Reaching(end);
+                }
+                Phase::ByScore(fit, at) => {
+                    let Some(&k) = fit.get(*at) else {
+                        self.phase = Phase::Done;
+                        continue;
+                    };
+                    *at += 1;
+                    let r = self.reaches(k);
+                    return Some((k, self.cap, r));
+                }
+                Phase::Shortest => {
+                    self.phase = Phase::Done;
+                    let all: Vec<usize> = (0..self.spans.len()).collect();
+                    self.score_all(&all);
+                    let known = &self.known;
+                    let x = |k: usize| match known[k] {
+                        Known::Exact(x) => x,
+                        _ => f64::INFINITY,
+                    };
+                    let spans = self.spans;
+                    let k = all.into_iter().min_by(|a, b| {
+                        spans[*a]
+                            .total_cmp(&spans[*b])
+                            .then(x(*a).total_cmp(&x(*b)))
+                    })?;
+                    let r = self.reaches(k);
+                    return Some((k, f64::INFINITY, r));
+                }
+                Phase::Done => return None,
+            }
+        }
     }
 }
 
@@ -1163,27 +1459,50 @@ const CLOSED_LOOP_FREQUENCIES: usize = 12;
 /// (a ZV per mode: a well-damped mode needs little more, and two ZVs are
 /// the shortest pair); those whose largest impulse is at most
 /// [`MAX_IMPULSE`].
+#[cfg(test)]
 fn closed_loop_candidates(poles: &[(f64, f64)]) -> Vec<Shaper> {
-    let fmin = poles.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
-    let fmax = poles.iter().map(|p| p.0).fold(0.0, f64::max);
-    let (lo, hi) = (0.7 * fmin, 1.3 * fmax);
-    let mut out = Vec::new();
-    let mut zvs = Vec::new();
-    for &z in &CLOSED_LOOP_ZETAS {
-        for j in 0..CLOSED_LOOP_FREQUENCIES {
-            let f = lo * (hi / lo).powf(j as f64 / (CLOSED_LOOP_FREQUENCIES - 1) as f64);
-            zvs.push(Shaper::zv(f, z));
-            out.extend(Shaper::family(f, z));
-        }
-    }
+    let mut out = closed_loop_singles(poles);
+    let zvs = closed_loop_designs(poles).map(|(f, z)| Shaper::zv(f, z));
+    let zvs: Vec<Shaper> = zvs.collect();
     for (a, s1) in zvs.iter().enumerate() {
         for s2 in &zvs[a + 1..] {
             out.push(s1.cascade(s2));
         }
     }
-    let largest = |s: &Shaper| s.impulses.iter().map(|p| p.1).fold(0.0, f64::max);
-    out.retain(|s| largest(s) <= MAX_IMPULSE);
+    out.retain(|s| largest_impulse(s) <= MAX_IMPULSE);
     out
+}
+
+/// The design points `(Hz, zeta)` of the closed-loop candidates
+/// ([`closed_loop_singles`]), damping ratio by damping ratio.
+fn closed_loop_designs(poles: &[(f64, f64)]) -> impl Iterator<Item = (f64, f64)> {
+    let fmin = poles.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let fmax = poles.iter().map(|p| p.0).fold(0.0, f64::max);
+    let (lo, hi) = (0.7 * fmin, 1.3 * fmax);
+    CLOSED_LOOP_ZETAS.into_iter().flat_map(move |z| {
+        (0..CLOSED_LOOP_FREQUENCIES).map(move |j| {
+            (
+                lo * (hi / lo).powf(j as f64 / (CLOSED_LOOP_FREQUENCIES - 1) as f64),
+                z,
+            )
+        })
+    })
+}
+
+/// The single stages of `closed_loop_candidates` (every kind of
+/// [`Shaper::family`] at each design point, those whose largest impulse is
+/// at most [`MAX_IMPULSE`]), in its order: what `shaped` keeps of them.
+fn closed_loop_singles(poles: &[(f64, f64)]) -> Vec<Shaper> {
+    let mut out: Vec<Shaper> = closed_loop_designs(poles)
+        .flat_map(|(f, z)| Shaper::family(f, z))
+        .collect();
+    out.retain(|s| largest_impulse(s) <= MAX_IMPULSE);
+    out
+}
+
+/// The largest impulse of `s`.
+fn largest_impulse(s: &Shaper) -> f64 {
+    s.impulses.iter().map(|p| p.1).fold(0.0, f64::max)
 }
 
 /// Largest impulse of a [`closed_loop_candidates`] shaper. A well-damped
@@ -1530,6 +1849,52 @@ mod closed_loop_tests {
         assert!(best.worst_residual(soft.0, CLOSED_LOOP_BAND, soft.1) <= NOMINAL_TARGET);
     }
 
+    /// The score as it was computed before the scoring could stop early:
+    /// each mode's whole worst residual, scaled, the largest kept.
+    fn score_in_full(sh: &Shaper, p: &ClosedLoopPoles) -> f64 {
+        let nominal = p.nominal().iter().map(|&(f, z)| {
+            sh.worst_residual(f, CLOSED_LOOP_BAND, z) * RESIDUAL_TARGET / NOMINAL_TARGET
+        });
+        let off = p.off_nominal().iter().map(|&(f, z)| {
+            let own = if z < LIGHTLY_DAMPED {
+                NOMINAL_TARGET
+            } else {
+                OFF_NOMINAL_TARGET
+            };
+            sh.worst_residual(f, CLOSED_LOOP_BAND, z) * RESIDUAL_TARGET / own
+        });
+        nominal.chain(off).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_score_stopped_early_is_the_full_one_or_none() {
+        for (poles, f1e, f2e) in [(&COLUMN, 0.570, 0.910), (&WALL, 0.475, 1.454)] {
+            let p = ClosedLoopPoles::with_off_nominal(&poles[..2], &poles[2..]).unwrap();
+            let mut c = shaper_candidates(f1e, Some(f2e), f1e, f1e, 0.2, 0.02);
+            c.extend(closed_loop_candidates(poles));
+            let (mut none, mut some) = (0, 0);
+            for sh in &c {
+                let full = score_in_full(sh, &p);
+                // the same bits
+                assert_eq!(closed_loop_score(sh, &p).to_bits(), full.to_bits());
+                for limit in [0.05, RESIDUAL_TARGET, 0.3] {
+                    match closed_loop_score_within(sh, &p, limit) {
+                        Some(x) => {
+                            assert_eq!(x.to_bits(), full.to_bits());
+                            assert!(x <= limit);
+                            some += 1;
+                        }
+                        None => {
+                            assert!(full > limit, "{} {full} {limit}", sh.label());
+                            none += 1;
+                        }
+                    }
+                }
+            }
+            assert!(none > 0 && some > 0, "{none} {some}");
+        }
+    }
+
     #[test]
     fn closed_loop_candidates_reach_the_target_in_less_time() {
         // shortest span reaching the target on the closed-loop modes, from
@@ -1750,19 +2115,153 @@ mod local_slowdown_tests {
 
 #[cfg(test)]
 mod pick_tests {
+    use super::super::shaper::selection_order;
     use super::*;
 
     /// `pick_shortest` over `selection_order(spans, scores)` at `t_opt` 10 s,
     /// budget 15 %, target 0.1, the laws' durations `laws[k]` (`None`: the
     /// limits not held); the pick and the candidates re-checked, in order.
     fn pick(spans: &[f64], scores: &[f64], laws: &[Option<f64>]) -> (Pick, Vec<usize>) {
-        let order = selection_order(spans, scores, 10.0, 0.15, 0.1);
+        pick_counted(spans, scores, laws, usize::MAX).0
+    }
+
+    /// [`pick`] with at most `entries` entries of the order, and the
+    /// candidates scored (each scoring once).
+    fn pick_counted(
+        spans: &[f64],
+        scores: &[f64],
+        laws: &[Option<f64>],
+        entries: usize,
+    ) -> ((Pick, Vec<usize>), usize) {
+        let scored = std::sync::atomic::AtomicUsize::new(0);
+        let score = |k: usize, limit: f64| {
+            scored.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            (scores[k] <= limit).then_some(scores[k])
+        };
+        let mut order = SelectionOrder::new(spans, &score, 10.0, 0.15, 0.1, entries);
         let mut asked = Vec::new();
-        let p = pick_shortest(&order, spans, &|k| scores[k] <= 0.1, 10.0, &mut |k| {
+        let p = pick_shortest(&mut order, spans, 10.0, &mut |k| {
             asked.push(k);
             laws[k]
         });
+        ((p, asked), scored.into_inner())
+    }
+
+    /// The search as it ran over the whole of [`selection_order`], every
+    /// candidate scored first: the reference [`pick_counted`] must match.
+    fn pick_reference(
+        spans: &[f64],
+        scores: &[f64],
+        laws: &[Option<f64>],
+        entries: usize,
+    ) -> (Pick, Vec<usize>) {
+        let mut order = selection_order(spans, scores, 10.0, 0.15, 0.1);
+        order.truncate(entries);
+        let reaching = |k: usize| scores[k] <= 0.1;
+        let t_opt = 10.0;
+        let mut asked = Vec::new();
+        let mut seen: Vec<(usize, Option<f64>)> = Vec::new();
+        let mut within: Option<(usize, f64)> = None;
+        let mut shortest: Option<(usize, f64)> = None;
+        let (mut tried, mut failed, mut stopped) = (0, 0, false);
+        for &(k, allowed) in &order {
+            if let Some((b, d)) = within
+                && (!(reaching(b) && reaching(k)) || t_opt * (1.0 + MIN_GAIN) + spans[k] >= d)
+            {
+                break;
+            }
+            let d = match seen.iter().find(|e| e.0 == k) {
+                Some(e) => e.1,
+                None => {
+                    if shortest.is_some() && tried >= MAX_TRIED {
+                        break;
+                    }
+                    if shortest.is_none() && failed >= MAX_FAILED {
+                        stopped = true;
+                        break;
+                    }
+                    tried += 1;
+                    asked.push(k);
+                    let d = laws[k];
+                    failed += usize::from(d.is_none());
+                    seen.push((k, d));
+                    d
+                }
+            };
+            let Some(d) = d else {
+                continue;
+            };
+            if shortest.is_none_or(|s| d < s.1) {
+                shortest = Some((k, d));
+            }
+            if d <= (1.0 + allowed) * t_opt * (1.0 + 1e-12) && within.is_none_or(|w| d < w.1) {
+                within = Some((k, d));
+                if !reaching(k) {
+                    break;
+                }
+            }
+        }
+        let p = Pick {
+            best: within.or(shortest).map(|b| b.0),
+            tried,
+            stopped,
+        };
         (p, asked)
+    }
+
+    /// Random problems with equal spans, scores either side of the target,
+    /// laws that fail, fit or exceed the cap: the lazily scored order picks
+    /// as the fully scored one did, asks for the same re-checks, and gives
+    /// [`selection_order`]'s entries when realised in full.
+    #[test]
+    fn the_lazy_order_picks_as_the_full_one() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut fewer, mut cases) = (0, 0);
+        for case in 0..400 {
+            let n = 1 + (next() * 40.0) as usize;
+            // spans on a 0.1 s lattice (ties), some past the 3 s cap
+            let spans: Vec<f64> = (0..n).map(|_| 0.1 * (next() * 40.0).floor()).collect();
+            let scores: Vec<f64> = (0..n).map(|_| 0.2 * next()).collect();
+            let laws: Vec<Option<f64>> = spans
+                .iter()
+                .map(|&sp| {
+                    let u = next();
+                    (u > 0.2).then(|| 10.0 + sp + 4.0 * (u - 0.2) * next())
+                })
+                .collect();
+            let entries = if case % 5 == 0 { 4 } else { usize::MAX };
+            let (lazy, scored) = pick_counted(&spans, &scores, &laws, entries);
+            assert_eq!(
+                lazy,
+                pick_reference(&spans, &scores, &laws, entries),
+                "case {case}"
+            );
+            cases += 1;
+            fewer += usize::from(scored < n);
+            // realised in full: the entries of `selection_order`
+            let score = |k: usize, limit: f64| (scores[k] <= limit).then_some(scores[k]);
+            let mut order = SelectionOrder::new(&spans, &score, 10.0, 0.15, 0.1, usize::MAX);
+            let mut all = Vec::new();
+            while let Some(e) = order.next() {
+                all.push(e);
+            }
+            let want: Vec<(usize, f64, bool)> = selection_order(&spans, &scores, 10.0, 0.15, 0.1)
+                .into_iter()
+                .map(|(k, a)| (k, a, scores[k] <= 0.1))
+                .collect();
+            assert_eq!(all, want, "case {case}");
+            let mut order = SelectionOrder::new(&spans, &score, 10.0, 0.15, 0.1, entries);
+            assert_eq!(order.len(), want.len().min(entries), "case {case}");
+            assert_eq!(order.first(), want.first().map(|e| e.0), "case {case}");
+        }
+        // the point of it: most searches score fewer than all candidates
+        assert!(2 * fewer > cases, "{fewer} of {cases}");
     }
 
     #[test]

@@ -156,6 +156,31 @@ impl Shaper {
             .fold(0.0, f64::max)
     }
 
+    /// [`Shaper::worst_residual`] scaled by `scale` (`> 0`), or `None` as
+    /// soon as one of its 41 points, scaled, exceeds `limit`: the value is
+    /// the same as `scale * worst_residual` rounded (rounding is monotone,
+    /// so the largest scaled point is the scaled largest point), and a
+    /// candidate that cannot reach a target is told so after the first
+    /// point past it.
+    pub fn worst_residual_within(
+        &self,
+        f_hz: f64,
+        rob: f64,
+        zeta: f64,
+        scale: impl Fn(f64) -> f64,
+        limit: f64,
+    ) -> Option<f64> {
+        let mut worst = 0.0f64;
+        for k in 0..=40 {
+            let r = scale(self.residual(f_hz * (1.0 - rob + 2.0 * rob * k as f64 / 40.0), zeta));
+            if r > limit {
+                return None;
+            }
+            worst = worst.max(r);
+        }
+        Some(worst)
+    }
+
     /// Cascade of ZVD stages covering `[f_lo (1 - rob), f_hi (1 + rob)]`:
     /// `m` stages (at most `max_stages`), stage `j` centred on the band
     /// `[E rho^j, E rho^(j+1)]`, `E = f_lo (1 - rob)`, `rho` the `m`-th root
