@@ -463,20 +463,19 @@ impl LawMaker<'_> {
         self.rs.t.is_none() && self.profile != Profile::Fixed
     }
 
-    /// The law on `cons` (`optimal`: the optimal law already solved on
-    /// them, the optimal profile's law; `solved`: the same where it was
-    /// solved on exactly `cons`, the shaped profile's base law), smoothed
+    /// The law on `cons` (`solved`: the optimal law where it was already
+    /// solved on exactly `cons`, the optimal profile's law and the shaped
+    /// profile's base law), smoothed
     /// by `smooth` when given: the shaped profile cascades it into its
     /// shaper (its local slow-downs then keep the smoothed law within the
     /// limits), the optimal profile's law is convolved with it.
     fn make(
         &self,
         cons: &Constraints,
-        optimal: Option<&Timed>,
         solved: Option<&Timed>,
         smooth: Option<&Shaper>,
     ) -> crate::Result<Timed> {
-        let mut timed = self.make_unsmoothed(cons, optimal, solved, smooth)?;
+        let mut timed = self.make_unsmoothed(cons, solved, smooth)?;
         if let Some(sm) = smooth {
             // a shaped law has the smoother in its shaper; the optimal law
             // `shaped` falls back to (its profile `Optimal`) is convolved
@@ -496,7 +495,6 @@ impl LawMaker<'_> {
     fn make_unsmoothed(
         &self,
         cons: &Constraints,
-        optimal: Option<&Timed>,
         solved: Option<&Timed>,
         smooth: Option<&Shaper>,
     ) -> crate::Result<Timed> {
@@ -513,7 +511,10 @@ impl LawMaker<'_> {
             return Ok(timing::given(cons, &ss, &tt)?);
         }
         Ok(match self.profile {
-            Profile::Optimal => match optimal {
+            // the law already solved is `cons`'s only when nothing was
+            // added to the constraints it was solved on (an onset or
+            // simulated slow-down's acceleration cap is a row of `cons`)
+            Profile::Optimal => match solved {
                 Some(t) => t.clone(),
                 None => timing::optimal(cons)?,
             },
@@ -624,9 +625,8 @@ pub fn retime<H>(
         }
         // the first attempt times with the constraints `optimal` was solved
         // on; later ones with tightened constraints
-        let first = (attempt == 0).then_some(optimal);
-        let solved = first.filter(|_| solved_on_first);
-        let timed = match maker.make(&cons, first, solved, smooth.as_ref()) {
+        let solved = (attempt == 0 && solved_on_first).then_some(optimal);
+        let timed = match maker.make(&cons, solved, smooth.as_ref()) {
             Ok(t) => t,
             Err(_) if attempt > 0 && last_ok.is_some() => break,
             Err(e) => return Err(e),
@@ -1039,6 +1039,62 @@ mod tests {
         // an excess at the end of the series: no period is read
         let rising: Vec<f64> = t.iter().map(|t| 0.5 + 0.1 * t).collect();
         assert!(simulated_excess_hz(&t, &rising, 0.77, 0.85).is_none());
+    }
+
+    /// The optimal profile's law on constraints with an acceleration cap
+    /// added (a slow-down's onset row) is solved on them, and is the law
+    /// handed in only where that law was solved on exactly those
+    /// constraints: a 2 m line at up to 1 m/s, `|s''|` within 1 m/s^2, then
+    /// capped at 0.25 m/s^2.
+    #[test]
+    fn the_optimal_law_is_solved_again_on_an_added_acceleration_cap() {
+        let path = crate::plan::path::PathSpec {
+            waypoints: vec![[0.0, 0.0], [2.0, 0.0]],
+            t: None,
+            phi: None,
+            warnings: Vec::new(),
+            lines: vec![2, 3],
+        };
+        let rs = crate::plan::path::resample(&path, 0.1).unwrap();
+        let modes = super::super::stages::Modes {
+            s: vec![0.0, 2.0],
+            first: vec![1.0, 1.0],
+            second: vec![3.0, 3.0],
+        };
+        let shaped = crate::timing::ShapedOptions::default();
+        let maker = LawMaker {
+            rs: &rs,
+            profile: Profile::Optimal,
+            duration: 0.0,
+            shaped: &shaped,
+            modes: &modes,
+        };
+        let mut base = Constraints::new(rs.s.clone()).unwrap();
+        base.cap_speed(&vec![1.0; rs.s.len()]).unwrap();
+        let cap = |a: f64| with_onset_cap(&base, &[], 0.85, None, &vec![a; rs.s.len()]).unwrap();
+        let (loose, tight) = (cap(1.0), cap(0.25));
+        let optimal = timing::optimal(&loose).unwrap();
+        // bang-coast-bang at 1 m/s^2 and 1 m/s: 3 s
+        assert!((optimal.law.duration() - 3.0).abs() < 0.05);
+        let again = maker.make(&loose, Some(&optimal), None).unwrap();
+        assert_eq!(again.law.duration(), optimal.law.duration());
+        // at 0.25 m/s^2 the line never reaches 1 m/s: 2 sqrt(2 / 0.25) s
+        let capped = maker.make(&tight, None, None).unwrap();
+        let want = 2.0 * (2.0f64 / 0.25).sqrt();
+        assert!(
+            (capped.law.duration() - want).abs() < 0.05 * want,
+            "{} s, want {want} s",
+            capped.law.duration()
+        );
+        let peak = (0..=400)
+            .map(|k| {
+                capped
+                    .law
+                    .sddot(capped.law.duration() * k as f64 / 400.0)
+                    .abs()
+            })
+            .fold(0.0, f64::max);
+        assert!(peak <= 0.25 * 1.02, "|s''| {peak}");
     }
 
     /// What `speculate` returned comes back only with the law it was given.
