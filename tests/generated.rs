@@ -732,3 +732,17 @@ fn a_walk_the_certificate_backs_up_from_more_branches_is_found() {
     assert!(feasible(&p), "heavy problem 131 is certified");
     plans_within_the_bar(131, &p);
 }
+
+/// Heavy seed 13 problem 196 (3 sections, 38 m, a tip mass, a low line,
+/// supply 303.7 bar, certified with a worst ratio of 0.816): every cylinder
+/// retracts, the middle one against 0.4 of its retracting force with its
+/// return edge passing 1.6 times the inflow. Planned at the speed whose
+/// steady metering opened its spool 90 %, the spool sat at -0.9 for 2.5 s,
+/// the first mode rang through the motion undamped (76, 49, 53 mm at 2.5, 3.9, 5.3 s) and
+/// the RMS tip error was 42.5 mm against the 38.3 mm bar (exit 1). With the
+/// default `[limits] flow_margin` (0.8 of the valve's flow at the load) it
+/// solves within the bar (RMS 16.0 mm, motion 9.11 -> 10.05 s).
+#[test]
+fn a_plan_that_leaves_the_feedback_a_fifth_of_the_spool_damps_its_ringing() {
+    heavy_problems_solve_within_the_margin(13, &[196]);
+}

@@ -39,6 +39,14 @@ pub const JOINT_ACCELERATION: f64 = 0.3;
 /// `[limits] force_margin`: fraction of each cylinder's available force a
 /// plan may use.
 pub const FORCE_MARGIN: f64 = 0.85;
+/// `[limits] flow_margin`: fraction of each valve's flow at the planned
+/// holding load (its spool travel, the pressures fixed) a plan may meter;
+/// the rest is the position loop's authority. 0.8: the usual sizing rule
+/// of a servo-proportional valve (the largest working flow at about 80 %
+/// of what the valve passes fully open at the working load). At 0.9 the
+/// feedback's tenth of the spool left a 38 m boom's first mode undamped
+/// for the 2.5 s its middle cylinder was at the cap (docs/decisions.md).
+pub const FLOW_MARGIN: f64 = 0.8;
 /// `[planner] weights.motion`.
 pub const WEIGHT_MOTION: f64 = 1.0;
 /// `[planner] weights.flexure`.
@@ -157,6 +165,9 @@ pub(super) fn joint_acceleration() -> PerJoint {
 }
 pub(super) fn force_margin() -> f64 {
     FORCE_MARGIN
+}
+pub(super) fn flow_margin() -> f64 {
+    FLOW_MARGIN
 }
 pub(super) fn weight_motion() -> f64 {
     WEIGHT_MOTION

@@ -265,6 +265,10 @@ pub struct LimitsSpec {
     /// Fraction of each cylinder's available force a plan may use.
     #[serde(default = "defaults::force_margin")]
     pub force_margin: f64,
+    /// Fraction of each valve's flow at the planned holding load (its spool
+    /// travel) a plan may meter; the rest is the position loop's.
+    #[serde(default = "defaults::flow_margin")]
+    pub flow_margin: f64,
     /// rad/s, optional joint speed limit (in addition to stroke speeds).
     #[serde(default)]
     pub joint_speed: Option<PerJoint>,
@@ -276,6 +280,7 @@ impl Default for LimitsSpec {
             tip_speed: defaults::tip_speed(),
             joint_acceleration: defaults::joint_acceleration(),
             force_margin: defaults::force_margin(),
+            flow_margin: defaults::flow_margin(),
             joint_speed: None,
         }
     }

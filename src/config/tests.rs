@@ -210,6 +210,14 @@ fn validation_names_link_and_key() {
     assert!(err_of(&b).contains("key limits.force_margin"));
 
     let mut b = default_boom();
+    b.limits.flow_margin = 1.0;
+    assert!(b.validate("t").is_ok());
+    for bad in [0.0, 1.01, f64::NAN] {
+        b.limits.flow_margin = bad;
+        assert!(err_of(&b).contains("key limits.flow_margin"), "{bad}");
+    }
+
+    let mut b = default_boom();
     b.limits.joint_acceleration = PerJoint::List(vec![0.1; 4]);
     assert!(err_of(&b).contains("key limits.joint_acceleration: expected one value per link (5)"));
 

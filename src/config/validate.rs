@@ -153,6 +153,15 @@ impl BoomSpec {
                 ),
             ));
         }
+        if !(l.flow_margin.is_finite() && l.flow_margin > 0.0 && l.flow_margin <= 1.0) {
+            return Err(c.fail(
+                "key limits.flow_margin",
+                format!(
+                    "expected a fraction 0 < flow_margin <= 1, got {}",
+                    l.flow_margin
+                ),
+            ));
+        }
 
         let p = &self.planner;
         c.non_negative("key planner.weights.motion", p.weights.motion)?;

@@ -334,19 +334,15 @@ pub fn force_rows(
     Ok(rows)
 }
 
-/// Share of the spool's travel the feed-forward may use to move a cylinder
-/// at its holding load; the rest is the feedback's authority (PD and
-/// pressure feedback, model.md 7).
-pub const LOADED_SPOOL_SHARE: f64 = 0.9;
-
 /// m/s, the largest stroke speed `|y'| <= cap` in direction `sign` (+1
 /// extending, -1 retracting) at which steady metering against the force `f`
-/// (N) opens the spool at most [`LOADED_SPOOL_SHARE`]; `cap` when that
-/// opening suffices for `cap` itself (bisection, 40 halvings).
-pub fn loaded_stroke_speed(p: &HydraulicParams, f: f64, cap: f64, sign: f64) -> f64 {
+/// (N) opens the spool at most `share` of its travel (`[limits]
+/// flow_margin`); `cap` when that opening suffices for `cap` itself
+/// (bisection, 40 halvings).
+pub fn loaded_stroke_speed(p: &HydraulicParams, f: f64, cap: f64, sign: f64, share: f64) -> f64 {
     let opening_ok = |v: f64| {
         let m = steady_metering(p, f, v);
-        m.feasible && m.u.abs() <= LOADED_SPOOL_SHARE
+        m.feasible && m.u.abs() <= share
     };
     if !cap.is_finite() || cap <= 0.0 || opening_ok(sign * cap) {
         return cap;
@@ -371,11 +367,17 @@ pub fn loaded_stroke_speed(p: &HydraulicParams, f: f64, cap: f64, sign: f64) -> 
 /// holding force `F = c_k` grows as `c = (p_S A_A - p_T A_B - F) / (A_A^3 +
 /// A_B^3)` falls. Each stroke-speed row of `cons` is tightened at grid
 /// point `k` to the largest `y'` (m/s, each direction, by bisection) whose
-/// opening is at most [`LOADED_SPOOL_SHARE`] of the spool's travel.
+/// opening is at most `share` of the spool's travel (`[limits]
+/// flow_margin`, [`crate::config::defaults::FLOW_MARGIN`]): at fixed
+/// chamber pressures the edge flow is proportional to the opening, so the
+/// plan meters at most that fraction of what the valve passes fully open
+/// at the load, and the rest of the travel is the feedback's authority
+/// (PD and pressure feedback, model.md 7).
 pub fn limit_loaded_stroke_speeds(
     cons: &mut Constraints,
     cylinders: &[Option<JointCylinder>],
     rows: &[ForceRow],
+    share: f64,
 ) -> crate::Result<()> {
     for row in rows {
         let Some(Some(cyl)) = cylinders.get(row.joint) else {
@@ -392,9 +394,9 @@ pub fn limit_loaded_stroke_speeds(
             let (mut lo, mut hi) = (vec![f64::NEG_INFINITY; npts], vec![f64::INFINITY; npts]);
             for k in 0..npts {
                 if sign > 0.0 {
-                    hi[k] = loaded_stroke_speed(p, row.c[k], fo.hi[k], 1.0);
+                    hi[k] = loaded_stroke_speed(p, row.c[k], fo.hi[k], 1.0, share);
                 } else {
-                    lo[k] = -loaded_stroke_speed(p, row.c[k], -fo.lo[k], -1.0);
+                    lo[k] = -loaded_stroke_speed(p, row.c[k], -fo.lo[k], -1.0, share);
                 }
             }
             cons.tighten_first_order(index, &lo, &hi)?;
@@ -842,6 +844,7 @@ fn keep<T, H>(speculative: &mut Option<(usize, H)>, laws: usize, r: T) -> (T, Op
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::defaults::FLOW_MARGIN;
     use crate::control::feedforward::tests::params;
     use crate::hydraulics::actuator::available_force;
 
@@ -854,14 +857,47 @@ mod tests {
         let (ext, ret) = available_force(&p);
         let rated_ext = p.q_n / p.area_a;
         let rated_ret = p.q_n / p.area_b;
-        assert_eq!(loaded_stroke_speed(&p, 0.0, rated_ext, 1.0), rated_ext);
-        assert_eq!(loaded_stroke_speed(&p, 0.0, rated_ret, -1.0), rated_ret);
-        for (f, cap, sign) in [(0.97 * ext, rated_ext, 1.0), (-0.97 * ret, rated_ret, -1.0)] {
-            let v = loaded_stroke_speed(&p, f, cap, sign);
-            assert!(v > 0.0 && v < 0.9 * cap, "{f} N: {v} of {cap} m/s");
-            let u = steady_metering(&p, f, sign * v).u.abs();
-            assert!((u - LOADED_SPOOL_SHARE).abs() < 1e-6, "opening {u}");
-            assert!(steady_metering(&p, f, sign * v * 1.01).u.abs() > LOADED_SPOOL_SHARE);
+        for share in [0.9, FLOW_MARGIN, 0.6] {
+            assert_eq!(
+                loaded_stroke_speed(&p, 0.0, rated_ext, 1.0, share),
+                rated_ext
+            );
+            assert_eq!(
+                loaded_stroke_speed(&p, 0.0, rated_ret, -1.0, share),
+                rated_ret
+            );
+            for (f, cap, sign) in [(0.97 * ext, rated_ext, 1.0), (-0.97 * ret, rated_ret, -1.0)] {
+                let v = loaded_stroke_speed(&p, f, cap, sign, share);
+                assert!(v > 0.0 && v < 0.9 * cap, "{f} N: {v} of {cap} m/s");
+                let u = steady_metering(&p, f, sign * v).u.abs();
+                assert!((u - share).abs() < 1e-6, "opening {u}");
+                assert!(steady_metering(&p, f, sign * v * 1.01).u.abs() > share);
+            }
+        }
+    }
+
+    /// The default flow margin leaves the position loop at least a fifth of
+    /// the spool's travel (the usual valve sizing: the largest working flow
+    /// at about 80 % of the valve's at the load): a heavy boom whose middle
+    /// cylinder was planned at 90 % of its opening for 2.5 s rang through
+    /// its motion (heavy seed 13 problem 196). At 0.8 of the force available
+    /// the loaded speed is the margin's share of the full opening's (to the
+    /// friction's speed dependence, about 1 %), not the 0.9 of before.
+    #[test]
+    fn default_flow_margin_leaves_the_feedback_a_fifth_of_the_spool() {
+        // the boom file's default, what a file without the key plans with
+        let margin = crate::config::LimitsSpec::default().flow_margin;
+        assert!(margin <= 0.8, "flow margin {margin}");
+        let p = params();
+        let (ext, ret) = available_force(&p);
+        // a cap far above what the valve passes at the load
+        let cap = 10.0;
+        for (f, sign) in [(0.8 * ext, 1.0), (-0.8 * ret, -1.0)] {
+            let full = loaded_stroke_speed(&p, f, cap, sign, 1.0);
+            let v = loaded_stroke_speed(&p, f, cap, sign, margin);
+            assert!(full < cap, "the full opening binds at {f} N");
+            assert!(v < 0.85 * full, "{v} of {full} m/s at {f} N");
+            assert!(steady_metering(&p, f, sign * v).u.abs() <= 0.8 + 1e-9);
         }
     }
 

@@ -678,8 +678,14 @@ pub fn time_law<H>(
             let margin = spec.limits.force_margin;
             let force_rows = retime::force_rows(model, &act.cylinders, &jp, &rs.s)?;
             check_holding(&force_rows, margin, rs, model)?;
-            // stroke speeds the valve can meter at the holding loads
-            retime::limit_loaded_stroke_speeds(&mut base, &act.cylinders, &force_rows)?;
+            // stroke speeds the valve can meter at the holding loads within
+            // the flow margin (the rest of the spool is the feedback's)
+            retime::limit_loaded_stroke_speeds(
+                &mut base,
+                &act.cylinders,
+                &force_rows,
+                spec.limits.flow_margin,
+            )?;
             // the limits themselves (every sampled trajectory is checked against
             // these; the law's constraints may be tightened to meet them)
             let limits_cons = retime::with_force_limits(&base, &force_rows, margin, None)?;
