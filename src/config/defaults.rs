@@ -101,6 +101,16 @@ pub const MODEL_ERROR_EI: f64 = 1.0;
 /// it) the 42 m problems settle within a second and track to a few cm RMS
 /// (0 reproduces the bare PD law).
 pub const PRESSURE_FEEDBACK: f64 = 1.0;
+/// `[simulation] pressure_feedback_washout`: ratio `N` of the least first
+/// frequency `w_1` along the plan to the washout corner of the load-pressure
+/// feedback, `w_wo = w_1 / N` ([`crate::control::spool`]); 0 (the default)
+/// feeds back the whole (static) load-pressure deviation. Off: at every
+/// corner below the first frequency the washed-out feedback turned the held
+/// pose's slow divergence near a folded limit into a growing slow pair, and
+/// on the problems it gave back tracking the static part had bought
+/// (`pump-42m5-column` max tip error 0.042 -> 0.106 m at `N = 3`;
+/// docs/decisions.md).
+pub const PRESSURE_FEEDBACK_WASHOUT: f64 = 0.0;
 /// `[simulation] active_damping`: gain of the active damping term from the
 /// band-passed load pressure ([`crate::control::damping`]); off.
 pub const ACTIVE_DAMPING: f64 = 0.0;
@@ -211,6 +221,9 @@ pub(super) fn model_error_ei() -> f64 {
 }
 pub(super) fn pressure_feedback() -> f64 {
     PRESSURE_FEEDBACK
+}
+pub(super) fn pressure_feedback_washout() -> f64 {
+    PRESSURE_FEEDBACK_WASHOUT
 }
 pub(super) fn active_damping() -> f64 {
     ACTIVE_DAMPING

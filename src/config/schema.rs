@@ -459,6 +459,11 @@ pub struct SimulationSpec {
     /// per unit of available force), model.md 7 extended; default 1.
     #[serde(default = "defaults::pressure_feedback")]
     pub pressure_feedback: f64,
+    /// Ratio `N` of the least first frequency to the washout corner of the
+    /// load-pressure feedback (`w_wo = w_1 / N`, [`crate::control::spool`]);
+    /// 0 feeds back the static deviation too (the law without a washout).
+    #[serde(default = "defaults::pressure_feedback_washout")]
+    pub pressure_feedback_washout: f64,
     /// Gain `g` of the active damping term from the band-passed load
     /// pressure (dimensionless, [`crate::control::damping`]); 0 (the
     /// default) is off.
@@ -547,6 +552,7 @@ impl Default for SimulationSpec {
             feedforward: Feedforward::default(),
             rtol: defaults::rtol(),
             pressure_feedback: defaults::pressure_feedback(),
+            pressure_feedback_washout: defaults::pressure_feedback_washout(),
             active_damping: defaults::ACTIVE_DAMPING,
             compression_feedforward: defaults::compression_feedforward(),
             deflection_compensation: defaults::deflection_compensation(),

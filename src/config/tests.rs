@@ -226,6 +226,13 @@ fn validation_names_link_and_key() {
     assert!(err_of(&b).contains("key planner.alpha_start[4] (link 5 \"E\")"));
 
     let mut b = default_boom();
+    b.simulation.pressure_feedback_washout = -1.0;
+    assert!(
+        err_of(&b)
+            .contains("key simulation.pressure_feedback_washout: expected a finite value >= 0")
+    );
+    b.simulation.pressure_feedback_washout = 3.0;
+    assert!(b.validate("t").is_ok());
     b.simulation.active_damping = 0.5;
     assert!(b.validate("t").is_ok());
     b.simulation.active_damping = -0.1;

@@ -223,6 +223,15 @@ impl BoomSpec {
                 format!("expected a finite value >= 0, got {}", s.pressure_feedback),
             ));
         }
+        if !(s.pressure_feedback_washout.is_finite() && s.pressure_feedback_washout >= 0.0) {
+            return Err(c.fail(
+                "key simulation.pressure_feedback_washout",
+                format!(
+                    "expected a finite value >= 0, got {}",
+                    s.pressure_feedback_washout
+                ),
+            ));
+        }
         if !(s.active_damping.is_finite() && s.active_damping >= 0.0) {
             return Err(c.fail(
                 "key simulation.active_damping",

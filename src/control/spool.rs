@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! u_i = sat(u_ff,i - sgn(r_i) (|r_i| / r_ref,i) (K_p,i e_i + K_d,i e_i')
-//!           - K_F (F_p,i - F_plan,i) / F_ext,i)
+//!           - K_F (d_i - d_lp,i) / F_ext,i)
+//! d_i = F_p,i - F_plan,i,   d_lp,i' = w_wo (d_i - d_lp,i)
 //! ```
 //!
 //! with the feed-forward `u_ff,i` metering the stroke rate
@@ -24,6 +25,29 @@
 //!   `F_ext = p_S A_A - p_T A_B`. It plays the part of the zero-lap valve's
 //!   missing flow-pressure coefficient at null (active damping of the oil
 //!   columns);
+//! - washout of the pressure feedback (`[simulation]
+//!   pressure_feedback_washout = N`, default
+//!   [`crate::config::defaults::PRESSURE_FEEDBACK_WASHOUT`]): only the
+//!   deviation's dynamic part `d - d_lp` is fed back, `d_lp` its first-order
+//!   low-pass with the corner `w_wo = w_1 / N` (rad/s; `w_1` the least first
+//!   frequency along the plan with the oil-column joints, model.md 5c), one
+//!   filter state per hydraulic joint (kept in Pa, `d_lp / A_A`,
+//!   [`washout_rate`]). The feedback is then the high-pass `K_F s / (s +
+//!   w_wo)` of the deviation: at the first mode gain `N / sqrt(1 + N^2)`
+//!   (0.95 at `N = 3`) and `atan(1 / N)` of lead (18 deg), at the oil
+//!   column's higher frequencies the static law's; below `w_wo` nothing. The
+//!   static law's stroke stiffness `K_F (dF/dy) / F_ext` (the holding force
+//!   changes with the stroke as gravity's torque over a moment arm that
+//!   shrinks towards a folded limit, `1 / r^2`) can outweigh the position
+//!   gain's `K_p / r_ref` there and walk a held joint off its pose; washed
+//!   out, the held pose's static stiffness is the position loop's alone.
+//!   `N = 0` (the default): no filter state, `d_lp = 0`, the static law.
+//!   Off by default: measured on the linearised closed loop at a held pose
+//!   the static law walks off (docs/decisions.md), every corner below the
+//!   first frequency turned the slow divergence into a growing slow pair
+//!   (the pressure feedback's compliance against the boom's inertia under
+//!   the position loop, [`super::damping`]'s limit), and the problems
+//!   tracked worse;
 //! - active damping `u_ad` ([`super::damping`], `[simulation]
 //!   active_damping`, off by default): the band-passed load pressure, added
 //!   inside the saturation beside the pressure feedback;
@@ -100,6 +124,9 @@ pub struct SpoolInputs {
     /// m/s, planned stroke rate one spool time constant ahead (used by the
     /// `dynamic` feed-forward only).
     pub lead_stroke_rate: f64,
+    /// N, the washout's low-passed deviation `d_lp` (module docs; 0
+    /// without the washout: the whole deviation is fed back).
+    pub pressure_trend: f64,
     /// Spool `u_ad` of the active damping term ([`super::damping::spool`]; 0
     /// when it is off).
     pub damping: f64,
@@ -158,7 +185,8 @@ impl SpoolLaw {
         };
         let sched = x.r.abs() / j.r_ref;
         let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);
-        let u_pf = -self.pressure_feedback * (x.pressure_force - f_p_plan) / j.f_ext;
+        let u_pf =
+            -self.pressure_feedback * (x.pressure_force - f_p_plan - x.pressure_trend) / j.f_ext;
         ctrl.spool(
             joint,
             x.e * sched,
@@ -167,6 +195,21 @@ impl SpoolLaw {
             u_ff + u_pf + x.damping,
         )
     }
+}
+
+/// Rate `p_w'` (Pa/s) of the washout's filter state `p_w = d_lp / A_A` (Pa)
+/// under the load-pressure deviation `p_l = (F_p - F_plan) / A_A` (Pa) with
+/// the corner `w_wo` (rad/s): `p_w' = w_wo (p_l - p_w)` (module docs).
+#[inline]
+pub fn washout_rate(p_w: f64, p_l: f64, w_wo: f64) -> f64 {
+    w_wo * (p_l - p_w)
+}
+
+/// rad/s, the washout corner `w_wo = w_1 / N` for the least first frequency
+/// `w1` (rad/s) and the ratio `n` (`[simulation] pressure_feedback_washout`);
+/// `None` for `n = 0` (no washout: the static law).
+pub fn washout_corner(w1: f64, n: f64) -> Option<f64> {
+    (n > 0.0).then(|| w1 / n)
 }
 
 #[cfg(test)]
@@ -220,6 +263,7 @@ mod tests {
                     planned_stroke_rate: 0.0,
                     lead_stroke_rate: 0.0,
                     damping: 0.0,
+                    pressure_trend: 0.0,
                     metered: None,
                     compression_rate: if compression {
                         rate / oil_stiffness(&p, y)
@@ -253,5 +297,94 @@ mod tests {
         // `static` at the rated drop: the right direction, not the amount
         let on = end_force(true, Feedforward::Static);
         assert!(on - f0 > 0.5 * want, "{on} N");
+    }
+
+    /// The washout at the law: a joint held `e = 2 mrad` off its pose
+    /// (`K_p` 1 / rad) under a load-pressure deviation `d(t)` of a steady
+    /// 40 kN (the holding force's change with the stroke) plus 5 kN at the
+    /// oil column (8 Hz), the filter state integrated by [`washout_rate`]
+    /// at the corner `w_wo = w_1 / 3` of a 0.3 Hz first mode. After ten
+    /// corner time constants the static law's command still carries the
+    /// whole steady deviation `-K_F 40 kN / F_ext` (here several times the
+    /// position loop's `-K_p e`: the stroke stiffness of module docs); washed
+    /// out, the steady command is the position loop's alone (within 1 % of
+    /// it), and the oil column's part passes with the static law's
+    /// amplitude (within 2 %: the high-pass gain `1 / sqrt(1 + (w_wo /
+    /// w)^2)` at 8 Hz).
+    #[test]
+    fn the_washout_drops_the_static_deviation_and_keeps_the_oil_column() {
+        let p = params();
+        let kp = 1.0;
+        let ctrl = Controller {
+            actuator: crate::config::ActuatorKind::Hydraulic,
+            gains: vec![JointGains { kp, kd: 0.0 }],
+            spool_limit: 1.0,
+        };
+        let j = SpoolJoint {
+            r_ref: 0.4,
+            f_ext: available_force(&p).0,
+        };
+        let law = SpoolLaw {
+            feedforward: Feedforward::Static,
+            pressure_feedback: 1.0,
+        };
+        let w_wo = washout_corner(std::f64::consts::TAU * 0.3, 3.0).unwrap();
+        assert!(washout_corner(1.0, 0.0).is_none());
+        let (f_plan, steady, ripple, w_oil) = (2.0e5, 4.0e4, 5.0e3, std::f64::consts::TAU * 8.0);
+        let e = 2e-3;
+        let u_at = |f_p: f64, trend: f64| {
+            let x = SpoolInputs {
+                e,
+                edot: 0.0,
+                r: 0.4,
+                pressure_force: f_p,
+                planned_force: f_plan,
+                planned_stroke_rate: 0.0,
+                lead_stroke_rate: 0.0,
+                damping: 0.0,
+                pressure_trend: trend,
+                compression_rate: 0.0,
+                metered: None,
+            };
+            law.command(&ctrl, 0, &p, &j, &x)
+        };
+        let position = -kp * e;
+        // the filter from rest, classic RK4 on p_w' = w_wo (p_l - p_w)
+        let d = |t: f64| steady + ripple * (w_oil * t).sin();
+        let (dt, t_end) = (1e-4, 10.0 / w_wo);
+        let (mut p_w, mut t) = (0.0, 0.0);
+        let (mut hi, mut lo) = (f64::NEG_INFINITY, f64::INFINITY);
+        let (mut hi_static, mut lo_static) = (f64::NEG_INFINITY, f64::INFINITY);
+        while t < t_end {
+            let f = |t: f64, x: f64| washout_rate(x, d(t) / p.area_a, w_wo);
+            let k1 = f(t, p_w);
+            let k2 = f(t + 0.5 * dt, p_w + 0.5 * dt * k1);
+            let k3 = f(t + 0.5 * dt, p_w + 0.5 * dt * k2);
+            let k4 = f(t + dt, p_w + dt * k3);
+            p_w += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            t += dt;
+            if t > t_end - 1.0 {
+                let u = u_at(f_plan + d(t), p.area_a * p_w);
+                let u_static = u_at(f_plan + d(t), 0.0);
+                (hi, lo) = (hi.max(u), lo.min(u));
+                (hi_static, lo_static) = (hi_static.max(u_static), lo_static.min(u_static));
+            }
+        }
+        let static_mean = 0.5 * (hi_static + lo_static);
+        let want_static = position - steady / j.f_ext;
+        assert!(
+            (static_mean / want_static - 1.0).abs() < 0.01 && static_mean < 2.0 * position,
+            "static law {static_mean} against {want_static}"
+        );
+        let mean = 0.5 * (hi + lo);
+        assert!(
+            (mean / position - 1.0).abs() < 0.01,
+            "washed out {mean} against the position loop's {position}"
+        );
+        let (swing, swing_static) = (hi - lo, hi_static - lo_static);
+        assert!(
+            (swing / swing_static - 1.0).abs() < 0.02,
+            "oil column {swing} against the static law's {swing_static}"
+        );
     }
 }

@@ -5,7 +5,11 @@
 //! State `y = (z, z', [p_A, p_B, u] per hydraulic cylinder)`, then, with
 //! the active damping on (`[simulation] active_damping > 0`), one block of
 //! the band-pass filter states `[w, v]` per hydraulic cylinder
-//! ([`crate::control::damping`]); pressures in Pa.
+//! ([`crate::control::damping`]), then, with the pressure feedback's
+//! washout on (`[simulation] pressure_feedback_washout > 0`), one low-passed
+//! load-pressure deviation `p_w` per hydraulic cylinder
+//! ([`crate::control::spool`]), then the counterbalance valves' lagged pilot
+//! pressures where they have pilot damping; pressures in Pa.
 //! Joint `i`'s torque is `tau_i = r_i(alpha_i) F_i` (virtual work, model.md 6).
 //!
 //! - `hydraulic`: `F` from the chamber pressures, friction and end stops
@@ -351,6 +355,11 @@ pub struct SimSettings {
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
     /// (spool per unit of available force; default [`defaults::PRESSURE_FEEDBACK`]).
     pub pressure_feedback: f64,
+    /// Ratio `N` of the least first frequency to the washout corner of the
+    /// load-pressure feedback (`w_wo = w_1 / N`, [`crate::control::spool`];
+    /// default [`defaults::PRESSURE_FEEDBACK_WASHOUT`], 0 = the static law:
+    /// no filter states).
+    pub pressure_feedback_washout: f64,
     /// Gain `g` of the active damping term (dimensionless,
     /// [`crate::control::damping`]; default [`defaults::ACTIVE_DAMPING`], 0 =
     /// off: no filter states).
@@ -410,6 +419,7 @@ impl Default for SimSettings {
             settle: defaults::SETTLE,
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: defaults::PRESSURE_FEEDBACK,
+            pressure_feedback_washout: defaults::PRESSURE_FEEDBACK_WASHOUT,
             active_damping: defaults::ACTIVE_DAMPING,
             compression_feedforward: defaults::COMPRESSION_FEEDFORWARD,
             start: crate::config::StartDeflection::Static,
@@ -433,6 +443,7 @@ impl SimSettings {
             dt_output: sim.dt_output,
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
+            pressure_feedback_washout: sim.pressure_feedback_washout,
             active_damping: sim.active_damping,
             compression_feedforward: sim.compression_feedforward,
             start: sim.start,
@@ -465,6 +476,12 @@ impl SimSettings {
             return Err(crate::Error::Usage(format!(
                 "active_damping must be finite and >= 0 (got {})",
                 self.active_damping
+            )));
+        }
+        if !(self.pressure_feedback_washout >= 0.0 && self.pressure_feedback_washout.is_finite()) {
+            return Err(crate::Error::Usage(format!(
+                "pressure_feedback_washout must be finite and >= 0 (got {})",
+                self.pressure_feedback_washout
             )));
         }
         if self.max_wall_s.is_nan() || self.max_wall_s <= 0.0 {
@@ -611,6 +628,8 @@ pub struct CoupledSystem<'a> {
     u_cmd: Vec<f64>,
     /// The active damping term, when on.
     damping: Option<ActiveDamping>,
+    /// The pressure feedback's washout, when on.
+    washout: Option<Washout>,
     /// s, window of the compression feed-forward's force-rate average (0:
     /// no compression feed-forward), [`crate::control::spool`].
     compression_window: f64,
@@ -620,8 +639,8 @@ pub struct CoupledSystem<'a> {
     /// feed-forward).
     metered: Vec<Option<MeteredSpool>>,
     /// Per joint, the index of its counterbalance valve's lagged pilot
-    /// pressures `p_fA, p_fB` (Pa, `p_fB` follows; after the damping
-    /// filter's states) with pilot damping on its valve, `usize::MAX`
+    /// pressures `p_fA, p_fB` (Pa, `p_fB` follows; after the damping and
+    /// washout filters' states) with pilot damping on its valve, `usize::MAX`
     /// without ([`actuator::pilot_rates`]).
     pilot: Vec<usize>,
     /// State length.
@@ -689,6 +708,32 @@ impl<'a> CoupledSystem<'a> {
         };
         let filters = if damping.is_some() { 2 * n_h } else { 0 };
         let mut next = 2 * model.ndof + 3 * n_h + filters;
+        // the least first frequency along the plan, for the compression
+        // window and the washout corner
+        let wants_w1 = n_h > 0
+            && ((s.compression_feedforward && s.spool.is_none())
+                || (s.pressure_feedback > 0.0 && s.pressure_feedback_washout > 0.0));
+        let w1 = if wants_w1 {
+            crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?
+        } else {
+            f64::NAN
+        };
+        let washout = match crate::control::spool::washout_corner(w1, s.pressure_feedback_washout) {
+            Some(corner) if n_h > 0 && s.pressure_feedback > 0.0 => Some(Washout {
+                corner,
+                offset: drives
+                    .iter()
+                    .map(|d| match d {
+                        Drive::Hydraulic { .. } => {
+                            next += 1;
+                            next - 1
+                        }
+                        _ => usize::MAX,
+                    })
+                    .collect(),
+            }),
+            _ => None,
+        };
         let pilot: Vec<usize> = drives
             .iter()
             .map(|d| match d {
@@ -700,8 +745,7 @@ impl<'a> CoupledSystem<'a> {
             })
             .collect();
         let compression_window = if s.compression_feedforward && n_h > 0 && s.spool.is_none() {
-            crate::control::spool::COMPRESSION_WINDOW * std::f64::consts::TAU
-                / crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?
+            crate::control::spool::COMPRESSION_WINDOW * std::f64::consts::TAU / w1
         } else {
             0.0
         };
@@ -731,6 +775,7 @@ impl<'a> CoupledSystem<'a> {
             spool: s.spool.clone(),
             u_cmd: vec![f64::NAN; n],
             damping,
+            washout,
             compression_window,
             metered,
             pilot,
@@ -740,7 +785,8 @@ impl<'a> CoupledSystem<'a> {
 
     /// The state indices of hydraulic joint `i` whose cylinder state starts
     /// at `state_offset`, by kind: `p_A, p_B, u`, its damping filter's `w,
-    /// v` (with the active damping on), its valve's lagged pilot pressures
+    /// v` (with the active damping on), its washout state `p_w` (with the
+    /// washout on), its valve's lagged pilot pressures
     /// `p_fA, p_fB` (with pilot damping); `usize::MAX` for a kind the joint
     /// does not have.
     fn joint_states(&self, i: usize, state_offset: usize) -> [usize; STATE_KINDS] {
@@ -754,7 +800,8 @@ impl<'a> CoupledSystem<'a> {
             usize::MAX => (none, none),
             k => (k, k + 1),
         };
-        [o, o + 1, o + 2, w, v, fa, fb]
+        let p_w = self.washout.as_ref().map_or(none, |wo| wo.offset[i]);
+        [o, o + 1, o + 2, w, v, p_w, fa, fb]
     }
 
     /// Error scales of the state (the absolute tolerance is `atol *
@@ -762,8 +809,8 @@ impl<'a> CoupledSystem<'a> {
     /// (rad/s, m/s), pressures 1e9 Pa, spool 100. With the default atol 1e-7
     /// that is 0.1 urad, 10 um, 10 um/s, 1 mbar: tight where the tip position
     /// is made, loose enough that lightly damped high modes and oil columns
-    /// ringing at micro amplitudes do not set the step. The damping filter's
-    /// states (Pa, after the hydraulic ones) are pressures.
+    /// ringing at micro amplitudes do not set the step. The damping and
+    /// washout filters' states (Pa, after the hydraulic ones) are pressures.
     pub fn error_scales(&self) -> Vec<f64> {
         let nd = self.model.ndof;
         let hyd_end = 2 * nd
@@ -833,6 +880,10 @@ impl<'a> CoupledSystem<'a> {
                     let p_l = (actuator::pressure_force(params, &hs) - f) / params.area_a;
                     y[o..o + 2].copy_from_slice(&damping::rest_state(p_l));
                 }
+                if let Some(wo) = &self.washout {
+                    // at rest the low-pass has settled on the deviation
+                    y[wo.offset[i]] = (actuator::pressure_force(params, &hs) - f) / params.area_a;
+                }
             }
         }
         Ok(y)
@@ -892,12 +943,26 @@ impl<'a> CoupledSystem<'a> {
                         (t, y_des, 0.0)
                     };
                     let f_p = actuator::pressure_force(params, &st);
+                    let f_plan = self.des.force[i]
+                        + actuator::friction_force(params, rd * self.des.alpha_dot[i]);
+                    let pressure_trend = match &self.washout {
+                        Some(wo) => {
+                            let o = wo.offset[i];
+                            if let Some(dy) = dy.as_deref_mut() {
+                                dy[o] = crate::control::spool::washout_rate(
+                                    y[o],
+                                    (f_p - f_plan) / params.area_a,
+                                    wo.corner,
+                                );
+                            }
+                            params.area_a * y[o]
+                        }
+                        None => 0.0,
+                    };
                     let u_ad = match &self.damping {
                         Some(dm) => {
                             let o = dm.offset[i];
                             let x = [y[o], y[o + 1]];
-                            let f_plan = self.des.force[i]
-                                + actuator::friction_force(params, rd * self.des.alpha_dot[i]);
                             let corners = dm.corners.at(t);
                             let rates =
                                 damping::filter_rates(&x, (f_p - f_plan) / params.area_a, corners);
@@ -928,6 +993,7 @@ impl<'a> CoupledSystem<'a> {
                         planned_stroke_rate: rd * self.des.alpha_dot[i],
                         lead_stroke_rate,
                         damping: u_ad,
+                        pressure_trend,
                         compression_rate,
                         metered: self.metered[i].as_ref().map(|m| m.at(t_ff)),
                     };
@@ -1044,6 +1110,12 @@ impl<'a> CoupledSystem<'a> {
                 && k < dm.offset[i] + 2
             {
                 return format!("{}_{}", ["damping_w", "damping_v"][k - dm.offset[i]], i + 1);
+            }
+            if let Some(wo) = &self.washout
+                && wo.offset[i] != usize::MAX
+                && k == wo.offset[i]
+            {
+                return format!("washout_{}", i + 1);
             }
             if self.pilot[i] != usize::MAX && k >= self.pilot[i] && k < self.pilot[i] + 2 {
                 return format!("{}_{}", ["pilot_a", "pilot_b"][k - self.pilot[i]], i + 1);
@@ -1203,7 +1275,7 @@ const SAMPLE_BATCH: usize = 64;
 
 /// The coupled system with a Jacobian that uses its structure (model.md 8):
 /// the hydraulic states `(p_A, p_B, u)` of cylinder `i` (and its damping
-/// filter's `w, v`) drive only their own rates and, through the joint torque `tau_i`, the accelerations
+/// filter's `w, v`, its washout's `p_w`) drive only their own rates and, through the joint torque `tau_i`, the accelerations
 /// `z'' = M^-1 (Q - h - D z' - K z - g)`. So
 ///
 /// ```text
@@ -1283,7 +1355,7 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
             col[l.offset] = 1.0;
             cholesky_solve(&self.sys.ws.chol, nd, col);
         }
-        // hydraulic columns (and the damping filter's), one state kind of
+        // hydraulic columns (and the damping and washout filters'), one state kind of
         // every cylinder at a time
         for g in 0..STATE_KINDS {
             self.ytmp.copy_from_slice(y);
@@ -1374,8 +1446,19 @@ impl OdeSystem for StructuredJacobian<'_, '_> {
 }
 
 /// Kinds of a hydraulic joint's own states ([`CoupledSystem::joint_states`]):
-/// `p_A, p_B, u, w, v, p_fA, p_fB`.
-const STATE_KINDS: usize = 7;
+/// `p_A, p_B, u, w, v, p_w, p_fA, p_fB`.
+const STATE_KINDS: usize = 8;
+
+/// The load-pressure feedback's washout of a run ([`crate::control::spool`]):
+/// its corner and where each hydraulic joint's filter state sits.
+#[derive(Debug, Clone)]
+struct Washout {
+    /// rad/s, `w_wo = w_1 / N`.
+    corner: f64,
+    /// Index of joint `i`'s `p_w` (Pa); `usize::MAX` without a hydraulic
+    /// cylinder.
+    offset: Vec<usize>,
+}
 
 /// The active damping term of a run ([`crate::control::damping`]): its gain,
 /// the filter corners along the plan and where each hydraulic joint's filter
@@ -1442,5 +1525,102 @@ impl ActiveDamping {
             corners: Corners::from_frequencies(&freq),
             offset,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::default_boom;
+
+    /// The structured Jacobian ([`StructuredJacobian`]) with the washout and
+    /// the active damping on, at a state off the default boom's held pose
+    /// (pressures moved, spools open, filter states off rest), against
+    /// central differences of the whole right-hand side: every column of
+    /// the cylinders' own states (pressures, spool, damping filters,
+    /// washout) within 1e-4 of the column's largest entry. The washout's own
+    /// entries are the filter's: `d p_w' / d p_w = -w_wo` and `d u' / d p_w
+    /// = K_F A_A / (F_ext T_v)` (the spool follows its unsaturated command
+    /// with the lag `T_v`, [`crate::control::spool`]).
+    #[test]
+    fn the_structured_jacobian_matches_central_differences_with_the_washout() {
+        let mut spec = default_boom();
+        spec.simulation.pressure_feedback_washout = 3.0;
+        spec.simulation.active_damping = 0.5;
+        let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
+        let alpha: Vec<f64> = spec
+            .links
+            .iter()
+            .map(|l| l.joint_range().map_or(0.0, |r| 0.5 * (r[0] + r[1])))
+            .collect();
+        let plan = JointTrajectory::hold(&model, &act, &alpha, 10.0).unwrap();
+        let mut s = SimSettings::from_spec(&spec);
+        s.compression_feedforward = false;
+        let mut sys = CoupledSystem::new(&model, &act, &plan, &s).unwrap();
+        let mut y = sys.initial_state().unwrap();
+        let wo = sys.washout.clone().expect("the washout is on");
+        let dm = sys.damping.clone().expect("the active damping is on");
+        let mut hydraulic = vec![];
+        for (i, d) in sys.drives.iter().enumerate() {
+            if let Drive::Hydraulic {
+                state_offset,
+                params,
+                law,
+                ..
+            } = d
+            {
+                let o = *state_offset;
+                y[o] *= 1.03;
+                y[o + 1] += 2e5;
+                y[o + 2] = if i % 2 == 0 { 0.04 } else { -0.03 };
+                y[dm.offset[i]] += 1e5;
+                y[dm.offset[i] + 1] -= 5e4;
+                y[wo.offset[i]] += 3e5;
+                hydraulic.push((i, o, params.area_a, params.t_v, law.f_ext));
+            }
+        }
+        assert!(!hydraulic.is_empty());
+        let (n, nd, t) = (sys.dim, model.ndof, 1.0);
+        let scale = sys.error_scales();
+        let mut f0 = vec![0.0; n];
+        sys.rhs(t, &y, &mut f0);
+        let mut jac = DMatrix::<f64>::zeros(n, n);
+        StructuredJacobian::new(&mut sys, &scale).jacobian(t, &y, &f0, &mut jac);
+        let (mut yp, mut fp, mut fm) = (y.clone(), vec![0.0; n], vec![0.0; n]);
+        for c in 2 * nd..n {
+            let h = 1e-6 * y[c].abs().max(if c < 2 * nd { 1e-3 } else { 1.0 });
+            yp[c] = y[c] + h;
+            sys.rhs(t, &yp, &mut fp);
+            yp[c] = y[c] - h;
+            sys.rhs(t, &yp, &mut fm);
+            yp[c] = y[c];
+            let want: Vec<f64> = (0..n).map(|r| (fp[r] - fm[r]) / (2.0 * h)).collect();
+            let big = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (r, w) in want.iter().enumerate() {
+                assert!(
+                    (jac[(r, c)] - w).abs() <= 1e-4 * big,
+                    "column {} row {}: {} against {w}",
+                    sys.state_name(c),
+                    sys.state_name(r),
+                    jac[(r, c)]
+                );
+            }
+        }
+        for &(i, o, area_a, t_v, f_ext) in &hydraulic {
+            let k = wo.offset[i];
+            assert!(
+                (jac[(k, k)] / -wo.corner - 1.0).abs() < 1e-6,
+                "{} against {}",
+                jac[(k, k)],
+                -wo.corner
+            );
+            let du = s.pressure_feedback * area_a / (f_ext * t_v);
+            assert!(
+                (jac[(o + 2, k)] / du - 1.0).abs() < 1e-4,
+                "spool rate {} against {du}",
+                jac[(o + 2, k)]
+            );
+        }
     }
 }
