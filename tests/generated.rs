@@ -658,7 +658,10 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
 /// error (final tip error 0.239 m against the 0.238 m run limit): the
 /// load-pressure feedback's static part outweighs the position gain near a
 /// folded limit (docs/decisions.md, "Load-pressure feedback near a folded
-/// limit").
+/// limit"). Washing the feedback's static part out (`[simulation]
+/// pressure_feedback_washout`) does not fix it: at every corner below the
+/// first frequency the held end pose grows a slow pair instead
+/// (docs/decisions.md, "a washout on the load-pressure feedback").
 #[test]
 #[ignore = "exit 1: a joint creeps off its held end pose near a folded limit (docs/decisions.md)"]
 fn a_holding_ratio_rising_between_samples_is_planned_at_a_new_sample() {
