@@ -215,8 +215,14 @@ pub struct SimulationInfo {
     pub feedforward: String,
     /// Integrator steps.
     pub steps: u32,
-    /// Right-hand-side evaluations.
+    /// Right-hand-side evaluations (those of the Jacobians included).
     pub evaluations: u32,
+    /// Rejected integrator steps.
+    pub rejected: u32,
+    /// Jacobian evaluations.
+    pub jacobians: u32,
+    /// LU factorisations of the integrator's iteration matrix.
+    pub factorisations: u32,
     /// s, simulated time.
     pub simulated_s: f64,
     /// s.
