@@ -640,9 +640,9 @@ fn main() {
     let ros = SimSettings::default().integrator;
     let _ = writeln!(
         w,
-        "\nThe step of these 40 s simulations is set by ROS2's error estimate (`h_max` = {} s, \
+        "\nThe step of these 40 s simulations is set by ROS34PW2's error estimate (`h_max` = {} s, \
          the output times filled by its dense output): the steps column is what the motion \
-         and the settling need, and the cost of one step is the ROS2 stages' right-hand \
+         and the settling need, and the cost of one step is the ROS34PW2 stages' right-hand \
          sides, a Jacobian every {} steps and after two rejections in a row (forward \
          differences in the mechanical states, the hydraulic columns from the per-cylinder \
          structure) and the LU factorisations of the `2 DOF + 3 n` state's iteration matrix.\n",

@@ -349,7 +349,8 @@ pub struct SimSettings {
     pub dt_output: f64,
     /// s, settle window after the motion (default [`defaults::SETTLE`]).
     pub settle: f64,
-    /// Integrator settings (ROS2, [`super::rosenbrock::RosenbrockW::ros2`]; defaults
+    /// Integrator settings (ROS34PW2 with dense output,
+    /// [`super::rosenbrock::RosenbrockW::with_dense`]; defaults
     /// [`IntegratorSettings::coupled`]).
     pub integrator: IntegratorSettings,
     /// Load-pressure feedback gain `K_F` of the hydraulic controller
@@ -1215,26 +1216,29 @@ pub fn simulate_plan_unless(
         let mut batch = Vec::with_capacity(SAMPLE_BATCH);
         let stats = {
             let mut jsys = StructuredJacobian::new(&mut sys, &scale);
-            RosenbrockW::ros2(s.integrator).integrate(
-                &mut jsys,
-                Span {
-                    t0: 0.0,
-                    t1: t_end,
-                    dt_out: s.dt_output,
-                },
-                &y0,
-                &scale,
-                &mut |t, y| {
-                    // a send fails only once the sampler has panicked,
-                    // which the join below passes on
-                    batch.push((t, y.to_vec()));
-                    if batch.len() == SAMPLE_BATCH {
-                        let full = std::mem::replace(&mut batch, Vec::with_capacity(SAMPLE_BATCH));
-                        let _ = tx.send(full);
-                    }
-                    watch.tick(t) && !cancelled()
-                },
-            )
+            RosenbrockW::ros34pw2(s.integrator)
+                .with_dense(true)
+                .integrate(
+                    &mut jsys,
+                    Span {
+                        t0: 0.0,
+                        t1: t_end,
+                        dt_out: s.dt_output,
+                    },
+                    &y0,
+                    &scale,
+                    &mut |t, y| {
+                        // a send fails only once the sampler has panicked,
+                        // which the join below passes on
+                        batch.push((t, y.to_vec()));
+                        if batch.len() == SAMPLE_BATCH {
+                            let full =
+                                std::mem::replace(&mut batch, Vec::with_capacity(SAMPLE_BATCH));
+                            let _ = tx.send(full);
+                        }
+                        watch.tick(t) && !cancelled()
+                    },
+                )
         };
         if stats.is_err() {
             failed.store(true, std::sync::atomic::Ordering::Relaxed);

@@ -58,18 +58,20 @@ impl Default for IntegratorSettings {
 }
 
 impl IntegratorSettings {
-    /// The coupled hydraulic run's defaults (ROS2): `rtol` the boom file's
-    /// default `[simulation] rtol` ([`defaults::RTOL`], 1e-4), `atol =
-    /// rtol / 100` as the file's, `h_max = 0.05` s. The step is set by the error
-    /// estimate, not by `h_max` or the output step (ROS2's dense output
-    /// fills the output times between steps): a cap at the 0.01 s output
-    /// step took up to 2x the steps for a tip track within 0.25 mm of the
-    /// uncapped one on the hydraulic problems (docs/decisions.md).
+    /// The coupled hydraulic run's defaults (ROS34PW2 with dense output):
+    /// `rtol` the boom file's default `[simulation] rtol`
+    /// ([`defaults::RTOL`], 1e-4), `atol = rtol / 100` as the file's,
+    /// `h_max = 0.2` s. The step is set by the error estimate, not by
+    /// `h_max` or the output step (the dense output fills the output times
+    /// between steps): a cap at the 0.01 s output step took up to 2x the
+    /// steps (ROS2, 0.05 s cap then), and with ROS34PW2 a cap of 0.05 s
+    /// left a gentle 40 s run at the cap's 800 steps where 0.2 s takes 249
+    /// (docs/decisions.md).
     pub fn coupled() -> Self {
         Self {
             rtol: defaults::RTOL,
             atol: defaults::RTOL / 100.0,
-            h_max: 0.05,
+            h_max: 0.2,
             ..Self::default()
         }
     }

@@ -484,6 +484,7 @@ mod tests {
         let settings = crate::sim::IntegratorSettings {
             rtol: 1e-7,
             atol: 1e-9,
+            h_max: 0.05,
             ..crate::sim::IntegratorSettings::coupled()
         };
         let mut dev = vec![];

@@ -5,8 +5,8 @@
 //! data ([`tableau`]):
 //!
 //! - the coupled hydraulic run ([`coupled`]) on the Rosenbrock–W method
-//!   ROS2 ([`rosenbrock::RosenbrockW::ros2`]): the oil columns and valve
-//!   edges are stiff;
+//!   ROS34PW2 with dense output ([`rosenbrock::RosenbrockW::with_dense`]):
+//!   the oil columns and valve edges are stiff;
 //! - the free swing ([`free`]) on ROS34PW2
 //!   ([`rosenbrock::RosenbrockW::ros34pw2`]; the stiff high bending modes),
 //!   DOP853 ([`dop853`], `ode_solvers`' explicit Runge–Kutta 8(5,3)) as the

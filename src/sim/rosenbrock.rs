@@ -7,11 +7,11 @@
 //! y+ = y + h sum_i m_i k_i,   err = h sum_i e_i k_i
 //! ```
 //!
-//! with `W` a reused approximation of the Jacobian: ROS2 for the stiff
-//! coupled hydraulics (Verwer, Spee, Blom & Hundsdorfer, SIAM J. Sci.
-//! Comput. 20, 1999; two stages, order 2) and ROS34PW2 for the free swing
-//! and the inverse dynamics' elastic rows (Rang & Angermann 2005; four
-//! stages, order 3, stiffly accurate). Both are
+//! with `W` a reused approximation of the Jacobian: ROS2 (Verwer, Spee,
+//! Blom & Hundsdorfer, SIAM J. Sci. Comput. 20, 1999; two stages, order 2)
+//! and ROS34PW2 for the stiff coupled hydraulics, the free swing and the
+//! inverse dynamics' elastic rows (Rang & Angermann 2005; four stages,
+//! order 3, stiffly accurate). Both are
 //! L-stable and keep their order for *any* `W`, so a finite-difference
 //! Jacobian can be reused over many steps. For ROS2 the form reads
 //!
@@ -35,10 +35,10 @@
 //! Jacobian reuse without pulling in a BLAS system library, so the stepper
 //! is written here.
 //!
-//! Output: ROS2 steps freely when `h_max` exceeds the output step and fills
-//! the output times by cubic Hermite interpolation of `(y, f)` at the step
-//! ends; otherwise (and always for ROS34PW2) the steps land exactly on the
-//! output times (the rest of an output interval split into equal steps no
+//! Output: ROS2 (and ROS34PW2 with [`RosenbrockW::with_dense`], as the
+//! coupled run takes it) steps freely when `h_max` exceeds the output step
+//! and fills the output times by cubic Hermite interpolation of `(y, f)` at
+//! the step ends; otherwise the steps land exactly on the output times (the rest of an output interval split into equal steps no
 //! longer than the controller's step). The output times are evenly spaced
 //! ([`Integrator::integrate`]) or given ([`Integrator::integrate_at`]: the
 //! inverse dynamics' plan samples).
@@ -341,6 +341,17 @@ impl RosenbrockW {
             tableau: ROS34PW2.w_free(),
             dense: false,
         }
+    }
+
+    /// The same method with the steps free of the output times when
+    /// `h_max` exceeds the output step (`dense`: the outputs between step
+    /// ends the cubic Hermite interpolant of `(y, f)`, third order, the
+    /// order of ROS34PW2's solution), or landing on every output time.
+    /// The coupled run takes ROS34PW2 with dense output
+    /// ([`super::coupled::simulate_plan`]).
+    pub fn with_dense(mut self, dense: bool) -> Self {
+        self.dense = dense;
+        self
     }
 }
 
@@ -739,6 +750,58 @@ mod tests {
         }
         // an explicit method would need h < 3e-5 (150 000 steps) for stability
         assert!(st.steps < 5000, "steps {}", st.steps);
+    }
+
+    /// ROS34PW2 with dense output on the stiff linear test: the outputs
+    /// between step ends (cubic Hermite) as accurate as the steps, with
+    /// fewer steps than output times; landing on every output time takes at
+    /// least one step per output.
+    #[test]
+    fn dense_ros34pw2_fills_outputs_between_long_steps() {
+        let run = |dense: bool| {
+            let mut outs: Vec<(f64, Vec<f64>)> = vec![];
+            let st = RosenbrockW::ros34pw2(IntegratorSettings {
+                rtol: 1e-6,
+                atol: 1e-8,
+                h_max: 0.5,
+                ..Default::default()
+            })
+            .with_dense(dense)
+            .integrate(
+                &mut FnSystem(|t: f64, y: &[f64], dy: &mut [f64]| {
+                    dy[0] = -1e5 * (y[0] - t.cos());
+                    dy[1] = -0.5 * y[1];
+                }),
+                Span {
+                    t0: 0.0,
+                    t1: 5.0,
+                    dt_out: 0.01,
+                },
+                &[1.0, 1.0],
+                &[1.0, 1.0],
+                &mut |t, y| {
+                    outs.push((t, y.to_vec()));
+                    true
+                },
+            )
+            .unwrap();
+            (st, outs)
+        };
+        let (dense, outs) = run(true);
+        let (landing, _) = run(false);
+        assert_eq!(outs.len(), 501);
+        for (t, y) in &outs {
+            assert!((y[1] - (-t / 2.0).exp()).abs() < 2e-6, "t {t}: {}", y[1]);
+            if *t > 0.1 {
+                assert!(
+                    (y[0] - (t.cos() + t.sin() / 1e5)).abs() < 2e-6,
+                    "t {t}: {}",
+                    y[0]
+                );
+            }
+        }
+        assert!(dense.steps < 250, "dense: {dense:?}");
+        assert!(landing.steps >= 500, "landing: {landing:?}");
     }
 
     /// A stiff, damped double pendulum-like mechanical system: two
