@@ -35,6 +35,8 @@
 //! planned stroke rate, the oil columns' compression under the load change
 //! and the build-up of the return chamber's back-pressure at once.
 
+use std::cell::Cell;
+
 use crate::hydraulics::actuator::{
     ActuatorState, HydraulicParams, derivatives_piloted, friction_force, holding_state,
     pilot_rates, pressure_force,
@@ -103,10 +105,30 @@ impl Chambers {
 
 /// Rate of the pressure force `A_A p_A' - A_B p_B'` (N/s) of the chambers
 /// `c` with the spool at `u`, the stroke at `y` moving at `y'`.
+#[cfg(test)]
 fn force_rate(p: &HydraulicParams, c: &Chambers, y: f64, ydot: f64, u: f64) -> f64 {
+    force_rate_kept(p, c, y, ydot, u, &Cell::new(NO_RATES))
+}
+
+/// [`force_rate`], keeping the spool `u` and the state rates `p_A', p_B',
+/// u'` (Pa/s, 1/s) it was found from in `last`: the Euler step after the
+/// opening solve takes the rates at the root found from there instead of
+/// evaluating them once more (the same arguments, the same numbers).
+fn force_rate_kept(
+    p: &HydraulicParams,
+    c: &Chambers,
+    y: f64,
+    ydot: f64,
+    u: f64,
+    last: &Cell<(f64, [f64; 3])>,
+) -> f64 {
     let d = derivatives_piloted(p, &[c.pa, c.pb, u], c.pilot, y, ydot, u);
+    last.set((u, d));
     p.area_a * d[0] - p.area_b * d[1]
 }
+
+/// No kept evaluation ([`force_rate_kept`]).
+const NO_RATES: (f64, [f64; 3]) = (f64::NAN, [f64::NAN; 3]);
 
 /// What one step's opening solve hands the next: the opening found, the
 /// slope `d(force rate)/du` (N/s per spool unit) of the last secant there
@@ -145,8 +167,9 @@ fn solve_opening(
     ydot: f64,
     want: f64,
     warm: &mut Warm,
+    last: &Cell<(f64, [f64; 3])>,
 ) -> f64 {
-    let h = |u: f64| force_rate(p, c, y, ydot, u) - want;
+    let h = |u: f64| force_rate_kept(p, c, y, ydot, u, last) - want;
     // the bracket known so far: h(a) < 0 < h(b)
     let (mut a, mut b) = (-1.0, 1.0);
     let (mut ha, mut hb) = (f64::NAN, f64::NAN);
@@ -275,6 +298,7 @@ pub fn metered_spool(
     let mut fric_prev = friction_force(p, 0.0);
     let mut u = Vec::with_capacity(n);
     let mut warm = Warm::default();
+    let last = Cell::new(NO_RATES);
     for k in 0..n {
         let t = k as f64 * dt;
         let (y, ydot) = stroke(t);
@@ -287,9 +311,14 @@ pub fn metered_spool(
             pb: st[1],
             pilot: if lag > 0.0 { pilot } else { [st[0], st[1]] },
         };
-        let uk = solve_opening(p, &c, y, ydot, want, &mut warm);
+        let uk = solve_opening(p, &c, y, ydot, want, &mut warm, &last);
         u.push(uk);
-        let d = derivatives_piloted(p, &[st[0], st[1], uk], c.pilot, y, ydot, uk);
+        // the rates at the opening found: the solve's last evaluation when
+        // it was at `uk` (bit for bit the same call)
+        let d = match last.get() {
+            (ul, d) if ul.to_bits() == uk.to_bits() => d,
+            _ => derivatives_piloted(p, &[st[0], st[1], uk], c.pilot, y, ydot, uk),
+        };
         if lag > 0.0 {
             // pilot_rates' lag, stepped exactly
             let r = pilot_rates(p, &st, pilot);
@@ -389,7 +418,12 @@ mod tests {
             let reference = bisect(pa, pb, y, yd, want);
             for start in [None, Some(warm)] {
                 let mut w = start.unwrap_or_default();
-                let u = solve_opening(&p, &c, y, yd, want, &mut w);
+                let last = Cell::new(NO_RATES);
+                let u = solve_opening(&p, &c, y, yd, want, &mut w, &last);
+                // the kept rates are those at the spool they name
+                let (ul, dl) = last.get();
+                let fresh = derivatives_piloted(&p, &[pa, pb, ul], [pa, pb], y, yd, ul);
+                assert_eq!(dl.map(f64::to_bits), fresh.map(f64::to_bits), "k {k}");
                 let r = force_rate(&p, &c, y, yd, u) - want;
                 if reference.abs() < 1.0 {
                     assert!(
