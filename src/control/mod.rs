@@ -207,6 +207,11 @@ impl Controller {
     ///   joint without `[links.control]` in a file tuned for `seed` keeps
     ///   [`Self::DEFAULT_SEED`].
     ///
+    /// `least_w1` gives the least first frequency along the plan (rad/s,
+    /// [`gains::least_first_frequency`] over `poses`); it is called only
+    /// where gains are derived for `hydraulic`, so a caller that needs the
+    /// frequency as well can find it once.
+    ///
     /// # Errors
     /// [`Error::Input`] for a bad gain; the static equilibrium's errors.
     pub fn for_run(
@@ -215,6 +220,7 @@ impl Controller {
         actuator: ActuatorKind,
         poses: &[&[f64]],
         geometry: &[Option<CylinderGeometry>],
+        least_w1: impl FnOnce() -> Result<f64>,
     ) -> Result<Self> {
         let mut ctrl = Self::from_file_gains(&act.gains, actuator, |i| {
             if i < model.n {
@@ -231,8 +237,7 @@ impl Controller {
                 .map(|g| tuned_for == ActuatorKind::Seed || g.is_none())
                 .collect();
             if derive.iter().any(|&d| d) && !poses.is_empty() {
-                let w1 = gains::least_first_frequency(model, &act.cylinders, poses)?;
-                let g = gains::derived(act, w1);
+                let g = gains::derived(act, least_w1()?);
                 for (i, d) in derive.iter().enumerate() {
                     if *d {
                         ctrl.gains[i] = g[i];

@@ -665,7 +665,18 @@ impl<'a> CoupledSystem<'a> {
         let geometry: Vec<_> = drives.iter().map(|d| d.geometry().copied()).collect();
         let picks = seed::pose_indices(plan.alpha.len());
         let poses: Vec<&[f64]> = picks.iter().map(|&k| plan.alpha[k].as_slice()).collect();
-        let ctrl = Controller::for_run(model, act, s.actuator, &poses, &geometry)?;
+        // the least first frequency along the plan, found once for the
+        // derived gains, the compression window and the washout corner
+        let w1_found = std::cell::Cell::new(None);
+        let least_w1 = || -> crate::Result<f64> {
+            if let Some(w1) = w1_found.get() {
+                return Ok(w1);
+            }
+            let w1 = crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?;
+            w1_found.set(Some(w1));
+            Ok(w1)
+        };
+        let ctrl = Controller::for_run(model, act, s.actuator, &poses, &geometry, least_w1)?;
         if s.actuator == ActuatorKind::Seed {
             // the linearised closed loop must be stable along the whole plan
             // (control::seed::closed_loop_stiffness)
@@ -714,11 +725,7 @@ impl<'a> CoupledSystem<'a> {
         let wants_w1 = n_h > 0
             && ((s.compression_feedforward && s.spool.is_none())
                 || (s.pressure_feedback > 0.0 && s.pressure_feedback_washout > 0.0));
-        let w1 = if wants_w1 {
-            crate::control::gains::least_first_frequency(model, &act.cylinders, &poses)?
-        } else {
-            f64::NAN
-        };
+        let w1 = if wants_w1 { least_w1()? } else { f64::NAN };
         let washout = match crate::control::spool::washout_corner(w1, s.pressure_feedback_washout) {
             Some(corner) if n_h > 0 && s.pressure_feedback > 0.0 => Some(Washout {
                 corner,
