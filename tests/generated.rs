@@ -651,19 +651,19 @@ fn heavy_problems_solve_within_the_margin(seed: u64, problems: &[usize]) {
 /// within the margin; plan.csv's flexible inverse dynamics peak at 0.87,
 /// ringing reported as a warning).
 ///
-/// Ignored: it exits 1 again, for another cause. With the shortest shaped
-/// law and the insertion on the path's own curve its plan changed, and in
-/// the settle window joint 6, held 3 mm from its stroke end at -1.94 rad,
-/// creeps 0.034 rad off the plan with the spool retracting against its
-/// error (final tip error 0.239 m against the 0.238 m run limit): the
-/// load-pressure feedback's static part outweighs the position gain near a
-/// folded limit (docs/decisions.md, "Load-pressure feedback near a folded
-/// limit"). Washing the feedback's static part out (`[simulation]
-/// pressure_feedback_washout`) does not fix it: at every corner below the
-/// first frequency the held end pose grows a slow pair instead
-/// (docs/decisions.md, "a washout on the load-pressure feedback").
+/// With the shortest shaped law and the insertion on the path's own curve
+/// its plan changed and it exited 1 again, for another cause: in the settle
+/// window joint 6, held 3 mm from its stroke end at -1.94 rad, crept 0.034
+/// rad off the plan with the spool retracting against its error (final tip
+/// error 0.239 m against the 0.238 m run limit): there the holding force
+/// falls as the stroke grows (an adverse stroke stiffness `k_F`, about
+/// `1 / r^2` near a folded limit) and the load-pressure feedback's static
+/// part outweighed the position gain (docs/decisions.md, "Load-pressure
+/// feedback near a folded limit"). The feedback gain is now scheduled on
+/// the plan's holding stiffness (`[simulation] pressure_feedback_schedule`,
+/// `K_F,eff = min(K_F, beta (K_p / r_ref) F_ext / max(0, -k_F))`): it
+/// solves again (RMS 1.7 mm).
 #[test]
-#[ignore = "exit 1: a joint creeps off its held end pose near a folded limit (docs/decisions.md)"]
 fn a_holding_ratio_rising_between_samples_is_planned_at_a_new_sample() {
     let p = boomplan::generate::heavy_problem(6, 122).expect("generator");
     assert!(feasible(&p), "heavy problem 122 is certified");

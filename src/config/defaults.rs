@@ -111,6 +111,16 @@ pub const PRESSURE_FEEDBACK: f64 = 1.0;
 /// (`pump-42m5-column` max tip error 0.042 -> 0.106 m at `N = 3`;
 /// docs/decisions.md).
 pub const PRESSURE_FEEDBACK_WASHOUT: f64 = 0.0;
+/// `[simulation] pressure_feedback_schedule`: share `beta` of the position
+/// gain `K_p / r_ref` the load-pressure feedback's static stroke stiffness
+/// may take back where the held pose's holding force has an adverse stroke
+/// stiffness, `K_F,eff = min(K_F, beta (K_p / r_ref) F_ext / max(0,
+/// -k_F))` ([`crate::control::spool::scheduled_pressure_feedback`]); 0 is
+/// off. 0.5 keeps half the position gain's static stiffness at a held pose.
+/// On: heavy seed 6 p122's held joint near its folded limit no longer
+/// creeps (RMS 1.7 mm, was an exit 1 at 0.239 m), and `problems/` and the
+/// generated sets measured are unchanged (docs/decisions.md).
+pub const PRESSURE_FEEDBACK_SCHEDULE: f64 = 0.5;
 /// `[simulation] active_damping`: gain of the active damping term from the
 /// band-passed load pressure ([`crate::control::damping`]); off.
 pub const ACTIVE_DAMPING: f64 = 0.0;
@@ -224,6 +234,9 @@ pub(super) fn pressure_feedback() -> f64 {
 }
 pub(super) fn pressure_feedback_washout() -> f64 {
     PRESSURE_FEEDBACK_WASHOUT
+}
+pub(super) fn pressure_feedback_schedule() -> f64 {
+    PRESSURE_FEEDBACK_SCHEDULE
 }
 pub(super) fn active_damping() -> f64 {
     ACTIVE_DAMPING

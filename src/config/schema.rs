@@ -464,6 +464,12 @@ pub struct SimulationSpec {
     /// 0 feeds back the static deviation too (the law without a washout).
     #[serde(default = "defaults::pressure_feedback_washout")]
     pub pressure_feedback_washout: f64,
+    /// Share `beta` in `[0, 1)` of the position gain the load-pressure
+    /// feedback may take back at a held pose whose holding force has an
+    /// adverse stroke stiffness ([`crate::control::spool::scheduled_pressure_feedback`]);
+    /// default 0.5; 0 is off: `K_F` everywhere.
+    #[serde(default = "defaults::pressure_feedback_schedule")]
+    pub pressure_feedback_schedule: f64,
     /// Gain `g` of the active damping term from the band-passed load
     /// pressure (dimensionless, [`crate::control::damping`]); 0 (the
     /// default) is off.
@@ -553,6 +559,7 @@ impl Default for SimulationSpec {
             rtol: defaults::rtol(),
             pressure_feedback: defaults::pressure_feedback(),
             pressure_feedback_washout: defaults::pressure_feedback_washout(),
+            pressure_feedback_schedule: defaults::pressure_feedback_schedule(),
             active_damping: defaults::ACTIVE_DAMPING,
             compression_feedforward: defaults::compression_feedforward(),
             deflection_compensation: defaults::deflection_compensation(),

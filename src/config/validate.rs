@@ -232,6 +232,15 @@ impl BoomSpec {
                 ),
             ));
         }
+        if !(s.pressure_feedback_schedule >= 0.0 && s.pressure_feedback_schedule < 1.0) {
+            return Err(c.fail(
+                "key simulation.pressure_feedback_schedule",
+                format!(
+                    "expected 0 <= beta < 1, got {}",
+                    s.pressure_feedback_schedule
+                ),
+            ));
+        }
         if !(s.active_damping.is_finite() && s.active_damping >= 0.0) {
             return Err(c.fail(
                 "key simulation.active_damping",

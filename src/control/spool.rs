@@ -25,6 +25,24 @@
 //!   `F_ext = p_S A_A - p_T A_B`. It plays the part of the zero-lap valve's
 //!   missing flow-pressure coefficient at null (active damping of the oil
 //!   columns);
+//! - schedule of the pressure feedback (`[simulation]
+//!   pressure_feedback_schedule = beta`, default
+//!   [`crate::config::defaults::PRESSURE_FEEDBACK_SCHEDULE`]): `K_F` lowered
+//!   to [`scheduled_pressure_feedback`] where the held pose's holding force
+//!   has an adverse stroke stiffness `k_F < 0`
+//!   ([`holding_stroke_stiffness`]; from the statics at the plan's samples,
+//!   linear in time between them as the planned force). On the linearised
+//!   held joint (stroke error `x`, force deviation `f`, moving mass `m`,
+//!   oil-column stiffness `k_oil`, `y' = c u`, `a = K_p / r_ref`, `b = K_F /
+//!   F_ext`): `m x''' + c b k_oil m x'' + (k_oil + k_F) x' + c k_oil (a + b
+//!   k_F) x = 0`, stable (Routh) for `a + b k_F > 0` (the held pose's
+//!   static margin, which an adverse `k_F` takes away) and `b k_oil > a`
+//!   (the oil column's damping: `K_F = 0` is unstable). `beta = 0.5` keeps
+//!   half the position gain's static stiffness (the held pose's slowest
+//!   closed-loop pole at no less than half its nominal rate) while
+//!   lowering `K_F` no more than that asks, so the oil column keeps as much
+//!   damping as the pose allows (both conditions hold while `|k_F| < beta
+//!   k_oil`);
 //! - washout of the pressure feedback (`[simulation]
 //!   pressure_feedback_washout = N`, default
 //!   [`crate::config::defaults::PRESSURE_FEEDBACK_WASHOUT`]): only the
@@ -175,6 +193,22 @@ impl SpoolLaw {
         j: &SpoolJoint,
         x: &SpoolInputs,
     ) -> f64 {
+        self.command_with_feedback(ctrl, joint, p, j, x, self.pressure_feedback)
+    }
+
+    /// [`SpoolLaw::command`] with the load-pressure feedback gain `k_feedback`
+    /// in place of [`SpoolLaw::pressure_feedback`] (the scheduled gain,
+    /// [`scheduled_pressure_feedback`]).
+    #[inline]
+    pub fn command_with_feedback(
+        &self,
+        ctrl: &Controller,
+        joint: usize,
+        p: &HydraulicParams,
+        j: &SpoolJoint,
+        x: &SpoolInputs,
+        k_feedback: f64,
+    ) -> f64 {
         let u_ff = match self.feedforward {
             Feedforward::Static => {
                 velocity_feedforward(p, x.planned_stroke_rate + x.compression_rate)
@@ -185,8 +219,7 @@ impl SpoolLaw {
         };
         let sched = x.r.abs() / j.r_ref;
         let f_p_plan = x.planned_force + friction_force(p, x.planned_stroke_rate);
-        let u_pf =
-            -self.pressure_feedback * (x.pressure_force - f_p_plan - x.pressure_trend) / j.f_ext;
+        let u_pf = -k_feedback * (x.pressure_force - f_p_plan - x.pressure_trend) / j.f_ext;
         ctrl.spool(
             joint,
             x.e * sched,
@@ -195,6 +228,53 @@ impl SpoolLaw {
             u_ff + u_pf + x.damping,
         )
     }
+}
+
+/// N/m, the holding force's stroke stiffness `k_F = dF_hold/dy` of a joint
+/// held at a pose, `F_hold = tau_s / r` (`tau_s` N m the holding torque,
+/// `r = dy/dalpha` m the moment arm): with `dtau` = `dtau_s,i/dalpha_i` (N
+/// m/rad, the other joints held, the links' static deflection following,
+/// [`crate::model::statics`]) and `dr` = `dr/dalpha` (m/rad),
+///
+/// `k_F = (dF_hold/dalpha) / r = (dtau / r - tau dr / r^2) / r`.
+///
+/// Negative is adverse for the load-pressure feedback (module docs,
+/// [`scheduled_pressure_feedback`]): the force that holds the joint falls as
+/// its stroke grows.
+#[inline]
+pub fn holding_stroke_stiffness(tau: f64, dtau: f64, r: f64, dr: f64) -> f64 {
+    (dtau / r - tau * dr / (r * r)) / r
+}
+
+/// The load-pressure feedback gain scheduled on the held pose's stroke
+/// stiffness (`[simulation] pressure_feedback_schedule = beta`; module
+/// docs): held at a pose the pressure force follows the holding force,
+/// `F_p - F_plan ~ k_F dy` (`dy` m the stroke error), so the static loop's
+/// spool is `u = -(K_p / r_ref + K_F k_F / F_ext) dy` (the position loop's
+/// `sgn(r) (|r| / r_ref) K_p e = (K_p / r_ref) r e`, `r e = dy`; a positive
+/// spool extends). With an adverse `k_F < 0` the sum's margin shrinks and
+/// at `K_F |k_F| / F_ext >= K_p / r_ref` the held joint walks off (the creep
+/// near a folded limit, `k_F ~ 1 / r^2`). The schedule keeps at least `1 -
+/// beta` of the position gain:
+///
+/// `K_F,eff = min(K_F, beta (K_p / r_ref) F_ext / max(0, -k_F))`
+///
+/// (`K_F` where `k_F >= 0`, or with `beta = 0`: the schedule off). `kp`
+/// 1/rad, `r_ref` m, `f_ext` N, `k_f` N/m.
+#[inline]
+pub fn scheduled_pressure_feedback(
+    k_feedback: f64,
+    beta: f64,
+    kp: f64,
+    r_ref: f64,
+    f_ext: f64,
+    k_f: f64,
+) -> f64 {
+    let adverse = (-k_f).max(0.0);
+    if beta <= 0.0 || adverse == 0.0 {
+        return k_feedback;
+    }
+    k_feedback.min(beta * (kp / r_ref) * f_ext / adverse)
 }
 
 /// Rate `p_w'` (Pa/s) of the washout's filter state `p_w = d_lp / A_A` (Pa)

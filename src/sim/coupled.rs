@@ -361,6 +361,11 @@ pub struct SimSettings {
     /// default [`defaults::PRESSURE_FEEDBACK_WASHOUT`], 0 = the static law:
     /// no filter states).
     pub pressure_feedback_washout: f64,
+    /// Share `beta` of the position gain the load-pressure feedback may take
+    /// back at a held pose of adverse holding stiffness
+    /// ([`crate::control::spool::scheduled_pressure_feedback`]; default
+    /// [`defaults::PRESSURE_FEEDBACK_SCHEDULE`], 0 = off: `K_F` everywhere).
+    pub pressure_feedback_schedule: f64,
     /// Gain `g` of the active damping term (dimensionless,
     /// [`crate::control::damping`]; default [`defaults::ACTIVE_DAMPING`], 0 =
     /// off: no filter states).
@@ -421,6 +426,7 @@ impl Default for SimSettings {
             integrator: IntegratorSettings::coupled(),
             pressure_feedback: defaults::PRESSURE_FEEDBACK,
             pressure_feedback_washout: defaults::PRESSURE_FEEDBACK_WASHOUT,
+            pressure_feedback_schedule: defaults::PRESSURE_FEEDBACK_SCHEDULE,
             active_damping: defaults::ACTIVE_DAMPING,
             compression_feedforward: defaults::COMPRESSION_FEEDFORWARD,
             start: crate::config::StartDeflection::Static,
@@ -445,6 +451,7 @@ impl SimSettings {
             settle: sim.settle,
             pressure_feedback: sim.pressure_feedback,
             pressure_feedback_washout: sim.pressure_feedback_washout,
+            pressure_feedback_schedule: sim.pressure_feedback_schedule,
             active_damping: sim.active_damping,
             compression_feedforward: sim.compression_feedforward,
             start: sim.start,
@@ -483,6 +490,12 @@ impl SimSettings {
             return Err(crate::Error::Usage(format!(
                 "pressure_feedback_washout must be finite and >= 0 (got {})",
                 self.pressure_feedback_washout
+            )));
+        }
+        if !(self.pressure_feedback_schedule >= 0.0 && self.pressure_feedback_schedule < 1.0) {
+            return Err(crate::Error::Usage(format!(
+                "pressure_feedback_schedule must be in [0, 1) (got {})",
+                self.pressure_feedback_schedule
             )));
         }
         if self.max_wall_s.is_nan() || self.max_wall_s <= 0.0 {
@@ -610,6 +623,108 @@ fn planned_chambers(
     tables.into_iter().map(|t| t.unwrap_or(Ok(None))).collect()
 }
 
+/// Per plan sample, per joint, the load-pressure feedback gain `K_F,eff`
+/// scheduled on the held pose's holding-force stroke stiffness
+/// ([`crate::control::spool::scheduled_pressure_feedback`] with `beta`):
+/// at every sample the statics ([`crate::model::statics`], the static
+/// deflection warm-started along the plan) give the holding torques `tau_s`
+/// and `dtau_s,i/dalpha_i`, hence `k_F,i`
+/// ([`crate::control::spool::holding_stroke_stiffness`]); `K_F` for joints
+/// without a hydraulic cylinder.
+fn scheduled_feedback(
+    model: &Model,
+    plan: &JointTrajectory,
+    drives: &[Drive],
+    ctrl: &Controller,
+    k_feedback: f64,
+    beta: f64,
+) -> crate::Result<Vec<Vec<f64>>> {
+    let stiffness = holding_stiffnesses(model, &plan.alpha, drives)?;
+    Ok(stiffness
+        .iter()
+        .map(|k_f| {
+            drives
+                .iter()
+                .enumerate()
+                .map(|(i, d)| match d {
+                    Drive::Hydraulic { law, .. } => {
+                        let kp = ctrl.gains.get(i).map_or(0.0, |g| g.kp);
+                        crate::control::spool::scheduled_pressure_feedback(
+                            k_feedback, beta, kp, law.r_ref, law.f_ext, k_f[i],
+                        )
+                    }
+                    _ => k_feedback,
+                })
+                .collect()
+        })
+        .collect())
+}
+
+/// N/m, per pose of `poses` (rad, per joint), per joint, the holding force's
+/// stroke stiffness `k_F,i = dF_hold,i/dy_i`
+/// ([`crate::control::spool::holding_stroke_stiffness`]) from the statics'
+/// holding torques and their sensitivity `dtau_s,i/dalpha_i` (the other
+/// joints held, the static deflection following; warm-started from pose to
+/// pose); NaN for joints without a hydraulic cylinder.
+fn holding_stiffnesses(
+    model: &Model,
+    poses: &[Vec<f64>],
+    drives: &[Drive],
+) -> crate::Result<Vec<Vec<f64>>> {
+    let red = &model.reduced;
+    let n = model.n;
+    let mut sc = red.scratch();
+    let mut ev = red.eval_buffers();
+    let mut z = vec![0.0; model.ndof];
+    poses
+        .iter()
+        .enumerate()
+        .map(|(k, alpha)| {
+            // the statics of `Reduced::evaluate` without its kinematics
+            for (l, &a) in red.links.iter().zip(alpha) {
+                z[l.off] = a;
+            }
+            if red.nq > 0 {
+                red.statics(&mut z, &mut sc).map_err(|e| {
+                    crate::Error::Numerical(format!(
+                        "pressure feedback schedule: statics at plan sample {k}: {e}"
+                    ))
+                })?;
+                red.sensitivity(&mut sc, &mut ev);
+                red.holding(&sc, &mut ev, true);
+            } else {
+                red.grad_hess(&z, &mut sc, true);
+                red.holding(&sc, &mut ev, false);
+            }
+            Ok(drives
+                .iter()
+                .enumerate()
+                .map(|(i, d)| match d {
+                    Drive::Hydraulic { geo, .. } => {
+                        crate::control::spool::holding_stroke_stiffness(
+                            ev.tau[i],
+                            ev.jtau[i * n + i],
+                            geo.moment_arm(alpha[i]),
+                            geo.moment_arm_derivative(alpha[i]),
+                        )
+                    }
+                    _ => f64::NAN,
+                })
+                .collect())
+        })
+        .collect()
+}
+
+/// Joint `i`'s entry of the per-sample table `v` at the plan interval `at`
+/// ([`JointTrajectory::locate`]), linear between samples, held outside.
+#[inline]
+fn sampled_at(v: &[Vec<f64>], at: Result<(usize, f64), usize>, i: usize) -> f64 {
+    match at {
+        Ok((a, s)) => (1.0 - s) * v[a][i] + s * v[a + 1][i],
+        Err(k) => v[k][i],
+    }
+}
+
 /// The right-hand side of the coupled system, reusable (no allocation in
 /// [`CoupledSystem::rhs`]).
 #[derive(Clone)]
@@ -631,6 +746,11 @@ pub struct CoupledSystem<'a> {
     damping: Option<ActiveDamping>,
     /// The pressure feedback's washout, when on.
     washout: Option<Washout>,
+    /// Per plan sample, per joint, the load-pressure feedback gain scheduled
+    /// on the held pose's stroke stiffness ([`scheduled_feedback`]), linear
+    /// between samples as the planned force; `None` with the schedule off
+    /// (`K_F` everywhere).
+    feedback_gain: Option<Vec<Vec<f64>>>,
     /// s, window of the compression feed-forward's force-rate average (0:
     /// no compression feed-forward), [`crate::control::spool`].
     compression_window: f64,
@@ -762,6 +882,18 @@ impl<'a> CoupledSystem<'a> {
         } else {
             vec![None; n]
         };
+        let feedback_gain = if s.pressure_feedback > 0.0 && s.pressure_feedback_schedule > 0.0 {
+            Some(scheduled_feedback(
+                model,
+                plan,
+                &drives,
+                &ctrl,
+                s.pressure_feedback,
+                s.pressure_feedback_schedule,
+            )?)
+        } else {
+            None
+        };
         Ok(Self {
             model,
             plan,
@@ -784,6 +916,7 @@ impl<'a> CoupledSystem<'a> {
             u_cmd: vec![f64::NAN; n],
             damping,
             washout,
+            feedback_gain,
             compression_window,
             metered,
             pilot,
@@ -915,6 +1048,8 @@ impl<'a> CoupledSystem<'a> {
         // the joints that share them (equal valve lags)
         let plan = self.plan;
         let mut memo = [(f64::NAN, Err(0)); 3];
+        // the scheduled feedback gain's interval (the planned force's)
+        let at_t = self.feedback_gain.as_ref().map(|_| plan.locate(t));
         let mut located = |slot: usize, t: f64| {
             let (tm, at) = &mut memo[slot];
             if *tm != t {
@@ -1005,7 +1140,13 @@ impl<'a> CoupledSystem<'a> {
                         compression_rate,
                         metered: self.metered[i].as_ref().map(|m| m.at(t_ff)),
                     };
-                    let u_cmd = self.spool_law.command(&self.ctrl, i, params, law, &inputs);
+                    let k_feedback = match (&self.feedback_gain, at_t) {
+                        (Some(g), Some(at)) => sampled_at(g, at, i),
+                        _ => self.spool_law.pressure_feedback,
+                    };
+                    let u_cmd = self
+                        .spool_law
+                        .command_with_feedback(&self.ctrl, i, params, law, &inputs, k_feedback);
                     let u_cmd = self.spool.as_ref().map_or(u_cmd, |rec| rec.at(t, i));
                     self.u_cmd[i] = u_cmd;
                     if let Some(dy) = dy.as_deref_mut() {
@@ -1632,6 +1773,134 @@ mod tests {
                 "spool rate {} against {du}",
                 jac[(o + 2, k)]
             );
+        }
+    }
+
+    /// The default boom held at `alpha` (rad) with the load-pressure
+    /// feedback schedule at `beta`: its system, model and spec.
+    fn held(alpha: &[f64], beta: f64) -> (Model, Actuators, JointTrajectory, SimSettings) {
+        let spec = default_boom();
+        let model = Model::new(&spec).unwrap();
+        let act = Actuators::from_spec(&spec).unwrap();
+        let plan = JointTrajectory::hold(&model, &act, alpha, 10.0).unwrap();
+        let mut s = SimSettings::from_spec(&spec);
+        s.pressure_feedback_schedule = beta;
+        // no planned chamber table (the folded pose is held past the
+        // available force; the schedule reads the statics only)
+        s.compression_feedforward = false;
+        (model, act, plan, s)
+    }
+
+    /// The default boom's mid-range pose (every joint favourable: the
+    /// holding force grows with the stroke) and a folded pose whose joint 4
+    /// (0-based 3, its distal sections hanging back past the vertical) has an
+    /// adverse holding stiffness `k_F` about 5.8 times the position gain's
+    /// `K_p / r_ref` in units of `F_ext` (found by a grid over the ranges).
+    fn mid_and_adverse() -> (Vec<f64>, Vec<f64>) {
+        let mid = default_boom()
+            .links
+            .iter()
+            .map(|l| l.joint_range().map_or(0.0, |r| 0.5 * (r[0] + r[1])))
+            .collect();
+        (mid, vec![-0.05, -0.925, -1.95, -1.95, -0.925])
+    }
+
+    /// N/m, joint `i`'s holding-force stroke stiffness by central
+    /// differences of `F_hold = tau_s / r` (the statics' equilibrium at
+    /// `alpha_i +- h`, the other joints held) over the stroke `y(alpha_i)`.
+    fn fd_holding_stiffness(model: &Model, geo: &CylinderGeometry, alpha: &[f64], i: usize) -> f64 {
+        let mut ws = Workspace::new(model);
+        let h = 1e-5;
+        let mut f = |a: f64| {
+            let mut al = alpha.to_vec();
+            al[i] = a;
+            equilibrium(model, &mut ws, &al).unwrap().torques[i] / geo.moment_arm(a)
+        };
+        let (ap, am) = (alpha[i] + h, alpha[i] - h);
+        (f(ap) - f(am)) / (geo.length(ap) - geo.length(am))
+    }
+
+    /// The statics' `k_F = (dtau_s/dalpha / r - tau_s r' / r^2) / r`
+    /// ([`holding_stiffnesses`]) against central differences of the
+    /// holding force over the stroke, every hydraulic joint of both poses,
+    /// within 1e-4 (relative); and the sign the schedule reads: every joint
+    /// of the mid pose favourable, joint 4 of the folded one adverse.
+    #[test]
+    fn the_holding_stroke_stiffness_matches_finite_differences() {
+        let (mid, adverse) = mid_and_adverse();
+        for (pose, want_adverse) in [(&mid, None), (&adverse, Some(3))] {
+            let (model, act, _, _) = held(pose, 0.0);
+            let drv = drives(&model, &act, ActuatorKind::Hydraulic);
+            let k = holding_stiffnesses(&model, std::slice::from_ref(pose), &drv).unwrap();
+            for (i, d) in drv.iter().enumerate() {
+                let Drive::Hydraulic { geo, .. } = d else {
+                    continue;
+                };
+                let fd = fd_holding_stiffness(&model, geo, pose, i);
+                assert!(
+                    (k[0][i] - fd).abs() <= 1e-4 * fd.abs(),
+                    "joint {i} at {pose:?}: {} against {fd}",
+                    k[0][i]
+                );
+                match want_adverse {
+                    None => assert!(fd > 0.0, "joint {i} at the mid pose: {fd}"),
+                    Some(j) if j == i => assert!(fd < 0.0, "joint {i} at {pose:?}: {fd}"),
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    /// The scheduled gain ([`scheduled_feedback`], `beta = 0.5`): at the
+    /// folded pose joint 4's adverse `k_F` (central differences) binds it
+    /// (as it does any other joint whose `k_F` asks it),
+    /// `K_F,eff = beta (K_p / r_ref) F_ext / |k_F|` (below `K_F = 1`), so the
+    /// static loop keeps `(1 - beta)` of the position gain, `K_p / r_ref +
+    /// K_F,eff k_F / F_ext = (K_p / r_ref) / 2` where the unscheduled sum is
+    /// negative (the held joint walks off); a joint it does not bind, and
+    /// every joint of the mid pose, keeps `K_F` exactly; with the schedule off no
+    /// table is built.
+    #[test]
+    fn the_feedback_schedule_binds_only_at_an_adverse_holding_stiffness() {
+        let (mid, adverse) = mid_and_adverse();
+        for (pose, must_bind) in [(&mid, None), (&adverse, Some(3))] {
+            let (model, act, plan, s) = held(pose, 0.5);
+            let sys = CoupledSystem::new(&model, &act, &plan, &s).unwrap();
+            let g = sys.feedback_gain.as_ref().expect("the schedule is on");
+            for (i, d) in sys.drives.iter().enumerate() {
+                let Drive::Hydraulic { geo, law, .. } = d else {
+                    continue;
+                };
+                let kp = sys.ctrl.gains[i].kp / law.r_ref;
+                let k_f = fd_holding_stiffness(&model, geo, pose, i);
+                let want = 0.5 * kp * law.f_ext / -k_f;
+                let binds = k_f < 0.0 && want < s.pressure_feedback;
+                if must_bind == Some(i) {
+                    assert!(binds && kp + s.pressure_feedback * k_f / law.f_ext < 0.0);
+                }
+                if must_bind.is_none() {
+                    assert!(!binds, "joint {i} at the mid pose");
+                }
+                for row in g {
+                    if binds {
+                        assert!(
+                            (row[i] / want - 1.0).abs() < 1e-4,
+                            "{} against {want}",
+                            row[i]
+                        );
+                        let margin = kp + row[i] * k_f / law.f_ext;
+                        assert!(
+                            (margin / (0.5 * kp) - 1.0).abs() < 1e-3,
+                            "{margin} against {kp}"
+                        );
+                    } else {
+                        assert_eq!(row[i], s.pressure_feedback, "joint {i} at {pose:?}");
+                    }
+                }
+            }
+            let (model, act, plan, s) = held(pose, 0.0);
+            let sys = CoupledSystem::new(&model, &act, &plan, &s).unwrap();
+            assert!(sys.feedback_gain.is_none());
         }
     }
 }
